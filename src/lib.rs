@@ -1,0 +1,15 @@
+//! # APS — drone-enabled autonomous pollination
+//!
+//! The facade of the APS workspace: it re-exports the crates so that one dependency gives the
+//! whole stack, and it holds the `aps` command-line tool (`src/main.rs`).
+//!
+//! - [`core`] (`aps-core`): flower maps, vehicle parameters, the quadrotor model, trajectories.
+//! - [`plan`] (`aps-plan`): the visiting order over flowers.
+//! - [`control`] (`aps-control`): flight control.
+//! - [`sim`] (`aps-sim`): simulation and the mission loop.
+#![warn(missing_docs)]
+
+pub use aps_control as control;
+pub use aps_core as core;
+pub use aps_plan as plan;
+pub use aps_sim as sim;

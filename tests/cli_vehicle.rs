@@ -1,0 +1,83 @@
+//! `aps vehicle`: presets, URDF and TOML files.
+
+use crate::harness::{run, shared_data, stderr, stdout};
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let o = run(args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_str(&stdout(&o)).unwrap()
+}
+
+#[test]
+fn paper_vehicle_by_default() {
+    let o = run(&["vehicle"]);
+    assert!(o.status.success());
+    let text = stdout(&o);
+    assert!(text.contains("0.560000 kg"), "{text}");
+    assert!(text.contains("hover thrust/motor 1.3734"), "{text}");
+    let v = json(&["vehicle", "--json"]);
+    assert_eq!(v["mass_kg"], 0.56);
+    let hover = v["hover_thrust_per_motor_n"].as_array().unwrap();
+    for h in hover {
+        assert!((h.as_f64().unwrap() - 0.56 * 9.81 / 4.0).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn shared_crazyflie_urdf_loads_with_its_mass_and_inertia() {
+    let path = shared_data("cf2x.urdf");
+    let v = json(&["vehicle", path.to_str().unwrap(), "--json"]);
+    assert_eq!(v["mass_kg"], 0.027);
+    let i = &v["inertia_kg_m2"];
+    assert!((i[0][0].as_f64().unwrap() - 1.4e-5).abs() < 1e-15);
+    assert!((i[1][1].as_f64().unwrap() - 1.4e-5).abs() < 1e-15);
+    assert!((i[2][2].as_f64().unwrap() - 2.17e-5).abs() < 1e-15);
+    assert!(
+        (v["thrust_to_weight"].as_f64().unwrap() - 2.25).abs() < 1e-12,
+        "from <properties thrust2weight>"
+    );
+    assert!(!v["assumptions"].as_array().unwrap().is_empty());
+}
+
+#[test]
+fn toml_sidecar_next_to_the_urdf() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(shared_data("cf2x.urdf"), dir.path().join("cf2x.urdf")).unwrap();
+    let toml = dir.path().join("cf.toml");
+    std::fs::write(
+        &toml,
+        "name = \"my-cf\"\nurdf = \"cf2x.urdf\"\nf_max = 0.16\nkappa = 0.005\nmotor_time_constant = 0.03\nspins = [-1, 1, -1, 1]\n",
+    )
+    .unwrap();
+    let v = json(&["vehicle", toml.to_str().unwrap(), "--json"]);
+    assert_eq!(v["name"], "my-cf");
+    assert_eq!(v["f_max_n"], 0.16);
+    assert_eq!(v["kappa_m"], 0.005);
+    assert_eq!(v["rotors"][0]["spin"], -1.0);
+    assert_eq!(v["assumptions"].as_array().unwrap().len(), 0, "{v}");
+}
+
+#[test]
+fn unknown_vehicle_and_bad_files_fail_clearly() {
+    let o = run(&["vehicle", "blimp"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("known presets: paper, crazyflie"),
+        "{}",
+        stderr(&o)
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "base = \"paper\"\nmass = -1\n").unwrap();
+    let o = run(&["vehicle", bad.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("mass"), "{}", stderr(&o));
+    let missing = dir.path().join("nope.urdf");
+    let o = run(&["vehicle", missing.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("cannot read vehicle file"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -1,0 +1,9 @@
+//! System tests of the `aps` package: one integration binary, a module per area (ripgrep's
+//! layout). Run with `cargo test --workspace`.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
+
+mod harness;
+
+mod cli_field;
+mod cli_vehicle;
+mod vehicle_files;
