@@ -9,6 +9,7 @@
 //! - [`model`]: the quadrotor model of the paper (SPEC 3.1): dynamics, the linear/nonlinear split,
 //!   analytic Jacobians, hover controls and an RK4 integrator.
 //! - [`trajectory`]: time-stamped states and controls, with CSV export.
+//! - [`clock`]: injected time for algorithms with time limits.
 //!
 //! This crate has no solver, no physics engine and no IPC; it is pure data and pure functions.
 //!
@@ -24,6 +25,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod clock;
 pub mod error;
 pub mod flowers;
 pub mod model;
@@ -34,6 +36,7 @@ pub use error::{Error, Location, MapError, TrajectoryError, VehicleError};
 
 /// The names most users need first.
 pub mod prelude {
+    pub use crate::clock::{Clock, MonotonicClock};
     pub use crate::error::{Error, MapError, TrajectoryError, VehicleError};
     pub use crate::flowers::{BedsSpec, FieldBounds, Flower, FlowerMap, GeoOrigin, MapFormat};
     pub use crate::model::{Control, GRAVITY, QuadModel, Rk4Report, State};

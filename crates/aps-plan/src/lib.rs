@@ -1,8 +1,140 @@
 //! # aps-plan — the visiting order over flower waypoints
 //!
-//! The open travelling-salesman path of SPEC 2 (fixed start, optional fixed end): the paper's
-//! genetic algorithm, the MTZ mixed-integer program, a fast exact solver and the receding-horizon
-//! planner. Depends on `aps-core` only.
+//! The open travelling-salesman path of SPEC 2: from a fixed start S, visit every waypoint once,
+//! ending at a fixed end E or wherever the last waypoint is, at minimum total cost (Euclidean
+//! from points, or any cost matrix, symmetric or not).
 //!
-//! The solvers arrive with the path-planning issue; this crate has no public items yet.
+//! | method | what | guarantees |
+//! |---|---|---|
+//! | [`Method::PaperGa`] | the paper's GA ([`ga::PaperGa`]) | reproducible from its seed |
+//! | [`Method::Ga`] (default) | paper GA + iterated 2-opt/Or-opt ([`ga::Memetic`]) | never worse than the paper GA with the same seed and budget |
+//! | [`Method::Mtz`] | the paper's MTZ MILP on microlp ([`exact::Mtz`]) | proven optimum or a limit status with bound |
+//! | [`Method::Exact`] | Held–Karp branch and bound ([`exact::HeldKarp`]) | proven optimum or a limit status with bound |
+//!
+//! [`horizon::RecedingHorizon`] replans over the waypoints ahead of the drone (SPEC 2.4).
+//!
+//! ```
+//! use aps_plan::prelude::*;
+//!
+//! // Start at the origin, visit three points on a line, free end.
+//! let p = PathProblem::from_points_2d([0.0, 0.0], &[[3.0, 0.0], [1.0, 0.0], [2.0, 0.0]], None).unwrap();
+//! let r = solve(&p, Method::Exact, &PlanSettings::default()).unwrap();
+//! assert_eq!(r.status, Status::Optimal);
+//! assert_eq!(r.order, vec![1, 2, 0]);
+//! assert!((r.length - 3.0).abs() < 1e-12);
+//! ```
 #![warn(missing_docs)]
+
+pub mod exact;
+pub mod ga;
+pub mod horizon;
+mod local;
+pub mod problem;
+
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+
+use aps_core::clock::{Clock, MonotonicClock};
+
+pub use problem::{PathProblem, PathResult, PlanError, Stats, Status};
+
+/// The names most users need first.
+pub mod prelude {
+    pub use crate::horizon::{HorizonSettings, Next, RecedingHorizon};
+    pub use crate::problem::{PathProblem, PathResult, PlanError, Stats, Status};
+    pub use crate::{Method, PlanSettings, solve};
+}
+
+/// A path-planning method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// The paper's GA, exactly.
+    PaperGa,
+    /// The default planner: paper GA + iterated local search.
+    #[default]
+    Ga,
+    /// The MTZ mixed-integer program.
+    Mtz,
+    /// The Held–Karp branch and bound.
+    Exact,
+}
+
+impl Method {
+    /// The CLI name (`paper-ga`, `ga`, `mtz`, `exact`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::PaperGa => "paper-ga",
+            Method::Ga => "ga",
+            Method::Mtz => "mtz",
+            Method::Exact => "exact",
+        }
+    }
+
+    /// Parses a CLI name.
+    pub fn from_name(s: &str) -> Result<Self, PlanError> {
+        match s {
+            "paper-ga" => Ok(Method::PaperGa),
+            "ga" => Ok(Method::Ga),
+            "mtz" => Ok(Method::Mtz),
+            "exact" => Ok(Method::Exact),
+            _ => Err(PlanError::Setting {
+                setting: "method",
+                message: format!("unknown method `{s}`; use paper-ga, ga, mtz or exact"),
+            }),
+        }
+    }
+}
+
+/// The settings every method shares.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlanSettings {
+    /// Random seed (GA methods, and the incumbent heuristic of the exact solvers). Default 0.
+    pub seed: u64,
+    /// Time limit. Default `None` (GA: its iteration budget; exact: until proven).
+    pub time_limit: Option<Duration>,
+}
+
+/// Solves `p` with `method` on the system clock.
+pub fn solve(
+    p: &PathProblem,
+    method: Method,
+    settings: &PlanSettings,
+) -> Result<PathResult, PlanError> {
+    solve_with(p, method, settings, &MonotonicClock::new())
+}
+
+/// Solves `p` with `method` on an injected clock.
+pub fn solve_with(
+    p: &PathProblem,
+    method: Method,
+    s: &PlanSettings,
+    clock: &dyn Clock,
+) -> Result<PathResult, PlanError> {
+    let ga = ga::PaperGaSettings {
+        seed: s.seed,
+        time_limit: s.time_limit,
+        ..ga::PaperGaSettings::default()
+    };
+    match method {
+        Method::PaperGa => Ok(ga::PaperGa::new(ga)?.solve_with(p, clock, &mut |_, _| {})),
+        Method::Ga => Ok(ga::Memetic::new(ga::MemeticSettings {
+            ga,
+            kicks: None,
+            time_limit: s.time_limit,
+        })?
+        .solve_with(p, clock)),
+        Method::Mtz => exact::Mtz::new(exact::MtzSettings {
+            time_limit: s.time_limit.or(exact::MtzSettings::default().time_limit),
+            ..exact::MtzSettings::default()
+        })
+        .solve_with(p, clock),
+        Method::Exact => Ok(exact::HeldKarp::new(exact::ExactSettings {
+            time_limit: s.time_limit,
+            seed: s.seed,
+            ..exact::ExactSettings::default()
+        })?
+        .solve_with(p, clock)),
+    }
+}

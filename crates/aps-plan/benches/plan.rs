@@ -1,0 +1,100 @@
+//! Planner benchmarks on the paper's instances: N flowers uniform in the 100 m × 10 m row, start
+//! at the row's entry (0, 5), free end.
+//!
+//! `cargo bench -p aps-plan` (or `cargo bench --workspace`). Before timing the default planner it
+//! prints its median gap to the proven optimum over 11 instances.
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use nalgebra::Point3;
+
+use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_plan::exact::{ExactSettings, HeldKarp, Mtz, MtzSettings};
+use aps_plan::ga::{Memetic, MemeticSettings, PaperGa, PaperGaSettings};
+use aps_plan::prelude::*;
+
+fn instance(n: usize, seed: u64) -> PathProblem {
+    let map = FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, seed).unwrap();
+    PathProblem::from_map(&map, Point3::new(0.0, 5.0, 0.2), None).unwrap()
+}
+
+fn paper_ga(c: &mut Criterion) {
+    let mut g = c.benchmark_group("paper_ga");
+    for n in [20, 50, 100] {
+        let p = instance(n, 1);
+        let mut ga = PaperGa::new(PaperGaSettings::default()).unwrap();
+        g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
+            b.iter(|| black_box(ga.solve(p)))
+        });
+    }
+    g.finish();
+}
+
+fn default_planner(c: &mut Criterion) {
+    let exact = HeldKarp::new(ExactSettings::default()).unwrap();
+    let mut g = c.benchmark_group("default_ga");
+    g.sample_size(20);
+    for n in [20, 50, 100, 150] {
+        let mut gaps: Vec<f64> = (0..11)
+            .map(|seed| {
+                let p = instance(n, 100 + seed);
+                let opt = exact.solve(&p);
+                let ours = Memetic::new(MemeticSettings::default()).unwrap().solve(&p);
+                if opt.status == Status::Optimal {
+                    ours.length / opt.length - 1.0
+                } else {
+                    f64::NAN
+                }
+            })
+            .collect();
+        gaps.sort_by(f64::total_cmp);
+        eprintln!(
+            "default_ga/{n}: median gap to optimum {:.3}% (max {:.3}%) over 11 instances",
+            100.0 * gaps[5],
+            100.0 * gaps[10]
+        );
+        let p = instance(n, 1);
+        let mut planner = Memetic::new(MemeticSettings::default()).unwrap();
+        g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
+            b.iter(|| black_box(planner.solve(p)))
+        });
+    }
+    g.finish();
+}
+
+fn fast_exact(c: &mut Criterion) {
+    let exact = HeldKarp::new(ExactSettings::default()).unwrap();
+    let mut g = c.benchmark_group("exact");
+    g.sample_size(10);
+    g.measurement_time(Duration::from_secs(10));
+    for n in [20, 50, 100] {
+        let p = instance(n, 1);
+        g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
+            b.iter(|| {
+                let r = exact.solve(p);
+                assert_eq!(r.status, Status::Optimal);
+                black_box(r)
+            })
+        });
+    }
+    g.finish();
+}
+
+fn mtz(c: &mut Criterion) {
+    let mtz = Mtz::new(MtzSettings::default());
+    let mut g = c.benchmark_group("mtz");
+    g.sample_size(10);
+    for n in [8, 12, 15] {
+        let p = instance(n, 1);
+        g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
+            b.iter(|| black_box(mtz.solve(p).unwrap()))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, paper_ga, default_planner, fast_exact, mtz);
+criterion_main!(benches);

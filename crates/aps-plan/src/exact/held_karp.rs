@@ -1,0 +1,655 @@
+//! The fast exact solver: Held–Karp 1-tree bounds with subgradient optimisation inside a
+//! depth-first branch and bound (Volgenant–Jonker edge branching), with reduced-cost edge
+//! elimination at the root and the default planner's path as the first incumbent.
+//!
+//! The open path S → … → E is a Hamiltonian cycle with the edge S–E forced (a free end is a dummy
+//! E at zero cost from every waypoint). Asymmetric costs are solved on the standard symmetric
+//! transformation with 2m nodes: each node becomes an in/out pair joined by a forced edge.
+//!
+//! Memory is O(m²) for the edge states plus O(m) per level of the search; the search depth is
+//! bounded by the number of edges.
+
+use std::time::Duration;
+
+use aps_core::clock::{Clock, Deadline, MonotonicClock};
+
+use crate::ga::{Memetic, MemeticSettings, PaperGaSettings};
+use crate::problem::{PathProblem, PathResult, PlanError, Stats, Status, secs};
+
+const FREE: u8 = 0;
+const FORCED: u8 = 1;
+const EXCLUDED: u8 = 2;
+/// Modified-cost offset that puts forced edges into every minimum 1-tree.
+const BIG: f64 = 1.0e12;
+
+/// Settings of the exact solver.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExactSettings {
+    /// Stop after this much time with the best path and the root bound. Default `None`.
+    pub time_limit: Option<Duration>,
+    /// Stop after this many branch-and-bound nodes. Default `None`.
+    pub node_limit: Option<u64>,
+    /// Seed of the heuristic that supplies the first incumbent. Default 0.
+    pub seed: u64,
+    /// Subgradient iterations at the root. Default 1000 (plus 10 per node).
+    pub root_iterations: usize,
+    /// Subgradient iterations at every other search node. Default 30.
+    pub node_iterations: usize,
+}
+
+impl Default for ExactSettings {
+    fn default() -> Self {
+        Self {
+            time_limit: None,
+            node_limit: None,
+            seed: 0,
+            root_iterations: 1000,
+            node_iterations: 30,
+        }
+    }
+}
+
+impl ExactSettings {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        if self.root_iterations == 0 || self.node_iterations == 0 {
+            return Err(PlanError::Setting {
+                setting: "iterations",
+                message: "root_iterations and node_iterations must be at least 1".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The fast exact solver.
+#[derive(Debug, Clone)]
+pub struct HeldKarp {
+    settings: ExactSettings,
+}
+
+/// Search state over the symmetric graph.
+struct Search<'c> {
+    n: usize,
+    w: Vec<f64>,
+    state: Vec<u8>,
+    fdeg: Vec<u8>,
+    end_of: Vec<usize>,
+    forced_edges: usize,
+    trail: Vec<Undo>,
+    // 1-tree scratch
+    key: Vec<f64>,
+    parent: Vec<usize>,
+    in_tree: Vec<bool>,
+    deg: Vec<i32>,
+    tree: Vec<(usize, usize)>,
+    // incumbent
+    ub: f64,
+    best_tour: Vec<(usize, usize)>,
+    nodes: u64,
+    iterations: u64,
+    node_limit: Option<u64>,
+    deadline: Deadline,
+    clock: &'c dyn Clock,
+    stopped: Option<Status>,
+    node_iterations: usize,
+    pis: Vec<Vec<f64>>,
+}
+
+enum Undo {
+    State(usize, u8),
+    Forced {
+        a: usize,
+        b: usize,
+        ea: usize,
+        eb: usize,
+        old_ea: usize,
+        old_eb: usize,
+    },
+}
+
+impl<'c> Search<'c> {
+    #[inline(always)]
+    fn idx(&self, i: usize, j: usize) -> usize {
+        i * self.n + j
+    }
+
+    #[inline(always)]
+    fn allowed(&self, i: usize, j: usize) -> bool {
+        let s = self.state[self.idx(i, j)];
+        s == FORCED
+            || (s == FREE
+                && self.w[self.idx(i, j)].is_finite()
+                && self.fdeg[i] < 2
+                && self.fdeg[j] < 2)
+    }
+
+    fn set_state(&mut self, i: usize, j: usize, s: u8) {
+        let (a, b) = (self.idx(i, j), self.idx(j, i));
+        self.trail.push(Undo::State(a, self.state[a]));
+        self.trail.push(Undo::State(b, self.state[b]));
+        self.state[a] = s;
+        self.state[b] = s;
+    }
+
+    /// Forces edge (a, b); false if that is impossible (degree 3 or a premature cycle).
+    fn force(&mut self, a: usize, b: usize) -> bool {
+        if self.state[self.idx(a, b)] == FORCED {
+            return true;
+        }
+        if self.state[self.idx(a, b)] == EXCLUDED
+            || self.fdeg[a] >= 2
+            || self.fdeg[b] >= 2
+            || !self.w[self.idx(a, b)].is_finite()
+        {
+            return false;
+        }
+        let (ea, eb) = (self.end_of[a], self.end_of[b]);
+        if ea == b && self.forced_edges + 1 < self.n {
+            return false; // would close a cycle short of a tour
+        }
+        self.set_state(a, b, FORCED);
+        self.trail.push(Undo::Forced {
+            a,
+            b,
+            ea,
+            eb,
+            old_ea: self.end_of[ea],
+            old_eb: self.end_of[eb],
+        });
+        self.fdeg[a] += 1;
+        self.fdeg[b] += 1;
+        self.end_of[ea] = eb;
+        self.end_of[eb] = ea;
+        self.forced_edges += 1;
+        true
+    }
+
+    fn undo_to(&mut self, mark: usize) {
+        while self.trail.len() > mark {
+            match self.trail.pop() {
+                Some(Undo::State(k, s)) => self.state[k] = s,
+                Some(Undo::Forced {
+                    a,
+                    b,
+                    ea,
+                    eb,
+                    old_ea,
+                    old_eb,
+                }) => {
+                    self.end_of[eb] = old_eb;
+                    self.end_of[ea] = old_ea;
+                    self.fdeg[a] -= 1;
+                    self.fdeg[b] -= 1;
+                    self.forced_edges -= 1;
+                }
+                None => break,
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn wmod(&self, i: usize, j: usize, pi: &[f64]) -> f64 {
+        let base = self.w[self.idx(i, j)] + pi[i] + pi[j];
+        if self.state[self.idx(i, j)] == FORCED {
+            base - BIG
+        } else {
+            base
+        }
+    }
+
+    /// Minimum 1-tree under penalties `pi`: returns its Lagrangian value, or `None` when the
+    /// allowed edges do not connect the graph. Fills `deg` and `tree`.
+    fn one_tree(&mut self, pi: &[f64]) -> Option<f64> {
+        let n = self.n;
+        self.tree.clear();
+        for v in 0..n {
+            self.key[v] = f64::INFINITY;
+            self.in_tree[v] = false;
+            self.deg[v] = 0;
+        }
+        // Prim over nodes 1..n, from node 1.
+        self.key[1] = 0.0;
+        self.parent[1] = usize::MAX;
+        let mut value = 0.0;
+        for _ in 1..n {
+            let mut u = usize::MAX;
+            let mut best = f64::INFINITY;
+            for v in 1..n {
+                if !self.in_tree[v] && self.key[v] < best {
+                    best = self.key[v];
+                    u = v;
+                }
+            }
+            if u == usize::MAX {
+                return None;
+            }
+            self.in_tree[u] = true;
+            if self.parent[u] != usize::MAX {
+                let p = self.parent[u];
+                self.tree.push((p, u));
+                value += self.w[self.idx(p, u)] + pi[p] + pi[u];
+                self.deg[p] += 1;
+                self.deg[u] += 1;
+            }
+            for v in 1..n {
+                if !self.in_tree[v] && self.allowed(u, v) {
+                    let c = self.wmod(u, v, pi);
+                    if c < self.key[v] {
+                        self.key[v] = c;
+                        self.parent[v] = u;
+                    }
+                }
+            }
+        }
+        // The two cheapest allowed edges at node 0.
+        let (mut e1, mut c1, mut e2, mut c2) =
+            (usize::MAX, f64::INFINITY, usize::MAX, f64::INFINITY);
+        for v in 1..n {
+            if self.allowed(0, v) {
+                let c = self.wmod(0, v, pi);
+                if c < c1 {
+                    (e2, c2) = (e1, c1);
+                    (e1, c1) = (v, c);
+                } else if c < c2 {
+                    (e2, c2) = (v, c);
+                }
+            }
+        }
+        if e2 == usize::MAX {
+            return None;
+        }
+        for e in [e1, e2] {
+            self.tree.push((0, e));
+            value += self.w[self.idx(0, e)] + pi[0] + pi[e];
+            self.deg[0] += 1;
+            self.deg[e] += 1;
+        }
+        let total_pi: f64 = pi.iter().sum();
+        Some(value - 2.0 * total_pi)
+    }
+
+    fn tol(&self) -> f64 {
+        1e-9 * self.ub.abs().max(1.0)
+    }
+
+    /// Subgradient ascent from `pi` (updated in place to the best penalties found). Returns the
+    /// best bound, or `None` if the subproblem is infeasible; records a tour it finds.
+    fn ascent(
+        &mut self,
+        pi: &mut [f64],
+        iterations: usize,
+        mut lambda: f64,
+        patience: usize,
+    ) -> Option<f64> {
+        let mut best = f64::NEG_INFINITY;
+        let mut best_pi = pi.to_vec();
+        let mut since = 0;
+        for _ in 0..iterations {
+            self.iterations += 1;
+            let l = self.one_tree(pi)?;
+            if l > best + 1e-12 {
+                best = l;
+                best_pi.copy_from_slice(pi);
+                since = 0;
+            } else {
+                since += 1;
+                if since >= patience {
+                    lambda *= 0.5;
+                    since = 0;
+                }
+            }
+            if self.deg.iter().all(|&d| d == 2) {
+                // A tour: optimal for this subproblem.
+                let cost: f64 = self.tree.iter().map(|&(a, b)| self.w[self.idx(a, b)]).sum();
+                if cost < self.ub - self.tol() {
+                    self.ub = cost;
+                    self.best_tour.clear();
+                    self.best_tour.extend_from_slice(&self.tree);
+                }
+                pi.copy_from_slice(&best_pi);
+                return Some(cost.max(best));
+            }
+            if best >= self.ub - self.tol() || lambda < 1e-7 {
+                break;
+            }
+            let norm2: f64 = self.deg.iter().map(|&d| ((d - 2) * (d - 2)) as f64).sum();
+            let step = lambda * (self.ub - l) / norm2;
+            for (p, &d) in pi.iter_mut().zip(&self.deg) {
+                *p += step * (d - 2) as f64;
+            }
+        }
+        pi.copy_from_slice(&best_pi);
+        Some(best)
+    }
+
+    /// Excludes every edge whose inclusion provably raises the 1-tree above the incumbent.
+    fn eliminate(&mut self, pi: &[f64], bound: f64) {
+        let n = self.n;
+        if self.one_tree(pi).is_none() {
+            return;
+        }
+        // Tree adjacency of nodes 1..n (without node 0's edges).
+        let mut adj: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+        let mut zero_edges = Vec::new();
+        // Forced edges can never leave the tree, so they count as −∞ on a path.
+        for &(a, b) in &self.tree {
+            let c = if self.state[self.idx(a, b)] == FORCED {
+                f64::NEG_INFINITY
+            } else {
+                self.wmod(a, b, pi)
+            };
+            if a == 0 {
+                zero_edges.push(c);
+            } else {
+                adj[a].push((b, c));
+                adj[b].push((a, c));
+            }
+        }
+        // Adding an edge at node 0 displaces the dearer of its two free tree edges.
+        let second = zero_edges.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let limit = self.ub - self.tol();
+        let mut maxe = vec![f64::NEG_INFINITY; n];
+        let mut stack = Vec::with_capacity(n);
+        let mut seen = vec![false; n];
+        for i in 1..n {
+            // Largest modified edge on the tree path from i to every node.
+            maxe.iter_mut().for_each(|x| *x = f64::NEG_INFINITY);
+            seen.iter_mut().for_each(|x| *x = false);
+            seen[i] = true;
+            stack.clear();
+            stack.push(i);
+            while let Some(u) = stack.pop() {
+                for &(v, c) in &adj[u] {
+                    if !seen[v] {
+                        seen[v] = true;
+                        maxe[v] = maxe[u].max(c);
+                        stack.push(v);
+                    }
+                }
+            }
+            for (j, &mx) in maxe.iter().enumerate().skip(i + 1) {
+                if self.state[self.idx(i, j)] == FREE && self.w[self.idx(i, j)].is_finite() {
+                    let c = self.wmod(i, j, pi);
+                    if mx > f64::NEG_INFINITY && bound + c - mx > limit {
+                        let k = self.idx(i, j);
+                        let k2 = self.idx(j, i);
+                        self.state[k] = EXCLUDED;
+                        self.state[k2] = EXCLUDED;
+                    }
+                }
+            }
+        }
+        for j in 1..n {
+            if self.state[self.idx(0, j)] == FREE && self.w[self.idx(0, j)].is_finite() {
+                let c = self.wmod(0, j, pi);
+                if second > f64::NEG_INFINITY && bound + c - second > limit {
+                    let (k, k2) = (self.idx(0, j), self.idx(j, 0));
+                    self.state[k] = EXCLUDED;
+                    self.state[k2] = EXCLUDED;
+                }
+            }
+        }
+    }
+
+    fn out_of_budget(&mut self) -> bool {
+        if self.stopped.is_some() {
+            return true;
+        }
+        if self.node_limit.is_some_and(|l| self.nodes >= l) {
+            self.stopped = Some(Status::NodeLimit);
+        } else if self.nodes.is_multiple_of(8) && self.deadline.passed(self.clock) {
+            self.stopped = Some(Status::TimeLimit);
+        }
+        self.stopped.is_some()
+    }
+
+    /// Depth-first branch and bound below the current edge states, starting from penalties at
+    /// `depth`.
+    fn branch(&mut self, depth: usize) {
+        if self.out_of_budget() {
+            return;
+        }
+        self.nodes += 1;
+        let mut pi = std::mem::take(&mut self.pis[depth]);
+        let iters = self.node_iterations;
+        let bound = self.ascent(&mut pi, iters, 0.5, 5);
+        let Some(bound) = bound else {
+            self.pis[depth] = pi;
+            return;
+        };
+        if bound >= self.ub - self.tol()
+            || self.one_tree(&pi).is_none()
+            || self.deg.iter().all(|&d| d == 2)
+        {
+            self.pis[depth] = pi;
+            return;
+        }
+        // Branch on the node of highest degree and two of its free tree edges.
+        let Some(v) = (0..self.n)
+            .filter(|&v| self.deg[v] > 2)
+            .max_by_key(|&v| self.deg[v])
+        else {
+            self.pis[depth] = pi;
+            return;
+        };
+        let mut free: Vec<(f64, usize)> = self
+            .tree
+            .iter()
+            .filter_map(|&(a, b)| {
+                let o = if a == v {
+                    b
+                } else if b == v {
+                    a
+                } else {
+                    return None;
+                };
+                (self.state[self.idx(v, o)] == FREE).then(|| (self.wmod(v, o, &pi), o))
+            })
+            .collect();
+        free.sort_by(|a, b| b.0.total_cmp(&a.0));
+        if self.pis.len() <= depth + 1 {
+            self.pis.push(vec![0.0; self.n]);
+        }
+        let children: Vec<(Vec<usize>, Vec<usize>)> = match free.as_slice() {
+            [] => Vec::new(),
+            [(_, e1)] => vec![(vec![], vec![*e1]), (vec![*e1], vec![])],
+            [(_, e1), (_, e2), ..] if self.fdeg[v] == 0 => vec![
+                (vec![], vec![*e1]),
+                (vec![*e1], vec![*e2]),
+                (vec![*e1, *e2], vec![]),
+            ],
+            [(_, e1), ..] => vec![(vec![], vec![*e1]), (vec![*e1], vec![])],
+        };
+        for (force, exclude) in children {
+            let mark = self.trail.len();
+            let mut ok = true;
+            for &o in &force {
+                ok &= self.force(v, o);
+            }
+            for &o in &exclude {
+                if ok && self.state[self.idx(v, o)] == FREE {
+                    self.set_state(v, o, EXCLUDED);
+                }
+            }
+            if ok {
+                self.pis[depth + 1].copy_from_slice(&pi);
+                self.branch(depth + 1);
+            }
+            self.undo_to(mark);
+            if self.stopped.is_some() {
+                break;
+            }
+        }
+        self.pis[depth] = pi;
+    }
+}
+
+impl HeldKarp {
+    /// A solver with validated settings.
+    pub fn new(settings: ExactSettings) -> Result<Self, PlanError> {
+        settings.validate()?;
+        Ok(Self { settings })
+    }
+
+    /// Solves with the system clock.
+    pub fn solve(&self, p: &PathProblem) -> PathResult {
+        self.solve_with(p, &MonotonicClock::new())
+    }
+
+    /// Solves with an injected clock. The status is `Optimal` when the search finished, else the
+    /// limit that stopped it, with the best path found and the root bound.
+    pub fn solve_with(&self, p: &PathProblem, clock: &dyn Clock) -> PathResult {
+        let t0 = clock.now();
+        if let Some(r) = p.trivial() {
+            return r;
+        }
+        let deadline = Deadline::after(clock, self.settings.time_limit);
+        // Incumbent from the default planner.
+        let mut heuristic = Memetic::new(MemeticSettings {
+            ga: PaperGaSettings {
+                seed: self.settings.seed,
+                ..PaperGaSettings::default()
+            },
+            kicks: None,
+            time_limit: self.settings.time_limit,
+        });
+        let start = match heuristic.as_mut() {
+            Ok(h) => h.solve_with(p, clock).order,
+            Err(_) => (0..p.len()).collect(),
+        };
+        let m = p.nodes();
+        let sym = p.is_symmetric();
+        let n = if sym { m } else { 2 * m };
+        let mut w = vec![f64::INFINITY; n * n];
+        let mut forced = Vec::new();
+        if sym {
+            for i in 0..m {
+                for j in 0..m {
+                    if i != j {
+                        w[i * n + j] = p.cost(i, j);
+                    }
+                }
+            }
+            forced.push((0, m - 1));
+        } else {
+            // In-node i, out-node i + m; arc i → j becomes edge (i + m, j).
+            for i in 0..m {
+                forced.push((i, i + m));
+                w[i * n + i + m] = 0.0;
+                w[(i + m) * n + i] = 0.0;
+                for j in 0..m {
+                    let allowed = i != j && j != 0 && i != m - 1;
+                    if allowed {
+                        w[(i + m) * n + j] = p.cost(i, j);
+                        w[j * n + i + m] = p.cost(i, j);
+                    }
+                }
+            }
+            // The closing arc E → S.
+            w[(2 * m - 1) * n] = 0.0;
+            w[2 * m - 1] = 0.0;
+            forced.push((2 * m - 1, 0));
+        }
+        let mut s = Search {
+            n,
+            w,
+            state: vec![FREE; n * n],
+            fdeg: vec![0; n],
+            end_of: (0..n).collect(),
+            forced_edges: 0,
+            trail: Vec::new(),
+            key: vec![0.0; n],
+            parent: vec![0; n],
+            in_tree: vec![false; n],
+            deg: vec![0; n],
+            tree: Vec::with_capacity(n),
+            ub: p.length(&start) + 1e-9 * p.length(&start).abs().max(1.0),
+            best_tour: Vec::new(),
+            nodes: 0,
+            iterations: 0,
+            node_limit: self.settings.node_limit,
+            deadline,
+            clock,
+            stopped: None,
+            node_iterations: self.settings.node_iterations,
+            pis: vec![vec![0.0; n]],
+        };
+        for (a, b) in forced {
+            let ok = s.force(a, b);
+            debug_assert!(ok);
+        }
+        for i in 0..n {
+            s.state[i * n + i] = EXCLUDED;
+        }
+        // Root: long ascent, then reduced-cost elimination, then search.
+        let mut pi = vec![0.0; n];
+        let root_bound = s.ascent(&mut pi, self.settings.root_iterations + 10 * n, 2.0, 20);
+        let mut lower = root_bound.unwrap_or(f64::NEG_INFINITY);
+        if let Some(b) = root_bound.filter(|&b| b < s.ub - s.tol()) {
+            s.eliminate(&pi, b);
+            s.pis[0].copy_from_slice(&pi);
+            s.branch(0);
+        }
+        let status = s.stopped.unwrap_or(Status::Optimal);
+        let order = if s.best_tour.is_empty() {
+            start
+        } else {
+            tour_to_order(&s.best_tour, m, sym)
+        };
+        let stats = Stats {
+            iterations: s.iterations,
+            nodes: s.nodes,
+            seconds: secs(clock.now().saturating_sub(t0)),
+        };
+        let r = p.result(order, status, None, stats);
+        if status == Status::Optimal {
+            lower = r.length;
+        }
+        PathResult {
+            lower_bound: Some(lower.min(r.length)),
+            ..r
+        }
+    }
+}
+
+/// Reads the waypoint order off a tour of the symmetric graph.
+fn tour_to_order(tour: &[(usize, usize)], m: usize, sym: bool) -> Vec<usize> {
+    let n = if sym { m } else { 2 * m };
+    let mut adj = vec![[usize::MAX; 2]; n];
+    for &(a, b) in tour {
+        for (x, y) in [(a, b), (b, a)] {
+            if adj[x][0] == usize::MAX {
+                adj[x][0] = y;
+            } else {
+                adj[x][1] = y;
+            }
+        }
+    }
+    // Walk from S (node 0) away from E.
+    let end = if sym { m - 1 } else { 2 * m - 1 };
+    let mut prev = 0;
+    let mut cur = if adj[0][0] == end {
+        adj[0][1]
+    } else {
+        adj[0][0]
+    };
+    let mut order = Vec::with_capacity(m - 2);
+    for _ in 0..n {
+        if cur == end || cur == usize::MAX {
+            break;
+        }
+        // Symmetric: every node met is a waypoint. Asymmetric: only in-nodes 1..m−1 are.
+        if sym || (cur < m && cur != 0 && cur != m - 1) {
+            order.push(cur - 1);
+        }
+        let next = if adj[cur][0] == prev {
+            adj[cur][1]
+        } else {
+            adj[cur][0]
+        };
+        prev = cur;
+        cur = next;
+    }
+    order
+}
