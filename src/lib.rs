@@ -9,6 +9,8 @@
 //! - [`sim`] (`aps-sim`): simulation and the mission loop.
 #![warn(missing_docs)]
 
+pub mod svg;
+
 pub use aps_control as control;
 pub use aps_core as core;
 pub use aps_plan as plan;

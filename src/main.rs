@@ -7,8 +7,12 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 
-use aps::core::flowers::{BedsSpec, FieldBounds, FlowerMap, GeoOrigin, MapFormat};
+use aps::core::flowers::{
+    BedsSpec, DEFAULT_FLOWER_HEIGHT, FieldBounds, FlowerMap, GeoOrigin, MapFormat,
+};
 use aps::core::vehicle::VehicleParams;
+use aps::plan::{Method, PathProblem, PlanSettings};
+use nalgebra::Point3;
 
 /// APS — path planning, flight control and simulation for drone pollination.
 #[derive(Parser, Debug)]
@@ -33,6 +37,53 @@ enum Command {
     ///   aps vehicle crazyflie
     ///   aps vehicle cf2x.urdf --json
     Vehicle(VehicleArgs),
+    /// Plan the order in which to visit the flowers of a map (open path, fixed start).
+    ///
+    /// The start defaults to the map's first flower (which is then not part of the order); with
+    /// no --end the path ends at the last flower visited.
+    ///
+    /// Examples:
+    ///   aps plan --map field.csv
+    ///   aps plan --map field.csv --start 0,5 --end 100,5 --method exact --json
+    Plan(PlanArgs),
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum MethodArg {
+    /// The paper's genetic algorithm, exactly.
+    PaperGa,
+    /// The default planner: paper GA + iterated 2-opt/Or-opt local search.
+    Ga,
+    /// The paper's MTZ mixed-integer program (slow beyond ~15 flowers; that is the point).
+    Mtz,
+    /// The fast exact solver (Held–Karp branch and bound): a proven optimum.
+    Exact,
+}
+
+#[derive(clap::Args, Debug)]
+#[command(allow_negative_numbers = true)]
+struct PlanArgs {
+    /// Flower map (.csv, .geojson or .json).
+    #[arg(long)]
+    map: PathBuf,
+    /// Start position X,Y[,Z] (m); default: the first flower of the map.
+    #[arg(long, value_parser = parse_point)]
+    start: Option<Point3<f64>>,
+    /// End position X,Y[,Z] (m); default: none (free end).
+    #[arg(long, value_parser = parse_point)]
+    end: Option<Point3<f64>>,
+    /// Planning method.
+    #[arg(long, value_enum, default_value_t = MethodArg::Ga)]
+    method: MethodArg,
+    /// Random seed (GA methods; the exact solvers' first incumbent).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Time limit (s); exact methods then report the best path and bound found.
+    #[arg(long)]
+    time_limit: Option<f64>,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -88,6 +139,26 @@ struct VehicleArgs {
     json: bool,
 }
 
+fn parse_point(s: &str) -> Result<Point3<f64>, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("`{t}` is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    let p = match v.as_slice() {
+        [x, y] => Point3::new(*x, *y, DEFAULT_FLOWER_HEIGHT),
+        [x, y, z] => Point3::new(*x, *y, *z),
+        _ => return Err(format!("expected X,Y or X,Y,Z in metres, got `{s}`")),
+    };
+    if p.iter().any(|c| !c.is_finite()) {
+        return Err(format!("coordinates must be finite, got `{s}`"));
+    }
+    Ok(p)
+}
+
 fn parse_origin(s: &str) -> Result<GeoOrigin, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     let [lat, lon] = parts.as_slice() else {
@@ -110,6 +181,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Field(a) => run_field(a),
         Command::Vehicle(a) => run_vehicle(a),
+        Command::Plan(a) => run_plan(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -282,5 +354,100 @@ fn run_vehicle(a: VehicleArgs) -> Result<()> {
     for n in &notes {
         writeln!(out, "assumed            {n}")?;
     }
+    Ok(())
+}
+
+fn run_plan(a: PlanArgs) -> Result<()> {
+    let map = FlowerMap::read(&a.map)
+        .with_context(|| format!("cannot load the flower map {}", a.map.display()))?;
+    let (start, start_label, flowers) = match a.start {
+        Some(p) => (
+            p,
+            format!("({}, {}, {})", p.x, p.y, p.z),
+            map.flowers().to_vec(),
+        ),
+        None => {
+            let first = map.flowers()[0];
+            (
+                first.position,
+                format!("flower {}", first.id),
+                map.flowers()[1..].to_vec(),
+            )
+        }
+    };
+    let method = match a.method {
+        MethodArg::PaperGa => Method::PaperGa,
+        MethodArg::Ga => Method::Ga,
+        MethodArg::Mtz => Method::Mtz,
+        MethodArg::Exact => Method::Exact,
+    };
+    let time_limit = match a.time_limit {
+        Some(t) if t.is_finite() && t > 0.0 => Some(std::time::Duration::from_secs_f64(t)),
+        Some(t) => bail!("--time-limit must be a positive number of seconds, got {t}"),
+        None => None,
+    };
+    let positions: Vec<Point3<f64>> = flowers.iter().map(|f| f.position).collect();
+    let problem = PathProblem::from_points(start, &positions, a.end)?
+        .with_ids(flowers.iter().map(|f| f.id).collect())?;
+    if !a.json && matches!(method, Method::Mtz) && problem.len() > 15 {
+        eprintln!(
+            "note: MTZ on {} flowers may run to its time limit ({} s); use --method exact for a fast proof",
+            problem.len(),
+            time_limit.map(|d| d.as_secs_f64()).unwrap_or(60.0)
+        );
+    }
+    let r = aps::plan::solve(
+        &problem,
+        method,
+        &PlanSettings {
+            seed: a.seed,
+            time_limit,
+        },
+    )?;
+    if a.json {
+        let obj = serde_json::json!({
+            "method": method.name(),
+            "status": r.status.as_str(),
+            "length": r.length,
+            "order": r.ids,
+            "lower_bound": r.lower_bound,
+            "seconds": r.stats.seconds,
+            "iterations": r.stats.iterations,
+            "nodes": r.stats.nodes,
+            "flowers": problem.len(),
+        });
+        println!("{}", serde_json::to_string(&obj)?);
+        return Ok(());
+    }
+    let mut out = std::io::stdout().lock();
+    writeln!(
+        out,
+        "map        {} ({} flowers to visit)",
+        a.map.display(),
+        problem.len()
+    )?;
+    writeln!(out, "start      {start_label}")?;
+    match a.end {
+        Some(e) => writeln!(out, "end        ({}, {}, {})", e.x, e.y, e.z)?,
+        None => writeln!(out, "end        free (the last flower)")?,
+    }
+    writeln!(out, "method     {}", method.name())?;
+    writeln!(out, "status     {}", r.status.as_str())?;
+    writeln!(out, "length     {:.3} m", r.length)?;
+    if let Some(lb) = r.lower_bound {
+        let gap = if r.length > 0.0 {
+            100.0 * (r.length - lb) / r.length
+        } else {
+            0.0
+        };
+        writeln!(out, "bound      {lb:.3} m (gap {gap:.3}%)")?;
+    }
+    writeln!(
+        out,
+        "time       {:.4} s ({} iterations, {} nodes)",
+        r.stats.seconds, r.stats.iterations, r.stats.nodes
+    )?;
+    let ids: Vec<String> = r.ids.iter().map(u32::to_string).collect();
+    writeln!(out, "order      {}", ids.join(" "))?;
     Ok(())
 }

@@ -308,7 +308,8 @@ fn child_deltas(p: &PathProblem, b: &[u32], i: usize, j: usize, end: u32) -> (f6
 pub struct MemeticSettings {
     /// The GA phase (same meaning as for the paper GA). Default: the paper GA's defaults.
     pub ga: PaperGaSettings,
-    /// Local-search kicks after the GA. Default `None`: 10 per waypoint.
+    /// Local-search kicks after the GA. Default `None`: 2 per waypoint (measured on the paper's
+    /// row at N = 100: median gap 0%, worst 0.05% over 10 instances, about 7 ms).
     pub kicks: Option<u64>,
     /// Limit on the whole solve (GA and kicks). Default `None`.
     pub time_limit: Option<Duration>,
@@ -358,7 +359,7 @@ impl Memetic {
             .collect();
         let mut ls = LocalSearch::new(p);
         ls.load(&order);
-        let kicks = self.settings.kicks.unwrap_or(10 * p.len() as u64);
+        let kicks = self.settings.kicks.unwrap_or(2 * p.len() as u64);
         let done = ls.iterate(kicks, &mut rng, clock, deadline);
         ls.order_into(&mut order);
         let stats = Stats {

@@ -94,6 +94,13 @@ struct Search<'c> {
     stopped: Option<Status>,
     node_iterations: usize,
     pis: Vec<Vec<f64>>,
+    // Sparse mode (after root elimination): candidate edges among nodes 1..n, node 0's
+    // candidate neighbours, and Kruskal scratch.
+    sparse: bool,
+    cand: Vec<(u32, u32)>,
+    zero: Vec<u32>,
+    sorted: Vec<(f64, u32)>,
+    uf: Vec<u32>,
 }
 
 enum Undo {
@@ -201,6 +208,9 @@ impl<'c> Search<'c> {
     /// Minimum 1-tree under penalties `pi`: returns its Lagrangian value, or `None` when the
     /// allowed edges do not connect the graph. Fills `deg` and `tree`.
     fn one_tree(&mut self, pi: &[f64]) -> Option<f64> {
+        if self.sparse {
+            return self.one_tree_sparse(pi);
+        }
         let n = self.n;
         self.tree.clear();
         for v in 0..n {
@@ -246,6 +256,103 @@ impl<'c> Search<'c> {
         let (mut e1, mut c1, mut e2, mut c2) =
             (usize::MAX, f64::INFINITY, usize::MAX, f64::INFINITY);
         for v in 1..n {
+            if self.allowed(0, v) {
+                let c = self.wmod(0, v, pi);
+                if c < c1 {
+                    (e2, c2) = (e1, c1);
+                    (e1, c1) = (v, c);
+                } else if c < c2 {
+                    (e2, c2) = (v, c);
+                }
+            }
+        }
+        if e2 == usize::MAX {
+            return None;
+        }
+        for e in [e1, e2] {
+            self.tree.push((0, e));
+            value += self.w[self.idx(0, e)] + pi[0] + pi[e];
+            self.deg[0] += 1;
+            self.deg[e] += 1;
+        }
+        let total_pi: f64 = pi.iter().sum();
+        Some(value - 2.0 * total_pi)
+    }
+
+    /// Switches to Kruskal over the edges that survived elimination.
+    fn go_sparse(&mut self) {
+        let n = self.n;
+        self.cand.clear();
+        self.zero.clear();
+        for i in 0..n {
+            for j in i + 1..n {
+                let st = self.state[self.idx(i, j)];
+                if st == EXCLUDED || !self.w[self.idx(i, j)].is_finite() {
+                    continue;
+                }
+                if i == 0 {
+                    self.zero.push(j as u32);
+                } else {
+                    self.cand.push((i as u32, j as u32));
+                }
+            }
+        }
+        self.sorted = Vec::with_capacity(self.cand.len());
+        self.uf = (0..n as u32).collect();
+        self.sparse = true;
+    }
+
+    fn find(&mut self, mut x: u32) -> u32 {
+        while self.uf[x as usize] != x {
+            let p = self.uf[x as usize];
+            self.uf[x as usize] = self.uf[p as usize];
+            x = p;
+        }
+        x
+    }
+
+    fn one_tree_sparse(&mut self, pi: &[f64]) -> Option<f64> {
+        let n = self.n;
+        self.tree.clear();
+        self.deg.iter_mut().for_each(|d| *d = 0);
+        self.sorted.clear();
+        for k in 0..self.cand.len() {
+            let (a, b) = self.cand[k];
+            let (a, b) = (a as usize, b as usize);
+            if self.allowed(a, b) {
+                let c = self.wmod(a, b, pi);
+                self.sorted.push((c, k as u32));
+            }
+        }
+        self.sorted.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+        for v in 0..n as u32 {
+            self.uf[v as usize] = v;
+        }
+        let mut value = 0.0;
+        let mut joined = 0;
+        for t in 0..self.sorted.len() {
+            let (a, b) = self.cand[self.sorted[t].1 as usize];
+            let (ra, rb) = (self.find(a), self.find(b));
+            if ra != rb {
+                self.uf[ra as usize] = rb;
+                let (a, b) = (a as usize, b as usize);
+                self.tree.push((a, b));
+                value += self.w[self.idx(a, b)] + pi[a] + pi[b];
+                self.deg[a] += 1;
+                self.deg[b] += 1;
+                joined += 1;
+                if joined == n - 2 {
+                    break;
+                }
+            }
+        }
+        if joined < n - 2 {
+            return None;
+        }
+        let (mut e1, mut c1, mut e2, mut c2) =
+            (usize::MAX, f64::INFINITY, usize::MAX, f64::INFINITY);
+        for k in 0..self.zero.len() {
+            let v = self.zero[k] as usize;
             if self.allowed(0, v) {
                 let c = self.wmod(0, v, pi);
                 if c < c1 {
@@ -324,7 +431,8 @@ impl<'c> Search<'c> {
     }
 
     /// Excludes every edge whose inclusion provably raises the 1-tree above the incumbent.
-    fn eliminate(&mut self, pi: &[f64], bound: f64) {
+    /// With `record`, exclusions go on the undo trail (valid for the current subtree only).
+    fn eliminate(&mut self, pi: &[f64], bound: f64, record: bool) {
         let n = self.n;
         if self.one_tree(pi).is_none() {
             return;
@@ -372,10 +480,7 @@ impl<'c> Search<'c> {
                 if self.state[self.idx(i, j)] == FREE && self.w[self.idx(i, j)].is_finite() {
                     let c = self.wmod(i, j, pi);
                     if mx > f64::NEG_INFINITY && bound + c - mx > limit {
-                        let k = self.idx(i, j);
-                        let k2 = self.idx(j, i);
-                        self.state[k] = EXCLUDED;
-                        self.state[k2] = EXCLUDED;
+                        self.exclude(i, j, record);
                     }
                 }
             }
@@ -384,11 +489,19 @@ impl<'c> Search<'c> {
             if self.state[self.idx(0, j)] == FREE && self.w[self.idx(0, j)].is_finite() {
                 let c = self.wmod(0, j, pi);
                 if second > f64::NEG_INFINITY && bound + c - second > limit {
-                    let (k, k2) = (self.idx(0, j), self.idx(j, 0));
-                    self.state[k] = EXCLUDED;
-                    self.state[k2] = EXCLUDED;
+                    self.exclude(0, j, record);
                 }
             }
+        }
+    }
+
+    fn exclude(&mut self, i: usize, j: usize, record: bool) {
+        if record {
+            self.set_state(i, j, EXCLUDED);
+        } else {
+            let (k, k2) = (self.idx(i, j), self.idx(j, i));
+            self.state[k] = EXCLUDED;
+            self.state[k2] = EXCLUDED;
         }
     }
 
@@ -413,7 +526,9 @@ impl<'c> Search<'c> {
         self.nodes += 1;
         let mut pi = std::mem::take(&mut self.pis[depth]);
         let iters = self.node_iterations;
-        let bound = self.ascent(&mut pi, iters, 0.5, 5);
+        // A bold first step matters: measured on the paper's row at N = 100, λ = 2 needs about
+        // a tenth of the search nodes that λ = 0.5 needs.
+        let bound = self.ascent(&mut pi, iters, 2.0, 5);
         let Some(bound) = bound else {
             self.pis[depth] = pi;
             return;
@@ -425,11 +540,15 @@ impl<'c> Search<'c> {
             self.pis[depth] = pi;
             return;
         }
+        // Reduced-cost fixing for this subtree (undone on backtrack); leaves the tree in place.
+        let fixed = self.trail.len();
+        self.eliminate(&pi, bound, true);
         // Branch on the node of highest degree and two of its free tree edges.
         let Some(v) = (0..self.n)
             .filter(|&v| self.deg[v] > 2)
             .max_by_key(|&v| self.deg[v])
         else {
+            self.undo_to(fixed);
             self.pis[depth] = pi;
             return;
         };
@@ -481,6 +600,7 @@ impl<'c> Search<'c> {
                 break;
             }
         }
+        self.undo_to(fixed);
         self.pis[depth] = pi;
     }
 }
@@ -574,6 +694,11 @@ impl HeldKarp {
             stopped: None,
             node_iterations: self.settings.node_iterations,
             pis: vec![vec![0.0; n]],
+            sparse: false,
+            cand: Vec::new(),
+            zero: Vec::new(),
+            sorted: Vec::new(),
+            uf: Vec::new(),
         };
         for (a, b) in forced {
             let ok = s.force(a, b);
@@ -587,7 +712,8 @@ impl HeldKarp {
         let root_bound = s.ascent(&mut pi, self.settings.root_iterations + 10 * n, 2.0, 20);
         let mut lower = root_bound.unwrap_or(f64::NEG_INFINITY);
         if let Some(b) = root_bound.filter(|&b| b < s.ub - s.tol()) {
-            s.eliminate(&pi, b);
+            s.eliminate(&pi, b, false);
+            s.go_sparse();
             s.pis[0].copy_from_slice(&pi);
             s.branch(0);
         }

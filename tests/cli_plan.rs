@@ -1,0 +1,117 @@
+//! `aps plan`: text and JSON output, methods, and bad input.
+
+use aps::core::flowers::{FieldBounds, FlowerMap};
+use aps::plan::{Method, PathProblem, PlanSettings, solve};
+
+use crate::harness::{run, stderr, stdout};
+
+fn map_file(dir: &tempfile::TempDir, n: usize, seed: u64) -> std::path::PathBuf {
+    let path = dir.path().join(format!("map{n}_{seed}.csv"));
+    FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, seed)
+        .unwrap()
+        .write(&path, None)
+        .unwrap();
+    path
+}
+
+fn plan_json(args: &[&str]) -> serde_json::Value {
+    let o = run(args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_str(&stdout(&o)).unwrap()
+}
+
+#[test]
+fn plan_json_has_the_documented_fields_and_a_valid_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = map_file(&dir, 12, 3);
+    let v = plan_json(&[
+        "plan",
+        "--map",
+        map.to_str().unwrap(),
+        "--method",
+        "exact",
+        "--json",
+    ]);
+    assert_eq!(v["method"], "exact");
+    assert_eq!(v["status"], "optimal");
+    assert!(v["seconds"].as_f64().unwrap() >= 0.0);
+    let order: Vec<u64> = v["order"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap())
+        .collect();
+    // The start defaults to the first flower (id 0), which is not part of the order.
+    let mut sorted = order.clone();
+    sorted.sort_unstable();
+    assert_eq!(sorted, (1..12).collect::<Vec<u64>>());
+    assert!((v["lower_bound"].as_f64().unwrap() - v["length"].as_f64().unwrap()).abs() < 1e-9);
+
+    // The same optimum through the library.
+    let m = FlowerMap::read(&map).unwrap();
+    let f = m.flowers();
+    let pts: Vec<_> = f[1..].iter().map(|x| x.position).collect();
+    let p = PathProblem::from_points(f[0].position, &pts, None).unwrap();
+    let r = solve(&p, Method::Exact, &PlanSettings::default()).unwrap();
+    assert!((r.length - v["length"].as_f64().unwrap()).abs() < 1e-9);
+}
+
+#[test]
+fn plan_methods_agree_on_a_small_map_with_start_and_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = map_file(&dir, 8, 5);
+    let m = map.to_str().unwrap();
+    let exact = plan_json(&[
+        "plan", "--map", m, "--start", "0,5", "--end", "100,5", "--method", "exact", "--json",
+    ]);
+    let len = exact["length"].as_f64().unwrap();
+    assert_eq!(
+        exact["order"].as_array().unwrap().len(),
+        8,
+        "with --start every flower is visited"
+    );
+    for method in ["mtz", "ga", "paper-ga"] {
+        let v = plan_json(&[
+            "plan", "--map", m, "--start", "0,5", "--end", "100,5", "--method", method, "--json",
+        ]);
+        let l = v["length"].as_f64().unwrap();
+        assert!(
+            l >= len - 1e-6,
+            "{method} beat the proven optimum: {l} < {len}"
+        );
+        if method != "paper-ga" {
+            assert!((l - len).abs() < 1e-6, "{method}: {l} vs {len}");
+        }
+    }
+}
+
+#[test]
+fn plan_text_output_for_people() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = map_file(&dir, 20, 1);
+    let o = run(&["plan", "--map", map.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    for key in ["method     ga", "status     feasible", "length", "order"] {
+        assert!(text.contains(key), "missing `{key}` in\n{text}");
+    }
+}
+
+#[test]
+fn plan_bad_input_is_rejected_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, "x,y\n1,2\n3,nope\n").unwrap();
+    let o = run(&["plan", "--map", bad.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("line 3, field `y`"), "{}", stderr(&o));
+    let map = map_file(&dir, 5, 1);
+    let o = run(&["plan", "--map", map.to_str().unwrap(), "--start", "1,2,3,4"]);
+    assert!(!o.status.success());
+    let o = run(&["plan", "--map", map.to_str().unwrap(), "--time-limit", "-1"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("positive"), "{}", stderr(&o));
+    let o = run(&["plan", "--map", "/nonexistent/map.csv"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("cannot"), "{}", stderr(&o));
+}
