@@ -52,8 +52,13 @@ fn main() -> Result<()> {
     } else {
         vec![4, 6, 8, 10, 12, 15, 20, 30, 40, 50, 60, 80, 100, 125, 150]
     };
-    let seeds: u64 = if quick { 3 } else { 7 };
-    let exact = HeldKarp::new(ExactSettings::default())?;
+    let seeds: u64 = if quick { 3 } else { 5 };
+    // Optima; an instance not proven in 30 s uses the best path found as its reference and is
+    // counted in the table.
+    let exact = HeldKarp::new(ExactSettings {
+        time_limit: Some(Duration::from_secs(30)),
+        ..ExactSettings::default()
+    })?;
     let mut md = String::new();
     writeln!(
         md,
@@ -71,9 +76,9 @@ fn main() -> Result<()> {
     )?;
     writeln!(
         md,
-        "| N | GA iters to 15% (median) | paper 0.9N²+25 | paper GA budget | GA gap at budget (median) | default `ga` gap (median) | t paper GA (ms) | t default (ms) | t exact (ms) | t MTZ (ms) |"
+        "| N | proven | GA iters to 15% (median) | paper 0.9N²+25 | paper GA budget | GA gap at budget (median) | default `ga` gap (median) | t paper GA (ms) | t default (ms) | t exact (ms) | t MTZ (ms) |"
     )?;
-    writeln!(md, "|---|---|---|---|---|---|---|---|---|---|")?;
+    writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|")?;
     let mut fit_pts = Vec::new();
     let mut times: [Vec<(f64, f64)>; 4] = Default::default();
     for &n in &sizes {
@@ -81,10 +86,11 @@ fn main() -> Result<()> {
         let (mut g_paper, mut g_ours) = (Vec::new(), Vec::new());
         let (mut t_paper, mut t_ours, mut t_exact, mut t_mtz) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut proven = 0;
         for seed in 0..seeds {
             let p = instance(n, seed);
             let opt = exact.solve(&p);
-            assert_eq!(opt.status, Status::Optimal, "N = {n}, seed {seed}");
+            proven += usize::from(opt.status == Status::Optimal);
             t_exact.push(opt.stats.seconds * 1e3);
             // Long run, recording when the best first comes within 15%.
             let mut first = None;
@@ -147,7 +153,7 @@ fn main() -> Result<()> {
         }
         writeln!(
             md,
-            "| {n} | {it:.0} | {:.0} | {} | {:.1}% | {:.2}% | {:.2} | {:.2} | {:.1} | {} |",
+            "| {n} | {proven}/{seeds} | {it:.0} | {:.0} | {} | {:.1}% | {:.2}% | {:.2} | {:.2} | {:.1} | {} |",
             0.9 * (n * n) as f64 + 25.0,
             paper_budget(n),
             median(&mut g_paper),

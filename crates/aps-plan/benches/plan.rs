@@ -34,28 +34,34 @@ fn paper_ga(c: &mut Criterion) {
 }
 
 fn default_planner(c: &mut Criterion) {
-    let exact = HeldKarp::new(ExactSettings::default()).unwrap();
+    // Optima for the gap figures; an instance the exact solver cannot prove in 20 s is left out
+    // of the gap statistic (and counted).
+    let exact = HeldKarp::new(ExactSettings {
+        time_limit: Some(Duration::from_secs(20)),
+        ..ExactSettings::default()
+    })
+    .unwrap();
     let mut g = c.benchmark_group("default_ga");
     g.sample_size(20);
     for n in [20, 50, 100, 150] {
-        let mut gaps: Vec<f64> = (0..11)
-            .map(|seed| {
+        let count = if n > 100 { 5 } else { 11 };
+        let mut gaps: Vec<f64> = (0..count)
+            .filter_map(|seed| {
                 let p = instance(n, 100 + seed);
                 let opt = exact.solve(&p);
                 let ours = Memetic::new(MemeticSettings::default()).unwrap().solve(&p);
-                if opt.status == Status::Optimal {
-                    ours.length / opt.length - 1.0
-                } else {
-                    f64::NAN
-                }
+                (opt.status == Status::Optimal).then(|| ours.length / opt.length - 1.0)
             })
             .collect();
         gaps.sort_by(f64::total_cmp);
-        eprintln!(
-            "default_ga/{n}: median gap to optimum {:.3}% (max {:.3}%) over 11 instances",
-            100.0 * gaps[5],
-            100.0 * gaps[10]
-        );
+        if let (Some(mid), Some(max)) = (gaps.get(gaps.len() / 2), gaps.last()) {
+            eprintln!(
+                "default_ga/{n}: median gap to optimum {:.3}% (max {:.3}%) over {} proven instances of {count}",
+                100.0 * mid,
+                100.0 * max,
+                gaps.len()
+            );
+        }
         let p = instance(n, 1);
         let mut planner = Memetic::new(MemeticSettings::default()).unwrap();
         g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
@@ -70,8 +76,9 @@ fn fast_exact(c: &mut Criterion) {
     let mut g = c.benchmark_group("exact");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(10));
+    // Seed 0: a typical instance (the spread over seeds is in the crate README).
     for n in [20, 50, 100] {
-        let p = instance(n, 1);
+        let p = instance(n, 0);
         g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
             b.iter(|| {
                 let r = exact.solve(p);

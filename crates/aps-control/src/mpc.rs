@@ -1,0 +1,200 @@
+//! Shrinking-horizon flight MPC for one hop (SPEC 3.8).
+//!
+//! The hop of duration T has N nodes at step dt. At node 0 the controller solves the QFCP over
+//! all N nodes; it applies the first `steps_per_solve` intervals of the plan, measures the state,
+//! and re-solves from the measured state over the nodes that remain, and so on. When fewer than
+//! `min_nodes` remain (the 6-DoF problem needs 6), the paper "skipped" the solve; here the
+//! remaining time is re-planned on `min_nodes` finer nodes instead, so the wind is still fought
+//! to the end of the hop. When a solve fails the last plan is kept, or the vehicle hovers if
+//! there is none.
+//!
+//! The controller is a plain struct: the caller owns the clock and the vehicle (simulated or
+//! real) and calls [`FlightMpc::controls`] at the re-solve instants.
+
+use aps_core::model::{Control, QuadModel, State};
+use aps_core::vehicle::VehicleParams;
+
+use crate::ControlError;
+use crate::qfcp::{QfcpSettings, QfcpStatus, solve};
+
+/// Settings of the flight MPC.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MpcSettings {
+    /// The QFCP of the whole hop: `nodes` = N and `duration` = T. Default N = 11, T = 2 s
+    /// (dt = 0.2 s, the paper's demo).
+    pub qfcp: QfcpSettings,
+    /// Intervals applied between re-solves (m). Default 2 (re-solve every 0.4 s).
+    pub steps_per_solve: usize,
+    /// Fewest nodes of a re-solve: with fewer left, the remaining time is re-planned on this
+    /// many finer nodes. Default 6.
+    pub min_nodes: usize,
+}
+
+impl Default for MpcSettings {
+    fn default() -> Self {
+        Self {
+            qfcp: QfcpSettings {
+                nodes: 11,
+                duration: 2.0,
+                ..QfcpSettings::default()
+            },
+            steps_per_solve: 2,
+            min_nodes: 6,
+        }
+    }
+}
+
+impl MpcSettings {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        self.qfcp.validate()?;
+        if self.steps_per_solve == 0 || self.steps_per_solve >= self.qfcp.nodes {
+            return Err(ControlError::Setting {
+                setting: "steps_per_solve",
+                message: format!(
+                    "must be from 1 to nodes − 1 = {}, got {}",
+                    self.qfcp.nodes - 1,
+                    self.steps_per_solve
+                ),
+            });
+        }
+        if self.min_nodes < 6 {
+            return Err(ControlError::Setting {
+                setting: "min_nodes",
+                message: format!(
+                    "the 6-DoF problem needs at least 6 nodes, got {}",
+                    self.min_nodes
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// The node step dt (s).
+    pub fn dt(&self) -> f64 {
+        self.qfcp.duration / (self.qfcp.nodes - 1) as f64
+    }
+}
+
+/// What one call of the controller did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MpcAction {
+    /// Re-solved from the measured state.
+    Solved,
+    /// At the end of the hop: kept the last plan.
+    KeptPlan,
+    /// The solve failed: kept the last plan.
+    SolveFailedKeptPlan,
+    /// The solve failed and there was no plan: hover.
+    Hover,
+}
+
+/// The shrinking-horizon controller of one hop.
+#[derive(Debug, Clone)]
+pub struct FlightMpc {
+    settings: MpcSettings,
+    vehicle: VehicleParams,
+    hover: Control,
+    target: State,
+    /// The plan: hop times (s from the hop's start) and controls.
+    plan_t: Vec<f64>,
+    plan: Vec<Control>,
+    solve_seconds: Vec<f64>,
+}
+
+impl FlightMpc {
+    /// A controller for `vehicle`.
+    pub fn new(vehicle: VehicleParams, settings: MpcSettings) -> Result<Self, ControlError> {
+        settings.validate()?;
+        vehicle.validate()?;
+        let hover = QuadModel::from_vehicle(&vehicle).hover_control();
+        Ok(Self {
+            settings,
+            vehicle,
+            hover,
+            target: State::zeros(),
+            plan_t: Vec::new(),
+            plan: Vec::new(),
+            solve_seconds: Vec::new(),
+        })
+    }
+
+    /// Starts a hop to `target` (the plan is made at the first call of [`Self::controls`]).
+    pub fn start_hop(&mut self, target: State) {
+        self.target = target;
+        self.plan.clear();
+        self.plan_t.clear();
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &MpcSettings {
+        &self.settings
+    }
+
+    /// Called at node `k` (a multiple of `steps_per_solve`) with the measured state: re-solves
+    /// from it and returns what it did and the control profile until node k + m as (hop time,
+    /// control) points — the coarse nodes plus any finer plan nodes between them — to be applied
+    /// piecewise linearly.
+    pub fn controls(
+        &mut self,
+        k: usize,
+        x: &State,
+    ) -> Result<(MpcAction, Vec<(f64, Control)>), ControlError> {
+        let n = self.settings.qfcp.nodes;
+        let m = self.settings.steps_per_solve;
+        let dt = self.settings.dt();
+        let remaining = n.saturating_sub(k);
+        let mut action = MpcAction::KeptPlan;
+        if remaining >= 2 {
+            let mut s = self.settings.qfcp.clone();
+            s.duration = (remaining - 1) as f64 * dt;
+            s.nodes = remaining.max(self.settings.min_nodes);
+            let sol = solve(&self.vehicle, x, &self.target, &s)?;
+            self.solve_seconds.push(sol.seconds);
+            match (sol.status, sol.trajectory) {
+                (QfcpStatus::Solved, Some(t)) => {
+                    let t0 = k as f64 * dt;
+                    self.plan_t = t.times().iter().map(|t| t + t0).collect();
+                    self.plan = t.controls().to_vec();
+                    action = MpcAction::Solved;
+                }
+                _ => {
+                    action = if self.plan.is_empty() {
+                        MpcAction::Hover
+                    } else {
+                        MpcAction::SolveFailedKeptPlan
+                    };
+                }
+            }
+        }
+        let (ta, tb) = (k as f64 * dt, (k + m).min(n - 1) as f64 * dt);
+        let mut out = vec![(ta, self.sample(ta))];
+        out.extend(
+            self.plan_t
+                .iter()
+                .zip(&self.plan)
+                .filter(|(t, _)| **t > ta + 1e-9 && **t < tb - 1e-9)
+                .map(|(t, u)| (*t, *u)),
+        );
+        out.push((tb, self.sample(tb)));
+        Ok((action, out))
+    }
+
+    /// The plan's control at hop time `t`, linear between plan nodes; hover without a plan.
+    fn sample(&self, t: f64) -> Control {
+        let (ts, us) = (&self.plan_t, &self.plan);
+        match ts.iter().position(|&tk| tk >= t - 1e-9) {
+            None => us.last().copied().unwrap_or(self.hover),
+            Some(0) => us.first().copied().unwrap_or(self.hover),
+            Some(i) => {
+                let a = (t - ts[i - 1]) / (ts[i] - ts[i - 1]);
+                us[i - 1] + (us[i] - us[i - 1]) * a.clamp(0.0, 1.0)
+            }
+        }
+    }
+
+    /// The time (s) of every solve so far.
+    pub fn solve_times(&self) -> &[f64] {
+        &self.solve_seconds
+    }
+}

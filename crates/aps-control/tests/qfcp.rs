@@ -1,0 +1,339 @@
+//! Behaviour of the flight controller: constraint satisfaction, re-simulation through the
+//! nonlinear model, robust feasibility, infeasibility reporting and the MPC under wind.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
+
+use nalgebra::Vector3;
+
+use aps_control::mpc::{FlightMpc, MpcAction, MpcSettings};
+use aps_control::prelude::*;
+use aps_control::qfcp::{problem4, rest_to_rest_lower_bound};
+use aps_core::clock::MonotonicClock;
+use aps_core::model::{QuadModel, State};
+use aps_core::vehicle::VehicleParams;
+
+fn paper() -> VehicleParams {
+    VehicleParams::paper()
+}
+
+fn reference(nodes: usize) -> QfcpSolution {
+    let s = QfcpSettings {
+        nodes,
+        ..QfcpSettings::default()
+    };
+    solve(
+        &paper(),
+        &rest_state([0.3, 0.4, 1.5]),
+        &rest_state([0.0; 3]),
+        &s,
+    )
+    .unwrap()
+}
+
+#[test]
+fn zero_length_hop_is_hover_with_j_equal_m2g2t() {
+    let s = QfcpSettings {
+        nodes: 10,
+        duration: 2.0,
+        ..QfcpSettings::default()
+    };
+    let x = rest_state([1.0, 2.0, 3.0]);
+    let sol = solve(&paper(), &x, &x, &s).unwrap();
+    assert_eq!(sol.status, QfcpStatus::Solved);
+    let t = sol.trajectory.as_ref().unwrap();
+    let hover = 0.56 * 9.81;
+    for u in t.controls() {
+        assert!((u[0] - hover).abs() < 1e-5, "{u}");
+        assert!(u.fixed_rows::<3>(1).norm() < 1e-5);
+    }
+    let j = hover * hover * 2.0;
+    assert!(
+        (sol.objective - j).abs() < 1e-4 * j,
+        "{} vs {j}",
+        sol.objective
+    );
+}
+
+#[test]
+fn problem4_satisfies_trapezoidal_dynamics_and_the_cone() {
+    let model = QuadModel::from_vehicle(&paper());
+    let n = 20;
+    let dt = 2.0 / (n - 1) as f64;
+    let (status, three, _) = problem4(
+        &model,
+        &rest_state([0.3, 0.4, 1.5]),
+        &rest_state([0.0; 3]),
+        n,
+        dt,
+        40.0,
+        &MonotonicClock::new(),
+    )
+    .unwrap();
+    let t = three.unwrap_or_else(|| panic!("{status:?}"));
+    let g = Vector3::new(0.0, 0.0, -9.81);
+    for k in 0..n - 1 {
+        let dp = t.p[k + 1] - t.p[k] - (t.v[k] + t.v[k + 1]) * (0.5 * dt);
+        let dv: Vector3<f64> =
+            t.v[k + 1] - t.v[k] - ((t.u[k] + t.u[k + 1]) / 0.56 + g * 2.0) * (0.5 * dt);
+        assert!(
+            dp.norm() < 1e-7 && dv.norm() < 1e-7,
+            "defects {dp} {dv} at {k}"
+        );
+    }
+    for u in &t.u {
+        assert!(u.norm() <= 40.0 + 1e-6 && u.z >= -1e-8);
+    }
+    assert!((t.u[0] - Vector3::new(0.0, 0.0, 0.56 * 9.81)).norm() < 1e-7);
+}
+
+#[test]
+fn reference_scenario_at_400_nodes_resimulates_within_a_centimetre() {
+    let sol = reference(400);
+    assert_eq!(sol.status, QfcpStatus::Solved, "{:?}", sol.reason);
+    let v = sol.validation.unwrap();
+    assert!(
+        v.final_position_error < 0.01,
+        "final error {} m",
+        v.final_position_error
+    );
+    // J can be no lower than the closed-form bound for a rest-to-rest hop.
+    let lb = rest_to_rest_lower_bound(0.56, 9.81, Vector3::new(0.3, 0.4, 1.5), 2.0);
+    assert!(
+        sol.objective >= lb * (1.0 - 1e-3),
+        "J {} below bound {lb}",
+        sol.objective
+    );
+    assert!(
+        sol.objective <= lb * 1.05,
+        "J {} far above bound {lb}",
+        sol.objective
+    );
+}
+
+#[test]
+fn the_papers_failing_node_counts_solve() {
+    for n in [6, 7, 8, 12, 13, 20, 30] {
+        let sol = reference(n);
+        assert_eq!(sol.status, QfcpStatus::Solved, "N = {n}: {:?}", sol.reason);
+        let t = sol.trajectory.unwrap();
+        // Boundary controls are hover.
+        assert!((t.controls()[0][0] - 0.56 * 9.81).abs() < 1e-5);
+        assert!((t.controls()[n - 1][0] - 0.56 * 9.81).abs() < 1e-5);
+    }
+}
+
+#[test]
+fn approach_one_and_the_full_state_form_solve_too() {
+    let x0 = rest_state([0.3, 0.4, 1.5]);
+    let xf = rest_state([0.0; 3]);
+    for (approach, form) in [
+        (Approach::One, DeviationForm::Attitude),
+        (Approach::Two, DeviationForm::FullState),
+    ] {
+        let s = QfcpSettings {
+            nodes: 30,
+            approach,
+            form,
+            ..QfcpSettings::default()
+        };
+        let sol = solve(&paper(), &x0, &xf, &s).unwrap();
+        assert_eq!(
+            sol.status,
+            QfcpStatus::Solved,
+            "{approach:?} {form:?}: {:?}",
+            sol.reason
+        );
+        assert!(sol.validation.unwrap().final_position_error < 0.1);
+    }
+}
+
+#[test]
+fn motor_bounds_keep_every_motor_force_in_range() {
+    let v = paper();
+    let mixer = v.validate().unwrap();
+    let s = QfcpSettings {
+        nodes: 40,
+        bounds: Bounds::Motor,
+        ..QfcpSettings::default()
+    };
+    let sol = solve(&v, &rest_state([0.3, 0.4, 1.5]), &rest_state([0.0; 3]), &s).unwrap();
+    assert_eq!(sol.status, QfcpStatus::Solved, "{:?}", sol.reason);
+    for u in sol.trajectory.unwrap().controls() {
+        let f = mixer.forces_from_controls(u);
+        assert!(
+            f.iter().all(|&fi| (-1e-6..=v.f_max + 1e-6).contains(&fi)),
+            "{f}"
+        );
+    }
+}
+
+#[test]
+fn refinement_converges_and_reduces_resimulation_error() {
+    let x0 = rest_state([0.3, 0.4, 1.5]);
+    let xf = rest_state([0.0; 3]);
+    let base = QfcpSettings {
+        nodes: 40,
+        ..QfcpSettings::default()
+    };
+    let plain = solve(&paper(), &x0, &xf, &base).unwrap();
+    let refined = solve(
+        &paper(),
+        &x0,
+        &xf,
+        &QfcpSettings {
+            refine_iterations: 8,
+            ..base
+        },
+    )
+    .unwrap();
+    assert_eq!(refined.status, QfcpStatus::Solved);
+    assert!(!refined.refinements.is_empty());
+    let last = refined.refinements.last().unwrap();
+    assert!(last.change < refined.refinements[0].change.max(1e-6) * 1.0001);
+    assert!(
+        refined.validation.unwrap().max_deviation <= plain.validation.unwrap().max_deviation * 1.05,
+        "refined {:?} vs plain {:?}",
+        refined.validation,
+        plain.validation
+    );
+}
+
+#[test]
+fn too_few_nodes_and_impossible_hops_are_infeasible_with_a_reason() {
+    for n in [2, 3] {
+        let sol = reference(n);
+        assert_eq!(sol.status, QfcpStatus::Infeasible);
+        assert!(sol.reason.unwrap().contains("nodes"));
+    }
+    // 100 m in half a second needs far more than 40 N.
+    let s = QfcpSettings {
+        nodes: 10,
+        duration: 0.5,
+        ..QfcpSettings::default()
+    };
+    let sol = solve(
+        &paper(),
+        &rest_state([0.0; 3]),
+        &rest_state([100.0, 0.0, 0.0]),
+        &s,
+    )
+    .unwrap();
+    assert_eq!(sol.status, QfcpStatus::Infeasible);
+    assert!(sol.reason.unwrap().contains("Problem 4"));
+    // A vehicle that cannot hover within the bound.
+    let mut heavy = paper();
+    heavy.mass = 5.0;
+    heavy.inertia *= 10.0;
+    let sol = solve(
+        &heavy,
+        &rest_state([0.0; 3]),
+        &rest_state([1.0, 0.0, 0.0]),
+        &QfcpSettings::default(),
+    )
+    .unwrap();
+    assert_eq!(sol.status, QfcpStatus::Infeasible);
+    assert!(sol.reason.unwrap().contains("cannot hover"));
+}
+
+#[test]
+fn bad_settings_and_inputs_are_errors() {
+    let x = rest_state([0.0; 3]);
+    let mut nan = x;
+    nan[4] = f64::NAN;
+    assert!(matches!(
+        solve(&paper(), &nan, &x, &QfcpSettings::default()),
+        Err(ControlError::Input(_))
+    ));
+    let s = QfcpSettings {
+        duration: -1.0,
+        ..QfcpSettings::default()
+    };
+    assert!(matches!(
+        solve(&paper(), &x, &x, &s),
+        Err(ControlError::Setting { .. })
+    ));
+    let s = QfcpSettings {
+        trust_angle: 0.0,
+        ..QfcpSettings::default()
+    };
+    assert!(matches!(
+        solve(&paper(), &x, &x, &s),
+        Err(ControlError::Setting { .. })
+    ));
+    let mut v = paper();
+    v.mass = -1.0;
+    assert!(matches!(
+        solve(&v, &x, &x, &QfcpSettings::default()),
+        Err(ControlError::Vehicle(_))
+    ));
+}
+
+/// Flies the reference hop closed loop (MPC) on the RK4 model with a steady +y wind force the
+/// controller does not know; returns the final position error.
+fn fly(wind_force_y: f64, steps_per_solve: usize) -> f64 {
+    let v = paper();
+    let model = QuadModel::from_vehicle(&v);
+    let settings = MpcSettings {
+        steps_per_solve,
+        ..MpcSettings::default()
+    };
+    let n = settings.qfcp.nodes;
+    let mut mpc = FlightMpc::new(v, settings).unwrap();
+    mpc.start_hop(rest_state([0.0; 3]));
+    let accel = Vector3::new(0.0, wind_force_y / model.mass, 0.0);
+    let mut x: State = rest_state([0.3, 0.4, 1.5]);
+    let settings_m = mpc.settings().steps_per_solve;
+    let mut k = 0;
+    while k < n - 1 {
+        let (action, us) = mpc.controls(k, &x).unwrap();
+        assert_ne!(action, MpcAction::Hover);
+        for w in us.windows(2) {
+            x = model.integrate_interval(&x, &w[0].1, &w[1].1, w[1].0 - w[0].0, 50, &accel);
+        }
+        k += settings_m;
+    }
+    x.fixed_rows::<3>(0).norm()
+}
+
+#[test]
+fn mpc_reaches_the_target_under_steady_wind_and_open_loop_does_not() {
+    let wind = 0.3; // N along +y: 0.54 m/s² on the paper's vehicle
+    let open = open_loop_error(wind);
+    // The paper's schedule (re-solve every 0.4 s) and a faster one (every 0.2 s).
+    let paper_rate = fly(wind, 2);
+    let fast = fly(wind, 1);
+    assert!(open > 0.5, "open loop should miss by far: {open} m");
+    assert!(
+        paper_rate < 0.2 && paper_rate < open / 5.0,
+        "MPC (m = 2) final error {paper_rate} m, open loop {open} m"
+    );
+    assert!(fast < 0.1, "MPC (m = 1) final error {fast} m");
+    // Without wind the MPC lands on the target.
+    assert!(fly(0.0, 2) < 0.02);
+}
+
+fn open_loop_error(wind_force_y: f64) -> f64 {
+    let v = paper();
+    let model = QuadModel::from_vehicle(&v);
+    let s = MpcSettings::default();
+    let sol = solve(
+        &v,
+        &rest_state([0.3, 0.4, 1.5]),
+        &rest_state([0.0; 3]),
+        &s.qfcp,
+    )
+    .unwrap();
+    let t = sol.trajectory.unwrap();
+    let accel = Vector3::new(0.0, wind_force_y / model.mass, 0.0);
+    let mut x = t.states()[0];
+    for k in 0..t.len() - 1 {
+        x = model.integrate_interval(
+            &x,
+            &t.controls()[k],
+            &t.controls()[k + 1],
+            s.dt(),
+            50,
+            &accel,
+        );
+    }
+    x.fixed_rows::<3>(0).norm()
+}
