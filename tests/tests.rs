@@ -6,5 +6,6 @@ mod harness;
 
 mod cli_field;
 mod cli_plan;
+mod cli_qfcp;
 mod cli_vehicle;
 mod vehicle_files;

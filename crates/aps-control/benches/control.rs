@@ -1,2 +1,73 @@
-//! placeholder bench replaced below
-fn main() {}
+//! Flight-control benchmarks on the paper's reference hop ((0.3, 0.4, 1.5) → origin, 2 s):
+//! Approach 2 end to end, one MPC re-solve (the shrinking horizon's node counts 11, 9, 7), and
+//! Problem 4 alone. `cargo bench -p aps-control` (or `cargo bench --workspace`).
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use std::hint::black_box;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+
+use aps_control::prelude::*;
+use aps_control::qfcp::problem4;
+use aps_core::clock::MonotonicClock;
+use aps_core::model::QuadModel;
+use aps_core::vehicle::VehicleParams;
+
+fn approach2(c: &mut Criterion) {
+    let v = VehicleParams::paper();
+    let (x0, xf) = (rest_state([0.3, 0.4, 1.5]), rest_state([0.0; 3]));
+    let mut g = c.benchmark_group("approach2_end_to_end");
+    g.sample_size(20);
+    for n in [10, 20, 50, 100, 400] {
+        let s = QfcpSettings {
+            nodes: n,
+            ..QfcpSettings::default()
+        };
+        g.bench_with_input(BenchmarkId::from_parameter(n), &s, |b, s| {
+            b.iter(|| {
+                let sol = solve(&v, &x0, &xf, s).unwrap();
+                assert_eq!(sol.status, QfcpStatus::Solved);
+                black_box(sol)
+            })
+        });
+    }
+    g.finish();
+}
+
+fn mpc_resolve(c: &mut Criterion) {
+    // A re-solve of the paper's MPC (dt = 0.2 s) from a perturbed state over the remaining nodes.
+    let v = VehicleParams::paper();
+    let mut x0 = rest_state([0.2, 0.35, 1.1]);
+    x0[6] = -0.2;
+    x0[8] = -0.8;
+    let xf = rest_state([0.0; 3]);
+    let mut g = c.benchmark_group("mpc_resolve");
+    for n in [11, 9, 7] {
+        let s = QfcpSettings {
+            nodes: n,
+            duration: 0.2 * (n - 1) as f64,
+            ..QfcpSettings::default()
+        };
+        g.bench_with_input(BenchmarkId::from_parameter(n), &s, |b, s| {
+            b.iter(|| black_box(solve(&v, &x0, &xf, s).unwrap()))
+        });
+    }
+    g.finish();
+}
+
+fn problem4_alone(c: &mut Criterion) {
+    let model = QuadModel::from_vehicle(&VehicleParams::paper());
+    let (x0, xf) = (rest_state([0.3, 0.4, 1.5]), rest_state([0.0; 3]));
+    let clock = MonotonicClock::new();
+    let mut g = c.benchmark_group("problem4");
+    for n in [10, 100, 400] {
+        let dt = 2.0 / (n - 1) as f64;
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, &n| {
+            b.iter(|| black_box(problem4(&model, &x0, &xf, n, dt, 40.0, &clock).unwrap()))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, approach2, mpc_resolve, problem4_alone);
+criterion_main!(benches);

@@ -13,6 +13,7 @@
 //! 4. Optional refinement: relinearise about the last solution until it stops changing.
 //! 5. Validation: the controls re-simulated through the nonlinear model (RK4).
 #![allow(non_snake_case)] // P, q, A, b keep the solver's notation.
+#![allow(clippy::needless_range_loop)] // node loops index several arrays by k
 
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT,
@@ -148,9 +149,8 @@ impl QfcpSettings {
                 ));
             }
         }
-        if !(self.trust_angle.is_finite() && self.trust_angle > 0.0)
-            || !(self.trust_thrust.is_finite() && self.trust_thrust > 0.0)
-        {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(self.trust_angle) || !positive(self.trust_thrust) {
             return Err(bad(
                 "trust region",
                 format!(
@@ -457,6 +457,13 @@ pub(crate) fn reference(t: &ThreeDof, yaw: f64, dt: f64) -> (Vec<State>, Vec<Con
     (xs, us)
 }
 
+/// Outcome of one 6-DoF solve: Clarabel's status, the states and controls, the report.
+type SixDof = (
+    SolverStatus,
+    Option<(Vec<State>, Vec<Control>)>,
+    StageReport,
+);
+
 /// Assembles and solves the linearised 6-DoF problem about (xs, us) with trust region `dx`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn problem6(
@@ -472,14 +479,7 @@ pub(crate) fn problem6(
     dx: f64,
     du: f64,
     clock: &dyn Clock,
-) -> Result<
-    (
-        SolverStatus,
-        Option<(Vec<State>, Vec<Control>)>,
-        StageReport,
-    ),
-    ControlError,
-> {
+) -> Result<SixDof, ControlError> {
     let n = xs.len();
     let nv = 16 * n;
     let w = trapezoid_weights(n, dt);

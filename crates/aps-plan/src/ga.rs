@@ -2,8 +2,8 @@
 //!
 //! [`PaperGa`] reproduces the MATLAB TSP GA the paper used (SPEC 2.1): a population of
 //! permutations in groups of 4; each group's best route b survives and yields three children from
-//! one random pair I < J — flip (reverse b[I..=J]), swap (exchange b[I], b[J]) and slide (rotate
-//! b[I..=J] left by one). Children are evaluated in O(1) from their parent's length (O(J − I)
+//! one random pair I < J — flip (reverse `b[I..=J]`), swap (exchange `b[I]`, `b[J]`) and slide (rotate
+//! `b[I..=J]` left by one). Children are evaluated in O(1) from their parent's length (O(J − I)
 //! for a flip under asymmetric costs), and nothing allocates per generation.
 //!
 //! [`Memetic`] is the default planner: the paper GA with the same seed and budget, then an
