@@ -8,9 +8,8 @@ use std::hint::black_box;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 
 use aps_control::prelude::*;
-use aps_control::qfcp::problem4;
+use aps_control::workspace::QfcpWorkspace;
 use aps_core::clock::MonotonicClock;
-use aps_core::model::QuadModel;
 use aps_core::vehicle::VehicleParams;
 
 fn approach2(c: &mut Criterion) {
@@ -35,8 +34,10 @@ fn approach2(c: &mut Criterion) {
 }
 
 fn mpc_resolve(c: &mut Criterion) {
-    // A re-solve of the paper's MPC (dt = 0.2 s) from a perturbed state over the remaining nodes.
+    // One re-solve of the paper's MPC (dt = 0.2 s) on its prebuilt workspace, from a perturbed
+    // state over the remaining nodes: the allocation-free onboard path.
     let v = VehicleParams::paper();
+    let clock = MonotonicClock::new();
     let mut x0 = rest_state([0.2, 0.35, 1.1]);
     x0[6] = -0.2;
     x0[8] = -0.8;
@@ -48,22 +49,30 @@ fn mpc_resolve(c: &mut Criterion) {
             duration: 0.2 * (n - 1) as f64,
             ..QfcpSettings::default()
         };
-        g.bench_with_input(BenchmarkId::from_parameter(n), &s, |b, s| {
-            b.iter(|| black_box(solve(&v, &x0, &xf, s).unwrap()))
+        let mut ws = QfcpWorkspace::new(&v, &s).unwrap();
+        g.bench_function(BenchmarkId::from_parameter(n), |b| {
+            b.iter(|| black_box(ws.solve(&x0, &xf, &clock).unwrap()))
         });
     }
     g.finish();
 }
 
 fn problem4_alone(c: &mut Criterion) {
-    let model = QuadModel::from_vehicle(&VehicleParams::paper());
+    let v = VehicleParams::paper();
     let (x0, xf) = (rest_state([0.3, 0.4, 1.5]), rest_state([0.0; 3]));
     let clock = MonotonicClock::new();
     let mut g = c.benchmark_group("problem4");
     for n in [10, 100, 400] {
-        let dt = 2.0 / (n - 1) as f64;
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, &n| {
-            b.iter(|| black_box(problem4(&model, &x0, &xf, n, dt, 40.0, &clock).unwrap()))
+        let mut ws = QfcpWorkspace::new(
+            &v,
+            &QfcpSettings {
+                nodes: n,
+                ..QfcpSettings::default()
+            },
+        )
+        .unwrap();
+        g.bench_function(BenchmarkId::from_parameter(n), |b| {
+            b.iter(|| black_box(ws.solve_problem4(&x0, &xf, &clock).unwrap()))
         });
     }
     g.finish();

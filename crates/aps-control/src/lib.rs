@@ -21,6 +21,7 @@
 pub mod mpc;
 pub mod qfcp;
 mod sparse;
+pub mod workspace;
 
 pub use qfcp::{QfcpSettings, QfcpSolution, QfcpStatus, solve, solve_with};
 

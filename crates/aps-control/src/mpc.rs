@@ -11,11 +11,13 @@
 //! The controller is a plain struct: the caller owns the clock and the vehicle (simulated or
 //! real) and calls [`FlightMpc::controls`] at the re-solve instants.
 
+use aps_core::clock::{Clock, MonotonicClock};
 use aps_core::model::{Control, QuadModel, State};
 use aps_core::vehicle::VehicleParams;
 
 use crate::ControlError;
-use crate::qfcp::{QfcpSettings, QfcpStatus, solve};
+use crate::qfcp::QfcpSettings;
+use crate::workspace::{Outcome, QfcpWorkspace};
 
 /// Settings of the flight MPC.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,11 +91,13 @@ pub enum MpcAction {
     Hover,
 }
 
-/// The shrinking-horizon controller of one hop.
-#[derive(Debug, Clone)]
+/// The shrinking-horizon controller of one hop. Every solver it will need is built in
+/// [`FlightMpc::new`]; a re-solve only overwrites numbers (see [`QfcpWorkspace`]).
+#[derive(Debug)]
 pub struct FlightMpc {
     settings: MpcSettings,
-    vehicle: VehicleParams,
+    workspaces: Vec<QfcpWorkspace>,
+    clock: MonotonicClock,
     hover: Control,
     target: State,
     /// The plan: hop times (s from the hop's start) and controls.
@@ -108,14 +112,30 @@ impl FlightMpc {
         settings.validate()?;
         vehicle.validate()?;
         let hover = QuadModel::from_vehicle(&vehicle).hover_control();
+        let (n, m, dt) = (settings.qfcp.nodes, settings.steps_per_solve, settings.dt());
+        // One workspace per re-solve instant k = 0, m, 2m, … (node count and duration differ).
+        let mut workspaces = Vec::new();
+        let mut k = 0;
+        while n - k >= 2 {
+            let remaining = n - k;
+            let s = QfcpSettings {
+                nodes: remaining.max(settings.min_nodes),
+                duration: (remaining - 1) as f64 * dt,
+                ..settings.qfcp.clone()
+            };
+            workspaces.push(QfcpWorkspace::new(&vehicle, &s)?);
+            k += m;
+        }
+        let most = n.max(settings.min_nodes);
         Ok(Self {
             settings,
-            vehicle,
+            workspaces,
+            clock: MonotonicClock::new(),
             hover,
             target: State::zeros(),
-            plan_t: Vec::new(),
-            plan: Vec::new(),
-            solve_seconds: Vec::new(),
+            plan_t: Vec::with_capacity(most),
+            plan: Vec::with_capacity(most),
+            solve_seconds: Vec::with_capacity(n / m + 1),
         })
     }
 
@@ -140,44 +160,63 @@ impl FlightMpc {
         k: usize,
         x: &State,
     ) -> Result<(MpcAction, Vec<(f64, Control)>), ControlError> {
+        let mut out = Vec::with_capacity(self.settings.qfcp.nodes.max(self.settings.min_nodes) + 2);
+        let action = self.controls_into(k, x, &mut out)?;
+        Ok((action, out))
+    }
+
+    /// [`Self::controls`] into a caller-owned buffer: with its capacity reserved up front
+    /// (nodes + 2), a re-solve allocates nothing in this crate.
+    pub fn controls_into(
+        &mut self,
+        k: usize,
+        x: &State,
+        out: &mut Vec<(f64, Control)>,
+    ) -> Result<MpcAction, ControlError> {
         let n = self.settings.qfcp.nodes;
         let m = self.settings.steps_per_solve;
         let dt = self.settings.dt();
-        let remaining = n.saturating_sub(k);
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(ControlError::Input(
+                "the measured state has a non-finite entry".into(),
+            ));
+        }
         let mut action = MpcAction::KeptPlan;
-        if remaining >= 2 {
-            let mut s = self.settings.qfcp.clone();
-            s.duration = (remaining - 1) as f64 * dt;
-            s.nodes = remaining.max(self.settings.min_nodes);
-            let sol = solve(&self.vehicle, x, &self.target, &s)?;
-            self.solve_seconds.push(sol.seconds);
-            match (sol.status, sol.trajectory) {
-                (QfcpStatus::Solved, Some(t)) => {
-                    let t0 = k as f64 * dt;
-                    self.plan_t = t.times().iter().map(|t| t + t0).collect();
-                    self.plan = t.controls().to_vec();
-                    action = MpcAction::Solved;
+        if k.is_multiple_of(m) && k / m < self.workspaces.len() {
+            let t = self.clock.now();
+            let ws = &mut self.workspaces[k / m];
+            let (outcome, _) = ws.solve(x, &self.target, &self.clock)?;
+            if self.solve_seconds.len() < self.solve_seconds.capacity() {
+                self.solve_seconds
+                    .push((self.clock.now() - t).as_secs_f64());
+            }
+            if outcome == Outcome::Solved {
+                let t0 = k as f64 * dt;
+                self.plan_t.clear();
+                self.plan.clear();
+                for (j, u) in ws.controls().iter().enumerate() {
+                    self.plan_t.push(t0 + j as f64 * ws.dt());
+                    self.plan.push(*u);
                 }
-                _ => {
-                    action = if self.plan.is_empty() {
-                        MpcAction::Hover
-                    } else {
-                        MpcAction::SolveFailedKeptPlan
-                    };
-                }
+                action = MpcAction::Solved;
+            } else {
+                action = if self.plan.is_empty() {
+                    MpcAction::Hover
+                } else {
+                    MpcAction::SolveFailedKeptPlan
+                };
             }
         }
         let (ta, tb) = (k as f64 * dt, (k + m).min(n - 1) as f64 * dt);
-        let mut out = vec![(ta, self.sample(ta))];
-        out.extend(
-            self.plan_t
-                .iter()
-                .zip(&self.plan)
-                .filter(|(t, _)| **t > ta + 1e-9 && **t < tb - 1e-9)
-                .map(|(t, u)| (*t, *u)),
-        );
+        out.clear();
+        out.push((ta, self.sample(ta)));
+        for (t, u) in self.plan_t.iter().zip(&self.plan) {
+            if *t > ta + 1e-9 && *t < tb - 1e-9 {
+                out.push((*t, *u));
+            }
+        }
         out.push((tb, self.sample(tb)));
-        Ok((action, out))
+        Ok(action)
     }
 
     /// The plan's control at hop time `t`, linear between plan nodes; hover without a plan.

@@ -56,4 +56,18 @@ impl Triplets {
             map,
         )
     }
+
+    /// Removes the entries but keeps the capacity (refilling allocates nothing).
+    pub(crate) fn clear(&mut self) {
+        self.entries.clear();
+    }
+
+    /// Writes this set's values into `nz`, the nonzeros of a matrix built by [`Self::to_csc`]
+    /// from triplets pushed in the same order.
+    pub(crate) fn refill(&self, map: &[usize], nz: &mut [f64]) {
+        nz.iter_mut().for_each(|v| *v = 0.0);
+        for (k, &(_, _, v)) in self.entries.iter().enumerate() {
+            nz[map[k]] += v;
+        }
+    }
 }

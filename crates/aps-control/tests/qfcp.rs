@@ -6,7 +6,8 @@ use nalgebra::Vector3;
 
 use aps_control::mpc::{FlightMpc, MpcAction, MpcSettings};
 use aps_control::prelude::*;
-use aps_control::qfcp::{problem4, rest_to_rest_lower_bound};
+use aps_control::qfcp::rest_to_rest_lower_bound;
+use aps_control::workspace::{Outcome, QfcpWorkspace};
 use aps_core::clock::MonotonicClock;
 use aps_core::model::{QuadModel, State};
 use aps_core::vehicle::VehicleParams;
@@ -55,20 +56,31 @@ fn zero_length_hop_is_hover_with_j_equal_m2g2t() {
 
 #[test]
 fn problem4_satisfies_trapezoidal_dynamics_and_the_cone() {
-    let model = QuadModel::from_vehicle(&paper());
     let n = 20;
     let dt = 2.0 / (n - 1) as f64;
-    let (status, three, _) = problem4(
-        &model,
-        &rest_state([0.3, 0.4, 1.5]),
-        &rest_state([0.0; 3]),
-        n,
-        dt,
-        40.0,
-        &MonotonicClock::new(),
+    let mut ws = QfcpWorkspace::new(
+        &paper(),
+        &QfcpSettings {
+            nodes: n,
+            ..QfcpSettings::default()
+        },
     )
     .unwrap();
-    let t = three.unwrap_or_else(|| panic!("{status:?}"));
+    let (outcome, _) = ws
+        .solve(
+            &rest_state([0.3, 0.4, 1.5]),
+            &rest_state([0.0; 3]),
+            &MonotonicClock::new(),
+        )
+        .unwrap();
+    assert_eq!(outcome, Outcome::Solved);
+    let (p, v, u) = ws.thrust_vectors();
+    struct T<'a> {
+        p: &'a [Vector3<f64>],
+        v: &'a [Vector3<f64>],
+        u: &'a [Vector3<f64>],
+    }
+    let t = T { p, v, u };
     let g = Vector3::new(0.0, 0.0, -9.81);
     for k in 0..n - 1 {
         let dp = t.p[k + 1] - t.p[k] - (t.v[k] + t.v[k + 1]) * (0.5 * dt);
@@ -79,7 +91,7 @@ fn problem4_satisfies_trapezoidal_dynamics_and_the_cone() {
             "defects {dp} {dv} at {k}"
         );
     }
-    for u in &t.u {
+    for u in t.u {
         assert!(u.norm() <= 40.0 + 1e-6 && u.z >= -1e-8);
     }
     assert!((t.u[0] - Vector3::new(0.0, 0.0, 0.56 * 9.81)).norm() < 1e-7);

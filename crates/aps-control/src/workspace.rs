@@ -1,0 +1,674 @@
+//! The allocation-free QFCP pipeline for one node count.
+//!
+//! [`QfcpWorkspace`] builds both Clarabel solvers once, with a sparsity pattern that does not
+//! depend on the numbers (structural zeros are kept), and re-solves by overwriting P, q, A and b
+//! in place (`update_*`): the caller owns the state; the workspace owns only scratch memory. This
+//! is what the flight MPC runs onboard.
+#![allow(non_snake_case)] // P, q, A, b keep the solver's notation.
+#![allow(clippy::needless_range_loop)] // node loops index several arrays by k
+
+use clarabel::solver::{
+    DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus, SupportedConeT,
+    ZeroConeT,
+};
+use nalgebra::{Matrix4, SMatrix, Vector3};
+
+use aps_core::clock::Clock;
+use aps_core::model::{ATT, Control, QuadModel, RATE, State, VEL};
+use aps_core::vehicle::VehicleParams;
+
+use crate::ControlError;
+use crate::qfcp::{
+    Approach, Bounds, DeviationForm, QfcpSettings, recover_attitude, solver_settings, thrust_limit,
+};
+use crate::sparse::Triplets;
+
+/// How a workspace solve ended (no allocation: reasons are variants, not text).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Both problems solved.
+    Solved,
+    /// Fewer than 4 nodes: the boundary conditions cannot all hold.
+    TooFewNodes,
+    /// 4 or 5 nodes: Problem 4 may solve, the 6-DoF problem cannot.
+    TooFewNodesFor6Dof,
+    /// The vehicle's weight exceeds the thrust limit.
+    CannotHover,
+    /// Problem 4 is infeasible.
+    Infeasible4,
+    /// The 6-DoF problem is infeasible even with the widest trust region tried.
+    Infeasible6,
+    /// Problem 4's solver stopped with this status.
+    Failure4(SolverStatus),
+    /// The 6-DoF solver stopped with this status.
+    Failure6(SolverStatus),
+}
+
+/// Work figures of one solve.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SolveFigures {
+    /// Problem 4 status, iterations and time (s).
+    pub p4: Option<(SolverStatus, u32, f64)>,
+    /// 6-DoF status, iterations and time (s) of the last attempt.
+    pub p6: Option<(SolverStatus, u32, f64)>,
+    /// The angle trust region of the last 6-DoF attempt (rad).
+    pub trust_angle: f64,
+    /// 6-DoF attempts (1 + trust-region widenings + refinements).
+    pub attempts: u32,
+}
+
+fn ok(status: SolverStatus) -> bool {
+    matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+}
+
+pub(crate) fn infeasible(status: SolverStatus) -> bool {
+    matches!(
+        status,
+        SolverStatus::PrimalInfeasible
+            | SolverStatus::AlmostPrimalInfeasible
+            | SolverStatus::DualInfeasible
+            | SolverStatus::AlmostDualInfeasible
+    )
+}
+
+/// One convex problem with a fixed pattern: its solver and the buffers to refill it.
+struct Convex {
+    solver: DefaultSolver<f64>,
+    p: Triplets,
+    p_map: Vec<usize>,
+    p_nz: Vec<f64>,
+    q: Vec<f64>,
+    a: Triplets,
+    a_map: Vec<usize>,
+    a_nz: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Convex {
+    fn build(
+        p: Triplets,
+        q: Vec<f64>,
+        a: Triplets,
+        b: Vec<f64>,
+        cones: &[SupportedConeT<f64>],
+    ) -> Result<Self, ControlError> {
+        let (pm, p_map) = p.to_csc();
+        let (am, a_map) = a.to_csc();
+        let solver = DefaultSolver::new(&pm, &q, &am, &b, cones, solver_settings())
+            .map_err(|e| ControlError::Solver(format!("{e:?}")))?;
+        Ok(Self {
+            solver,
+            p_nz: pm.nzval.clone(),
+            p,
+            p_map,
+            q,
+            a_nz: am.nzval.clone(),
+            a,
+            a_map,
+            b,
+        })
+    }
+
+    /// Pushes the current triplet values, q and b into the solver and solves.
+    fn solve(&mut self, update_matrices: bool) -> Result<SolverStatus, ControlError> {
+        let err = |e: clarabel::solver::DataUpdateError| {
+            ControlError::Solver(format!("data update: {e:?}"))
+        };
+        if update_matrices {
+            self.p.refill(&self.p_map, &mut self.p_nz);
+            self.a.refill(&self.a_map, &mut self.a_nz);
+            self.solver.update_P(&self.p_nz).map_err(err)?;
+            self.solver.update_A(&self.a_nz).map_err(err)?;
+        }
+        self.solver.update_q(&self.q).map_err(err)?;
+        self.solver.update_b(&self.b).map_err(err)?;
+        self.solver.solve();
+        Ok(self.solver.solution.status)
+    }
+}
+
+/// The allocation-free QFCP for one node count.
+pub struct QfcpWorkspace {
+    n: usize,
+    dt: f64,
+    s: QfcpSettings,
+    model: QuadModel,
+    mixer_inv: Matrix4<f64>,
+    f_max: f64,
+    u_max: f64,
+    w: Vec<f64>,
+    p4: Option<Convex>,
+    p6: Option<Convex>,
+    tp: Vec<Vector3<f64>>,
+    tv: Vec<Vector3<f64>>,
+    tu: Vec<Vector3<f64>>,
+    xs: Vec<State>,
+    us: Vec<Control>,
+    states: Vec<State>,
+    controls: Vec<Control>,
+    lin: Vec<(SMatrix<f64, 12, 12>, SMatrix<f64, 12, 4>, State)>,
+}
+
+impl std::fmt::Debug for QfcpWorkspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("QfcpWorkspace")
+            .field("nodes", &self.n)
+            .field("dt", &self.dt)
+            .finish_non_exhaustive()
+    }
+}
+
+impl QfcpWorkspace {
+    /// Builds the solvers for `settings.nodes` nodes over `settings.duration`.
+    pub fn new(vehicle: &VehicleParams, settings: &QfcpSettings) -> Result<Self, ControlError> {
+        settings.validate()?;
+        let mixer = vehicle.validate()?;
+        let n = settings.nodes;
+        let dt = settings.duration / (n - 1) as f64;
+        let model = QuadModel::from_vehicle(vehicle);
+        let mut ws = Self {
+            n,
+            dt,
+            s: settings.clone(),
+            model,
+            mixer_inv: *mixer.inverse(),
+            f_max: vehicle.f_max,
+            u_max: thrust_limit(vehicle, settings.bounds),
+            w: crate::qfcp::trapezoid_weights(n, dt),
+            p4: None,
+            p6: None,
+            tp: vec![Vector3::zeros(); n],
+            tv: vec![Vector3::zeros(); n],
+            tu: vec![Vector3::zeros(); n],
+            xs: vec![State::zeros(); n],
+            us: vec![model.hover_control(); n],
+            states: vec![State::zeros(); n],
+            controls: vec![Control::zeros(); n],
+            lin: vec![(SMatrix::zeros(), SMatrix::zeros(), State::zeros()); n],
+        };
+        let zero = State::zeros();
+        if n >= 4 {
+            let (p, q, a, b, cones) = ws.problem4_data(&zero, &zero);
+            ws.p4 = Some(Convex::build(p, q, a, b, &cones)?);
+        }
+        if n >= 6 {
+            let mut p = Triplets::new(16 * n, 16 * n);
+            let mut q = vec![0.0; 16 * n];
+            let rows = 12 * (n - 1) + 32 + 16 * n;
+            let mut a = Triplets::new(rows, 16 * n);
+            let mut b = vec![0.0; rows];
+            ws.linearise();
+            ws.problem6_data(
+                &mut p,
+                &mut q,
+                &mut a,
+                &mut b,
+                &zero,
+                &zero,
+                ws.s.trust_angle,
+                ws.s.trust_thrust,
+            );
+            let cones = [ZeroConeT(12 * (n - 1) + 32), NonnegativeConeT(16 * n)];
+            ws.p6 = Some(Convex::build(p, q, a, b, &cones)?);
+        }
+        Ok(ws)
+    }
+
+    /// Node count.
+    pub fn nodes(&self) -> usize {
+        self.n
+    }
+
+    /// Node step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// States of the last solution.
+    pub fn states(&self) -> &[State] {
+        &self.states
+    }
+
+    /// Controls of the last solution.
+    pub fn controls(&self) -> &[Control] {
+        &self.controls
+    }
+
+    /// Problem 4's thrust vectors of the last solve.
+    #[allow(clippy::type_complexity)]
+    pub fn thrust_vectors(&self) -> (&[Vector3<f64>], &[Vector3<f64>], &[Vector3<f64>]) {
+        (&self.tp, &self.tv, &self.tu)
+    }
+
+    /// Problem 4 data: constant P and A; b holds the boundary states.
+    #[allow(clippy::type_complexity)]
+    fn problem4_data(
+        &self,
+        x0: &State,
+        xf: &State,
+    ) -> (
+        Triplets,
+        Vec<f64>,
+        Triplets,
+        Vec<f64>,
+        Vec<SupportedConeT<f64>>,
+    ) {
+        let n = self.n;
+        let dt = self.dt;
+        let nv = 9 * n;
+        let m = self.model.mass;
+        let mut P = Triplets::new(nv, nv);
+        for k in 0..n {
+            for i in 0..3 {
+                P.push(9 * k + 6 + i, 9 * k + 6 + i, 2.0 * self.w[k]);
+            }
+        }
+        let n_eq = 6 * (n - 1) + 18;
+        let rows = n_eq + n + 4 * n;
+        let mut A = Triplets::new(rows, nv);
+        let mut r = 0;
+        for k in 0..n - 1 {
+            let (a, c) = (9 * k, 9 * (k + 1));
+            for i in 0..3 {
+                A.push(r, c + i, 1.0);
+                A.push(r, a + i, -1.0);
+                A.push(r, a + 3 + i, -0.5 * dt);
+                A.push(r, c + 3 + i, -0.5 * dt);
+                r += 1;
+            }
+            for i in 0..3 {
+                A.push(r, c + 3 + i, 1.0);
+                A.push(r, a + 3 + i, -1.0);
+                A.push(r, a + 6 + i, -0.5 * dt / m);
+                A.push(r, c + 6 + i, -0.5 * dt / m);
+                r += 1;
+            }
+        }
+        for k in [0, n - 1] {
+            for i in 0..9 {
+                A.push(r, 9 * k + i, 1.0);
+                r += 1;
+            }
+        }
+        for k in 0..n {
+            A.push(r, 9 * k + 8, -1.0);
+            r += 1;
+        }
+        for k in 0..n {
+            A.push(r, 9 * k + 6, 0.0);
+            r += 1;
+            for i in 0..3 {
+                A.push(r, 9 * k + 6 + i, -1.0);
+                r += 1;
+            }
+        }
+        let mut b = vec![0.0; rows];
+        self.problem4_b(&mut b, x0, xf);
+        let mut cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(n_eq), NonnegativeConeT(n)];
+        cones.extend((0..n).map(|_| SecondOrderConeT(4)));
+        (P, vec![0.0; nv], A, b, cones)
+    }
+
+    fn problem4_b(&self, b: &mut [f64], x0: &State, xf: &State) {
+        let n = self.n;
+        let g = self.model.gravity;
+        let mut r = 0;
+        for _ in 0..n - 1 {
+            for _ in 0..3 {
+                b[r] = 0.0;
+                r += 1;
+            }
+            for i in 0..3 {
+                b[r] = if i == 2 { -self.dt * g } else { 0.0 };
+                r += 1;
+            }
+        }
+        let hover = [0.0, 0.0, self.model.mass * g];
+        for x in [x0, xf] {
+            for i in 0..3 {
+                b[r + i] = x[i];
+                b[r + 3 + i] = x[VEL + i];
+                b[r + 6 + i] = hover[i];
+            }
+            r += 9;
+        }
+        for _ in 0..n {
+            b[r] = 0.0;
+            r += 1;
+        }
+        for _ in 0..n {
+            b[r] = self.u_max;
+            b[r + 1] = 0.0;
+            b[r + 2] = 0.0;
+            b[r + 3] = 0.0;
+            r += 4;
+        }
+    }
+
+    /// Linearisation data at the reference (xs, us).
+    fn linearise(&mut self) {
+        let a_mat = self.model.A();
+        let b_l = self.model.B_L();
+        let g_star = self.model.g_star();
+        for k in 0..self.n {
+            let (x, u) = (&self.xs[k], &self.us[k]);
+            let jx = self.model.df_NL_dX(x, u);
+            let ju = self.model.df_NL_dU(x);
+            self.lin[k] = (
+                a_mat + jx,
+                b_l + ju,
+                g_star + self.model.f_NL(x, u) - jx * x - ju * u,
+            );
+        }
+    }
+
+    /// 6-DoF data with a fixed pattern (every structurally nonzero entry is pushed, whatever its
+    /// value, so re-linearising only changes numbers).
+    #[allow(clippy::too_many_arguments)]
+    fn problem6_data(
+        &self,
+        P: &mut Triplets,
+        q: &mut [f64],
+        A: &mut Triplets,
+        b: &mut [f64],
+        x0: &State,
+        xf: &State,
+        dx: f64,
+        du: f64,
+    ) {
+        let n = self.n;
+        let dt = self.dt;
+        let s = &self.s;
+        let (xs, us, w) = (&self.xs, &self.us, &self.w);
+        let xi = |k: usize, i: usize| 16 * k + i;
+        let ui = |k: usize, i: usize| 16 * k + 12 + i;
+        P.clear();
+        q.iter_mut().for_each(|v| *v = 0.0);
+        for k in 0..n {
+            match (s.approach, s.form) {
+                (Approach::One, _) => {
+                    P.push(ui(k, 0), ui(k, 0), 2.0 * w[k]);
+                    for i in 1..4 {
+                        P.push(ui(k, i), ui(k, i), 2.0 * w[k] * s.regularisation);
+                    }
+                }
+                (Approach::Two, DeviationForm::Attitude) => {
+                    for i in 0..3 {
+                        P.push(xi(k, ATT + i), xi(k, ATT + i), 2.0 * w[k] * s.w1);
+                        q[xi(k, ATT + i)] = -2.0 * w[k] * s.w1 * xs[k][ATT + i];
+                    }
+                    P.push(ui(k, 0), ui(k, 0), 2.0 * w[k] * s.w2);
+                    q[ui(k, 0)] = -2.0 * w[k] * s.w2 * us[k][0];
+                    for i in 1..4 {
+                        P.push(ui(k, i), ui(k, i), 2.0 * w[k] * s.regularisation);
+                    }
+                }
+                (Approach::Two, DeviationForm::FullState) => {
+                    for i in 0..12 {
+                        P.push(xi(k, i), xi(k, i), 2.0 * w[k] * s.w1);
+                        q[xi(k, i)] = -2.0 * w[k] * s.w1 * xs[k][i];
+                    }
+                    for i in 0..4 {
+                        let extra = if i == 0 { 0.0 } else { s.regularisation };
+                        P.push(ui(k, i), ui(k, i), 2.0 * w[k] * (s.w2 + extra));
+                        q[ui(k, i)] = -2.0 * w[k] * s.w2 * us[k][i];
+                    }
+                }
+            }
+        }
+        A.clear();
+        let mut r = 0;
+        // Structural pattern of F = A + ∂f_NL/∂X and G = B_L + ∂f_NL/∂U.
+        let f_nz = |i: usize, j: usize| {
+            (i < 6 && j == i + 6) || ((VEL..VEL + 3).contains(&i) && (ATT..ATT + 3).contains(&j))
+        };
+        let g_nz = |i: usize, j: usize| {
+            ((VEL..VEL + 3).contains(&i) && j == 0) || (i >= RATE && j == i - RATE + 1)
+        };
+        for k in 0..n - 1 {
+            let (fa, ga, ca) = &self.lin[k];
+            let (fb, gb, cb) = &self.lin[k + 1];
+            for i in 0..12 {
+                for j in 0..12 {
+                    if i == j || f_nz(i, j) {
+                        let id = if i == j { 1.0 } else { 0.0 };
+                        A.push(r, xi(k, j), -id - 0.5 * dt * fa[(i, j)]);
+                        A.push(r, xi(k + 1, j), id - 0.5 * dt * fb[(i, j)]);
+                    }
+                }
+                for j in 0..4 {
+                    if g_nz(i, j) {
+                        A.push(r, ui(k, j), -0.5 * dt * ga[(i, j)]);
+                        A.push(r, ui(k + 1, j), -0.5 * dt * gb[(i, j)]);
+                    }
+                }
+                b[r] = 0.5 * dt * (ca[i] + cb[i]);
+                r += 1;
+            }
+        }
+        let hover = self.model.hover_control();
+        for (k, x) in [(0, x0), (n - 1, xf)] {
+            for i in 0..12 {
+                A.push(r, xi(k, i), 1.0);
+                b[r] = x[i];
+                r += 1;
+            }
+            for i in 0..4 {
+                A.push(r, ui(k, i), 1.0);
+                b[r] = hover[i];
+                r += 1;
+            }
+        }
+        for k in 0..n {
+            match s.bounds {
+                Bounds::Paper => {
+                    let (lo, hi) = ([-10.0, -20.0, -20.0, -20.0], [40.0, 20.0, 20.0, 20.0]);
+                    for i in 0..4 {
+                        A.push(r, ui(k, i), 1.0);
+                        b[r] = hi[i];
+                        A.push(r + 1, ui(k, i), -1.0);
+                        b[r + 1] = -lo[i];
+                        r += 2;
+                    }
+                }
+                Bounds::Motor => {
+                    for i in 0..4 {
+                        for j in 0..4 {
+                            A.push(r, ui(k, j), self.mixer_inv[(i, j)]);
+                            A.push(r + 1, ui(k, j), -self.mixer_inv[(i, j)]);
+                        }
+                        b[r] = self.f_max;
+                        b[r + 1] = 0.0;
+                        r += 2;
+                    }
+                }
+            }
+        }
+        for k in 0..n {
+            for i in 0..3 {
+                A.push(r, xi(k, ATT + i), 1.0);
+                b[r] = xs[k][ATT + i] + dx;
+                A.push(r + 1, xi(k, ATT + i), -1.0);
+                b[r + 1] = dx - xs[k][ATT + i];
+                r += 2;
+            }
+            A.push(r, ui(k, 0), 1.0);
+            b[r] = us[k][0] + du;
+            A.push(r + 1, ui(k, 0), -1.0);
+            b[r + 1] = du - us[k][0];
+            r += 2;
+        }
+    }
+
+    /// The reference (X*, U*) from the Problem 4 solution in tp/tv/tu.
+    fn reference_from_3dof(&mut self) {
+        let n = self.n;
+        let yaw = self.s.yaw;
+        for k in 0..n {
+            let (u1, phi, theta) = recover_attitude(&self.tu[k], yaw);
+            let x = &mut self.xs[k];
+            x.fixed_rows_mut::<3>(0).copy_from(&self.tp[k]);
+            x.fixed_rows_mut::<3>(VEL).copy_from(&self.tv[k]);
+            x[ATT] = phi;
+            x[ATT + 1] = theta;
+            x[ATT + 2] = yaw;
+            self.us[k] = Control::new(u1, 0.0, 0.0, 0.0);
+        }
+        for k in 0..n {
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+            for i in 0..3 {
+                self.xs[k][RATE + i] =
+                    (self.xs[b][ATT + i] - self.xs[a][ATT + i]) / ((b - a) as f64 * self.dt);
+            }
+        }
+    }
+
+    fn solve6(
+        &mut self,
+        x0: &State,
+        xf: &State,
+        dx: f64,
+        du: f64,
+        clock: &dyn Clock,
+    ) -> Result<(SolverStatus, u32, f64), ControlError> {
+        let t = clock.now();
+        self.linearise();
+        let mut c = self
+            .p6
+            .take()
+            .ok_or_else(|| ControlError::Solver("no 6-DoF solver for this node count".into()))?;
+        self.problem6_data(&mut c.p, &mut c.q, &mut c.a, &mut c.b, x0, xf, dx, du);
+        let st = c.solve(true);
+        let it = c.solver.solution.iterations;
+        if let Ok(status) = st
+            && ok(status)
+        {
+            let x = &c.solver.solution.x;
+            for k in 0..self.n {
+                for i in 0..12 {
+                    self.states[k][i] = x[16 * k + i];
+                }
+                for i in 0..4 {
+                    self.controls[k][i] = x[16 * k + 12 + i];
+                }
+            }
+        }
+        self.p6 = Some(c);
+        Ok((st?, it, (clock.now() - t).as_secs_f64()))
+    }
+
+    /// Solves Problem 4 alone (its thrust vectors are then in [`Self::thrust_vectors`]); returns
+    /// Clarabel's status, iterations and the time (s).
+    pub fn solve_problem4(
+        &mut self,
+        x0: &State,
+        xf: &State,
+        clock: &dyn Clock,
+    ) -> Result<(SolverStatus, u32, f64), ControlError> {
+        let t = clock.now();
+        let mut c4 = self
+            .p4
+            .take()
+            .ok_or_else(|| ControlError::Solver("Problem 4 needs at least 4 nodes".into()))?;
+        self.problem4_b(&mut c4.b, x0, xf);
+        let st4 = c4.solve(false);
+        let it4 = c4.solver.solution.iterations;
+        if let Ok(status) = st4
+            && ok(status)
+        {
+            let x = &c4.solver.solution.x;
+            for k in 0..self.n {
+                self.tp[k] = Vector3::new(x[9 * k], x[9 * k + 1], x[9 * k + 2]);
+                self.tv[k] = Vector3::new(x[9 * k + 3], x[9 * k + 4], x[9 * k + 5]);
+                self.tu[k] = Vector3::new(x[9 * k + 6], x[9 * k + 7], x[9 * k + 8]);
+            }
+        }
+        self.p4 = Some(c4);
+        Ok((st4?, it4, (clock.now() - t).as_secs_f64()))
+    }
+
+    /// Solves from `x0` to `xf`; the solution is in [`Self::states`] and [`Self::controls`].
+    /// Allocates nothing (beyond what Clarabel may allocate inside its solve).
+    pub fn solve(
+        &mut self,
+        x0: &State,
+        xf: &State,
+        clock: &dyn Clock,
+    ) -> Result<(Outcome, SolveFigures), ControlError> {
+        let mut fig = SolveFigures {
+            trust_angle: self.s.trust_angle,
+            ..SolveFigures::default()
+        };
+        if self.n < 4 {
+            return Ok((Outcome::TooFewNodes, fig));
+        }
+        if self.model.mass * self.model.gravity >= self.u_max {
+            return Ok((Outcome::CannotHover, fig));
+        }
+        let (st4, it4, sec4) = self.solve_problem4(x0, xf, clock)?;
+        fig.p4 = Some((st4, it4, sec4));
+        if !ok(st4) {
+            return Ok((
+                if infeasible(st4) {
+                    Outcome::Infeasible4
+                } else {
+                    Outcome::Failure4(st4)
+                },
+                fig,
+            ));
+        }
+        if self.n < 6 {
+            return Ok((Outcome::TooFewNodesFor6Dof, fig));
+        }
+        self.reference_from_3dof();
+        let (mut dx, mut du) = (self.s.trust_angle, self.s.trust_thrust);
+        for attempt in 0..=self.s.trust_retries {
+            let r = self.solve6(x0, xf, dx, du, clock)?;
+            fig.p6 = Some(r);
+            fig.trust_angle = dx;
+            fig.attempts += 1;
+            if ok(r.0) {
+                return Ok((Outcome::Solved, fig));
+            }
+            if !infeasible(r.0) {
+                return Ok((Outcome::Failure6(r.0), fig));
+            }
+            if attempt < self.s.trust_retries {
+                dx *= 2.0;
+                du *= 2.0;
+            }
+        }
+        Ok((Outcome::Infeasible6, fig))
+    }
+
+    /// One refinement pass: relinearise about the current solution and re-solve. Returns the
+    /// largest state change, or `None` if the pass did not solve (the old solution is kept).
+    pub fn refine(
+        &mut self,
+        x0: &State,
+        xf: &State,
+        dx: f64,
+        du: f64,
+        clock: &dyn Clock,
+    ) -> Result<Option<f64>, ControlError> {
+        let (old_x, old_u) = (self.xs.clone(), self.us.clone());
+        let (prev_s, prev_c) = (self.states.clone(), self.controls.clone());
+        self.xs.copy_from_slice(&prev_s);
+        self.us.copy_from_slice(&prev_c);
+        let (st, _, _) = self.solve6(x0, xf, dx, du, clock)?;
+        if !ok(st) {
+            self.xs = old_x;
+            self.us = old_u;
+            self.states = prev_s;
+            self.controls = prev_c;
+            return Ok(None);
+        }
+        let change = self
+            .states
+            .iter()
+            .zip(&prev_s)
+            .map(|(a, b)| (a - b).amax())
+            .fold(0.0, f64::max);
+        Ok(Some(change))
+    }
+}

@@ -1,0 +1,148 @@
+//! Allocation in a flight-MPC re-solve after set-up, counted by a global allocator.
+//!
+//! APS's own re-solve path only overwrites preallocated buffers. Clarabel 0.11 still makes one
+//! small allocation per `solve` (measured here: 1 allocation of about 400 B; an 11-node QFCP
+//! re-solve, Problem 4 plus the 6-DoF QP, makes 2 allocations, 808 B). The tests pin those
+//! measured figures as upper bounds so that any growth is caught.
+#![allow(clippy::unwrap_used, unsafe_code, missing_docs)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use aps_control::mpc::{FlightMpc, MpcAction, MpcSettings};
+use aps_control::qfcp::{QfcpSettings, rest_state};
+use aps_control::workspace::{Outcome, QfcpWorkspace};
+use aps_core::clock::MonotonicClock;
+use aps_core::model::Control;
+use aps_core::vehicle::VehicleParams;
+
+struct Counting;
+
+thread_local! {
+    // Per thread, so that tests running in parallel do not count each other's allocations.
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+    static BYTES: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note(bytes: usize) {
+    let _ = ALLOCS.try_with(|a| a.set(a.get() + 1));
+    let _ = BYTES.try_with(|b| b.set(b.get() + bytes as u64));
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        note(l.size());
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, s: usize) -> *mut u8 {
+        note(s);
+        unsafe { System.realloc(p, l, s) }
+    }
+}
+
+#[global_allocator]
+static A: Counting = Counting;
+
+fn count<R>(f: impl FnOnce() -> R) -> (R, u64, u64) {
+    let (a0, b0) = (ALLOCS.with(Cell::get), BYTES.with(Cell::get));
+    let r = f();
+    (r, ALLOCS.with(Cell::get) - a0, BYTES.with(Cell::get) - b0)
+}
+
+#[test]
+fn workspace_re_solve_allocates_only_inside_clarabel() {
+    let v = VehicleParams::paper();
+    let mut ws = QfcpWorkspace::new(
+        &v,
+        &QfcpSettings {
+            nodes: 11,
+            ..QfcpSettings::default()
+        },
+    )
+    .unwrap();
+    let clock = MonotonicClock::new();
+    let xf = rest_state([0.0; 3]);
+    // The first solve may size Clarabel's internals; every later one must not allocate.
+    ws.solve(&rest_state([0.3, 0.4, 1.5]), &xf, &clock).unwrap();
+    let mut worst = (0, 0);
+    for i in 0..5 {
+        let x0 = rest_state([0.3 - 0.05 * i as f64, 0.4, 1.5 - 0.1 * i as f64]);
+        let ((outcome, _), allocs, bytes) = count(|| ws.solve(&x0, &xf, &clock).unwrap());
+        assert_eq!(outcome, Outcome::Solved);
+        worst = (worst.0.max(allocs), worst.1.max(bytes));
+    }
+    eprintln!(
+        "QFCP re-solve (N = 11): at most {} allocations, {} bytes",
+        worst.0, worst.1
+    );
+    assert!(
+        worst.0 <= 2 && worst.1 <= 1024,
+        "a re-solve allocated {} times ({} bytes)",
+        worst.0,
+        worst.1
+    );
+}
+
+#[test]
+fn mpc_re_solves_allocate_within_the_measured_bound() {
+    use aps_core::model::QuadModel;
+    let v = VehicleParams::paper();
+    let model = QuadModel::from_vehicle(&v);
+    let settings = MpcSettings::default();
+    let (n, m) = (settings.qfcp.nodes, settings.steps_per_solve);
+    let mut mpc = FlightMpc::new(v, settings).unwrap();
+    let mut out: Vec<(f64, Control)> = Vec::with_capacity(n + 2);
+    let accel = nalgebra::Vector3::new(0.0, 0.3, 0.0);
+    let mut worst = (0u64, 0u64);
+    for hop in 0..3 {
+        mpc.start_hop(rest_state([0.0; 3]));
+        let mut x = rest_state([0.3, 0.4, 1.5]);
+        let mut k = 0;
+        while k < n - 1 {
+            let (action, a, b) = count(|| mpc.controls_into(k, &x, &mut out).unwrap());
+            assert_ne!(action, MpcAction::Hover);
+            if hop > 0 {
+                worst = (worst.0.max(a), worst.1.max(b)); // the first hop warms every workspace up
+            }
+            for w in out.windows(2) {
+                x = model.integrate_interval(&x, &w[0].1, &w[1].1, w[1].0 - w[0].0, 20, &accel);
+            }
+            k += m;
+        }
+        assert!(x.fixed_rows::<3>(0).norm() < 0.2);
+    }
+    eprintln!(
+        "MPC re-solve: at most {} allocations, {} bytes",
+        worst.0, worst.1
+    );
+    // Two Clarabel solves per re-solve, more when the trust region has to be widened.
+    assert!(worst.0 <= 8 && worst.1 <= 4096, "{worst:?}");
+}
+
+#[test]
+fn problem4_re_solve_allocates_at_most_once_in_clarabel() {
+    let v = VehicleParams::paper();
+    let mut ws = QfcpWorkspace::new(
+        &v,
+        &QfcpSettings {
+            nodes: 5,
+            ..QfcpSettings::default()
+        },
+    )
+    .unwrap();
+    let clock = MonotonicClock::new();
+    let xf = rest_state([0.0; 3]);
+    ws.solve(&rest_state([0.3, 0.4, 1.5]), &xf, &clock).unwrap();
+    let ((outcome, _), a, b) =
+        count(|| ws.solve(&rest_state([0.2, 0.4, 1.5]), &xf, &clock).unwrap());
+    assert_eq!(
+        outcome,
+        Outcome::TooFewNodesFor6Dof,
+        "5 nodes: Problem 4 only"
+    );
+    eprintln!("Problem 4 re-solve: {a} allocations, {b} bytes");
+    assert!(a <= 1 && b <= 512, "{a} allocations, {b} bytes");
+}
