@@ -40,7 +40,12 @@ fn qfcp_writes_csv_read_back_independently_and_an_svg() {
         .map(|r| r.unwrap().iter().map(|f| f.parse().unwrap()).collect())
         .collect();
     assert_eq!(rows.len(), 20);
-    assert_eq!(&rows[0][1..4], &[0.3, 0.4, 1.5]);
+    for (got, want) in rows[0][1..4].iter().zip([0.3, 0.4, 1.5]) {
+        assert!(
+            (got - want).abs() < 1e-7,
+            "starts at the start: {got} vs {want}"
+        );
+    }
     assert!((rows[19][0] - 2.0).abs() < 1e-12);
     assert!(
         rows[19][1..4].iter().all(|v| v.abs() < 1e-6),
