@@ -85,6 +85,8 @@ fn nice_step(span: f64, target: usize) -> f64 {
 fn fmt_tick(v: f64) -> String {
     if v == 0.0 {
         "0".into()
+    } else if v.abs() >= 1e4 && v.abs() < 1e7 && v.fract() == 0.0 {
+        format!("{v:.0}")
     } else if v.abs() >= 1e4 || v.abs() < 1e-2 {
         format!("{v:.0e}")
     } else {
@@ -158,6 +160,9 @@ impl Plot {
         let step = nice_step(x1 - x0, 6);
         let mut t = (x0 / step).ceil() * step;
         while t <= x1 + 1e-9 * step {
+            if t.abs() < 1e-9 * step {
+                t = 0.0; // no "-3e-16" labels
+            }
             let _ = writeln!(
                 out,
                 r##"<line x1="{0:.1}" y1="{1:.1}" x2="{0:.1}" y2="{2:.1}" stroke="#ddd"/><text x="{0:.1}" y="{3:.1}" font-size="10" text-anchor="middle">{4}</text>"##,
@@ -177,6 +182,9 @@ impl Plot {
         };
         let mut t = (y0 / ystep).ceil() * ystep;
         while t <= y1 + 1e-9 * ystep {
+            if t.abs() < 1e-9 * ystep {
+                t = 0.0;
+            }
             let label = if self.log_y {
                 fmt_tick(10f64.powf(t))
             } else {

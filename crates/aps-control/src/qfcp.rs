@@ -258,6 +258,9 @@ pub(crate) fn solver_settings() -> DefaultSettings<f64> {
     s.presolve_enable = false;
     s.input_sparse_dropzeros = false;
     s.max_iter = 200;
+    // Iterative refinement of the KKT solves costs about 40% of a re-solve on these well-scaled
+    // problems and changed no figure of the reference sweep (N = 5..400); it stays off.
+    s.iterative_refinement_enable = false;
     s
 }
 
