@@ -252,10 +252,17 @@ impl<'c> Search<'c> {
                 }
             }
         }
-        // The two cheapest allowed edges at node 0.
+        self.close_one_tree(pi, value, false)
+    }
+
+    /// Adds node 0's two cheapest allowed edges (its candidates in sparse mode, every node
+    /// otherwise) to the spanning tree of weight `value` and returns the Lagrangian value.
+    fn close_one_tree(&mut self, pi: &[f64], mut value: f64, sparse: bool) -> Option<f64> {
         let (mut e1, mut c1, mut e2, mut c2) =
             (usize::MAX, f64::INFINITY, usize::MAX, f64::INFINITY);
-        for v in 1..n {
+        let count = if sparse { self.zero.len() } else { self.n - 1 };
+        for t in 0..count {
+            let v = if sparse { self.zero[t] as usize } else { t + 1 };
             if self.allowed(0, v) {
                 let c = self.wmod(0, v, pi);
                 if c < c1 {
@@ -349,31 +356,7 @@ impl<'c> Search<'c> {
         if joined < n - 2 {
             return None;
         }
-        let (mut e1, mut c1, mut e2, mut c2) =
-            (usize::MAX, f64::INFINITY, usize::MAX, f64::INFINITY);
-        for k in 0..self.zero.len() {
-            let v = self.zero[k] as usize;
-            if self.allowed(0, v) {
-                let c = self.wmod(0, v, pi);
-                if c < c1 {
-                    (e2, c2) = (e1, c1);
-                    (e1, c1) = (v, c);
-                } else if c < c2 {
-                    (e2, c2) = (v, c);
-                }
-            }
-        }
-        if e2 == usize::MAX {
-            return None;
-        }
-        for e in [e1, e2] {
-            self.tree.push((0, e));
-            value += self.w[self.idx(0, e)] + pi[0] + pi[e];
-            self.deg[0] += 1;
-            self.deg[e] += 1;
-        }
-        let total_pi: f64 = pi.iter().sum();
-        Some(value - 2.0 * total_pi)
+        self.close_one_tree(pi, value, true)
     }
 
     fn tol(&self) -> f64 {
