@@ -57,6 +57,26 @@ pub enum Bounds {
     Motor,
 }
 
+/// The yaw ψ* held by the attitude recovery along the hop.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub enum YawSchedule {
+    /// Linear from the initial state's yaw to the final state's (default; 0 for the paper's hop).
+    #[default]
+    Boundary,
+    /// The same yaw throughout (rad).
+    Constant(f64),
+}
+
+impl YawSchedule {
+    /// ψ* at node `k` of `n`, given the boundary yaws.
+    pub fn at(&self, k: usize, n: usize, yaw0: f64, yawf: f64) -> f64 {
+        match *self {
+            YawSchedule::Boundary => yaw0 + (yawf - yaw0) * k as f64 / (n - 1).max(1) as f64,
+            YawSchedule::Constant(y) => y,
+        }
+    }
+}
+
 /// Settings of a QFCP solve. Defaults are the paper's reference set-up.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QfcpSettings {
@@ -83,8 +103,10 @@ pub struct QfcpSettings {
     pub trust_thrust: f64,
     /// Times the trust region may be doubled when the 6-DoF set is empty. Default 5.
     pub trust_retries: usize,
-    /// Yaw ψ* held by the attitude recovery (rad). Default 0.
-    pub yaw: f64,
+    /// Yaw schedule ψ*(t) of the attitude recovery. Default [`YawSchedule::Boundary`].
+    pub yaw: YawSchedule,
+    /// Clarabel's gap and feasibility tolerances (absolute and relative). Default 1e-8.
+    pub tolerance: f64,
     /// Relinearisation passes after the first 6-DoF solve (0 = the paper's method). Default 0.
     pub refine_iterations: usize,
     /// Refinement stops when no state changes by more than this. Default 1e-6.
@@ -107,7 +129,8 @@ impl Default for QfcpSettings {
             trust_angle: 0.1,
             trust_thrust: 1.0,
             trust_retries: 5,
-            yaw: 0.0,
+            yaw: YawSchedule::Boundary,
+            tolerance: 1e-8,
             refine_iterations: 0,
             refine_tolerance: 1e-6,
             resim_substeps: 50,
@@ -156,8 +179,16 @@ impl QfcpSettings {
                 ),
             ));
         }
-        if !self.yaw.is_finite() {
-            return Err(bad("yaw", format!("must be finite, got {}", self.yaw)));
+        if let YawSchedule::Constant(y) = self.yaw
+            && !y.is_finite()
+        {
+            return Err(bad("yaw", format!("must be finite, got {y}")));
+        }
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0 && self.tolerance < 1e-2) {
+            return Err(bad(
+                "tolerance",
+                format!("must be in (0, 0.01), got {}", self.tolerance),
+            ));
         }
         if !(self.refine_tolerance.is_finite() && self.refine_tolerance > 0.0) {
             return Err(bad(
@@ -249,7 +280,7 @@ pub fn trapezoid_weights(n: usize, dt: f64) -> Vec<f64> {
         .collect()
 }
 
-pub(crate) fn solver_settings() -> DefaultSettings<f64> {
+pub(crate) fn solver_settings(tolerance: f64) -> DefaultSettings<f64> {
     let mut s = DefaultSettingsBuilder::default()
         .verbose(false)
         .build()
@@ -261,6 +292,9 @@ pub(crate) fn solver_settings() -> DefaultSettings<f64> {
     // Iterative refinement of the KKT solves costs about 40% of a re-solve on these well-scaled
     // problems and changed no figure of the reference sweep (N = 5..400); it stays off.
     s.iterative_refinement_enable = false;
+    s.tol_gap_abs = tolerance;
+    s.tol_gap_rel = tolerance;
+    s.tol_feas = tolerance;
     s
 }
 

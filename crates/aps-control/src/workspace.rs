@@ -71,6 +71,22 @@ pub(crate) fn infeasible(status: SolverStatus) -> bool {
     )
 }
 
+/// The dynamics linearised about (X*, U*) (SPEC 3.5): Ẋ ≈ F·X + G·U + c with
+/// F = A + ∂f_NL/∂X, G = B_L + ∂f_NL/∂U and c = g* + f_NL(X*, U*) − ∂f_NL/∂X·X* − ∂f_NL/∂U·U*.
+pub fn linearisation(
+    model: &QuadModel,
+    x_ref: &State,
+    u_ref: &Control,
+) -> (SMatrix<f64, 12, 12>, SMatrix<f64, 12, 4>, State) {
+    let jx = model.df_NL_dX(x_ref, u_ref);
+    let ju = model.df_NL_dU(x_ref);
+    (
+        model.A() + jx,
+        model.B_L() + ju,
+        model.g_star() + model.f_NL(x_ref, u_ref) - jx * x_ref - ju * u_ref,
+    )
+}
+
 /// One convex problem with a fixed pattern: its solver and the buffers to refill it.
 struct Convex {
     solver: DefaultSolver<f64>,
@@ -91,10 +107,11 @@ impl Convex {
         a: Triplets,
         b: Vec<f64>,
         cones: &[SupportedConeT<f64>],
+        tolerance: f64,
     ) -> Result<Self, ControlError> {
         let (pm, p_map) = p.to_csc();
         let (am, a_map) = a.to_csc();
-        let solver = DefaultSolver::new(&pm, &q, &am, &b, cones, solver_settings())
+        let solver = DefaultSolver::new(&pm, &q, &am, &b, cones, solver_settings(tolerance))
             .map_err(|e| ControlError::Solver(format!("{e:?}")))?;
         Ok(Self {
             solver,
@@ -189,7 +206,7 @@ impl QfcpWorkspace {
         let zero = State::zeros();
         if n >= 4 {
             let (p, q, a, b, cones) = ws.problem4_data(&zero, &zero);
-            ws.p4 = Some(Convex::build(p, q, a, b, &cones)?);
+            ws.p4 = Some(Convex::build(p, q, a, b, &cones, settings.tolerance)?);
         }
         if n >= 6 {
             let mut p = Triplets::new(16 * n, 16 * n);
@@ -209,7 +226,7 @@ impl QfcpWorkspace {
                 ws.s.trust_thrust,
             );
             let cones = [ZeroConeT(12 * (n - 1) + 32), NonnegativeConeT(16 * n)];
-            ws.p6 = Some(Convex::build(p, q, a, b, &cones)?);
+            ws.p6 = Some(Convex::build(p, q, a, b, &cones, settings.tolerance)?);
         }
         Ok(ws)
     }
@@ -501,10 +518,10 @@ impl QfcpWorkspace {
     }
 
     /// The reference (X*, U*) from the Problem 4 solution in tp/tv/tu.
-    fn reference_from_3dof(&mut self) {
+    fn reference_from_3dof(&mut self, yaw0: f64, yawf: f64) {
         let n = self.n;
-        let yaw = self.s.yaw;
         for k in 0..n {
+            let yaw = self.s.yaw.at(k, n, yaw0, yawf);
             let (u1, phi, theta) = recover_attitude(&self.tu[k], yaw);
             let x = &mut self.xs[k];
             x.fixed_rows_mut::<3>(0).copy_from(&self.tp[k]);
@@ -620,7 +637,7 @@ impl QfcpWorkspace {
         if self.n < 6 {
             return Ok((Outcome::TooFewNodesFor6Dof, fig));
         }
-        self.reference_from_3dof();
+        self.reference_from_3dof(x0[ATT + 2], xf[ATT + 2]);
         let (mut dx, mut du) = (self.s.trust_angle, self.s.trust_thrust);
         for attempt in 0..=self.s.trust_retries {
             let r = self.solve6(x0, xf, dx, du, clock)?;

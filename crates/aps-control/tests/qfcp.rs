@@ -349,3 +349,73 @@ fn open_loop_error(wind_force_y: f64) -> f64 {
     }
     x.fixed_rows::<3>(0).norm()
 }
+
+#[test]
+fn linearisation_matches_the_nonlinear_model_to_first_order() {
+    use aps_control::workspace::linearisation;
+    use aps_core::model::Control;
+    let model = QuadModel::from_vehicle(&paper());
+    let mut x_ref = rest_state([0.1, 0.2, 1.0]);
+    x_ref[3] = 0.2;
+    x_ref[4] = -0.15;
+    x_ref[5] = 0.3;
+    let u_ref = Control::new(6.5, 0.1, -0.2, 0.05);
+    let (f, g, c) = linearisation(&model, &x_ref, &u_ref);
+    // At the reference the linear model is exact.
+    assert!((f * x_ref + g * u_ref + c - model.derivative(&x_ref, &u_ref)).norm() < 1e-12);
+    // Away from it the error falls with the square of the step (first-order accurate).
+    let mut dir_x = State::zeros();
+    dir_x[3] = 1.0;
+    dir_x[4] = -0.7;
+    dir_x[5] = 0.4;
+    dir_x[7] = 0.5;
+    let dir_u = Control::new(1.0, 0.3, 0.0, -0.2);
+    let err = |h: f64| {
+        let (x, u) = (x_ref + dir_x * h, u_ref + dir_u * h);
+        (f * x + g * u + c - model.derivative(&x, &u)).norm()
+    };
+    let (e1, e2) = (err(1e-2), err(5e-3));
+    let order = (e1 / e2).log2();
+    assert!(
+        (1.8..2.2).contains(&order),
+        "error ratio order {order} ({e1} → {e2})"
+    );
+}
+
+#[test]
+fn random_rest_to_rest_hops_solve_at_every_node_count() {
+    // Hops up to 5 m long lasting 1–5 s, at node counts from 6 to 400.
+    let v = paper();
+    let mut seed = 12345u64;
+    let mut next = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let counts = [
+        6, 7, 8, 9, 10, 11, 12, 13, 16, 20, 25, 30, 40, 60, 100, 200, 400,
+    ];
+    for hop in 0..8 {
+        let dir = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5).normalize();
+        let d = dir * (5.0 * next()).max(0.1);
+        let duration = 1.0 + 4.0 * next();
+        let x0 = rest_state([0.0, 0.0, 3.0]);
+        let xf = rest_state([d.x, d.y, 3.0 + d.z]);
+        for &n in &counts {
+            let s = QfcpSettings {
+                nodes: n,
+                duration,
+                ..QfcpSettings::default()
+            };
+            let sol = solve(&v, &x0, &xf, &s).unwrap();
+            assert_eq!(
+                sol.status,
+                QfcpStatus::Solved,
+                "hop {hop}: {:.2} m in {duration:.2} s with {n} nodes: {:?}",
+                d.norm(),
+                sol.reason
+            );
+        }
+    }
+}
