@@ -26,6 +26,7 @@ fn main() {
         let mut ws = QfcpWorkspace::new(&v, &s).unwrap();
         let mut times = Vec::with_capacity(reps);
         let mut failures = 0;
+        let mut widened = 0;
         for i in 0..reps {
             // Deterministic spread of start states around the nominal trajectory.
             let a = (i as f64 * 0.618_034).fract();
@@ -34,14 +35,15 @@ fn main() {
             x0[6] = -0.3 * b;
             x0[8] = -0.8 * a;
             let t = clock.now();
-            let (outcome, _) = ws.solve(&x0, &xf, &clock).unwrap();
+            let (outcome, fig) = ws.solve(&x0, &xf, &clock).unwrap();
             times.push((clock.now() - t).as_secs_f64() * 1e3);
+            widened += usize::from(fig.attempts > 1);
             failures += usize::from(outcome != Outcome::Solved);
         }
         times.sort_by(f64::total_cmp);
         let q = |p: f64| times[((p * (reps - 1) as f64).round() as usize).min(reps - 1)];
         println!(
-            "N = {n:2}: p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms  ({reps} re-solves, {failures} not solved)",
+            "N = {n:2}: p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms  ({reps} re-solves, {failures} not solved, {widened} widened the trust region)",
             q(0.5),
             q(0.99),
             times[reps - 1]
