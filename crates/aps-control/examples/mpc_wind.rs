@@ -14,14 +14,20 @@ use aps_core::model::{Control, QuadModel};
 use aps_core::vehicle::VehicleParams;
 
 fn main() {
-    let wind: f64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(0.3);
+    let wind: f64 = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(0.3);
     let v = VehicleParams::paper();
     let model = QuadModel::from_vehicle(&v);
     let accel = Vector3::new(0.0, wind / model.mass, 0.0);
     let (x0, target) = (rest_state([0.3, 0.4, 1.5]), rest_state([0.0; 3]));
 
     for m in [2, 1] {
-        let settings = MpcSettings { steps_per_solve: m, ..MpcSettings::default() };
+        let settings = MpcSettings {
+            steps_per_solve: m,
+            ..MpcSettings::default()
+        };
         let n = settings.qfcp.nodes;
         let mut mpc = FlightMpc::new(v.clone(), settings).unwrap();
         mpc.start_hop(target);
@@ -54,10 +60,23 @@ fn main() {
     }
 
     let s = MpcSettings::default();
-    let plan = solve(&v, &x0, &target, &s.qfcp).unwrap().trajectory.unwrap();
+    let plan = solve(&v, &x0, &target, &s.qfcp)
+        .unwrap()
+        .trajectory
+        .unwrap();
     let mut x = x0;
     for k in 0..plan.len() - 1 {
-        x = model.integrate_interval(&x, &plan.controls()[k], &plan.controls()[k + 1], s.dt(), 50, &accel);
+        x = model.integrate_interval(
+            &x,
+            &plan.controls()[k],
+            &plan.controls()[k + 1],
+            s.dt(),
+            50,
+            &accel,
+        );
     }
-    println!("open loop (first plan only):          final position error {:.4} m", x.fixed_rows::<3>(0).norm());
+    println!(
+        "open loop (first plan only):          final position error {:.4} m",
+        x.fixed_rows::<3>(0).norm()
+    );
 }

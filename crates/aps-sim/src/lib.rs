@@ -1,8 +1,32 @@
 //! # aps-sim — simulation and the coupled pollination mission
 //!
-//! The rapier3d vehicle, wind and flower detector, the mission loop that couples the planner
-//! (`aps-plan`) with the flight controller (`aps-control`), the MCAP recorder and the iceoryx2
-//! process adapters (SPEC 4–7).
+//! The rapier3d vehicle ([`vehicle::QuadSim`]): the airframe as a rigid body with the vehicle's
+//! mass and full inertia, each motor's thrust applied at its rotor along body z, yaw reaction
+//! torques, motor saturation and first-order lag, aerodynamic drag against the air velocity,
+//! steady wind with seeded gusts, a ground, crash detection, at a fixed physics step.
 //!
-//! The simulator arrives with the simulator issue; this crate has no public items yet.
+//! Still to come (the simulator issue): the flower detector, the coupled mission loop, the MCAP
+//! recorder and the iceoryx2 process adapters.
 #![warn(missing_docs)]
+
+pub mod vehicle;
+pub mod wind;
+
+/// Errors from the simulator.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A setting is out of range.
+    #[error("invalid simulator setting `{setting}`: {message}")]
+    Setting {
+        /// The setting.
+        setting: &'static str,
+        /// What is wrong and what is allowed.
+        message: String,
+    },
+    /// The vehicle parameters are invalid.
+    #[error(transparent)]
+    Vehicle(#[from] aps_core::VehicleError),
+    /// An input is malformed.
+    #[error("invalid input: {0}")]
+    Input(String),
+}

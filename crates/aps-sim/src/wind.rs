@@ -1,0 +1,100 @@
+//! Wind: a steady vector plus gusts, a seeded first-order (Ornstein–Uhlenbeck) process per axis.
+
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::SimError;
+
+/// Wind settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindSettings {
+    /// Steady wind (m/s, world frame). Default zero.
+    pub steady: Vector3<f64>,
+    /// Standard deviation of the gusts per axis (m/s). Default 0 (no gusts).
+    pub gust_std: f64,
+    /// Correlation time of the gusts (s). Default 2.
+    pub gust_time_constant: f64,
+    /// Seed of the gust process. Default 0.
+    pub seed: u64,
+}
+
+impl Default for WindSettings {
+    fn default() -> Self {
+        Self {
+            steady: Vector3::zeros(),
+            gust_std: 0.0,
+            gust_time_constant: 2.0,
+            seed: 0,
+        }
+    }
+}
+
+impl WindSettings {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if self
+            .steady
+            .iter()
+            .any(|v| !v.is_finite() || v.abs() > 100.0)
+        {
+            return Err(SimError::Setting {
+                setting: "wind.steady",
+                message: format!("must be finite and within ±100 m/s, got {:?}", self.steady),
+            });
+        }
+        if !(self.gust_std.is_finite() && (0.0..50.0).contains(&self.gust_std)) {
+            return Err(SimError::Setting {
+                setting: "wind.gust_std",
+                message: format!("must be in [0, 50) m/s, got {}", self.gust_std),
+            });
+        }
+        if !(self.gust_time_constant.is_finite() && self.gust_time_constant > 0.0) {
+            return Err(SimError::Setting {
+                setting: "wind.gust_time_constant",
+                message: format!("must be a positive time, got {}", self.gust_time_constant),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The wind process.
+#[derive(Debug, Clone)]
+pub struct Wind {
+    settings: WindSettings,
+    gust: Vector3<f64>,
+    rng: ChaCha8Rng,
+}
+
+impl Wind {
+    /// A wind process (gusts start at zero).
+    pub fn new(settings: WindSettings) -> Result<Self, SimError> {
+        settings.validate()?;
+        Ok(Self {
+            rng: ChaCha8Rng::seed_from_u64(settings.seed),
+            settings,
+            gust: Vector3::zeros(),
+        })
+    }
+
+    /// Advances the gusts by `dt` and returns the wind velocity (m/s).
+    pub fn step(&mut self, dt: f64) -> Vector3<f64> {
+        if self.settings.gust_std > 0.0 {
+            // Exact discretisation of dg = −g/τ dt + σ√(2/τ) dW.
+            let a = (-dt / self.settings.gust_time_constant).exp();
+            let s = self.settings.gust_std * (1.0 - a * a).sqrt();
+            for i in 0..3 {
+                let n = normal(&mut self.rng);
+                self.gust[i] = a * self.gust[i] + s * n;
+            }
+        }
+        self.settings.steady + self.gust
+    }
+}
+
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = 1.0 - rng.random::<f64>();
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}

@@ -1,0 +1,215 @@
+//! The rapier vehicle against the aps-core model and physics it must show.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
+
+use nalgebra::{Vector3, Vector4};
+
+use aps_control::qfcp::{QfcpSettings, QfcpStatus, rest_state, solve};
+use aps_core::model::{ATT, QuadModel, State};
+use aps_core::vehicle::VehicleParams;
+use aps_sim::vehicle::{Crash, QuadSim, SimSettings};
+use aps_sim::wind::WindSettings;
+
+fn hover_forces(v: &VehicleParams) -> Vector4<f64> {
+    let m = v.validate().unwrap();
+    m.forces_from_controls(&QuadModel::from_vehicle(v).hover_control())
+}
+
+#[test]
+fn hover_holds_position_for_sixty_seconds() {
+    for v in [VehicleParams::paper(), VehicleParams::crazyflie()] {
+        let settings = SimSettings::default(); // lag and drag on, no wind
+        let mut sim = QuadSim::new(&v, settings, &rest_state([1.0, 2.0, 1.5])).unwrap();
+        let f = hover_forces(&v);
+        for _ in 0..60_000 {
+            sim.step(&f);
+        }
+        let x = sim.state();
+        let drift = (x.fixed_rows::<3>(0) - Vector3::new(1.0, 2.0, 1.5)).norm();
+        assert!((sim.time() - 60.0).abs() < 1e-6);
+        assert!(drift < 1e-6, "{}: drifted {drift} m in 60 s", v.name);
+        assert!(sim.crash().is_none());
+    }
+}
+
+#[test]
+fn simulator_agrees_with_the_rk4_model_on_the_reference_hop() {
+    let v = VehicleParams::paper();
+    let model = QuadModel::from_vehicle(&v);
+    // Motor-realisable bounds: with the paper's bounds some motor forces go negative and the
+    // simulator (rightly) saturates them.
+    let s = QfcpSettings {
+        nodes: 41,
+        bounds: aps_control::qfcp::Bounds::Motor,
+        ..QfcpSettings::default()
+    };
+    let sol = solve(
+        &v,
+        &rest_state([0.3, 0.4, 1.5]),
+        &rest_state([0.0, 0.0, 1.0]),
+        &s,
+    )
+    .unwrap();
+    assert_eq!(sol.status, QfcpStatus::Solved);
+    let traj = sol.trajectory.unwrap();
+    let mixer = v.validate().unwrap();
+    let mut sim = QuadSim::new(&v, SimSettings::ideal(), &traj.states()[0]).unwrap();
+    let (t, u) = (traj.times(), traj.controls());
+    let dt = sim.dt();
+    let mut x_model: State = traj.states()[0];
+    let mut worst: f64 = 0.0;
+    for k in 0..traj.len() - 1 {
+        let steps = ((t[k + 1] - t[k]) / dt).round() as usize;
+        for s in 0..steps {
+            // First-order hold of the controls, sampled mid-step.
+            let a = (s as f64 + 0.5) / steps as f64;
+            let uk = u[k] + (u[k + 1] - u[k]) * a;
+            sim.step(&mixer.forces_from_controls(&uk));
+        }
+        x_model = model.integrate_interval(
+            &x_model,
+            &u[k],
+            &u[k + 1],
+            t[k + 1] - t[k],
+            40,
+            &Vector3::zeros(),
+        );
+        let d = (sim.state().fixed_rows::<3>(0) - x_model.fixed_rows::<3>(0)).norm();
+        worst = worst.max(d);
+    }
+    // The paper's rotational model drops the gyroscopic term and equates Euler-angle rates with
+    // body rates; at the hop's small angles the two agree to a few millimetres.
+    eprintln!("simulator vs RK4 model: largest position difference {worst:.3e} m");
+    assert!(worst < 5e-3, "simulator and RK4 model differ by {worst} m");
+}
+
+#[test]
+fn a_spinning_body_precesses_gyroscopic_term_applied() {
+    let v = VehicleParams::paper();
+    let mut x0 = rest_state([0.0, 0.0, 10.0]);
+    // Body rates p = 1, r = 10 rad/s (Euler rates at zero attitude are body rates).
+    x0[9] = 1.0;
+    x0[11] = 10.0;
+    let mut sim = QuadSim::new(&v, SimSettings::ideal(), &x0).unwrap();
+    let f = hover_forces(&v);
+    for _ in 0..10 {
+        sim.step(&f);
+    }
+    let w = sim.body_rate();
+    let (ix, iy, iz) = (0.0142, 0.0142, 0.0071);
+    // Euler's equations with no torque: Iy q̇ = (Iz − Ix) p r.
+    let expected = (iz - ix) * 1.0 * 10.0 / iy * 0.01;
+    assert!(
+        (w.y - expected).abs() < 0.1 * expected.abs(),
+        "q = {} after 10 ms, expected {expected}",
+        w.y
+    );
+}
+
+#[test]
+fn steady_wind_pushes_a_hovering_drone_downwind() {
+    let v = VehicleParams::paper();
+    let settings = SimSettings {
+        wind: WindSettings {
+            steady: Vector3::new(0.0, 3.0, 0.0),
+            ..WindSettings::default()
+        },
+        ..SimSettings::default()
+    };
+    let mut sim = QuadSim::new(&v, settings, &rest_state([0.0, 0.0, 2.0])).unwrap();
+    let f = hover_forces(&v);
+    for _ in 0..2000 {
+        sim.step(&f);
+    }
+    let x = sim.state();
+    // Drag 0.1 N·s/m × 3 m/s on 0.56 kg: about 0.54 m/s², so y ≈ ½·0.54·2² ≈ 1.07 m (less as it speeds up).
+    assert!(x[1] > 0.8 && x[1] < 1.1, "y = {}", x[1]);
+    assert!(x[0].abs() < 1e-9);
+}
+
+#[test]
+fn motors_off_is_a_ground_impact() {
+    let v = VehicleParams::paper();
+    let mut sim = QuadSim::new(&v, SimSettings::default(), &rest_state([0.0, 0.0, 2.0])).unwrap();
+    for _ in 0..2000 {
+        sim.step(&Vector4::zeros());
+    }
+    match sim.crash() {
+        Some(Crash::GroundImpact(speed)) => assert!(speed > 5.0, "{speed}"),
+        other => panic!("expected a ground impact, got {other:?}"),
+    }
+    assert!(sim.state()[2] > -0.1, "the ground holds the airframe");
+}
+
+#[test]
+fn saturation_and_lag_shape_the_motor_forces() {
+    let v = VehicleParams::paper();
+    let mut sim = QuadSim::new(&v, SimSettings::default(), &rest_state([0.0, 0.0, 5.0])).unwrap();
+    let cmd = Vector4::new(50.0, -3.0, f64::NAN, 5.0);
+    sim.step(&cmd);
+    let f = sim.motor_forces();
+    // One 1 ms step of a 20 ms lag moves about 5% of the way.
+    assert!(
+        f[0] > 1.3734 && f[0] < 1.3734 + 0.06 * (10.0 - 1.3734),
+        "{f}"
+    );
+    for _ in 0..500 {
+        sim.step(&cmd);
+    }
+    let f = sim.motor_forces();
+    assert!(
+        (f[0] - 10.0).abs() < 1e-6 && f[1].abs() < 1e-6 && f[2].abs() < 1e-6,
+        "saturated to [0, F_max]: {f}"
+    );
+}
+
+#[test]
+fn gusty_wind_is_deterministic_from_its_seed() {
+    let v = VehicleParams::paper();
+    let run = |seed| {
+        let settings = SimSettings {
+            wind: WindSettings {
+                steady: Vector3::new(1.0, 0.0, 0.0),
+                gust_std: 0.8,
+                seed,
+                ..WindSettings::default()
+            },
+            ..SimSettings::default()
+        };
+        let mut sim = QuadSim::new(&v, settings, &rest_state([0.0, 0.0, 3.0])).unwrap();
+        let f = hover_forces(&v);
+        for _ in 0..3000 {
+            sim.step(&f);
+        }
+        sim.state()
+    };
+    let (a, b, c) = (run(3), run(3), run(4));
+    assert!(
+        a.iter()
+            .zip(b.iter())
+            .all(|(p, q)| p.to_bits() == q.to_bits()),
+        "same seed, same flight, bit for bit"
+    );
+    assert_ne!(a, c);
+    assert!(a[ATT].is_finite());
+}
+
+#[test]
+fn bad_settings_are_rejected() {
+    let v = VehicleParams::paper();
+    let bad = SimSettings {
+        physics_dt: 0.0,
+        ..SimSettings::default()
+    };
+    assert!(QuadSim::new(&v, bad, &rest_state([0.0; 3])).is_err());
+    let bad = SimSettings {
+        wind: WindSettings {
+            gust_std: -1.0,
+            ..WindSettings::default()
+        },
+        ..SimSettings::default()
+    };
+    assert!(QuadSim::new(&v, bad, &rest_state([0.0; 3])).is_err());
+    let mut nan = rest_state([0.0; 3]);
+    nan[0] = f64::NAN;
+    assert!(QuadSim::new(&v, SimSettings::default(), &nan).is_err());
+}
