@@ -24,6 +24,18 @@ fn physics_steps(c: &mut Criterion) {
     for (name, settings) in [
         ("ideal", SimSettings::ideal()),
         (
+            "lag, drag, gusts, no ground",
+            SimSettings {
+                wind: WindSettings {
+                    steady: Vector3::new(1.0, 0.5, 0.0),
+                    gust_std: 0.5,
+                    ..WindSettings::default()
+                },
+                ground: false,
+                ..SimSettings::default()
+            },
+        ),
+        (
             "full (lag, drag, gusts, ground)",
             SimSettings {
                 wind: WindSettings {

@@ -187,15 +187,12 @@ impl QuadSim {
             .build();
         let body = world.insert_body(rb);
         if settings.ground {
-            let r = vehicle.arm_length.max(0.01);
-            let airframe = ColliderBuilder::cylinder(0.02, r)
-                .rotation(Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0))
-                .density(0.0)
-                .build();
+            // A small massless ball on a half-space: the cheapest contact pair (a cylinder on a
+            // box took six times the step time) and enough to land on and to detect impacts.
+            let airframe = ColliderBuilder::ball(0.05).density(0.0).build();
             world.insert_collider(airframe, Some(body));
-            let ground = ColliderBuilder::cuboid(1.0e4, 1.0e4, 1.0)
-                .translation(Vector::new(0.0, 0.0, -1.0))
-                .build();
+            let ground =
+                ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z)).build();
             world.insert_collider(ground, None);
         }
         let hover = mixer.forces_from_controls(&Vector4::new(
@@ -318,7 +315,9 @@ impl QuadSim {
         if tilt > self.settings.max_tilt {
             return Some(Crash::Tilt(tilt));
         }
-        if self.settings.ground && x[2] < 0.05 {
+        // The airframe ball (radius 0.05 m) rests at z = 0.05; anything faster than the crash
+        // speed within 5 cm of that is an impact.
+        if self.settings.ground && x[2] < 0.1 {
             let speed = x.fixed_rows::<3>(VEL).norm();
             if speed > self.settings.crash_speed {
                 return Some(Crash::GroundImpact(speed));
