@@ -316,8 +316,8 @@ impl QuadSim {
             return Some(Crash::Tilt(tilt));
         }
         // The airframe ball (radius 0.05 m) rests at z = 0.05; anything faster than the crash
-        // speed within 5 cm of that is an impact.
-        if self.settings.ground && x[2] < 0.1 {
+        // speed within 5 cm of that, descending, is an impact (a fast take-off is not).
+        if self.settings.ground && x[2] < 0.1 && x[VEL + 2] < 0.0 {
             let speed = x.fixed_rows::<3>(VEL).norm();
             if speed > self.settings.crash_speed {
                 return Some(Crash::GroundImpact(speed));
