@@ -29,6 +29,7 @@ pub mod clock;
 pub mod error;
 pub mod flowers;
 pub mod model;
+pub mod random;
 pub mod trajectory;
 pub mod vehicle;
 

@@ -87,7 +87,6 @@ fn known_four_waypoint_optimum() {
         Some([2.0, 0.0]),
     )
     .unwrap();
-    // (0,0) → (0,1) → (1,1) → (1,0)?? → the best is (0,1),(1,1),(2,1)… enumerate to be sure.
     let best = brute_force(&p).unwrap();
     for m in [Method::Exact, Method::Mtz, Method::Ga, Method::PaperGa] {
         let r = solve(&p, m, &PlanSettings::default()).unwrap();
@@ -98,8 +97,8 @@ fn known_four_waypoint_optimum() {
             best.length
         );
     }
-    // 1 + 1 + 1 + 1 + 1 = 5: (0,1) (1,1) (1,0)… the optimum is 1 + √2… check by hand:
-    // S(0,0)→(1,0)→(1,1)→(0,1)→(2,1)→E(2,0) = 1+1+1+2+1 = 6; S→(0,1)→(1,1)→(1,0)→(2,1)→E = 1+1+1+√2+1.
+    // By hand: S(0,0) → (0,1) → (1,1) → (1,0) → (2,1) → E(2,0) costs 1 + 1 + 1 + √2 + 1, while
+    // e.g. S → (1,0) → (1,1) → (0,1) → (2,1) → E costs 6.
     assert!(
         (best.length - (4.0 + 2f64.sqrt())).abs() < 1e-12,
         "{}",

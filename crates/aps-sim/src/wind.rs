@@ -1,8 +1,10 @@
 //! Wind: a steady vector plus gusts, a seeded first-order (Ornstein–Uhlenbeck) process per axis.
 
 use nalgebra::Vector3;
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+
+use aps_core::random::standard_normal;
 
 use crate::SimError;
 
@@ -85,16 +87,10 @@ impl Wind {
             let a = (-dt / self.settings.gust_time_constant).exp();
             let s = self.settings.gust_std * (1.0 - a * a).sqrt();
             for i in 0..3 {
-                let n = normal(&mut self.rng);
+                let n = standard_normal(&mut self.rng);
                 self.gust[i] = a * self.gust[i] + s * n;
             }
         }
         self.settings.steady + self.gust
     }
-}
-
-fn normal(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }

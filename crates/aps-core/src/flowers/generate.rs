@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{DEFAULT_FLOWER_HEIGHT, FieldBounds, Flower, FlowerMap};
 use crate::error::MapError;
+use crate::random::standard_normal;
 
 /// Largest number of flowers a generator makes (a guard against a mistyped count).
 pub const MAX_GENERATED: usize = 1_000_000;
@@ -108,14 +109,6 @@ fn check_count(count: usize) -> Result<(), MapError> {
         });
     }
     Ok(())
-}
-
-/// A standard normal sample (Box–Muller; one of the pair is discarded for simplicity).
-fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
-    // 1 - U keeps the argument of ln in (0, 1].
-    let u1: f64 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
 impl FlowerMap {
