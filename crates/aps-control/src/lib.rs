@@ -19,8 +19,10 @@
 #![warn(missing_docs)]
 
 pub mod mpc;
+pub mod pilot;
 pub mod qfcp;
 mod sparse;
+pub mod tracker;
 pub mod workspace;
 
 pub use qfcp::{QfcpSettings, QfcpSolution, QfcpStatus, solve, solve_with};
@@ -29,9 +31,11 @@ pub use qfcp::{QfcpSettings, QfcpSolution, QfcpStatus, solve, solve_with};
 pub mod prelude {
     pub use crate::ControlError;
     pub use crate::mpc::{FlightMpc, MpcSettings};
+    pub use crate::pilot::{Pilot, PilotSettings};
     pub use crate::qfcp::{
         Approach, Bounds, DeviationForm, QfcpSettings, QfcpSolution, QfcpStatus, rest_state, solve,
     };
+    pub use crate::tracker::{Tracker, TrackerSettings};
 }
 
 /// Errors from flight control: bad settings or inputs. A problem without a solution is not an

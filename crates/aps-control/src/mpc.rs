@@ -100,9 +100,10 @@ pub struct FlightMpc {
     clock: MonotonicClock,
     hover: Control,
     target: State,
-    /// The plan: hop times (s from the hop's start) and controls.
+    /// The plan: hop times (s from the hop's start), controls and states.
     plan_t: Vec<f64>,
     plan: Vec<Control>,
+    plan_x: Vec<State>,
     solve_seconds: Vec<f64>,
 }
 
@@ -135,6 +136,7 @@ impl FlightMpc {
             target: State::zeros(),
             plan_t: Vec::with_capacity(most),
             plan: Vec::with_capacity(most),
+            plan_x: Vec::with_capacity(most),
             solve_seconds: Vec::with_capacity(n / m + 1),
         })
     }
@@ -144,6 +146,17 @@ impl FlightMpc {
         self.target = target;
         self.plan.clear();
         self.plan_t.clear();
+        self.plan_x.clear();
+    }
+
+    /// The target of the current hop.
+    pub fn target(&self) -> &State {
+        &self.target
+    }
+
+    /// The hop's duration T (s).
+    pub fn duration(&self) -> f64 {
+        self.settings.qfcp.duration
     }
 
     /// The settings.
@@ -194,9 +207,11 @@ impl FlightMpc {
                 let t0 = k as f64 * dt;
                 self.plan_t.clear();
                 self.plan.clear();
-                for (j, u) in ws.controls().iter().enumerate() {
+                self.plan_x.clear();
+                for (j, (u, x)) in ws.controls().iter().zip(ws.states()).enumerate() {
                     self.plan_t.push(t0 + j as f64 * ws.dt());
                     self.plan.push(*u);
+                    self.plan_x.push(*x);
                 }
                 action = MpcAction::Solved;
             } else {
@@ -217,6 +232,37 @@ impl FlightMpc {
         }
         out.push((tb, self.sample(tb)));
         Ok(action)
+    }
+
+    /// The reference (state, control) of the current plan at hop time `t`, for a feedback
+    /// layer such as [`crate::tracker::Tracker`]: positions and angles by cubic Hermite
+    /// interpolation with their rates, rates and controls linear between plan nodes. Before the
+    /// first plan, and after the plan's end, it is the hop's target at rest with hover controls
+    /// (so a tracker holds the target once the hop is over).
+    pub fn reference(&self, t: f64) -> (State, Control) {
+        let (ts, xs) = (&self.plan_t, &self.plan_x);
+        let last = ts.len().saturating_sub(1);
+        if ts.is_empty() || t >= ts[last] - 1e-12 {
+            return (self.target, self.hover);
+        }
+        if t <= ts[0] {
+            return (xs[0], self.plan[0]);
+        }
+        let i = ts.iter().position(|&tk| tk >= t).unwrap_or(last).max(1);
+        let h = ts[i] - ts[i - 1];
+        let s = ((t - ts[i - 1]) / h).clamp(0.0, 1.0);
+        let (a, b) = (&xs[i - 1], &xs[i]);
+        let (h00, h10, h01, h11) = (
+            2.0 * s * s * s - 3.0 * s * s + 1.0,
+            s * s * s - 2.0 * s * s + s,
+            -2.0 * s * s * s + 3.0 * s * s,
+            s * s * s - s * s,
+        );
+        let mut x = a + (b - a) * s;
+        for j in 0..6 {
+            x[j] = h00 * a[j] + h10 * h * a[j + 6] + h01 * b[j] + h11 * h * b[j + 6];
+        }
+        (x, self.sample(t))
     }
 
     /// The plan's control at hop time `t`, linear between plan nodes; hover without a plan.

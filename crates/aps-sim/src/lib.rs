@@ -5,10 +5,14 @@
 //! torques, motor saturation and first-order lag, aerodynamic drag against the air velocity,
 //! steady wind with seeded gusts, a ground, crash detection, at a fixed physics step.
 //!
-//! Still to come (the simulator issue): the flower detector, the coupled mission loop, the MCAP
-//! recorder and the iceoryx2 process adapters.
+//! The simulated flower detector and the map its detections build ([`detector`]); the coupled
+//! mission loop of planner, flight controller, vehicle and detector ([`mission`]); and the MCAP
+//! recorder that logs a mission for Foxglove ([`log`]).
 #![warn(missing_docs)]
 
+pub mod detector;
+pub mod log;
+pub mod mission;
 pub mod vehicle;
 pub mod wind;
 

@@ -1,0 +1,292 @@
+//! The flight controller of a mission: hop after hop, each flown by the shrinking-horizon MPC
+//! ([`crate::mpc`]) with the hover-LQR [`Tracker`] closing the loop at its own rate.
+//!
+//! A hop to a target at rest lasts max(min hop time, distance / cruise speed) (SPEC 4), so its
+//! node count N = T/dt + 1 varies; the MPC of each node count is built the first time it is
+//! needed and kept (set-up cost once, allocation-free re-solves afterwards). Once a hop's time is
+//! up, the tracker holds the target (hover).
+//!
+//! ```
+//! use aps_control::pilot::{Pilot, PilotSettings};
+//! use aps_control::qfcp::rest_state;
+//! use aps_core::model::QuadModel;
+//! use aps_core::vehicle::VehicleParams;
+//! use nalgebra::Vector3;
+//!
+//! let v = VehicleParams::paper();
+//! let model = QuadModel::from_vehicle(&v);
+//! let mut pilot = Pilot::new(&v, PilotSettings::default()).unwrap();
+//! let mut x = rest_state([0.0, 0.0, 1.0]);
+//! let duration = pilot.start_hop(&x, &rest_state([1.0, 0.5, 1.2])).unwrap();
+//! let h = pilot.period();
+//! let mut t = 0.0;
+//! while t < duration + 1.0 {
+//!     let out = pilot.control(t, &x).unwrap();
+//!     x = model.rk4_step(&x, &out.control, &out.control, h, &Vector3::zeros());
+//!     t += h;
+//! }
+//! assert!((x.fixed_rows::<3>(0) - Vector3::new(1.0, 0.5, 1.2)).norm() < 0.02);
+//! ```
+
+use std::collections::BTreeMap;
+
+use aps_core::model::{Control, POS, State};
+use aps_core::vehicle::VehicleParams;
+
+use crate::ControlError;
+use crate::mpc::{FlightMpc, MpcAction, MpcSettings};
+use crate::qfcp::{Bounds, QfcpSettings};
+use crate::tracker::{Tracker, TrackerSettings};
+
+/// Settings of the pilot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PilotSettings {
+    /// The QFCP of each hop; `nodes` and `duration` are set per hop. Default: Approach 2 with
+    /// motor bounds (what a real vehicle can produce).
+    pub qfcp: QfcpSettings,
+    /// Node step dt (s). Default 0.2 (the paper's).
+    pub dt: f64,
+    /// Intervals between re-solves (m). Default 2 (every 0.4 s, the paper's).
+    pub steps_per_solve: usize,
+    /// Shortest hop (s). Default 2 (the paper's).
+    pub min_hop_time: f64,
+    /// Speed that sets the time of long hops (m/s). Default 1.5.
+    pub cruise_speed: f64,
+    /// Longest hop (s); a longer flight must be split into hops by the caller. Default 30.
+    pub max_hop_time: f64,
+    /// The feedback layer. Default on.
+    pub feedback: bool,
+    /// Its settings.
+    pub tracker: TrackerSettings,
+}
+
+impl Default for PilotSettings {
+    fn default() -> Self {
+        Self {
+            qfcp: QfcpSettings {
+                bounds: Bounds::Motor,
+                ..QfcpSettings::default()
+            },
+            dt: 0.2,
+            steps_per_solve: 2,
+            min_hop_time: 2.0,
+            cruise_speed: 1.5,
+            max_hop_time: 30.0,
+            feedback: true,
+            tracker: TrackerSettings::default(),
+        }
+    }
+}
+
+impl PilotSettings {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        for (setting, v) in [
+            ("dt", self.dt),
+            ("min_hop_time", self.min_hop_time),
+            ("cruise_speed", self.cruise_speed),
+            ("max_hop_time", self.max_hop_time),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ControlError::Setting {
+                    setting,
+                    message: format!("must be positive and finite, got {v}"),
+                });
+            }
+        }
+        if self.max_hop_time < self.min_hop_time {
+            return Err(ControlError::Setting {
+                setting: "max_hop_time",
+                message: format!(
+                    "must be at least min_hop_time = {} s, got {}",
+                    self.min_hop_time, self.max_hop_time
+                ),
+            });
+        }
+        let nodes = (self.min_hop_time / self.dt).round() as usize + 1;
+        if nodes < 6 {
+            return Err(ControlError::Setting {
+                setting: "dt",
+                message: format!(
+                    "the shortest hop ({} s) must span at least 5 node steps; got dt = {} s",
+                    self.min_hop_time, self.dt
+                ),
+            });
+        }
+        if self.steps_per_solve == 0 || self.steps_per_solve >= nodes - 1 {
+            return Err(ControlError::Setting {
+                setting: "steps_per_solve",
+                message: format!(
+                    "must be from 1 to {} (the shortest hop's intervals − 1), got {}",
+                    nodes - 2,
+                    self.steps_per_solve
+                ),
+            });
+        }
+        self.tracker.validate()?;
+        Ok(())
+    }
+}
+
+/// What [`Pilot::control`] returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PilotOutput {
+    /// The control to apply until the next call.
+    pub control: Control,
+    /// The reference state being tracked.
+    pub reference: State,
+    /// When this call re-solved the QFCP: what the MPC did and how long it took (s).
+    pub solve: Option<(MpcAction, f64)>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Hop {
+    nodes: usize,
+    next_k: usize,
+}
+
+/// Flies hops with the MPC and the tracker (see the module docs).
+#[derive(Debug)]
+pub struct Pilot {
+    vehicle: VehicleParams,
+    settings: PilotSettings,
+    mpcs: BTreeMap<usize, FlightMpc>,
+    tracker: Tracker,
+    hop: Option<Hop>,
+    points: Vec<(f64, Control)>,
+}
+
+impl Pilot {
+    /// A pilot for `vehicle`. The MPC for the shortest hop is built here; longer hops build
+    /// theirs when first flown.
+    pub fn new(vehicle: &VehicleParams, settings: PilotSettings) -> Result<Self, ControlError> {
+        settings.validate()?;
+        let tracker = Tracker::new(vehicle, settings.tracker)?;
+        let mut p = Self {
+            vehicle: vehicle.clone(),
+            settings,
+            mpcs: BTreeMap::new(),
+            tracker,
+            hop: None,
+            points: Vec::new(),
+        };
+        let n = p.nodes_for(p.settings.min_hop_time);
+        p.mpc(n)?;
+        Ok(p)
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &PilotSettings {
+        &self.settings
+    }
+
+    /// The period at which [`Self::control`] should be called (s): the tracker's.
+    pub fn period(&self) -> f64 {
+        self.settings.tracker.period()
+    }
+
+    /// The tracker.
+    pub fn tracker(&self) -> &Tracker {
+        &self.tracker
+    }
+
+    /// The duration of a hop over `distance` metres (s).
+    pub fn hop_time(&self, distance: f64) -> f64 {
+        let s = &self.settings;
+        (distance / s.cruise_speed).clamp(s.min_hop_time, s.max_hop_time)
+    }
+
+    fn nodes_for(&self, duration: f64) -> usize {
+        (duration / self.settings.dt).ceil() as usize + 1
+    }
+
+    fn mpc(&mut self, nodes: usize) -> Result<&mut FlightMpc, ControlError> {
+        use std::collections::btree_map::Entry;
+        match self.mpcs.entry(nodes) {
+            Entry::Occupied(e) => Ok(e.into_mut()),
+            Entry::Vacant(e) => {
+                let settings = MpcSettings {
+                    qfcp: QfcpSettings {
+                        nodes,
+                        duration: (nodes - 1) as f64 * self.settings.dt,
+                        ..self.settings.qfcp.clone()
+                    },
+                    steps_per_solve: self.settings.steps_per_solve,
+                    min_nodes: 6,
+                };
+                let mpc = FlightMpc::new(self.vehicle.clone(), settings)?;
+                self.points
+                    .reserve((nodes + 2).saturating_sub(self.points.capacity()));
+                Ok(e.insert(mpc))
+            }
+        }
+    }
+
+    /// Starts a hop from the measured state `x` to `target` (a state, normally at rest); returns
+    /// its duration (s). Hop time 0 is now.
+    pub fn start_hop(&mut self, x: &State, target: &State) -> Result<f64, ControlError> {
+        if !x.iter().chain(target.iter()).all(|v| v.is_finite()) {
+            return Err(ControlError::Input(
+                "the state or the hop target has a non-finite entry".into(),
+            ));
+        }
+        let d = (target.fixed_rows::<3>(POS) - x.fixed_rows::<3>(POS)).norm();
+        let nodes = self.nodes_for(self.hop_time(d));
+        self.mpc(nodes)?.start_hop(*target);
+        self.hop = Some(Hop { nodes, next_k: 0 });
+        Ok((nodes - 1) as f64 * self.settings.dt)
+    }
+
+    /// The duration of the current hop (s), if one has started.
+    pub fn hop_duration(&self) -> Option<f64> {
+        self.hop.map(|h| (h.nodes - 1) as f64 * self.settings.dt)
+    }
+
+    /// The control at hop time `t` (s since [`Self::start_hop`]) for the measured state `x`:
+    /// re-solves the QFCP when a re-solve instant has come, then tracks the plan (after the
+    /// hop's end: holds its target). Calling it before any [`Self::start_hop`] is an error.
+    pub fn control(&mut self, t: f64, x: &State) -> Result<PilotOutput, ControlError> {
+        if !x.iter().all(|v| v.is_finite()) || !t.is_finite() {
+            return Err(ControlError::Input(
+                "the measured state or the time is not finite".into(),
+            ));
+        }
+        let Some(mut hop) = self.hop else {
+            return Err(ControlError::Input(
+                "no hop has been started (call start_hop first)".into(),
+            ));
+        };
+        let dt = self.settings.dt;
+        let m = self.settings.steps_per_solve;
+        let feedback = self.settings.feedback;
+        let mut points = std::mem::take(&mut self.points);
+        let mut solve = None;
+        let mpc = self.mpc(hop.nodes)?;
+        if hop.next_k + 1 < hop.nodes && t >= hop.next_k as f64 * dt - 1e-9 {
+            let action = mpc.controls_into(hop.next_k, x, &mut points);
+            let seconds = mpc.solve_times().last().copied().unwrap_or(0.0);
+            let action = match action {
+                Ok(a) => a,
+                Err(e) => {
+                    self.points = points;
+                    return Err(e);
+                }
+            };
+            solve = Some((action, seconds));
+            hop.next_k += m;
+        }
+        let (reference, u_ref) = mpc.reference(t);
+        let control = if feedback {
+            self.tracker.control(x, &reference, &u_ref)
+        } else {
+            u_ref
+        };
+        self.points = points;
+        self.hop = Some(hop);
+        Ok(PilotOutput {
+            control,
+            reference,
+            solve,
+        })
+    }
+}

@@ -1,0 +1,313 @@
+//! A fast feedback layer under the flight MPC: a discrete-time LQR about hover that tracks the
+//! MPC's planned trajectory between re-solves.
+//!
+//! The MPC re-plans only every `m·dt` (0.4 s in the paper's demo) and applies its plan open loop
+//! in between. On a real or fully simulated vehicle (motor lag, drag, gusts) that open-loop
+//! interval is long enough for the attitude to wander. The tracker closes the loop at the
+//! controller rate (default 200 Hz):
+//!
+//! ```text
+//! U = U_ref(t) + K · (X_ref(t) − X)
+//! ```
+//!
+//! with `X_ref`, `U_ref` sampled from the current plan ([`crate::mpc::FlightMpc::reference`])
+//! and `K` the infinite-horizon discrete LQR gain of the model linearised at hover (Bryson-rule
+//! weights), computed once in [`Tracker::new`]. A call of [`Tracker::control`] is a 4×12
+//! matrix–vector product: no allocation, bounded time.
+
+use nalgebra::{SMatrix, SVector};
+
+use aps_core::model::{ATT, Control, QuadModel, State};
+use aps_core::vehicle::VehicleParams;
+
+use crate::ControlError;
+
+/// Settings of the tracker: its rate and the largest deviations one would accept (Bryson's rule:
+/// each weight is 1 / deviation²).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerSettings {
+    /// Rate of the feedback loop (Hz). Default 200.
+    pub rate_hz: f64,
+    /// Acceptable position deviation (m). Default 0.1.
+    pub position: f64,
+    /// Acceptable attitude deviation (rad). Default 0.3.
+    pub attitude: f64,
+    /// Acceptable velocity deviation (m/s). Default 0.3.
+    pub velocity: f64,
+    /// Acceptable angular-rate deviation (rad/s). Default 3.
+    pub rate: f64,
+    /// Acceptable thrust correction (N). Default 2.
+    pub thrust: f64,
+    /// Acceptable roll and pitch input correction (N). Default 0.5.
+    pub moment: f64,
+    /// Acceptable yaw input correction (N·m). Default 0.05.
+    pub yaw_moment: f64,
+}
+
+impl Default for TrackerSettings {
+    fn default() -> Self {
+        Self {
+            rate_hz: 200.0,
+            position: 0.1,
+            attitude: 0.3,
+            velocity: 0.3,
+            rate: 3.0,
+            thrust: 2.0,
+            moment: 0.5,
+            yaw_moment: 0.05,
+        }
+    }
+}
+
+impl TrackerSettings {
+    /// Checks the settings: every figure positive and finite, the rate at most 10 kHz.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        for (setting, v) in [
+            ("tracker.rate_hz", self.rate_hz),
+            ("tracker.position", self.position),
+            ("tracker.attitude", self.attitude),
+            ("tracker.velocity", self.velocity),
+            ("tracker.rate", self.rate),
+            ("tracker.thrust", self.thrust),
+            ("tracker.moment", self.moment),
+            ("tracker.yaw_moment", self.yaw_moment),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ControlError::Setting {
+                    setting,
+                    message: format!("must be positive and finite, got {v}"),
+                });
+            }
+        }
+        if self.rate_hz > 10_000.0 {
+            return Err(ControlError::Setting {
+                setting: "tracker.rate_hz",
+                message: format!("at most 10000 Hz, got {}", self.rate_hz),
+            });
+        }
+        Ok(())
+    }
+
+    /// The period of the feedback loop (s).
+    pub fn period(&self) -> f64 {
+        1.0 / self.rate_hz
+    }
+}
+
+/// The hover LQR tracker of one vehicle.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    settings: TrackerSettings,
+    gain: SMatrix<f64, 4, 12>,
+}
+
+/// exp of the block matrix [[A h, B h], [0, 0]] by scaling and squaring of a Taylor series:
+/// returns (A_d, B_d) of the zero-order-hold discretisation.
+fn discretise(
+    a: &SMatrix<f64, 12, 12>,
+    b: &SMatrix<f64, 12, 4>,
+    h: f64,
+) -> (SMatrix<f64, 12, 12>, SMatrix<f64, 12, 4>) {
+    let mut m = SMatrix::<f64, 16, 16>::zeros();
+    m.fixed_view_mut::<12, 12>(0, 0).copy_from(&(a * h));
+    m.fixed_view_mut::<12, 4>(0, 12).copy_from(&(b * h));
+    // Scale so that the norm is below 0.5, then square back.
+    let norm = m.abs().row_sum().max();
+    let mut squarings = 0;
+    let mut scale = 1.0;
+    while norm * scale > 0.5 && squarings < 60 {
+        scale *= 0.5;
+        squarings += 1;
+    }
+    let ms = m * scale;
+    let mut e = SMatrix::<f64, 16, 16>::identity();
+    let mut term = SMatrix::<f64, 16, 16>::identity();
+    for k in 1..=20 {
+        term = term * ms / k as f64;
+        e += term;
+    }
+    for _ in 0..squarings {
+        e = e * e;
+    }
+    (
+        e.fixed_view::<12, 12>(0, 0).into_owned(),
+        e.fixed_view::<12, 4>(0, 12).into_owned(),
+    )
+}
+
+impl Tracker {
+    /// The tracker of `vehicle`: linearises the model at hover, discretises it at the tracker's
+    /// period and solves the discrete algebraic Riccati equation by iteration.
+    pub fn new(vehicle: &VehicleParams, settings: TrackerSettings) -> Result<Self, ControlError> {
+        settings.validate()?;
+        vehicle.validate()?;
+        let model = QuadModel::from_vehicle(vehicle);
+        let hover = model.hover_control();
+        let x0 = State::zeros();
+        let a = model.A() + model.df_NL_dX(&x0, &hover);
+        let b = model.B_L() + model.df_NL_dU(&x0);
+        let (ad, bd) = discretise(&a, &b, settings.period());
+        let s = &settings;
+        let mut q = SVector::<f64, 12>::zeros();
+        for i in 0..3 {
+            q[i] = 1.0 / (s.position * s.position);
+            q[3 + i] = 1.0 / (s.attitude * s.attitude);
+            q[6 + i] = 1.0 / (s.velocity * s.velocity);
+            q[9 + i] = 1.0 / (s.rate * s.rate);
+        }
+        let q = SMatrix::<f64, 12, 12>::from_diagonal(&q);
+        let r = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(
+            1.0 / (s.thrust * s.thrust),
+            1.0 / (s.moment * s.moment),
+            1.0 / (s.moment * s.moment),
+            1.0 / (s.yaw_moment * s.yaw_moment),
+        ));
+        let mut p = q;
+        let mut gain = SMatrix::<f64, 4, 12>::zeros();
+        let mut converged = false;
+        for _ in 0..200_000 {
+            let btp = bd.transpose() * p;
+            let Some(inv) = (r + btp * bd).try_inverse() else {
+                break;
+            };
+            let k = inv * btp * ad;
+            let next = q + ad.transpose() * p * (ad - bd * k);
+            let next = (next + next.transpose()) * 0.5;
+            let change = (next - p).abs().max() / next.abs().max().max(1e-300);
+            p = next;
+            gain = k;
+            if !p.iter().all(|v| v.is_finite()) {
+                break;
+            }
+            if change < 1e-11 {
+                converged = true;
+                break;
+            }
+        }
+        if !converged {
+            return Err(ControlError::Setting {
+                setting: "tracker",
+                message: "the LQR Riccati iteration did not converge for this vehicle and these \
+                          weights; try a lower rate_hz or larger acceptable deviations"
+                    .into(),
+            });
+        }
+        // The closed loop must be stable (spectral radius < 1).
+        let closed = ad - bd * gain;
+        let radius = closed
+            .complex_eigenvalues()
+            .iter()
+            .map(|z| z.norm())
+            .fold(0.0, f64::max);
+        if radius.is_nan() || radius >= 1.0 {
+            return Err(ControlError::Setting {
+                setting: "tracker",
+                message: format!(
+                    "the LQR closed loop is not stable (spectral radius {radius:.4}); change the weights"
+                ),
+            });
+        }
+        Ok(Self { settings, gain })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &TrackerSettings {
+        &self.settings
+    }
+
+    /// The gain K (4 × 12).
+    pub fn gain(&self) -> &SMatrix<f64, 4, 12> {
+        &self.gain
+    }
+
+    /// U = U_ref + K·(X_ref − X), with the yaw error wrapped to (−π, π].
+    #[inline]
+    pub fn control(&self, x: &State, x_ref: &State, u_ref: &Control) -> Control {
+        let mut e = x_ref - x;
+        let yaw = e[ATT + 2];
+        e[ATT + 2] =
+            yaw - (2.0 * std::f64::consts::PI) * ((yaw / (2.0 * std::f64::consts::PI)).round());
+        if !e.iter().all(|v| v.is_finite()) {
+            return *u_ref;
+        }
+        u_ref + self.gain * e
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn discretisation_matches_euler_for_a_small_step() {
+        let v = VehicleParams::paper();
+        let model = QuadModel::from_vehicle(&v);
+        let a = model.A();
+        let b = model.B_L();
+        let h = 1e-6;
+        let (ad, bd) = discretise(&a, &b, h);
+        let id = SMatrix::<f64, 12, 12>::identity();
+        assert!((ad - (id + a * h)).abs().max() < 1e-10);
+        assert!((bd - b * h).abs().max() < 1e-9);
+    }
+
+    #[test]
+    fn closed_loop_hover_model_converges_from_an_offset() {
+        // Fly the nonlinear model (RK4) at the tracker rate from 0.5 m and 0.2 rad off.
+        let v = VehicleParams::paper();
+        let tracker = Tracker::new(&v, TrackerSettings::default()).unwrap();
+        let model = QuadModel::from_vehicle(&v);
+        let hover = model.hover_control();
+        let mut x = State::zeros();
+        x[0] = 0.5;
+        x[1] = -0.3;
+        x[2] = 0.2;
+        x[ATT] = 0.2;
+        x[ATT + 2] = 0.3;
+        let target = State::zeros();
+        let h = tracker.settings().period();
+        for _ in 0..(5.0 / h) as usize {
+            let u = tracker.control(&x, &target, &hover);
+            x = model.rk4_step(&x, &u, &u, h, &nalgebra::Vector3::zeros());
+        }
+        assert!(
+            x.fixed_rows::<3>(0).norm() < 0.01,
+            "position {}",
+            x.fixed_rows::<3>(0)
+        );
+        assert!(x.fixed_rows::<3>(ATT).norm() < 0.01);
+    }
+
+    #[test]
+    fn yaw_error_is_wrapped() {
+        let v = VehicleParams::paper();
+        let tracker = Tracker::new(&v, TrackerSettings::default()).unwrap();
+        let hover = QuadModel::from_vehicle(&v).hover_control();
+        let mut x = State::zeros();
+        let mut r = State::zeros();
+        x[ATT + 2] = 3.1;
+        r[ATT + 2] = -3.1;
+        // The short way round is +0.083 rad, not −6.2 rad.
+        let u = tracker.control(&x, &r, &hover);
+        let mut x2 = State::zeros();
+        x2[ATT + 2] = -0.0832;
+        let u2 = tracker.control(&x2, &State::zeros(), &hover);
+        assert!((u - u2).norm() < 1e-3 * u2.norm().max(1.0));
+    }
+
+    #[test]
+    fn bad_settings_are_rejected() {
+        let v = VehicleParams::paper();
+        let s = TrackerSettings {
+            rate_hz: 0.0,
+            ..TrackerSettings::default()
+        };
+        assert!(Tracker::new(&v, s).is_err());
+        let s = TrackerSettings {
+            position: f64::NAN,
+            ..TrackerSettings::default()
+        };
+        assert!(Tracker::new(&v, s).is_err());
+    }
+}
