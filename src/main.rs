@@ -11,6 +11,8 @@ use aps::core::flowers::{
     BedsSpec, DEFAULT_FLOWER_HEIGHT, FieldBounds, FlowerMap, GeoOrigin, MapFormat,
 };
 use aps::core::vehicle::VehicleParams;
+
+mod mission_cmd;
 use aps::plan::{Method, PathProblem, PlanSettings};
 use nalgebra::Point3;
 
@@ -18,12 +20,25 @@ use nalgebra::Point3;
 #[derive(Parser, Debug)]
 #[command(name = "aps", version, about, long_about = None, propagate_version = true)]
 struct Cli {
+    /// Without a command: fly the default mission (`aps mission` with no options).
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Fly a pollination mission in the simulator: receding-horizon path planning, the flight
+    /// MPC and the rapier vehicle, with flowers discovered in flight by the simulated detector.
+    ///
+    /// Writes mission.mcap (open it in Foxglove), summary.json, field.svg and the effective
+    /// mission.toml into the output folder (default: a fresh out/mission-NNN).
+    ///
+    /// Examples:
+    ///   aps mission                           (the default: 100 flowers, 100 m × 10 m, light wind)
+    ///   aps mission --flowers 20 --seed 3 --no-perception --wind 0
+    ///   aps mission --config my.toml --out runs/a --force
+    ///   aps mission --print-config > my.toml  (every setting, documented)
+    Mission(MissionArgs),
     /// Generate a flower map (CSV or GeoJSON) with a seeded generator.
     ///
     /// Examples:
@@ -54,6 +69,56 @@ enum Command {
     ///   aps qfcp --from 0.3,0.4,1.5 --to 0,0,0 --duration 2 --nodes 400 --json
     ///   aps qfcp --nodes 40 --refine --csv hop.csv --plot hop.svg
     Qfcp(QfcpArgs),
+}
+
+#[derive(clap::Args, Debug, Default)]
+#[command(allow_negative_numbers = true)]
+struct MissionArgs {
+    /// Mission configuration (TOML); see --print-config.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Flower map file (.csv or .geojson) instead of the generator.
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// Number of generated flowers.
+    #[arg(long)]
+    flowers: Option<usize>,
+    /// Seed of every random draw.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Steady wind across the row (+y), m/s; gusts scale with it (0.3 ×).
+    #[arg(long)]
+    wind: Option<f64>,
+    /// Output folder (default: a fresh out/mission-NNN).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Overwrite the files of an existing --out folder.
+    #[arg(long)]
+    force: bool,
+    /// Know the whole map up front (the paper's orthoimage case) instead of detecting in flight.
+    #[arg(long)]
+    no_perception: bool,
+    /// Path planner inside the receding horizon.
+    #[arg(long, value_enum)]
+    planner: Option<MethodArg>,
+    /// QFCP approach: 1 (Problem 2) or 2 (Problem 5).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
+    approach: Option<u8>,
+    /// Vehicle: a preset (paper, crazyflie), a .urdf or a .toml file.
+    #[arg(long)]
+    vehicle: Option<String>,
+    /// Record no wall-clock times, so that two runs give byte-identical files.
+    #[arg(long)]
+    repeatable: bool,
+    /// Print the JSON summary instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Print the documented example configuration (every key, its default) and exit.
+    #[arg(long)]
+    print_config: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -236,10 +301,12 @@ fn parse_origin(s: &str) -> Result<GeoOrigin, String> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Field(a) => run_field(a),
-        Command::Vehicle(a) => run_vehicle(a),
-        Command::Plan(a) => run_plan(a),
-        Command::Qfcp(a) => run_qfcp(a),
+        None => run_mission(MissionArgs::default()),
+        Some(Command::Mission(a)) => run_mission(a),
+        Some(Command::Field(a)) => run_field(a),
+        Some(Command::Vehicle(a)) => run_vehicle(a),
+        Some(Command::Plan(a)) => run_plan(a),
+        Some(Command::Qfcp(a)) => run_qfcp(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -278,6 +345,73 @@ fn write_atomically(path: &Path, text: &str, force: bool) -> Result<()> {
     std::fs::rename(&tmp, path)
         .with_context(|| format!("cannot move the new file to {}", path.display()))?;
     Ok(())
+}
+
+fn run_mission(a: MissionArgs) -> Result<()> {
+    if a.print_config {
+        print!("{}", mission_cmd::EXAMPLE_CONFIG);
+        return Ok(());
+    }
+    let mut config = match &a.config {
+        Some(p) => mission_cmd::MissionConfig::read(p)?,
+        None => mission_cmd::MissionConfig::default(),
+    };
+    if let Some(m) = &a.map {
+        config.field.map = Some(m.clone());
+    }
+    if let Some(n) = a.flowers {
+        if a.map.is_some() || config.field.map.is_some() {
+            bail!("--flowers sets the generator's count; it cannot be used with a map file");
+        }
+        config.field.flowers = n;
+    }
+    if let Some(s) = a.seed {
+        config.seed = s;
+    }
+    if let Some(w) = a.wind {
+        if !w.is_finite() {
+            bail!("--wind must be a finite speed in m/s, got {w}");
+        }
+        config.wind.steady = [0.0, w, 0.0];
+        config.wind.gust_std = 0.3 * w.abs();
+    }
+    if a.no_perception {
+        config.mission.perception = false;
+    }
+    if let Some(m) = a.planner {
+        config.planner.method = match m {
+            MethodArg::PaperGa => "paper-ga",
+            MethodArg::Ga => "ga",
+            MethodArg::Mtz => "mtz",
+            MethodArg::Exact => "exact",
+        }
+        .into();
+    }
+    if let Some(ap) = a.approach {
+        config.control.approach = ap;
+    }
+    if let Some(v) = &a.vehicle {
+        config.vehicle.spec = v.clone();
+    }
+    if a.repeatable {
+        config.log.timings = false;
+    }
+    let summary = mission_cmd::run(mission_cmd::MissionRun {
+        config,
+        out: a.out,
+        force: a.force,
+        json: a.json,
+        quiet: a.quiet,
+    })?;
+    match summary.end {
+        aps::sim::mission::MissionEnd::Completed | aps::sim::mission::MissionEnd::Interrupted => {
+            Ok(())
+        }
+        aps::sim::mission::MissionEnd::Crashed(why) => bail!("the vehicle crashed: {why}"),
+        aps::sim::mission::MissionEnd::TimeLimit => {
+            bail!("the mission reached its time limit (mission.max_time) before the end of the row")
+        }
+    }
 }
 
 fn run_field(a: FieldArgs) -> Result<()> {

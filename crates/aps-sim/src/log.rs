@@ -1,1 +1,595 @@
-//! MCAP recorder (in progress).
+//! The MCAP recorder of a mission (SPEC 6): a [`MissionObserver`] that writes a file Foxglove
+//! opens without plugins.
+//!
+//! | topic | schema | encoding | what |
+//! |---|---|---|---|
+//! | `/drone/pose` | `foxglove.PoseInFrame` | protobuf | the vehicle's pose in `world` |
+//! | `/tf` | `foxglove.FrameTransform` | protobuf | `world` → `drone` |
+//! | `/field` | `foxglove.SceneUpdate` | protobuf | true flowers (coloured by outcome) and clutter |
+//! | `/map` | `foxglove.SceneUpdate` | protobuf | the confirmed candidates the planner knows |
+//! | `/plan` | `foxglove.SceneUpdate` | protobuf | the planned visiting order as a line |
+//! | `/log` | `foxglove.Log` | protobuf | the events as text |
+//! | `/aps/state` | `aps.State` | json | full state, reference and wind |
+//! | `/aps/control` | `aps.Control` | json | commanded controls and motor forces |
+//! | `/aps/detections` | `aps.Detections` | json | each camera frame's detections |
+//! | `/aps/events` | `aps.Event` | json | the mission's events |
+//! | `/aps/timing` | `aps.Timing` | json | each solve: solver, seconds, status |
+//!
+//! The Foxglove schemas come from the `foxglove` crate (its protobuf descriptors); the project's
+//! own are small JSON schemas defined here. The mission settings travel in the file as the
+//! metadata record `aps.config` (and the caller may attach its configuration file with
+//! [`McapLogger::attach_config`]). log_time = publish_time = simulation time in ns. The chunk is
+//! closed every `flush_every` seconds of simulated time, so a killed process leaves a file whose
+//! completed chunks a stream reader recovers; [`McapLogger::finish`] writes the summary and
+//! footer. Nothing in the file depends on the wall clock, so a repeatable mission gives a
+//! byte-identical file.
+
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+
+use foxglove::Encode;
+use foxglove::messages::{
+    Color, CubePrimitive, Duration as FoxDuration, FrameTransform, LinePrimitive, Log,
+    Point3 as FoxPoint, Pose, PoseInFrame, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
+    Timestamp, Vector3 as FoxVector,
+};
+use nalgebra::{Point3, UnitQuaternion};
+use serde_json::json;
+
+use aps_core::flowers::FieldBounds;
+
+use crate::detector::{Detection, DetectionMap, Detector, Source};
+use crate::mission::{Event, MissionObserver, MissionSettings, Sample, Solver};
+
+/// Errors of the recorder.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// Writing the MCAP file failed.
+    #[error("MCAP log: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// Encoding a message failed.
+    #[error("MCAP log: encoding a {what} message failed: {message}")]
+    Encode {
+        /// The message type.
+        what: &'static str,
+        /// The encoder's error.
+        message: String,
+    },
+}
+
+const STATE_SCHEMA: &str = r#"{"title":"aps.State","type":"object","properties":{"t":{"type":"number","description":"simulation time (s)"},"position":{"type":"array","items":{"type":"number"}},"attitude":{"type":"array","description":"roll, pitch, yaw (rad, ZYX)","items":{"type":"number"}},"velocity":{"type":"array","items":{"type":"number"}},"rates":{"type":"array","description":"Euler-angle rates (rad/s)","items":{"type":"number"}},"reference":{"type":"array","description":"the controller's reference state (12)","items":{"type":"number"}},"wind":{"type":"array","items":{"type":"number"}}}}"#;
+const CONTROL_SCHEMA: &str = r#"{"title":"aps.Control","type":"object","properties":{"t":{"type":"number"},"controls":{"type":"array","description":"u1 (N), u2, u3 (N), u4 (N m)","items":{"type":"number"}},"motor_forces":{"type":"array","description":"produced motor forces (N)","items":{"type":"number"}}}}"#;
+const DETECTIONS_SCHEMA: &str = r#"{"title":"aps.Detections","type":"object","properties":{"t":{"type":"number"},"detections":{"type":"array","items":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"source":{"type":"string","description":"ground truth: flower <id> or clutter <k>"}}}}}}"#;
+const EVENT_SCHEMA: &str = r#"{"title":"aps.Event","type":"object","properties":{"t":{"type":"number"},"kind":{"type":"string"}},"additionalProperties":true}"#;
+const TIMING_SCHEMA: &str = r#"{"title":"aps.Timing","type":"object","properties":{"t":{"type":"number"},"solver":{"type":"string","enum":["planner","control"]},"seconds":{"type":"number","description":"wall time of the solve, 0 when timings are not recorded"},"status":{"type":"string"}}}"#;
+
+/// Channel ids.
+#[derive(Debug, Clone, Copy)]
+struct Channels {
+    pose: u16,
+    tf: u16,
+    field: u16,
+    map: u16,
+    plan: u16,
+    log: u16,
+    state: u16,
+    control: u16,
+    detections: u16,
+    events: u16,
+    timing: u16,
+}
+
+/// The recorder. Errors during the mission are kept and returned by [`Self::finish`].
+pub struct McapLogger<W: Write + Seek> {
+    writer: mcap::Writer<W>,
+    ch: Channels,
+    seq: u32,
+    buf: Vec<u8>,
+    error: Option<LogError>,
+    flush_every: f64,
+    last_flush: f64,
+    flowers: BTreeMap<u32, Point3<f64>>,
+    messages: u64,
+}
+
+impl<W: Write + Seek> std::fmt::Debug for McapLogger<W> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("McapLogger")
+            .field("messages", &self.messages)
+            .finish_non_exhaustive()
+    }
+}
+
+fn ns(t: f64) -> u64 {
+    (t.max(0.0) * 1e9).round() as u64
+}
+
+fn stamp(t: f64) -> Option<Timestamp> {
+    let n = ns(t);
+    Some(Timestamp::new(
+        (n / 1_000_000_000) as u32,
+        (n % 1_000_000_000) as u32,
+    ))
+}
+
+fn fpoint(p: &Point3<f64>) -> FoxPoint {
+    FoxPoint {
+        x: p.x,
+        y: p.y,
+        z: p.z,
+    }
+}
+
+fn pose_at(p: &Point3<f64>) -> Option<Pose> {
+    Some(Pose {
+        position: Some(FoxVector {
+            x: p.x,
+            y: p.y,
+            z: p.z,
+        }),
+        orientation: Some(Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }),
+    })
+}
+
+fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
+    Some(Color { r, g, b, a })
+}
+
+/// Colour of a flower by state: pending yellow, pollinated green, missed red.
+fn flower_color(state: &str) -> Option<Color> {
+    match state {
+        "pollinated" => color(0.1, 0.8, 0.2, 1.0),
+        "missed" => color(0.9, 0.1, 0.1, 1.0),
+        _ => color(1.0, 0.85, 0.1, 1.0),
+    }
+}
+
+fn flower_entity(t: f64, id: u32, p: &Point3<f64>, state: &str) -> SceneEntity {
+    SceneEntity {
+        timestamp: stamp(t),
+        frame_id: "world".into(),
+        id: format!("flower/{id}"),
+        lifetime: Some(FoxDuration::new(0, 0)),
+        frame_locked: false,
+        spheres: vec![SpherePrimitive {
+            pose: pose_at(p),
+            size: Some(FoxVector {
+                x: 0.15,
+                y: 0.15,
+                z: 0.15,
+            }),
+            color: flower_color(state),
+        }],
+        ..Default::default()
+    }
+}
+
+impl<W: Write + Seek> McapLogger<W> {
+    /// A recorder writing to `w` (lz4 chunks). `flush_every`: seconds of simulated time between
+    /// chunk closes (crash safety).
+    pub fn new(w: W, flush_every: f64) -> Result<Self, LogError> {
+        let mut writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Lz4))
+            .profile("")
+            .library(concat!("aps-sim ", env!("CARGO_PKG_VERSION")))
+            .create(w)?;
+        let none = BTreeMap::new();
+        let fox = |writer: &mut mcap::Writer<W>,
+                   topic: &str,
+                   schema: Option<foxglove::Schema>|
+         -> Result<u16, LogError> {
+            let Some(schema) = schema else {
+                return Err(LogError::Encode {
+                    what: "schema",
+                    message: format!("no Foxglove schema for {topic}"),
+                });
+            };
+            let sid = writer.add_schema(&schema.name, &schema.encoding, &schema.data)?;
+            Ok(writer.add_channel(sid, topic, "protobuf", &none)?)
+        };
+        let pose = fox(&mut writer, "/drone/pose", PoseInFrame::get_schema())?;
+        let tf = fox(&mut writer, "/tf", FrameTransform::get_schema())?;
+        let field = fox(&mut writer, "/field", SceneUpdate::get_schema())?;
+        let map = fox(&mut writer, "/map", SceneUpdate::get_schema())?;
+        let plan = fox(&mut writer, "/plan", SceneUpdate::get_schema())?;
+        let log = fox(&mut writer, "/log", Log::get_schema())?;
+        let mut js = |topic: &str, name: &str, schema: &str| -> Result<u16, LogError> {
+            let sid = writer.add_schema(name, "jsonschema", schema.as_bytes())?;
+            Ok(writer.add_channel(sid, topic, "json", &none)?)
+        };
+        let ch = Channels {
+            pose,
+            tf,
+            field,
+            map,
+            plan,
+            log,
+            state: js("/aps/state", "aps.State", STATE_SCHEMA)?,
+            control: js("/aps/control", "aps.Control", CONTROL_SCHEMA)?,
+            detections: js("/aps/detections", "aps.Detections", DETECTIONS_SCHEMA)?,
+            events: js("/aps/events", "aps.Event", EVENT_SCHEMA)?,
+            timing: js("/aps/timing", "aps.Timing", TIMING_SCHEMA)?,
+        };
+        Ok(Self {
+            writer,
+            ch,
+            seq: 0,
+            buf: Vec::with_capacity(4096),
+            error: None,
+            flush_every: if flush_every.is_finite() && flush_every > 0.0 {
+                flush_every
+            } else {
+                10.0
+            },
+            last_flush: 0.0,
+            flowers: BTreeMap::new(),
+            messages: 0,
+        })
+    }
+
+    /// Attaches the configuration file the mission was run with.
+    pub fn attach_config(&mut self, name: &str, media_type: &str, text: &str) {
+        let a = mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: name.into(),
+            media_type: media_type.into(),
+            data: std::borrow::Cow::Borrowed(text.as_bytes()),
+        };
+        if let Err(e) = self.writer.attach(&a) {
+            self.keep(e.into());
+        }
+    }
+
+    /// Messages written so far.
+    pub fn messages(&self) -> u64 {
+        self.messages
+    }
+
+    fn keep(&mut self, e: LogError) {
+        if self.error.is_none() {
+            self.error = Some(e);
+        }
+    }
+
+    fn write_raw(&mut self, channel: u16, t: f64) {
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.seq,
+            log_time: ns(t),
+            publish_time: ns(t),
+        };
+        self.seq = self.seq.wrapping_add(1);
+        self.messages += 1;
+        if let Err(e) = self.writer.write_to_known_channel(&header, &self.buf) {
+            self.keep(e.into());
+        }
+        if t - self.last_flush >= self.flush_every {
+            self.last_flush = t;
+            if let Err(e) = self.writer.flush() {
+                self.keep(e.into());
+            }
+        }
+    }
+
+    fn write_proto<M: Encode>(&mut self, channel: u16, t: f64, msg: &M, what: &'static str) {
+        self.buf.clear();
+        if let Err(e) = msg.encode(&mut self.buf) {
+            self.keep(LogError::Encode {
+                what,
+                message: e.to_string(),
+            });
+            return;
+        }
+        self.write_raw(channel, t);
+    }
+
+    fn write_json(&mut self, channel: u16, t: f64, value: &serde_json::Value) {
+        self.buf.clear();
+        if let Err(e) = serde_json::to_writer(&mut self.buf, value) {
+            self.keep(LogError::Encode {
+                what: "json",
+                message: e.to_string(),
+            });
+            return;
+        }
+        self.write_raw(channel, t);
+    }
+
+    fn text(&mut self, t: f64, level: foxglove::messages::log::Level, message: String) {
+        let msg = Log {
+            timestamp: stamp(t),
+            level: level as i32,
+            message,
+            name: "aps.mission".into(),
+            file: String::new(),
+            line: 0,
+        };
+        self.write_proto(self.ch.log, t, &msg, "Log");
+    }
+
+    /// Writes the summary and footer; returns the first error met while recording, if any.
+    pub fn finish(mut self) -> Result<W, LogError> {
+        if let Some(e) = self.error.take() {
+            let _ = self.writer.finish();
+            return Err(e);
+        }
+        self.writer.finish()?;
+        Ok(self.writer.into_inner())
+    }
+}
+
+impl<W: Write + Seek> MissionObserver for McapLogger<W> {
+    fn start(&mut self, detector: &Detector, settings: &MissionSettings, field: &FieldBounds) {
+        let mut md = BTreeMap::new();
+        md.insert("settings".to_string(), format!("{settings:#?}"));
+        md.insert(
+            "field".to_string(),
+            format!(
+                "x {}..{}, y {}..{}",
+                field.x_min, field.x_max, field.y_min, field.y_max
+            ),
+        );
+        md.insert("seed".to_string(), settings.seed.to_string());
+        if let Err(e) = self.writer.write_metadata(&mcap::records::Metadata {
+            name: "aps.config".into(),
+            metadata: md,
+        }) {
+            self.keep(e.into());
+        }
+        let mut entities = Vec::new();
+        for (p, source) in detector.objects() {
+            match source {
+                Source::Flower(id) => {
+                    self.flowers.insert(*id, *p);
+                    entities.push(flower_entity(0.0, *id, p, "pending"));
+                }
+                Source::Clutter(k) => entities.push(SceneEntity {
+                    timestamp: stamp(0.0),
+                    frame_id: "world".into(),
+                    id: format!("clutter/{k}"),
+                    lifetime: Some(FoxDuration::new(0, 0)),
+                    cubes: vec![CubePrimitive {
+                        pose: pose_at(p),
+                        size: Some(FoxVector {
+                            x: 0.12,
+                            y: 0.12,
+                            z: 0.12,
+                        }),
+                        color: color(0.5, 0.5, 0.5, 1.0),
+                    }],
+                    ..Default::default()
+                }),
+            }
+        }
+        // The field outline.
+        let corners = [
+            Point3::new(field.x_min, field.y_min, 0.0),
+            Point3::new(field.x_max, field.y_min, 0.0),
+            Point3::new(field.x_max, field.y_max, 0.0),
+            Point3::new(field.x_min, field.y_max, 0.0),
+            Point3::new(field.x_min, field.y_min, 0.0),
+        ];
+        entities.push(SceneEntity {
+            timestamp: stamp(0.0),
+            frame_id: "world".into(),
+            id: "field/outline".into(),
+            lifetime: Some(FoxDuration::new(0, 0)),
+            lines: vec![LinePrimitive {
+                r#type: foxglove::messages::line_primitive::Type::LineStrip as i32,
+                pose: pose_at(&Point3::origin()),
+                thickness: 0.05,
+                scale_invariant: false,
+                points: corners.iter().map(fpoint).collect(),
+                color: color(0.3, 0.6, 0.3, 1.0),
+                ..Default::default()
+            }],
+            ..Default::default()
+        });
+        let msg = SceneUpdate {
+            deletions: Vec::new(),
+            entities,
+        };
+        self.write_proto(self.ch.field, 0.0, &msg, "SceneUpdate");
+    }
+
+    fn sample(&mut self, s: &Sample) {
+        let x = &s.state;
+        let q = UnitQuaternion::from_euler_angles(x[3], x[4], x[5]);
+        let (qx, qy, qz, qw) = (q.i, q.j, q.k, q.w);
+        let pose = PoseInFrame {
+            timestamp: stamp(s.time),
+            frame_id: "world".into(),
+            pose: Some(Pose {
+                position: Some(FoxVector {
+                    x: x[0],
+                    y: x[1],
+                    z: x[2],
+                }),
+                orientation: Some(Quaternion {
+                    x: qx,
+                    y: qy,
+                    z: qz,
+                    w: qw,
+                }),
+            }),
+        };
+        self.write_proto(self.ch.pose, s.time, &pose, "PoseInFrame");
+        let tf = FrameTransform {
+            timestamp: stamp(s.time),
+            parent_frame_id: "world".into(),
+            child_frame_id: "drone".into(),
+            translation: Some(FoxVector {
+                x: x[0],
+                y: x[1],
+                z: x[2],
+            }),
+            rotation: Some(Quaternion {
+                x: qx,
+                y: qy,
+                z: qz,
+                w: qw,
+            }),
+        };
+        self.write_proto(self.ch.tf, s.time, &tf, "FrameTransform");
+        let v = |a: &[f64]| a.to_vec();
+        let state = json!({
+            "t": s.time,
+            "position": v(&x.as_slice()[0..3]),
+            "attitude": v(&x.as_slice()[3..6]),
+            "velocity": v(&x.as_slice()[6..9]),
+            "rates": v(&x.as_slice()[9..12]),
+            "reference": v(s.reference.as_slice()),
+            "wind": v(s.wind.as_slice()),
+        });
+        self.write_json(self.ch.state, s.time, &state);
+        let control = json!({
+            "t": s.time,
+            "controls": v(s.control.as_slice()),
+            "motor_forces": v(s.motor_forces.as_slice()),
+        });
+        self.write_json(self.ch.control, s.time, &control);
+    }
+
+    fn detections(&mut self, time: f64, d: &[Detection]) {
+        let list: Vec<serde_json::Value> = d
+            .iter()
+            .map(|d| {
+                json!({
+                    "x": d.position.x, "y": d.position.y, "z": d.position.z,
+                    "source": match d.source {
+                        Source::Flower(id) => format!("flower {id}"),
+                        Source::Clutter(k) => format!("clutter {k}"),
+                    },
+                })
+            })
+            .collect();
+        self.write_json(
+            self.ch.detections,
+            time,
+            &json!({"t": time, "detections": list}),
+        );
+    }
+
+    fn plan(&mut self, time: f64, map: &DetectionMap, order: &[Point3<f64>]) {
+        let cubes: Vec<CubePrimitive> = map
+            .candidates()
+            .iter()
+            .filter(|c| c.confirmed)
+            .map(|c| CubePrimitive {
+                pose: pose_at(&c.position),
+                size: Some(FoxVector {
+                    x: 0.08,
+                    y: 0.08,
+                    z: 0.3,
+                }),
+                color: color(0.2, 0.4, 1.0, 0.8),
+            })
+            .collect();
+        let m = SceneUpdate {
+            deletions: Vec::new(),
+            entities: vec![SceneEntity {
+                timestamp: stamp(time),
+                frame_id: "world".into(),
+                id: "map/candidates".into(),
+                lifetime: Some(FoxDuration::new(0, 0)),
+                cubes,
+                ..Default::default()
+            }],
+        };
+        self.write_proto(self.ch.map, time, &m, "SceneUpdate");
+        let p = SceneUpdate {
+            deletions: Vec::new(),
+            entities: vec![SceneEntity {
+                timestamp: stamp(time),
+                frame_id: "world".into(),
+                id: "plan/order".into(),
+                lifetime: Some(FoxDuration::new(0, 0)),
+                lines: vec![LinePrimitive {
+                    r#type: foxglove::messages::line_primitive::Type::LineStrip as i32,
+                    pose: pose_at(&Point3::origin()),
+                    thickness: 0.04,
+                    scale_invariant: false,
+                    points: order.iter().map(fpoint).collect(),
+                    color: color(0.2, 0.4, 1.0, 1.0),
+                    ..Default::default()
+                }],
+                ..Default::default()
+            }],
+        };
+        self.write_proto(self.ch.plan, time, &p, "SceneUpdate");
+    }
+
+    fn solve(&mut self, time: f64, solver: Solver, seconds: f64, status: &str) {
+        let v = json!({"t": time, "solver": solver, "seconds": seconds, "status": status});
+        self.write_json(self.ch.timing, time, &v);
+    }
+
+    fn event(&mut self, time: f64, e: &Event) {
+        let mut v = serde_json::to_value(e).unwrap_or_else(|_| json!({"kind": "unknown"}));
+        if let Some(o) = v.as_object_mut() {
+            o.insert("t".into(), json!(time));
+        }
+        self.write_json(self.ch.events, time, &v);
+        use foxglove::messages::log::Level;
+        let (level, text) = match e {
+            Event::TakeOff => (Level::Info, "take-off".to_string()),
+            Event::Survey { x } => (Level::Info, format!("survey over x = {x:.1} m")),
+            Event::Detected { candidate } => {
+                (Level::Debug, format!("candidate {candidate} confirmed"))
+            }
+            Event::Pollinated {
+                flower,
+                candidate,
+                error,
+            } => {
+                if let Some(p) = self.flowers.get(flower).copied() {
+                    let u = SceneUpdate {
+                        deletions: Vec::new(),
+                        entities: vec![flower_entity(time, *flower, &p, "pollinated")],
+                    };
+                    self.write_proto(self.ch.field, time, &u, "SceneUpdate");
+                }
+                (
+                    Level::Info,
+                    format!("flower {flower} pollinated (candidate {candidate}, {error:.3} m off)"),
+                )
+            }
+            Event::Missed {
+                flower,
+                candidate,
+                error,
+            } => {
+                if let Some(id) = flower
+                    && let Some(p) = self.flowers.get(id).copied()
+                {
+                    let u = SceneUpdate {
+                        deletions: Vec::new(),
+                        entities: vec![flower_entity(time, *id, &p, "missed")],
+                    };
+                    self.write_proto(self.ch.field, time, &u, "SceneUpdate");
+                }
+                (
+                    Level::Warning,
+                    format!("candidate {candidate} missed ({error:.3} m off)"),
+                )
+            }
+            Event::FalsePositive { candidate } => (
+                Level::Info,
+                format!("candidate {candidate} found empty (false positive)"),
+            ),
+            Event::Duplicate { candidate } => (
+                Level::Info,
+                format!("candidate {candidate} was a flower already pollinated"),
+            ),
+            Event::Landed => (Level::Info, "landed".to_string()),
+            Event::Ended { end } => (Level::Error, format!("mission ended: {end:?}")),
+        };
+        self.text(time, level, text);
+    }
+}

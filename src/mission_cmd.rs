@@ -1,0 +1,845 @@
+//! `aps mission`: the configuration file, the run, and its outputs (summary table, JSON summary,
+//! MCAP log, SVG plot of the field).
+
+use std::io::{BufWriter, IsTerminal};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::{Context, Result, bail};
+use nalgebra::{Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use aps::core::clock::MonotonicClock;
+use aps::core::flowers::{BedsSpec, FieldBounds, FlowerMap};
+use aps::core::vehicle::VehicleParams;
+use aps::plan::Method;
+use aps::sim::detector::{DetectionMap, Detector, DetectorSettings, Source};
+use aps::sim::log::McapLogger;
+use aps::sim::mission::{
+    Event, FlowerOutcome, MissionEnd, MissionObserver, MissionSettings, MissionSummary, Sample,
+    Solver, fly_mission,
+};
+use aps::svg::{Plot, Series, Style};
+
+/// The example configuration, every setting with its default (also `aps mission --print-config`).
+pub const EXAMPLE_CONFIG: &str = include_str!("../examples/mission.toml");
+
+/// A mission configuration file. Every key is optional; unknown keys are errors.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct MissionConfig {
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// The field and its flowers.
+    pub field: FieldSection,
+    /// The vehicle.
+    pub vehicle: VehicleSection,
+    /// The mission logic.
+    pub mission: MissionSection,
+    /// The path planner.
+    pub planner: PlannerSection,
+    /// The flight controller.
+    pub control: ControlSection,
+    /// The vehicle simulation.
+    pub sim: SimSection,
+    /// The wind.
+    pub wind: WindSection,
+    /// The flower detector.
+    pub detector: DetectorSection,
+    /// Logging.
+    pub log: LogSection,
+}
+
+/// `[field]`
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct FieldSection {
+    /// A flower map file (.csv, .geojson); when set, the generator settings are not used.
+    pub map: Option<PathBuf>,
+    /// Generator: "uniform" (the paper's test) or "beds".
+    pub generator: String,
+    /// Number of generated flowers.
+    pub flowers: usize,
+    /// Field length along x (m).
+    pub length: f64,
+    /// Field width along y (m).
+    pub width: f64,
+    /// Flower height (m).
+    pub height: f64,
+    /// Beds (beds generator).
+    pub beds: usize,
+}
+
+impl Default for FieldSection {
+    fn default() -> Self {
+        Self {
+            map: None,
+            generator: "uniform".into(),
+            flowers: 100,
+            length: 100.0,
+            width: 10.0,
+            height: aps::core::flowers::DEFAULT_FLOWER_HEIGHT,
+            beds: 5,
+        }
+    }
+}
+
+/// `[vehicle]`
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct VehicleSection {
+    /// A preset (paper, crazyflie), a .urdf or a .toml file.
+    pub spec: String,
+}
+
+impl Default for VehicleSection {
+    fn default() -> Self {
+        Self {
+            spec: "paper".into(),
+        }
+    }
+}
+
+/// `[mission]`
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct MissionSection {
+    /// Discover flowers with the detector (false: the whole map is known).
+    pub perception: bool,
+    /// Take-off point [x, y] (m); default: the field's start edge, mid-width.
+    pub start: Option<[f64; 2]>,
+    /// Landing point [x, y] (m); default: the field's end edge, mid-width.
+    pub end: Option<[f64; 2]>,
+    /// Pollination pose height above a flower (m).
+    pub standoff: f64,
+    /// Reach tolerance (m).
+    pub reach_tolerance: f64,
+    /// Reach speed (m/s).
+    pub reach_speed: f64,
+    /// Longest settle time after a hop (s).
+    pub settle_time: f64,
+    /// Hover time at a flower (s).
+    pub dwell: f64,
+    /// Extra hops to a flower not reached.
+    pub retries: u32,
+    /// Transit altitude (m).
+    pub cruise_altitude: f64,
+    /// Survey altitude (m); default: the camera footprint spans the field's width + 1 m.
+    pub survey_altitude: Option<f64>,
+    /// Simulated-time limit (s).
+    pub max_time: f64,
+}
+
+impl Default for MissionSection {
+    fn default() -> Self {
+        let d = MissionSettings::default();
+        Self {
+            perception: d.perception,
+            start: None,
+            end: None,
+            standoff: d.standoff,
+            reach_tolerance: d.reach_tolerance,
+            reach_speed: d.reach_speed,
+            settle_time: d.settle_time,
+            dwell: d.dwell,
+            retries: d.retries,
+            cruise_altitude: d.cruise_altitude,
+            survey_altitude: d.survey_altitude,
+            max_time: d.max_time,
+        }
+    }
+}
+
+/// `[planner]`
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerSection {
+    /// "ga" (default), "paper-ga", "exact" or "mtz".
+    pub method: String,
+    /// Distance horizon along the row (m).
+    pub distance_horizon: f64,
+    /// Longest time between replans (s).
+    pub time_horizon: f64,
+}
+
+impl Default for PlannerSection {
+    fn default() -> Self {
+        let d = aps::plan::horizon::HorizonSettings::default();
+        Self {
+            method: "ga".into(),
+            distance_horizon: d.distance_horizon,
+            time_horizon: d.time_horizon,
+        }
+    }
+}
+
+/// `[control]`
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControlSection {
+    /// 1 (Problem 2) or 2 (Problem 5, the paper's preferred).
+    pub approach: u8,
+    /// Node step (s).
+    pub dt: f64,
+    /// Intervals between re-solves.
+    pub steps_per_solve: usize,
+    /// Shortest hop (s).
+    pub min_hop_time: f64,
+    /// Cruise speed of long hops (m/s).
+    pub cruise_speed: f64,
+    /// Longest hop (s).
+    pub max_hop_time: f64,
+    /// The LQR feedback layer between re-solves.
+    pub feedback: bool,
+    /// Its rate (Hz).
+    pub tracker_rate_hz: f64,
+}
+
+impl Default for ControlSection {
+    fn default() -> Self {
+        let d = aps::control::pilot::PilotSettings::default();
+        Self {
+            approach: 2,
+            dt: d.dt,
+            steps_per_solve: d.steps_per_solve,
+            min_hop_time: d.min_hop_time,
+            cruise_speed: d.cruise_speed,
+            max_hop_time: d.max_hop_time,
+            feedback: d.feedback,
+            tracker_rate_hz: d.tracker.rate_hz,
+        }
+    }
+}
+
+/// `[sim]`
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimSection {
+    /// Physics step (s).
+    pub physics_dt: f64,
+    /// First-order motor lag.
+    pub motor_lag: bool,
+    /// Aerodynamic drag.
+    pub drag: bool,
+    /// Ground plane.
+    pub ground: bool,
+    /// Tilt crash limit (rad).
+    pub max_tilt: f64,
+    /// Ground-impact crash speed (m/s).
+    pub crash_speed: f64,
+}
+
+impl Default for SimSection {
+    fn default() -> Self {
+        let d = aps::sim::vehicle::SimSettings::default();
+        Self {
+            physics_dt: d.physics_dt,
+            motor_lag: d.motor_lag,
+            drag: d.drag,
+            ground: d.ground,
+            max_tilt: d.max_tilt,
+            crash_speed: d.crash_speed,
+        }
+    }
+}
+
+/// `[wind]`
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct WindSection {
+    /// Steady wind [x, y, z] (m/s). Default: a light 1 m/s breeze across the row.
+    pub steady: [f64; 3],
+    /// Gust standard deviation (m/s).
+    pub gust_std: f64,
+    /// Gust time constant (s).
+    pub gust_time_constant: f64,
+}
+
+impl Default for WindSection {
+    fn default() -> Self {
+        Self {
+            steady: [0.0, 1.0, 0.0],
+            gust_std: 0.3,
+            gust_time_constant: 2.0,
+        }
+    }
+}
+
+/// `[detector]`
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct DetectorSection {
+    /// Camera field of view (degrees, square).
+    pub fov_deg: f64,
+    /// Frames per second.
+    pub rate_hz: f64,
+    /// Per-frame detection probability of a flower in view.
+    pub recall: f64,
+    /// Share of true detections (sets the clutter).
+    pub precision: f64,
+    /// Position noise per axis (m).
+    pub position_noise: f64,
+    /// Closest focus distance (m).
+    pub min_range: f64,
+    /// Merge radius of detections (m).
+    pub merge_radius: f64,
+    /// Detections to confirm a candidate.
+    pub confirmations: u32,
+}
+
+impl Default for DetectorSection {
+    fn default() -> Self {
+        let d = DetectorSettings::default();
+        Self {
+            fov_deg: d.fov.to_degrees(),
+            rate_hz: d.rate_hz,
+            recall: d.recall,
+            precision: d.precision,
+            position_noise: d.position_noise,
+            min_range: d.min_range,
+            merge_radius: d.merge_radius,
+            confirmations: d.confirmations,
+        }
+    }
+}
+
+/// `[log]`
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct LogSection {
+    /// State samples per second.
+    pub rate_hz: f64,
+    /// Record wall-clock solve times (false: outputs are bit-identical between runs).
+    pub timings: bool,
+    /// Write the MCAP log.
+    pub mcap: bool,
+}
+
+impl Default for LogSection {
+    fn default() -> Self {
+        Self {
+            rate_hz: 50.0,
+            timings: true,
+            mcap: true,
+        }
+    }
+}
+
+impl MissionConfig {
+    /// Reads a configuration file.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read the configuration {}", path.display()))?;
+        toml::from_str(&text).map_err(|e| {
+            anyhow::anyhow!(
+                "{}: {}\n(see `aps mission --print-config` for every key and its default)",
+                path.display(),
+                e
+            )
+        })
+    }
+
+    fn method(&self) -> Result<Method> {
+        Ok(match self.planner.method.as_str() {
+            "ga" => Method::Ga,
+            "paper-ga" | "paper_ga" => Method::PaperGa,
+            "exact" => Method::Exact,
+            "mtz" => Method::Mtz,
+            other => {
+                bail!("planner.method: unknown method `{other}`; use ga, paper-ga, exact or mtz")
+            }
+        })
+    }
+
+    /// The flower map: the map file, or the generator.
+    pub fn flower_map(&self) -> Result<(FlowerMap, FieldBounds)> {
+        let f = &self.field;
+        let bounds = FieldBounds::new(f.length, f.width);
+        if let Some(path) = &f.map {
+            let map = FlowerMap::read(path)
+                .with_context(|| format!("cannot load the flower map {}", path.display()))?;
+            if map.is_empty() {
+                bail!("the flower map {} has no flowers", path.display());
+            }
+            let b = map.bounding_box();
+            // The map's own extent, grown by a metre so that edge flowers are inside.
+            let field = FieldBounds {
+                x_min: b.x_min - 1.0,
+                x_max: b.x_max + 1.0,
+                y_min: b.y_min - 1.0,
+                y_max: b.y_max + 1.0,
+            };
+            return Ok((map, field));
+        }
+        let map = match f.generator.as_str() {
+            "uniform" => FlowerMap::uniform(f.flowers, bounds, f.height, self.seed)?,
+            "beds" => {
+                let spec = BedsSpec {
+                    bounds,
+                    beds: f.beds,
+                    height: f.height,
+                    height_jitter: BedsSpec::default().height_jitter.min(f.height),
+                    ..BedsSpec::default()
+                };
+                FlowerMap::beds(f.flowers, &spec, self.seed)?
+            }
+            other => bail!("field.generator: unknown generator `{other}`; use uniform or beds"),
+        };
+        Ok((map, bounds))
+    }
+
+    /// The library settings.
+    pub fn settings(&self, field: FieldBounds) -> Result<MissionSettings> {
+        let d = MissionSettings::default();
+        let m = &self.mission;
+        let mut pilot = d.pilot.clone();
+        pilot.qfcp.approach = match self.control.approach {
+            1 => aps::control::qfcp::Approach::One,
+            2 => aps::control::qfcp::Approach::Two,
+            a => bail!("control.approach must be 1 or 2, got {a}"),
+        };
+        pilot.dt = self.control.dt;
+        pilot.steps_per_solve = self.control.steps_per_solve;
+        pilot.min_hop_time = self.control.min_hop_time;
+        pilot.cruise_speed = self.control.cruise_speed;
+        pilot.max_hop_time = self.control.max_hop_time;
+        pilot.feedback = self.control.feedback;
+        pilot.tracker.rate_hz = self.control.tracker_rate_hz;
+        let mut planner = d.planner;
+        planner.method = self.method()?;
+        planner.distance_horizon = self.planner.distance_horizon;
+        planner.time_horizon = self.planner.time_horizon;
+        let mut sim = d.sim;
+        sim.physics_dt = self.sim.physics_dt;
+        sim.motor_lag = self.sim.motor_lag;
+        sim.drag = self.sim.drag;
+        sim.ground = self.sim.ground;
+        sim.max_tilt = self.sim.max_tilt;
+        sim.crash_speed = self.sim.crash_speed;
+        sim.wind.steady = Vector3::from(self.wind.steady);
+        sim.wind.gust_std = self.wind.gust_std;
+        sim.wind.gust_time_constant = self.wind.gust_time_constant;
+        let ds = &self.detector;
+        let detector = DetectorSettings {
+            fov: ds.fov_deg.to_radians(),
+            rate_hz: ds.rate_hz,
+            recall: ds.recall,
+            precision: ds.precision,
+            position_noise: ds.position_noise,
+            min_range: ds.min_range,
+            merge_radius: ds.merge_radius,
+            confirmations: ds.confirmations,
+        };
+        let s = MissionSettings {
+            seed: self.seed,
+            field: Some(field),
+            start: m.start.map(|p| Point3::new(p[0], p[1], 0.0)),
+            end: m.end.map(|p| Point3::new(p[0], p[1], 0.0)),
+            standoff: m.standoff,
+            reach_tolerance: m.reach_tolerance,
+            reach_speed: m.reach_speed,
+            settle_time: m.settle_time,
+            dwell: m.dwell,
+            retries: m.retries,
+            cruise_altitude: m.cruise_altitude,
+            perception: m.perception,
+            survey_altitude: m.survey_altitude,
+            detector,
+            pilot,
+            planner,
+            sim,
+            max_time: m.max_time,
+            log_rate_hz: self.log.rate_hz,
+            record_timings: self.log.timings,
+        };
+        s.validate()?;
+        Ok(s)
+    }
+}
+
+/// Records what the SVG plot and the progress bar need.
+struct Recorder {
+    flown: Vec<(f64, f64)>,
+    progress: Option<indicatif::ProgressBar>,
+    x0: f64,
+    last_plan: Vec<(f64, f64)>,
+    clutter: Vec<(f64, f64)>,
+    visited_fp: Vec<(f64, f64)>,
+    candidates: Vec<(u32, Point3<f64>, Source)>,
+}
+
+impl MissionObserver for Recorder {
+    fn start(&mut self, detector: &Detector, _s: &MissionSettings, field: &FieldBounds) {
+        self.x0 = field.x_min;
+        self.clutter = detector
+            .objects()
+            .iter()
+            .filter(|o| matches!(o.1, Source::Clutter(_)))
+            .map(|o| (o.0.x, o.0.y))
+            .collect();
+    }
+    fn sample(&mut self, s: &Sample) {
+        // Every 0.2 s is plenty for a plot of a 100 m row.
+        if self.flown.is_empty() || (s.time * 5.0).fract() < 0.1 {
+            self.flown.push((s.state[0], s.state[1]));
+        }
+        if let Some(p) = &self.progress {
+            p.set_position(((s.state[0] - self.x0).max(0.0) * 10.0) as u64);
+        }
+    }
+    fn plan(&mut self, _t: f64, map: &DetectionMap, order: &[Point3<f64>]) {
+        self.last_plan = order.iter().map(|p| (p.x, p.y)).collect();
+        self.candidates = map
+            .candidates()
+            .iter()
+            .filter(|c| c.confirmed)
+            .map(|c| (c.id, c.position, c.source))
+            .collect();
+    }
+    fn event(&mut self, _t: f64, e: &Event) {
+        if let Event::FalsePositive { candidate } = e
+            && let Some(c) = self.candidates.iter().find(|c| c.0 == *candidate)
+        {
+            self.visited_fp.push((c.1.x, c.1.y));
+        }
+        if let Some(p) = &self.progress {
+            match e {
+                Event::Pollinated { flower, .. } => p.set_message(format!("pollinated {flower}")),
+                Event::Survey { x } => p.set_message(format!("survey at x = {x:.0} m")),
+                Event::Landed => p.set_message("landed"),
+                _ => {}
+            }
+        }
+    }
+    fn progress(&mut self, t: f64, handled: usize, known: usize, _frontier: f64) {
+        if let Some(p) = &self.progress {
+            p.set_prefix(format!("t = {t:5.0} s  {handled}/{known} flowers"));
+        }
+    }
+}
+
+/// Forwards every call to two observers.
+struct Tee<'a>(&'a mut dyn MissionObserver, &'a mut dyn MissionObserver);
+
+impl MissionObserver for Tee<'_> {
+    fn start(&mut self, d: &Detector, s: &MissionSettings, f: &FieldBounds) {
+        self.0.start(d, s, f);
+        self.1.start(d, s, f);
+    }
+    fn sample(&mut self, s: &Sample) {
+        self.0.sample(s);
+        self.1.sample(s);
+    }
+    fn detections(&mut self, t: f64, d: &[aps::sim::detector::Detection]) {
+        self.0.detections(t, d);
+        self.1.detections(t, d);
+    }
+    fn plan(&mut self, t: f64, m: &DetectionMap, o: &[Point3<f64>]) {
+        self.0.plan(t, m, o);
+        self.1.plan(t, m, o);
+    }
+    fn solve(&mut self, t: f64, s: Solver, sec: f64, st: &str) {
+        self.0.solve(t, s, sec, st);
+        self.1.solve(t, s, sec, st);
+    }
+    fn event(&mut self, t: f64, e: &Event) {
+        self.0.event(t, e);
+        self.1.event(t, e);
+    }
+    fn progress(&mut self, t: f64, h: usize, k: usize, f: f64) {
+        self.0.progress(t, h, k, f);
+        self.1.progress(t, h, k, f);
+    }
+}
+
+/// A fresh output folder: `out/mission-NNN` with the first free number.
+fn fresh_folder(base: &Path) -> Result<PathBuf> {
+    for i in 1..10_000 {
+        let p = base.join(format!("mission-{i:03}"));
+        if !p.exists() {
+            return Ok(p);
+        }
+    }
+    bail!(
+        "{} holds 9999 mission folders; clean it up or pass --out",
+        base.display()
+    )
+}
+
+/// What the command needs from the command line.
+#[derive(Debug, Default)]
+pub struct MissionRun {
+    /// The configuration.
+    pub config: MissionConfig,
+    /// Output folder (None: a fresh `out/mission-NNN`).
+    pub out: Option<PathBuf>,
+    /// Overwrite files in an existing --out folder.
+    pub force: bool,
+    /// Print the JSON summary instead of the table.
+    pub json: bool,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// Runs a mission and writes its outputs; returns the summary.
+pub fn run(r: MissionRun) -> Result<MissionSummary> {
+    let cfg = &r.config;
+    // Everything that can be wrong with the input is checked before take-off.
+    let (vehicle, notes) = VehicleParams::load(&cfg.vehicle.spec)?;
+    let (map, field) = cfg.flower_map()?;
+    let settings = cfg.settings(field)?;
+    let out = match &r.out {
+        Some(p) => {
+            if p.exists() && !r.force {
+                let busy = std::fs::read_dir(p)
+                    .map(|mut d| d.next().is_some())
+                    .unwrap_or(true);
+                if busy {
+                    bail!(
+                        "{} already exists and is not empty; pass --force to overwrite its files, or choose another --out",
+                        p.display()
+                    );
+                }
+            }
+            p.clone()
+        }
+        None => fresh_folder(Path::new("out"))?,
+    };
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("cannot create the output folder {}", out.display()))?;
+    for n in notes {
+        eprintln!("note: {n}");
+    }
+    let effective = toml::to_string_pretty(cfg).context("cannot serialise the configuration")?;
+    std::fs::write(out.join("mission.toml"), &effective)
+        .with_context(|| format!("cannot write {}", out.join("mission.toml").display()))?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // A second Ctrl-C while stopping ends the process the usual way.
+        let _ = ctrlc::set_handler(move || {
+            if stop.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        });
+    }
+    let progress = if r.quiet || !std::io::stderr().is_terminal() {
+        None
+    } else {
+        let p = indicatif::ProgressBar::new((field.length() * 10.0) as u64);
+        p.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix} [{bar:40}] x = {pos}/{len} dm  {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+        );
+        Some(p)
+    };
+    let mut rec = Recorder {
+        flown: Vec::new(),
+        progress,
+        x0: field.x_min,
+        last_plan: Vec::new(),
+        clutter: Vec::new(),
+        visited_fp: Vec::new(),
+        candidates: Vec::new(),
+    };
+    let clock = MonotonicClock::new();
+    let mcap_path = out.join("mission.mcap");
+    let summary = if cfg.log.mcap {
+        let file = std::fs::File::create(&mcap_path)
+            .with_context(|| format!("cannot create {}", mcap_path.display()))?;
+        let mut logger = McapLogger::new(BufWriter::new(file), 10.0)?;
+        logger.attach_config("mission.toml", "application/toml", &effective);
+        let summary = {
+            let mut tee = Tee(&mut logger, &mut rec);
+            fly_mission(&vehicle, &map, &settings, &clock, Some(&stop), &mut tee)?
+        };
+        let w = logger.finish()?;
+        w.into_inner()
+            .map_err(|e| anyhow::anyhow!("cannot finish {}: {}", mcap_path.display(), e))?;
+        summary
+    } else {
+        fly_mission(&vehicle, &map, &settings, &clock, Some(&stop), &mut rec)?
+    };
+    if let Some(p) = &rec.progress {
+        p.finish_and_clear();
+    }
+    let json = serde_json::to_string_pretty(&summary)?;
+    std::fs::write(out.join("summary.json"), format!("{json}\n"))?;
+    std::fs::write(out.join("field.svg"), field_svg(&summary, &rec, &field))?;
+    if r.json {
+        println!("{json}");
+    } else {
+        print_table(&summary, &cfg.vehicle.spec);
+    }
+    eprintln!(
+        "wrote {}/: {}summary.json, field.svg, mission.toml",
+        out.display(),
+        if cfg.log.mcap { "mission.mcap, " } else { "" }
+    );
+    Ok(summary)
+}
+
+fn ms(s: f64) -> String {
+    format!("{:.3}", s * 1e3)
+}
+
+fn print_table(s: &MissionSummary, vehicle: &str) {
+    let end = match &s.end {
+        MissionEnd::Completed => "completed (landed at the end of the row)".to_string(),
+        MissionEnd::Crashed(why) => format!("CRASHED: {why}"),
+        MissionEnd::TimeLimit => "stopped at the time limit".into(),
+        MissionEnd::Interrupted => "interrupted (Ctrl-C): partial summary".into(),
+    };
+    let pct = |n: usize| 100.0 * n as f64 / s.flowers_in_field.max(1) as f64;
+    let undetected = s
+        .flowers
+        .iter()
+        .filter(|f| f.outcome == FlowerOutcome::Undetected)
+        .count();
+    println!(
+        "APS mission — seed {}, vehicle {vehicle}, {}",
+        s.seed,
+        if s.perception {
+            "flowers discovered in flight"
+        } else {
+            "whole map known"
+        }
+    );
+    println!("  outcome                  {end}");
+    println!("  flowers in field         {}", s.flowers_in_field);
+    println!(
+        "  detected                 {} ({} candidates, {} clutter objects in the field)",
+        s.detected, s.candidates, s.clutter_in_field
+    );
+    println!(
+        "  pollinated               {} ({:.1}%)",
+        s.pollinated,
+        pct(s.pollinated)
+    );
+    println!("  missed / undetected      {} / {}", s.missed, undetected);
+    println!(
+        "  false positives visited  {} (+{} duplicates)",
+        s.false_positives_visited, s.duplicates_visited
+    );
+    println!(
+        "  path length              {:.1} m in {} hops",
+        s.path_length, s.hops
+    );
+    println!("  mission time             {:.1} s", s.mission_time);
+    println!(
+        "  energy ∫u1² dt           {:.0} N²·s",
+        s.energy_thrust_squared
+    );
+    println!(
+        "  energy ∫ΣFᵢ dt           {:.0} N·s",
+        s.energy_thrust_impulse
+    );
+    println!(
+        "  tracking error           mean {:.3} m, p99 {:.3} m, max {:.3} m",
+        s.tracking_error.mean, s.tracking_error.p99, s.tracking_error.max
+    );
+    println!(
+        "  arrival error            mean {:.3} m, max {:.3} m",
+        s.arrival_error.mean, s.arrival_error.max
+    );
+    println!(
+        "  planner solves           {} × p50 {} ms, p99 {} ms, max {} ms",
+        s.planner_seconds.count,
+        ms(s.planner_seconds.p50),
+        ms(s.planner_seconds.p99),
+        ms(s.planner_seconds.max)
+    );
+    println!(
+        "  control solves           {} × p50 {} ms, p99 {} ms, max {} ms",
+        s.control_seconds.count,
+        ms(s.control_seconds.p50),
+        ms(s.control_seconds.p99),
+        ms(s.control_seconds.max)
+    );
+    println!("  physics steps            {}", s.physics_steps);
+    if s.wall_seconds > 0.0 {
+        println!(
+            "  wall time                {:.2} s ({:.0}× real time)",
+            s.wall_seconds, s.real_time_factor
+        );
+    } else {
+        println!("  wall time                not recorded (log.timings = false)");
+    }
+}
+
+fn field_svg(s: &MissionSummary, rec: &Recorder, field: &FieldBounds) -> String {
+    let by = |o: FlowerOutcome| -> Vec<(f64, f64)> {
+        s.flowers
+            .iter()
+            .filter(|f| f.outcome == o)
+            .map(|f| (f.position[0], f.position[1]))
+            .collect()
+    };
+    let outline = vec![
+        (field.x_min, field.y_min),
+        (field.x_max, field.y_min),
+        (field.x_max, field.y_max),
+        (field.x_min, field.y_max),
+        (field.x_min, field.y_min),
+    ];
+    let mut series = vec![
+        Series::new("field", outline, "#4a7c3f", Style::Dashed),
+        Series::new("flown path", rec.flown.clone(), "#3060d0", Style::Line),
+    ];
+    if !rec.last_plan.is_empty() {
+        series.push(Series::new(
+            "last plan",
+            rec.last_plan.clone(),
+            "#9040c0",
+            Style::Dashed,
+        ));
+    }
+    for (name, o, c) in [
+        ("pollinated", FlowerOutcome::Pollinated, "#20a040"),
+        ("missed", FlowerOutcome::Missed, "#d02020"),
+        ("undetected", FlowerOutcome::Undetected, "#909090"),
+        ("not visited", FlowerOutcome::NotVisited, "#e0a000"),
+    ] {
+        let pts = by(o);
+        if !pts.is_empty() {
+            series.push(Series::new(
+                format!("{name} ({})", pts.len()),
+                pts,
+                c,
+                Style::Markers,
+            ));
+        }
+    }
+    if !rec.clutter.is_empty() {
+        series.push(Series::new(
+            format!("clutter ({})", rec.clutter.len()),
+            rec.clutter.clone(),
+            "#c8c8c8",
+            Style::Markers,
+        ));
+    }
+    if !rec.visited_fp.is_empty() {
+        series.push(Series::new(
+            format!("false positives visited ({})", rec.visited_fp.len()),
+            rec.visited_fp.clone(),
+            "#ff7f0e",
+            Style::Markers,
+        ));
+    }
+    let plot = Plot {
+        title: format!(
+            "Seed {}: {}/{} pollinated, {:.0} m, {:.0} s",
+            s.seed, s.pollinated, s.flowers_in_field, s.path_length, s.mission_time
+        ),
+        x_label: "x along the row (m)".into(),
+        y_label: "y (m)".into(),
+        log_y: false,
+        series,
+    };
+    aps::svg::render(&[plot], 1)
+}
