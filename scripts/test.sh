@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The whole APS test suite, the same way locally and in CI:
-# formatting, lints, docs, and every test of the workspace.
-# It installs what it needs (the rustfmt and clippy components) and nothing by hand is assumed.
+# formatting, lints, docs, every test of the workspace, and the Python log-reader tests.
+# It installs what it needs (the rustfmt and clippy components, a .venv with the Python mcap
+# reader and pytest) and nothing installed by hand is assumed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -26,6 +27,16 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 # release artifacts are shared with `cargo run --release` and `cargo bench`.
 step "cargo test (release)"
 cargo test --workspace --release --locked
+
+# The MCAP log read back by an independent reader (the Python mcap package), in a venv of its own.
+step "python: the mission log through the independent MCAP reader"
+PY=${PYTHON:-python3}
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+fi
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
+[ -x target/release/aps ] || cargo build --release --locked
+APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q tests/python
 
 echo
 echo "all checks passed"

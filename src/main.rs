@@ -119,6 +119,9 @@ struct MissionArgs {
     /// Print the documented example configuration (every key, its default) and exit.
     #[arg(long)]
     print_config: bool,
+    /// Check the configuration, vehicle and map, print the effective configuration, do not fly.
+    #[arg(long)]
+    dry_run: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -402,7 +405,11 @@ fn run_mission(a: MissionArgs) -> Result<()> {
         force: a.force,
         json: a.json,
         quiet: a.quiet,
+        dry_run: a.dry_run,
     })?;
+    let Some(summary) = summary else {
+        return Ok(());
+    };
     match summary.end {
         aps::sim::mission::MissionEnd::Completed | aps::sim::mission::MissionEnd::Interrupted => {
             Ok(())

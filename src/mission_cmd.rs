@@ -580,15 +580,28 @@ pub struct MissionRun {
     pub json: bool,
     /// No progress bar.
     pub quiet: bool,
+    /// Check everything and print the effective configuration; do not fly.
+    pub dry_run: bool,
 }
 
-/// Runs a mission and writes its outputs; returns the summary.
-pub fn run(r: MissionRun) -> Result<MissionSummary> {
+/// Runs a mission and writes its outputs; returns the summary (`None` for a dry run).
+pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     let cfg = &r.config;
     // Everything that can be wrong with the input is checked before take-off.
     let (vehicle, notes) = VehicleParams::load(&cfg.vehicle.spec)?;
     let (map, field) = cfg.flower_map()?;
     let settings = cfg.settings(field)?;
+    let effective = toml::to_string_pretty(cfg).context("cannot serialise the configuration")?;
+    if r.dry_run {
+        print!("{effective}");
+        eprintln!(
+            "configuration, vehicle and map are valid: {} flowers over {} m × {} m",
+            map.len(),
+            field.length(),
+            field.width()
+        );
+        return Ok(None);
+    }
     let out = match &r.out {
         Some(p) => {
             if p.exists() && !r.force {
@@ -611,7 +624,6 @@ pub fn run(r: MissionRun) -> Result<MissionSummary> {
     for n in notes {
         eprintln!("note: {n}");
     }
-    let effective = toml::to_string_pretty(cfg).context("cannot serialise the configuration")?;
     std::fs::write(out.join("mission.toml"), &effective)
         .with_context(|| format!("cannot write {}", out.join("mission.toml").display()))?;
 
@@ -681,7 +693,7 @@ pub fn run(r: MissionRun) -> Result<MissionSummary> {
         out.display(),
         if cfg.log.mcap { "mission.mcap, " } else { "" }
     );
-    Ok(summary)
+    Ok(Some(summary))
 }
 
 fn ms(s: f64) -> String {

@@ -1,0 +1,240 @@
+//! The coupled mission: outcomes, failure modes, determinism and the MCAP log.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::io::Cursor;
+
+use nalgebra::{Point3, Vector3};
+
+use aps_core::clock::{MonotonicClock, SteppingClock};
+use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_core::vehicle::VehicleParams;
+use aps_sim::log::McapLogger;
+use aps_sim::mission::{
+    FlowerOutcome, MissionEnd, MissionError, MissionSettings, MissionSummary, NoObserver,
+    fly_mission,
+};
+use aps_sim::wind::WindSettings;
+
+fn settings(field: FieldBounds, perception: bool, wind: f64, seed: u64) -> MissionSettings {
+    let mut s = MissionSettings {
+        seed,
+        field: Some(field),
+        perception,
+        ..MissionSettings::default()
+    };
+    s.sim.wind = WindSettings {
+        steady: Vector3::new(0.0, wind, 0.0),
+        gust_std: 0.3 * wind,
+        ..WindSettings::default()
+    };
+    s
+}
+
+fn fly(map: &FlowerMap, s: &MissionSettings) -> MissionSummary {
+    fly_mission(
+        &VehicleParams::paper(),
+        map,
+        s,
+        &MonotonicClock::new(),
+        None,
+        &mut NoObserver,
+    )
+    .unwrap()
+}
+
+#[test]
+fn ten_flowers_full_map_no_wind_all_pollinated() {
+    let field = FieldBounds::new(10.0, 10.0);
+    let map = FlowerMap::uniform(10, field, 0.2, 4).unwrap();
+    let s = settings(field, false, 0.0, 4);
+    let sum = fly(&map, &s);
+    assert_eq!(sum.end, MissionEnd::Completed);
+    assert_eq!(sum.pollinated, 10, "{:?}", sum.flowers);
+    assert_eq!(sum.false_positives_visited, 0);
+    // Every flower judged against its true pose, within tolerance.
+    for f in &sum.flowers {
+        assert_eq!(f.outcome, FlowerOutcome::Pollinated);
+        assert!(f.error.unwrap() <= s.reach_tolerance);
+    }
+    // The visiting order is a permutation of the flowers.
+    let mut order = sum.visit_order.clone();
+    order.sort_unstable();
+    assert_eq!(order, (0..10).collect::<Vec<u32>>());
+    // It flew at least the straight-line tour length and landed at the end of the row.
+    assert!(sum.path_length > 10.0);
+    assert!(sum.energy_thrust_squared > 0.0 && sum.energy_thrust_impulse > 0.0);
+}
+
+#[test]
+fn default_mission_with_wind_and_perception_pollinates_95_percent() {
+    // The default mission: 100 flowers in the paper's 100 m × 10 m row, discovered in flight,
+    // a 1 m/s breeze across the row with 0.3 m/s gusts, motor lag and drag.
+    let field = FieldBounds::new(100.0, 10.0);
+    let map = FlowerMap::uniform(100, field, 0.2, 0).unwrap();
+    let s = settings(field, true, 1.0, 0);
+    let sum = fly(&map, &s);
+    assert_eq!(sum.end, MissionEnd::Completed);
+    assert!(
+        sum.pollinated >= 95,
+        "pollinated {} of 100: {:?}",
+        sum.pollinated,
+        sum
+    );
+    // The detector's clutter is visited and found empty, not counted as pollination.
+    assert!(sum.clutter_in_field > 0);
+    assert!(sum.false_positives_visited > 0);
+    assert!(sum.pollinated + sum.missed <= sum.flowers_in_field);
+    // The wind pushes, the feedback holds the plan: tracking stays at centimetres.
+    assert!(sum.tracking_error.mean < 0.05, "{:?}", sum.tracking_error);
+}
+
+#[test]
+fn a_vehicle_that_cannot_lift_itself_is_refused_before_take_off() {
+    let field = FieldBounds::new(10.0, 10.0);
+    let map = FlowerMap::uniform(3, field, 0.2, 0).unwrap();
+    let mut v = VehicleParams::paper();
+    v.f_max = 1.0; // 4 N against 5.5 N of weight
+    let err = fly_mission(
+        &v,
+        &map,
+        &settings(field, false, 0.0, 0),
+        &MonotonicClock::new(),
+        None,
+        &mut NoObserver,
+    )
+    .unwrap_err();
+    assert!(matches!(err, MissionError::CannotLift { .. }), "{err}");
+    let text = err.to_string();
+    assert!(
+        text.contains("cannot lift") && text.contains("f_max"),
+        "{text}"
+    );
+}
+
+#[test]
+fn flowers_outside_the_field_and_bad_settings_are_rejected() {
+    let map = FlowerMap::from_positions(&[Point3::new(50.0, 5.0, 0.2)]).unwrap();
+    let s = settings(FieldBounds::new(10.0, 10.0), false, 0.0, 0);
+    let err = fly_mission(
+        &VehicleParams::paper(),
+        &map,
+        &s,
+        &MonotonicClock::new(),
+        None,
+        &mut NoObserver,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("outside the field"), "{err}");
+    let mut s = settings(FieldBounds::new(60.0, 10.0), false, 0.0, 0);
+    s.reach_tolerance = -1.0;
+    let err = fly_mission(
+        &VehicleParams::paper(),
+        &map,
+        &s,
+        &MonotonicClock::new(),
+        None,
+        &mut NoObserver,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("reach_tolerance"), "{err}");
+}
+
+#[test]
+fn a_stop_request_ends_the_mission_with_a_partial_summary() {
+    let field = FieldBounds::new(10.0, 10.0);
+    let map = FlowerMap::uniform(10, field, 0.2, 1).unwrap();
+    let stop = std::sync::atomic::AtomicBool::new(true);
+    let sum = fly_mission(
+        &VehicleParams::paper(),
+        &map,
+        &settings(field, false, 0.0, 1),
+        &MonotonicClock::new(),
+        Some(&stop),
+        &mut NoObserver,
+    )
+    .unwrap();
+    assert_eq!(sum.end, MissionEnd::Interrupted);
+    assert_eq!(sum.pollinated, 0);
+    assert!(
+        sum.flowers
+            .iter()
+            .all(|f| f.outcome == FlowerOutcome::NotVisited)
+    );
+}
+
+fn logged(seed: u64) -> (Vec<u8>, String) {
+    let field = FieldBounds::new(12.0, 6.0);
+    let map = FlowerMap::uniform(6, field, 0.2, seed).unwrap();
+    let mut s = settings(field, true, 0.8, seed);
+    s.record_timings = false;
+    let mut logger = McapLogger::new(Cursor::new(Vec::new()), 5.0).unwrap();
+    let sum = fly_mission(
+        &VehicleParams::paper(),
+        &map,
+        &s,
+        // Wall time is not recorded: any clock gives the same files.
+        &SteppingClock::new(std::time::Duration::from_millis(1)),
+        None,
+        &mut logger,
+    )
+    .unwrap();
+    assert_eq!(sum.end, MissionEnd::Completed);
+    let bytes = logger.finish().unwrap().into_inner();
+    (bytes, serde_json::to_string(&sum).unwrap())
+}
+
+#[test]
+fn one_seed_gives_identical_logs_and_summaries() {
+    let (a, sa) = logged(5);
+    let (b, sb) = logged(5);
+    assert_eq!(sa, sb);
+    assert!(
+        a == b,
+        "the MCAP files differ ({} vs {} bytes)",
+        a.len(),
+        b.len()
+    );
+    let (c, sc) = logged(6);
+    assert_ne!(sa, sc);
+    assert_ne!(a, c);
+}
+
+#[test]
+fn the_mcap_log_reads_back_with_the_rust_reader() {
+    let (bytes, summary) = logged(5);
+    let summary: serde_json::Value = serde_json::from_str(&summary).unwrap();
+    let mut counts = std::collections::BTreeMap::<String, usize>::new();
+    let mut schemas = std::collections::BTreeMap::<String, (String, String)>::new();
+    let mut last = 0u64;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        *counts.entry(m.channel.topic.clone()).or_default() += 1;
+        let s = m.channel.schema.as_ref().unwrap();
+        schemas.insert(
+            m.channel.topic.clone(),
+            (s.name.clone(), m.channel.message_encoding.clone()),
+        );
+        assert!(m.log_time >= last || m.channel.topic == "/field");
+        last = last.max(m.log_time);
+    }
+    assert_eq!(schemas["/drone/pose"].0, "foxglove.PoseInFrame");
+    assert_eq!(schemas["/field"].0, "foxglove.SceneUpdate");
+    assert_eq!(schemas["/aps/state"], ("aps.State".into(), "json".into()));
+    // 50 Hz state samples over the mission.
+    let t = summary["mission_time"].as_f64().unwrap();
+    let poses = counts["/drone/pose"];
+    assert!(
+        (poses as f64 - 50.0 * t).abs() < 60.0,
+        "{poses} poses in {t} s"
+    );
+    assert_eq!(counts["/aps/state"], poses);
+    assert_eq!(counts["/tf"], poses);
+    // One timing message per solve.
+    let solves = summary["planner_seconds"]["count"].as_u64().unwrap()
+        + summary["control_seconds"]["count"].as_u64().unwrap();
+    assert_eq!(counts["/aps/timing"] as u64, solves);
+    // One Log line per event.
+    assert_eq!(counts["/log"], counts["/aps/events"]);
+    // Log time is simulation time: the last message is at the mission's end.
+    assert!((last as f64 * 1e-9 - t).abs() < 0.6, "{last} ns vs {t} s");
+}

@@ -1,0 +1,124 @@
+//! `aps mission`: outputs, configuration, determinism and input checked before take-off.
+
+use std::path::Path;
+
+use crate::harness::{run, stderr, stdout};
+
+fn small(out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "mission",
+        "--flowers",
+        "6",
+        "--seed",
+        "2",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    // A short row keeps the test quick.
+    let dir = out.parent().unwrap();
+    let cfg = dir.join("short.toml");
+    std::fs::write(&cfg, "[field]\nlength = 12.0\nwidth = 6.0\n").unwrap();
+    args.extend_from_slice(&["--config", cfg.to_str().unwrap()]);
+    run(&args)
+}
+
+#[test]
+fn a_mission_writes_its_summary_log_plot_and_configuration() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = small(&out, &["--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["end"]["kind"], "completed");
+    assert_eq!(v["flowers_in_field"], 6);
+    for f in ["mission.mcap", "summary.json", "field.svg", "mission.toml"] {
+        assert!(out.join(f).exists(), "{f} is missing");
+    }
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(written, v);
+    let svg = std::fs::read_to_string(out.join("field.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("flown path"));
+    // The effective configuration records the command-line overrides and parses back.
+    let cfg = std::fs::read_to_string(out.join("mission.toml")).unwrap();
+    let t: toml::Table = toml::from_str(&cfg).unwrap();
+    assert_eq!(t["seed"].as_integer(), Some(2));
+    assert_eq!(t["field"]["flowers"].as_integer(), Some(6));
+    // A second run into the same folder is refused, nothing is overwritten.
+    let before = std::fs::read(out.join("summary.json")).unwrap();
+    let o = small(&out, &[]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), before);
+}
+
+#[test]
+fn two_repeatable_runs_with_one_seed_write_identical_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    for out in [&a, &b] {
+        let o = small(out, &["--repeatable"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    for f in ["mission.mcap", "summary.json", "field.svg", "mission.toml"] {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(x == y, "{f} differs between the two runs");
+    }
+}
+
+#[test]
+fn a_map_with_bad_rows_is_rejected_before_take_off() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("bad.csv");
+    std::fs::write(&map, "x,y\n1.0,2.0\n3.0,oops\n").unwrap();
+    let out = dir.path().join("run");
+    let o = run(&[
+        "mission",
+        "--map",
+        map.to_str().unwrap(),
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("line 3") && e.contains("oops"), "{e}");
+    assert!(!out.exists(), "nothing may be written for a rejected map");
+}
+
+#[test]
+fn bad_configurations_name_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("c.toml");
+    std::fs::write(&cfg, "[mission]\nstandof = 0.3\n").unwrap();
+    let o = run(&["mission", "--config", cfg.to_str().unwrap(), "--quiet"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("standof"), "{}", stderr(&o));
+    std::fs::write(&cfg, "[mission]\nreach_tolerance = -1.0\n").unwrap();
+    let o = run(&["mission", "--config", cfg.to_str().unwrap(), "--quiet"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("reach_tolerance"), "{}", stderr(&o));
+    let o = run(&["mission", "--vehicle", "nope", "--quiet"]);
+    assert!(!o.status.success());
+}
+
+#[test]
+fn the_printed_example_configuration_is_the_default() {
+    let o = run(&["mission", "--print-config"]);
+    assert!(o.status.success());
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("example.toml");
+    std::fs::write(&cfg, stdout(&o)).unwrap();
+    // Parsing it gives the same effective configuration as no configuration at all.
+    let with = run(&["mission", "--dry-run", "--config", cfg.to_str().unwrap()]);
+    let without = run(&["mission", "--dry-run"]);
+    assert!(with.status.success(), "{}", stderr(&with));
+    assert!(without.status.success(), "{}", stderr(&without));
+    assert_eq!(stdout(&with), stdout(&without));
+    assert!(stdout(&with).contains("[detector]"));
+}
