@@ -17,8 +17,8 @@ use aps::plan::Method;
 use aps::sim::detector::{DetectionMap, Detector, DetectorSettings, Source};
 use aps::sim::log::McapLogger;
 use aps::sim::mission::{
-    Event, FlowerOutcome, MissionEnd, MissionObserver, MissionSettings, MissionSummary, Sample,
-    Solver, fly_mission,
+    Event, FlowerOutcome, Hold, MissionEnd, MissionObserver, MissionSettings, MissionSummary,
+    Sample, Solver, fly_mission,
 };
 use aps::svg::{Plot, Series, Style};
 
@@ -194,6 +194,8 @@ pub struct ControlSection {
     pub feedback: bool,
     /// Its rate (Hz).
     pub tracker_rate_hz: f64,
+    /// Hold of the controls between controller updates: "zero" or "first".
+    pub hold: String,
 }
 
 impl Default for ControlSection {
@@ -208,6 +210,7 @@ impl Default for ControlSection {
             max_hop_time: d.max_hop_time,
             feedback: d.feedback,
             tracker_rate_hz: d.tracker.rate_hz,
+            hold: "zero".into(),
         }
     }
 }
@@ -452,6 +455,11 @@ impl MissionConfig {
             max_time: m.max_time,
             log_rate_hz: self.log.rate_hz,
             record_timings: self.log.timings,
+            hold: match self.control.hold.as_str() {
+                "zero" => Hold::Zero,
+                "first" => Hold::First,
+                other => bail!("control.hold: unknown hold `{other}`; use zero or first"),
+            },
         };
         s.validate()?;
         Ok(s)

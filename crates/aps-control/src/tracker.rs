@@ -7,12 +7,14 @@
 //! controller rate (default 200 Hz):
 //!
 //! ```text
-//! U = U_ref(t) + K · (X_ref(t) − X)
+//! U = U_ref(t) + K · (X_ref(t) − X) + K_I · ∫ (p_ref − p) dt
 //! ```
 //!
 //! with `X_ref`, `U_ref` sampled from the current plan ([`crate::mpc::FlightMpc::reference`])
-//! and `K` the infinite-horizon discrete LQR gain of the model linearised at hover (Bryson-rule
-//! weights), computed once in [`Tracker::new`]. A call of [`Tracker::control`] is a 4×12
+//! and `[K K_I]` the infinite-horizon discrete LQR gain of the model linearised at hover and
+//! augmented with the integral of the position error (Bryson-rule weights), computed once in
+//! [`Tracker::new`]. The integral removes the steady offset a constant push (wind, drag, a mass
+//! error) would leave; it is clamped (anti-windup). A call of [`Tracker::control`] is a 4×15
 //! matrix–vector product: no allocation, bounded time.
 
 use nalgebra::{SMatrix, SVector};
@@ -42,6 +44,11 @@ pub struct TrackerSettings {
     pub moment: f64,
     /// Acceptable yaw input correction (N·m). Default 0.05.
     pub yaw_moment: f64,
+    /// Acceptable integral of the position error (m·s); 0 turns integral action off.
+    /// Default 0.1.
+    pub integral: f64,
+    /// Largest magnitude of each integral state (m·s, anti-windup). Default 0.5.
+    pub integral_limit: f64,
 }
 
 impl Default for TrackerSettings {
@@ -55,6 +62,8 @@ impl Default for TrackerSettings {
             thrust: 2.0,
             moment: 0.5,
             yaw_moment: 0.05,
+            integral: 0.1,
+            integral_limit: 0.5,
         }
     }
 }
@@ -79,6 +88,17 @@ impl TrackerSettings {
                 });
             }
         }
+        for (setting, v) in [
+            ("tracker.integral", self.integral),
+            ("tracker.integral_limit", self.integral_limit),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ControlError::Setting {
+                    setting,
+                    message: format!("must be ≥ 0 and finite, got {v}"),
+                });
+            }
+        }
         if self.rate_hz > 10_000.0 {
             return Err(ControlError::Setting {
                 setting: "tracker.rate_hz",
@@ -99,6 +119,8 @@ impl TrackerSettings {
 pub struct Tracker {
     settings: TrackerSettings,
     gain: SMatrix<f64, 4, 12>,
+    gain_i: SMatrix<f64, 4, 3>,
+    integral: nalgebra::Vector3<f64>,
 }
 
 /// exp of the block matrix [[A h, B h], [0, 0]] by scaling and squaring of a Taylor series:
@@ -146,16 +168,36 @@ impl Tracker {
         let x0 = State::zeros();
         let a = model.A() + model.df_NL_dX(&x0, &hover);
         let b = model.B_L() + model.df_NL_dU(&x0);
-        let (ad, bd) = discretise(&a, &b, settings.period());
+        let h = settings.period();
+        let (ad12, bd12) = discretise(&a, &b, h);
         let s = &settings;
-        let mut q = SVector::<f64, 12>::zeros();
+        let with_integral = s.integral > 0.0;
+        // Augmented with z = ∫ e_p dt: z⁺ = z + h·e_p, where e = X − X_ref (the error dynamics;
+        // the sign is flipped back in the control law).
+        let mut ad = SMatrix::<f64, 15, 15>::identity();
+        ad.fixed_view_mut::<12, 12>(0, 0).copy_from(&ad12);
+        let mut bd = SMatrix::<f64, 15, 4>::zeros();
+        bd.fixed_view_mut::<12, 4>(0, 0).copy_from(&bd12);
+        if with_integral {
+            for i in 0..3 {
+                ad[(12 + i, i)] = h;
+            }
+        }
+        let mut q = SVector::<f64, 15>::zeros();
         for i in 0..3 {
             q[i] = 1.0 / (s.position * s.position);
             q[3 + i] = 1.0 / (s.attitude * s.attitude);
             q[6 + i] = 1.0 / (s.velocity * s.velocity);
             q[9 + i] = 1.0 / (s.rate * s.rate);
+            // Without integral action the integral states are uncontrolled but also unweighted
+            // and stable-free: give them a tiny weight and no coupling (they stay at zero).
+            q[12 + i] = if with_integral {
+                1.0 / (s.integral * s.integral)
+            } else {
+                0.0
+            };
         }
-        let q = SMatrix::<f64, 12, 12>::from_diagonal(&q);
+        let q = SMatrix::<f64, 15, 15>::from_diagonal(&q);
         let r = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(
             1.0 / (s.thrust * s.thrust),
             1.0 / (s.moment * s.moment),
@@ -163,7 +205,7 @@ impl Tracker {
             1.0 / (s.yaw_moment * s.yaw_moment),
         ));
         let mut p = q;
-        let mut gain = SMatrix::<f64, 4, 12>::zeros();
+        let mut gain = SMatrix::<f64, 4, 15>::zeros();
         let mut converged = false;
         for _ in 0..200_000 {
             let btp = bd.transpose() * p;
@@ -192,8 +234,16 @@ impl Tracker {
                     .into(),
             });
         }
-        // The closed loop must be stable (spectral radius < 1).
-        let closed = ad - bd * gain;
+        // The closed loop must be stable (spectral radius < 1); without integral action only the
+        // 12 physical states count (the integral states then stay at zero).
+        let closed12 = ad12 - bd12 * gain.fixed_view::<4, 12>(0, 0);
+        let closed = if with_integral {
+            ad - bd * gain
+        } else {
+            let mut c = SMatrix::<f64, 15, 15>::zeros();
+            c.fixed_view_mut::<12, 12>(0, 0).copy_from(&closed12);
+            c
+        };
         let radius = closed
             .complex_eigenvalues()
             .iter()
@@ -207,7 +257,17 @@ impl Tracker {
                 ),
             });
         }
-        Ok(Self { settings, gain })
+        let gain_i = if with_integral {
+            gain.fixed_view::<4, 3>(0, 12).into_owned()
+        } else {
+            SMatrix::zeros()
+        };
+        Ok(Self {
+            settings,
+            gain: gain.fixed_view::<4, 12>(0, 0).into_owned(),
+            gain_i,
+            integral: nalgebra::Vector3::zeros(),
+        })
     }
 
     /// The settings.
@@ -215,14 +275,31 @@ impl Tracker {
         &self.settings
     }
 
-    /// The gain K (4 × 12).
+    /// The state gain K (4 × 12).
     pub fn gain(&self) -> &SMatrix<f64, 4, 12> {
         &self.gain
     }
 
-    /// U = U_ref + K·(X_ref − X), with the yaw error wrapped to (−π, π].
+    /// The integral gain K_I (4 × 3; zero without integral action).
+    pub fn integral_gain(&self) -> &SMatrix<f64, 4, 3> {
+        &self.gain_i
+    }
+
+    /// The integral of the position error so far (m·s).
+    pub fn integral(&self) -> &nalgebra::Vector3<f64> {
+        &self.integral
+    }
+
+    /// Forgets the integral (e.g. on the ground, motors off).
+    pub fn reset(&mut self) {
+        self.integral = nalgebra::Vector3::zeros();
+    }
+
+    /// One step of the feedback law (see the module docs), to be called once per period; the
+    /// yaw error is wrapped to (−π, π]. A non-finite input returns `u_ref` unchanged.
     #[inline]
-    pub fn control(&self, x: &State, x_ref: &State, u_ref: &Control) -> Control {
+    pub fn control(&mut self, x: &State, x_ref: &State, u_ref: &Control) -> Control {
+        // The gain was designed for e = X − X_ref and δU = −K·e; here e = X_ref − X.
         let mut e = x_ref - x;
         let yaw = e[ATT + 2];
         e[ATT + 2] =
@@ -230,7 +307,12 @@ impl Tracker {
         if !e.iter().all(|v| v.is_finite()) {
             return *u_ref;
         }
-        u_ref + self.gain * e
+        let lim = self.settings.integral_limit;
+        let h = self.settings.period();
+        for i in 0..3 {
+            self.integral[i] = (self.integral[i] + h * e[i]).clamp(-lim, lim);
+        }
+        u_ref + self.gain * e + self.gain_i * self.integral
     }
 }
 
@@ -256,7 +338,7 @@ mod tests {
     fn closed_loop_hover_model_converges_from_an_offset() {
         // Fly the nonlinear model (RK4) at the tracker rate from 0.5 m and 0.2 rad off.
         let v = VehicleParams::paper();
-        let tracker = Tracker::new(&v, TrackerSettings::default()).unwrap();
+        let mut tracker = Tracker::new(&v, TrackerSettings::default()).unwrap();
         let model = QuadModel::from_vehicle(&v);
         let hover = model.hover_control();
         let mut x = State::zeros();
@@ -282,7 +364,7 @@ mod tests {
     #[test]
     fn yaw_error_is_wrapped() {
         let v = VehicleParams::paper();
-        let tracker = Tracker::new(&v, TrackerSettings::default()).unwrap();
+        let mut tracker = Tracker::new(&v, TrackerSettings::default()).unwrap();
         let hover = QuadModel::from_vehicle(&v).hover_control();
         let mut x = State::zeros();
         let mut r = State::zeros();
@@ -290,10 +372,38 @@ mod tests {
         r[ATT + 2] = -3.1;
         // The short way round is +0.083 rad, not −6.2 rad.
         let u = tracker.control(&x, &r, &hover);
+        tracker.reset();
         let mut x2 = State::zeros();
         x2[ATT + 2] = -0.0832;
         let u2 = tracker.control(&x2, &State::zeros(), &hover);
         assert!((u - u2).norm() < 1e-3 * u2.norm().max(1.0));
+    }
+
+    fn hold_under_a_steady_push(integral: f64) -> f64 {
+        let v = VehicleParams::paper();
+        let s = TrackerSettings {
+            integral,
+            ..TrackerSettings::default()
+        };
+        let mut tracker = Tracker::new(&v, s).unwrap();
+        let model = QuadModel::from_vehicle(&v);
+        let hover = model.hover_control();
+        let push = nalgebra::Vector3::new(0.0, 0.3, -0.2);
+        let mut x = State::zeros();
+        let h = tracker.settings().period();
+        for _ in 0..(20.0 / h) as usize {
+            let u = tracker.control(&x, &State::zeros(), &hover);
+            x = model.rk4_step(&x, &u, &u, h, &push);
+        }
+        x.fixed_rows::<3>(0).norm()
+    }
+
+    #[test]
+    fn integral_action_removes_the_steady_offset_of_a_constant_push() {
+        let without = hold_under_a_steady_push(0.0);
+        let with = hold_under_a_steady_push(0.1);
+        assert!(without > 0.02, "without integral action: {without} m");
+        assert!(with < 1e-3, "with integral action: {with} m");
     }
 
     #[test]

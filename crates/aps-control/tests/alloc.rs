@@ -146,3 +146,43 @@ fn problem4_re_solve_allocates_at_most_once_in_clarabel() {
     eprintln!("Problem 4 re-solve: {a} allocations, {b} bytes");
     assert!(a <= 1 && b <= 512, "{a} allocations, {b} bytes");
 }
+
+#[test]
+fn pilot_control_steps_allocate_only_inside_clarabel_re_solves() {
+    use aps_control::pilot::{Pilot, PilotSettings};
+    use aps_core::model::QuadModel;
+    let v = VehicleParams::paper();
+    let model = QuadModel::from_vehicle(&v);
+    let mut pilot = Pilot::new(&v, PilotSettings::default()).unwrap();
+    let h = pilot.period();
+    let accel = nalgebra::Vector3::new(0.0, 0.3, 0.0);
+    let (mut tracking_allocs, mut worst_solve) = (0u64, (0u64, 0u64));
+    for hop in 0..3 {
+        let mut x = rest_state([0.0, 0.0, 1.0]);
+        // Same distance every hop: the same node count, so the same prebuilt MPC.
+        let target = rest_state([1.0, 0.5, 1.2]);
+        let duration = pilot.start_hop(&x, &target).unwrap();
+        for i in 0..((duration + 0.5) / h).round() as usize {
+            let (out, a, b) = count(|| pilot.control(i as f64 * h, &x).unwrap());
+            if hop > 0 {
+                if out.solve.is_some() {
+                    worst_solve = (worst_solve.0.max(a), worst_solve.1.max(b));
+                } else {
+                    tracking_allocs += a;
+                }
+            }
+            x = model.rk4_step(&x, &out.control, &out.control, h, &accel);
+        }
+        let e = (x.fixed_rows::<3>(0) - target.fixed_rows::<3>(0)).norm();
+        assert!(e < 0.05, "hop {hop} ends {e} m off");
+    }
+    eprintln!(
+        "pilot: tracking steps {tracking_allocs} allocations; re-solves at most {worst_solve:?}"
+    );
+    // The 200 Hz tracking steps allocate nothing at all; a re-solve only Clarabel's ~400 B.
+    assert_eq!(tracking_allocs, 0);
+    assert!(
+        worst_solve.0 <= 8 && worst_solve.1 <= 4096,
+        "{worst_solve:?}"
+    );
+}

@@ -1,5 +1,6 @@
-//! Simulator benchmarks: physics steps per second for one vehicle.
-//! `cargo bench --workspace --bench sim`.
+//! Simulator benchmarks: physics steps per second for one vehicle, and the default mission end
+//! to end (100 flowers in the 100 m × 10 m row, discovered in flight, 1 m/s wind with gusts; the
+//! same as `cargo run --release` without the log files). `cargo bench --workspace --bench sim`.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::hint::black_box;
@@ -59,5 +60,41 @@ fn physics_steps(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, physics_steps);
+fn default_mission(c: &mut Criterion) {
+    use aps_core::clock::MonotonicClock;
+    use aps_core::flowers::{FieldBounds, FlowerMap};
+    use aps_sim::mission::{MissionSettings, NoObserver, fly_mission};
+    let field = FieldBounds::new(100.0, 10.0);
+    let map = FlowerMap::uniform(100, field, 0.2, 0).unwrap();
+    let mut s = MissionSettings {
+        field: Some(field),
+        ..MissionSettings::default()
+    };
+    s.sim.wind = WindSettings {
+        steady: Vector3::new(0.0, 1.0, 0.0),
+        gust_std: 0.3,
+        ..WindSettings::default()
+    };
+    let v = VehicleParams::paper();
+    let clock = MonotonicClock::new();
+    // One run for the figures the benchmark cannot show.
+    let sum = fly_mission(&v, &map, &s, &clock, None, &mut NoObserver).unwrap();
+    eprintln!(
+        "default mission: {} of {} pollinated, {:.1} s simulated, {} physics steps, wall {:.2} s, {:.0}x real time",
+        sum.pollinated,
+        sum.flowers_in_field,
+        sum.mission_time,
+        sum.physics_steps,
+        sum.wall_seconds,
+        sum.real_time_factor
+    );
+    let mut g = c.benchmark_group("mission");
+    g.sample_size(10);
+    g.bench_function("default mission end to end", |b| {
+        b.iter(|| fly_mission(&v, black_box(&map), &s, &clock, None, &mut NoObserver).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, physics_steps, default_mission);
 criterion_main!(benches);

@@ -88,6 +88,18 @@ pub struct MissionSettings {
     /// Record wall-clock solve times (off: they are recorded as 0 so that outputs are
     /// bit-identical between runs). Default true.
     pub record_timings: bool,
+    /// How the controller's output is held between its updates at the physics rate.
+    pub hold: Hold,
+}
+
+/// How controls are held between controller updates (the physics runs faster).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Hold {
+    /// Constant until the next update (the default; what a motor ESC does with a set-point).
+    #[default]
+    Zero,
+    /// Extrapolated linearly from the last two updates: u(t) = u_k + (u_k − u_{k−1})·(t − t_k)/T.
+    First,
 }
 
 impl Default for MissionSettings {
@@ -113,6 +125,7 @@ impl Default for MissionSettings {
             max_time: 3600.0,
             log_rate_hz: 50.0,
             record_timings: true,
+            hold: Hold::Zero,
         }
     }
 }
@@ -494,6 +507,7 @@ struct Flight<'a> {
     frame_every: u64,
     log_every: u64,
     tick: u64,
+    last_forces: Option<Vector4<f64>>,
     frontier: f64,
     survey_height: f64,
     // Buffers.
@@ -545,10 +559,15 @@ impl Flight<'_> {
         self.tracking
             .push((out.reference.fixed_rows::<3>(POS) - x.fixed_rows::<3>(POS)).norm());
         let forces = self.mixer.forces_from_controls(&out.control);
+        let slope = match (self.s.hold, self.last_forces) {
+            (Hold::First, Some(prev)) => (forces - prev) / self.substeps as f64,
+            _ => Vector4::zeros(),
+        };
+        self.last_forces = Some(forces);
         let before = self.position();
         let dt = self.sim.dt();
-        for _ in 0..self.substeps {
-            self.sim.step(&forces);
+        for j in 0..self.substeps {
+            self.sim.step(&(forces + slope * j as f64));
             let f = self.sim.motor_forces().sum();
             self.e_sq += f * f * dt;
             self.e_imp += f * dt;
@@ -802,6 +821,7 @@ pub fn fly_mission(
         frame_every: ticks(settings.detector.rate_hz),
         log_every: ticks(settings.log_rate_hz),
         tick: 0,
+        last_forces: None,
         frontier: if settings.perception {
             field.x_min
         } else {

@@ -10,7 +10,7 @@ use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_core::vehicle::VehicleParams;
 use aps_sim::log::McapLogger;
 use aps_sim::mission::{
-    FlowerOutcome, MissionEnd, MissionError, MissionSettings, MissionSummary, NoObserver,
+    FlowerOutcome, Hold, MissionEnd, MissionError, MissionSettings, MissionSummary, NoObserver,
     fly_mission,
 };
 use aps_sim::wind::WindSettings;
@@ -46,23 +46,26 @@ fn fly(map: &FlowerMap, s: &MissionSettings) -> MissionSummary {
 fn ten_flowers_full_map_no_wind_all_pollinated() {
     let field = FieldBounds::new(10.0, 10.0);
     let map = FlowerMap::uniform(10, field, 0.2, 4).unwrap();
-    let s = settings(field, false, 0.0, 4);
-    let sum = fly(&map, &s);
-    assert_eq!(sum.end, MissionEnd::Completed);
-    assert_eq!(sum.pollinated, 10, "{:?}", sum.flowers);
-    assert_eq!(sum.false_positives_visited, 0);
-    // Every flower judged against its true pose, within tolerance.
-    for f in &sum.flowers {
-        assert_eq!(f.outcome, FlowerOutcome::Pollinated);
-        assert!(f.error.unwrap() <= s.reach_tolerance);
+    for hold in [Hold::Zero, Hold::First] {
+        let mut s = settings(field, false, 0.0, 4);
+        s.hold = hold;
+        let sum = fly(&map, &s);
+        assert_eq!(sum.end, MissionEnd::Completed, "{hold:?}");
+        assert_eq!(sum.pollinated, 10, "{:?}", sum.flowers);
+        assert_eq!(sum.false_positives_visited, 0);
+        // Every flower judged against its true pose, within tolerance.
+        for f in &sum.flowers {
+            assert_eq!(f.outcome, FlowerOutcome::Pollinated);
+            assert!(f.error.unwrap() <= s.reach_tolerance);
+        }
+        // The visiting order is a permutation of the flowers.
+        let mut order = sum.visit_order.clone();
+        order.sort_unstable();
+        assert_eq!(order, (0..10).collect::<Vec<u32>>());
+        // It flew at least the straight-line tour length and landed at the end of the row.
+        assert!(sum.path_length > 10.0);
+        assert!(sum.energy_thrust_squared > 0.0 && sum.energy_thrust_impulse > 0.0);
     }
-    // The visiting order is a permutation of the flowers.
-    let mut order = sum.visit_order.clone();
-    order.sort_unstable();
-    assert_eq!(order, (0..10).collect::<Vec<u32>>());
-    // It flew at least the straight-line tour length and landed at the end of the row.
-    assert!(sum.path_length > 10.0);
-    assert!(sum.energy_thrust_squared > 0.0 && sum.energy_thrust_impulse > 0.0);
 }
 
 #[test]
