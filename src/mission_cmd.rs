@@ -285,8 +285,10 @@ pub struct DetectorSection {
     pub position_noise: f64,
     /// Closest focus distance (m).
     pub min_range: f64,
-    /// Merge radius of detections (m).
+    /// Largest merge distance of detections (m).
     pub merge_radius: f64,
+    /// Merge gate in standard deviations.
+    pub merge_sigmas: f64,
     /// Detections to confirm a candidate.
     pub confirmations: u32,
 }
@@ -302,6 +304,7 @@ impl Default for DetectorSection {
             position_noise: d.position_noise,
             min_range: d.min_range,
             merge_radius: d.merge_radius,
+            merge_sigmas: d.merge_sigmas,
             confirmations: d.confirmations,
         }
     }
@@ -432,6 +435,7 @@ impl MissionConfig {
             position_noise: ds.position_noise,
             min_range: ds.min_range,
             merge_radius: ds.merge_radius,
+            merge_sigmas: ds.merge_sigmas,
             confirmations: ds.confirmations,
         };
         let s = MissionSettings {

@@ -12,9 +12,14 @@
 //! object in view is detected with probability `recall` (independently per frame), at its true
 //! position plus Gaussian noise of standard deviation `position_noise` on each axis.
 //!
-//! **The map.** [`DetectionMap`] merges detections: one within `merge_radius` (horizontally) of
-//! a candidate updates that candidate's running mean; otherwise it starts a new candidate. A
-//! candidate is confirmed, and handed to the planner, after `confirmations` detections.
+//! **The map.** [`DetectionMap`] merges detections: one inside a candidate's gate updates that
+//! candidate's running mean; otherwise it starts a new candidate. The gate is
+//! `merge_sigmas` standard deviations of the difference between a detection and the candidate's
+//! mean, σ·√(1 + 1/hits) horizontally, capped at `merge_radius`: a candidate seen once accepts
+//! detections up to 0.28 m away, a well-seen one up to 0.2 m (σ = 5 cm, 4σ), so two flowers
+//! 0.25 m apart stay two candidates while an outlier (beyond 4σ: 3 in 10 000 detections) rarely
+//! starts a duplicate. A candidate is confirmed, and handed to the planner, after
+//! `confirmations` detections.
 
 use nalgebra::Point3;
 use rand::SeedableRng;
@@ -40,8 +45,10 @@ pub struct DetectorSettings {
     pub position_noise: f64,
     /// Nothing closer than this below the camera is in focus (m). Default 0.2.
     pub min_range: f64,
-    /// Detections within this horizontal distance of a candidate merge into it (m). Default 0.3.
+    /// Largest horizontal distance at which a detection merges into a candidate (m). Default 0.3.
     pub merge_radius: f64,
+    /// Gate of a merge in standard deviations of the detection–candidate difference. Default 4.
+    pub merge_sigmas: f64,
     /// Detections needed to confirm a candidate. Default 2.
     pub confirmations: u32,
 }
@@ -56,6 +63,7 @@ impl Default for DetectorSettings {
             position_noise: 0.05,
             min_range: 0.2,
             merge_radius: 0.3,
+            merge_sigmas: 4.0,
             confirmations: 2,
         }
     }
@@ -102,6 +110,12 @@ impl DetectorSettings {
             return bad(
                 "detector.merge_radius",
                 format!("must be positive, got {}", self.merge_radius),
+            );
+        }
+        if !(self.merge_sigmas.is_finite() && self.merge_sigmas > 0.0) {
+            return bad(
+                "detector.merge_sigmas",
+                format!("must be positive, got {}", self.merge_sigmas),
             );
         }
         if self.confirmations == 0 {
@@ -250,6 +264,8 @@ pub struct Candidate {
 #[derive(Debug, Clone)]
 pub struct DetectionMap {
     merge_radius: f64,
+    merge_sigmas: f64,
+    noise: f64,
     confirmations: u32,
     candidates: Vec<Candidate>,
 }
@@ -259,6 +275,8 @@ impl DetectionMap {
     pub fn new(settings: &DetectorSettings) -> Self {
         Self {
             merge_radius: settings.merge_radius,
+            merge_sigmas: settings.merge_sigmas,
+            noise: settings.position_noise,
             confirmations: settings.confirmations,
             candidates: Vec::new(),
         }
@@ -283,17 +301,18 @@ impl DetectionMap {
 
     /// Merges a frame's detections; pushes the candidates confirmed by it onto `confirmed`.
     pub fn merge(&mut self, detections: &[Detection], confirmed: &mut Vec<Flower>) {
+        let (cap, k, sigma) = (self.merge_radius, self.merge_sigmas, self.noise);
         for d in detections {
-            let r2 = self.merge_radius * self.merge_radius;
             let nearest = self
                 .candidates
                 .iter_mut()
-                .map(|c| {
+                .filter_map(|c| {
                     let dx = c.position.x - d.position.x;
                     let dy = c.position.y - d.position.y;
-                    (dx * dx + dy * dy, c)
+                    let d2 = dx * dx + dy * dy;
+                    let gate = (k * sigma * (1.0 + 1.0 / c.hits as f64).sqrt()).min(cap);
+                    (d2 <= gate * gate).then_some((d2, c))
                 })
-                .filter(|(d2, _)| *d2 <= r2)
                 .min_by(|a, b| a.0.total_cmp(&b.0));
             match nearest {
                 Some((_, c)) => {
@@ -413,6 +432,41 @@ mod tests {
         assert_eq!(confirmed.len(), 1, "confirmed only once");
         assert_eq!(map.candidates().len(), 2);
         assert!((map.get(0).unwrap().position.x - 1.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn two_flowers_25_cm_apart_stay_two_candidates() {
+        let s = DetectorSettings {
+            precision: 1.0,
+            ..DetectorSettings::default()
+        };
+        let pair = [
+            Flower {
+                id: 0,
+                position: Point3::new(5.0, 5.0, 0.2),
+            },
+            Flower {
+                id: 1,
+                position: Point3::new(5.25, 5.0, 0.2),
+            },
+        ];
+        let mut d = Detector::new(s, &pair, FieldBounds::new(10.0, 10.0), 9).unwrap();
+        let mut map = DetectionMap::new(&s);
+        let (mut frame, mut confirmed) = (Vec::new(), Vec::new());
+        for _ in 0..50 {
+            d.frame(Point3::new(5.125, 5.0, 3.0), &mut frame);
+            map.merge(&frame, &mut confirmed);
+        }
+        // (An outlier may start a small extra candidate; the two flowers must not merge.)
+        let best: Vec<f64> = map
+            .candidates()
+            .iter()
+            .filter(|c| c.hits > 5)
+            .map(|c| c.position.x)
+            .collect();
+        assert_eq!(best.len(), 2, "{:?}", map.candidates());
+        assert!(best.iter().any(|x| (x - 5.0).abs() < 0.03));
+        assert!(best.iter().any(|x| (x - 5.25).abs() < 0.03));
     }
 
     #[test]
