@@ -563,6 +563,10 @@ impl MissionObserver for Tee<'_> {
         self.0.progress(t, h, k, f);
         self.1.progress(t, h, k, f);
     }
+    fn finish(&mut self, s: &MissionSummary) {
+        self.0.finish(s);
+        self.1.finish(s);
+    }
 }
 
 /// A fresh output folder: `out/mission-NNN` with the first free number.

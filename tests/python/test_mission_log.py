@@ -111,6 +111,7 @@ def test_the_configuration_travels_in_the_file(mission):
         reader = make_reader(f)
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
         assert metadata["aps.config"]["seed"] == "3"
+        assert json.loads(metadata["aps.summary"]["json"]) == mission[1]
         attachments = {a.name: a for a in reader.iter_attachments()}
         text = attachments["mission.toml"].data.decode()
         assert "seed = 3" in text and "[detector]" in text

@@ -16,8 +16,8 @@
 //! | `/aps/timing` | `aps.Timing` | json | each solve: solver, seconds, status |
 //!
 //! The Foxglove schemas come from the `foxglove` crate (its protobuf descriptors); the project's
-//! own are small JSON schemas defined here. The mission settings travel in the file as the
-//! metadata record `aps.config` (and the caller may attach its configuration file with
+//! own are small JSON schemas defined here (numbers in them rounded to 1e-6). The mission settings travel in the file as the
+//! metadata record `aps.config`, the mission summary as `aps.summary` (and the caller may attach its configuration file with
 //! [`McapLogger::attach_config`]). log_time = publish_time = simulation time in ns. The chunk is
 //! closed every `flush_every` seconds of simulated time, so a killed process leaves a file whose
 //! completed chunks a stream reader recovers; [`McapLogger::finish`] writes the summary and
@@ -39,7 +39,9 @@ use serde_json::json;
 use aps_core::flowers::FieldBounds;
 
 use crate::detector::{Detection, DetectionMap, Detector, Source};
-use crate::mission::{Event, MissionObserver, MissionSettings, Sample, Solver};
+use crate::mission::{
+    Event, FlowerOutcome, MissionObserver, MissionSettings, MissionSummary, Sample, Solver,
+};
 
 /// Errors of the recorder.
 #[derive(Debug, thiserror::Error)]
@@ -100,6 +102,16 @@ impl<W: Write + Seek> std::fmt::Debug for McapLogger<W> {
     }
 }
 
+/// Rounds to 1e-6 (µm, µrad, µN): the JSON channels stay readable and half the size; the
+/// simulation itself is not affected.
+fn r6(x: f64) -> f64 {
+    if x.is_finite() && x.abs() < 1e9 {
+        (x * 1e6).round() / 1e6
+    } else {
+        x
+    }
+}
+
 fn ns(t: f64) -> u64 {
     (t.max(0.0) * 1e9).round() as u64
 }
@@ -140,11 +152,12 @@ fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
     Some(Color { r, g, b, a })
 }
 
-/// Colour of a flower by state: pending yellow, pollinated green, missed red.
+/// Colour of a flower by state: pending yellow, pollinated green, missed red, undetected grey.
 fn flower_color(state: &str) -> Option<Color> {
     match state {
         "pollinated" => color(0.1, 0.8, 0.2, 1.0),
         "missed" => color(0.9, 0.1, 0.1, 1.0),
+        "undetected" => color(0.55, 0.55, 0.55, 1.0),
         _ => color(1.0, 0.85, 0.1, 1.0),
     }
 }
@@ -437,9 +450,9 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
             }),
         };
         self.write_proto(self.ch.tf, s.time, &tf, "FrameTransform");
-        let v = |a: &[f64]| a.to_vec();
+        let v = |a: &[f64]| a.iter().map(|x| r6(*x)).collect::<Vec<f64>>();
         let state = json!({
-            "t": s.time,
+            "t": r6(s.time),
             "position": v(&x.as_slice()[0..3]),
             "attitude": v(&x.as_slice()[3..6]),
             "velocity": v(&x.as_slice()[6..9]),
@@ -449,7 +462,7 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
         });
         self.write_json(self.ch.state, s.time, &state);
         let control = json!({
-            "t": s.time,
+            "t": r6(s.time),
             "controls": v(s.control.as_slice()),
             "motor_forces": v(s.motor_forces.as_slice()),
         });
@@ -461,7 +474,7 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
             .iter()
             .map(|d| {
                 json!({
-                    "x": d.position.x, "y": d.position.y, "z": d.position.z,
+                    "x": r6(d.position.x), "y": r6(d.position.y), "z": r6(d.position.z),
                     "source": match d.source {
                         Source::Flower(id) => format!("flower {id}"),
                         Source::Clutter(k) => format!("clutter {k}"),
@@ -523,6 +536,38 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
             }],
         };
         self.write_proto(self.ch.plan, time, &p, "SceneUpdate");
+    }
+
+    fn finish(&mut self, summary: &MissionSummary) {
+        let t = summary.mission_time;
+        // Final colours: flowers never detected turn grey.
+        let entities: Vec<SceneEntity> = summary
+            .flowers
+            .iter()
+            .filter(|f| f.outcome == FlowerOutcome::Undetected)
+            .map(|f| {
+                let p = Point3::new(f.position[0], f.position[1], f.position[2]);
+                flower_entity(t, f.id, &p, "undetected")
+            })
+            .collect();
+        if !entities.is_empty() {
+            let u = SceneUpdate {
+                deletions: Vec::new(),
+                entities,
+            };
+            self.write_proto(self.ch.field, t, &u, "SceneUpdate");
+        }
+        let mut md = BTreeMap::new();
+        md.insert(
+            "json".to_string(),
+            serde_json::to_string(summary).unwrap_or_default(),
+        );
+        if let Err(e) = self.writer.write_metadata(&mcap::records::Metadata {
+            name: "aps.summary".into(),
+            metadata: md,
+        }) {
+            self.keep(e.into());
+        }
     }
 
     fn solve(&mut self, time: f64, solver: Solver, seconds: f64, status: &str) {

@@ -482,6 +482,8 @@ pub trait MissionObserver {
     fn event(&mut self, _time: f64, _e: &Event) {}
     /// Progress: flowers handled so far of those known.
     fn progress(&mut self, _time: f64, _handled: usize, _known: usize, _frontier: f64) {}
+    /// Once at the end, with the summary (also after an early end).
+    fn finish(&mut self, _summary: &MissionSummary) {}
 }
 
 /// An observer that does nothing.
@@ -1001,7 +1003,7 @@ pub fn fly_mission(
     let count = |o: FlowerOutcome| flowers.iter().filter(|r| r.outcome == o).count();
     let wall = f.timed((clock.now() - t_wall).as_secs_f64());
     let mission_time = f.now();
-    Ok(MissionSummary {
+    let summary = MissionSummary {
         end: end_state,
         seed: settings.seed,
         perception: settings.perception,
@@ -1027,5 +1029,7 @@ pub fn fly_mission(
         physics_steps: f.sim.steps(),
         wall_seconds: wall,
         real_time_factor: if wall > 0.0 { mission_time / wall } else { 0.0 },
-    })
+    };
+    f.obs.finish(&summary);
+    Ok(summary)
 }
