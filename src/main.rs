@@ -414,7 +414,10 @@ fn run_mission(a: MissionArgs) -> Result<()> {
         aps::sim::mission::MissionEnd::Completed | aps::sim::mission::MissionEnd::Interrupted => {
             Ok(())
         }
-        aps::sim::mission::MissionEnd::Crashed(why) => bail!("the vehicle crashed: {why}"),
+        aps::sim::mission::MissionEnd::Crashed(why) => bail!(
+            "the vehicle crashed: {why}. A small, fast vehicle (e.g. the Crazyflie) needs a finer \
+             QFCP node step: try control.dt = 0.1 with control.steps_per_solve = 4"
+        ),
         aps::sim::mission::MissionEnd::TimeLimit => {
             bail!("the mission reached its time limit (mission.max_time) before the end of the row")
         }

@@ -117,7 +117,7 @@ impl FlightMpc {
         // One workspace per re-solve instant k = 0, m, 2m, … (node count and duration differ).
         let mut workspaces = Vec::new();
         let mut k = 0;
-        while n - k >= 2 {
+        while k + 2 <= n {
             let remaining = n - k;
             let s = QfcpSettings {
                 nodes: remaining.max(settings.min_nodes),

@@ -25,7 +25,8 @@ use aps_core::vehicle::VehicleParams;
 use crate::ControlError;
 
 /// Settings of the tracker: its rate and the largest deviations one would accept (Bryson's rule:
-/// each weight is 1 / deviation²).
+/// each weight is 1 / deviation²). The control deviations are relative to the vehicle, so one
+/// set of defaults suits a 0.5 kg quadrotor and a 27 g Crazyflie alike.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerSettings {
     /// Rate of the feedback loop (Hz). Default 200.
@@ -38,11 +39,12 @@ pub struct TrackerSettings {
     pub velocity: f64,
     /// Acceptable angular-rate deviation (rad/s). Default 3.
     pub rate: f64,
-    /// Acceptable thrust correction (N). Default 2.
+    /// Acceptable thrust correction, as a fraction of the weight m·g. Default 0.35.
     pub thrust: f64,
-    /// Acceptable roll and pitch input correction (N). Default 0.5.
+    /// Acceptable roll and pitch input correction, as a fraction of one motor's F_max.
+    /// Default 0.05.
     pub moment: f64,
-    /// Acceptable yaw input correction (N·m). Default 0.05.
+    /// Acceptable yaw input correction, as a fraction of κ·F_max. Default 0.3.
     pub yaw_moment: f64,
     /// Acceptable integral of the position error (m·s); 0 turns integral action off.
     /// Default 0.1.
@@ -59,9 +61,9 @@ impl Default for TrackerSettings {
             attitude: 0.3,
             velocity: 0.3,
             rate: 3.0,
-            thrust: 2.0,
-            moment: 0.5,
-            yaw_moment: 0.05,
+            thrust: 0.35,
+            moment: 0.05,
+            yaw_moment: 0.3,
             integral: 0.1,
             integral_limit: 0.5,
         }
@@ -198,11 +200,14 @@ impl Tracker {
             };
         }
         let q = SMatrix::<f64, 15, 15>::from_diagonal(&q);
+        let du1 = s.thrust * vehicle.mass * aps_core::model::GRAVITY;
+        let du2 = s.moment * vehicle.f_max;
+        let du4 = s.yaw_moment * vehicle.kappa.max(1e-6) * vehicle.f_max;
         let r = SMatrix::<f64, 4, 4>::from_diagonal(&SVector::<f64, 4>::new(
-            1.0 / (s.thrust * s.thrust),
-            1.0 / (s.moment * s.moment),
-            1.0 / (s.moment * s.moment),
-            1.0 / (s.yaw_moment * s.yaw_moment),
+            1.0 / (du1 * du1),
+            1.0 / (du2 * du2),
+            1.0 / (du2 * du2),
+            1.0 / (du4 * du4),
         ));
         let mut p = q;
         let mut gain = SMatrix::<f64, 4, 15>::zeros();

@@ -323,6 +323,16 @@ fn mpc_reaches_the_target_under_steady_wind_and_open_loop_does_not() {
     assert!(fly(0.0, 2) < 0.02);
 }
 
+#[test]
+fn re_solve_intervals_that_do_not_divide_the_hop_work() {
+    // 10 intervals re-solved every 3 or 4: the last re-solve covers a shorter remainder (this
+    // once wrapped an unsigned subtraction while building the workspaces).
+    for m in [3, 4, 7] {
+        let e = fly(0.0, m);
+        assert!(e < 0.05, "m = {m}: final error {e} m");
+    }
+}
+
 fn open_loop_error(wind_force_y: f64) -> f64 {
     let v = paper();
     let model = QuadModel::from_vehicle(&v);

@@ -241,3 +241,24 @@ fn the_mcap_log_reads_back_with_the_rust_reader() {
     // Log time is simulation time: the last message is at the mission's end.
     assert!((last as f64 * 1e-9 - t).abs() < 0.6, "{last} ns vs {t} s");
 }
+
+#[test]
+fn the_crazyflie_flies_a_mission_with_a_finer_node_step() {
+    // 27 g, rotational dynamics ~3× faster than the paper's vehicle: dt = 0.1 s resolves them.
+    let field = FieldBounds::new(10.0, 6.0);
+    let map = FlowerMap::uniform(5, field, 0.2, 2).unwrap();
+    let mut s = settings(field, false, 0.5, 2);
+    s.pilot.dt = 0.1;
+    s.pilot.steps_per_solve = 4;
+    let sum = fly_mission(
+        &VehicleParams::crazyflie(),
+        &map,
+        &s,
+        &MonotonicClock::new(),
+        None,
+        &mut NoObserver,
+    )
+    .unwrap();
+    assert_eq!(sum.end, MissionEnd::Completed);
+    assert_eq!(sum.pollinated, 5, "{:?}", sum.flowers);
+}
