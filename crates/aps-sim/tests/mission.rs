@@ -262,3 +262,51 @@ fn the_crazyflie_flies_a_mission_with_a_finer_node_step() {
     assert_eq!(sum.end, MissionEnd::Completed);
     assert_eq!(sum.pollinated, 5, "{:?}", sum.flowers);
 }
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 6, ..ProptestConfig::default() })]
+
+        /// Any small field, flower count, wind, seed and mode: the mission returns a summary
+        /// (never panics) whose books balance.
+        #[test]
+        fn every_mission_returns_a_consistent_summary(
+            length in 4.0f64..20.0,
+            width in 2.0f64..8.0,
+            n in 1usize..8,
+            wind in 0.0f64..3.0,
+            seed in 0u64..1000,
+            perception in any::<bool>(),
+        ) {
+            let field = FieldBounds::new(length, width);
+            let map = FlowerMap::uniform(n, field, 0.2, seed).unwrap();
+            let mut s = settings(field, perception, wind, seed);
+            s.max_time = 600.0;
+            let sum = fly(&map, &s);
+            let by = |o: FlowerOutcome| sum.flowers.iter().filter(|f| f.outcome == o).count();
+            prop_assert_eq!(sum.flowers.len(), n);
+            prop_assert_eq!(sum.pollinated, by(FlowerOutcome::Pollinated));
+            prop_assert_eq!(sum.missed, by(FlowerOutcome::Missed));
+            prop_assert_eq!(
+                sum.pollinated + sum.missed + by(FlowerOutcome::Undetected) + by(FlowerOutcome::NotVisited),
+                n
+            );
+            prop_assert!(sum.detected <= n && sum.detected <= sum.candidates);
+            // No candidate is visited twice.
+            let mut order = sum.visit_order.clone();
+            order.sort_unstable();
+            order.dedup();
+            prop_assert_eq!(order.len(), sum.visit_order.len());
+            prop_assert!(sum.mission_time <= s.max_time + 1.0);
+            prop_assert!(sum.path_length.is_finite() && sum.energy_thrust_squared.is_finite());
+            if !perception {
+                prop_assert_eq!(sum.detected, n);
+            }
+            // A calm or breezy small field is flown to the end.
+            prop_assert_eq!(&sum.end, &MissionEnd::Completed);
+        }
+    }
+}
