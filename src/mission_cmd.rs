@@ -475,6 +475,8 @@ struct Recorder {
     flown: Vec<(f64, f64)>,
     progress: Option<indicatif::ProgressBar>,
     x0: f64,
+    x_max: f64,
+    length: f64,
     last_plan: Vec<(f64, f64)>,
     clutter: Vec<(f64, f64)>,
     visited_fp: Vec<(f64, f64)>,
@@ -496,8 +498,10 @@ impl MissionObserver for Recorder {
         if self.flown.is_empty() || (s.time * 5.0).fract() < 0.1 {
             self.flown.push((s.state[0], s.state[1]));
         }
+        self.x_max = self.x_max.max(s.state[0]);
         if let Some(p) = &self.progress {
-            p.set_position(((s.state[0] - self.x0).max(0.0) * 10.0) as u64);
+            let done = ((self.x_max - self.x0) / self.length.max(1e-9)).clamp(0.0, 1.0);
+            p.set_position((done * 1000.0) as u64);
         }
     }
     fn plan(&mut self, _t: f64, map: &DetectionMap, order: &[Point3<f64>]) {
@@ -526,7 +530,11 @@ impl MissionObserver for Recorder {
     }
     fn progress(&mut self, t: f64, handled: usize, known: usize, _frontier: f64) {
         if let Some(p) = &self.progress {
-            p.set_prefix(format!("t = {t:5.0} s  {handled}/{known} flowers"));
+            p.set_prefix(format!(
+                "t = {t:4.0} s  x = {:5.1}/{:.0} m  {handled:3}/{known} flowers",
+                self.x_max - self.x0,
+                self.length
+            ));
         }
     }
 }
@@ -656,13 +664,11 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     let progress = if r.quiet || !std::io::stderr().is_terminal() {
         None
     } else {
-        let p = indicatif::ProgressBar::new((field.length() * 10.0) as u64);
+        let p = indicatif::ProgressBar::new(1000);
         p.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{prefix} [{bar:40}] x = {pos}/{len} dm  {msg}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
+            indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {elapsed} {msg}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
         );
         Some(p)
     };
@@ -670,6 +676,8 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
         flown: Vec::new(),
         progress,
         x0: field.x_min,
+        x_max: field.x_min,
+        length: field.length(),
         last_plan: Vec::new(),
         clutter: Vec::new(),
         visited_fp: Vec::new(),
