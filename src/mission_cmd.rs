@@ -17,8 +17,8 @@ use aps::plan::Method;
 use aps::sim::detector::{DetectionMap, Detector, DetectorSettings, Source};
 use aps::sim::log::McapLogger;
 use aps::sim::mission::{
-    Event, FlowerOutcome, Hold, MissionEnd, MissionObserver, MissionSettings, MissionSummary,
-    Sample, Solver, fly_mission,
+    EstimateNoise, Event, FlowerOutcome, Hold, MissionEnd, MissionObserver, MissionSettings,
+    MissionSummary, Sample, Solver, fly_mission,
 };
 use aps::svg::{Plot, Series, Style};
 
@@ -231,6 +231,9 @@ pub struct SimSection {
     pub max_tilt: f64,
     /// Ground-impact crash speed (m/s).
     pub crash_speed: f64,
+    /// State-estimate noise seen by the controller: position (m), attitude (rad), velocity
+    /// (m/s), angle rates (rad/s), standard deviations.
+    pub estimate_noise: [f64; 4],
 }
 
 impl Default for SimSection {
@@ -243,6 +246,7 @@ impl Default for SimSection {
             ground: d.ground,
             max_tilt: d.max_tilt,
             crash_speed: d.crash_speed,
+            estimate_noise: [0.0; 4],
         }
     }
 }
@@ -459,6 +463,12 @@ impl MissionConfig {
             max_time: m.max_time,
             log_rate_hz: self.log.rate_hz,
             record_timings: self.log.timings,
+            estimate_noise: EstimateNoise {
+                position: self.sim.estimate_noise[0],
+                attitude: self.sim.estimate_noise[1],
+                velocity: self.sim.estimate_noise[2],
+                rate: self.sim.estimate_noise[3],
+            },
             hold: match self.control.hold.as_str() {
                 "zero" => Hold::Zero,
                 "first" => Hold::First,

@@ -90,6 +90,29 @@ pub struct MissionSettings {
     pub record_timings: bool,
     /// How the controller's output is held between its updates at the physics rate.
     pub hold: Hold,
+    /// Noise of the state estimate the controller sees (standard deviations, seeded); the
+    /// outcome of a flower is still judged on the true state. Default: none.
+    pub estimate_noise: EstimateNoise,
+}
+
+/// Standard deviations of the state-estimate noise, per axis, white at the control rate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimateNoise {
+    /// Position (m).
+    pub position: f64,
+    /// Attitude angles (rad).
+    pub attitude: f64,
+    /// Velocity (m/s).
+    pub velocity: f64,
+    /// Angle rates (rad/s).
+    pub rate: f64,
+}
+
+impl EstimateNoise {
+    /// Whether any noise is on.
+    pub fn is_on(&self) -> bool {
+        self.position > 0.0 || self.attitude > 0.0 || self.velocity > 0.0 || self.rate > 0.0
+    }
 }
 
 /// How controls are held between controller updates (the physics runs faster).
@@ -126,6 +149,7 @@ impl Default for MissionSettings {
             log_rate_hz: 50.0,
             record_timings: true,
             hold: Hold::Zero,
+            estimate_noise: EstimateNoise::default(),
         }
     }
 }
@@ -171,6 +195,20 @@ impl MissionSettings {
                 return Err(MissionError::Setting {
                     setting,
                     message: format!("must be finite, got {p}"),
+                });
+            }
+        }
+        let n = &self.estimate_noise;
+        for (setting, v) in [
+            ("estimate_noise.position", n.position),
+            ("estimate_noise.attitude", n.attitude),
+            ("estimate_noise.velocity", n.velocity),
+            ("estimate_noise.rate", n.rate),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(MissionError::Setting {
+                    setting,
+                    message: format!("must be ≥ 0 and finite, got {v}"),
                 });
             }
         }
@@ -510,6 +548,7 @@ struct Flight<'a> {
     log_every: u64,
     tick: u64,
     last_forces: Option<Vector4<f64>>,
+    noise_rng: rand_chacha::ChaCha8Rng,
     frontier: f64,
     survey_height: f64,
     // Buffers.
@@ -543,6 +582,24 @@ impl Flight<'_> {
         Point3::new(x[0], x[1], x[2])
     }
 
+    /// The state the controller sees: the true state plus the estimate noise.
+    fn estimate(&mut self) -> State {
+        let mut x = self.sim.state();
+        let n = self.s.estimate_noise;
+        if n.is_on() {
+            use aps_core::random::standard_normal;
+            for (i, sd) in [n.position, n.attitude, n.velocity, n.rate]
+                .iter()
+                .enumerate()
+            {
+                for j in 0..3 {
+                    x[3 * i + j] += sd * standard_normal(&mut self.noise_rng);
+                }
+            }
+        }
+        x
+    }
+
     fn timed(&self, seconds: f64) -> f64 {
         if self.s.record_timings { seconds } else { 0.0 }
     }
@@ -550,8 +607,9 @@ impl Flight<'_> {
     /// One pilot period: control, physics substeps, bookkeeping, detector, logs.
     fn tick(&mut self, t_hop: f64) -> Phase<()> {
         let x = self.sim.state();
+        let seen = self.estimate();
         let c0 = self.clock.now();
-        let out = self.pilot.control(t_hop, &x)?;
+        let out = self.pilot.control(t_hop, &seen)?;
         if let Some((action, _)) = out.solve {
             let sec = self.timed((self.clock.now() - c0).as_secs_f64());
             self.control_times.push(sec);
@@ -654,7 +712,7 @@ impl Flight<'_> {
     /// slow) for up to the settle time. Returns whether it settled.
     fn fly_to(&mut self, target: Point3<f64>) -> Phase<bool> {
         let goal = rest_state([target.x, target.y, target.z]);
-        let x = self.sim.state();
+        let x = self.estimate();
         let duration = self.pilot.start_hop(&x, &goal)?;
         self.hops += 1;
         let h = self.pilot.period();
@@ -668,9 +726,15 @@ impl Flight<'_> {
             }
             k += 1;
             if k >= hop_ticks {
-                let x = self.sim.state();
+                // The vehicle decides on its estimate; the statistics use the truth.
+                let x = if self.s.estimate_noise.is_on() {
+                    self.estimate()
+                } else {
+                    self.sim.state()
+                };
+                let believed = (Point3::new(x[0], x[1], x[2]) - target).norm();
                 let err = (self.position() - target).norm();
-                if err <= 0.5 * self.s.reach_tolerance
+                if believed <= 0.5 * self.s.reach_tolerance
                     && x.fixed_rows::<3>(VEL).norm() <= self.s.reach_speed
                 {
                     self.arrivals.push(err);
@@ -824,6 +888,10 @@ pub fn fly_mission(
         log_every: ticks(settings.log_rate_hz),
         tick: 0,
         last_forces: None,
+        noise_rng: {
+            use rand::SeedableRng;
+            rand_chacha::ChaCha8Rng::seed_from_u64(stream_seed(settings.seed, "estimate"))
+        },
         frontier: if settings.perception {
             field.x_min
         } else {

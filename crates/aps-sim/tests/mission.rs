@@ -263,6 +263,26 @@ fn the_crazyflie_flies_a_mission_with_a_finer_node_step() {
     assert_eq!(sum.pollinated, 5, "{:?}", sum.flowers);
 }
 
+#[test]
+fn noisy_state_estimates_still_pollinate_a_small_field() {
+    let field = FieldBounds::new(12.0, 6.0);
+    let map = FlowerMap::uniform(8, field, 0.2, 9).unwrap();
+    let mut s = settings(field, false, 1.0, 9);
+    s.estimate_noise = aps_sim::mission::EstimateNoise {
+        position: 0.01,
+        attitude: 0.005,
+        velocity: 0.02,
+        rate: 0.02,
+    };
+    let noisy = fly(&map, &s);
+    assert_eq!(noisy.end, MissionEnd::Completed);
+    assert_eq!(noisy.pollinated, 8, "{:?}", noisy.flowers);
+    // The noise shows in the tracking error, against the same mission without it.
+    s.estimate_noise = Default::default();
+    let clean = fly(&map, &s);
+    assert!(noisy.tracking_error.mean > clean.tracking_error.mean);
+}
+
 mod properties {
     use super::*;
     use proptest::prelude::*;
