@@ -769,7 +769,7 @@ fn print_table(s: &MissionSummary, vehicle: &str) {
     );
     println!("  missed / undetected      {} / {}", s.missed, undetected);
     println!(
-        "  false positives visited  {} (+{} duplicates)",
+        "  false positives visited  {} (+{} duplicate candidates of pollinated flowers)",
         s.false_positives_visited, s.duplicates_visited
     );
     println!(
