@@ -1,0 +1,53 @@
+//! Times DFJ on HiGHS against the Held–Karp solver on the paper's row (feature `highs`):
+//! `cargo run --release --features aps-plan/highs --example exact_highs -- 100 150`.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+use std::time::Duration;
+
+use nalgebra::Point3;
+
+use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_plan::exact::{ExactSettings, HeldKarp, HighsDfj, HighsSettings};
+use aps_plan::prelude::*;
+
+fn main() {
+    let sizes: Vec<usize> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let sizes = if sizes.is_empty() {
+        vec![100, 150]
+    } else {
+        sizes
+    };
+    let limit = Some(Duration::from_secs(60));
+    let dfj = HighsDfj::new(HighsSettings {
+        time_limit: limit,
+        ..HighsSettings::default()
+    });
+    let hk = HeldKarp::new(ExactSettings {
+        time_limit: limit,
+        ..ExactSettings::default()
+    })
+    .unwrap();
+    println!("| N | seed | DFJ on HiGHS | rounds | Held–Karp | length |");
+    println!("|---|---|---|---|---|---|");
+    for n in sizes {
+        for seed in 0..5 {
+            let map = FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, seed).unwrap();
+            let p = PathProblem::from_map(&map, Point3::new(0.0, 5.0, 0.2), None).unwrap();
+            let d = dfj.solve(&p).unwrap();
+            let h = hk.solve(&p);
+            println!(
+                "| {n} | {seed} | {:.2} s ({:?}) | {} | {:.2} s ({:?}) | {:.4} / {:.4} |",
+                d.stats.seconds,
+                d.status,
+                d.stats.nodes,
+                h.stats.seconds,
+                h.status,
+                d.length,
+                h.length
+            );
+        }
+    }
+}
