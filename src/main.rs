@@ -175,6 +175,8 @@ enum MethodArg {
     Mtz,
     /// The fast exact solver (Held–Karp branch and bound): a proven optimum.
     Exact,
+    /// DFJ with lazy subtour cuts on HiGHS (only in builds with `--features highs`).
+    Dfj,
 }
 
 #[derive(clap::Args, Debug)]
@@ -387,6 +389,7 @@ fn run_mission(a: MissionArgs) -> Result<()> {
             MethodArg::Ga => "ga",
             MethodArg::Mtz => "mtz",
             MethodArg::Exact => "exact",
+            MethodArg::Dfj => "dfj",
         }
         .into();
     }
@@ -582,6 +585,7 @@ fn run_plan(a: PlanArgs) -> Result<()> {
         MethodArg::Ga => Method::Ga,
         MethodArg::Mtz => Method::Mtz,
         MethodArg::Exact => Method::Exact,
+        MethodArg::Dfj => Method::Dfj,
     };
     let time_limit = match a.time_limit {
         Some(t) if t.is_finite() && t > 0.0 => Some(std::time::Duration::from_secs_f64(t)),

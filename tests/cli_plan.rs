@@ -115,3 +115,14 @@ fn plan_bad_input_is_rejected_clearly() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("cannot"), "{}", stderr(&o));
 }
+
+#[cfg(not(feature = "highs"))]
+#[test]
+fn dfj_without_the_highs_feature_says_how_to_get_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = map_file(&dir, 8, 1);
+    let o = run(&["plan", "--map", map.to_str().unwrap(), "--method", "dfj"]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("--features highs") && e.contains("exact"), "{e}");
+}

@@ -10,6 +10,7 @@
 //! | [`Method::Ga`] (default) | paper GA + iterated 2-opt/Or-opt ([`ga::Memetic`]) | never worse than the paper GA with the same seed and budget |
 //! | [`Method::Mtz`] | the paper's MTZ MILP on microlp ([`exact::Mtz`]) | proven optimum or a limit status with bound |
 //! | [`Method::Exact`] | Held–Karp branch and bound ([`exact::HeldKarp`]) | proven optimum or a limit status with bound |
+//! | [`Method::Dfj`] | DFJ with lazy subtour cuts on HiGHS (feature `highs`) | proven optimum or a limit status with bound |
 //!
 //! [`horizon::RecedingHorizon`] replans over the waypoints ahead of the drone (SPEC 2.4).
 //!
@@ -59,6 +60,9 @@ pub enum Method {
     Mtz,
     /// The Held–Karp branch and bound.
     Exact,
+    /// DFJ with lazy subtour cuts on HiGHS ([`exact::HighsDfj`] with the `highs` feature; without
+    /// it, an error that says so).
+    Dfj,
 }
 
 impl Method {
@@ -69,6 +73,7 @@ impl Method {
             Method::Ga => "ga",
             Method::Mtz => "mtz",
             Method::Exact => "exact",
+            Method::Dfj => "dfj",
         }
     }
 
@@ -79,9 +84,10 @@ impl Method {
             "ga" => Ok(Method::Ga),
             "mtz" => Ok(Method::Mtz),
             "exact" => Ok(Method::Exact),
+            "dfj" => Ok(Method::Dfj),
             _ => Err(PlanError::Setting {
                 setting: "method",
-                message: format!("unknown method `{s}`; use paper-ga, ga, mtz or exact"),
+                message: format!("unknown method `{s}`; use paper-ga, ga, mtz, exact or dfj"),
             }),
         }
     }
@@ -136,5 +142,24 @@ pub fn solve_with(
             ..exact::ExactSettings::default()
         })?
         .solve_with(p, clock)),
+        #[cfg(feature = "highs")]
+        Method::Dfj => {
+            let settings = exact::HighsSettings {
+                time_limit: s.time_limit.or(exact::HighsSettings::default().time_limit),
+                ..exact::HighsSettings::default()
+            };
+            if p.is_symmetric() {
+                exact::HighsDfj::new(settings).solve_with(p, clock)
+            } else {
+                exact::HighsMtz::new(settings).solve_with(p, clock)
+            }
+        }
+        #[cfg(not(feature = "highs"))]
+        Method::Dfj => Err(PlanError::Setting {
+            setting: "method",
+            message: "`dfj` runs on HiGHS, which this build leaves out; rebuild with \
+                      `--features highs` (needs cmake, g++ and libclang-dev) or use `exact`"
+                .into(),
+        }),
     }
 }

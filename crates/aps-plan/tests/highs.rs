@@ -46,3 +46,12 @@ fn mtz_on_highs_agrees_with_held_karp() {
         assert!((a.length - b.length).abs() < 1e-6 * a.length);
     }
 }
+
+#[test]
+fn the_dfj_method_goes_through_solve() {
+    let p = row(20, 7, None);
+    let a = solve(&p, Method::Exact, &PlanSettings::default()).unwrap();
+    let b = solve(&p, Method::Dfj, &PlanSettings::default()).unwrap();
+    assert_eq!(b.status, Status::Optimal);
+    assert!((a.length - b.length).abs() < 1e-6 * a.length);
+}
