@@ -1,4 +1,5 @@
-//! Times DFJ on HiGHS against the Held–Karp solver on the paper's row (feature `highs`):
+//! Times DFJ on HiGHS, the Held–Karp solver and the `dfj` method (Held–Karp for 1 s, then DFJ)
+//! on the paper's row (feature `highs`):
 //! `cargo run --release --features aps-plan/highs --example exact_highs -- 100 150`.
 #![allow(clippy::unwrap_used, missing_docs)]
 
@@ -30,23 +31,31 @@ fn main() {
         ..ExactSettings::default()
     })
     .unwrap();
-    println!("| N | seed | DFJ on HiGHS | rounds | Held–Karp | length |");
-    println!("|---|---|---|---|---|---|");
+    println!("| N | seed | DFJ on HiGHS | rounds | Held–Karp | `dfj` method | length |");
+    println!("|---|---|---|---|---|---|---|");
     for n in sizes {
         for seed in 0..5 {
             let map = FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, seed).unwrap();
             let p = PathProblem::from_map(&map, Point3::new(0.0, 5.0, 0.2), None).unwrap();
             let d = dfj.solve(&p).unwrap();
             let h = hk.solve(&p);
+            let settings = PlanSettings {
+                time_limit: limit,
+                ..PlanSettings::default()
+            };
+            let both = solve(&p, Method::Dfj, &settings).unwrap();
             println!(
-                "| {n} | {seed} | {:.2} s ({:?}) | {} | {:.2} s ({:?}) | {:.4} / {:.4} |",
+                "| {n} | {seed} | {:.2} s ({:?}) | {} | {:.2} s ({:?}) | {:.2} s ({:?}) | {:.4} / {:.4} / {:.4} |",
                 d.stats.seconds,
                 d.status,
                 d.stats.nodes,
                 h.stats.seconds,
                 h.status,
+                both.stats.seconds,
+                both.status,
                 d.length,
-                h.length
+                h.length,
+                both.length
             );
         }
     }

@@ -60,8 +60,8 @@ pub enum Method {
     Mtz,
     /// The Held–Karp branch and bound.
     Exact,
-    /// DFJ with lazy subtour cuts on HiGHS ([`exact::HighsDfj`] with the `highs` feature; without
-    /// it, an error that says so).
+    /// Held–Karp for up to 1 s, then DFJ with lazy subtour cuts on HiGHS ([`exact::HighsDfj`];
+    /// needs the `highs` feature, without it an error that says so).
     Dfj,
 }
 
@@ -144,15 +144,41 @@ pub fn solve_with(
         .solve_with(p, clock)),
         #[cfg(feature = "highs")]
         Method::Dfj => {
+            // Held–Karp first for up to a second (it proves most rows of up to ~100 flowers in
+            // well under that), then DFJ on HiGHS with the time that is left.
+            let t0 = clock.now();
+            let limit = s.time_limit.or(exact::HighsSettings::default().time_limit);
+            let first = Duration::from_secs(1).min(limit.unwrap_or(Duration::MAX));
+            let hk = exact::HeldKarp::new(exact::ExactSettings {
+                time_limit: Some(first),
+                seed: s.seed,
+                ..exact::ExactSettings::default()
+            })?
+            .solve_with(p, clock);
+            if hk.status == Status::Optimal {
+                return Ok(hk);
+            }
+            let left = limit.map(|l| l.saturating_sub(clock.now().saturating_sub(t0)));
             let settings = exact::HighsSettings {
-                time_limit: s.time_limit.or(exact::HighsSettings::default().time_limit),
+                time_limit: left,
                 ..exact::HighsSettings::default()
             };
-            if p.is_symmetric() {
-                exact::HighsDfj::new(settings).solve_with(p, clock)
+            let mut r = if p.is_symmetric() {
+                exact::HighsDfj::new(settings).solve_with(p, clock)?
             } else {
-                exact::HighsMtz::new(settings).solve_with(p, clock)
+                exact::HighsMtz::new(settings).solve_with(p, clock)?
+            };
+            if r.status != Status::Optimal && hk.length < r.length {
+                r.order = hk.order;
+                r.ids = hk.ids;
+                r.length = hk.length;
             }
+            r.lower_bound = match (r.lower_bound, hk.lower_bound) {
+                (Some(a), Some(b)) => Some(a.max(b).min(r.length)),
+                (a, b) => a.or(b),
+            };
+            r.stats.seconds = problem::secs(clock.now().saturating_sub(t0));
+            Ok(r)
         }
         #[cfg(not(feature = "highs"))]
         Method::Dfj => Err(PlanError::Setting {
