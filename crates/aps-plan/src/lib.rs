@@ -60,7 +60,7 @@ pub enum Method {
     Mtz,
     /// The Held–Karp branch and bound.
     Exact,
-    /// Held–Karp for up to 1 s, then DFJ with lazy subtour cuts on HiGHS ([`exact::HighsDfj`];
+    /// Held–Karp for up to 1 s, then DFJ with lazy subtour cuts on HiGHS (`exact::HighsDfj`;
     /// needs the `highs` feature, without it an error that says so).
     Dfj,
 }
