@@ -1,26 +1,34 @@
 //! Nothing allocates per GA generation after set-up: the number of allocations of a solve does
-//! not depend on how many generations it runs. A counting global allocator measures it.
+//! not depend on how many generations it runs. A counting global allocator measures it, per
+//! thread (the test harness's own threads allocate at times of their own).
 #![allow(clippy::unwrap_used, unsafe_code, missing_docs)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::cell::Cell;
 
 use aps_plan::ga::{PaperGa, PaperGaSettings};
 use aps_plan::prelude::*;
 
 struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    let _ = ALLOCS.try_with(|a| a.set(a.get() + 1));
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        note();
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, s: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        note();
         unsafe { System.realloc(p, l, s) }
     }
 }
@@ -29,9 +37,9 @@ unsafe impl GlobalAlloc for Counting {
 static A: Counting = Counting;
 
 fn allocations_for(ga: &mut PaperGa, p: &PathProblem) -> u64 {
-    let before = ALLOCS.load(Ordering::Relaxed);
+    let before = ALLOCS.with(Cell::get);
     let r = ga.solve(p);
-    let after = ALLOCS.load(Ordering::Relaxed);
+    let after = ALLOCS.with(Cell::get);
     assert!(p.is_valid_order(&r.order));
     after - before
 }
