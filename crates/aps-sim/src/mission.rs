@@ -565,12 +565,8 @@ struct Flight<'a> {
     hops: usize,
 }
 
-/// Why a flight phase stopped.
-enum Stop {
-    End(MissionEnd),
-}
-
-type Phase<T> = Result<Result<T, Stop>, MissionError>;
+/// A flight phase: its value, or how the mission ended during it; errors stop everything.
+type Phase<T> = Result<Result<T, MissionEnd>, MissionError>;
 
 impl Flight<'_> {
     fn now(&self) -> f64 {
@@ -582,9 +578,8 @@ impl Flight<'_> {
         Point3::new(x[0], x[1], x[2])
     }
 
-    /// The state the controller sees: the true state plus the estimate noise.
-    fn estimate(&mut self) -> State {
-        let mut x = self.sim.state();
+    /// The state the controller sees: the true state `x` plus the estimate noise.
+    fn estimate(&mut self, mut x: State) -> State {
         let n = self.s.estimate_noise;
         if n.is_on() {
             use aps_core::random::standard_normal;
@@ -607,7 +602,7 @@ impl Flight<'_> {
     /// One pilot period: control, physics substeps, bookkeeping, detector, logs.
     fn tick(&mut self, t_hop: f64) -> Phase<()> {
         let x = self.sim.state();
-        let seen = self.estimate();
+        let seen = self.estimate(x);
         let c0 = self.clock.now();
         let out = self.pilot.control(t_hop, &seen)?;
         if let Some((action, _)) = out.solve {
@@ -624,7 +619,7 @@ impl Flight<'_> {
             _ => Vector4::zeros(),
         };
         self.last_forces = Some(forces);
-        let before = self.position();
+        let before = Point3::new(x[0], x[1], x[2]);
         let dt = self.sim.dt();
         for j in 0..self.substeps {
             self.sim.step(&(forces + slope * j as f64));
@@ -632,13 +627,14 @@ impl Flight<'_> {
             self.e_sq += f * f * dt;
             self.e_imp += f * dt;
         }
-        let after = self.position();
+        let state = self.sim.state();
+        let after = Point3::new(state[0], state[1], state[2]);
         self.path_length += (after - before).norm();
         self.tick += 1;
         if self.tick.is_multiple_of(self.log_every) {
             let sample = Sample {
                 time: self.now(),
-                state: self.sim.state(),
+                state,
                 reference: out.reference,
                 control: out.control,
                 motor_forces: self.sim.motor_forces(),
@@ -647,7 +643,7 @@ impl Flight<'_> {
             self.obs.sample(&sample);
         }
         if self.s.perception && self.tick.is_multiple_of(self.frame_every) {
-            self.camera_frame();
+            self.camera_frame(after);
         }
         if let Some(c) = self.sim.crash() {
             let why = match c {
@@ -655,7 +651,7 @@ impl Flight<'_> {
                 Crash::Tilt(a) => format!("tilted {:.0}° (beyond the limit)", a.to_degrees()),
                 Crash::NonFinite => "the simulated state became non-finite".into(),
             };
-            return Ok(Err(Stop::End(MissionEnd::Crashed(why))));
+            return Ok(Err(MissionEnd::Crashed(why)));
         }
         let f = &self.field;
         let margin = 10.0;
@@ -665,22 +661,22 @@ impl Flight<'_> {
             || after.y > f.y_max + margin
             || after.z > self.survey_height + 20.0
         {
-            return Ok(Err(Stop::End(MissionEnd::Crashed(format!(
+            return Ok(Err(MissionEnd::Crashed(format!(
                 "left the field (at {:.1}, {:.1}, {:.1})",
                 after.x, after.y, after.z
-            )))));
+            ))));
         }
         if self.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
-            return Ok(Err(Stop::End(MissionEnd::Interrupted)));
+            return Ok(Err(MissionEnd::Interrupted));
         }
         if self.now() > self.s.max_time {
-            return Ok(Err(Stop::End(MissionEnd::TimeLimit)));
+            return Ok(Err(MissionEnd::TimeLimit));
         }
         Ok(Ok(()))
     }
 
-    fn camera_frame(&mut self) {
-        let cam = self.position();
+    /// One camera frame from `cam` (the vehicle's position).
+    fn camera_frame(&mut self, cam: Point3<f64>) {
         let mut frame = std::mem::take(&mut self.frame);
         self.detector.frame(cam, &mut frame);
         if !frame.is_empty() {
@@ -712,7 +708,7 @@ impl Flight<'_> {
     /// slow) for up to the settle time. Returns whether it settled.
     fn fly_to(&mut self, target: Point3<f64>) -> Phase<bool> {
         let goal = rest_state([target.x, target.y, target.z]);
-        let x = self.estimate();
+        let x = self.estimate(self.sim.state());
         let duration = self.pilot.start_hop(&x, &goal)?;
         self.hops += 1;
         let h = self.pilot.period();
@@ -721,19 +717,20 @@ impl Flight<'_> {
         let hop_ticks = (duration / h).round() as u64;
         loop {
             let t = k as f64 * h;
-            if let Err(stop) = self.tick(t)? {
-                return Ok(Err(stop));
+            if let Err(end) = self.tick(t)? {
+                return Ok(Err(end));
             }
             k += 1;
             if k >= hop_ticks {
                 // The vehicle decides on its estimate; the statistics use the truth.
+                let truth = self.sim.state();
                 let x = if self.s.estimate_noise.is_on() {
-                    self.estimate()
+                    self.estimate(truth)
                 } else {
-                    self.sim.state()
+                    truth
                 };
                 let believed = (Point3::new(x[0], x[1], x[2]) - target).norm();
-                let err = (self.position() - target).norm();
+                let err = (Point3::new(truth[0], truth[1], truth[2]) - target).norm();
                 if believed <= 0.5 * self.s.reach_tolerance
                     && x.fixed_rows::<3>(VEL).norm() <= self.s.reach_speed
                 {
@@ -753,8 +750,8 @@ impl Flight<'_> {
         let h = self.pilot.period();
         let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
         for k in 0..(seconds / h).round() as u64 {
-            if let Err(stop) = self.tick(t0 + k as f64 * h)? {
-                return Ok(Err(stop));
+            if let Err(end) = self.tick(t0 + k as f64 * h)? {
+                return Ok(Err(end));
             }
         }
         Ok(Ok(()))
@@ -770,8 +767,8 @@ impl Flight<'_> {
                 return self.fly_to(target);
             }
             let leg = p + d * (reach / d.norm());
-            if let Err(stop) = self.fly_to(leg)? {
-                return Ok(Err(stop));
+            if let Err(end) = self.fly_to(leg)? {
+                return Ok(Err(end));
             }
         }
     }
@@ -809,7 +806,7 @@ pub fn fly_mission(
 ) -> Result<MissionSummary, MissionError> {
     let t_wall = clock.now();
     settings.validate()?;
-    vehicle.validate().map_err(SimError::from)?;
+    let mixer = vehicle.validate().map_err(SimError::from)?;
     let weight = vehicle.mass * GRAVITY;
     if 4.0 * vehicle.f_max < 1.2 * weight {
         return Err(MissionError::CannotLift {
@@ -882,7 +879,7 @@ pub fn fly_mission(
         stop,
         obs: observer,
         field,
-        mixer: vehicle.validate().map_err(SimError::from)?,
+        mixer,
         substeps,
         frame_every: ticks(settings.detector.rate_hz),
         log_every: ticks(settings.log_rate_hz),
@@ -934,7 +931,7 @@ pub fn fly_mission(
                     let est = f.map.get(id).map(|c| c.position).unwrap_or(cand.position);
                     let pose = est + Vector3::new(0.0, 0.0, settings.standoff);
                     match f.fly_to(pose)? {
-                        Err(Stop::End(e)) => break 'mission e,
+                        Err(e) => break 'mission e,
                         Ok(true) => {
                             settled = true;
                             break;
@@ -944,7 +941,7 @@ pub fn fly_mission(
                 }
                 if settled
                     && settings.dwell > 0.0
-                    && let Err(Stop::End(e)) = f.hold(settings.dwell)?
+                    && let Err(e) = f.hold(settings.dwell)?
                 {
                     break 'mission e;
                 }
@@ -994,9 +991,8 @@ pub fn fly_mission(
                 let x = x.max(f.frontier - half + 0.5);
                 f.obs.event(f.now(), &Event::Survey { x });
                 let before = f.frontier;
-                match f.travel(Point3::new(x, y_mid, f.survey_height))? {
-                    Err(Stop::End(e)) => break 'mission e,
-                    Ok(_) => {}
+                if let Err(e) = f.travel(Point3::new(x, y_mid, f.survey_height))? {
+                    break 'mission e;
                 }
                 if f.frontier <= before + 1e-9 {
                     // The survey point could not see further (e.g. a tilt-free footprint too
@@ -1006,16 +1002,16 @@ pub fn fly_mission(
             }
             Next::Transit(p) => {
                 let target = Point3::new(p.x, p.y, settings.cruise_altitude.max(p.z));
-                if let Err(Stop::End(e)) = f.travel(target)? {
+                if let Err(e) = f.travel(target)? {
                     break 'mission e;
                 }
             }
             Next::Done => {
                 let approach = Point3::new(end.x, end.y, end.z + settings.cruise_altitude);
-                if let Err(Stop::End(e)) = f.travel(approach)? {
+                if let Err(e) = f.travel(approach)? {
                     break 'mission e;
                 }
-                if let Err(Stop::End(e)) = f.fly_to(Point3::new(end.x, end.y, end.z + 0.06))? {
+                if let Err(e) = f.fly_to(Point3::new(end.x, end.y, end.z + 0.06))? {
                     break 'mission e;
                 }
                 // Motors off and let it rest.
