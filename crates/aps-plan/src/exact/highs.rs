@@ -14,6 +14,7 @@ use highs::{Col, HighsModelStatus, Model, RowProblem, Sense};
 
 use aps_core::clock::{Clock, MonotonicClock};
 
+use crate::exact::mtz::MtzModel;
 use crate::ga::{Memetic, MemeticSettings};
 use crate::problem::{PathProblem, PathResult, PlanError, Stats, Status, secs};
 
@@ -223,38 +224,20 @@ impl HighsMtz {
             return Ok(r);
         }
         let n = p.len();
-        let m = n + 2;
-        let end = m - 1;
+        let mtz = MtzModel::new(n);
         let mut pb = RowProblem::default();
-        let mut x: Vec<Option<Col>> = vec![None; m * m];
-        for i in 0..end {
-            for j in 1..m {
-                if i != j && !(i == 0 && j == end) {
-                    x[i * m + j] = Some(pb.add_integer_column(p.cost(i, j), 0.0..=1.0));
-                }
-            }
-        }
+        let x: Vec<Col> = mtz
+            .arcs
+            .iter()
+            .map(|&(i, j)| pb.add_integer_column(p.cost(i, j), 0.0..=1.0))
+            .collect();
         let u: Vec<Col> = (0..n).map(|_| pb.add_column(0.0, 1.0..=n as f64)).collect();
-        let arcs = |pred: &dyn Fn(usize, usize) -> bool| -> Vec<(Col, f64)> {
-            (0..m)
-                .flat_map(|i| (0..m).map(move |j| (i, j)))
-                .filter(|&(i, j)| pred(i, j))
-                .filter_map(|(i, j)| x[i * m + j].map(|v| (v, 1.0)))
-                .collect()
-        };
-        pb.add_row(1.0..=1.0, arcs(&|i, _| i == 0));
-        pb.add_row(1.0..=1.0, arcs(&|_, j| j == end));
-        for k in 1..=n {
-            pb.add_row(1.0..=1.0, arcs(&|_, j| j == k));
-            pb.add_row(1.0..=1.0, arcs(&|i, _| i == k));
+        for row in mtz.degree_rows() {
+            pb.add_row(1.0..=1.0, row.iter().map(|&a| (x[a], 1.0)));
         }
         let nf = n as f64;
-        for i in 1..=n {
-            for j in 1..=n {
-                if let (true, Some(v)) = (i != j, x[i * m + j]) {
-                    pb.add_row(..=nf - 1.0, [(u[i - 1], 1.0), (u[j - 1], -1.0), (v, nf)]);
-                }
-            }
+        for (i, j, a) in mtz.mtz_rows() {
+            pb.add_row(..=nf - 1.0, [(u[i], 1.0), (u[j], -1.0), (x[a], nf)]);
         }
         let mut model = pb.optimise(Sense::Minimise);
         configure(
@@ -266,20 +249,7 @@ impl HighsMtz {
         let status = status_of(solved.status());
         let sol = solved.get_solution();
         let cols = sol.columns();
-        let mut order = Vec::with_capacity(n);
-        let mut cur = 0;
-        for _ in 0..n {
-            let next = (1..=n).find(|&j| {
-                x[cur * m + j].is_some_and(|v| cols.get(v.index()).is_some_and(|&c| c > 0.5))
-            });
-            match next {
-                Some(j) => {
-                    order.push(j - 1);
-                    cur = j;
-                }
-                None => break,
-            }
-        }
+        let order = mtz.follow(|a| cols.get(x[a].index()).is_some_and(|&c| c > 0.5));
         let stats = Stats {
             iterations: u64::try_from(solved.simplex_iteration_count()).unwrap_or(0),
             nodes: 0,

@@ -43,6 +43,85 @@ impl Default for MtzSettings {
 /// Largest problem the MTZ model is built for (its size grows as n²).
 pub const MTZ_MAX: usize = 200;
 
+/// The MTZ model's structure for n waypoints, whatever the MILP backend: nodes 0 = S,
+/// 1..=n waypoints, n + 1 = E; one binary per allowed arc (none into S, out of E or S → E), one
+/// order variable uᵢ ∈ [1, n] per waypoint.
+pub(crate) struct MtzModel {
+    n: usize,
+    m: usize,
+    /// Arc index of (i, j), or `None` when the arc is not in the model.
+    index: Vec<Option<usize>>,
+    /// The arcs, in variable order.
+    pub(crate) arcs: Vec<(usize, usize)>,
+}
+
+impl MtzModel {
+    pub(crate) fn new(n: usize) -> Self {
+        let m = n + 2;
+        let end = m - 1;
+        let mut index = vec![None; m * m];
+        let mut arcs = Vec::new();
+        for i in 0..end {
+            for j in 1..m {
+                if i != j && !(i == 0 && j == end) {
+                    index[i * m + j] = Some(arcs.len());
+                    arcs.push((i, j));
+                }
+            }
+        }
+        Self { n, m, index, arcs }
+    }
+
+    /// The assignment rows, each a set of arcs whose sum is 1: out of S, into E, and into and
+    /// out of every waypoint.
+    pub(crate) fn degree_rows(&self) -> Vec<Vec<usize>> {
+        let select = |pred: &dyn Fn(usize, usize) -> bool| -> Vec<usize> {
+            (0..self.arcs.len())
+                .filter(|&a| pred(self.arcs[a].0, self.arcs[a].1))
+                .collect()
+        };
+        let end = self.m - 1;
+        let mut rows = vec![select(&|i, _| i == 0), select(&|_, j| j == end)];
+        for k in 1..=self.n {
+            rows.push(select(&|_, j| j == k));
+            rows.push(select(&|i, _| i == k));
+        }
+        rows
+    }
+
+    /// The subtour rows u_i − u_j + n·x_ij ≤ n − 1: (waypoint i, waypoint j, arc), 0-based
+    /// waypoints.
+    pub(crate) fn mtz_rows(&self) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+        (1..=self.n).flat_map(move |i| {
+            (1..=self.n)
+                .filter(move |&j| j != i)
+                .filter_map(move |j| self.arc(i, j).map(|a| (i - 1, j - 1, a)))
+        })
+    }
+
+    /// The arc (i, j), if it is in the model.
+    pub(crate) fn arc(&self, i: usize, j: usize) -> Option<usize> {
+        self.index[i * self.m + j]
+    }
+
+    /// The waypoint order read off the chosen arcs, following them from S.
+    pub(crate) fn follow(&self, chosen: impl Fn(usize) -> bool) -> Vec<usize> {
+        let mut order = Vec::with_capacity(self.n);
+        let mut cur = 0;
+        for _ in 0..self.n {
+            let next = (1..=self.n).find(|&j| self.arc(cur, j).is_some_and(&chosen));
+            match next {
+                Some(j) => {
+                    order.push(j - 1);
+                    cur = j;
+                }
+                None => break,
+            }
+        }
+        order
+    }
+}
+
 /// The MTZ solver.
 #[derive(Debug, Clone)]
 pub struct Mtz {
@@ -75,43 +154,25 @@ impl Mtz {
                 n,
             });
         }
-        let m = n + 2;
-        let end = m - 1;
+        let model = MtzModel::new(n);
         let mut lp = Problem::new(OptimizationDirection::Minimize);
-        // x[i][j] for allowed arcs.
-        let mut x: Vec<Option<Variable>> = vec![None; m * m];
-        for i in 0..end {
-            for j in 1..m {
-                if i != j && !(i == 0 && j == end) {
-                    x[i * m + j] = Some(lp.add_binary_var(p.cost(i, j)));
-                }
-            }
-        }
+        let x: Vec<Variable> = model
+            .arcs
+            .iter()
+            .map(|&(i, j)| lp.add_binary_var(p.cost(i, j)))
+            .collect();
         let u: Vec<Variable> = (0..n).map(|_| lp.add_var(0.0, (1.0, n as f64))).collect();
-        let arcs = |pred: &dyn Fn(usize, usize) -> bool| -> Vec<(Variable, f64)> {
-            (0..m)
-                .flat_map(|i| (0..m).map(move |j| (i, j)))
-                .filter(|&(i, j)| pred(i, j))
-                .filter_map(|(i, j)| x[i * m + j].map(|v| (v, 1.0)))
-                .collect()
-        };
-        lp.add_constraint(arcs(&|i, _| i == 0), ComparisonOp::Eq, 1.0);
-        lp.add_constraint(arcs(&|_, j| j == end), ComparisonOp::Eq, 1.0);
-        for k in 1..=n {
-            lp.add_constraint(arcs(&|_, j| j == k), ComparisonOp::Eq, 1.0);
-            lp.add_constraint(arcs(&|i, _| i == k), ComparisonOp::Eq, 1.0);
+        for row in model.degree_rows() {
+            let expr: Vec<(Variable, f64)> = row.iter().map(|&a| (x[a], 1.0)).collect();
+            lp.add_constraint(expr, ComparisonOp::Eq, 1.0);
         }
         let nf = n as f64;
-        for i in 1..=n {
-            for j in 1..=n {
-                if let (true, Some(v)) = (i != j, x[i * m + j]) {
-                    lp.add_constraint(
-                        [(u[i - 1], 1.0), (u[j - 1], -1.0), (v, nf)],
-                        ComparisonOp::Le,
-                        nf - 1.0,
-                    );
-                }
-            }
+        for (i, j, a) in model.mtz_rows() {
+            lp.add_constraint(
+                [(u[i], 1.0), (u[j], -1.0), (x[a], nf)],
+                ComparisonOp::Le,
+                nf - 1.0,
+            );
         }
         let mut opts = SolveOptions::default();
         opts.time_limit = self.settings.time_limit;
@@ -123,14 +184,14 @@ impl Mtz {
             let mut hint = Vec::new();
             let mut prev = 0;
             for (k, &w) in order.iter().enumerate() {
-                if let Some(v) = x[prev * m + w + 1] {
-                    hint.push((v, 1.0));
+                if let Some(a) = model.arc(prev, w + 1) {
+                    hint.push((x[a], 1.0));
                 }
                 hint.push((u[w], (k + 1) as f64));
                 prev = w + 1;
             }
-            if let Some(v) = x[prev * m + end] {
-                hint.push((v, 1.0));
+            if let Some(a) = model.arc(prev, n + 1) {
+                hint.push((x[a], 1.0));
             }
             opts.warm_start = Some(hint);
         }
@@ -160,19 +221,7 @@ impl Mtz {
             );
             return Ok(r);
         };
-        // Follow the arcs from S.
-        let mut order = Vec::with_capacity(n);
-        let mut cur = 0;
-        for _ in 0..n {
-            let next = (1..=n).find(|&j| x[cur * m + j].is_some_and(|v| sol.var_value(v) > 0.5));
-            match next {
-                Some(j) => {
-                    order.push(j - 1);
-                    cur = j;
-                }
-                None => break,
-            }
-        }
+        let order = model.follow(|a| sol.var_value(x[a]) > 0.5);
         if !p.is_valid_order(&order) {
             return Err(PlanError::Backend(format!(
                 "microlp returned an assignment that is not a path ({} of {n} waypoints reached)",
