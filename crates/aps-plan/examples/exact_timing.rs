@@ -1,6 +1,17 @@
-//! Times the exact solver on the paper's uniform row for a few sizes (a quick check beside the
-//! criterion benches): `cargo run --release --example exact_timing -- 50 100 150`.
-#![allow(clippy::unwrap_used, missing_docs)]
+//! Times the exact solver on the paper's instances: N flowers uniform in the 100 m × 10 m row,
+//! start at the row's entry (0, 5), with a free end and with the fixed end (100, 5); every
+//! instance is printed, then the median and the slowest per size and end.
+//!
+//! ```sh
+//! cargo run --release --example exact_timing                 # N = 100 and 150, seeds 0..5
+//! cargo run --release --example exact_timing -- 50 100 --seeds 10 --limit 60
+//! ```
+//!
+//! Every `optimal` is re-checked here against the default planner from three more seeds: none
+//! may be shorter (a cheap independent check; the CI tests do the thorough one).
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use std::time::Duration;
 
 use nalgebra::Point3;
 
@@ -9,33 +20,79 @@ use aps_plan::exact::{ExactSettings, HeldKarp};
 use aps_plan::prelude::*;
 
 fn main() {
-    let sizes: Vec<usize> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
-    let sizes = if sizes.is_empty() {
-        vec![20, 50, 100]
-    } else {
-        sizes
-    };
-    let exact = HeldKarp::new(ExactSettings::default()).unwrap();
+    let mut sizes = Vec::new();
+    let mut seeds = 5u64;
+    let mut limit = 60.0f64;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--seeds" => seeds = args.next().and_then(|s| s.parse().ok()).expect("--seeds N"),
+            "--limit" => limit = args.next().and_then(|s| s.parse().ok()).expect("--limit S"),
+            s => sizes.push(s.parse::<usize>().expect("sizes are integers")),
+        }
+    }
+    if sizes.is_empty() {
+        sizes = vec![100, 150];
+    }
+    let exact = HeldKarp::new(ExactSettings {
+        time_limit: Some(Duration::from_secs_f64(limit)),
+        ..ExactSettings::default()
+    })
+    .unwrap();
+    println!("exact (Held–Karp) on the paper's row, time limit {limit} s per instance");
     for n in sizes {
-        for seed in 0..3 {
-            let map = FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, seed).unwrap();
-            let p = PathProblem::from_map(&map, Point3::new(0.0, 5.0, 0.2), None).unwrap();
-            let ga = solve(&p, Method::Ga, &PlanSettings::default()).unwrap();
-            let r = exact.solve(&p);
+        for end in [None, Some(Point3::new(100.0, 5.0, 0.2))] {
+            let label = if end.is_some() {
+                "fixed end"
+            } else {
+                "free end"
+            };
+            let mut times = Vec::new();
+            for seed in 0..seeds {
+                let map = FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, seed).unwrap();
+                let p = PathProblem::from_map(&map, Point3::new(0.0, 5.0, 0.2), end).unwrap();
+                let r = exact.solve(&p);
+                let best_ga = (1..4)
+                    .map(|s| {
+                        solve(
+                            &p,
+                            Method::Ga,
+                            &PlanSettings {
+                                seed: s,
+                                time_limit: None,
+                            },
+                        )
+                        .unwrap()
+                        .length
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                let lb = r.lower_bound.unwrap_or(f64::NAN);
+                println!(
+                    "N={n} {label} seed={seed}: {} length {:.4} bound {:.4} (gap {:.2e}) in {:.3} s, {} nodes; best ga {:.4}",
+                    r.status.as_str(),
+                    r.length,
+                    lb,
+                    (r.length - lb) / r.length,
+                    r.stats.seconds,
+                    r.stats.nodes,
+                    best_ga,
+                );
+                if r.status == Status::Optimal {
+                    assert!(
+                        best_ga >= r.length - 1e-9 * r.length,
+                        "a GA path is shorter than the `optimal` one"
+                    );
+                    times.push(r.stats.seconds);
+                } else {
+                    times.push(f64::INFINITY);
+                }
+            }
+            times.sort_by(f64::total_cmp);
             println!(
-                "N={n} seed={seed}: {:?} length {:.4} (ga {:.4}, gap {:.3}%) bound {:.4} in {:.3} s, {} nodes, {} iterations; ga {:.2} ms",
-                r.status,
-                r.length,
-                ga.length,
-                100.0 * (ga.length / r.length - 1.0),
-                r.lower_bound.unwrap_or(f64::NAN),
-                r.stats.seconds,
-                r.stats.nodes,
-                r.stats.iterations,
-                ga.stats.seconds * 1e3
+                "N={n} {label}: median {:.3} s, slowest {:.3} s over {} seeds (inf = not proven in {limit} s)",
+                times[times.len() / 2],
+                times[times.len() - 1],
+                times.len()
             );
         }
     }

@@ -19,8 +19,6 @@ use crate::problem::{PathProblem, PathResult, PlanError, Stats, Status, secs};
 const FREE: u8 = 0;
 const FORCED: u8 = 1;
 const EXCLUDED: u8 = 2;
-/// Modified-cost offset that puts forced edges into every minimum 1-tree.
-const BIG: f64 = 1.0e12;
 
 /// Settings of the exact solver.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,6 +90,10 @@ struct Search<'c> {
     deadline: Deadline,
     clock: &'c dyn Clock,
     stopped: Option<Status>,
+    /// The smallest lower bound of any part of the search space that was closed without being
+    /// searched to the end (pruned, eliminated, or left unexplored at a stop). With the
+    /// incumbent it is the certificate: optimal when `proven ≥ ub − tol`.
+    proven: f64,
     node_iterations: usize,
     pis: Vec<Vec<f64>>,
     // Sparse mode (after root elimination): candidate edges among nodes 1..n, node 0's
@@ -195,13 +197,16 @@ impl<'c> Search<'c> {
         }
     }
 
+    /// The modified cost that orders edges in the 1-tree: w + π for a free edge, −∞ for a forced
+    /// one. (A finite offset such as −10¹² would lose to costs or penalties of that size and let
+    /// a forced edge drop out of the tree; −∞ cannot. Values are always summed from `w` + π, so
+    /// the −∞ never enters arithmetic.)
     #[inline(always)]
     fn wmod(&self, i: usize, j: usize, pi: &[f64]) -> f64 {
-        let base = self.w[self.idx(i, j)] + pi[i] + pi[j];
         if self.state[self.idx(i, j)] == FORCED {
-            base - BIG
+            f64::NEG_INFINITY
         } else {
-            base
+            self.w[self.idx(i, j)] + pi[i] + pi[j]
         }
     }
 
@@ -464,6 +469,7 @@ impl<'c> Search<'c> {
                     let c = self.wmod(i, j, pi);
                     if mx > f64::NEG_INFINITY && bound + c - mx > limit {
                         self.exclude(i, j, record);
+                        self.proven = self.proven.min(bound + c - mx);
                     }
                 }
             }
@@ -473,6 +479,7 @@ impl<'c> Search<'c> {
                 let c = self.wmod(0, j, pi);
                 if second > f64::NEG_INFINITY && bound + c - second > limit {
                     self.exclude(0, j, record);
+                    self.proven = self.proven.min(bound + c - second);
                 }
             }
         }
@@ -500,10 +507,17 @@ impl<'c> Search<'c> {
         self.stopped.is_some()
     }
 
+    /// Closes a part of the search space whose tours all cost at least `bound`.
+    fn close(&mut self, bound: f64) {
+        self.proven = self.proven.min(bound);
+    }
+
     /// Depth-first branch and bound below the current edge states, starting from penalties at
-    /// `depth`.
-    fn branch(&mut self, depth: usize) {
+    /// `depth`. `parent_bound` is a lower bound on every tour below (the parent's bound).
+    fn branch(&mut self, depth: usize, parent_bound: f64) {
         if self.out_of_budget() {
+            // Left unexplored: only the parent's bound is known for it.
+            self.close(parent_bound);
             return;
         }
         self.nodes += 1;
@@ -513,13 +527,20 @@ impl<'c> Search<'c> {
         // a tenth of the search nodes that λ = 0.5 needs.
         let bound = self.ascent(&mut pi, iters, 2.0, 5);
         let Some(bound) = bound else {
+            // No 1-tree exists under these edge states: no tour either.
             self.pis[depth] = pi;
             return;
         };
+        // The child's penalties start at the parent's, so its bound is at least the parent's;
+        // the max only guards against rounding.
+        let bound = bound.max(parent_bound);
         if bound >= self.ub - self.tol()
             || self.one_tree(&pi).is_none()
             || self.deg.iter().all(|&d| d == 2)
         {
+            // Pruned by its bound, or its 1-tree is a tour (then the tour is this subtree's
+            // optimum and `bound` is its cost).
+            self.close(bound);
             self.pis[depth] = pi;
             return;
         }
@@ -531,6 +552,9 @@ impl<'c> Search<'c> {
             .filter(|&v| self.deg[v] > 2)
             .max_by_key(|&v| self.deg[v])
         else {
+            // Unreachable (a 1-tree with no node of degree > 2 is a tour); closing the subtree
+            // with its bound keeps the certificate honest if it ever happens.
+            self.close(bound);
             self.undo_to(fixed);
             self.pis[depth] = pi;
             return;
@@ -554,7 +578,11 @@ impl<'c> Search<'c> {
             self.pis.push(vec![0.0; self.n]);
         }
         let children: Vec<(Vec<usize>, Vec<usize>)> = match free.as_slice() {
-            [] => Vec::new(),
+            // Unreachable (v has degree > 2 but at most 2 forced edges); see above.
+            [] => {
+                self.close(bound);
+                Vec::new()
+            }
             [(_, e1)] => vec![(vec![], vec![*e1]), (vec![*e1], vec![])],
             [(_, e1), (_, e2), ..] if self.fdeg[v] == 0 => vec![
                 (vec![], vec![*e1]),
@@ -576,10 +604,12 @@ impl<'c> Search<'c> {
             }
             if ok {
                 self.pis[depth + 1].copy_from_slice(&pi);
-                self.branch(depth + 1);
+                self.branch(depth + 1, bound);
             }
             self.undo_to(mark);
             if self.stopped.is_some() {
+                // The children not yet searched keep this node's bound.
+                self.close(bound);
                 break;
             }
         }
@@ -600,27 +630,71 @@ impl HeldKarp {
         self.solve_with(p, &MonotonicClock::new())
     }
 
-    /// Solves with an injected clock. The status is `Optimal` when the search finished, else the
-    /// limit that stopped it, with the best path found and the root bound.
+    /// Solves with an injected clock.
+    ///
+    /// The status is `Optimal` only with a certificate: every part of the search space was
+    /// closed with a lower bound no smaller than the path's length (to a relative 10⁻⁹), and
+    /// `lower_bound` is the smallest of those bounds (at most the length). A time or node limit
+    /// returns the best path found with the bound proven so far.
     pub fn solve_with(&self, p: &PathProblem, clock: &dyn Clock) -> PathResult {
         let t0 = clock.now();
         if let Some(r) = p.trivial() {
             return r;
         }
         let deadline = Deadline::after(clock, self.settings.time_limit);
-        // Incumbent from the default planner.
+        // Incumbent from the default planner, with at most a quarter of the time limit so that
+        // the search has the rest.
         let mut heuristic = Memetic::new(MemeticSettings {
             ga: PaperGaSettings {
                 seed: self.settings.seed,
                 ..PaperGaSettings::default()
             },
             kicks: None,
-            time_limit: self.settings.time_limit,
+            time_limit: self.settings.time_limit.map(|l| l / 4),
         });
         let start = match heuristic.as_mut() {
             Ok(h) => h.solve_with(p, clock).order,
             Err(_) => (0..p.len()).collect(),
         };
+        self.search(p, start, clock, t0, deadline)
+    }
+
+    /// Solves from a given first incumbent (a 0-based waypoint order, e.g. the previous plan)
+    /// instead of the heuristic's, on an injected clock. Rejects an order that is not a
+    /// permutation of the waypoints.
+    pub fn solve_from(
+        &self,
+        p: &PathProblem,
+        initial: &[usize],
+        clock: &dyn Clock,
+    ) -> Result<PathResult, PlanError> {
+        if !p.is_valid_order(initial) {
+            return Err(PlanError::Setting {
+                setting: "initial order",
+                message: format!(
+                    "must list each of the {} waypoints (0-based) exactly once, got {} entries",
+                    p.len(),
+                    initial.len()
+                ),
+            });
+        }
+        let t0 = clock.now();
+        if let Some(r) = p.trivial() {
+            return Ok(r);
+        }
+        let deadline = Deadline::after(clock, self.settings.time_limit);
+        Ok(self.search(p, initial.to_vec(), clock, t0, deadline))
+    }
+
+    /// The branch and bound from the incumbent `start`.
+    fn search(
+        &self,
+        p: &PathProblem,
+        start: Vec<usize>,
+        clock: &dyn Clock,
+        t0: Duration,
+        deadline: Deadline,
+    ) -> PathResult {
         let m = p.nodes();
         let sym = p.is_symmetric();
         let n = if sym { m } else { 2 * m };
@@ -634,6 +708,11 @@ impl HeldKarp {
                     }
                 }
             }
+            // The closing edge E–S is forced and costs nothing: the path never travels it, so a
+            // tour's cost is exactly its path's length. (With its real length d(S, E) every
+            // bound would be too high by d(S, E) and "prove" any path.)
+            w[m - 1] = 0.0;
+            w[(m - 1) * n] = 0.0;
             forced.push((0, m - 1));
         } else {
             // In-node i, out-node i + m; arc i → j becomes edge (i + m, j).
@@ -675,6 +754,7 @@ impl HeldKarp {
             deadline,
             clock,
             stopped: None,
+            proven: f64::INFINITY,
             node_iterations: self.settings.node_iterations,
             pis: vec![vec![0.0; n]],
             sparse: false,
@@ -693,37 +773,49 @@ impl HeldKarp {
         // Root: long ascent, then reduced-cost elimination, then search.
         let mut pi = vec![0.0; n];
         let root_bound = s.ascent(&mut pi, self.settings.root_iterations + 10 * n, 2.0, 20);
-        let mut lower = root_bound.unwrap_or(f64::NEG_INFINITY);
-        if let Some(b) = root_bound.filter(|&b| b < s.ub - s.tol()) {
-            s.eliminate(&pi, b, false);
-            s.go_sparse();
-            s.pis[0].copy_from_slice(&pi);
-            s.branch(0);
+        match root_bound {
+            // Complete graphs with finite costs always have a 1-tree; if not, prove nothing.
+            None => s.close(f64::NEG_INFINITY),
+            Some(b) if b >= s.ub - s.tol() => s.close(b),
+            Some(b) => {
+                s.eliminate(&pi, b, false);
+                s.go_sparse();
+                s.pis[0].copy_from_slice(&pi);
+                s.branch(0, b);
+            }
         }
-        let status = s.stopped.unwrap_or(Status::Optimal);
-        let order = if s.best_tour.is_empty() {
-            start
-        } else {
-            tour_to_order(&s.best_tour, m, sym)
+        let order = match tour_to_order(&s.best_tour, m, sym) {
+            Some(o) if p.is_valid_order(&o) => o,
+            _ => start,
         };
         let stats = Stats {
             iterations: s.iterations,
             nodes: s.nodes,
             seconds: secs(clock.now().saturating_sub(t0)),
         };
-        let r = p.result(order, status, None, stats);
-        if status == Status::Optimal {
-            lower = r.length;
-        }
-        PathResult {
-            lower_bound: Some(lower.min(r.length)),
-            ..r
-        }
+        let mut r = p.result(order, Status::Feasible, None, stats);
+        // Every bound is a valid lower bound; the best of the root's and the search's holds.
+        let lower = root_bound
+            .unwrap_or(f64::NEG_INFINITY)
+            .max(s.proven)
+            .min(r.length);
+        r.status = match s.stopped {
+            Some(limit) => limit,
+            None if lower >= r.length - 1e-9 * r.length.abs().max(1.0) => Status::Optimal,
+            // The search ended without closing every part above the path (cannot happen when the
+            // bookkeeping is right): the path stands, unproven.
+            None => Status::Feasible,
+        };
+        r.lower_bound = lower.is_finite().then_some(lower);
+        r
     }
 }
 
-/// Reads the waypoint order off a tour of the symmetric graph.
-fn tour_to_order(tour: &[(usize, usize)], m: usize, sym: bool) -> Vec<usize> {
+/// Reads the waypoint order off a tour of the symmetric graph (`None` for no tour).
+fn tour_to_order(tour: &[(usize, usize)], m: usize, sym: bool) -> Option<Vec<usize>> {
+    if tour.is_empty() {
+        return None;
+    }
     let n = if sym { m } else { 2 * m };
     let mut adj = vec![[usize::MAX; 2]; n];
     for &(a, b) in tour {
@@ -745,7 +837,7 @@ fn tour_to_order(tour: &[(usize, usize)], m: usize, sym: bool) -> Vec<usize> {
     };
     let mut order = Vec::with_capacity(m - 2);
     for _ in 0..n {
-        if cur == end || cur == usize::MAX {
+        if cur == end || cur == usize::MAX || cur == 0 {
             break;
         }
         // Symmetric: every node met is a waypoint. Asymmetric: only in-nodes 1..m−1 are.
@@ -760,5 +852,5 @@ fn tour_to_order(tour: &[(usize, usize)], m: usize, sym: bool) -> Vec<usize> {
         prev = cur;
         cur = next;
     }
-    order
+    Some(order)
 }

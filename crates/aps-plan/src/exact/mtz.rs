@@ -1,4 +1,4 @@
-//! The paper's exact baseline: the Miller–Tucker–Zemlin mixed-integer program (SPEC 2.2), solved
+//! The paper's exact baseline: the Miller–Tucker–Zemlin mixed-integer program (formulation §2.2), solved
 //! with the pure-Rust `microlp` branch and bound.
 //!
 //! Binary x_ij = 1 when the path goes from node i to node j (arcs out of S, between waypoints,
@@ -228,10 +228,13 @@ impl Mtz {
                 order.len()
             )));
         }
-        let bound = if status == Status::Optimal {
-            Some(p.length(&order))
-        } else {
-            stats_ml.best_bound
+        // microlp's own bound; at a proven optimum it equals the objective (capped at the
+        // recomputed length against rounding).
+        let length = p.length(&order);
+        let bound = match (status, stats_ml.best_bound) {
+            (_, Some(b)) => Some(b.min(length)),
+            (Status::Optimal, None) => Some(length),
+            (_, None) => None,
         };
         Ok(p.result(order, status, bound, stats(clock.now().saturating_sub(t0))))
     }

@@ -1,0 +1,361 @@
+//! Every `Optimal` of the exact solver checked by independent methods (issue 9: "Held–Karp
+//! proofs that hold"): brute force up to 10 waypoints, the MTZ program on microlp up to 14, and
+//! above that a property test that no path any other planner finds is shorter. Fixed and free
+//! end, symmetric and asymmetric costs, points and matrices; with the heuristic's first path and
+//! with a deliberately bad first path (so that the search, not the heuristic, must find the
+//! optimum). Every bound is checked to be a real lower bound.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
+
+use std::time::Duration;
+
+use nalgebra::Point3;
+use proptest::prelude::*;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use aps_core::clock::MonotonicClock;
+use aps_plan::exact::{ExactSettings, HeldKarp, Mtz, MtzSettings, brute_force};
+use aps_plan::prelude::*;
+
+/// Relative tolerance of the exact solver's proofs.
+const REL: f64 = 1e-9;
+
+/// An instance family: Euclidean points in the paper's 100 m × 10 m row, or a random matrix.
+#[derive(Debug, Clone, Copy)]
+enum Kind {
+    Row,
+    Symmetric,
+    Asymmetric,
+}
+
+fn instance(kind: Kind, n: usize, fixed: bool, seed: u64, scale: f64) -> PathProblem {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let k = n + 1 + usize::from(fixed);
+    let end = fixed.then_some(k - 1);
+    match kind {
+        Kind::Row => {
+            let pts: Vec<Point3<f64>> = (0..k)
+                .map(|_| {
+                    Point3::new(
+                        scale * rng.random_range(0.0..100.0),
+                        scale * rng.random_range(0.0..10.0),
+                        0.0,
+                    )
+                })
+                .collect();
+            let last = if fixed { k - 1 } else { k };
+            PathProblem::from_points(pts[0], &pts[1..last], end.map(|e| pts[e])).unwrap()
+        }
+        Kind::Symmetric | Kind::Asymmetric => {
+            let raw: Vec<Vec<f64>> = (0..k)
+                .map(|_| {
+                    (0..k)
+                        .map(|_| scale * rng.random_range(1.0..50.0))
+                        .collect()
+                })
+                .collect();
+            let sym = matches!(kind, Kind::Symmetric);
+            let m: Vec<Vec<f64>> = (0..k)
+                .map(|i| {
+                    (0..k)
+                        .map(|j| match (i == j, sym) {
+                            (true, _) => 0.0,
+                            (false, true) => raw[i.min(j)][i.max(j)],
+                            (false, false) => raw[i][j],
+                        })
+                        .collect()
+                })
+                .collect();
+            let p = PathProblem::from_cost_matrix(&m, 0, end).unwrap();
+            assert_eq!(p.is_symmetric(), matches!(kind, Kind::Symmetric));
+            p
+        }
+    }
+}
+
+/// The worst first path we can cheaply build: the identity order, reversed when that is longer.
+fn bad_order(p: &PathProblem) -> Vec<usize> {
+    let id: Vec<usize> = (0..p.len()).collect();
+    let rev: Vec<usize> = id.iter().rev().copied().collect();
+    if p.length(&rev) > p.length(&id) {
+        rev
+    } else {
+        id
+    }
+}
+
+/// Asserts that `r` carries a certificate: optimal, its bound a real bound within tolerance.
+fn assert_certified(r: &PathResult, what: &str) {
+    assert_eq!(r.status, Status::Optimal, "{what}");
+    let lb = r.lower_bound.expect("an optimal result carries its bound");
+    assert!(
+        lb <= r.length + 1e-12 * r.length.max(1.0),
+        "{what}: bound above length"
+    );
+    assert!(
+        lb >= r.length - REL * r.length.max(1.0) - 1e-12,
+        "{what}: `optimal` with bound {lb} below length {}",
+        r.length
+    );
+}
+
+fn exact() -> HeldKarp {
+    HeldKarp::new(ExactSettings::default()).unwrap()
+}
+
+/// Both first incumbents: the heuristic's, and the bad one.
+fn both_starts(p: &PathProblem) -> [PathResult; 2] {
+    let hk = exact();
+    [
+        hk.solve(p),
+        hk.solve_from(p, &bad_order(p), &MonotonicClock::new())
+            .unwrap(),
+    ]
+}
+
+#[test]
+fn exact_matches_brute_force_up_to_ten_fixed_and_free_end() {
+    for n in 4..=10 {
+        let seeds = if n <= 8 { 0..4 } else { 0..2 };
+        for seed in seeds {
+            for kind in [Kind::Row, Kind::Symmetric, Kind::Asymmetric] {
+                for fixed in [false, true] {
+                    let p = instance(kind, n, fixed, seed, 1.0);
+                    let best = brute_force(&p).unwrap();
+                    for (k, r) in both_starts(&p).iter().enumerate() {
+                        let what = format!("{kind:?} n={n} fixed={fixed} seed={seed} start={k}");
+                        assert_certified(r, &what);
+                        assert!(p.is_valid_order(&r.order), "{what}");
+                        assert!(
+                            (r.length - best.length).abs() <= 1e-9 * best.length,
+                            "{what}: exact {} vs brute force {}",
+                            r.length,
+                            best.length
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn exact_matches_mtz_on_microlp_from_eleven_to_fourteen() {
+    let mtz = Mtz::new(MtzSettings {
+        time_limit: Some(Duration::from_secs(60)),
+        ..MtzSettings::default()
+    });
+    for (n, seed) in [(11, 1), (12, 2), (14, 3)] {
+        for kind in [Kind::Row, Kind::Symmetric, Kind::Asymmetric] {
+            for fixed in [false, true] {
+                let p = instance(kind, n, fixed, seed, 1.0);
+                let m = mtz.solve(&p).unwrap();
+                let what = format!("{kind:?} n={n} fixed={fixed} seed={seed}");
+                assert_eq!(m.status, Status::Optimal, "MTZ did not finish: {what}");
+                for r in both_starts(&p) {
+                    assert_certified(&r, &what);
+                    assert!(
+                        (r.length - m.length).abs() <= 1e-6 * m.length,
+                        "{what}: exact {} vs MTZ {}",
+                        r.length,
+                        m.length
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn r9_fixed_end_row_is_not_proven_from_a_longer_path() {
+    // The reported case: the paper's row with its fixed end at (100, 5). The closing edge
+    // S–E used to carry d(S, E) = 100 m in the bound, so any path within 100 m of the optimum
+    // was "proven". From a bad first path the search must still find the true optimum, which
+    // brute force knows at this size.
+    for seed in 0..6 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let pts: Vec<Point3<f64>> = (0..10)
+            .map(|_| {
+                Point3::new(
+                    rng.random_range(0.0..100.0),
+                    rng.random_range(0.0..10.0),
+                    0.2,
+                )
+            })
+            .collect();
+        let p = PathProblem::from_points(
+            Point3::new(0.0, 5.0, 0.2),
+            &pts,
+            Some(Point3::new(100.0, 5.0, 0.2)),
+        )
+        .unwrap();
+        let best = brute_force(&p).unwrap();
+        // As in the report, start from a path slightly longer than the optimum: the optimum
+        // with the adjacent swap that lengthens it least.
+        let near = (0..best.order.len() - 1)
+            .map(|i| {
+                let mut o = best.order.clone();
+                o.swap(i, i + 1);
+                o
+            })
+            .filter(|o| p.length(o) > best.length + 1e-6)
+            .min_by(|a, b| p.length(a).total_cmp(&p.length(b)))
+            .unwrap();
+        for start in [near, bad_order(&p)] {
+            let r = exact()
+                .solve_from(&p, &start, &MonotonicClock::new())
+                .unwrap();
+            assert_certified(&r, &format!("seed {seed}"));
+            assert!(
+                (r.length - best.length).abs() < 1e-9,
+                "seed {seed}: `optimal` {} but brute force finds {}",
+                r.length,
+                best.length
+            );
+        }
+    }
+}
+
+#[test]
+fn r9_large_costs_keep_forced_edges_in_the_tree() {
+    // Costs of 10¹³–10¹⁵ used to beat the fixed −10¹² offset that kept forced edges in the
+    // 1-tree; the bound must hold at any scale.
+    for kind in [Kind::Row, Kind::Symmetric, Kind::Asymmetric] {
+        for fixed in [false, true] {
+            for seed in 0..3 {
+                let p = instance(kind, 8, fixed, seed, 1e13);
+                let best = brute_force(&p).unwrap();
+                for r in both_starts(&p) {
+                    let what = format!("{kind:?} fixed={fixed} seed={seed}");
+                    assert_certified(&r, &what);
+                    assert!(
+                        (r.length - best.length).abs() <= 1e-9 * best.length,
+                        "{what}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn limited_searches_report_real_bounds() {
+    // A search cut short must return a bound no higher than the true optimum, and a status
+    // that is not `Optimal` unless the proof was complete.
+    for kind in [Kind::Row, Kind::Symmetric, Kind::Asymmetric] {
+        for fixed in [false, true] {
+            for seed in 0..3 {
+                let p = instance(kind, 10, fixed, seed, 1.0);
+                let best = brute_force(&p).unwrap();
+                for node_limit in [1, 2, 5] {
+                    let r = HeldKarp::new(ExactSettings {
+                        node_limit: Some(node_limit),
+                        root_iterations: 5,
+                        node_iterations: 2,
+                        ..ExactSettings::default()
+                    })
+                    .unwrap()
+                    .solve_from(&p, &bad_order(&p), &MonotonicClock::new())
+                    .unwrap();
+                    let what = format!("{kind:?} fixed={fixed} seed={seed} limit={node_limit}");
+                    assert!(p.is_valid_order(&r.order), "{what}");
+                    if let Some(lb) = r.lower_bound {
+                        assert!(lb <= best.length * (1.0 + 1e-12), "{what}: bound {lb}");
+                    }
+                    match r.status {
+                        Status::Optimal => assert!((r.length - best.length).abs() < 1e-9),
+                        Status::NodeLimit => {}
+                        s => panic!("{what}: status {s:?}"),
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn solve_from_rejects_an_order_that_is_not_a_permutation() {
+    let p = instance(Kind::Row, 5, false, 1, 1.0);
+    for bad in [vec![0, 1, 2, 3], vec![0, 1, 2, 3, 3], vec![0, 1, 2, 3, 5]] {
+        let e = exact()
+            .solve_from(&p, &bad, &MonotonicClock::new())
+            .unwrap_err();
+        assert!(e.to_string().contains("exactly once"), "{e}");
+    }
+}
+
+/// 2-opt by segment reversal with full re-evaluation (so it is right for asymmetric costs
+/// too), from a random start: an independent heuristic, sharing no code with the planners.
+fn two_opt_from_random(p: &PathProblem, seed: u64) -> f64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut order: Vec<usize> = (0..p.len()).collect();
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.random_range(0..=i));
+    }
+    let mut best = p.length(&order);
+    let mut improved = true;
+    while improved {
+        improved = false;
+        for i in 0..order.len() {
+            for j in i + 1..order.len() {
+                order[i..=j].reverse();
+                let l = p.length(&order);
+                if l < best - 1e-12 {
+                    best = l;
+                    improved = true;
+                } else {
+                    order[i..=j].reverse();
+                }
+            }
+        }
+    }
+    best
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+
+    /// No path from any planner is shorter than one `exact` calls optimal, N from 4 to 60.
+    #[test]
+    fn no_planner_beats_an_optimal_path(
+        n in 4usize..=60,
+        kind in prop_oneof![Just(Kind::Row), Just(Kind::Symmetric), Just(Kind::Asymmetric)],
+        fixed in any::<bool>(),
+        seed in 0u64..1_000_000,
+        bad_start in any::<bool>(),
+    ) {
+        let p = instance(kind, n, fixed, seed, 1.0);
+        let hk = HeldKarp::new(ExactSettings {
+            time_limit: Some(Duration::from_secs(20)),
+            ..ExactSettings::default()
+        })
+        .unwrap();
+        let r = if bad_start {
+            hk.solve_from(&p, &bad_order(&p), &MonotonicClock::new()).unwrap()
+        } else {
+            hk.solve(&p)
+        };
+        prop_assert!(p.is_valid_order(&r.order));
+        let lb = r.lower_bound.unwrap_or(f64::NEG_INFINITY);
+        let mut rivals = Vec::new();
+        for s in 0..3 {
+            let settings = PlanSettings { seed: seed ^ s, time_limit: None };
+            rivals.push(("ga", solve(&p, Method::Ga, &settings).unwrap().length));
+            rivals.push(("paper-ga", solve(&p, Method::PaperGa, &settings).unwrap().length));
+            rivals.push(("2-opt", two_opt_from_random(&p, seed ^ (s + 7))));
+        }
+        for (name, len) in rivals {
+            // The bound holds whatever the status; the optimum holds when claimed.
+            prop_assert!(lb <= len * (1.0 + 1e-12), "{name} {len} below bound {lb}");
+            if r.status == Status::Optimal {
+                prop_assert!(
+                    len >= r.length * (1.0 - REL),
+                    "{name} found {len}, shorter than the `optimal` {}", r.length
+                );
+            }
+        }
+        if r.status == Status::Optimal {
+            prop_assert!(lb >= r.length * (1.0 - REL));
+        }
+    }
+}
