@@ -100,7 +100,7 @@ struct MissionArgs {
     no_perception: bool,
     /// Path planner inside the receding horizon.
     #[arg(long, value_enum)]
-    planner: Option<MethodArg>,
+    planner: Option<Method>,
     /// QFCP approach: 1 (Problem 2) or 2 (Problem 5).
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
     approach: Option<u8>,
@@ -133,8 +133,8 @@ struct QfcpArgs {
     /// End position X,Y,Z (m), at rest.
     #[arg(long, value_parser = parse_point3, default_value = "0,0,0")]
     to: Point3<f64>,
-    /// Duration of the hop (s).
-    #[arg(long, default_value_t = 2.0)]
+    /// Duration of the hop (s, at most 10⁶).
+    #[arg(long, default_value_t = 2.0, value_parser = parse_seconds)]
     duration: f64,
     /// Number of nodes N.
     #[arg(long, default_value_t = 10)]
@@ -165,20 +165,6 @@ struct QfcpArgs {
     force: bool,
 }
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
-enum MethodArg {
-    /// The paper's genetic algorithm, exactly.
-    PaperGa,
-    /// The default planner: paper GA + iterated 2-opt/Or-opt local search.
-    Ga,
-    /// The paper's MTZ mixed-integer program (slow beyond ~15 flowers; that is the point).
-    Mtz,
-    /// The fast exact solver (Held–Karp branch and bound): a proven optimum.
-    Exact,
-    /// DFJ with lazy subtour cuts on HiGHS (only in builds with `--features highs`).
-    Dfj,
-}
-
 #[derive(clap::Args, Debug)]
 #[command(allow_negative_numbers = true)]
 struct PlanArgs {
@@ -192,14 +178,14 @@ struct PlanArgs {
     #[arg(long, value_parser = parse_point)]
     end: Option<Point3<f64>>,
     /// Planning method.
-    #[arg(long, value_enum, default_value_t = MethodArg::Ga)]
-    method: MethodArg,
+    #[arg(long, value_enum, default_value_t = Method::Ga)]
+    method: Method,
     /// Random seed (GA methods; the exact solvers' first incumbent).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Time limit (s); exact methods then report the best path and bound found.
-    #[arg(long)]
-    time_limit: Option<f64>,
+    /// Time limit (s, at most 10⁶); exact methods then report the best path and bound found.
+    #[arg(long, value_parser = parse_duration)]
+    time_limit: Option<std::time::Duration>,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -276,6 +262,29 @@ fn parse_point(s: &str) -> Result<Point3<f64>, String> {
         return Err(format!("coordinates must be finite, got `{s}`"));
     }
     Ok(p)
+}
+
+/// The longest duration any option accepts (s): 10⁶ s, about 11.6 days.
+const MAX_SECONDS: f64 = 1.0e6;
+
+/// A duration option in seconds: finite, positive and at most [`MAX_SECONDS`].
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    let t: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a number of seconds"))?;
+    if !(t.is_finite() && t > 0.0 && t <= MAX_SECONDS) {
+        return Err(format!(
+            "must be a positive number of seconds up to {MAX_SECONDS:e}, got `{s}`"
+        ));
+    }
+    Ok(t)
+}
+
+/// A duration option as a [`std::time::Duration`] (see [`parse_seconds`]).
+fn parse_duration(s: &str) -> Result<std::time::Duration, String> {
+    let t = parse_seconds(s)?;
+    std::time::Duration::try_from_secs_f64(t).map_err(|e| format!("`{s}`: {e}"))
 }
 
 fn parse_point3(s: &str) -> Result<Point3<f64>, String> {
@@ -384,14 +393,7 @@ fn run_mission(a: MissionArgs) -> Result<()> {
         config.mission.perception = false;
     }
     if let Some(m) = a.planner {
-        config.planner.method = match m {
-            MethodArg::PaperGa => "paper-ga",
-            MethodArg::Ga => "ga",
-            MethodArg::Mtz => "mtz",
-            MethodArg::Exact => "exact",
-            MethodArg::Dfj => "dfj",
-        }
-        .into();
+        config.planner.method = m;
     }
     if let Some(ap) = a.approach {
         config.control.approach = ap;
@@ -580,18 +582,8 @@ fn run_plan(a: PlanArgs) -> Result<()> {
             )
         }
     };
-    let method = match a.method {
-        MethodArg::PaperGa => Method::PaperGa,
-        MethodArg::Ga => Method::Ga,
-        MethodArg::Mtz => Method::Mtz,
-        MethodArg::Exact => Method::Exact,
-        MethodArg::Dfj => Method::Dfj,
-    };
-    let time_limit = match a.time_limit {
-        Some(t) if t.is_finite() && t > 0.0 => Some(std::time::Duration::from_secs_f64(t)),
-        Some(t) => bail!("--time-limit must be a positive number of seconds, got {t}"),
-        None => None,
-    };
+    let method = a.method;
+    let time_limit = a.time_limit;
     let positions: Vec<Point3<f64>> = flowers.iter().map(|f| f.position).collect();
     let problem = PathProblem::from_points(start, &positions, a.end)?
         .with_ids(flowers.iter().map(|f| f.id).collect())?;

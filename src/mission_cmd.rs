@@ -155,8 +155,8 @@ impl Default for MissionSection {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlannerSection {
-    /// "ga" (default), "paper-ga", "exact" or "mtz".
-    pub method: String,
+    /// "ga" (default), "paper-ga", "exact", "mtz" or "dfj" (see `aps plan --help`).
+    pub method: Method,
     /// Distance horizon along the row (m).
     pub distance_horizon: f64,
     /// Longest time between replans (s).
@@ -167,7 +167,7 @@ impl Default for PlannerSection {
     fn default() -> Self {
         let d = aps::plan::horizon::HorizonSettings::default();
         Self {
-            method: "ga".into(),
+            method: Method::default(),
             distance_horizon: d.distance_horizon,
             time_horizon: d.time_horizon,
         }
@@ -350,18 +350,6 @@ impl MissionConfig {
         })
     }
 
-    fn method(&self) -> Result<Method> {
-        Ok(match self.planner.method.as_str() {
-            "ga" => Method::Ga,
-            "paper-ga" | "paper_ga" => Method::PaperGa,
-            "exact" => Method::Exact,
-            "mtz" => Method::Mtz,
-            other => {
-                bail!("planner.method: unknown method `{other}`; use ga, paper-ga, exact or mtz")
-            }
-        })
-    }
-
     /// The flower map: the map file, or the generator.
     pub fn flower_map(&self) -> Result<(FlowerMap, FieldBounds)> {
         let f = &self.field;
@@ -416,8 +404,9 @@ impl MissionConfig {
         pilot.max_hop_time = self.control.max_hop_time;
         pilot.feedback = self.control.feedback;
         pilot.tracker.rate_hz = self.control.tracker_rate_hz;
+        self.planner.method.check_available()?;
         let mut planner = d.planner;
-        planner.method = self.method()?;
+        planner.method = self.planner.method;
         planner.distance_horizon = self.planner.distance_horizon;
         planner.time_horizon = self.planner.time_horizon;
         let mut sim = d.sim;

@@ -1,6 +1,6 @@
 //! # aps-plan — the visiting order over flower waypoints
 //!
-//! The open travelling-salesman path of SPEC 2: from a fixed start S, visit every waypoint once,
+//! The open travelling-salesman path of formulation §2: from a fixed start S, visit every waypoint once,
 //! ending at a fixed end E or wherever the last waypoint is, at minimum total cost (Euclidean
 //! from points, or any cost matrix, symmetric or not).
 //!
@@ -12,7 +12,7 @@
 //! | [`Method::Exact`] | Held–Karp branch and bound ([`exact::HeldKarp`]) | proven optimum or a limit status with bound |
 //! | [`Method::Dfj`] | DFJ with lazy subtour cuts on HiGHS (feature `highs`) | proven optimum or a limit status with bound |
 //!
-//! [`horizon::RecedingHorizon`] replans over the waypoints ahead of the drone (SPEC 2.4).
+//! [`horizon::RecedingHorizon`] replans over the waypoints ahead of the drone (formulation §2.4).
 //!
 //! ```
 //! use aps_plan::prelude::*;
@@ -48,8 +48,11 @@ pub mod prelude {
 }
 
 /// A path-planning method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+///
+/// The one place the methods are named: [`Method::name`] is the spelling of the CLI, of the
+/// mission configuration (serde) and of JSON output; [`Method::ALL`] lists them, and the `clap`
+/// feature makes `Method` a `clap::ValueEnum` from the same table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum Method {
     /// The paper's GA, exactly.
     PaperGa,
@@ -66,7 +69,16 @@ pub enum Method {
 }
 
 impl Method {
-    /// The CLI name (`paper-ga`, `ga`, `mtz`, `exact`).
+    /// Every method, in the order they are listed to users.
+    pub const ALL: [Method; 5] = [
+        Method::Ga,
+        Method::PaperGa,
+        Method::Exact,
+        Method::Mtz,
+        Method::Dfj,
+    ];
+
+    /// The name users type (`ga`, `paper-ga`, `exact`, `mtz`, `dfj`).
     pub fn name(&self) -> &'static str {
         match self {
             Method::PaperGa => "paper-ga",
@@ -77,19 +89,86 @@ impl Method {
         }
     }
 
-    /// Parses a CLI name.
-    pub fn from_name(s: &str) -> Result<Self, PlanError> {
-        match s {
-            "paper-ga" => Ok(Method::PaperGa),
-            "ga" => Ok(Method::Ga),
-            "mtz" => Ok(Method::Mtz),
-            "exact" => Ok(Method::Exact),
-            "dfj" => Ok(Method::Dfj),
-            _ => Err(PlanError::Setting {
-                setting: "method",
-                message: format!("unknown method `{s}`; use paper-ga, ga, mtz, exact or dfj"),
-            }),
+    /// One line on what the method does (CLI help).
+    pub fn help(&self) -> &'static str {
+        match self {
+            Method::PaperGa => "the paper's genetic algorithm, exactly",
+            Method::Ga => "the default planner: paper GA + iterated 2-opt/Or-opt local search",
+            Method::Mtz => "the paper's MTZ mixed-integer program (slow beyond ~15 flowers)",
+            Method::Exact => "the fast exact solver (Held–Karp branch and bound): a proven optimum",
+            Method::Dfj => "DFJ with lazy subtour cuts on HiGHS (builds with `--features highs`)",
         }
+    }
+
+    /// Whether this build can run the method: `dfj` needs the `highs` feature; the error says
+    /// how to get it.
+    pub fn check_available(&self) -> Result<(), PlanError> {
+        if *self == Method::Dfj && !cfg!(feature = "highs") {
+            return Err(highs_missing());
+        }
+        Ok(())
+    }
+
+    /// Parses a name (see [`Method::name`]; `paper_ga` is accepted for `paper-ga`).
+    pub fn from_name(s: &str) -> Result<Self, PlanError> {
+        let wanted = s.trim().replace('_', "-");
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name() == wanted)
+            .ok_or_else(|| PlanError::Setting {
+                setting: "method",
+                message: format!(
+                    "unknown method `{s}`; use one of {}",
+                    Self::ALL.map(|m| m.name()).join(", ")
+                ),
+            })
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = PlanError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::from_name(s)
+    }
+}
+
+impl Serialize for Method {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Method {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        Self::from_name(&s).map_err(serde::de::Error::custom)
+    }
+}
+
+#[cfg(feature = "clap")]
+impl clap::ValueEnum for Method {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Self::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.name()).help(self.help()))
+    }
+}
+
+/// The error for `dfj` in a build without HiGHS.
+fn highs_missing() -> PlanError {
+    PlanError::Setting {
+        setting: "method",
+        message: "`dfj` runs on HiGHS, which this build leaves out; rebuild with \
+                  `--features highs` (needs cmake, g++ and libclang-dev) or use `exact`"
+            .into(),
     }
 }
 
@@ -181,11 +260,6 @@ pub fn solve_with(
             Ok(r)
         }
         #[cfg(not(feature = "highs"))]
-        Method::Dfj => Err(PlanError::Setting {
-            setting: "method",
-            message: "`dfj` runs on HiGHS, which this build leaves out; rebuild with \
-                      `--features highs` (needs cmake, g++ and libclang-dev) or use `exact`"
-                .into(),
-        }),
+        Method::Dfj => Err(highs_missing()),
     }
 }
