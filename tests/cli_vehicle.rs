@@ -1,6 +1,6 @@
 //! `aps vehicle`: presets, URDF and TOML files.
 
-use crate::harness::{run, shared_data, stderr, stdout};
+use crate::harness::{repo_data, run, stderr, stdout};
 
 fn json(args: &[&str]) -> serde_json::Value {
     let o = run(args);
@@ -24,8 +24,8 @@ fn paper_vehicle_by_default() {
 }
 
 #[test]
-fn shared_crazyflie_urdf_loads_with_its_mass_and_inertia() {
-    let path = shared_data("cf2x.urdf");
+fn shipped_crazyflie_urdf_loads_with_its_mass_and_inertia() {
+    let path = repo_data("vehicles/crazyflie.urdf");
     let v = json(&["vehicle", path.to_str().unwrap(), "--json"]);
     assert_eq!(v["mass_kg"], 0.027);
     let i = &v["inertia_kg_m2"];
@@ -42,7 +42,11 @@ fn shared_crazyflie_urdf_loads_with_its_mass_and_inertia() {
 #[test]
 fn toml_sidecar_next_to_the_urdf() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::copy(shared_data("cf2x.urdf"), dir.path().join("cf2x.urdf")).unwrap();
+    std::fs::copy(
+        repo_data("vehicles/crazyflie.urdf"),
+        dir.path().join("cf2x.urdf"),
+    )
+    .unwrap();
     let toml = dir.path().join("cf.toml");
     std::fs::write(
         &toml,

@@ -23,15 +23,12 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-/// A file in the shared test data (`../shared/data` beside the repository).
-pub fn shared_data(name: &str) -> PathBuf {
+/// A file under the repository's `data/` folder (the repository stands alone: no test reads
+/// anything outside it).
+pub fn repo_data(name: &str) -> PathBuf {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
+        .join("data")
         .join(name);
-    assert!(
-        p.exists(),
-        "shared test data {} is missing: the tests expect the project's shared/ folder beside the repository",
-        p.display()
-    );
+    assert!(p.exists(), "test data {} is missing", p.display());
     p
 }

@@ -1,6 +1,6 @@
 //! # aps-control — flight control for the quadrotor
 //!
-//! The quadrotor flight-control problem of SPEC 3 as convex programs solved with Clarabel:
+//! The quadrotor flight-control problem of formulation §3 as convex programs solved with Clarabel:
 //! Problem 4 (a 3-DoF second-order-cone program) and the linearised 6-DoF QP (Problem 5,
 //! "Approach 2", default; or Problem 2, "Approach 1"), with every solution validated by
 //! re-simulation through the nonlinear model ([`qfcp`]), and a shrinking-horizon flight MPC

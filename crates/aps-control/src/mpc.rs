@@ -1,4 +1,4 @@
-//! Shrinking-horizon flight MPC for one hop (SPEC 3.8).
+//! Shrinking-horizon flight MPC for one hop (formulation §3.8).
 //!
 //! The hop of duration T has N nodes at step dt. At node 0 the controller solves the QFCP over
 //! all N nodes; it applies the first `steps_per_solve` intervals of the plan, measures the state,

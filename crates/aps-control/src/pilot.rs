@@ -1,7 +1,7 @@
 //! The flight controller of a mission: hop after hop, each flown by the shrinking-horizon MPC
 //! ([`crate::mpc`]) with the hover-LQR [`Tracker`] closing the loop at its own rate.
 //!
-//! A hop to a target at rest lasts max(min hop time, distance / cruise speed) (SPEC 4), so its
+//! A hop to a target at rest lasts max(min hop time, distance / cruise speed) (formulation §4), so its
 //! node count N = T/dt + 1 varies; the MPC of each node count is built the first time it is
 //! needed and kept (set-up cost once, allocation-free re-solves afterwards). Once a hop's time is
 //! up, the tracker holds the target (hover).

@@ -1,4 +1,4 @@
-//! The quadrotor flight-control problem (QFCP) as convex programs (SPEC 3.2–3.6).
+//! The quadrotor flight-control problem (QFCP) as convex programs (formulation §3.2–3.6).
 //!
 //! 1. **Problem 4** (3-DoF SOCP): states [p, v], the thrust vector u_P = u1·d(φ, θ, ψ) as the
 //!    control; trapezoidal dynamics p̈ = u_P/m − g e_z; boundary states and controls; the cone
@@ -226,7 +226,7 @@ pub struct StageReport {
     pub seconds: f64,
 }
 
-/// Re-simulation of the controls through the nonlinear model (SPEC 3.6).
+/// Re-simulation of the controls through the nonlinear model (formulation §3.6).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Validation {
     /// ‖p_sim(t_f) − p_f‖ (m).

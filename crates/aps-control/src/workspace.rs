@@ -71,7 +71,7 @@ pub(crate) fn infeasible(status: SolverStatus) -> bool {
     )
 }
 
-/// The dynamics linearised about (X*, U*) (SPEC 3.5): Ẋ ≈ F·X + G·U + c with
+/// The dynamics linearised about (X*, U*) (formulation §3.5): Ẋ ≈ F·X + G·U + c with
 /// F = A + ∂f_NL/∂X, G = B_L + ∂f_NL/∂U and c = g* + f_NL(X*, U*) − ∂f_NL/∂X·X* − ∂f_NL/∂U·U*.
 pub fn linearisation(
     model: &QuadModel,

@@ -6,7 +6,7 @@
 //!   and seeded generators (the paper's uniform 100 m × 10 m row, strawberry-like beds).
 //! - [`vehicle`]: quadrotor parameters (mass, inertia, rotors, motor limits), the paper's vehicle
 //!   as a preset, loading from URDF plus a TOML sidecar, and the motor mixer.
-//! - [`model`]: the quadrotor model of the paper (SPEC 3.1): dynamics, the linear/nonlinear split,
+//! - [`model`]: the quadrotor model of the paper (formulation §3.1): dynamics, the linear/nonlinear split,
 //!   analytic Jacobians, hover controls and an RK4 integrator.
 //! - [`trajectory`]: time-stamped states and controls, with CSV export.
 //! - [`clock`]: injected time for algorithms with time limits.

@@ -1,4 +1,4 @@
-//! The quadrotor model of the paper (SPEC 3.1).
+//! The quadrotor model of the paper (formulation §3.1).
 //!
 //! State X = [x, y, z, φ, θ, ψ, ẋ, ẏ, ż, φ̇, θ̇, ψ̇], control U = [u1, u2, u3, u4]:
 //!
@@ -220,7 +220,7 @@ impl QuadModel {
 
     /// Re-simulates a trajectory's controls through the nonlinear model from its first state
     /// (controls piecewise-linear between nodes, `substeps` RK4 steps per interval) and compares
-    /// the result with the trajectory's own states (SPEC 3.6).
+    /// the result with the trajectory's own states (formulation §3.6).
     pub fn resimulate(&self, traj: &Trajectory, substeps: usize) -> Rk4Report {
         let times = traj.times();
         let states = traj.states();

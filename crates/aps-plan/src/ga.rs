@@ -1,6 +1,6 @@
 //! Genetic algorithms for the open path.
 //!
-//! [`PaperGa`] reproduces the MATLAB TSP GA the paper used (SPEC 2.1): a population of
+//! [`PaperGa`] reproduces the MATLAB TSP GA the paper used (formulation §2.1): a population of
 //! permutations in groups of 4; each group's best route b survives and yields three children from
 //! one random pair I < J — flip (reverse `b[I..=J]`), swap (exchange `b[I]`, `b[J]`) and slide (rotate
 //! `b[I..=J]` left by one). Children are evaluated in O(1) from their parent's length (O(J − I)

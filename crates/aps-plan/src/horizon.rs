@@ -1,4 +1,4 @@
-//! Receding-horizon path planning (the paper's "path-planning MPC", SPEC 2.4).
+//! Receding-horizon path planning (the paper's "path-planning MPC", formulation §2.4).
 //!
 //! The planner keeps the known waypoints and which are visited. At each replan it takes the
 //! unvisited waypoints no further than the distance horizon ahead of the drone along the row

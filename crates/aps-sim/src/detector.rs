@@ -1,4 +1,4 @@
-//! The simulated flower detector and the map its detections build (SPEC 1.1, issue 5).
+//! The simulated flower detector and the map its detections build (formulation §1.1, issue 5).
 //!
 //! **The scene.** The true flowers plus *clutter*: flower-like objects (other blossoms, glare)
 //! that the detector mistakes for flowers every time it sees them, which is how a detector's
@@ -37,9 +37,9 @@ pub struct DetectorSettings {
     pub fov: f64,
     /// Frames per second. Default 10.
     pub rate_hz: f64,
-    /// Probability that a flower in view is detected in a frame. Default 0.965 (SPEC 1.1).
+    /// Probability that a flower in view is detected in a frame. Default 0.965 (formulation §1.1).
     pub recall: f64,
-    /// Share of true detections among all detections; sets the clutter. Default 0.92 (SPEC 1.1).
+    /// Share of true detections among all detections; sets the clutter. Default 0.92 (formulation §1.1).
     pub precision: f64,
     /// Standard deviation of a detection's position error on each axis (m). Default 0.05.
     pub position_noise: f64,

@@ -1,4 +1,4 @@
-//! The MCAP recorder of a mission (SPEC 6): a [`MissionObserver`] that writes a file Foxglove
+//! The MCAP recorder of a mission (formulation §6): a [`MissionObserver`] that writes a file Foxglove
 //! opens without plugins.
 //!
 //! | topic | schema | encoding | what |

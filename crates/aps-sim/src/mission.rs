@@ -1,4 +1,4 @@
-//! The coupled pollination mission (SPEC 4): receding-horizon path planning, the flight MPC with
+//! The coupled pollination mission (formulation §4): receding-horizon path planning, the flight MPC with
 //! its feedback layer ([`aps_control::pilot`]), the rapier vehicle and the flower detector.
 //!
 //! **The loop.** Ask the planner what is next. For a flower: fly a hop to its pollination pose
@@ -43,7 +43,7 @@ use crate::SimError;
 use crate::detector::{Detection, DetectionMap, Detector, DetectorSettings, Source};
 use crate::vehicle::{Crash, QuadSim, SimSettings};
 
-/// Settings of a mission. [`Default`] is the paper's row with the SPEC's defaults.
+/// Settings of a mission. [`Default`] is the paper's row with the defaults of docs/formulation.md.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MissionSettings {
     /// Seed of every random draw (detector, clutter, gusts). Default 0.

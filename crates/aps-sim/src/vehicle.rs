@@ -1,4 +1,4 @@
-//! The quadrotor on rapier3d (SPEC 5).
+//! The quadrotor on rapier3d (formulation §5).
 //!
 //! One dynamic rigid body carries the vehicle's mass and full inertia tensor (no collider mass).
 //! Each physics step: motor forces follow their commands through saturation [0, F_max] and an

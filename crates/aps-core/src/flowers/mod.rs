@@ -21,7 +21,7 @@ use crate::error::{Location, MapError};
 pub use generate::BedsSpec;
 pub use geojson::GeoOrigin;
 
-/// Default flower height above ground (m) when a file gives none (SPEC 1.1).
+/// Default flower height above ground (m) when a file gives none (formulation §1.1).
 pub const DEFAULT_FLOWER_HEIGHT: f64 = 0.2;
 
 /// Largest accepted |coordinate| in metres. A field is at most a few kilometres across; a larger

@@ -1,7 +1,7 @@
 //! Vehicle parameters: what the model, the controller and the simulator need to know about a
 //! quadrotor, the paper's reference vehicle as a preset, and loading from URDF plus a TOML sidecar.
 //!
-//! Rotor layout and the paper's inputs (SPEC 3.1): rotor *i* sits at (xᵢ, yᵢ) in the body frame
+//! Rotor layout and the paper's inputs (formulation §3.1): rotor *i* sits at (xᵢ, yᵢ) in the body frame
 //! (x forward, y left, z up), pushes Fᵢ ∈ [0, F_max] along body z and spins with sign sᵢ = ±1.
 //! Then roll torque τx = Σ yᵢFᵢ, pitch torque τy = −Σ xᵢFᵢ, yaw torque τz = Σ sᵢκFᵢ, and the
 //! paper's inputs are u1 = ΣFᵢ, u2 = τx/l, u3 = τy/l, u4 = τz. The [`Mixer`] is that linear map.

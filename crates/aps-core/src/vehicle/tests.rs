@@ -1,5 +1,6 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use crate::vehicle::urdf::ASSUMED_THRUST_TO_WEIGHT;
 use nalgebra::{Vector3, Vector4};
 
 use super::*;
@@ -281,4 +282,92 @@ fn toml_full_description_without_base() {
     let (v, _) = load_toml(&t, std::path::Path::new("quad.toml")).unwrap();
     assert_eq!(v.name, "quad");
     assert_eq!(v.rotors, plus_layout(0.25));
+}
+
+/// X_URDF with `extra` inserted right after `<robot …>`.
+fn with_properties(extra: &str) -> String {
+    X_URDF.replacen(
+        "<robot name=\"tilted\">",
+        &format!("<robot name=\"tilted\">\n{extra}"),
+        1,
+    )
+}
+
+fn load_x(xml: &str) -> (VehicleParams, Vec<String>) {
+    load_urdf_str(xml, std::path::Path::new("x.urdf"), &VehicleToml::default()).unwrap()
+}
+
+#[test]
+fn r9_properties_element_is_read_past_a_comment_that_mentions_it() {
+    // A comment naming the element used to be taken for it, so the real one was ignored and
+    // thrust-to-weight 2 and κ = 0.016 were assumed silently.
+    let xml = with_properties(
+        "<!-- gym-pybullet-drones: <properties arm=\"9\" kf=\"1\" km=\"1\" thrust2weight=\"9\"/> -->\n\
+         <properties arm=\"0.25\" kf=\"2e-10\" km=\"5e-12\" thrust2weight=\"3\"/>",
+    );
+    let (v, notes) = load_x(&xml);
+    assert!(
+        (v.f_max - 3.0 * 1.4 * 9.81 / 4.0).abs() < 1e-12,
+        "{}",
+        v.f_max
+    );
+    assert!((v.kappa - 5e-12 / 2e-10).abs() < 1e-12);
+    assert!((v.arm_length - 0.25).abs() < 1e-12);
+    assert!(
+        !notes
+            .iter()
+            .any(|n| n.contains("F_max") || n.contains("kappa")),
+        "{notes:?}"
+    );
+}
+
+#[test]
+fn r9_properties_attribute_order_quotes_and_escapes_do_not_matter() {
+    for props in [
+        "<properties thrust2weight='3' km='5e-12' kf='2e-10' arm='0.25'/>",
+        "<properties\n   km=\"5e-12\"\n   arm = \"0.25\"  thrust2weight=\" 3 \" kf='2e-10' drag_coeff=\"1\"></properties>",
+        "<properties arm=\"0.25\" kf=\"2e-10\" km=\"5e-12\" thrust2weight=\"&#51;\"/>",
+    ] {
+        let (v, notes) = load_x(&with_properties(props));
+        assert!((v.f_max - 3.0 * 1.4 * 9.81 / 4.0).abs() < 1e-12, "{props}");
+        assert!((v.kappa - 0.025).abs() < 1e-12, "{props}");
+        assert!((v.arm_length - 0.25).abs() < 1e-12, "{props}");
+        assert!(!notes.iter().any(|n| n.contains("properties")), "{notes:?}");
+    }
+}
+
+#[test]
+fn r9_properties_that_cannot_be_used_are_reported() {
+    // Only in a comment: the figures are assumed, and the notes say why.
+    let (v, notes) = load_x(&with_properties(
+        "<!-- <properties thrust2weight=\"3\"/> -->",
+    ));
+    assert!((v.f_max - ASSUMED_THRUST_TO_WEIGHT * 1.4 * 9.81 / 4.0).abs() < 1e-12);
+    assert!(
+        notes.iter().any(|n| n.contains("no <properties> element")),
+        "{notes:?}"
+    );
+    // Present but not a number.
+    let (_, notes) = load_x(&with_properties(
+        "<properties thrust2weight=\"lots\" kf=\"2e-10\" km=\"5e-12\"/>",
+    ));
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.contains("thrust2weight") && n.contains("lots")),
+        "{notes:?}"
+    );
+    assert!(notes.iter().any(|n| n.contains("F_max")), "{notes:?}");
+    // Nested deeper than <robot>'s children is not the gym-pybullet-drones element.
+    let nested = X_URDF.replacen(
+        "<link name=\"body\">",
+        "<link name=\"body\"><properties thrust2weight=\"3\"/>",
+        1,
+    );
+    let (v, notes) = load_x(&nested);
+    assert!((v.f_max - ASSUMED_THRUST_TO_WEIGHT * 1.4 * 9.81 / 4.0).abs() < 1e-12);
+    assert!(
+        notes.iter().any(|n| n.contains("thrust2weight")),
+        "{notes:?}"
+    );
 }

@@ -105,29 +105,76 @@ fn pose_of(origin: &urdf_rs::Pose) -> Isometry3<f64> {
     )
 }
 
-/// Attributes of a gym-pybullet-drones `<properties .../>` element, if the file has one.
-fn pybullet_properties(xml: &str) -> HashMap<String, f64> {
+/// The figures APS reads from a gym-pybullet-drones `<properties .../>` element.
+const PROPERTY_NAMES: [&str; 4] = ["arm", "kf", "km", "thrust2weight"];
+
+/// Attributes of the gym-pybullet-drones `<properties .../>` element (a direct child of
+/// `<robot>`), read with the XML parser, so comments, attribute order, either quote and entity
+/// escapes are handled as XML defines them. Figures that look present but cannot be used are
+/// reported in `notes`.
+fn pybullet_properties(xml: &str, notes: &mut Vec<String>) -> HashMap<String, f64> {
+    use quick_xml::events::Event;
     let mut out = HashMap::new();
-    let Some(start) = xml.find("<properties") else {
-        return out;
-    };
-    let rest = &xml[start + "<properties".len()..];
-    let Some(end) = rest.find('>') else {
-        return out;
-    };
-    let mut attrs = &rest[..end];
-    while let Some(eq) = attrs.find('=') {
-        let name = attrs[..eq].trim().to_string();
-        let after = attrs[eq + 1..].trim_start();
-        let Some(quote) = after.chars().next().filter(|c| *c == '"' || *c == '\'') else {
-            break;
+    let mut reader = quick_xml::Reader::from_str(xml);
+    let mut depth = 0usize;
+    let mut found = 0usize;
+    loop {
+        let (e, empty) = match reader.read_event() {
+            Ok(Event::Start(e)) => (e, false),
+            Ok(Event::Empty(e)) => (e, true),
+            Ok(Event::End(_)) => {
+                depth = depth.saturating_sub(1);
+                continue;
+            }
+            Ok(Event::Eof) => break,
+            Ok(_) => continue,
+            // urdf-rs has accepted the file already; what this reader cannot follow is reported.
+            Err(e) => {
+                notes.push(format!(
+                    "could not scan the file for <properties> ({e}); arm, kf, km and thrust2weight not read"
+                ));
+                return out;
+            }
         };
-        let body = &after[1..];
-        let Some(close) = body.find(quote) else { break };
-        if let Ok(v) = body[..close].trim().parse::<f64>() {
-            out.insert(name, v);
+        if depth == 1 && e.local_name().as_ref() == b"properties" {
+            found += 1;
+            if found == 1 {
+                for attr in e.attributes() {
+                    let Ok(attr) = attr else {
+                        notes.push("<properties> has a malformed attribute; skipped".into());
+                        continue;
+                    };
+                    let key = String::from_utf8_lossy(attr.key.local_name().as_ref()).into_owned();
+                    if !PROPERTY_NAMES.contains(&key.as_str()) {
+                        continue;
+                    }
+                    let value = attr.unescape_value().map(|v| v.trim().to_string());
+                    match value.as_deref().map(str::parse::<f64>) {
+                        Ok(Ok(v)) if v.is_finite() && v > 0.0 => {
+                            out.insert(key, v);
+                        }
+                        _ => notes.push(format!(
+                            "<properties {key}=…> is not a positive number ({}); not used",
+                            value.as_deref().unwrap_or("unreadable")
+                        )),
+                    }
+                }
+            }
         }
-        attrs = &body[close + 1..];
+        if !empty {
+            depth += 1;
+        }
+    }
+    if found > 1 {
+        notes.push(format!(
+            "{found} <properties> elements under <robot>: the first one was read"
+        ));
+    }
+    if found == 0 && xml.contains("thrust2weight") {
+        notes.push(
+            "the file mentions thrust2weight but has no <properties> element under <robot> (in a comment, or elsewhere): not read"
+                .into(),
+        );
     }
     out
 }
@@ -319,7 +366,7 @@ pub fn load_urdf_str(
         position: positions[i],
         spin: spins[i],
     });
-    let props = pybullet_properties(xml);
+    let props = pybullet_properties(xml, &mut notes);
     let horizontal_mean = positions.iter().map(|p| p.xy().norm()).sum::<f64>() / 4.0;
     let arm_length = props.get("arm").copied().unwrap_or(horizontal_mean);
 

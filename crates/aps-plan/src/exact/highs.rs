@@ -1,7 +1,7 @@
 //! Exact solvers on the HiGHS MILP solver (cargo feature `highs`, off by default: it compiles
 //! HiGHS from C++, about 10 minutes on 2 cores, and needs libclang-dev).
 //!
-//! - [`HighsMtz`]: the paper's MTZ model (SPEC 2.2) on HiGHS instead of microlp.
+//! - [`HighsMtz`]: the paper's MTZ model (formulation §2.2) on HiGHS instead of microlp.
 //! - [`HighsDfj`]: the Dantzig–Fulkerson–Johnson model for symmetric costs with subtour cuts
 //!   added lazily: solve the degree-constrained MILP, cut every subtour of its solution with
 //!   x(E(C)) ≤ |C| − 1, and re-solve until the solution is one path. Its LP relaxation is the
@@ -200,7 +200,7 @@ impl HighsDfj {
     }
 }
 
-/// MTZ (SPEC 2.2) on HiGHS.
+/// MTZ (formulation §2.2) on HiGHS.
 #[derive(Debug, Clone, Default)]
 pub struct HighsMtz {
     settings: HighsSettings,
