@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 
+use aps::core::clock::MAX_SECONDS;
 use aps::core::flowers::{
     BedsSpec, DEFAULT_FLOWER_HEIGHT, FieldBounds, FlowerMap, GeoOrigin, MapFormat,
 };
@@ -263,9 +264,6 @@ fn parse_point(s: &str) -> Result<Point3<f64>, String> {
     }
     Ok(p)
 }
-
-/// The longest duration any option accepts (s): 10⁶ s, about 11.6 days.
-const MAX_SECONDS: f64 = 1.0e6;
 
 /// A duration option in seconds: finite, positive and at most [`MAX_SECONDS`].
 fn parse_seconds(s: &str) -> Result<f64, String> {

@@ -122,3 +122,60 @@ fn the_printed_example_configuration_is_the_default() {
     assert_eq!(stdout(&with), stdout(&without));
     assert!(stdout(&with).contains("[detector]"));
 }
+
+#[test]
+fn r9_every_planner_name_reaches_the_mission() {
+    // The names come from `Method` alone: each one is accepted by the flag and by the
+    // configuration file; `dfj` then says how to get HiGHS instead of "unknown method".
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("p.toml");
+    for m in aps::plan::Method::ALL {
+        let name = m.name();
+        std::fs::write(&cfg, format!("[planner]\nmethod = \"{name}\"\n")).unwrap();
+        for args in [
+            vec!["mission", "--planner", name, "--dry-run", "--quiet"],
+            vec![
+                "mission",
+                "--config",
+                cfg.to_str().unwrap(),
+                "--dry-run",
+                "--quiet",
+            ],
+        ] {
+            let o = run(&args);
+            let err = stderr(&o);
+            assert!(!err.contains("unknown method"), "{args:?}: {err}");
+            match m.check_available() {
+                Ok(()) => assert!(o.status.success(), "{args:?}: {err}"),
+                Err(_) => {
+                    assert!(!o.status.success(), "{args:?}");
+                    assert!(err.contains("--features highs"), "{args:?}: {err}");
+                }
+            }
+        }
+    }
+    std::fs::write(&cfg, "[planner]\nmethod = \"fastest\"\n").unwrap();
+    let o = run(&["mission", "--config", cfg.to_str().unwrap(), "--dry-run"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("unknown method `fastest`"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn r9_mission_durations_are_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("d.toml");
+    for (section, key) in [
+        ("mission", "max_time"),
+        ("mission", "settle_time"),
+        ("mission", "dwell"),
+    ] {
+        std::fs::write(&cfg, format!("[{section}]\n{key} = 1e20\n")).unwrap();
+        let o = run(&["mission", "--config", cfg.to_str().unwrap(), "--dry-run"]);
+        assert!(!o.status.success(), "{key} = 1e20 accepted");
+        assert!(stderr(&o).contains(key), "{}", stderr(&o));
+    }
+}

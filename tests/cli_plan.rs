@@ -126,3 +126,73 @@ fn dfj_without_the_highs_feature_says_how_to_get_it() {
     let e = stderr(&o);
     assert!(e.contains("--features highs") && e.contains("exact"), "{e}");
 }
+
+#[test]
+fn r9_fixed_end_exact_is_optimal_against_brute_force() {
+    // The reported case in small: the paper's row from (0, 5) to (100, 5). Every `optimal`
+    // printed must be the brute-force optimum, with a bound that is not above it.
+    let dir = tempfile::tempdir().unwrap();
+    for seed in 0..4 {
+        let map = map_file(&dir, 9, 40 + seed);
+        let v = plan_json(&[
+            "plan",
+            "--map",
+            map.to_str().unwrap(),
+            "--start",
+            "0,5",
+            "--end",
+            "100,5",
+            "--method",
+            "exact",
+            "--json",
+        ]);
+        let m = FlowerMap::read(&map).unwrap();
+        let pts: Vec<_> = m.positions();
+        let p = PathProblem::from_points(
+            nalgebra::Point3::new(0.0, 5.0, 0.2),
+            &pts,
+            Some(nalgebra::Point3::new(100.0, 5.0, 0.2)),
+        )
+        .unwrap();
+        let best = aps::plan::exact::brute_force(&p).unwrap();
+        assert_eq!(v["status"], "optimal");
+        let length = v["length"].as_f64().unwrap();
+        assert!((length - best.length).abs() < 1e-9, "seed {seed}");
+        assert!(v["lower_bound"].as_f64().unwrap() <= best.length + 1e-9);
+    }
+}
+
+#[test]
+fn r9_duration_options_reject_out_of_range_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = map_file(&dir, 5, 1);
+    let map = map.to_str().unwrap();
+    for bad in ["1e20", "-1", "0", "nan", "inf", "soon"] {
+        let o = run(&["plan", "--map", map, "--time-limit", bad]);
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "--time-limit {bad}: {}",
+            stderr(&o)
+        );
+        assert!(
+            stderr(&o).contains("positive number of seconds")
+                || stderr(&o).contains("not a number"),
+            "{}",
+            stderr(&o)
+        );
+        let o = run(&["qfcp", "--duration", bad]);
+        assert_eq!(o.status.code(), Some(2), "--duration {bad}: {}", stderr(&o));
+    }
+    // The largest accepted value works.
+    let o = run(&[
+        "plan",
+        "--map",
+        map,
+        "--time-limit",
+        "1e6",
+        "--method",
+        "exact",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}

@@ -82,3 +82,7 @@ impl Deadline {
         self.end.is_some_and(|e| clock.now() >= e)
     }
 }
+
+/// The longest duration any APS setting or option accepts (s): 10⁶ s, about 11.6 days. Longer
+/// values are almost surely typos, and converting them to [`Duration`] can overflow.
+pub const MAX_SECONDS: f64 = 1.0e6;

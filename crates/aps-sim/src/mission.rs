@@ -32,7 +32,7 @@ use serde::Serialize;
 
 use aps_control::pilot::{Pilot, PilotSettings};
 use aps_control::qfcp::rest_state;
-use aps_core::clock::Clock;
+use aps_core::clock::{Clock, MAX_SECONDS};
 use aps_core::flowers::{FieldBounds, Flower, FlowerMap};
 use aps_core::model::{Control, GRAVITY, POS, State, VEL};
 use aps_core::random::stream_seed;
@@ -158,6 +158,18 @@ impl MissionSettings {
     /// Checks every setting (the nested ones included) without flying.
     pub fn validate(&self) -> Result<(), MissionError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
+        for (setting, v) in [
+            ("settle_time", self.settle_time),
+            ("max_time", self.max_time),
+            ("dwell", self.dwell),
+        ] {
+            if v > MAX_SECONDS {
+                return Err(MissionError::Setting {
+                    setting,
+                    message: format!("must be at most {MAX_SECONDS:e} s, got {v}"),
+                });
+            }
+        }
         for (setting, v) in [
             ("standoff", self.standoff),
             ("reach_tolerance", self.reach_tolerance),
