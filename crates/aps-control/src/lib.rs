@@ -56,6 +56,12 @@ pub enum ControlError {
     /// The vehicle parameters are invalid.
     #[error(transparent)]
     Vehicle(#[from] aps_core::VehicleError),
+    /// A value the controller would pass on is NaN or infinite (never replaced silently).
+    #[error("{what} is not finite (NaN or infinite); the controller does not pass it on")]
+    NonFinite {
+        /// Which value.
+        what: &'static str,
+    },
     /// Clarabel rejected the problem data.
     #[error("solver: {0}")]
     Solver(String),

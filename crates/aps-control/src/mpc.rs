@@ -89,6 +89,10 @@ pub enum MpcAction {
     SolveFailedKeptPlan,
     /// The solve failed and there was no plan: hover.
     Hover,
+    /// The solver reported success but its plan has a NaN or infinite entry: the plan was
+    /// discarded (the last plan kept, or hover without one) and counted
+    /// ([`FlightMpc::non_finite_solutions`]).
+    NonFiniteDiscarded,
 }
 
 /// The shrinking-horizon controller of one hop. Every solver it will need is built in
@@ -105,6 +109,7 @@ pub struct FlightMpc {
     plan: Vec<Control>,
     plan_x: Vec<State>,
     solve_seconds: Vec<f64>,
+    non_finite: u64,
 }
 
 impl FlightMpc {
@@ -138,12 +143,14 @@ impl FlightMpc {
             plan: Vec::with_capacity(most),
             plan_x: Vec::with_capacity(most),
             solve_seconds: Vec::with_capacity(n / m + 1),
+            non_finite: 0,
         })
     }
 
     /// Starts a hop to `target` (the plan is made at the first call of [`Self::controls`]).
     pub fn start_hop(&mut self, target: State) {
         self.target = target;
+        self.solve_seconds.clear();
         self.plan.clear();
         self.plan_t.clear();
         self.plan_x.clear();
@@ -203,7 +210,15 @@ impl FlightMpc {
                 self.solve_seconds
                     .push((self.clock.now() - t).as_secs_f64());
             }
-            if outcome == Outcome::Solved {
+            let finite = ws
+                .controls()
+                .iter()
+                .all(|u| u.iter().all(|v| v.is_finite()))
+                && ws.states().iter().all(|x| x.iter().all(|v| v.is_finite()));
+            if outcome == Outcome::Solved && !finite {
+                self.non_finite += 1;
+                action = MpcAction::NonFiniteDiscarded;
+            } else if outcome == Outcome::Solved {
                 let t0 = k as f64 * dt;
                 self.plan_t.clear();
                 self.plan.clear();
@@ -278,8 +293,14 @@ impl FlightMpc {
         }
     }
 
-    /// The time (s) of every solve so far.
+    /// The time (s) of every solve of the current hop (cleared by [`Self::start_hop`]).
     pub fn solve_times(&self) -> &[f64] {
         &self.solve_seconds
+    }
+
+    /// How many solves reported success with a non-finite plan (discarded), over the
+    /// controller's life.
+    pub fn non_finite_solutions(&self) -> u64 {
+        self.non_finite
     }
 }

@@ -263,8 +263,15 @@ impl Pilot {
         let mut solve = None;
         let mpc = self.mpc(hop.nodes)?;
         if hop.next_k + 1 < hop.nodes && t >= hop.next_k as f64 * dt - 1e-9 {
+            let before = mpc.solve_times().len();
             let action = mpc.controls_into(hop.next_k, x, &mut points);
-            let seconds = mpc.solve_times().last().copied().unwrap_or(0.0);
+            // This call's solve time, if it solved (none at the hop's end, where the plan is kept).
+            let times = mpc.solve_times();
+            let seconds = if times.len() > before {
+                times.last().copied().unwrap_or(0.0)
+            } else {
+                0.0
+            };
             let action = match action {
                 Ok(a) => a,
                 Err(e) => {
@@ -277,9 +284,20 @@ impl Pilot {
         }
         let (reference, u_ref) = mpc.reference(t);
         let control = if feedback {
-            self.tracker.control(x, &reference, &u_ref)
-        } else {
+            match self.tracker.control(x, &reference, &u_ref) {
+                Ok(u) => u,
+                Err(e) => {
+                    self.points = points;
+                    return Err(e);
+                }
+            }
+        } else if u_ref.iter().all(|v| v.is_finite()) {
             u_ref
+        } else {
+            self.points = points;
+            return Err(ControlError::NonFinite {
+                what: "the plan's control",
+            });
         };
         self.points = points;
         self.hop = Some(hop);

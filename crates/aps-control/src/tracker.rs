@@ -301,23 +301,42 @@ impl Tracker {
     }
 
     /// One step of the feedback law (see the module docs), to be called once per period; the
-    /// yaw error is wrapped to (−π, π]. A non-finite input returns `u_ref` unchanged.
+    /// yaw error is wrapped to (−π, π]. A non-finite state, reference or result is an error
+    /// (and leaves the integral unchanged).
     #[inline]
-    pub fn control(&mut self, x: &State, x_ref: &State, u_ref: &Control) -> Control {
+    pub fn control(
+        &mut self,
+        x: &State,
+        x_ref: &State,
+        u_ref: &Control,
+    ) -> Result<Control, ControlError> {
         // The gain was designed for e = X − X_ref and δU = −K·e; here e = X_ref − X.
         let mut e = x_ref - x;
         let yaw = e[ATT + 2];
         e[ATT + 2] =
             yaw - (2.0 * std::f64::consts::PI) * ((yaw / (2.0 * std::f64::consts::PI)).round());
         if !e.iter().all(|v| v.is_finite()) {
-            return *u_ref;
+            return Err(ControlError::NonFinite {
+                what: "the tracking error (state or reference)",
+            });
+        }
+        if !u_ref.iter().all(|v| v.is_finite()) {
+            return Err(ControlError::NonFinite {
+                what: "the reference control",
+            });
         }
         let lim = self.settings.integral_limit;
         let h = self.settings.period();
         for i in 0..3 {
             self.integral[i] = (self.integral[i] + h * e[i]).clamp(-lim, lim);
         }
-        u_ref + self.gain * e + self.gain_i * self.integral
+        let u = u_ref + self.gain * e + self.gain_i * self.integral;
+        if !u.iter().all(|v| v.is_finite()) {
+            return Err(ControlError::NonFinite {
+                what: "the tracker's control",
+            });
+        }
+        Ok(u)
     }
 }
 
@@ -355,7 +374,7 @@ mod tests {
         let target = State::zeros();
         let h = tracker.settings().period();
         for _ in 0..(5.0 / h) as usize {
-            let u = tracker.control(&x, &target, &hover);
+            let u = tracker.control(&x, &target, &hover).unwrap();
             x = model.rk4_step(&x, &u, &u, h, &nalgebra::Vector3::zeros());
         }
         assert!(
@@ -376,11 +395,11 @@ mod tests {
         x[ATT + 2] = 3.1;
         r[ATT + 2] = -3.1;
         // The short way round is +0.083 rad, not −6.2 rad.
-        let u = tracker.control(&x, &r, &hover);
+        let u = tracker.control(&x, &r, &hover).unwrap();
         tracker.reset();
         let mut x2 = State::zeros();
         x2[ATT + 2] = -0.0832;
-        let u2 = tracker.control(&x2, &State::zeros(), &hover);
+        let u2 = tracker.control(&x2, &State::zeros(), &hover).unwrap();
         assert!((u - u2).norm() < 1e-3 * u2.norm().max(1.0));
     }
 
@@ -397,7 +416,7 @@ mod tests {
         let mut x = State::zeros();
         let h = tracker.settings().period();
         for _ in 0..(20.0 / h) as usize {
-            let u = tracker.control(&x, &State::zeros(), &hover);
+            let u = tracker.control(&x, &State::zeros(), &hover).unwrap();
             x = model.rk4_step(&x, &u, &u, h, &push);
         }
         x.fixed_rows::<3>(0).norm()
@@ -424,5 +443,24 @@ mod tests {
             ..TrackerSettings::default()
         };
         assert!(Tracker::new(&v, s).is_err());
+    }
+
+    #[test]
+    fn r9_non_finite_inputs_are_errors_not_the_plan() {
+        let v = VehicleParams::paper();
+        let mut tracker = Tracker::new(&v, TrackerSettings::default()).unwrap();
+        let hover = QuadModel::from_vehicle(&v).hover_control();
+        let mut bad = State::zeros();
+        bad[3] = f64::NAN;
+        for (x, r, u) in [
+            (bad, State::zeros(), hover),
+            (State::zeros(), bad, hover),
+            (State::zeros(), State::zeros(), hover * f64::INFINITY),
+        ] {
+            let e = tracker.control(&x, &r, &u).unwrap_err();
+            assert!(matches!(e, ControlError::NonFinite { .. }), "{e}");
+        }
+        // The integral was not touched by the rejected calls.
+        assert_eq!(tracker.integral().norm(), 0.0);
     }
 }

@@ -429,3 +429,34 @@ fn random_rest_to_rest_hops_solve_at_every_node_count() {
         }
     }
 }
+
+#[test]
+fn r9_mpc_solve_times_restart_with_every_hop() {
+    // They used to be capped at the first hop's capacity and never cleared, so the pilot's
+    // reported solve time stopped updating after the first hops.
+    let v = paper();
+    let settings = MpcSettings::default();
+    let (n, m) = (settings.qfcp.nodes, settings.steps_per_solve);
+    let mut mpc = FlightMpc::new(v, settings).unwrap();
+    let mut x: State = rest_state([0.3, 0.4, 1.5]);
+    for hop in 0..4 {
+        let target = rest_state([0.5 * hop as f64, 0.0, 1.0]);
+        mpc.start_hop(target);
+        assert!(mpc.solve_times().is_empty(), "hop {hop}");
+        let mut solves = 0;
+        let mut k = 0;
+        while k < n - 1 {
+            let (action, _) = mpc.controls(k, &x).unwrap();
+            // Every action but keeping the plan at the hop's end is a solve.
+            if action != MpcAction::KeptPlan {
+                solves += 1;
+            }
+            k += m;
+        }
+        assert!(solves >= 3, "hop {hop}: {solves} solves");
+        assert_eq!(mpc.solve_times().len(), solves, "hop {hop}");
+        assert!(mpc.solve_times().iter().all(|&s| s > 0.0), "hop {hop}");
+        assert_eq!(mpc.non_finite_solutions(), 0);
+        x = target;
+    }
+}

@@ -52,8 +52,8 @@ pub struct QuadModel {
     pub gravity: f64,
 }
 
-/// The thrust direction d(φ, θ, ψ) (the body z axis in the world frame for Z-X-Y ordering used
-/// by the paper).
+/// The thrust direction d(φ, θ, ψ): the body z axis in the world frame, R·e_z for the Z-Y-X
+/// (yaw–pitch–roll) rotation R = Rz(ψ)·Ry(θ)·Rx(φ) that the paper's equations use.
 #[inline]
 pub fn thrust_direction(phi: f64, theta: f64, psi: f64) -> Vector3<f64> {
     let (sf, cf) = phi.sin_cos();

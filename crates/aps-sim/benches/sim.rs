@@ -52,7 +52,7 @@ fn physics_steps(c: &mut Criterion) {
         g.bench_function(format!("1000 steps, {name}"), |b| {
             b.iter(|| {
                 for _ in 0..1000 {
-                    sim.step(black_box(&hover));
+                    sim.step(black_box(&hover)).unwrap();
                 }
             })
         });

@@ -64,7 +64,7 @@ fn main() {
                     Some(s) => {
                         let f = mixer.forces_from_controls(&out.control);
                         for _ in 0..(h / s.dt()).round() as usize {
-                            s.step(&f);
+                            s.step(&f).unwrap();
                         }
                     }
                 }

@@ -33,4 +33,13 @@ pub enum SimError {
     /// An input is malformed.
     #[error("invalid input: {0}")]
     Input(String),
+    /// A motor command is NaN or infinite: the step was not taken (a real flight controller
+    /// would reject the command too; it is never silently replaced).
+    #[error("motor command {motor} is {value}; commands must be finite (the step was not taken)")]
+    NonFiniteCommand {
+        /// The motor (0-based).
+        motor: usize,
+        /// The value.
+        value: f64,
+    },
 }

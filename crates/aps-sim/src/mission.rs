@@ -634,7 +634,7 @@ impl Flight<'_> {
         let before = Point3::new(x[0], x[1], x[2]);
         let dt = self.sim.dt();
         for j in 0..self.substeps {
-            self.sim.step(&(forces + slope * j as f64));
+            self.sim.step(&(forces + slope * j as f64))?;
             let f = self.sim.motor_forces().sum();
             self.e_sq += f * f * dt;
             self.e_imp += f * dt;
@@ -1028,7 +1028,7 @@ pub fn fly_mission(
                 }
                 // Motors off and let it rest.
                 for _ in 0..(0.5 / f.sim.dt()) as usize {
-                    f.sim.step(&Vector4::zeros());
+                    f.sim.step(&Vector4::zeros())?;
                 }
                 if let Some(c) = f.sim.crash() {
                     break 'mission MissionEnd::Crashed(format!("on landing: {c:?}"));

@@ -251,17 +251,15 @@ impl QuadSim {
         self.crash
     }
 
-    /// One physics step with motor-force commands `command` (N; saturated to [0, F_max]).
-    pub fn step(&mut self, command: &Vector4<f64>) {
+    /// One physics step with motor-force commands `command` (N; saturated to [0, F_max]). A
+    /// non-finite command is an error and the step is not taken.
+    pub fn step(&mut self, command: &Vector4<f64>) -> Result<(), SimError> {
+        if let Some((motor, &value)) = command.iter().enumerate().find(|(_, f)| !f.is_finite()) {
+            return Err(SimError::NonFiniteCommand { motor, value });
+        }
         let dt = self.settings.physics_dt;
         let v = &self.vehicle;
-        let target = command.map(|f| {
-            if f.is_finite() {
-                f.clamp(0.0, v.f_max)
-            } else {
-                0.0
-            }
-        });
+        let target = command.map(|f| f.clamp(0.0, v.f_max));
         if self.settings.motor_lag && v.motor_time_constant > 0.0 {
             let a = 1.0 - (-dt / v.motor_time_constant).exp();
             self.motors += (target - self.motors) * a;
@@ -270,7 +268,9 @@ impl QuadSim {
         }
         self.wind_now = self.wind.step(dt);
         let Some(rb) = self.world.bodies.get_mut(self.body) else {
-            return;
+            return Err(SimError::Input(
+                "the vehicle's body is missing from the physics world".into(),
+            ));
         };
         rb.reset_forces(false);
         rb.reset_torques(false);
@@ -303,6 +303,7 @@ impl QuadSim {
         if self.crash.is_none() {
             self.crash = self.check_crash();
         }
+        Ok(())
     }
 
     fn check_crash(&self) -> Option<Crash> {

@@ -21,7 +21,7 @@ fn hover_holds_position_for_sixty_seconds() {
         let mut sim = QuadSim::new(&v, settings, &rest_state([1.0, 2.0, 1.5])).unwrap();
         let f = hover_forces(&v);
         for _ in 0..60_000 {
-            sim.step(&f);
+            sim.step(&f).unwrap();
         }
         let x = sim.state();
         let drift = (x.fixed_rows::<3>(0) - Vector3::new(1.0, 2.0, 1.5)).norm();
@@ -63,7 +63,7 @@ fn simulator_agrees_with_the_rk4_model_on_the_reference_hop() {
             // First-order hold of the controls, sampled mid-step.
             let a = (s as f64 + 0.5) / steps as f64;
             let uk = u[k] + (u[k + 1] - u[k]) * a;
-            sim.step(&mixer.forces_from_controls(&uk));
+            sim.step(&mixer.forces_from_controls(&uk)).unwrap();
         }
         x_model = model.integrate_interval(
             &x_model,
@@ -92,7 +92,7 @@ fn a_spinning_body_precesses_gyroscopic_term_applied() {
     let mut sim = QuadSim::new(&v, SimSettings::ideal(), &x0).unwrap();
     let f = hover_forces(&v);
     for _ in 0..10 {
-        sim.step(&f);
+        sim.step(&f).unwrap();
     }
     let w = sim.body_rate();
     let (ix, iy, iz) = (0.0142, 0.0142, 0.0071);
@@ -118,7 +118,7 @@ fn steady_wind_pushes_a_hovering_drone_downwind() {
     let mut sim = QuadSim::new(&v, settings, &rest_state([0.0, 0.0, 2.0])).unwrap();
     let f = hover_forces(&v);
     for _ in 0..2000 {
-        sim.step(&f);
+        sim.step(&f).unwrap();
     }
     let x = sim.state();
     // Drag 0.1 N·s/m × 3 m/s on 0.56 kg: about 0.54 m/s², so y ≈ ½·0.54·2² ≈ 1.07 m (less as it speeds up).
@@ -131,7 +131,7 @@ fn motors_off_is_a_ground_impact() {
     let v = VehicleParams::paper();
     let mut sim = QuadSim::new(&v, SimSettings::default(), &rest_state([0.0, 0.0, 2.0])).unwrap();
     for _ in 0..2000 {
-        sim.step(&Vector4::zeros());
+        sim.step(&Vector4::zeros()).unwrap();
     }
     match sim.crash() {
         Some(Crash::GroundImpact(speed)) => assert!(speed > 5.0, "{speed}"),
@@ -144,8 +144,8 @@ fn motors_off_is_a_ground_impact() {
 fn saturation_and_lag_shape_the_motor_forces() {
     let v = VehicleParams::paper();
     let mut sim = QuadSim::new(&v, SimSettings::default(), &rest_state([0.0, 0.0, 5.0])).unwrap();
-    let cmd = Vector4::new(50.0, -3.0, f64::NAN, 5.0);
-    sim.step(&cmd);
+    let cmd = Vector4::new(50.0, -3.0, 0.0, 5.0);
+    sim.step(&cmd).unwrap();
     let f = sim.motor_forces();
     // One 1 ms step of a 20 ms lag moves about 5% of the way.
     assert!(
@@ -153,7 +153,7 @@ fn saturation_and_lag_shape_the_motor_forces() {
         "{f}"
     );
     for _ in 0..500 {
-        sim.step(&cmd);
+        sim.step(&cmd).unwrap();
     }
     let f = sim.motor_forces();
     assert!(
@@ -178,7 +178,7 @@ fn gusty_wind_is_deterministic_from_its_seed() {
         let mut sim = QuadSim::new(&v, settings, &rest_state([0.0, 0.0, 3.0])).unwrap();
         let f = hover_forces(&v);
         for _ in 0..3000 {
-            sim.step(&f);
+            sim.step(&f).unwrap();
         }
         sim.state()
     };
@@ -212,4 +212,21 @@ fn bad_settings_are_rejected() {
     let mut nan = rest_state([0.0; 3]);
     nan[0] = f64::NAN;
     assert!(QuadSim::new(&v, SimSettings::default(), &nan).is_err());
+}
+
+#[test]
+fn r9_non_finite_motor_commands_are_rejected_not_zeroed() {
+    let v = VehicleParams::paper();
+    let mut sim = QuadSim::new(&v, SimSettings::default(), &rest_state([0.0, 0.0, 5.0])).unwrap();
+    let before = (sim.state(), sim.time(), sim.motor_forces());
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let e = sim.step(&Vector4::new(1.0, 1.0, bad, 1.0)).unwrap_err();
+        assert!(
+            matches!(e, aps_sim::SimError::NonFiniteCommand { motor: 2, .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("motor command 2"), "{e}");
+    }
+    // No step was taken.
+    assert_eq!((sim.state(), sim.time(), sim.motor_forces()), before);
 }

@@ -176,3 +176,23 @@ fn resimulating_an_exact_trajectory_reports_zero_error() {
     let r = m.resimulate(&bad, 10);
     assert!((r.final_position_error - 0.1).abs() < 1e-9);
 }
+
+#[test]
+fn r9_thrust_direction_is_the_z_y_x_rotation_of_body_z() {
+    use nalgebra::Rotation3;
+    for (phi, theta, psi) in [(0.3, -0.2, 1.1), (-0.7, 0.4, -2.5), (0.05, 0.9, 3.0)] {
+        // nalgebra's from_euler_angles(roll, pitch, yaw) is Rz(yaw)·Ry(pitch)·Rx(roll).
+        let r = Rotation3::from_euler_angles(phi, theta, psi);
+        let zyx = Rotation3::from_axis_angle(&Vector3::z_axis(), psi)
+            * Rotation3::from_axis_angle(&Vector3::y_axis(), theta)
+            * Rotation3::from_axis_angle(&Vector3::x_axis(), phi);
+        assert!((r.matrix() - zyx.matrix()).norm() < 1e-12);
+        let d = thrust_direction(phi, theta, psi);
+        assert!((d - zyx * Vector3::z()).norm() < 1e-12);
+        // Z-X-Y (Rz·Rx·Ry) gives another direction: the comment must not claim it.
+        let zxy = Rotation3::from_axis_angle(&Vector3::z_axis(), psi)
+            * Rotation3::from_axis_angle(&Vector3::x_axis(), phi)
+            * Rotation3::from_axis_angle(&Vector3::y_axis(), theta);
+        assert!((d - zxy * Vector3::z()).norm() > 1e-3);
+    }
+}
