@@ -48,7 +48,8 @@ use crate::vehicle::{Crash, QuadSim, SimSettings};
 pub struct MissionSettings {
     /// Seed of every random draw (detector, clutter, gusts). Default 0.
     pub seed: u64,
-    /// The field; `None` takes the map's bounding box. Default `None`.
+    /// The field. `None` takes the map's bounding box when the map is known up front
+    /// (`perception` off); a perception mission must give it. Default `None`.
     pub field: Option<FieldBounds>,
     /// Take-off point on the ground (m); `None`: the field's start edge, mid-width.
     pub start: Option<Point3<f64>>,
@@ -561,6 +562,9 @@ struct Flight<'a> {
     tick: u64,
     last_forces: Option<Vector4<f64>>,
     noise_rng: rand_chacha::ChaCha8Rng,
+    /// The latest state estimate the onboard side saw: its decisions (planning, legs, the
+    /// survey frontier) use this, never the true state.
+    seen: State,
     frontier: f64,
     survey_height: f64,
     // Buffers.
@@ -585,9 +589,15 @@ impl Flight<'_> {
         self.sim.time()
     }
 
+    /// The true position (for judging and statistics only).
     fn position(&self) -> Point3<f64> {
         let x = self.sim.state();
         Point3::new(x[0], x[1], x[2])
+    }
+
+    /// Where the vehicle believes it is: its latest state estimate.
+    fn believed_position(&self) -> Point3<f64> {
+        Point3::new(self.seen[0], self.seen[1], self.seen[2])
     }
 
     /// The state the controller sees: the true state `x` plus the estimate noise.
@@ -615,6 +625,7 @@ impl Flight<'_> {
     fn tick(&mut self, t_hop: f64) -> Phase<()> {
         let x = self.sim.state();
         let seen = self.estimate(x);
+        self.seen = seen;
         let c0 = self.clock.now();
         let out = self.pilot.control(t_hop, &seen)?;
         if let Some((action, _)) = out.solve {
@@ -655,7 +666,7 @@ impl Flight<'_> {
             self.obs.sample(&sample);
         }
         if self.s.perception && self.tick.is_multiple_of(self.frame_every) {
-            self.camera_frame(after);
+            self.camera_frame(after)?;
         }
         if let Some(c) = self.sim.crash() {
             let why = match c {
@@ -687,8 +698,9 @@ impl Flight<'_> {
         Ok(Ok(()))
     }
 
-    /// One camera frame from `cam` (the vehicle's position).
-    fn camera_frame(&mut self, cam: Point3<f64>) {
+    /// One camera frame from `cam` (the vehicle's true position: the world renders the image);
+    /// the survey frontier moves by where the vehicle believes the camera was.
+    fn camera_frame(&mut self, cam: Point3<f64>) -> Result<(), MissionError> {
         let mut frame = std::mem::take(&mut self.frame);
         self.detector.frame(cam, &mut frame);
         if !frame.is_empty() {
@@ -699,7 +711,7 @@ impl Flight<'_> {
         self.frame = frame;
         if !self.confirmed.is_empty() {
             // The planner takes them at its next decision.
-            let _ = self.planner.add(&self.confirmed);
+            self.planner.add(&self.confirmed)?;
             for i in 0..self.confirmed.len() {
                 let e = Event::Detected {
                     candidate: self.confirmed[i].id,
@@ -709,11 +721,13 @@ impl Flight<'_> {
         }
         // The frontier moves when the footprint spans the field's width without a gap behind.
         let z_obj = aps_core::flowers::DEFAULT_FLOWER_HEIGHT;
+        let cam = self.believed_position();
         let half = self.detector.settings().half_footprint(cam.z - z_obj);
         let f = &self.field;
         if half >= (cam.y - f.y_min).max(f.y_max - cam.y) && cam.x - half <= self.frontier + 1e-9 {
             self.frontier = self.frontier.max(cam.x + half);
         }
+        Ok(())
     }
 
     /// Flies a hop to `target` at rest, then settles there (within half the reach tolerance and
@@ -721,6 +735,7 @@ impl Flight<'_> {
     fn fly_to(&mut self, target: Point3<f64>) -> Phase<bool> {
         let goal = rest_state([target.x, target.y, target.z]);
         let x = self.estimate(self.sim.state());
+        self.seen = x;
         let duration = self.pilot.start_hop(&x, &goal)?;
         self.hops += 1;
         let h = self.pilot.period();
@@ -773,7 +788,7 @@ impl Flight<'_> {
     fn travel(&mut self, target: Point3<f64>) -> Phase<bool> {
         let reach = self.s.pilot.cruise_speed * self.s.pilot.max_hop_time;
         loop {
-            let p = self.position();
+            let p = self.believed_position();
             let d = target - p;
             if d.norm() <= reach {
                 return self.fly_to(target);
@@ -788,7 +803,7 @@ impl Flight<'_> {
     fn replan_and_next(&mut self) -> Result<Next, MissionError> {
         let before = self.planner.stats().replans;
         let c0 = self.clock.now();
-        let next = self.planner.next(self.position(), self.now())?;
+        let next = self.planner.next(self.believed_position(), self.now())?;
         if self.planner.stats().replans > before {
             let sec = self.timed((self.clock.now() - c0).as_secs_f64());
             self.planner_times.push(sec);
@@ -832,6 +847,14 @@ pub fn fly_mission(
             return Err(MissionError::Map(
                 "the map is empty and no field is given: nothing to fly over".into(),
             ));
+        }
+        // Only a drone that knows the map up front may take the field from it: with perception
+        // on, the flowers are what it is looking for.
+        None if settings.perception => {
+            return Err(MissionError::Setting {
+                setting: "field",
+                message: "a perception mission needs the field it surveys (the true map is not known onboard); give `field`".into(),
+            });
         }
         None => map.bounding_box(),
     };
@@ -901,6 +924,8 @@ pub fn fly_mission(
             use rand::SeedableRng;
             rand_chacha::ChaCha8Rng::seed_from_u64(stream_seed(settings.seed, "estimate"))
         },
+        // At take-off the vehicle knows where it stands.
+        seen: x0,
         frontier: if settings.perception {
             field.x_min
         } else {

@@ -143,6 +143,30 @@ fn flowers_outside_the_field_and_bad_settings_are_rejected() {
 }
 
 #[test]
+fn r9_a_perception_mission_does_not_take_its_field_from_the_true_map() {
+    // The flowers are what a perception mission looks for: their bounding box is truth the
+    // drone does not have, so the field must be configured.
+    let map = FlowerMap::from_positions(&[Point3::new(5.0, 2.0, 0.2), Point3::new(8.0, 3.0, 0.2)])
+        .unwrap();
+    let mut s = settings(FieldBounds::new(10.0, 6.0), true, 0.0, 0);
+    s.field = None;
+    let err = fly_mission(
+        &VehicleParams::paper(),
+        &map,
+        &s,
+        &MonotonicClock::new(),
+        None,
+        &mut NoObserver,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("needs the field"), "{err}");
+    // With the map known up front, its bounding box is onboard knowledge and may serve.
+    s.perception = false;
+    let summary = fly(&map, &s);
+    assert_eq!(summary.pollinated, 2, "{summary:?}");
+}
+
+#[test]
 fn a_stop_request_ends_the_mission_with_a_partial_summary() {
     let field = FieldBounds::new(10.0, 10.0);
     let map = FlowerMap::uniform(10, field, 0.2, 1).unwrap();
