@@ -28,6 +28,11 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 step "cargo test (release)"
 cargo test --workspace --release --locked
 
+# A fresh copy with no sibling folders runs the main job and the system tests: nothing in the
+# repository may read outside it.
+step "stand-alone: a copy of the repository in an empty directory"
+./scripts/standalone-check.sh
+
 # The MCAP log read back by an independent reader (the Python mcap package), in a venv of its own.
 step "python: the mission log through the independent MCAP reader"
 PY=${PYTHON:-python3}
