@@ -9,6 +9,7 @@
 //! - [`sim`] (`aps-sim`): simulation and the mission loop.
 #![warn(missing_docs)]
 
+pub mod config;
 pub mod svg;
 
 pub use aps_control as control;

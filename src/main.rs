@@ -361,12 +361,12 @@ fn write_atomically(path: &Path, text: &str, force: bool) -> Result<()> {
 
 fn run_mission(a: MissionArgs) -> Result<()> {
     if a.print_config {
-        print!("{}", mission_cmd::EXAMPLE_CONFIG);
+        print!("{}", aps::config::EXAMPLE_CONFIG);
         return Ok(());
     }
     let mut config = match &a.config {
-        Some(p) => mission_cmd::MissionConfig::read(p)?,
-        None => mission_cmd::MissionConfig::default(),
+        Some(p) => aps::config::MissionConfig::read(p)?,
+        None => aps::config::MissionConfig::default(),
     };
     if let Some(m) = &a.map {
         config.field.map = Some(m.clone());

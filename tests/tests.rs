@@ -9,4 +9,5 @@ mod cli_mission;
 mod cli_plan;
 mod cli_qfcp;
 mod cli_vehicle;
+mod fuzz;
 mod vehicle_files;

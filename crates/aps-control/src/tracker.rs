@@ -249,11 +249,16 @@ impl Tracker {
             c.fixed_view_mut::<12, 12>(0, 0).copy_from(&closed12);
             c
         };
-        let radius = closed
-            .complex_eigenvalues()
-            .iter()
-            .map(|z| z.norm())
-            .fold(0.0, f64::max);
+        // Bounded iterations: the unbounded Schur decomposition need not end on extreme inputs.
+        let radius = nalgebra::Schur::try_new(closed, f64::EPSILON, 10_000)
+            .map(|schur| {
+                schur
+                    .complex_eigenvalues()
+                    .iter()
+                    .map(|z| z.norm())
+                    .fold(0.0, f64::max)
+            })
+            .unwrap_or(f64::NAN);
         if radius.is_nan() || radius >= 1.0 {
             return Err(ControlError::Setting {
                 setting: "tracker",

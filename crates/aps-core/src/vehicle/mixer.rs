@@ -25,6 +25,14 @@ impl Mixer {
             m[(2, i)] = -r.position.x / arm_length;
             m[(3, i)] = r.spin * kappa;
         }
+        if !m.iter().all(|v| v.is_finite()) {
+            return Err(VehicleError::Invalid {
+                parameter: "arm_length",
+                message: format!(
+                    "rotor positions divided by the arm length {arm_length:e} m overflow; give the arm length in metres"
+                ),
+            });
+        }
         // Judge invertibility on a scale-free copy (rows normalised), so tiny vehicles pass.
         let mut scaled = m;
         for r in 0..4 {
@@ -33,10 +41,12 @@ impl Mixer {
                 scaled.row_mut(r).scale_mut(1.0 / n);
             }
         }
-        let rcond = {
-            let sv = scaled.singular_values();
-            sv.min() / sv.max()
-        };
+        // A bounded number of SVD sweeps: nalgebra's unbounded one need not end on extreme
+        // inputs (found by fuzzing the vehicle TOML).
+        let rcond = scaled
+            .try_svd(false, false, f64::EPSILON, 1000)
+            .map(|svd| svd.singular_values.min() / svd.singular_values.max())
+            .unwrap_or(0.0);
         let m_inv = m.try_inverse().filter(|_| rcond > 1e-9).ok_or_else(|| VehicleError::Invalid {
             parameter: "rotors",
             message: "the rotor layout cannot produce independent thrust, roll, pitch and yaw \

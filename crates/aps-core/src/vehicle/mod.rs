@@ -188,7 +188,15 @@ impl VehicleParams {
         if (i - i.transpose()).abs().max() > 1e-9 * i.abs().max().max(1e-30) {
             return Err(invalid("inertia", format!("must be symmetric, got {i}")));
         }
-        let eig = i.symmetric_eigen().eigenvalues;
+        // Bounded iterations (the unbounded decomposition need not end on extreme inputs).
+        let Some(eig) =
+            nalgebra::SymmetricEigen::try_new(*i, f64::EPSILON, 1000).map(|e| e.eigenvalues)
+        else {
+            return Err(invalid(
+                "inertia",
+                format!("its principal moments cannot be computed from {i}"),
+            ));
+        };
         if eig.iter().any(|&e| e <= 0.0) {
             return Err(invalid(
                 "inertia",

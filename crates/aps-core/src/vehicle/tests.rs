@@ -371,3 +371,29 @@ fn r9_properties_that_cannot_be_used_are_reported() {
         "{notes:?}"
     );
 }
+
+#[test]
+fn r9_extreme_vehicle_figures_are_errors_not_hangs() {
+    // Found by fuzzing the vehicle TOML: a subnormal arm length made the mixer infinite and
+    // nalgebra's unbounded SVD never returned.
+    let toml = VehicleToml {
+        base: Some("paper".into()),
+        arm_length: Some(1e-321),
+        ..VehicleToml::default()
+    };
+    let e = load_toml(&toml, std::path::Path::new("v.toml")).unwrap_err();
+    assert!(e.to_string().contains("arm_length"), "{e}");
+    for inertia in [
+        [1e-300, 1e-300, 1e-300],
+        [1e300, 1e300, 1e300],
+        [1e-320, 1.0, 1.0],
+    ] {
+        let toml = VehicleToml {
+            base: Some("paper".into()),
+            inertia: Some(inertia),
+            ..VehicleToml::default()
+        };
+        // Accepted or rejected, it returns.
+        let _ = load_toml(&toml, std::path::Path::new("v.toml"));
+    }
+}
