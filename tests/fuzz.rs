@@ -104,11 +104,10 @@ enum Mutation {
 fn mutation() -> impl Strategy<Value = Mutation> {
     let pos = any::<usize>();
     prop_oneof![
-        (pos.clone(), 0u8..8).prop_map(|(p, b)| Mutation::Flip(p, b)),
-        (pos.clone(), 1usize..64).prop_map(|(p, n)| Mutation::Delete(p, n)),
-        (pos.clone(), 0..TOKENS.len()).prop_map(|(p, t)| Mutation::Insert(p, t)),
-        (pos.clone(), 1usize..128, any::<usize>())
-            .prop_map(|(p, n, a)| Mutation::Duplicate(p, n, a)),
+        (pos, 0u8..8).prop_map(|(p, b)| Mutation::Flip(p, b)),
+        (pos, 1usize..64).prop_map(|(p, n)| Mutation::Delete(p, n)),
+        (pos, 0..TOKENS.len()).prop_map(|(p, t)| Mutation::Insert(p, t)),
+        (pos, 1usize..128, any::<usize>()).prop_map(|(p, n, a)| Mutation::Duplicate(p, n, a)),
         (pos, 1usize..16, 0..TOKENS.len()).prop_map(|(p, n, t)| Mutation::Replace(p, n, t)),
     ]
 }
