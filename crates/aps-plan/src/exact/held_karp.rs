@@ -50,6 +50,9 @@ pub struct ExactSettings {
     /// ascent's 1-trees into an approximate LP solution, finds violated blossoms in it and
     /// relaxes them into the bound. Default 8; 0 is the plain Held–Karp bound.
     pub blossom_rounds: usize,
+    /// Search nodes above this depth look for blossoms too (one round each). Default 6; 0: the
+    /// root only.
+    pub blossom_depth: usize,
 }
 
 impl Default for ExactSettings {
@@ -61,6 +64,7 @@ impl Default for ExactSettings {
             root_iterations: 1000,
             node_iterations: 30,
             blossom_rounds: 8,
+            blossom_depth: 6,
         }
     }
 }
@@ -113,6 +117,7 @@ struct Search<'c> {
     /// incumbent it is the certificate: optimal when `proven ≥ ub − tol`.
     proven: f64,
     node_iterations: usize,
+    blossom_depth: usize,
     pis: Vec<Vec<f64>>,
     // Sparse mode (after root elimination): candidate edges among nodes 1..n, node 0's
     // candidate neighbours, and Kruskal scratch.
@@ -125,9 +130,12 @@ struct Search<'c> {
     // multiplier c lives at pi[n + c]; `extra` holds, per edge, the sum of the multipliers of
     // the blossoms the edge belongs to (as applied: `applied`).
     blossoms: Vec<Blossom>,
+    /// Edges (i < j) that survived the root's elimination, once sparse (empty before).
+    candidate: Vec<bool>,
     extra: Vec<f64>,
     applied: Vec<f64>,
-    mark: Vec<bool>,
+    /// Per edge (i < j, index i·n + j), the blossoms it belongs to.
+    edge_blossoms: Vec<Vec<u32>>,
     // Primal average of the 1-trees of an ascent (an approximate LP solution), when recording.
     average: Option<(Vec<f64>, u32)>,
 }
@@ -257,7 +265,8 @@ impl<'c> Search<'c> {
     fn sync_blossoms(&mut self, pi: &[f64]) {
         let n = self.n;
         for c in 0..self.blossoms.len() {
-            let mu = pi[n + c];
+            // A multiplier `pi` does not hold yet (a blossom added in another subtree) is 0.
+            let mu = pi.get(n + c).copied().unwrap_or(0.0);
             let delta = mu - self.applied[c];
             if delta != 0.0 {
                 for &(i, j) in &self.blossoms[c].edges {
@@ -282,26 +291,29 @@ impl<'c> Search<'c> {
         -2.0 * nodes - blossoms
     }
 
-    /// Per blossom, x(its edges) − rhs for the current tree (its subgradient), into `out`.
+    /// Per blossom, x(its edges) − rhs for the current tree (its subgradient), into `out`:
+    /// one pass over the tree's edges and the blossoms each belongs to.
     fn blossom_gaps(&mut self, out: &mut Vec<f64>) {
         let n = self.n;
         out.clear();
-        if self.blossoms.is_empty() {
+        out.extend(self.blossoms.iter().map(|b| -b.rhs));
+        if out.is_empty() {
             return;
         }
         for &(a, b) in &self.tree {
-            self.mark[a.min(b) * n + a.max(b)] = true;
+            for &c in &self.edge_blossoms[a.min(b) * n + a.max(b)] {
+                out[c as usize] += 1.0;
+            }
         }
-        for bl in &self.blossoms {
-            let x = bl
-                .edges
-                .iter()
-                .filter(|&&(i, j)| self.mark[i * n + j])
-                .count();
-            out.push(x as f64 - bl.rhs);
-        }
-        for &(a, b) in &self.tree {
-            self.mark[a.min(b) * n + a.max(b)] = false;
+    }
+
+    /// Rebuilds `edge_blossoms` from the blossoms' edge lists.
+    fn index_blossoms(&mut self) {
+        self.edge_blossoms.iter_mut().for_each(Vec::clear);
+        for (c, bl) in self.blossoms.iter().enumerate() {
+            for &(i, j) in &bl.edges {
+                self.edge_blossoms[i * self.n + j].push(c as u32);
+            }
         }
     }
 
@@ -413,6 +425,20 @@ impl<'c> Search<'c> {
         self.sorted = Vec::with_capacity(self.cand.len());
         self.uf = (0..n as u32).collect();
         self.sparse = true;
+        // Blossoms keep only the edges that can still be in a 1-tree (their multipliers' effect
+        // on the others no longer matters); this keeps large handles cheap.
+        self.candidate = vec![false; n * n];
+        for &(a, b) in &self.cand {
+            self.candidate[a as usize * n + b as usize] = true;
+        }
+        for &b in &self.zero {
+            self.candidate[b as usize] = true;
+        }
+        let candidate = &self.candidate;
+        for bl in &mut self.blossoms {
+            bl.edges.retain(|&(i, j)| candidate[i * n + j]);
+        }
+        self.index_blossoms();
     }
 
     fn find(&mut self, mut x: u32) -> u32 {
@@ -428,22 +454,47 @@ impl<'c> Search<'c> {
         let n = self.n;
         self.tree.clear();
         self.deg.iter_mut().for_each(|d| *d = 0);
-        self.sorted.clear();
-        for k in 0..self.cand.len() {
+        // `sorted` keeps every candidate in the order of the previous call: the weights move
+        // little between subgradient steps, so an insertion sort is nearly linear. If the order
+        // has changed a lot (a jump between subtrees), a full sort takes over.
+        if self.sorted.len() != self.cand.len() {
+            self.sorted = (0..self.cand.len() as u32).map(|k| (0.0, k)).collect();
+        }
+        for t in 0..self.sorted.len() {
+            let k = self.sorted[t].1 as usize;
             let (a, b) = self.cand[k];
             let (a, b) = (a as usize, b as usize);
-            if self.allowed(a, b) {
-                let c = self.wmod(a, b, pi);
-                self.sorted.push((c, k as u32));
+            self.sorted[t].0 = if self.allowed(a, b) {
+                self.wmod(a, b, pi)
+            } else {
+                f64::INFINITY
+            };
+        }
+        let budget = 8 * self.sorted.len();
+        let mut moves = 0;
+        for t in 1..self.sorted.len() {
+            let item = self.sorted[t];
+            let mut u = t;
+            while u > 0 && self.sorted[u - 1].0 > item.0 {
+                self.sorted[u] = self.sorted[u - 1];
+                u -= 1;
+                moves += 1;
+            }
+            self.sorted[u] = item;
+            if moves > budget {
+                self.sorted.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
+                break;
             }
         }
-        self.sorted.sort_unstable_by(|x, y| x.0.total_cmp(&y.0));
         for v in 0..n as u32 {
             self.uf[v as usize] = v;
         }
         let mut value = 0.0;
         let mut joined = 0;
         for t in 0..self.sorted.len() {
+            if self.sorted[t].0 == f64::INFINITY {
+                break; // the rest are not allowed
+            }
             let (a, b) = self.cand[self.sorted[t].1 as usize];
             let (ra, rb) = (self.find(a), self.find(b));
             if ra != rb {
@@ -603,8 +654,14 @@ impl<'c> Search<'c> {
                 }
                 let lhs: f64 = edges.iter().map(|&(i, j)| x(i, j)).sum();
                 let rhs = h.len() as f64 + (k as f64 - 1.0) / 2.0;
+                // Edges eliminated for good can never be in a 1-tree again: leave them out.
+                edges.retain(|&(i, j)| self.candidate.is_empty() || self.candidate[i * n + j]);
                 edges.sort_unstable();
                 if lhs > rhs + 0.1 && !self.blossoms.iter().any(|b| b.edges == edges) {
+                    let id = self.blossoms.len() as u32;
+                    for &(i, j) in &edges {
+                        self.edge_blossoms[i * n + j].push(id);
+                    }
                     self.blossoms.push(Blossom { edges, rhs });
                     self.applied.push(0.0);
                 }
@@ -723,19 +780,36 @@ impl<'c> Search<'c> {
         let iters = self.node_iterations;
         // A bold first step matters: measured on the paper's row at N = 100, λ = 2 needs about
         // a tenth of the search nodes that λ = 0.5 needs.
+        let n = self.n;
+        pi.resize(n + self.blossoms.len(), 0.0);
         let bound = self.ascent(&mut pi, iters, 2.0, 5);
-        let Some(bound) = bound else {
+        let Some(mut bound) = bound else {
             // No 1-tree exists under these edge states: no tour either.
             self.pis[depth] = pi;
             return;
         };
+        // Near the root, where a stronger bound saves the most, look for blossoms violated
+        // under this node's edge states (they are valid for every tour, so they join the list).
+        if depth < self.blossom_depth && bound < self.ub - self.tol() {
+            self.average = Some((vec![0.0; n * n], 0));
+            let again = self.ascent(&mut pi, 300, 0.05, 50);
+            bound = bound.max(again.unwrap_or(f64::INFINITY));
+            if let Some((sum, count)) = self.average.take()
+                && count > 0
+                && bound < self.ub - self.tol()
+                && self.separate(&sum, f64::from(count)) > 0
+            {
+                pi.resize(n + self.blossoms.len(), 0.0);
+                let stronger = self.ascent(&mut pi, 3 * iters, 1.0, 10);
+                bound = bound.max(stronger.unwrap_or(f64::INFINITY));
+            }
+        }
         // The child's penalties start at the parent's, so its bound is at least the parent's;
         // the max only guards against rounding.
         let bound = bound.max(parent_bound);
         let mut gaps = Vec::new();
         let tour = self.one_tree(&pi).is_some() && self.deg.iter().all(|&d| d == 2);
         self.blossom_gaps(&mut gaps);
-        let n = self.n;
         let slack: f64 = gaps.iter().zip(&pi[n..]).map(|(g, mu)| -g * mu).sum();
         if bound >= self.ub - self.tol() || (tour && slack <= self.tol()) {
             // Pruned by its bound, or its 1-tree is a tour with no slack blossom multiplier
@@ -831,7 +905,7 @@ impl<'c> Search<'c> {
         children: Vec<(Vec<usize>, Vec<usize>)>,
     ) {
         if self.pis.len() <= depth + 1 {
-            self.pis.push(vec![0.0; pi.len()]);
+            self.pis.push(Vec::new());
         }
         for (force, exclude) in children {
             let mark = self.trail.len();
@@ -845,7 +919,8 @@ impl<'c> Search<'c> {
                 }
             }
             if ok {
-                self.pis[depth + 1].copy_from_slice(pi);
+                self.pis[depth + 1].clear();
+                self.pis[depth + 1].extend_from_slice(pi);
                 self.branch(depth + 1, bound);
             }
             self.undo_to(mark);
@@ -1008,6 +1083,7 @@ impl HeldKarp {
             stopped: None,
             proven: f64::INFINITY,
             node_iterations: self.settings.node_iterations,
+            blossom_depth: self.settings.blossom_depth,
             pis: vec![vec![0.0; n]],
             sparse: false,
             cand: Vec::new(),
@@ -1015,9 +1091,10 @@ impl HeldKarp {
             sorted: Vec::new(),
             uf: Vec::new(),
             blossoms: Vec::new(),
+            candidate: Vec::new(),
             extra: vec![0.0; n * n],
             applied: Vec::new(),
-            mark: vec![false; n * n],
+            edge_blossoms: vec![Vec::new(); n * n],
             average: None,
         };
         for (a, b) in forced {
