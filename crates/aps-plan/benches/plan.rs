@@ -1,5 +1,5 @@
 //! Planner benchmarks on the paper's instances: N flowers uniform in the 100 m × 10 m row, start
-//! at the row's entry (0, 5), free end.
+//! at the row's entry (0, 5), free end (and, for the exact solver, the fixed end (100, 5) too).
 //!
 //! `cargo bench -p aps-plan` (or `cargo bench --workspace`). Before timing the default planner it
 //! prints its median gap to the proven optimum over 11 instances.
@@ -19,6 +19,17 @@ use aps_plan::prelude::*;
 fn instance(n: usize, seed: u64) -> PathProblem {
     let map = FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, seed).unwrap();
     PathProblem::from_map(&map, Point3::new(0.0, 5.0, 0.2), None).unwrap()
+}
+
+/// The same row with the fixed end (100, 5).
+fn fixed_end_instance(n: usize, seed: u64) -> PathProblem {
+    let map = FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, seed).unwrap();
+    PathProblem::from_map(
+        &map,
+        Point3::new(0.0, 5.0, 0.2),
+        Some(Point3::new(100.0, 5.0, 0.2)),
+    )
+    .unwrap()
 }
 
 fn paper_ga(c: &mut Criterion) {
@@ -77,15 +88,21 @@ fn fast_exact(c: &mut Criterion) {
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(10));
     // Seed 0: a typical instance (the spread over seeds is in the crate README).
-    for n in [20, 50, 100] {
-        let p = instance(n, 0);
-        g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
-            b.iter(|| {
-                let r = exact.solve(p);
-                assert_eq!(r.status, Status::Optimal);
-                black_box(r)
-            })
-        });
+    for (label, fixed) in [("free", false), ("fixed", true)] {
+        for n in [20, 50, 100] {
+            let p = if fixed {
+                fixed_end_instance(n, 0)
+            } else {
+                instance(n, 0)
+            };
+            g.bench_with_input(BenchmarkId::new(label, n), &p, |b, p| {
+                b.iter(|| {
+                    let r = exact.solve(p);
+                    assert_eq!(r.status, Status::Optimal);
+                    black_box(r)
+                })
+            });
+        }
     }
     g.finish();
 }

@@ -957,12 +957,24 @@ impl HeldKarp {
             return r;
         }
         let deadline = Deadline::after(clock, self.settings.time_limit);
-        // Incumbent: the best of a few runs of the default planner (seeds seed, seed + 1, …),
-        // with a quarter of the time limit in all so that the search has the rest. A better
-        // first path prunes more: on the paper's rows one seed is often 0.1–0.5 % off.
-        let mut start: Vec<usize> = (0..p.len()).collect();
-        let mut best = f64::INFINITY;
-        for k in 0..HEURISTIC_RUNS {
+        // Incumbent: the default planner's path. When the root does not prove it, a few more
+        // runs (seeds seed + 1, …) try for a better one before the search (see `search`).
+        let start = self
+            .heuristic(p, 0..1, clock)
+            .unwrap_or_else(|| (0..p.len()).collect());
+        self.search(p, start, true, clock, t0, deadline)
+    }
+
+    /// The best path of the default planner over the seeds `seed + k` for `k` in `runs`, each
+    /// with a sixteenth of the time limit (a quarter in all).
+    fn heuristic(
+        &self,
+        p: &PathProblem,
+        runs: std::ops::Range<u64>,
+        clock: &dyn Clock,
+    ) -> Option<Vec<usize>> {
+        let mut best: Option<(f64, Vec<usize>)> = None;
+        for k in runs {
             let Ok(mut h) = Memetic::new(MemeticSettings {
                 ga: PaperGaSettings {
                     seed: self.settings.seed.wrapping_add(k),
@@ -978,12 +990,11 @@ impl HeldKarp {
             };
             let order = h.solve_with(p, clock).order;
             let length = p.length(&order);
-            if length < best {
-                best = length;
-                start = order;
+            if best.as_ref().is_none_or(|(l, _)| length < *l) {
+                best = Some((length, order));
             }
         }
-        self.search(p, start, clock, t0, deadline)
+        best.map(|(_, o)| o)
     }
 
     /// Solves from a given first incumbent (a 0-based waypoint order, e.g. the previous plan)
@@ -1010,14 +1021,16 @@ impl HeldKarp {
             return Ok(r);
         }
         let deadline = Deadline::after(clock, self.settings.time_limit);
-        Ok(self.search(p, initial.to_vec(), clock, t0, deadline))
+        Ok(self.search(p, initial.to_vec(), false, clock, t0, deadline))
     }
 
-    /// The branch and bound from the incumbent `start`.
+    /// The branch and bound from the incumbent `start`; with `more_heuristics`, more runs of the
+    /// default planner when the root bound does not prove `start`.
     fn search(
         &self,
         p: &PathProblem,
-        start: Vec<usize>,
+        mut start: Vec<usize>,
+        more_heuristics: bool,
         clock: &dyn Clock,
         t0: Duration,
         deadline: Deadline,
@@ -1124,6 +1137,19 @@ impl HeldKarp {
             }
             pi.resize(n + s.blossoms.len(), 0.0);
             root_bound = s.ascent(&mut pi, iterations, 1.0, 20).map(|a| a.max(b));
+        }
+        if more_heuristics
+            && root_bound.is_some_and(|b| b < s.ub - s.tol())
+            && let Some(alt) = self.heuristic(p, 1..HEURISTIC_RUNS, clock)
+        {
+            // A better first path prunes more: on the paper's rows one seed is often 0.1–0.5 %
+            // off the optimum.
+            let length = p.length(&alt);
+            if length < s.ub - s.tol() {
+                s.ub = length + 1e-9 * length.abs().max(1.0);
+                s.best_tour.clear();
+                start = alt;
+            }
         }
         s.pis = vec![vec![0.0; pi.len()]];
         match root_bound {
