@@ -1121,6 +1121,19 @@ impl HeldKarp {
         let mut pi = vec![0.0; n];
         let iterations = self.settings.root_iterations + 10 * n;
         let mut root_bound = s.ascent(&mut pi, iterations, 2.0, 20);
+        if more_heuristics
+            && root_bound.is_some_and(|b| b < s.ub - s.tol())
+            && let Some(alt) = self.heuristic(p, 1..HEURISTIC_RUNS, clock)
+        {
+            // A better first path prunes more: on the paper's rows one seed is often 0.1–0.5 %
+            // off the optimum.
+            let length = p.length(&alt);
+            if length < s.ub - s.tol() {
+                s.ub = length + 1e-9 * length.abs().max(1.0);
+                s.best_tour.clear();
+                start = alt;
+            }
+        }
         for _ in 0..self.settings.blossom_rounds {
             let Some(b) = root_bound.filter(|&b| b < s.ub - s.tol()) else {
                 break;
@@ -1137,19 +1150,6 @@ impl HeldKarp {
             }
             pi.resize(n + s.blossoms.len(), 0.0);
             root_bound = s.ascent(&mut pi, iterations, 1.0, 20).map(|a| a.max(b));
-        }
-        if more_heuristics
-            && root_bound.is_some_and(|b| b < s.ub - s.tol())
-            && let Some(alt) = self.heuristic(p, 1..HEURISTIC_RUNS, clock)
-        {
-            // A better first path prunes more: on the paper's rows one seed is often 0.1–0.5 %
-            // off the optimum.
-            let length = p.length(&alt);
-            if length < s.ub - s.tol() {
-                s.ub = length + 1e-9 * length.abs().max(1.0);
-                s.best_tour.clear();
-                start = alt;
-            }
         }
         s.pis = vec![vec![0.0; pi.len()]];
         match root_bound {
