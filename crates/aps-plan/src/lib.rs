@@ -263,3 +263,38 @@ pub fn solve_with(
         Method::Dfj => Err(highs_missing()),
     }
 }
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    /// Position of a method in a list written with an exhaustive match, so that a new variant
+    /// fails to compile here until it is added to [`Method::ALL`] too.
+    fn position(m: Method) -> usize {
+        match m {
+            Method::Ga => 0,
+            Method::PaperGa => 1,
+            Method::Exact => 2,
+            Method::Mtz => 3,
+            Method::Dfj => 4,
+        }
+    }
+
+    #[test]
+    fn r9_every_method_is_listed_once_and_its_name_parses_back() {
+        let mut seen = [false; Method::ALL.len()];
+        for m in Method::ALL {
+            assert!(
+                !std::mem::replace(&mut seen[position(m)], true),
+                "{m} twice"
+            );
+            assert_eq!(Method::from_name(m.name()).unwrap(), m);
+            assert_eq!(m.to_string().parse::<Method>().unwrap(), m);
+        }
+        assert!(seen.iter().all(|&s| s));
+        assert_eq!(Method::from_name("paper_ga").unwrap(), Method::PaperGa);
+        let e = Method::from_name("fastest").unwrap_err().to_string();
+        assert!(e.contains("ga, paper-ga, exact, mtz, dfj"), "{e}");
+    }
+}
