@@ -4,7 +4,7 @@
 # sibling folders, then runs the quick forms of the README's two commands there:
 #   cargo run --release -- mission --flowers 5     (the main job, small)
 #   cargo test --release --test tests              (one test binary: the system tests)
-# Anything that reads outside the repository (../shared, say) fails here.
+# Anything that reads outside the repository (a sibling folder, say) fails here.
 #
 # It reuses this checkout's target directory so that only the workspace's own crates are
 # compiled again (their paths changed); the dependencies are not.

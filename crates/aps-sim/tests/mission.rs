@@ -30,7 +30,7 @@ fn settings(field: FieldBounds, perception: bool, wind: f64, seed: u64) -> Missi
     s
 }
 
-fn fly(map: &FlowerMap, s: &MissionSettings) -> MissionSummary {
+fn run(map: &FlowerMap, s: &MissionSettings) -> Result<MissionSummary, MissionError> {
     fly_mission(
         &VehicleParams::paper(),
         map,
@@ -39,7 +39,15 @@ fn fly(map: &FlowerMap, s: &MissionSettings) -> MissionSummary {
         None,
         &mut NoObserver,
     )
-    .unwrap()
+}
+
+fn fly(map: &FlowerMap, s: &MissionSettings) -> MissionSummary {
+    run(map, s).unwrap()
+}
+
+/// The error of a mission that must be refused.
+fn refused(map: &FlowerMap, s: &MissionSettings) -> MissionError {
+    run(map, s).unwrap_err()
 }
 
 #[test]
@@ -118,27 +126,11 @@ fn a_vehicle_that_cannot_lift_itself_is_refused_before_take_off() {
 fn flowers_outside_the_field_and_bad_settings_are_rejected() {
     let map = FlowerMap::from_positions(&[Point3::new(50.0, 5.0, 0.2)]).unwrap();
     let s = settings(FieldBounds::new(10.0, 10.0), false, 0.0, 0);
-    let err = fly_mission(
-        &VehicleParams::paper(),
-        &map,
-        &s,
-        &MonotonicClock::new(),
-        None,
-        &mut NoObserver,
-    )
-    .unwrap_err();
+    let err = refused(&map, &s);
     assert!(err.to_string().contains("outside the field"), "{err}");
     let mut s = settings(FieldBounds::new(60.0, 10.0), false, 0.0, 0);
     s.reach_tolerance = -1.0;
-    let err = fly_mission(
-        &VehicleParams::paper(),
-        &map,
-        &s,
-        &MonotonicClock::new(),
-        None,
-        &mut NoObserver,
-    )
-    .unwrap_err();
+    let err = refused(&map, &s);
     assert!(err.to_string().contains("reach_tolerance"), "{err}");
 }
 
@@ -150,15 +142,7 @@ fn r9_a_perception_mission_does_not_take_its_field_from_the_true_map() {
         .unwrap();
     let mut s = settings(FieldBounds::new(10.0, 6.0), true, 0.0, 0);
     s.field = None;
-    let err = fly_mission(
-        &VehicleParams::paper(),
-        &map,
-        &s,
-        &MonotonicClock::new(),
-        None,
-        &mut NoObserver,
-    )
-    .unwrap_err();
+    let err = refused(&map, &s);
     assert!(err.to_string().contains("needs the field"), "{err}");
     // With the map known up front, its bounding box is onboard knowledge and may serve.
     s.perception = false;
