@@ -51,7 +51,8 @@ pub struct FieldSection {
     pub generator: String,
     /// Number of generated flowers.
     pub flowers: usize,
-    /// Field length along x (m).
+    /// Field length along x (m): the field is [0, length] × [0, width], the flowers' world and,
+    /// with perception on, what the drone surveys (also over a map file).
     pub length: f64,
     /// Field width along y (m).
     pub width: f64,
@@ -350,6 +351,12 @@ impl MissionConfig {
             if map.is_empty() {
                 bail!("the flower map {} has no flowers", path.display());
             }
+            if self.mission.perception {
+                // The drone surveys the configured field: where the flowers are is what it is
+                // looking for, so the map (the simulated world) may not set the field.
+                return Ok((map, bounds));
+            }
+            // A map known up front: its own extent is onboard knowledge.
             let b = map.bounding_box();
             // The map's own extent, grown by a metre so that edge flowers are inside.
             let field = FieldBounds {

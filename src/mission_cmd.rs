@@ -17,7 +17,7 @@ use aps::sim::detector::{DetectionMap, Detector, Source};
 use aps::sim::log::McapLogger;
 use aps::sim::mission::{
     Event, FlowerOutcome, MissionEnd, MissionObserver, MissionSettings, MissionSummary, Sample,
-    Solver, fly_mission,
+    Solver, check_map_in_field, fly_mission,
 };
 use aps::svg::{Plot, Series, Style};
 
@@ -165,6 +165,7 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     // Everything that can be wrong with the input is checked before take-off.
     let (vehicle, notes) = VehicleParams::load(&cfg.vehicle.spec)?;
     let (map, field) = cfg.flower_map()?;
+    check_map_in_field(&map, &field)?;
     let settings = cfg.settings(field)?;
     let effective = toml::to_string_pretty(cfg).context("cannot serialise the configuration")?;
     if r.dry_run {

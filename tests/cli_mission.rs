@@ -179,3 +179,30 @@ fn r9_mission_durations_are_bounded() {
         assert!(stderr(&o).contains(key), "{}", stderr(&o));
     }
 }
+
+#[test]
+fn r9_a_perception_mission_over_a_map_file_surveys_the_configured_field() {
+    // The map file is the simulated world; with perception on its extent is not the drone's to
+    // know, so the configured field [0, length] × [0, width] is surveyed.
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("far.csv");
+    std::fs::write(&map, "x,y\n30.0,2.0\n31.0,3.0\n").unwrap();
+    let cfg = dir.path().join("c.toml");
+    std::fs::write(&cfg, "[field]\nlength = 12.0\nwidth = 6.0\n").unwrap();
+    let m = map.to_str().unwrap();
+    let c = cfg.to_str().unwrap();
+    let o = run(&["mission", "--map", m, "--config", c, "--dry-run"]);
+    assert!(!o.status.success(), "flowers outside the surveyed field");
+    assert!(stderr(&o).contains("outside the field"), "{}", stderr(&o));
+    // Known up front, the map's own extent is the field.
+    let o = run(&[
+        "mission",
+        "--map",
+        m,
+        "--config",
+        c,
+        "--no-perception",
+        "--dry-run",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}

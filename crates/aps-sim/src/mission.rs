@@ -821,6 +821,21 @@ impl Flight<'_> {
     }
 }
 
+/// Checks that every flower of `map` lies in `field` (a mission's world must fit its field).
+pub fn check_map_in_field(map: &FlowerMap, field: &FieldBounds) -> Result<(), MissionError> {
+    match map
+        .flowers()
+        .iter()
+        .find(|f| !field.contains(f.position.x, f.position.y))
+    {
+        Some(f) => Err(MissionError::Map(format!(
+            "flower {} at ({:.2}, {:.2}) is outside the field x ∈ [{}, {}], y ∈ [{}, {}]; fix the map or widen the field",
+            f.id, f.position.x, f.position.y, field.x_min, field.x_max, field.y_min, field.y_max
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// Flies a mission over the true flowers of `map` with `vehicle`. `clock` measures wall time
 /// only; `stop` (e.g. set by a Ctrl-C handler) ends the mission at the next control step.
 pub fn fly_mission(
@@ -858,16 +873,7 @@ pub fn fly_mission(
         }
         None => map.bounding_box(),
     };
-    if let Some(f) = map
-        .flowers()
-        .iter()
-        .find(|f| !field.contains(f.position.x, f.position.y))
-    {
-        return Err(MissionError::Map(format!(
-            "flower {} at ({:.2}, {:.2}) is outside the field x ∈ [{}, {}], y ∈ [{}, {}]; fix the map or widen the field",
-            f.id, f.position.x, f.position.y, field.x_min, field.x_max, field.y_min, field.y_max
-        )));
-    }
+    check_map_in_field(map, &field)?;
     let y_mid = 0.5 * (field.y_min + field.y_max);
     let start = settings
         .start
