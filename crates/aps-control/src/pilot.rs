@@ -256,15 +256,33 @@ impl Pilot {
                 "no hop has been started (call start_hop first)".into(),
             ));
         };
+        // The control-point buffer goes back into `self` on every path, errors included, so
+        // that its capacity (reserved at set-up) is never lost.
+        let mut points = std::mem::take(&mut self.points);
+        let out = self.step(t, x, &mut hop, &mut points);
+        self.points = points;
+        if out.is_ok() {
+            self.hop = Some(hop);
+        }
+        out
+    }
+
+    /// [`Self::control`] after its input checks, with the hop and the buffer held by the caller.
+    fn step(
+        &mut self,
+        t: f64,
+        x: &State,
+        hop: &mut Hop,
+        points: &mut Vec<(f64, Control)>,
+    ) -> Result<PilotOutput, ControlError> {
         let dt = self.settings.dt;
         let m = self.settings.steps_per_solve;
         let feedback = self.settings.feedback;
-        let mut points = std::mem::take(&mut self.points);
         let mut solve = None;
         let mpc = self.mpc(hop.nodes)?;
         if hop.next_k + 1 < hop.nodes && t >= hop.next_k as f64 * dt - 1e-9 {
             let before = mpc.solve_times().len();
-            let action = mpc.controls_into(hop.next_k, x, &mut points);
+            let action = mpc.controls_into(hop.next_k, x, points)?;
             // This call's solve time, if it solved (none at the hop's end, where the plan is kept).
             let times = mpc.solve_times();
             let seconds = if times.len() > before {
@@ -272,35 +290,19 @@ impl Pilot {
             } else {
                 0.0
             };
-            let action = match action {
-                Ok(a) => a,
-                Err(e) => {
-                    self.points = points;
-                    return Err(e);
-                }
-            };
             solve = Some((action, seconds));
             hop.next_k += m;
         }
         let (reference, u_ref) = mpc.reference(t);
         let control = if feedback {
-            match self.tracker.control(x, &reference, &u_ref) {
-                Ok(u) => u,
-                Err(e) => {
-                    self.points = points;
-                    return Err(e);
-                }
-            }
+            self.tracker.control(x, &reference, &u_ref)?
         } else if u_ref.iter().all(|v| v.is_finite()) {
             u_ref
         } else {
-            self.points = points;
             return Err(ControlError::NonFinite {
                 what: "the plan's control",
             });
         };
-        self.points = points;
-        self.hop = Some(hop);
         Ok(PilotOutput {
             control,
             reference,
