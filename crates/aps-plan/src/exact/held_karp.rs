@@ -307,6 +307,34 @@ impl<'c> Search<'c> {
         }
     }
 
+    /// Σ μ·(rhs − x) over the blossoms, for `gaps` from [`Self::blossom_gaps`]: how far a tour's
+    /// cost exceeds its Lagrangian value (a tour with zero slack is optimal for its subproblem).
+    fn slack(&self, gaps: &[f64], pi: &[f64]) -> f64 {
+        gaps.iter().zip(&pi[self.n..]).map(|(g, mu)| -g * mu).sum()
+    }
+
+    /// One round of blossom separation from `pi`: a short, gentle ascent whose 1-trees average
+    /// to an approximate LP solution, then separation on that average unless the ascent's bound
+    /// already reached `enough`. Returns the ascent's bound and whether blossoms were added
+    /// (then `pi` holds a zero multiplier for each).
+    fn blossom_round(&mut self, pi: &mut Vec<f64>, enough: f64) -> (Option<f64>, bool) {
+        let n = self.n;
+        self.average = Some((vec![0.0; n * n], 0));
+        let again = self.ascent(pi, 300, 0.05, 50);
+        let added = match self.average.take() {
+            Some((sum, count)) => {
+                count > 0
+                    && again.unwrap_or(f64::INFINITY) < enough
+                    && self.separate(&sum, f64::from(count)) > 0
+            }
+            None => false,
+        };
+        if added {
+            pi.resize(n + self.blossoms.len(), 0.0);
+        }
+        (again, added)
+    }
+
     /// Rebuilds `edge_blossoms` from the blossoms' edge lists.
     fn index_blossoms(&mut self) {
         self.edge_blossoms.iter_mut().for_each(Vec::clear);
@@ -441,15 +469,6 @@ impl<'c> Search<'c> {
         self.index_blossoms();
     }
 
-    fn find(&mut self, mut x: u32) -> u32 {
-        while self.uf[x as usize] != x {
-            let p = self.uf[x as usize];
-            self.uf[x as usize] = self.uf[p as usize];
-            x = p;
-        }
-        x
-    }
-
     fn one_tree_sparse(&mut self, pi: &[f64]) -> Option<f64> {
         let n = self.n;
         self.tree.clear();
@@ -496,7 +515,7 @@ impl<'c> Search<'c> {
                 break; // the rest are not allowed
             }
             let (a, b) = self.cand[self.sorted[t].1 as usize];
-            let (ra, rb) = (self.find(a), self.find(b));
+            let (ra, rb) = (find(&mut self.uf, a), find(&mut self.uf, b));
             if ra != rb {
                 self.uf[ra as usize] = rb;
                 let (a, b) = (a as usize, b as usize);
@@ -558,8 +577,7 @@ impl<'c> Search<'c> {
                 }
                 // A tour is optimal for this subproblem when no blossom multiplier is slack
                 // (its Lagrangian value is then its cost); otherwise only `l` is proven.
-                let slack: f64 = gaps.iter().zip(&pi[n..]).map(|(g, mu)| -g * mu).sum();
-                if slack <= self.tol() {
+                if self.slack(&gaps, pi) <= self.tol() {
                     pi.copy_from_slice(&best_pi);
                     return Some(cost.max(best));
                 }
@@ -599,21 +617,14 @@ impl<'c> Search<'c> {
         const MAX_BLOSSOMS: usize = 400;
         let n = self.n;
         let x = |i: usize, j: usize| sum[i.min(j) * n + i.max(j)] / count;
-        let mut uf: Vec<usize> = (0..n).collect();
-        fn find(uf: &mut [usize], mut v: usize) -> usize {
-            while uf[v] != v {
-                uf[v] = uf[uf[v]];
-                v = uf[v];
-            }
-            v
-        }
+        let mut uf: Vec<u32> = (0..n as u32).collect();
         let mut fractional = vec![false; n];
         for i in 0..n {
             for j in i + 1..n {
                 let v = x(i, j);
                 if v > EPS && v < 1.0 - EPS {
-                    let (a, b) = (find(&mut uf, i), find(&mut uf, j));
-                    uf[a] = b;
+                    let (a, b) = (find(&mut uf, i as u32), find(&mut uf, j as u32));
+                    uf[a as usize] = b;
                     fractional[i] = true;
                     fractional[j] = true;
                 }
@@ -622,8 +633,8 @@ impl<'c> Search<'c> {
         let mut groups: Vec<Vec<usize>> = vec![Vec::new(); n];
         for (v, &f) in fractional.iter().enumerate() {
             if f {
-                let r = find(&mut uf, v);
-                groups[r].push(v);
+                let r = find(&mut uf, v as u32);
+                groups[r as usize].push(v);
             }
         }
         let before = self.blossoms.len();
@@ -791,15 +802,9 @@ impl<'c> Search<'c> {
         // Near the root, where a stronger bound saves the most, look for blossoms violated
         // under this node's edge states (they are valid for every tour, so they join the list).
         if depth < self.blossom_depth && bound < self.ub - self.tol() {
-            self.average = Some((vec![0.0; n * n], 0));
-            let again = self.ascent(&mut pi, 300, 0.05, 50);
+            let (again, added) = self.blossom_round(&mut pi, self.ub - self.tol());
             bound = bound.max(again.unwrap_or(f64::INFINITY));
-            if let Some((sum, count)) = self.average.take()
-                && count > 0
-                && bound < self.ub - self.tol()
-                && self.separate(&sum, f64::from(count)) > 0
-            {
-                pi.resize(n + self.blossoms.len(), 0.0);
+            if added {
                 let stronger = self.ascent(&mut pi, 3 * iters, 1.0, 10);
                 bound = bound.max(stronger.unwrap_or(f64::INFINITY));
             }
@@ -810,7 +815,7 @@ impl<'c> Search<'c> {
         let mut gaps = Vec::new();
         let tour = self.one_tree(&pi).is_some() && self.deg.iter().all(|&d| d == 2);
         self.blossom_gaps(&mut gaps);
-        let slack: f64 = gaps.iter().zip(&pi[n..]).map(|(g, mu)| -g * mu).sum();
+        let slack = self.slack(&gaps, &pi);
         if bound >= self.ub - self.tol() || (tour && slack <= self.tol()) {
             // Pruned by its bound, or its 1-tree is a tour with no slack blossom multiplier
             // (then the tour is this subtree's optimum and `bound` is its cost).
@@ -1138,17 +1143,11 @@ impl HeldKarp {
             let Some(b) = root_bound.filter(|&b| b < s.ub - s.tol()) else {
                 break;
             };
-            // A short, gentle ascent whose 1-trees average to an approximate LP solution.
-            s.average = Some((vec![0.0; n * n], 0));
-            let again = s.ascent(&mut pi, 300, 0.05, 50);
-            let Some((sum, count)) = s.average.take() else {
-                break;
-            };
-            if count == 0 || s.separate(&sum, f64::from(count)) == 0 {
+            let (again, added) = s.blossom_round(&mut pi, f64::INFINITY);
+            if !added {
                 root_bound = again.map(|a| a.max(b));
                 break;
             }
-            pi.resize(n + s.blossoms.len(), 0.0);
             root_bound = s.ascent(&mut pi, iterations, 1.0, 20).map(|a| a.max(b));
         }
         s.pis = vec![vec![0.0; pi.len()]];
@@ -1188,6 +1187,16 @@ impl HeldKarp {
         r.lower_bound = lower.is_finite().then_some(lower);
         r
     }
+}
+
+/// The root of `x` in the union–find forest `uf`, halving the path on the way.
+fn find(uf: &mut [u32], mut x: u32) -> u32 {
+    while uf[x as usize] != x {
+        let p = uf[x as usize];
+        uf[x as usize] = uf[p as usize];
+        x = p;
+    }
+    x
 }
 
 /// Reads the waypoint order off a tour of the symmetric graph (`None` for no tour).
