@@ -210,12 +210,14 @@ impl FlightMpc {
                 self.solve_seconds
                     .push((self.clock.now() - t).as_secs_f64());
             }
-            let finite = ws
-                .controls()
-                .iter()
-                .all(|u| u.iter().all(|v| v.is_finite()))
-                && ws.states().iter().all(|x| x.iter().all(|v| v.is_finite()));
-            if outcome == Outcome::Solved && !finite {
+            // Only a "solved" plan is checked: a failed solve is discarded anyway.
+            let finite = || {
+                ws.controls()
+                    .iter()
+                    .all(|u| u.iter().all(|v| v.is_finite()))
+                    && ws.states().iter().all(|x| x.iter().all(|v| v.is_finite()))
+            };
+            if outcome == Outcome::Solved && !finite() {
                 self.non_finite += 1;
                 action = MpcAction::NonFiniteDiscarded;
             } else if outcome == Outcome::Solved {
