@@ -12,6 +12,30 @@ use crate::plan::Method;
 use crate::sim::detector::DetectorSettings;
 use crate::sim::mission::{EstimateNoise, Hold, MissionSettings};
 
+/// A generated flower map of `count` flowers in `bounds` at `height`: uniform (the paper's
+/// test), or strawberry-like with `beds` parallel beds (`aps field`, and `[field]` without a map).
+pub fn generate_map(
+    count: usize,
+    bounds: FieldBounds,
+    height: f64,
+    beds: Option<usize>,
+    seed: u64,
+) -> Result<FlowerMap, crate::core::MapError> {
+    match beds {
+        None => FlowerMap::uniform(count, bounds, height, seed),
+        Some(beds) => {
+            let spec = BedsSpec {
+                bounds,
+                beds,
+                height,
+                height_jitter: BedsSpec::default().height_jitter.min(height),
+                ..BedsSpec::default()
+            };
+            FlowerMap::beds(count, &spec, seed)
+        }
+    }
+}
+
 /// The example configuration, every setting with its default (also `aps mission --print-config`).
 pub const EXAMPLE_CONFIG: &str = include_str!("../examples/mission.toml");
 
@@ -367,21 +391,15 @@ impl MissionConfig {
             };
             return Ok((map, field));
         }
-        let map = match f.generator.as_str() {
-            "uniform" => FlowerMap::uniform(f.flowers, bounds, f.height, self.seed)?,
-            "beds" => {
-                let spec = BedsSpec {
-                    bounds,
-                    beds: f.beds,
-                    height: f.height,
-                    height_jitter: BedsSpec::default().height_jitter.min(f.height),
-                    ..BedsSpec::default()
-                };
-                FlowerMap::beds(f.flowers, &spec, self.seed)?
-            }
+        let beds = match f.generator.as_str() {
+            "uniform" => None,
+            "beds" => Some(f.beds),
             other => bail!("field.generator: unknown generator `{other}`; use uniform or beds"),
         };
-        Ok((map, bounds))
+        Ok((
+            generate_map(f.flowers, bounds, f.height, beds, self.seed)?,
+            bounds,
+        ))
     }
 
     /// The library settings.

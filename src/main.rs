@@ -8,9 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 
 use aps::core::clock::MAX_SECONDS;
-use aps::core::flowers::{
-    BedsSpec, DEFAULT_FLOWER_HEIGHT, FieldBounds, FlowerMap, GeoOrigin, MapFormat,
-};
+use aps::core::flowers::{DEFAULT_FLOWER_HEIGHT, FieldBounds, FlowerMap, GeoOrigin, MapFormat};
 use aps::core::vehicle::VehicleParams;
 
 mod mission_cmd;
@@ -429,19 +427,11 @@ fn run_mission(a: MissionArgs) -> Result<()> {
 
 fn run_field(a: FieldArgs) -> Result<()> {
     let bounds = FieldBounds::new(a.length, a.width);
-    let map = match a.kind {
-        FieldKind::Uniform => FlowerMap::uniform(a.count, bounds, a.height, a.seed)?,
-        FieldKind::Beds => {
-            let spec = BedsSpec {
-                bounds,
-                beds: a.beds,
-                height: a.height,
-                height_jitter: BedsSpec::default().height_jitter.min(a.height),
-                ..BedsSpec::default()
-            };
-            FlowerMap::beds(a.count, &spec, a.seed)?
-        }
+    let beds = match a.kind {
+        FieldKind::Uniform => None,
+        FieldKind::Beds => Some(a.beds),
     };
+    let map = aps::config::generate_map(a.count, bounds, a.height, beds, a.seed)?;
     match a.out.as_deref() {
         None => print!("{}", map.to_csv_string()),
         Some(p) if p == Path::new("-") => print!("{}", map.to_csv_string()),
