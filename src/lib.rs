@@ -6,12 +6,14 @@
 //! - [`core`] (`aps-core`): flower maps, vehicle parameters, the quadrotor model, trajectories.
 //! - [`plan`] (`aps-plan`): the visiting order over flowers.
 //! - [`control`] (`aps-control`): flight control.
-//! - [`sim`] (`aps-sim`): simulation and the mission loop.
+//! - [`autopilot`] (`aps-autopilot`): the onboard mission state machine.
+//! - [`sim`] (`aps-sim`): the simulated world, the referee and the mission loop.
 #![warn(missing_docs)]
 
 pub mod config;
 pub mod svg;
 
+pub use aps_autopilot as autopilot;
 pub use aps_control as control;
 pub use aps_core as core;
 pub use aps_plan as plan;

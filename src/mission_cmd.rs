@@ -13,7 +13,8 @@ use aps::config::MissionConfig;
 use aps::core::clock::MonotonicClock;
 use aps::core::flowers::FieldBounds;
 use aps::core::vehicle::VehicleParams;
-use aps::sim::detector::{DetectionMap, Detector, Source};
+use aps::autopilot::DetectionMap;
+use aps::sim::detector::{Detector, Source};
 use aps::sim::log::McapLogger;
 use aps::sim::mission::{
     Event, FlowerOutcome, MissionEnd, MissionObserver, MissionSettings, MissionSummary, Sample,
@@ -31,7 +32,7 @@ struct Recorder {
     last_plan: Vec<(f64, f64)>,
     clutter: Vec<(f64, f64)>,
     visited_fp: Vec<(f64, f64)>,
-    candidates: Vec<(u32, Point3<f64>, Source)>,
+    candidates: Vec<(u32, Point3<f64>)>,
 }
 
 impl MissionObserver for Recorder {
@@ -61,7 +62,7 @@ impl MissionObserver for Recorder {
             .candidates()
             .iter()
             .filter(|c| c.confirmed)
-            .map(|c| (c.id, c.position, c.source))
+            .map(|c| (c.id, c.position))
             .collect();
     }
     fn event(&mut self, _t: f64, e: &Event) {
@@ -102,7 +103,7 @@ impl MissionObserver for Tee<'_> {
         self.0.sample(s);
         self.1.sample(s);
     }
-    fn detections(&mut self, t: f64, d: &[aps::sim::detector::Detection]) {
+    fn detections(&mut self, t: f64, d: &[aps::sim::detector::TrueDetection]) {
         self.0.detections(t, d);
         self.1.detections(t, d);
     }

@@ -25,6 +25,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod camera;
 pub mod clock;
 pub mod error;
 pub mod flowers;

@@ -222,16 +222,27 @@ impl RecedingHorizon {
 
     /// Replans if due, then returns what to do next from `position` at time `now`.
     pub fn next(&mut self, position: Point3<f64>, now: f64) -> Result<Next, PlanError> {
-        if self.replan_due(now) {
+        self.decide(position, now).map(|(next, _)| next)
+    }
+
+    /// [`Self::next`], also saying whether this call replanned (so that a caller can time the
+    /// solve and publish the new plan).
+    pub fn decide(&mut self, position: Point3<f64>, now: f64) -> Result<(Next, bool), PlanError> {
+        let replanned = self.replan_due(now);
+        if replanned {
             self.replan(position, now)?;
         }
+        Ok((self.next_after_plan(position), replanned))
+    }
+
+    fn next_after_plan(&self, position: Point3<f64>) -> Next {
         if let Some(&id) = self.plan.first()
             && let Some(k) = self.known.iter().find(|k| k.flower.id == id)
         {
-            return Ok(Next::Waypoint {
+            return Next::Waypoint {
                 id,
                 position: k.flower.position,
-            });
+            };
         }
         // Nothing in reach: head for the next unvisited waypoint's horizon, or the row's end.
         let ahead = self
@@ -242,16 +253,12 @@ impl RecedingHorizon {
             .fold(f64::INFINITY, f64::min);
         if ahead.is_finite() {
             let x = (ahead - 0.5 * self.settings.distance_horizon).max(position.x + 1e-3);
-            return Ok(Next::Transit(Point3::new(x, position.y, position.z)));
+            return Next::Transit(Point3::new(x, position.y, position.z));
         }
         if position.x < self.settings.row_end - 1e-6 {
-            return Ok(Next::Transit(Point3::new(
-                self.settings.row_end,
-                position.y,
-                position.z,
-            )));
+            return Next::Transit(Point3::new(self.settings.row_end, position.y, position.z));
         }
-        Ok(Next::Done)
+        Next::Done
     }
 
     /// The current plan: ids in visiting order.

@@ -1,4 +1,5 @@
-//! The simulated flower detector and the map its detections build (formulation §1.1, issue 5).
+//! The simulated flower detector: the world's camera over the true scene (formulation §1.1).
+//! The onboard map its detections build is [`aps_autopilot::DetectionMap`].
 //!
 //! **The scene.** The true flowers plus *clutter*: flower-like objects (other blossoms, glare)
 //! that the detector mistakes for flowers every time it sees them, which is how a detector's
@@ -12,128 +13,18 @@
 //! object in view is detected with probability `recall` (independently per frame), at its true
 //! position plus Gaussian noise of standard deviation `position_noise` on each axis.
 //!
-//! **The map.** [`DetectionMap`] merges detections: one inside a candidate's gate updates that
-//! candidate's running mean; otherwise it starts a new candidate. The gate is
-//! `merge_sigmas` standard deviations of the difference between a detection and the candidate's
-//! mean, σ·√(1 + 1/hits) horizontally, capped at `merge_radius`: a candidate seen once accepts
-//! detections up to 0.28 m away, a well-seen one up to 0.2 m (σ = 5 cm, 4σ), so two flowers
-//! 0.25 m apart stay two candidates while an outlier (beyond 4σ: 3 in 10 000 detections) rarely
-//! starts a duplicate. A candidate is confirmed, and handed to the planner, after
-//! `confirmations` detections.
+//! Each detection gets an id (0, 1, 2, … in order of capture) that is all the onboard side
+//! learns besides the position; [`TrueDetection`] keeps what it really was, for the referee.
 
 use nalgebra::Point3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+pub use aps_core::camera::{Detection, DetectorSettings};
 use aps_core::flowers::{FieldBounds, Flower};
 use aps_core::random::standard_normal;
 
 use crate::SimError;
-
-/// Settings of the detector and the detection map.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DetectorSettings {
-    /// Full field of view of the downward camera, square (rad). Default 90°.
-    pub fov: f64,
-    /// Frames per second. Default 10.
-    pub rate_hz: f64,
-    /// Probability that a flower in view is detected in a frame. Default 0.965 (formulation §1.1).
-    pub recall: f64,
-    /// Share of true detections among all detections; sets the clutter. Default 0.92 (formulation §1.1).
-    pub precision: f64,
-    /// Standard deviation of a detection's position error on each axis (m). Default 0.05.
-    pub position_noise: f64,
-    /// Nothing closer than this below the camera is in focus (m). Default 0.2.
-    pub min_range: f64,
-    /// Largest horizontal distance at which a detection merges into a candidate (m). Default 0.3.
-    pub merge_radius: f64,
-    /// Gate of a merge in standard deviations of the detection–candidate difference. Default 4.
-    pub merge_sigmas: f64,
-    /// Detections needed to confirm a candidate. Default 2.
-    pub confirmations: u32,
-}
-
-impl Default for DetectorSettings {
-    fn default() -> Self {
-        Self {
-            fov: 90f64.to_radians(),
-            rate_hz: 10.0,
-            recall: 0.965,
-            precision: 0.92,
-            position_noise: 0.05,
-            min_range: 0.2,
-            merge_radius: 0.3,
-            merge_sigmas: 4.0,
-            confirmations: 2,
-        }
-    }
-}
-
-impl DetectorSettings {
-    /// Checks the settings.
-    pub fn validate(&self) -> Result<(), SimError> {
-        let bad =
-            |setting: &'static str, message: String| Err(SimError::Setting { setting, message });
-        if !(self.fov.is_finite() && self.fov > 0.0 && self.fov < std::f64::consts::PI * 0.99) {
-            return bad(
-                "detector.fov",
-                format!("must be between 0 and 178° (in rad), got {}", self.fov),
-            );
-        }
-        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
-            return bad(
-                "detector.rate_hz",
-                format!("must be in (0, 1000], got {}", self.rate_hz),
-            );
-        }
-        if !(0.0..=1.0).contains(&self.recall) {
-            return bad(
-                "detector.recall",
-                format!("must be a probability in [0, 1], got {}", self.recall),
-            );
-        }
-        if !(self.precision > 0.0 && self.precision <= 1.0) {
-            return bad(
-                "detector.precision",
-                format!("must be in (0, 1], got {}", self.precision),
-            );
-        }
-        for (setting, v) in [
-            ("detector.position_noise", self.position_noise),
-            ("detector.min_range", self.min_range),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return bad(setting, format!("must be ≥ 0 and finite, got {v}"));
-            }
-        }
-        if !(self.merge_radius.is_finite() && self.merge_radius > 0.0) {
-            return bad(
-                "detector.merge_radius",
-                format!("must be positive, got {}", self.merge_radius),
-            );
-        }
-        if !(self.merge_sigmas.is_finite() && self.merge_sigmas > 0.0) {
-            return bad(
-                "detector.merge_sigmas",
-                format!("must be positive, got {}", self.merge_sigmas),
-            );
-        }
-        if self.confirmations == 0 {
-            return bad("detector.confirmations", "must be at least 1".into());
-        }
-        Ok(())
-    }
-
-    /// Half the side of the footprint at `height` above the ground plane of the objects (m).
-    pub fn half_footprint(&self, height: f64) -> f64 {
-        height.max(0.0) * (0.5 * self.fov).tan()
-    }
-
-    /// The height above the objects at which the footprint is `width` wide (m).
-    pub fn height_for_width(&self, width: f64) -> f64 {
-        0.5 * width / (0.5 * self.fov).tan()
-    }
-}
 
 /// What an object in the scene is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -144,12 +35,13 @@ pub enum Source {
     Clutter(u32),
 }
 
-/// One detection in a frame.
+/// One detection in a frame with what it really was: the world's record. The onboard side gets
+/// only [`Self::detection`]; the source is for the judge and the log.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Detection {
-    /// Measured position (m).
-    pub position: Point3<f64>,
-    /// What was seen. The simulation knows; the planner is never told.
+pub struct TrueDetection {
+    /// What the onboard side receives (id and measured position).
+    pub detection: Detection,
+    /// What was seen.
     pub source: Source,
 }
 
@@ -159,6 +51,7 @@ pub struct Detector {
     settings: DetectorSettings,
     objects: Vec<(Point3<f64>, Source)>,
     rng: ChaCha8Rng,
+    next_id: u64,
 }
 
 impl Detector {
@@ -169,7 +62,7 @@ impl Detector {
         bounds: FieldBounds,
         seed: u64,
     ) -> Result<Self, SimError> {
-        settings.validate()?;
+        settings.validate().map_err(SimError::from)?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut objects: Vec<(Point3<f64>, Source)> = flowers
             .iter()
@@ -192,6 +85,7 @@ impl Detector {
             settings,
             objects,
             rng,
+            next_id: 0,
         })
     }
 
@@ -214,7 +108,7 @@ impl Detector {
     }
 
     /// Takes one frame from the camera at `camera`; the detections replace `out`'s contents.
-    pub fn frame(&mut self, camera: Point3<f64>, out: &mut Vec<Detection>) {
+    pub fn frame(&mut self, camera: Point3<f64>, out: &mut Vec<TrueDetection>) {
         use rand::RngExt;
         out.clear();
         let s = self.settings;
@@ -237,125 +131,15 @@ impl Detector {
                 p.y + noise(&mut self.rng),
                 p.z + noise(&mut self.rng),
             );
-            out.push(Detection {
-                position,
+            out.push(TrueDetection {
+                detection: Detection {
+                    id: self.next_id,
+                    position,
+                },
                 source: *source,
             });
+            self.next_id += 1;
         }
-    }
-}
-
-/// A merged detection: a flower the drone believes is there.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Candidate {
-    /// Its id in the planner's map (0, 1, 2, … in order of first detection).
-    pub id: u32,
-    /// Mean of its detections (m).
-    pub position: Point3<f64>,
-    /// Detections merged into it.
-    pub hits: u32,
-    /// What its first detection came from (bookkeeping for the summary only).
-    pub source: Source,
-    /// Confirmed and handed to the planner.
-    pub confirmed: bool,
-}
-
-/// The map built from detections.
-#[derive(Debug, Clone)]
-pub struct DetectionMap {
-    merge_radius: f64,
-    merge_sigmas: f64,
-    noise: f64,
-    confirmations: u32,
-    candidates: Vec<Candidate>,
-}
-
-impl DetectionMap {
-    /// An empty map with the detector's merge radius and confirmation count.
-    pub fn new(settings: &DetectorSettings) -> Self {
-        Self {
-            merge_radius: settings.merge_radius,
-            merge_sigmas: settings.merge_sigmas,
-            noise: settings.position_noise,
-            confirmations: settings.confirmations,
-            candidates: Vec::new(),
-        }
-    }
-
-    /// A map that already knows `flowers` (the whole-map mode): each is a confirmed candidate
-    /// with the flower's id.
-    pub fn known(settings: &DetectorSettings, flowers: &[Flower]) -> Self {
-        let mut m = Self::new(settings);
-        m.candidates = flowers
-            .iter()
-            .map(|f| Candidate {
-                id: f.id,
-                position: f.position,
-                hits: m.confirmations,
-                source: Source::Flower(f.id),
-                confirmed: true,
-            })
-            .collect();
-        m
-    }
-
-    /// Merges a frame's detections; pushes the candidates confirmed by it onto `confirmed`.
-    pub fn merge(&mut self, detections: &[Detection], confirmed: &mut Vec<Flower>) {
-        let (cap, k, sigma) = (self.merge_radius, self.merge_sigmas, self.noise);
-        for d in detections {
-            let nearest = self
-                .candidates
-                .iter_mut()
-                .filter_map(|c| {
-                    let dx = c.position.x - d.position.x;
-                    let dy = c.position.y - d.position.y;
-                    let d2 = dx * dx + dy * dy;
-                    let gate = (k * sigma * (1.0 + 1.0 / c.hits as f64).sqrt()).min(cap);
-                    (d2 <= gate * gate).then_some((d2, c))
-                })
-                .min_by(|a, b| a.0.total_cmp(&b.0));
-            match nearest {
-                Some((_, c)) => {
-                    c.hits += 1;
-                    let w = 1.0 / c.hits as f64;
-                    c.position += (d.position - c.position) * w;
-                    if !c.confirmed && c.hits >= self.confirmations {
-                        c.confirmed = true;
-                        confirmed.push(Flower {
-                            id: c.id,
-                            position: c.position,
-                        });
-                    }
-                }
-                None => {
-                    let id = self.candidates.len() as u32;
-                    let confirmed_now = self.confirmations <= 1;
-                    self.candidates.push(Candidate {
-                        id,
-                        position: d.position,
-                        hits: 1,
-                        source: d.source,
-                        confirmed: confirmed_now,
-                    });
-                    if confirmed_now {
-                        confirmed.push(Flower {
-                            id,
-                            position: d.position,
-                        });
-                    }
-                }
-            }
-        }
-    }
-
-    /// Every candidate, confirmed or not.
-    pub fn candidates(&self) -> &[Candidate] {
-        &self.candidates
-    }
-
-    /// The candidate with planner id `id`.
-    pub fn get(&self, id: u32) -> Option<&Candidate> {
-        self.candidates.iter().find(|c| c.id == id)
     }
 }
 
@@ -415,26 +199,6 @@ mod tests {
     }
 
     #[test]
-    fn merging_averages_and_confirms_once() {
-        let s = DetectorSettings::default();
-        let mut map = DetectionMap::new(&s);
-        let det = |x: f64, y: f64| Detection {
-            position: Point3::new(x, y, 0.2),
-            source: Source::Flower(7),
-        };
-        let mut confirmed = Vec::new();
-        map.merge(&[det(1.0, 1.0)], &mut confirmed);
-        assert!(confirmed.is_empty());
-        map.merge(&[det(1.1, 1.0), det(5.0, 5.0)], &mut confirmed);
-        assert_eq!(confirmed.len(), 1);
-        assert!((confirmed[0].position.x - 1.05).abs() < 1e-12);
-        map.merge(&[det(1.2, 1.0)], &mut confirmed);
-        assert_eq!(confirmed.len(), 1, "confirmed only once");
-        assert_eq!(map.candidates().len(), 2);
-        assert!((map.get(0).unwrap().position.x - 1.1).abs() < 1e-12);
-    }
-
-    #[test]
     fn two_flowers_25_cm_apart_stay_two_candidates() {
         let s = DetectorSettings {
             precision: 1.0,
@@ -451,11 +215,12 @@ mod tests {
             },
         ];
         let mut d = Detector::new(s, &pair, FieldBounds::new(10.0, 10.0), 9).unwrap();
-        let mut map = DetectionMap::new(&s);
+        let mut map = aps_autopilot::DetectionMap::new(&s, 64);
         let (mut frame, mut confirmed) = (Vec::new(), Vec::new());
         for _ in 0..50 {
             d.frame(Point3::new(5.125, 5.0, 3.0), &mut frame);
-            map.merge(&frame, &mut confirmed);
+            let onboard: Vec<Detection> = frame.iter().map(|t| t.detection).collect();
+            map.merge(&onboard, &mut confirmed);
         }
         // (An outlier may start a small extra candidate; the two flowers must not merge.)
         let best: Vec<f64> = map

@@ -13,8 +13,10 @@
 pub mod detector;
 pub mod log;
 pub mod mission;
+pub mod referee;
 pub mod vehicle;
 pub mod wind;
+pub mod world;
 
 /// Errors from the simulator.
 #[derive(Debug, thiserror::Error)]
@@ -42,4 +44,13 @@ pub enum SimError {
         /// The value.
         value: f64,
     },
+}
+
+impl From<aps_core::camera::SettingError> for SimError {
+    fn from(e: aps_core::camera::SettingError) -> Self {
+        SimError::Setting {
+            setting: e.setting,
+            message: e.message,
+        }
+    }
 }

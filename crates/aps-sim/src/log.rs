@@ -38,7 +38,9 @@ use serde_json::json;
 
 use aps_core::flowers::FieldBounds;
 
-use crate::detector::{Detection, DetectionMap, Detector, Source};
+use aps_autopilot::DetectionMap;
+
+use crate::detector::{Detector, Source, TrueDetection};
 use crate::mission::{
     Event, FlowerOutcome, MissionObserver, MissionSettings, MissionSummary, Sample, Solver,
 };
@@ -469,12 +471,12 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
         self.write_json(self.ch.control, s.time, &control);
     }
 
-    fn detections(&mut self, time: f64, d: &[Detection]) {
+    fn detections(&mut self, time: f64, d: &[TrueDetection]) {
         let list: Vec<serde_json::Value> = d
             .iter()
             .map(|d| {
                 json!({
-                    "x": r6(d.position.x), "y": r6(d.position.y), "z": r6(d.position.z),
+                    "x": r6(d.detection.position.x), "y": r6(d.detection.position.y), "z": r6(d.detection.position.z),
                     "source": match d.source {
                         Source::Flower(id) => format!("flower {id}"),
                         Source::Clutter(k) => format!("clutter {k}"),

@@ -30,18 +30,22 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use nalgebra::{Point3, Vector3, Vector4};
 use serde::Serialize;
 
-use aps_control::pilot::{Pilot, PilotSettings};
+use aps_autopilot::{Autopilot, AutopilotSettings, Command, DetectionMap, MissionArea};
+use aps_control::pilot::PilotSettings;
 use aps_control::qfcp::rest_state;
+use aps_core::camera::DetectorSettings;
 use aps_core::clock::{Clock, MAX_SECONDS};
-use aps_core::flowers::{FieldBounds, Flower, FlowerMap};
-use aps_core::model::{Control, GRAVITY, POS, State, VEL};
+use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_core::model::{Control, GRAVITY, State};
 use aps_core::random::stream_seed;
 use aps_core::vehicle::VehicleParams;
-use aps_plan::horizon::{HorizonSettings, Next, RecedingHorizon};
+use aps_plan::horizon::HorizonSettings;
 
 use crate::SimError;
-use crate::detector::{Detection, DetectionMap, Detector, DetectorSettings, Source};
-use crate::vehicle::{Crash, QuadSim, SimSettings};
+use crate::detector::{Detector, TrueDetection};
+use crate::referee::Referee;
+use crate::vehicle::SimSettings;
+use crate::world::{World, WorldSettings};
 
 /// Settings of a mission. [`Default`] is the paper's row with the defaults of docs/formulation.md.
 #[derive(Debug, Clone, PartialEq)]
@@ -156,6 +160,24 @@ impl Default for MissionSettings {
 }
 
 impl MissionSettings {
+    /// The autopilot's share of the settings.
+    pub fn autopilot(&self) -> AutopilotSettings {
+        AutopilotSettings {
+            standoff: self.standoff,
+            reach_tolerance: self.reach_tolerance,
+            reach_speed: self.reach_speed,
+            settle_time: self.settle_time,
+            dwell: self.dwell,
+            retries: self.retries,
+            cruise_altitude: self.cruise_altitude,
+            perception: self.perception,
+            survey_altitude: self.survey_altitude,
+            max_candidates: AutopilotSettings::default().max_candidates,
+            pilot: self.pilot.clone(),
+            planner: self.planner,
+        }
+    }
+
     /// Checks every setting (the nested ones included) without flying.
     pub fn validate(&self) -> Result<(), MissionError> {
         let positive = |v: f64| v.is_finite() && v > 0.0;
@@ -231,7 +253,7 @@ impl MissionSettings {
                 message: e.to_string(),
             })?;
         }
-        self.detector.validate()?;
+        self.detector.validate().map_err(SimError::from)?;
         self.pilot.validate()?;
         self.planner.validate()?;
         self.sim.validate()?;
@@ -487,6 +509,9 @@ pub enum MissionError {
     /// The controller failed.
     #[error(transparent)]
     Control(#[from] aps_control::ControlError),
+    /// The autopilot failed.
+    #[error(transparent)]
+    Autopilot(#[from] aps_autopilot::AutopilotError),
 }
 
 /// A sample of the flight, at the log rate.
@@ -524,7 +549,7 @@ pub trait MissionObserver {
     /// A state sample, at the log rate.
     fn sample(&mut self, _s: &Sample) {}
     /// The detections of one frame.
-    fn detections(&mut self, _time: f64, _d: &[Detection]) {}
+    fn detections(&mut self, _time: f64, _d: &[TrueDetection]) {}
     /// The confirmed candidates and the planned visiting order (positions), after a replan.
     fn plan(&mut self, _time: f64, _map: &DetectionMap, _order: &[Point3<f64>]) {}
     /// A solver ran.
@@ -543,284 +568,6 @@ pub struct NoObserver;
 
 impl MissionObserver for NoObserver {}
 
-struct Flight<'a> {
-    s: &'a MissionSettings,
-    sim: QuadSim,
-    pilot: Pilot,
-    detector: Detector,
-    map: DetectionMap,
-    planner: RecedingHorizon,
-    clock: &'a dyn Clock,
-    stop: Option<&'a AtomicBool>,
-    obs: &'a mut dyn MissionObserver,
-    field: FieldBounds,
-    mixer: aps_core::vehicle::Mixer,
-    // Rates in ticks of the pilot period.
-    substeps: usize,
-    frame_every: u64,
-    log_every: u64,
-    tick: u64,
-    last_forces: Option<Vector4<f64>>,
-    noise_rng: rand_chacha::ChaCha8Rng,
-    /// The latest state estimate the onboard side saw: its decisions (planning, legs, the
-    /// survey frontier) use this, never the true state.
-    seen: State,
-    frontier: f64,
-    survey_height: f64,
-    // Buffers.
-    frame: Vec<Detection>,
-    confirmed: Vec<Flower>,
-    // Records.
-    tracking: Vec<f64>,
-    arrivals: Vec<f64>,
-    planner_times: Vec<f64>,
-    control_times: Vec<f64>,
-    path_length: f64,
-    e_sq: f64,
-    e_imp: f64,
-    hops: usize,
-}
-
-/// A flight phase: its value, or how the mission ended during it; errors stop everything.
-type Phase<T> = Result<Result<T, MissionEnd>, MissionError>;
-
-impl Flight<'_> {
-    fn now(&self) -> f64 {
-        self.sim.time()
-    }
-
-    /// The true position (for judging and statistics only).
-    fn position(&self) -> Point3<f64> {
-        let x = self.sim.state();
-        Point3::new(x[0], x[1], x[2])
-    }
-
-    /// Where the vehicle believes it is: its latest state estimate.
-    fn believed_position(&self) -> Point3<f64> {
-        Point3::new(self.seen[0], self.seen[1], self.seen[2])
-    }
-
-    /// The state the controller sees: the true state `x` plus the estimate noise.
-    fn estimate(&mut self, mut x: State) -> State {
-        let n = self.s.estimate_noise;
-        if n.is_on() {
-            use aps_core::random::standard_normal;
-            for (i, sd) in [n.position, n.attitude, n.velocity, n.rate]
-                .iter()
-                .enumerate()
-            {
-                for j in 0..3 {
-                    x[3 * i + j] += sd * standard_normal(&mut self.noise_rng);
-                }
-            }
-        }
-        x
-    }
-
-    fn timed(&self, seconds: f64) -> f64 {
-        if self.s.record_timings { seconds } else { 0.0 }
-    }
-
-    /// One pilot period: control, physics substeps, bookkeeping, detector, logs.
-    fn tick(&mut self, t_hop: f64) -> Phase<()> {
-        let x = self.sim.state();
-        let seen = self.estimate(x);
-        self.seen = seen;
-        let c0 = self.clock.now();
-        let out = self.pilot.control(t_hop, &seen)?;
-        if let Some((action, _)) = out.solve {
-            let sec = self.timed((self.clock.now() - c0).as_secs_f64());
-            self.control_times.push(sec);
-            self.obs
-                .solve(self.now(), Solver::Control, sec, &format!("{action:?}"));
-        }
-        self.tracking
-            .push((out.reference.fixed_rows::<3>(POS) - x.fixed_rows::<3>(POS)).norm());
-        let forces = self.mixer.forces_from_controls(&out.control);
-        let slope = match (self.s.hold, self.last_forces) {
-            (Hold::First, Some(prev)) => (forces - prev) / self.substeps as f64,
-            _ => Vector4::zeros(),
-        };
-        self.last_forces = Some(forces);
-        let before = Point3::new(x[0], x[1], x[2]);
-        let dt = self.sim.dt();
-        for j in 0..self.substeps {
-            self.sim.step(&(forces + slope * j as f64))?;
-            let f = self.sim.motor_forces().sum();
-            self.e_sq += f * f * dt;
-            self.e_imp += f * dt;
-        }
-        let state = self.sim.state();
-        let after = Point3::new(state[0], state[1], state[2]);
-        self.path_length += (after - before).norm();
-        self.tick += 1;
-        if self.tick.is_multiple_of(self.log_every) {
-            let sample = Sample {
-                time: self.now(),
-                state,
-                reference: out.reference,
-                control: out.control,
-                motor_forces: self.sim.motor_forces(),
-                wind: self.sim.wind(),
-            };
-            self.obs.sample(&sample);
-        }
-        if self.s.perception && self.tick.is_multiple_of(self.frame_every) {
-            self.camera_frame(after)?;
-        }
-        if let Some(c) = self.sim.crash() {
-            let why = match c {
-                Crash::GroundImpact(v) => format!("hit the ground at {v:.2} m/s"),
-                Crash::Tilt(a) => format!("tilted {:.0}° (beyond the limit)", a.to_degrees()),
-                Crash::NonFinite => "the simulated state became non-finite".into(),
-            };
-            return Ok(Err(MissionEnd::Crashed(why)));
-        }
-        let f = &self.field;
-        let margin = 10.0;
-        if after.x < f.x_min - margin
-            || after.x > f.x_max + margin
-            || after.y < f.y_min - margin
-            || after.y > f.y_max + margin
-            || after.z > self.survey_height + 20.0
-        {
-            return Ok(Err(MissionEnd::Crashed(format!(
-                "left the field (at {:.1}, {:.1}, {:.1})",
-                after.x, after.y, after.z
-            ))));
-        }
-        if self.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
-            return Ok(Err(MissionEnd::Interrupted));
-        }
-        if self.now() > self.s.max_time {
-            return Ok(Err(MissionEnd::TimeLimit));
-        }
-        Ok(Ok(()))
-    }
-
-    /// One camera frame from `cam` (the vehicle's true position: the world renders the image);
-    /// the survey frontier moves by where the vehicle believes the camera was.
-    fn camera_frame(&mut self, cam: Point3<f64>) -> Result<(), MissionError> {
-        let mut frame = std::mem::take(&mut self.frame);
-        self.detector.frame(cam, &mut frame);
-        if !frame.is_empty() {
-            self.obs.detections(self.now(), &frame);
-        }
-        self.confirmed.clear();
-        self.map.merge(&frame, &mut self.confirmed);
-        self.frame = frame;
-        if !self.confirmed.is_empty() {
-            // The planner takes them at its next decision.
-            self.planner.add(&self.confirmed)?;
-            for i in 0..self.confirmed.len() {
-                let e = Event::Detected {
-                    candidate: self.confirmed[i].id,
-                };
-                self.obs.event(self.now(), &e);
-            }
-        }
-        // The frontier moves when the footprint spans the field's width without a gap behind.
-        let z_obj = aps_core::flowers::DEFAULT_FLOWER_HEIGHT;
-        let cam = self.believed_position();
-        let half = self.detector.settings().half_footprint(cam.z - z_obj);
-        let f = &self.field;
-        if half >= (cam.y - f.y_min).max(f.y_max - cam.y) && cam.x - half <= self.frontier + 1e-9 {
-            self.frontier = self.frontier.max(cam.x + half);
-        }
-        Ok(())
-    }
-
-    /// Flies a hop to `target` at rest, then settles there (within half the reach tolerance and
-    /// slow) for up to the settle time. Returns whether it settled.
-    fn fly_to(&mut self, target: Point3<f64>) -> Phase<bool> {
-        let goal = rest_state([target.x, target.y, target.z]);
-        let x = self.estimate(self.sim.state());
-        self.seen = x;
-        let duration = self.pilot.start_hop(&x, &goal)?;
-        self.hops += 1;
-        let h = self.pilot.period();
-        let mut k: u64 = 0;
-        let settle_ticks = ((duration + self.s.settle_time) / h).round() as u64;
-        let hop_ticks = (duration / h).round() as u64;
-        loop {
-            let t = k as f64 * h;
-            if let Err(end) = self.tick(t)? {
-                return Ok(Err(end));
-            }
-            k += 1;
-            if k >= hop_ticks {
-                // The vehicle decides on its estimate; the statistics use the truth.
-                let truth = self.sim.state();
-                let x = if self.s.estimate_noise.is_on() {
-                    self.estimate(truth)
-                } else {
-                    truth
-                };
-                let believed = (Point3::new(x[0], x[1], x[2]) - target).norm();
-                let err = (Point3::new(truth[0], truth[1], truth[2]) - target).norm();
-                if believed <= 0.5 * self.s.reach_tolerance
-                    && x.fixed_rows::<3>(VEL).norm() <= self.s.reach_speed
-                {
-                    self.arrivals.push(err);
-                    return Ok(Ok(true));
-                }
-                if k >= settle_ticks {
-                    self.arrivals.push(err);
-                    return Ok(Ok(false));
-                }
-            }
-        }
-    }
-
-    /// Holds the current hop's target for `seconds`.
-    fn hold(&mut self, seconds: f64) -> Phase<()> {
-        let h = self.pilot.period();
-        let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
-        for k in 0..(seconds / h).round() as u64 {
-            if let Err(end) = self.tick(t0 + k as f64 * h)? {
-                return Ok(Err(end));
-            }
-        }
-        Ok(Ok(()))
-    }
-
-    /// Flies to `target` in legs no longer than the pilot's longest hop allows.
-    fn travel(&mut self, target: Point3<f64>) -> Phase<bool> {
-        let reach = self.s.pilot.cruise_speed * self.s.pilot.max_hop_time;
-        loop {
-            let p = self.believed_position();
-            let d = target - p;
-            if d.norm() <= reach {
-                return self.fly_to(target);
-            }
-            let leg = p + d * (reach / d.norm());
-            if let Err(end) = self.fly_to(leg)? {
-                return Ok(Err(end));
-            }
-        }
-    }
-
-    fn replan_and_next(&mut self) -> Result<Next, MissionError> {
-        let before = self.planner.stats().replans;
-        let c0 = self.clock.now();
-        let next = self.planner.next(self.believed_position(), self.now())?;
-        if self.planner.stats().replans > before {
-            let sec = self.timed((self.clock.now() - c0).as_secs_f64());
-            self.planner_times.push(sec);
-            self.obs
-                .solve(self.now(), Solver::Planner, sec, "replanned");
-            let order: Vec<Point3<f64>> = self
-                .planner
-                .plan()
-                .iter()
-                .filter_map(|id| self.map.get(*id).map(|c| c.position))
-                .collect();
-            self.obs.plan(self.now(), &self.map, &order);
-        }
-        Ok(next)
-    }
-}
-
 /// Checks that every flower of `map` lies in `field` (a mission's world must fit its field).
 pub fn check_map_in_field(map: &FlowerMap, field: &FieldBounds) -> Result<(), MissionError> {
     match map
@@ -836,8 +583,10 @@ pub fn check_map_in_field(map: &FlowerMap, field: &FieldBounds) -> Result<(), Mi
     }
 }
 
-/// Flies a mission over the true flowers of `map` with `vehicle`. `clock` measures wall time
-/// only; `stop` (e.g. set by a Ctrl-C handler) ends the mission at the next control step.
+/// Flies a mission over the true flowers of `map` with `vehicle`: the [`Autopilot`] against
+/// the simulated [`World`], judged by the [`Referee`], in lock step one pilot period at a time.
+/// `clock` measures wall time only; `stop` (e.g. set by a Ctrl-C handler) ends the mission at
+/// the next control step.
 pub fn fly_mission(
     vehicle: &VehicleParams,
     map: &FlowerMap,
@@ -847,296 +596,164 @@ pub fn fly_mission(
     observer: &mut dyn MissionObserver,
 ) -> Result<MissionSummary, MissionError> {
     let t_wall = clock.now();
-    settings.validate()?;
-    let mixer = vehicle.validate().map_err(SimError::from)?;
-    let weight = vehicle.mass * GRAVITY;
-    if 4.0 * vehicle.f_max < 1.2 * weight {
-        return Err(MissionError::CannotLift {
-            thrust: 4.0 * vehicle.f_max,
-            weight,
-        });
-    }
-    let field = match settings.field {
-        Some(f) => f,
-        None if map.is_empty() => {
-            return Err(MissionError::Map(
-                "the map is empty and no field is given: nothing to fly over".into(),
-            ));
+    let Setup {
+        mut world,
+        mut autopilot,
+        mut referee,
+        field,
+    } = Setup::new(vehicle, map, settings)?;
+    let timed = |s: f64| if settings.record_timings { s } else { 0.0 };
+    let log_every = ((1.0 / settings.log_rate_hz) / autopilot.period()).round().max(1.0) as u64;
+    observer.start(world.detector(), settings, &field);
+    autopilot.command(Command::Start)?;
+    let end = loop {
+        let t = world.time();
+        let estimate = world.estimate();
+        if world.frame().is_some_and(|f| !f.is_empty()) {
+            observer.detections(t, world.true_frame());
         }
-        // Only a drone that knows the map up front may take the field from it: with perception
-        // on, the flowers are what it is looking for.
-        None if settings.perception => {
-            return Err(MissionError::Setting {
-                setting: "field",
-                message: "a perception mission needs the field it surveys (the true map is not known onboard); give `field`".into(),
+        let out = autopilot.tick(t, &estimate, world.frame(), clock)?;
+        for e in autopilot.events() {
+            if let aps_autopilot::Event::PlanChanged { seconds } = e {
+                referee.planner_solve(timed(*seconds));
+                observer.solve(t, Solver::Planner, timed(*seconds), "replanned");
+                observer.plan(t, autopilot.map(), autopilot.plan());
+            }
+            if let aps_autopilot::Event::Progress { handled, known, frontier } = e {
+                observer.progress(t, *handled, *known, *frontier);
+            }
+            if let Some(judged) = referee.observe(t, e, &world) {
+                observer.event(t, &judged);
+            }
+        }
+        if out.done {
+            // Motors off: let it come to rest, then judge the landing.
+            world.rest(0.5)?;
+            if let Some(c) = world.crash() {
+                break MissionEnd::Crashed(format!("on landing: {c:?}"));
+            }
+            observer.event(world.time(), &Event::Landed);
+            break MissionEnd::Completed;
+        }
+        if let Some((action, seconds)) = out.solve {
+            referee.control_solve(timed(seconds));
+            observer.solve(t, Solver::Control, timed(seconds), &format!("{action:?}"));
+        }
+        referee.watch(&world.truth(), &out.reference);
+        world.step(&out.motors)?;
+        if world.ticks().is_multiple_of(log_every) {
+            observer.sample(&Sample {
+                time: world.time(),
+                state: world.truth(),
+                reference: out.reference,
+                control: out.control,
+                motor_forces: world.motor_forces(),
+                wind: world.wind(),
             });
         }
-        None => map.bounding_box(),
-    };
-    check_map_in_field(map, &field)?;
-    let y_mid = 0.5 * (field.y_min + field.y_max);
-    let start = settings
-        .start
-        .unwrap_or(Point3::new(field.x_min, y_mid, 0.0));
-    let end = settings.end.unwrap_or(Point3::new(field.x_max, y_mid, 0.0));
-    // The airframe rests on its 5 cm contact ball.
-    let x0 = rest_state([start.x, start.y, start.z.max(0.05)]);
-    let mut sim_settings = settings.sim;
-    sim_settings.wind.seed = stream_seed(settings.seed, "wind");
-    let sim = QuadSim::new(vehicle, sim_settings, &x0)?;
-    let pilot = Pilot::new(vehicle, settings.pilot.clone())?;
-    let detector = Detector::new(
-        settings.detector,
-        map.flowers(),
-        field,
-        stream_seed(settings.seed, "detector"),
-    )?;
-    let mut planner_settings = settings.planner;
-    planner_settings.row_end = field.x_max;
-    let (dmap, initial) = if settings.perception {
-        (DetectionMap::new(&settings.detector), Vec::new())
-    } else {
-        (
-            DetectionMap::known(&settings.detector, map.flowers()),
-            map.flowers().to_vec(),
-        )
-    };
-    let planner = RecedingHorizon::new(planner_settings, &initial)?;
-    let period = pilot.period();
-    let substeps = (period / sim.dt()).round().max(1.0) as usize;
-    let ticks = |hz: f64| ((1.0 / hz) / period).round().max(1.0) as u64;
-    let z_obj = aps_core::flowers::DEFAULT_FLOWER_HEIGHT;
-    let survey_height = settings
-        .survey_altitude
-        .unwrap_or_else(|| z_obj + settings.detector.height_for_width(field.width() + 1.0));
-    let mut f = Flight {
-        s: settings,
-        sim,
-        pilot,
-        detector,
-        map: dmap,
-        planner,
-        clock,
-        stop,
-        obs: observer,
-        field,
-        mixer,
-        substeps,
-        frame_every: ticks(settings.detector.rate_hz),
-        log_every: ticks(settings.log_rate_hz),
-        tick: 0,
-        last_forces: None,
-        noise_rng: {
-            use rand::SeedableRng;
-            rand_chacha::ChaCha8Rng::seed_from_u64(stream_seed(settings.seed, "estimate"))
-        },
-        // At take-off the vehicle knows where it stands.
-        seen: x0,
-        frontier: if settings.perception {
-            field.x_min
-        } else {
-            f64::INFINITY
-        },
-        survey_height,
-        frame: Vec::with_capacity(64),
-        confirmed: Vec::with_capacity(64),
-        tracking: Vec::new(),
-        arrivals: Vec::new(),
-        planner_times: Vec::new(),
-        control_times: Vec::new(),
-        path_length: 0.0,
-        e_sq: 0.0,
-        e_imp: 0.0,
-        hops: 0,
-    };
-    f.obs.start(&f.detector, settings, &field);
-    f.obs.event(0.0, &Event::TakeOff);
-
-    // Per-flower judgement, by true flower id.
-    let mut judged: std::collections::BTreeMap<u32, (FlowerOutcome, f64, f64)> =
-        std::collections::BTreeMap::new();
-    let mut visit_order = Vec::new();
-    let (mut false_pos, mut dups) = (0usize, 0usize);
-    let end_state = 'mission: loop {
-        let next = f.replan_and_next()?;
-        let (known, visited) = f.planner.counts();
-        f.obs.progress(f.now(), visited, known, f.frontier);
-        let survey_due = settings.perception && f.frontier < field.x_max - 1e-6;
-        match next {
-            Next::Waypoint { id, .. } => {
-                let Some(cand) = f.map.get(id).copied() else {
-                    f.planner.mark_visited(id);
-                    continue;
-                };
-                let mut settled = false;
-                for _ in 0..=settings.retries {
-                    // Fly to the latest estimate of the candidate.
-                    let est = f.map.get(id).map(|c| c.position).unwrap_or(cand.position);
-                    let pose = est + Vector3::new(0.0, 0.0, settings.standoff);
-                    match f.fly_to(pose)? {
-                        Err(e) => break 'mission e,
-                        Ok(true) => {
-                            settled = true;
-                            break;
-                        }
-                        Ok(false) => {}
-                    }
-                }
-                if settled
-                    && settings.dwell > 0.0
-                    && let Err(e) = f.hold(settings.dwell)?
-                {
-                    break 'mission e;
-                }
-                f.planner.mark_visited(id);
-                visit_order.push(id);
-                let t = f.now();
-                let p = f.position();
-                let up = Vector3::new(0.0, 0.0, settings.standoff);
-                let event = match cand.source {
-                    Source::Clutter(_) => {
-                        false_pos += 1;
-                        Event::FalsePositive { candidate: id }
-                    }
-                    Source::Flower(fid) => {
-                        let true_pose = map.get(fid).map(|fl| fl.position + up).unwrap_or(p);
-                        let error = (p - true_pose).norm();
-                        let already = judged
-                            .get(&fid)
-                            .is_some_and(|j| j.0 == FlowerOutcome::Pollinated);
-                        if already {
-                            dups += 1;
-                            Event::Duplicate { candidate: id }
-                        } else if settled && error <= settings.reach_tolerance {
-                            judged.insert(fid, (FlowerOutcome::Pollinated, error, t));
-                            Event::Pollinated {
-                                flower: fid,
-                                candidate: id,
-                                error,
-                            }
-                        } else {
-                            judged.insert(fid, (FlowerOutcome::Missed, error, t));
-                            Event::Missed {
-                                flower: Some(fid),
-                                candidate: id,
-                                error,
-                            }
-                        }
-                    }
-                };
-                f.obs.event(t, &event);
-            }
-            Next::Transit(_) | Next::Done if survey_due => {
-                let half = settings.detector.half_footprint(f.survey_height - z_obj);
-                let x = (f.frontier + half - 1.0)
-                    .min(field.x_max - 0.5 * half)
-                    .max(field.x_min);
-                let x = x.max(f.frontier - half + 0.5);
-                f.obs.event(f.now(), &Event::Survey { x });
-                let before = f.frontier;
-                if let Err(e) = f.travel(Point3::new(x, y_mid, f.survey_height))? {
-                    break 'mission e;
-                }
-                if f.frontier <= before + 1e-9 {
-                    // The survey point could not see further (e.g. a tilt-free footprint too
-                    // small): take the survey point's footprint as seen to avoid looping.
-                    f.frontier = (x + half).max(before + half);
-                }
-            }
-            Next::Transit(p) => {
-                let target = Point3::new(p.x, p.y, settings.cruise_altitude.max(p.z));
-                if let Err(e) = f.travel(target)? {
-                    break 'mission e;
-                }
-            }
-            Next::Done => {
-                let approach = Point3::new(end.x, end.y, end.z + settings.cruise_altitude);
-                if let Err(e) = f.travel(approach)? {
-                    break 'mission e;
-                }
-                if let Err(e) = f.fly_to(Point3::new(end.x, end.y, end.z + 0.06))? {
-                    break 'mission e;
-                }
-                // Motors off and let it rest.
-                for _ in 0..(0.5 / f.sim.dt()) as usize {
-                    f.sim.step(&Vector4::zeros())?;
-                }
-                if let Some(c) = f.sim.crash() {
-                    break 'mission MissionEnd::Crashed(format!("on landing: {c:?}"));
-                }
-                f.obs.event(f.now(), &Event::Landed);
-                break 'mission MissionEnd::Completed;
-            }
+        let stop = stop.is_some_and(|s| s.load(Ordering::Relaxed));
+        let ceiling = autopilot.survey_height();
+        if let Some(end) = referee.check(&world, &field, ceiling, stop, settings.max_time) {
+            break end;
         }
     };
-    if end_state != MissionEnd::Completed {
-        f.obs.event(
-            f.now(),
-            &Event::Ended {
-                end: end_state.clone(),
-            },
-        );
+    if end != MissionEnd::Completed {
+        observer.event(world.time(), &Event::Ended { end: end.clone() });
     }
-
-    // The summary.
-    let detected_ids: std::collections::BTreeSet<u32> = f
-        .map
+    let candidates = autopilot
+        .map()
         .candidates()
         .iter()
         .filter(|c| c.confirmed)
-        .filter_map(|c| match c.source {
-            Source::Flower(id) => Some(id),
-            Source::Clutter(_) => None,
-        })
-        .collect();
-    let flowers: Vec<FlowerRecord> = map
-        .flowers()
-        .iter()
-        .map(|fl| {
-            let (outcome, error, time) = match judged.get(&fl.id) {
-                Some(&(o, e, t)) => (o, Some(e), Some(t)),
-                None if detected_ids.contains(&fl.id) => (FlowerOutcome::NotVisited, None, None),
-                None => (FlowerOutcome::Undetected, None, None),
-            };
-            FlowerRecord {
-                id: fl.id,
-                position: [fl.position.x, fl.position.y, fl.position.z],
-                outcome,
-                error,
-                time,
-            }
-        })
-        .collect();
-    let count = |o: FlowerOutcome| flowers.iter().filter(|r| r.outcome == o).count();
-    let wall = f.timed((clock.now() - t_wall).as_secs_f64());
-    let mission_time = f.now();
-    let summary = MissionSummary {
-        end: end_state,
-        seed: settings.seed,
-        perception: settings.perception,
-        flowers_in_field: map.len(),
-        clutter_in_field: f.detector.clutter(),
-        detected: detected_ids.len(),
-        candidates: f.map.candidates().iter().filter(|c| c.confirmed).count(),
-        pollinated: count(FlowerOutcome::Pollinated),
-        missed: count(FlowerOutcome::Missed),
-        false_positives_visited: false_pos,
-        duplicates_visited: dups,
-        flowers,
-        visit_order,
-        path_length: f.path_length,
-        mission_time,
-        energy_thrust_squared: f.e_sq,
-        energy_thrust_impulse: f.e_imp,
-        tracking_error: ErrorStats::of(&f.tracking),
-        arrival_error: ErrorStats::of(&f.arrivals),
-        planner_seconds: TimeStats::of(&f.planner_times),
-        control_seconds: TimeStats::of(&f.control_times),
-        hops: f.hops,
-        physics_steps: f.sim.steps(),
-        wall_seconds: wall,
-        real_time_factor: if wall > 0.0 { mission_time / wall } else { 0.0 },
-    };
-    f.obs.finish(&summary);
+        .count();
+    let wall = timed((clock.now() - t_wall).as_secs_f64());
+    let summary = referee.summary(end, settings.seed, &world, candidates, wall);
+    observer.finish(&summary);
     Ok(summary)
+}
+
+/// The three parts of a mission, built and checked before take-off.
+struct Setup<'a> {
+    world: World,
+    autopilot: Autopilot,
+    referee: Referee<'a>,
+    field: FieldBounds,
+}
+
+impl<'a> Setup<'a> {
+    fn new(
+        vehicle: &VehicleParams,
+        map: &'a FlowerMap,
+        settings: &MissionSettings,
+    ) -> Result<Self, MissionError> {
+        settings.validate()?;
+        vehicle.validate().map_err(SimError::from)?;
+        let weight = vehicle.mass * GRAVITY;
+        if 4.0 * vehicle.f_max < 1.2 * weight {
+            return Err(MissionError::CannotLift {
+                thrust: 4.0 * vehicle.f_max,
+                weight,
+            });
+        }
+        let field = match settings.field {
+            Some(f) => f,
+            None if map.is_empty() => {
+                return Err(MissionError::Map(
+                    "the map is empty and no field is given: nothing to fly over".into(),
+                ));
+            }
+            // Only a drone that knows the map up front may take the field from it: with
+            // perception on, the flowers are what it is looking for.
+            None if settings.perception => {
+                return Err(MissionError::Setting {
+                    setting: "field",
+                    message: "a perception mission needs the field it surveys (the true map is not known onboard); give `field`".into(),
+                });
+            }
+            None => map.bounding_box(),
+        };
+        check_map_in_field(map, &field)?;
+        let area = MissionArea::new(field, settings.start, settings.end);
+        // The airframe rests on its 5 cm contact ball.
+        let s = area.start;
+        let x0 = rest_state([s.x, s.y, s.z.max(0.05)]);
+        let known = if settings.perception {
+            &[][..]
+        } else {
+            map.flowers()
+        };
+        let autopilot = Autopilot::new(
+            vehicle,
+            settings.autopilot(),
+            &settings.detector,
+            area,
+            known,
+            &x0,
+        )?;
+        let mut sim = settings.sim;
+        sim.wind.seed = stream_seed(settings.seed, "wind");
+        let world_settings = WorldSettings {
+            sim,
+            detector: settings.detector,
+            perception: settings.perception,
+            estimate_noise: settings.estimate_noise,
+            hold: settings.hold,
+            period: autopilot.period(),
+            detector_seed: stream_seed(settings.seed, "detector"),
+            noise_seed: stream_seed(settings.seed, "estimate"),
+        };
+        let world = World::new(vehicle, map, field, &world_settings, &x0)?;
+        let referee = Referee::new(
+            map,
+            settings.standoff,
+            settings.reach_tolerance,
+            settings.perception,
+        );
+        Ok(Self {
+            world,
+            autopilot,
+            referee,
+            field,
+        })
+    }
 }

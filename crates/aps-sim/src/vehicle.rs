@@ -327,6 +327,22 @@ impl QuadSim {
         None
     }
 
+    /// Moves the vehicle by `offset` (m) at once, keeping its attitude and velocities: an
+    /// injected disturbance (a knock, a collision) for tests of what judges the flight.
+    pub fn displace(&mut self, offset: &Vector3<f64>) -> Result<(), SimError> {
+        if !offset.iter().all(|v| v.is_finite()) {
+            return Err(SimError::Input(format!("the offset {offset} is not finite")));
+        }
+        let Some(rb) = self.world.bodies.get_mut(self.body) else {
+            return Err(SimError::Input(
+                "the vehicle's body is missing from the physics world".into(),
+            ));
+        };
+        let t: Vector3<f64> = rb.translation().into();
+        rb.set_translation((t + offset).into(), true);
+        Ok(())
+    }
+
     /// The state in the paper's convention.
     pub fn state(&self) -> State {
         let mut x = State::zeros();

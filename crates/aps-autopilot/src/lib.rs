@@ -1,0 +1,865 @@
+//! # aps-autopilot — the onboard side of a pollination mission
+//!
+//! [`Autopilot`] is a steppable state machine that owns what runs on the drone: the
+//! receding-horizon planner ([`aps_plan::horizon`]), the [`Pilot`] (flight MPC + tracker), the
+//! [`DetectionMap`] built from the camera, and the survey of the row. Each call of
+//! [`Autopilot::tick`], once per pilot period, takes only what a real drone has — the time, its
+//! state estimate and the camera frame taken since the last tick — and returns the motor
+//! commands for the next period; what happened meanwhile is in [`Autopilot::events`].
+//! [`Autopilot::command`] takes the operator's commands (start, pause, return home, land).
+//! It knows nothing of a simulator, a log or a transport: the simulated world, the referee and
+//! the process adapters live elsewhere (`aps-sim`).
+//!
+//! **Why a crate of its own.** It needs both the planner and the controller, and `aps-plan` and
+//! `aps-control` depend on `aps-core` only; it must not sit in `aps-sim` (rapier, mcap), which
+//! it would otherwise share with the simulated world it must not see.
+//!
+//! **The mission logic** (formulation §4). Ask the planner what is next. For a flower: fly a hop
+//! to its pollination pose (the candidate's latest estimated position + standoff) in
+//! max(min hop time, distance / cruise speed); settle until the estimate is within half the
+//! reach tolerance and slower than the reach speed; hover for the dwell time. A hop that does not
+//! settle in time is flown again (`retries`), then the flower is given up. With perception on
+//! the vehicle surveys the row block by block: when the planner has nothing left in the surveyed
+//! part it climbs to the survey altitude (where the camera footprint spans the field's width)
+//! over the next block. The *frontier* is the x up to which the row has been seen across its
+//! whole width. When every known flower is handled and the row is surveyed, it flies to the end
+//! point, lands and turns the motors off.
+//!
+//! **Allocation.** Every buffer is reserved in [`Autopilot::new`]: a tick that neither replans
+//! nor starts a hop of a new length allocates nothing of its own (the QP solver Clarabel makes
+//! one or two small allocations per re-solve, see `aps-control`'s allocation tests). Replans
+//! run the path planner, which allocates its working sets.
+
+#![warn(missing_docs)]
+
+pub mod map;
+
+use aps_control::ControlError;
+use aps_control::mpc::MpcAction;
+use aps_control::pilot::{Pilot, PilotSettings};
+use aps_control::qfcp::rest_state;
+use aps_core::camera::{Detection, DetectorSettings};
+use aps_core::clock::{Clock, MAX_SECONDS};
+use aps_core::flowers::{DEFAULT_FLOWER_HEIGHT, FieldBounds, Flower};
+use aps_core::model::{Control, State, VEL};
+use aps_core::vehicle::{Mixer, VehicleParams};
+use aps_plan::PlanError;
+use aps_plan::horizon::{HorizonSettings, Next, RecedingHorizon};
+use nalgebra::{Point3, Vector3, Vector4};
+
+pub use map::{Candidate, DetectionMap};
+
+/// Settings of the autopilot. [`Default`] is the paper's mission with the defaults of
+/// docs/formulation.md.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AutopilotSettings {
+    /// Height of the pollination pose above a flower (m). Default 0.3.
+    pub standoff: f64,
+    /// The pose counts as reached within this distance (m). Default 0.15.
+    pub reach_tolerance: f64,
+    /// … and below this speed (m/s). Default 0.3.
+    pub reach_speed: f64,
+    /// Longest wait after a hop's end to settle at the pose (s). Default 2.
+    pub settle_time: f64,
+    /// Hover time at a flower for pollination (s). Default 0.5.
+    pub dwell: f64,
+    /// Extra hops to a flower not reached. Default 1.
+    pub retries: u32,
+    /// Height of transit and landing approaches (m). Default 1.
+    pub cruise_altitude: f64,
+    /// Discover flowers in flight with the camera (false: the whole map is known). Default true.
+    pub perception: bool,
+    /// Survey altitude (m); `None`: the height at which the footprint spans the field's width
+    /// plus 1 m.
+    pub survey_altitude: Option<f64>,
+    /// Most candidates the detection map holds (reserved at set-up). Default 4096.
+    pub max_candidates: usize,
+    /// The flight controller.
+    pub pilot: PilotSettings,
+    /// The path planner (its `row_end` is set from the field).
+    pub planner: HorizonSettings,
+}
+
+impl Default for AutopilotSettings {
+    fn default() -> Self {
+        Self {
+            standoff: 0.3,
+            reach_tolerance: 0.15,
+            reach_speed: 0.3,
+            settle_time: 2.0,
+            dwell: 0.5,
+            retries: 1,
+            cruise_altitude: 1.0,
+            perception: true,
+            survey_altitude: None,
+            max_candidates: 4096,
+            pilot: PilotSettings::default(),
+            planner: HorizonSettings::default(),
+        }
+    }
+}
+
+impl AutopilotSettings {
+    /// Checks every setting (the nested ones included).
+    pub fn validate(&self) -> Result<(), AutopilotError> {
+        let bad = |setting: &'static str, message: String| {
+            Err(AutopilotError::Setting { setting, message })
+        };
+        for (setting, v) in [("settle_time", self.settle_time), ("dwell", self.dwell)] {
+            if v > MAX_SECONDS {
+                return bad(setting, format!("must be at most {MAX_SECONDS:e} s, got {v}"));
+            }
+        }
+        for (setting, v) in [
+            ("standoff", self.standoff),
+            ("reach_tolerance", self.reach_tolerance),
+            ("reach_speed", self.reach_speed),
+            ("settle_time", self.settle_time),
+            ("cruise_altitude", self.cruise_altitude),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(setting, format!("must be positive and finite, got {v}"));
+            }
+        }
+        if !(self.dwell.is_finite() && self.dwell >= 0.0) {
+            return bad("dwell", format!("must be ≥ 0 s, got {}", self.dwell));
+        }
+        if let Some(h) = self.survey_altitude
+            && !(h.is_finite() && h > 0.0)
+        {
+            return bad("survey_altitude", format!("must be positive, got {h}"));
+        }
+        if self.max_candidates == 0 || self.max_candidates > 1 << 20 {
+            return bad(
+                "max_candidates",
+                format!("must be from 1 to 2^20, got {}", self.max_candidates),
+            );
+        }
+        self.pilot.validate()?;
+        self.planner.validate()?;
+        Ok(())
+    }
+}
+
+/// Where the mission takes place: the field it surveys and the take-off and landing points
+/// (on the ground).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MissionArea {
+    /// The field.
+    pub field: FieldBounds,
+    /// Take-off point (m).
+    pub start: Point3<f64>,
+    /// Landing point (m).
+    pub end: Point3<f64>,
+}
+
+impl MissionArea {
+    /// `field` with the take-off point on its start edge and the landing point on its end
+    /// edge, both at mid-width, unless given.
+    pub fn new(field: FieldBounds, start: Option<Point3<f64>>, end: Option<Point3<f64>>) -> Self {
+        let y_mid = 0.5 * (field.y_min + field.y_max);
+        Self {
+            field,
+            start: start.unwrap_or(Point3::new(field.x_min, y_mid, 0.0)),
+            end: end.unwrap_or(Point3::new(field.x_max, y_mid, 0.0)),
+        }
+    }
+}
+
+/// An operator's command, applied at the next tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Command {
+    /// Take off and fly the mission (before take-off), or resume it (when paused).
+    Start,
+    /// Stop where the vehicle is and hover until [`Command::Start`].
+    Pause,
+    /// Give up the rest of the mission, fly back to the take-off point and land there.
+    ReturnHome,
+    /// Land below the vehicle now.
+    Land,
+}
+
+/// What the autopilot did in a tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Event {
+    /// Motors on, the mission starts.
+    TakeOff,
+    /// A candidate was confirmed and handed to the planner.
+    Detected {
+        /// Candidate id.
+        candidate: u32,
+        /// The detection that started it.
+        first_detection: Option<u64>,
+    },
+    /// The planner made a new plan ([`Autopilot::plan`]).
+    PlanChanged {
+        /// Wall time of the decision (s, by the clock passed to the tick).
+        seconds: f64,
+    },
+    /// A decision was taken: how far the mission is.
+    Progress {
+        /// Flowers handled.
+        handled: usize,
+        /// Flowers known.
+        known: usize,
+        /// x up to which the row is surveyed (m; infinite without perception).
+        frontier: f64,
+    },
+    /// A survey climb over the block ahead starts.
+    Survey {
+        /// x of the survey point (m).
+        x: f64,
+    },
+    /// A hop starts.
+    HopStarted {
+        /// Its target (m).
+        target: Point3<f64>,
+        /// Its duration (s).
+        duration: f64,
+    },
+    /// A hop ended: settled at its target, or the settle time ran out.
+    Arrived {
+        /// The hop's target (m).
+        target: Point3<f64>,
+        /// Whether the vehicle settled there.
+        settled: bool,
+    },
+    /// Hovering at a flower's pose for the dwell time.
+    Pollinating {
+        /// Candidate id.
+        candidate: u32,
+    },
+    /// A flower was handled: pollinated if it `settled` (and dwelt), given up otherwise.
+    FlowerDone {
+        /// Candidate id.
+        candidate: u32,
+        /// Whether the vehicle settled at its pose.
+        settled: bool,
+    },
+    /// Paused: hovering in place.
+    Paused,
+    /// Flying back to the take-off point to land there.
+    ReturningHome,
+    /// Descending to land.
+    Landing,
+    /// Landed, motors off: the mission is over.
+    MotorsOff,
+}
+
+/// What a tick returns besides its events.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickOutput {
+    /// Motor thrust commands (N) until the next tick.
+    pub motors: Vector4<f64>,
+    /// The controls [u1..u4] behind them.
+    pub control: Control,
+    /// The reference state being tracked.
+    pub reference: State,
+    /// When this tick re-solved the flight MPC: what it did and the wall time of the control
+    /// step (s, by the clock passed to the tick).
+    pub solve: Option<(MpcAction, f64)>,
+    /// The motors are off and the mission is over.
+    pub done: bool,
+}
+
+/// Errors of the autopilot.
+#[derive(Debug, thiserror::Error)]
+pub enum AutopilotError {
+    /// A setting is out of range.
+    #[error("invalid autopilot setting `{setting}`: {message}")]
+    Setting {
+        /// The setting.
+        setting: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+    /// An input of a tick is malformed.
+    #[error("invalid autopilot input: {0}")]
+    Input(String),
+    /// A command that cannot be obeyed in the current state.
+    #[error("command {command:?} refused: {why}")]
+    Command {
+        /// The command.
+        command: Command,
+        /// Why.
+        why: &'static str,
+    },
+    /// The vehicle parameters are invalid.
+    #[error(transparent)]
+    Vehicle(#[from] aps_core::VehicleError),
+    /// The planner failed.
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    /// The controller failed.
+    #[error(transparent)]
+    Control(#[from] ControlError),
+}
+
+/// After a hop: what it was for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Then {
+    /// A flower's pose, attempt `attempt` (0-based).
+    Flower { candidate: u32, attempt: u32 },
+    /// A leg towards `goal`; `last` when the hop's target is the goal.
+    Leg {
+        goal: Point3<f64>,
+        last: bool,
+        purpose: Purpose,
+    },
+    /// The touchdown point: motors off on arrival.
+    Touchdown,
+    /// Hold here (paused).
+    Hover,
+}
+
+/// Why a leg is flown.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Purpose {
+    /// To the survey point `x`; the frontier before it and the footprint's half side.
+    Survey { x: f64, half: f64, before: f64 },
+    /// Along the row.
+    Transit,
+    /// To the approach point above the touchdown point.
+    Approach { touchdown: Point3<f64> },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    /// On the ground, waiting for [`Command::Start`].
+    Idle,
+    /// Consult the planner.
+    Decide,
+    /// Flying a hop (tick `k` of it) and settling.
+    Hop {
+        target: Point3<f64>,
+        k: u64,
+        hop_ticks: u64,
+        settle_ticks: u64,
+        then: Then,
+    },
+    /// Hovering at a flower for the dwell (tick `k` of `n`, hop time from `t0`).
+    Dwell { candidate: u32, k: u64, n: u64, t0: f64 },
+    /// Holding the last hop's target (tick `k`, hop time from `t0`).
+    Hover { k: u64, t0: f64 },
+    /// Motors off.
+    Off,
+}
+
+/// Decisions in one tick before it flies: a planner that never hands out a hop is a bug, not a
+/// hang.
+const MAX_DECISIONS_PER_TICK: usize = 100_000;
+
+/// The onboard autopilot (see the crate docs).
+#[derive(Debug)]
+pub struct Autopilot {
+    s: AutopilotSettings,
+    camera: DetectorSettings,
+    area: MissionArea,
+    mixer: Mixer,
+    pilot: Pilot,
+    planner: RecedingHorizon,
+    map: DetectionMap,
+    phase: Phase,
+    pending: Option<Command>,
+    /// The latest state estimate: hops start from it, arrivals are judged on it.
+    seen: State,
+    /// The estimate of the tick before: the planner, the legs and the frontier use it (what
+    /// the loop before the autopilot did; kept while the refactor is checked byte for byte).
+    prev: State,
+    time: f64,
+    frontier: f64,
+    survey_height: f64,
+    period: f64,
+    events: Vec<Event>,
+    confirmed: Vec<Flower>,
+    plan_positions: Vec<Point3<f64>>,
+}
+
+impl Autopilot {
+    /// An autopilot for `vehicle` over `area`, with the camera described by `camera`; `known`
+    /// are the flowers known up front (the whole map without perception; usually empty with
+    /// perception). `initial` is the state estimate on the ground before take-off.
+    pub fn new(
+        vehicle: &VehicleParams,
+        settings: AutopilotSettings,
+        camera: &DetectorSettings,
+        area: MissionArea,
+        known: &[Flower],
+        initial: &State,
+    ) -> Result<Self, AutopilotError> {
+        settings.validate()?;
+        camera.validate().map_err(|e| AutopilotError::Setting {
+            setting: e.setting,
+            message: e.message,
+        })?;
+        area.field
+            .validate()
+            .map_err(|e| AutopilotError::Setting {
+                setting: "field",
+                message: e.to_string(),
+            })?;
+        for (setting, p) in [("start", area.start), ("end", area.end)] {
+            if !p.iter().all(|v| v.is_finite()) {
+                return Err(AutopilotError::Setting {
+                    setting,
+                    message: format!("must be finite, got {p}"),
+                });
+            }
+        }
+        if !initial.iter().all(|v| v.is_finite()) {
+            return Err(AutopilotError::Input(
+                "the initial state estimate has a non-finite entry".into(),
+            ));
+        }
+        let mixer = vehicle.validate()?;
+        let pilot = Pilot::new(vehicle, settings.pilot.clone())?;
+        let mut planner_settings = settings.planner;
+        planner_settings.row_end = area.field.x_max;
+        let planner = RecedingHorizon::new(planner_settings, known)?;
+        let map = if settings.perception {
+            DetectionMap::new(camera, settings.max_candidates)
+        } else {
+            DetectionMap::known(camera, settings.max_candidates, known)
+        };
+        let survey_height = settings.survey_altitude.unwrap_or_else(|| {
+            DEFAULT_FLOWER_HEIGHT + camera.height_for_width(area.field.width() + 1.0)
+        });
+        let capacity = map.capacity();
+        Ok(Self {
+            frontier: if settings.perception {
+                area.field.x_min
+            } else {
+                f64::INFINITY
+            },
+            period: pilot.period(),
+            s: settings,
+            camera: *camera,
+            area,
+            mixer,
+            pilot,
+            planner,
+            map,
+            phase: Phase::Idle,
+            pending: None,
+            seen: *initial,
+            prev: *initial,
+            time: 0.0,
+            survey_height,
+            events: Vec::with_capacity(256),
+            confirmed: Vec::with_capacity(256),
+            plan_positions: Vec::with_capacity(capacity),
+        })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &AutopilotSettings {
+        &self.s
+    }
+
+    /// The mission area.
+    pub fn area(&self) -> &MissionArea {
+        &self.area
+    }
+
+    /// The tick period (s): the pilot's.
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// The survey altitude (m).
+    pub fn survey_height(&self) -> f64 {
+        self.survey_height
+    }
+
+    /// x up to which the row is surveyed (m).
+    pub fn frontier(&self) -> f64 {
+        self.frontier
+    }
+
+    /// The onboard flower map.
+    pub fn map(&self) -> &DetectionMap {
+        &self.map
+    }
+
+    /// The planner.
+    pub fn planner(&self) -> &RecedingHorizon {
+        &self.planner
+    }
+
+    /// The current plan as positions, in visiting order.
+    pub fn plan(&self) -> &[Point3<f64>] {
+        &self.plan_positions
+    }
+
+    /// What happened in the last tick (and the commands before it), in order.
+    pub fn events(&self) -> &[Event] {
+        &self.events
+    }
+
+    /// Whether the mission is over (landed, motors off).
+    pub fn is_done(&self) -> bool {
+        self.phase == Phase::Off
+    }
+
+    /// Takes an operator's command; it is applied at the next tick. A command that makes no sense
+    /// now (start when flying, anything after landing) is refused.
+    pub fn command(&mut self, command: Command) -> Result<(), AutopilotError> {
+        let why = match (command, self.phase) {
+            (_, Phase::Off) => Some("the mission is over"),
+            (Command::Start, Phase::Idle | Phase::Hover { .. }) => None,
+            (
+                Command::Start,
+                Phase::Hop {
+                    then: Then::Hover, ..
+                },
+            ) => None,
+            (Command::Start, _) => Some("the mission is already flying"),
+            (_, Phase::Idle) => Some("the vehicle has not taken off"),
+            _ => None,
+        };
+        match why {
+            Some(why) => Err(AutopilotError::Command { command, why }),
+            None => {
+                self.pending = Some(command);
+                Ok(())
+            }
+        }
+    }
+
+    /// One pilot period at mission time `time` (s) with the state estimate `estimate` and the
+    /// camera frame taken since the last tick (`None`: no frame; an empty slice: a frame that saw
+    /// nothing). Returns the motor commands for the next period; the events are in
+    /// [`Self::events`]. `clock` times the solves (wall time).
+    pub fn tick(
+        &mut self,
+        time: f64,
+        estimate: &State,
+        frame: Option<&[Detection]>,
+        clock: &dyn Clock,
+    ) -> Result<TickOutput, AutopilotError> {
+        self.events.clear();
+        if !time.is_finite() || !estimate.iter().all(|v| v.is_finite()) {
+            return Err(AutopilotError::Input(
+                "the time or the state estimate has a non-finite entry".into(),
+            ));
+        }
+        if let Some(frame) = frame
+            && let Some(d) = frame
+                .iter()
+                .find(|d| !d.position.iter().all(|v| v.is_finite()))
+        {
+            return Err(AutopilotError::Input(format!(
+                "detection {} has a non-finite position",
+                d.id
+            )));
+        }
+        self.time = time;
+        self.prev = self.seen;
+        self.seen = *estimate;
+        if let Some(frame) = frame
+            && self.s.perception
+        {
+            self.camera_frame(frame)?;
+        }
+        if let Some(c) = self.pending.take() {
+            self.obey(c)?;
+        }
+        let mut decisions = 0;
+        loop {
+            decisions += 1;
+            if decisions > MAX_DECISIONS_PER_TICK {
+                return Err(AutopilotError::Input(
+                    "the planner handed out no flight in 100 000 decisions".into(),
+                ));
+            }
+            match self.phase {
+                Phase::Idle | Phase::Off => return Ok(self.motors_off()),
+                Phase::Decide => self.decide(clock)?,
+                Phase::Hop {
+                    target,
+                    k,
+                    hop_ticks,
+                    settle_ticks,
+                    then,
+                } if k >= hop_ticks => {
+                    let x = &self.seen;
+                    let believed = (Point3::new(x[0], x[1], x[2]) - target).norm();
+                    let settled = believed <= 0.5 * self.s.reach_tolerance
+                        && x.fixed_rows::<3>(VEL).norm() <= self.s.reach_speed;
+                    if settled || k >= settle_ticks {
+                        self.events.push(Event::Arrived { target, settled });
+                        self.after_hop(then, settled)?;
+                    } else {
+                        break;
+                    }
+                }
+                Phase::Dwell {
+                    candidate, k, n, ..
+                } if k >= n => self.flower_done(candidate, true),
+                Phase::Hop { .. } | Phase::Dwell { .. } | Phase::Hover { .. } => break,
+            }
+        }
+        let h = self.period;
+        let t_hop = match &mut self.phase {
+            Phase::Hop { k, .. } => {
+                *k += 1;
+                (*k - 1) as f64 * h
+            }
+            Phase::Dwell { k, t0, .. } | Phase::Hover { k, t0 } => {
+                *k += 1;
+                *t0 + (*k - 1) as f64 * h
+            }
+            _ => 0.0,
+        };
+        let c0 = clock.now();
+        let out = self.pilot.control(t_hop, estimate)?;
+        let solve = out
+            .solve
+            .map(|(action, _)| (action, (clock.now() - c0).as_secs_f64()));
+        Ok(TickOutput {
+            motors: self.mixer.forces_from_controls(&out.control),
+            control: out.control,
+            reference: out.reference,
+            solve,
+            done: false,
+        })
+    }
+
+    fn motors_off(&self) -> TickOutput {
+        TickOutput {
+            motors: Vector4::zeros(),
+            control: Control::zeros(),
+            reference: self.seen,
+            solve: None,
+            done: self.phase == Phase::Off,
+        }
+    }
+
+    fn believed_position(&self) -> Point3<f64> {
+        Point3::new(self.prev[0], self.prev[1], self.prev[2])
+    }
+
+    /// A camera frame: merge, hand the confirmed candidates to the planner, move the frontier.
+    fn camera_frame(&mut self, frame: &[Detection]) -> Result<(), AutopilotError> {
+        self.confirmed.clear();
+        self.map.merge(frame, &mut self.confirmed);
+        if !self.confirmed.is_empty() {
+            // The planner takes them at its next decision.
+            self.planner.add(&self.confirmed)?;
+            for f in &self.confirmed {
+                let first_detection = self.map.get(f.id).and_then(|c| c.first_detection);
+                self.events.push(Event::Detected {
+                    candidate: f.id,
+                    first_detection,
+                });
+            }
+        }
+        // The frontier moves when the footprint spans the field's width without a gap behind.
+        let cam = self.believed_position();
+        let half = self.camera.half_footprint(cam.z - DEFAULT_FLOWER_HEIGHT);
+        let f = &self.area.field;
+        if half >= (cam.y - f.y_min).max(f.y_max - cam.y) && cam.x - half <= self.frontier + 1e-9 {
+            self.frontier = self.frontier.max(cam.x + half);
+        }
+        Ok(())
+    }
+
+    fn obey(&mut self, c: Command) -> Result<(), AutopilotError> {
+        match c {
+            Command::Start => {
+                if self.phase == Phase::Idle {
+                    self.events.push(Event::TakeOff);
+                }
+                self.phase = Phase::Decide;
+            }
+            Command::Pause => {
+                self.events.push(Event::Paused);
+                self.start_hop(self.believed_position(), Then::Hover)?;
+            }
+            Command::ReturnHome => {
+                self.events.push(Event::ReturningHome);
+                let s = self.area.start;
+                let approach = Point3::new(s.x, s.y, s.z + self.s.cruise_altitude);
+                let touchdown = Point3::new(s.x, s.y, s.z + 0.06);
+                self.travel(approach, Purpose::Approach { touchdown })?;
+            }
+            Command::Land => {
+                self.events.push(Event::Landing);
+                let p = self.believed_position();
+                let z = self.area.start.z.min(self.area.end.z);
+                self.start_hop(Point3::new(p.x, p.y, z + 0.06), Then::Touchdown)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Asks the planner what is next and starts it.
+    fn decide(&mut self, clock: &dyn Clock) -> Result<(), AutopilotError> {
+        let c0 = clock.now();
+        let (next, replanned) = self.planner.decide(self.believed_position(), self.time)?;
+        if replanned {
+            let seconds = (clock.now() - c0).as_secs_f64();
+            self.plan_positions.clear();
+            for id in self.planner.plan() {
+                if let Some(c) = self.map.get(*id) {
+                    self.plan_positions.push(c.position);
+                }
+            }
+            self.events.push(Event::PlanChanged { seconds });
+        }
+        let (known, handled) = self.planner.counts();
+        self.events.push(Event::Progress {
+            handled,
+            known,
+            frontier: self.frontier,
+        });
+        let field = self.area.field;
+        let survey_due = self.s.perception && self.frontier < field.x_max - 1e-6;
+        match next {
+            Next::Waypoint { id, .. } => {
+                if self.map.get(id).is_none() {
+                    self.planner.mark_visited(id);
+                    return Ok(());
+                }
+                self.fly_to_flower(id, 0)?;
+            }
+            Next::Transit(_) | Next::Done if survey_due => {
+                let half = self
+                    .camera
+                    .half_footprint(self.survey_height - DEFAULT_FLOWER_HEIGHT);
+                let x = (self.frontier + half - 1.0)
+                    .min(field.x_max - 0.5 * half)
+                    .max(field.x_min);
+                let x = x.max(self.frontier - half + 0.5);
+                self.events.push(Event::Survey { x });
+                let y_mid = 0.5 * (field.y_min + field.y_max);
+                let purpose = Purpose::Survey {
+                    x,
+                    half,
+                    before: self.frontier,
+                };
+                self.travel(Point3::new(x, y_mid, self.survey_height), purpose)?;
+            }
+            Next::Transit(p) => {
+                let target = Point3::new(p.x, p.y, self.s.cruise_altitude.max(p.z));
+                self.travel(target, Purpose::Transit)?;
+            }
+            Next::Done => {
+                let e = self.area.end;
+                let approach = Point3::new(e.x, e.y, e.z + self.s.cruise_altitude);
+                let touchdown = Point3::new(e.x, e.y, e.z + 0.06);
+                self.travel(approach, Purpose::Approach { touchdown })?;
+            }
+        }
+        Ok(())
+    }
+
+    /// A hop to the pose of candidate `id` at its latest estimate.
+    fn fly_to_flower(&mut self, candidate: u32, attempt: u32) -> Result<(), AutopilotError> {
+        let Some(c) = self.map.get(candidate) else {
+            self.flower_done(candidate, false);
+            return Ok(());
+        };
+        let pose = c.position + Vector3::new(0.0, 0.0, self.s.standoff);
+        self.start_hop(pose, Then::Flower { candidate, attempt })
+    }
+
+    fn flower_done(&mut self, candidate: u32, settled: bool) {
+        self.planner.mark_visited(candidate);
+        self.events.push(Event::FlowerDone { candidate, settled });
+        self.phase = Phase::Decide;
+    }
+
+    /// Flies towards `goal` in legs no longer than the pilot's longest hop allows.
+    fn travel(&mut self, goal: Point3<f64>, purpose: Purpose) -> Result<(), AutopilotError> {
+        let reach = self.s.pilot.cruise_speed * self.s.pilot.max_hop_time;
+        let p = self.believed_position();
+        let d = goal - p;
+        if d.norm() <= reach {
+            return self.start_hop(
+                goal,
+                Then::Leg {
+                    goal,
+                    last: true,
+                    purpose,
+                },
+            );
+        }
+        let leg = p + d * (reach / d.norm());
+        self.start_hop(
+            leg,
+            Then::Leg {
+                goal,
+                last: false,
+                purpose,
+            },
+        )
+    }
+
+    fn start_hop(&mut self, target: Point3<f64>, then: Then) -> Result<(), AutopilotError> {
+        let goal = rest_state([target.x, target.y, target.z]);
+        let duration = self.pilot.start_hop(&self.seen, &goal)?;
+        let h = self.period;
+        self.events.push(Event::HopStarted { target, duration });
+        self.phase = Phase::Hop {
+            target,
+            k: 0,
+            hop_ticks: (duration / h).round() as u64,
+            settle_ticks: ((duration + self.s.settle_time) / h).round() as u64,
+            then,
+        };
+        Ok(())
+    }
+
+    fn after_hop(&mut self, then: Then, settled: bool) -> Result<(), AutopilotError> {
+        match then {
+            Then::Flower { candidate, attempt } => {
+                if settled {
+                    let n = (self.s.dwell / self.period).round() as u64;
+                    if self.s.dwell > 0.0 {
+                        self.events.push(Event::Pollinating { candidate });
+                        let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
+                        self.phase = Phase::Dwell {
+                            candidate,
+                            k: 0,
+                            n,
+                            t0,
+                        };
+                    } else {
+                        self.flower_done(candidate, true);
+                    }
+                } else if attempt < self.s.retries {
+                    self.fly_to_flower(candidate, attempt + 1)?;
+                } else {
+                    self.flower_done(candidate, false);
+                }
+            }
+            Then::Leg {
+                goal,
+                last: false,
+                purpose,
+            } => self.travel(goal, purpose)?,
+            Then::Leg { purpose, .. } => match purpose {
+                Purpose::Survey { x, half, before } => {
+                    if self.frontier <= before + 1e-9 {
+                        // The survey point could not see further (e.g. a footprint too small):
+                        // take its footprint as seen to avoid looping.
+                        self.frontier = (x + half).max(before + half);
+                    }
+                    self.phase = Phase::Decide;
+                }
+                Purpose::Transit => self.phase = Phase::Decide,
+                Purpose::Approach { touchdown } => self.start_hop(touchdown, Then::Touchdown)?,
+            },
+            Then::Touchdown => {
+                self.events.push(Event::MotorsOff);
+                self.phase = Phase::Off;
+            }
+            Then::Hover => {
+                let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
+                self.phase = Phase::Hover { k: 0, t0 };
+            }
+        }
+        Ok(())
+    }
+}

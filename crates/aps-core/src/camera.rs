@@ -1,0 +1,133 @@
+//! The downward camera and its detections: what the simulated world renders and what the
+//! onboard side receives (formulation §1.1).
+//!
+//! A detection carries an id (unique within a mission, in order of capture) and the measured
+//! position of the object; what the object really was is known only to the world that rendered
+//! it. The settings describe the camera (field of view, rate, recall, precision, noise, focus)
+//! and how the onboard map merges detections into candidates.
+
+use nalgebra::Point3;
+
+/// A setting out of range: which, and what is wrong and allowed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("invalid setting `{setting}`: {message}")]
+pub struct SettingError {
+    /// The setting.
+    pub setting: &'static str,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+/// One detection of a camera frame, as the onboard side receives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detection {
+    /// Unique within a mission (0, 1, 2, … in order of capture): the handle by which a judge
+    /// can ask the world what was seen, without the onboard side knowing.
+    pub id: u64,
+    /// Measured position (m, world frame).
+    pub position: Point3<f64>,
+}
+
+/// Settings of the detector and the detection map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectorSettings {
+    /// Full field of view of the downward camera, square (rad). Default 90°.
+    pub fov: f64,
+    /// Frames per second. Default 10.
+    pub rate_hz: f64,
+    /// Probability that a flower in view is detected in a frame. Default 0.965 (formulation §1.1).
+    pub recall: f64,
+    /// Share of true detections among all detections; sets the clutter. Default 0.92 (formulation §1.1).
+    pub precision: f64,
+    /// Standard deviation of a detection's position error on each axis (m). Default 0.05.
+    pub position_noise: f64,
+    /// Nothing closer than this below the camera is in focus (m). Default 0.2.
+    pub min_range: f64,
+    /// Largest horizontal distance at which a detection merges into a candidate (m). Default 0.3.
+    pub merge_radius: f64,
+    /// Gate of a merge in standard deviations of the detection–candidate difference. Default 4.
+    pub merge_sigmas: f64,
+    /// Detections needed to confirm a candidate. Default 2.
+    pub confirmations: u32,
+}
+
+impl Default for DetectorSettings {
+    fn default() -> Self {
+        Self {
+            fov: 90f64.to_radians(),
+            rate_hz: 10.0,
+            recall: 0.965,
+            precision: 0.92,
+            position_noise: 0.05,
+            min_range: 0.2,
+            merge_radius: 0.3,
+            merge_sigmas: 4.0,
+            confirmations: 2,
+        }
+    }
+}
+
+impl DetectorSettings {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), SettingError> {
+        let bad = |setting: &'static str, message: String| Err(SettingError { setting, message });
+        if !(self.fov.is_finite() && self.fov > 0.0 && self.fov < std::f64::consts::PI * 0.99) {
+            return bad(
+                "detector.fov",
+                format!("must be between 0 and 178° (in rad), got {}", self.fov),
+            );
+        }
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 1000.0) {
+            return bad(
+                "detector.rate_hz",
+                format!("must be in (0, 1000], got {}", self.rate_hz),
+            );
+        }
+        if !(0.0..=1.0).contains(&self.recall) {
+            return bad(
+                "detector.recall",
+                format!("must be a probability in [0, 1], got {}", self.recall),
+            );
+        }
+        if !(self.precision > 0.0 && self.precision <= 1.0) {
+            return bad(
+                "detector.precision",
+                format!("must be in (0, 1], got {}", self.precision),
+            );
+        }
+        for (setting, v) in [
+            ("detector.position_noise", self.position_noise),
+            ("detector.min_range", self.min_range),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(setting, format!("must be ≥ 0 and finite, got {v}"));
+            }
+        }
+        if !(self.merge_radius.is_finite() && self.merge_radius > 0.0) {
+            return bad(
+                "detector.merge_radius",
+                format!("must be positive, got {}", self.merge_radius),
+            );
+        }
+        if !(self.merge_sigmas.is_finite() && self.merge_sigmas > 0.0) {
+            return bad(
+                "detector.merge_sigmas",
+                format!("must be positive, got {}", self.merge_sigmas),
+            );
+        }
+        if self.confirmations == 0 {
+            return bad("detector.confirmations", "must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// Half the side of the footprint at `height` above the ground plane of the objects (m).
+    pub fn half_footprint(&self, height: f64) -> f64 {
+        height.max(0.0) * (0.5 * self.fov).tan()
+    }
+
+    /// The height above the objects at which the footprint is `width` wide (m).
+    pub fn height_for_width(&self, width: f64) -> f64 {
+        0.5 * width / (0.5 * self.fov).tan()
+    }
+}

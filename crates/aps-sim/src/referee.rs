@@ -1,0 +1,298 @@
+//! The judge of a mission: it watches the autopilot's events and the world's truth, decides
+//! each flower's outcome and builds the summary. Nothing it knows flows back to the autopilot.
+//!
+//! **A flower's outcome.** When the autopilot reports a flower done, the candidate it visited is
+//! traced to what its first detection really was ([`World::source`]): clutter is a *false
+//! positive visited*; a flower already pollinated is a *duplicate*; otherwise the flower is
+//! *pollinated* when the vehicle settled and its true position stayed within the reach
+//! tolerance of the true flower's pose (flower + standoff) at every tick of the dwell and at
+//! its end, and *missed* when not. A vehicle pushed off the pose during the dwell (a gust, a
+//! knock) has not pollinated the flower, even if it is back at the end.
+
+use std::collections::BTreeMap;
+
+use nalgebra::{Point3, Vector3};
+
+use aps_autopilot::Event as Onboard;
+use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_core::model::{POS, State};
+
+use crate::detector::Source;
+use crate::mission::{
+    ErrorStats, Event, FlowerOutcome, FlowerRecord, MissionEnd, MissionSummary, TimeStats,
+};
+use crate::vehicle::Crash;
+use crate::world::World;
+
+/// The referee of one mission (see the module docs).
+#[derive(Debug)]
+pub struct Referee<'a> {
+    map: &'a FlowerMap,
+    standoff: f64,
+    reach_tolerance: f64,
+    perception: bool,
+    /// Candidate → what its first detection was.
+    sources: BTreeMap<u32, Source>,
+    judged: BTreeMap<u32, (FlowerOutcome, f64, f64)>,
+    /// The candidate being dwelt at and the largest distance from its true pose so far.
+    dwell: Option<(u32, f64)>,
+    visit_order: Vec<u32>,
+    false_pos: usize,
+    dups: usize,
+    hops: usize,
+    tracking: Vec<f64>,
+    arrivals: Vec<f64>,
+    planner_times: Vec<f64>,
+    control_times: Vec<f64>,
+}
+
+impl<'a> Referee<'a> {
+    /// A referee of the true flowers `map`; `perception` says whether the autopilot discovers
+    /// them (false: it was given the map, so candidate ids are flower ids).
+    pub fn new(map: &'a FlowerMap, standoff: f64, reach_tolerance: f64, perception: bool) -> Self {
+        let sources = if perception {
+            BTreeMap::new()
+        } else {
+            map.flowers()
+                .iter()
+                .map(|f| (f.id, Source::Flower(f.id)))
+                .collect()
+        };
+        Self {
+            map,
+            standoff,
+            reach_tolerance,
+            perception,
+            sources,
+            judged: BTreeMap::new(),
+            dwell: None,
+            visit_order: Vec::new(),
+            false_pos: 0,
+            dups: 0,
+            hops: 0,
+            tracking: Vec::new(),
+            arrivals: Vec::new(),
+            planner_times: Vec::new(),
+            control_times: Vec::new(),
+        }
+    }
+
+    fn true_pose(&self, candidate: u32) -> Option<Point3<f64>> {
+        match self.sources.get(&candidate)? {
+            Source::Flower(id) => self
+                .map
+                .get(*id)
+                .map(|f| f.position + Vector3::new(0.0, 0.0, self.standoff)),
+            Source::Clutter(_) => None,
+        }
+    }
+
+    /// Observes one autopilot event at `time` against the world's truth; returns the judged
+    /// mission event to publish, if the event calls for one.
+    pub fn observe(&mut self, time: f64, e: &Onboard, world: &World) -> Option<Event> {
+        let p = world.position();
+        match *e {
+            Onboard::TakeOff => Some(Event::TakeOff),
+            Onboard::Survey { x } => Some(Event::Survey { x }),
+            Onboard::Detected {
+                candidate,
+                first_detection,
+            } => {
+                if let Some(s) = first_detection.and_then(|d| world.source(d)) {
+                    self.sources.insert(candidate, s);
+                }
+                Some(Event::Detected { candidate })
+            }
+            Onboard::HopStarted { .. } => {
+                self.hops += 1;
+                None
+            }
+            Onboard::Arrived { target, .. } => {
+                self.arrivals.push((p - target).norm());
+                None
+            }
+            Onboard::Pollinating { candidate } => {
+                self.dwell = Some((candidate, 0.0));
+                None
+            }
+            Onboard::FlowerDone { candidate, settled } => {
+                Some(self.judge(time, candidate, settled, p))
+            }
+            Onboard::PlanChanged { .. }
+            | Onboard::Progress { .. }
+            | Onboard::Paused
+            | Onboard::ReturningHome
+            | Onboard::Landing
+            | Onboard::MotorsOff => None,
+        }
+    }
+
+    /// Watches the true state once per tick: the deviation from the controller's `reference`,
+    /// and the distance from the pose of the flower being dwelt at.
+    pub fn watch(&mut self, truth: &State, reference: &State) {
+        self.tracking
+            .push((reference.fixed_rows::<3>(POS) - truth.fixed_rows::<3>(POS)).norm());
+    }
+
+    /// Records the wall time of a planner solve (s).
+    pub fn planner_solve(&mut self, seconds: f64) {
+        self.planner_times.push(seconds);
+    }
+
+    /// Records the wall time of a control step that re-solved the MPC (s).
+    pub fn control_solve(&mut self, seconds: f64) {
+        self.control_times.push(seconds);
+    }
+
+    fn judge(&mut self, _time: f64, candidate: u32, settled: bool, p: Point3<f64>) -> Event {
+        self.dwell = None;
+        self.visit_order.push(candidate);
+        match self.sources.get(&candidate).copied() {
+            Some(Source::Clutter(_)) => {
+                self.false_pos += 1;
+                Event::FalsePositive { candidate }
+            }
+            Some(Source::Flower(fid)) => {
+                let true_pose = self.true_pose(candidate).unwrap_or(p);
+                let error = (p - true_pose).norm();
+                let already = self
+                    .judged
+                    .get(&fid)
+                    .is_some_and(|j| j.0 == FlowerOutcome::Pollinated);
+                if already {
+                    self.dups += 1;
+                    Event::Duplicate { candidate }
+                } else if settled && error <= self.reach_tolerance {
+                    self.judged
+                        .insert(fid, (FlowerOutcome::Pollinated, error, _time));
+                    Event::Pollinated {
+                        flower: fid,
+                        candidate,
+                        error,
+                    }
+                } else {
+                    self.judged.insert(fid, (FlowerOutcome::Missed, error, _time));
+                    Event::Missed {
+                        flower: Some(fid),
+                        candidate,
+                        error,
+                    }
+                }
+            }
+            None => Event::Missed {
+                flower: None,
+                candidate,
+                error: f64::NAN,
+            },
+        }
+    }
+
+    /// Whether the flight must end now: a crash, leaving the field (by more than 10 m, or 20 m
+    /// above the survey altitude), a stop request, the time limit.
+    pub fn check(
+        &self,
+        world: &World,
+        field: &FieldBounds,
+        ceiling: f64,
+        stop: bool,
+        max_time: f64,
+    ) -> Option<MissionEnd> {
+        if let Some(c) = world.crash() {
+            let why = match c {
+                Crash::GroundImpact(v) => format!("hit the ground at {v:.2} m/s"),
+                Crash::Tilt(a) => format!("tilted {:.0}° (beyond the limit)", a.to_degrees()),
+                Crash::NonFinite => "the simulated state became non-finite".into(),
+            };
+            return Some(MissionEnd::Crashed(why));
+        }
+        let p = world.position();
+        let margin = 10.0;
+        if p.x < field.x_min - margin
+            || p.x > field.x_max + margin
+            || p.y < field.y_min - margin
+            || p.y > field.y_max + margin
+            || p.z > ceiling + 20.0
+        {
+            return Some(MissionEnd::Crashed(format!(
+                "left the field (at {:.1}, {:.1}, {:.1})",
+                p.x, p.y, p.z
+            )));
+        }
+        if stop {
+            return Some(MissionEnd::Interrupted);
+        }
+        if world.time() > max_time {
+            return Some(MissionEnd::TimeLimit);
+        }
+        None
+    }
+
+    /// The summary of the mission that ended with `end`; `candidates` is the number of
+    /// candidates the autopilot confirmed, `wall` its wall time (s).
+    pub fn summary(
+        &self,
+        end: MissionEnd,
+        seed: u64,
+        world: &World,
+        candidates: usize,
+        wall: f64,
+    ) -> MissionSummary {
+        let detected: std::collections::BTreeSet<u32> = self
+            .sources
+            .values()
+            .filter_map(|s| match s {
+                Source::Flower(id) => Some(*id),
+                Source::Clutter(_) => None,
+            })
+            .collect();
+        let flowers: Vec<FlowerRecord> = self
+            .map
+            .flowers()
+            .iter()
+            .map(|fl| {
+                let (outcome, error, time) = match self.judged.get(&fl.id) {
+                    Some(&(o, e, t)) => (o, Some(e), Some(t)),
+                    None if detected.contains(&fl.id) => (FlowerOutcome::NotVisited, None, None),
+                    None => (FlowerOutcome::Undetected, None, None),
+                };
+                FlowerRecord {
+                    id: fl.id,
+                    position: [fl.position.x, fl.position.y, fl.position.z],
+                    outcome,
+                    error,
+                    time,
+                }
+            })
+            .collect();
+        let count = |o: FlowerOutcome| flowers.iter().filter(|r| r.outcome == o).count();
+        let mission_time = world.time();
+        let (e_sq, e_imp) = world.energy();
+        MissionSummary {
+            end,
+            seed,
+            perception: self.perception,
+            flowers_in_field: self.map.len(),
+            clutter_in_field: world.detector().clutter(),
+            detected: detected.len(),
+            candidates,
+            pollinated: count(FlowerOutcome::Pollinated),
+            missed: count(FlowerOutcome::Missed),
+            false_positives_visited: self.false_pos,
+            duplicates_visited: self.dups,
+            flowers,
+            visit_order: self.visit_order.clone(),
+            path_length: world.path_length(),
+            mission_time,
+            energy_thrust_squared: e_sq,
+            energy_thrust_impulse: e_imp,
+            tracking_error: ErrorStats::of(&self.tracking),
+            arrival_error: ErrorStats::of(&self.arrivals),
+            planner_seconds: TimeStats::of(&self.planner_times),
+            control_seconds: TimeStats::of(&self.control_times),
+            hops: self.hops,
+            physics_steps: world.physics_steps(),
+            wall_seconds: wall,
+            real_time_factor: if wall > 0.0 { mission_time / wall } else { 0.0 },
+        }
+    }
+}

@@ -1,0 +1,250 @@
+//! The simulated world of a mission: the rapier vehicle with its motors, the wind and the
+//! ground ([`QuadSim`]), the flower detector over the true scene ([`Detector`]) and the noise of
+//! the state estimate.
+//!
+//! It is stepped by motor commands, one control period at a time ([`World::step`]), and
+//! produces what the onboard side may see — a state estimate ([`World::estimate`]) and the
+//! camera frames ([`World::frame`]) — and, separately, the truth that only a judge may use
+//! ([`World::truth`], [`World::source`], [`World::true_frame`], the odometry).
+
+use nalgebra::{Point3, Vector3, Vector4};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use aps_core::camera::{Detection, DetectorSettings};
+use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_core::model::State;
+use aps_core::random::standard_normal;
+use aps_core::vehicle::VehicleParams;
+
+use crate::SimError;
+use crate::detector::{Detector, Source, TrueDetection};
+use crate::mission::{EstimateNoise, Hold};
+use crate::vehicle::{Crash, QuadSim, SimSettings};
+
+/// Settings of the world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldSettings {
+    /// The vehicle simulation (wind included).
+    pub sim: SimSettings,
+    /// The camera.
+    pub detector: DetectorSettings,
+    /// Take camera frames (false: the camera is off).
+    pub perception: bool,
+    /// Noise of the state estimate.
+    pub estimate_noise: EstimateNoise,
+    /// How motor commands are held between control updates.
+    pub hold: Hold,
+    /// Control period (s): the length of one [`World::step`].
+    pub period: f64,
+    /// Seed of the detector (clutter, recall, noise).
+    pub detector_seed: u64,
+    /// Seed of the estimate noise.
+    pub noise_seed: u64,
+}
+
+/// The simulated world (see the module docs).
+#[derive(Debug)]
+pub struct World {
+    sim: QuadSim,
+    detector: Detector,
+    perception: bool,
+    noise: EstimateNoise,
+    noise_rng: ChaCha8Rng,
+    hold: Hold,
+    substeps: usize,
+    frame_every: u64,
+    tick: u64,
+    last_forces: Option<Vector4<f64>>,
+    frame: Vec<TrueDetection>,
+    onboard: Vec<Detection>,
+    frame_taken: bool,
+    sources: Vec<Source>,
+    path_length: f64,
+    e_sq: f64,
+    e_imp: f64,
+}
+
+impl World {
+    /// The world of the true flowers of `map` in `field`, with `vehicle` at rest in state `x0`.
+    pub fn new(
+        vehicle: &VehicleParams,
+        map: &FlowerMap,
+        field: FieldBounds,
+        settings: &WorldSettings,
+        x0: &State,
+    ) -> Result<Self, SimError> {
+        if !(settings.period.is_finite() && settings.period > 0.0) {
+            return Err(SimError::Setting {
+                setting: "period",
+                message: format!("must be positive, got {}", settings.period),
+            });
+        }
+        let sim = QuadSim::new(vehicle, settings.sim, x0)?;
+        let detector = Detector::new(
+            settings.detector,
+            map.flowers(),
+            field,
+            settings.detector_seed,
+        )?;
+        let period = settings.period;
+        let ticks = |hz: f64| ((1.0 / hz) / period).round().max(1.0) as u64;
+        Ok(Self {
+            substeps: (period / sim.dt()).round().max(1.0) as usize,
+            frame_every: ticks(settings.detector.rate_hz),
+            sim,
+            detector,
+            perception: settings.perception,
+            noise: settings.estimate_noise,
+            noise_rng: ChaCha8Rng::seed_from_u64(settings.noise_seed),
+            hold: settings.hold,
+            tick: 0,
+            last_forces: None,
+            frame: Vec::with_capacity(64),
+            onboard: Vec::with_capacity(64),
+            frame_taken: false,
+            sources: Vec::new(),
+            path_length: 0.0,
+            e_sq: 0.0,
+            e_imp: 0.0,
+        })
+    }
+
+    /// Simulated time (s).
+    pub fn time(&self) -> f64 {
+        self.sim.time()
+    }
+
+    /// The true state.
+    pub fn truth(&self) -> State {
+        self.sim.state()
+    }
+
+    /// The true position.
+    pub fn position(&self) -> Point3<f64> {
+        let x = self.sim.state();
+        Point3::new(x[0], x[1], x[2])
+    }
+
+    /// A state estimate: the true state plus the estimate noise (one draw per call).
+    pub fn estimate(&mut self) -> State {
+        let mut x = self.sim.state();
+        let n = self.noise;
+        if n.is_on() {
+            for (i, sd) in [n.position, n.attitude, n.velocity, n.rate]
+                .iter()
+                .enumerate()
+            {
+                for j in 0..3 {
+                    x[3 * i + j] += sd * standard_normal(&mut self.noise_rng);
+                }
+            }
+        }
+        x
+    }
+
+    /// The camera frame taken at the end of the last step, as the onboard side receives it
+    /// (`None` when no frame was due).
+    pub fn frame(&self) -> Option<&[Detection]> {
+        self.frame_taken.then_some(self.onboard.as_slice())
+    }
+
+    /// The last frame with what each detection really was.
+    pub fn true_frame(&self) -> &[TrueDetection] {
+        if self.frame_taken { &self.frame } else { &[] }
+    }
+
+    /// What detection `id` really was.
+    pub fn source(&self, id: u64) -> Option<Source> {
+        usize::try_from(id)
+            .ok()
+            .and_then(|i| self.sources.get(i))
+            .copied()
+    }
+
+    /// One control period with the motor commands `motors` (N), held as the settings say;
+    /// takes a camera frame at its end when one is due.
+    pub fn step(&mut self, motors: &Vector4<f64>) -> Result<(), SimError> {
+        let slope = match (self.hold, self.last_forces) {
+            (Hold::First, Some(prev)) => (motors - prev) / self.substeps as f64,
+            _ => Vector4::zeros(),
+        };
+        self.last_forces = Some(*motors);
+        let before = self.position();
+        let dt = self.sim.dt();
+        for j in 0..self.substeps {
+            self.sim.step(&(motors + slope * j as f64))?;
+            let f = self.sim.motor_forces().sum();
+            self.e_sq += f * f * dt;
+            self.e_imp += f * dt;
+        }
+        let after = self.position();
+        self.path_length += (after - before).norm();
+        self.tick += 1;
+        self.frame_taken = self.perception && self.tick.is_multiple_of(self.frame_every);
+        if self.frame_taken {
+            self.detector.frame(after, &mut self.frame);
+            self.onboard.clear();
+            for d in &self.frame {
+                self.onboard.push(d.detection);
+                // Detection ids are given in order from 0, so the id is the index.
+                self.sources.push(d.source);
+            }
+        }
+        Ok(())
+    }
+
+    /// `seconds` with the motors off (physics only, no frames): a landed vehicle comes to rest.
+    pub fn rest(&mut self, seconds: f64) -> Result<(), SimError> {
+        self.frame_taken = false;
+        for _ in 0..(seconds / self.sim.dt()) as usize {
+            self.sim.step(&Vector4::zeros())?;
+        }
+        Ok(())
+    }
+
+    /// Control periods stepped.
+    pub fn ticks(&self) -> u64 {
+        self.tick
+    }
+
+    /// Physics steps taken.
+    pub fn physics_steps(&self) -> u64 {
+        self.sim.steps()
+    }
+
+    /// The motor forces produced (N).
+    pub fn motor_forces(&self) -> Vector4<f64> {
+        self.sim.motor_forces()
+    }
+
+    /// The wind at the vehicle (m/s).
+    pub fn wind(&self) -> Vector3<f64> {
+        self.sim.wind()
+    }
+
+    /// Moves the vehicle by `offset` (m) at once: an injected disturbance for tests.
+    pub fn displace(&mut self, offset: &Vector3<f64>) -> Result<(), SimError> {
+        self.sim.displace(offset)
+    }
+
+    /// Whether and how the vehicle crashed.
+    pub fn crash(&self) -> Option<Crash> {
+        self.sim.crash()
+    }
+
+    /// The detector (the true scene: flowers and clutter).
+    pub fn detector(&self) -> &Detector {
+        &self.detector
+    }
+
+    /// Distance flown (m), summed per control period.
+    pub fn path_length(&self) -> f64 {
+        self.path_length
+    }
+
+    /// ∫ u1² dt of the thrust produced (N²·s) and ∫ ΣFᵢ dt (N·s).
+    pub fn energy(&self) -> (f64, f64) {
+        (self.e_sq, self.e_imp)
+    }
+}
