@@ -9,11 +9,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
 
+use aps::autopilot::DetectionMap;
 use aps::config::MissionConfig;
 use aps::core::clock::MonotonicClock;
 use aps::core::flowers::FieldBounds;
 use aps::core::vehicle::VehicleParams;
-use aps::autopilot::DetectionMap;
 use aps::sim::detector::{Detector, Source};
 use aps::sim::log::McapLogger;
 use aps::sim::mission::{

@@ -38,7 +38,7 @@ use aps_control::ControlError;
 use aps_control::mpc::MpcAction;
 use aps_control::pilot::{Pilot, PilotSettings};
 use aps_control::qfcp::rest_state;
-use aps_core::camera::{Detection, DetectorSettings};
+use aps_core::camera::{CameraFrame, DetectorSettings};
 use aps_core::clock::{Clock, MAX_SECONDS};
 use aps_core::flowers::{DEFAULT_FLOWER_HEIGHT, FieldBounds, Flower};
 use aps_core::model::{Control, State, VEL};
@@ -107,7 +107,10 @@ impl AutopilotSettings {
         };
         for (setting, v) in [("settle_time", self.settle_time), ("dwell", self.dwell)] {
             if v > MAX_SECONDS {
-                return bad(setting, format!("must be at most {MAX_SECONDS:e} s, got {v}"));
+                return bad(
+                    setting,
+                    format!("must be at most {MAX_SECONDS:e} s, got {v}"),
+                );
             }
         }
         for (setting, v) in [
@@ -338,7 +341,12 @@ enum Phase {
         then: Then,
     },
     /// Hovering at a flower for the dwell (tick `k` of `n`, hop time from `t0`).
-    Dwell { candidate: u32, k: u64, n: u64, t0: f64 },
+    Dwell {
+        candidate: u32,
+        k: u64,
+        n: u64,
+        t0: f64,
+    },
     /// Holding the last hop's target (tick `k`, hop time from `t0`).
     Hover { k: u64, t0: f64 },
     /// Motors off.
@@ -361,11 +369,8 @@ pub struct Autopilot {
     map: DetectionMap,
     phase: Phase,
     pending: Option<Command>,
-    /// The latest state estimate: hops start from it, arrivals are judged on it.
+    /// The latest state estimate: every decision uses it.
     seen: State,
-    /// The estimate of the tick before: the planner, the legs and the frontier use it (what
-    /// the loop before the autopilot did; kept while the refactor is checked byte for byte).
-    prev: State,
     time: f64,
     frontier: f64,
     survey_height: f64,
@@ -392,12 +397,10 @@ impl Autopilot {
             setting: e.setting,
             message: e.message,
         })?;
-        area.field
-            .validate()
-            .map_err(|e| AutopilotError::Setting {
-                setting: "field",
-                message: e.to_string(),
-            })?;
+        area.field.validate().map_err(|e| AutopilotError::Setting {
+            setting: "field",
+            message: e.to_string(),
+        })?;
         for (setting, p) in [("start", area.start), ("end", area.end)] {
             if !p.iter().all(|v| v.is_finite()) {
                 return Err(AutopilotError::Setting {
@@ -442,7 +445,6 @@ impl Autopilot {
             phase: Phase::Idle,
             pending: None,
             seen: *initial,
-            prev: *initial,
             time: 0.0,
             survey_height,
             events: Vec::with_capacity(256),
@@ -527,14 +529,14 @@ impl Autopilot {
     }
 
     /// One pilot period at mission time `time` (s) with the state estimate `estimate` and the
-    /// camera frame taken since the last tick (`None`: no frame; an empty slice: a frame that saw
-    /// nothing). Returns the motor commands for the next period; the events are in
-    /// [`Self::events`]. `clock` times the solves (wall time).
+    /// camera frame taken since the last tick (`None`: no frame; a frame without detections
+    /// still tells that its footprint was seen). Returns the motor commands for the next
+    /// period; the events are in [`Self::events`]. `clock` times the solves (wall time).
     pub fn tick(
         &mut self,
         time: f64,
         estimate: &State,
-        frame: Option<&[Detection]>,
+        frame: Option<&CameraFrame<'_>>,
         clock: &dyn Clock,
     ) -> Result<TickOutput, AutopilotError> {
         self.events.clear();
@@ -543,18 +545,24 @@ impl Autopilot {
                 "the time or the state estimate has a non-finite entry".into(),
             ));
         }
-        if let Some(frame) = frame
-            && let Some(d) = frame
+        if let Some(frame) = frame {
+            if !frame.camera.iter().all(|v| v.is_finite()) {
+                return Err(AutopilotError::Input(
+                    "the camera position of a frame is not finite".into(),
+                ));
+            }
+            if let Some(d) = frame
+                .detections
                 .iter()
-                .find(|d| !d.position.iter().all(|v| v.is_finite()))
-        {
-            return Err(AutopilotError::Input(format!(
-                "detection {} has a non-finite position",
-                d.id
-            )));
+                .find(|d| !d.offset.iter().all(|v| v.is_finite()))
+            {
+                return Err(AutopilotError::Input(format!(
+                    "detection {} has a non-finite offset",
+                    d.id
+                )));
+            }
         }
         self.time = time;
-        self.prev = self.seen;
         self.seen = *estimate;
         if let Some(frame) = frame
             && self.s.perception
@@ -636,11 +644,11 @@ impl Autopilot {
     }
 
     fn believed_position(&self) -> Point3<f64> {
-        Point3::new(self.prev[0], self.prev[1], self.prev[2])
+        Point3::new(self.seen[0], self.seen[1], self.seen[2])
     }
 
     /// A camera frame: merge, hand the confirmed candidates to the planner, move the frontier.
-    fn camera_frame(&mut self, frame: &[Detection]) -> Result<(), AutopilotError> {
+    fn camera_frame(&mut self, frame: &CameraFrame<'_>) -> Result<(), AutopilotError> {
         self.confirmed.clear();
         self.map.merge(frame, &mut self.confirmed);
         if !self.confirmed.is_empty() {
@@ -655,7 +663,7 @@ impl Autopilot {
             }
         }
         // The frontier moves when the footprint spans the field's width without a gap behind.
-        let cam = self.believed_position();
+        let cam = frame.camera;
         let half = self.camera.half_footprint(cam.z - DEFAULT_FLOWER_HEIGHT);
         let f = &self.area.field;
         if half >= (cam.y - f.y_min).max(f.y_max - cam.y) && cam.x - half <= self.frontier + 1e-9 {

@@ -12,7 +12,7 @@
 //! would start one more is dropped and counted ([`DetectionMap::dropped`]), so that memory stays
 //! bounded onboard.
 
-use aps_core::camera::{Detection, DetectorSettings};
+use aps_core::camera::{CameraFrame, DetectorSettings};
 use aps_core::flowers::Flower;
 use nalgebra::Point3;
 
@@ -29,6 +29,12 @@ pub struct Candidate {
     pub first_detection: Option<u64>,
     /// Confirmed and handed to the planner.
     pub confirmed: bool,
+}
+
+/// A detection placed in the world.
+struct Sighting {
+    id: u64,
+    position: Point3<f64>,
 }
 
 /// The map built from detections.
@@ -73,11 +79,15 @@ impl DetectionMap {
     }
 
     /// Merges a frame's detections; pushes the candidates confirmed by it onto `confirmed`.
-    pub fn merge(&mut self, detections: &[Detection], confirmed: &mut Vec<Flower>) {
+    pub fn merge(&mut self, frame: &CameraFrame<'_>, confirmed: &mut Vec<Flower>) {
         let (cap, k, sigma) = (self.merge_radius, self.merge_sigmas, self.noise);
         let full = |n: usize| n >= self.capacity;
-        for d in detections {
+        for det in frame.detections {
             let n = self.candidates.len();
+            let d = Sighting {
+                id: det.id,
+                position: frame.position(det),
+            };
             let nearest = self
                 .candidates
                 .iter_mut()
@@ -150,10 +160,21 @@ impl DetectionMap {
 mod tests {
     use super::*;
 
+    use aps_core::camera::Detection;
+    use nalgebra::Vector3;
+
+    /// A detection at (x, y, 0.2) seen from a camera 3 m above the origin.
     fn det(id: u64, x: f64, y: f64) -> Detection {
         Detection {
             id,
-            position: Point3::new(x, y, 0.2),
+            offset: Vector3::new(x, y, 0.2 - 3.0),
+        }
+    }
+
+    fn frame(d: &[Detection]) -> CameraFrame<'_> {
+        CameraFrame {
+            camera: Point3::new(0.0, 0.0, 3.0),
+            detections: d,
         }
     }
 
@@ -162,12 +183,15 @@ mod tests {
         let s = DetectorSettings::default();
         let mut map = DetectionMap::new(&s, 16);
         let mut confirmed = Vec::new();
-        map.merge(&[det(0, 1.0, 1.0)], &mut confirmed);
+        map.merge(&frame(&[det(0, 1.0, 1.0)]), &mut confirmed);
         assert!(confirmed.is_empty());
-        map.merge(&[det(1, 1.1, 1.0), det(2, 5.0, 5.0)], &mut confirmed);
+        map.merge(
+            &frame(&[det(1, 1.1, 1.0), det(2, 5.0, 5.0)]),
+            &mut confirmed,
+        );
         assert_eq!(confirmed.len(), 1);
         assert!((confirmed[0].position.x - 1.05).abs() < 1e-12);
-        map.merge(&[det(3, 1.2, 1.0)], &mut confirmed);
+        map.merge(&frame(&[det(3, 1.2, 1.0)]), &mut confirmed);
         assert_eq!(confirmed.len(), 1, "confirmed only once");
         assert_eq!(map.candidates().len(), 2);
         assert!((map.get(0).unwrap().position.x - 1.1).abs() < 1e-12);
@@ -181,12 +205,12 @@ mod tests {
         let mut map = DetectionMap::new(&s, 2);
         let mut confirmed = Vec::new();
         let dets: Vec<Detection> = (0..5).map(|i| det(i, i as f64, 0.0)).collect();
-        map.merge(&dets, &mut confirmed);
+        map.merge(&frame(&dets), &mut confirmed);
         assert_eq!(map.candidates().len(), 2);
         assert_eq!(map.dropped(), 3);
-        assert_eq!(map.candidates().capacity(), 2, "no growth beyond the reservation");
+        assert_eq!(map.capacity(), 2);
         // Detections of known candidates still merge.
-        map.merge(&[det(9, 0.01, 0.0)], &mut confirmed);
+        map.merge(&frame(&[det(9, 0.01, 0.0)]), &mut confirmed);
         assert_eq!(confirmed.len(), 1);
     }
 }

@@ -1,12 +1,14 @@
 //! The downward camera and its detections: what the simulated world renders and what the
 //! onboard side receives (formulation §1.1).
 //!
-//! A detection carries an id (unique within a mission, in order of capture) and the measured
-//! position of the object; what the object really was is known only to the world that rendered
-//! it. The settings describe the camera (field of view, rate, recall, precision, noise, focus)
+//! A frame ([`CameraFrame`]) holds the camera's position when it was taken and its detections,
+//! each an id (unique within a mission, in order of capture) and the measured offset of the
+//! object from the camera. The camera is on a gimbal that keeps it looking straight down with
+//! its axes aligned with the world's, so its position is its whole pose and an offset is in
+//! world axes. What an object really was is known only to the world that rendered it. The settings describe the camera (field of view, rate, recall, precision, noise, focus)
 //! and how the onboard map merges detections into candidates.
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 
 /// A setting out of range: which, and what is wrong and allowed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -24,8 +26,25 @@ pub struct Detection {
     /// Unique within a mission (0, 1, 2, … in order of capture): the handle by which a judge
     /// can ask the world what was seen, without the onboard side knowing.
     pub id: u64,
-    /// Measured position (m, world frame).
-    pub position: Point3<f64>,
+    /// Measured offset of the object from the camera (m, in the camera's level, world-aligned
+    /// axes: z is negative below the camera).
+    pub offset: Vector3<f64>,
+}
+
+/// A camera frame: where the camera was and what it saw.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraFrame<'a> {
+    /// The camera's position when the frame was taken (m), as the onboard estimate has it.
+    pub camera: Point3<f64>,
+    /// The detections (possibly none).
+    pub detections: &'a [Detection],
+}
+
+impl CameraFrame<'_> {
+    /// The world position of a detection of this frame.
+    pub fn position(&self, d: &Detection) -> Point3<f64> {
+        self.camera + d.offset
+    }
 }
 
 /// Settings of the detector and the detection map.

@@ -39,8 +39,10 @@ pub enum Source {
 /// only [`Self::detection`]; the source is for the judge and the log.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrueDetection {
-    /// What the onboard side receives (id and measured position).
+    /// What the onboard side receives (id and measured offset from the camera).
     pub detection: Detection,
+    /// The measured position (m): the true camera position + the offset.
+    pub position: Point3<f64>,
     /// What was seen.
     pub source: Source,
 }
@@ -134,8 +136,9 @@ impl Detector {
             out.push(TrueDetection {
                 detection: Detection {
                     id: self.next_id,
-                    position,
+                    offset: position - camera,
                 },
+                position,
                 source: *source,
             });
             self.next_id += 1;
@@ -220,7 +223,11 @@ mod tests {
         for _ in 0..50 {
             d.frame(Point3::new(5.125, 5.0, 3.0), &mut frame);
             let onboard: Vec<Detection> = frame.iter().map(|t| t.detection).collect();
-            map.merge(&onboard, &mut confirmed);
+            let frame = aps_core::camera::CameraFrame {
+                camera: Point3::new(5.125, 5.0, 3.0),
+                detections: &onboard,
+            };
+            map.merge(&frame, &mut confirmed);
         }
         // (An outlier may start a small extra candidate; the two flowers must not merge.)
         let best: Vec<f64> = map

@@ -476,7 +476,7 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
             .iter()
             .map(|d| {
                 json!({
-                    "x": r6(d.detection.position.x), "y": r6(d.detection.position.y), "z": r6(d.detection.position.z),
+                    "x": r6(d.position.x), "y": r6(d.position.y), "z": r6(d.position.z),
                     "source": match d.source {
                         Source::Flower(id) => format!("flower {id}"),
                         Source::Clutter(k) => format!("clutter {k}"),

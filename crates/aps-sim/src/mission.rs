@@ -311,7 +311,7 @@ pub enum Event {
         flower: u32,
         /// Candidate id.
         candidate: u32,
-        /// Distance from the true pose (m).
+        /// Largest distance from the true pose during the dwell and at its end (m).
         error: f64,
     },
     /// A flower was visited and missed.
@@ -320,7 +320,8 @@ pub enum Event {
         flower: Option<u32>,
         /// Candidate id.
         candidate: u32,
-        /// Distance from the true pose (m).
+        /// Largest distance from the true pose during the dwell and at its end (m; NaN when
+        /// the candidate cannot be traced to a detection).
         error: f64,
     },
     /// A candidate turned out to be clutter.
@@ -415,7 +416,7 @@ pub struct FlowerRecord {
     pub position: [f64; 3],
     /// What happened to it.
     pub outcome: FlowerOutcome,
-    /// Distance of the vehicle from its pose when judged (m).
+    /// Largest distance of the vehicle from its pose during the dwell and when judged (m).
     pub error: Option<f64>,
     /// Mission time when it was judged (s).
     pub time: Option<f64>,
@@ -583,8 +584,7 @@ pub fn check_map_in_field(map: &FlowerMap, field: &FieldBounds) -> Result<(), Mi
     }
 }
 
-/// Flies a mission over the true flowers of `map` with `vehicle`: the [`Autopilot`] against
-/// the simulated [`World`], judged by the [`Referee`], in lock step one pilot period at a time.
+/// Flies a mission over the true flowers of `map` with `vehicle` (see [`Mission`]) to its end.
 /// `clock` measures wall time only; `stop` (e.g. set by a Ctrl-C handler) ends the mission at
 /// the next control step.
 pub fn fly_mission(
@@ -596,92 +596,39 @@ pub fn fly_mission(
     observer: &mut dyn MissionObserver,
 ) -> Result<MissionSummary, MissionError> {
     let t_wall = clock.now();
-    let Setup {
-        mut world,
-        mut autopilot,
-        mut referee,
-        field,
-    } = Setup::new(vehicle, map, settings)?;
-    let timed = |s: f64| if settings.record_timings { s } else { 0.0 };
-    let log_every = ((1.0 / settings.log_rate_hz) / autopilot.period()).round().max(1.0) as u64;
-    observer.start(world.detector(), settings, &field);
-    autopilot.command(Command::Start)?;
+    let mut mission = Mission::new(vehicle, map, settings)?;
+    mission.start(observer)?;
     let end = loop {
-        let t = world.time();
-        let estimate = world.estimate();
-        if world.frame().is_some_and(|f| !f.is_empty()) {
-            observer.detections(t, world.true_frame());
-        }
-        let out = autopilot.tick(t, &estimate, world.frame(), clock)?;
-        for e in autopilot.events() {
-            if let aps_autopilot::Event::PlanChanged { seconds } = e {
-                referee.planner_solve(timed(*seconds));
-                observer.solve(t, Solver::Planner, timed(*seconds), "replanned");
-                observer.plan(t, autopilot.map(), autopilot.plan());
-            }
-            if let aps_autopilot::Event::Progress { handled, known, frontier } = e {
-                observer.progress(t, *handled, *known, *frontier);
-            }
-            if let Some(judged) = referee.observe(t, e, &world) {
-                observer.event(t, &judged);
-            }
-        }
-        if out.done {
-            // Motors off: let it come to rest, then judge the landing.
-            world.rest(0.5)?;
-            if let Some(c) = world.crash() {
-                break MissionEnd::Crashed(format!("on landing: {c:?}"));
-            }
-            observer.event(world.time(), &Event::Landed);
-            break MissionEnd::Completed;
-        }
-        if let Some((action, seconds)) = out.solve {
-            referee.control_solve(timed(seconds));
-            observer.solve(t, Solver::Control, timed(seconds), &format!("{action:?}"));
-        }
-        referee.watch(&world.truth(), &out.reference);
-        world.step(&out.motors)?;
-        if world.ticks().is_multiple_of(log_every) {
-            observer.sample(&Sample {
-                time: world.time(),
-                state: world.truth(),
-                reference: out.reference,
-                control: out.control,
-                motor_forces: world.motor_forces(),
-                wind: world.wind(),
-            });
-        }
         let stop = stop.is_some_and(|s| s.load(Ordering::Relaxed));
-        let ceiling = autopilot.survey_height();
-        if let Some(end) = referee.check(&world, &field, ceiling, stop, settings.max_time) {
+        if let Some(end) = mission.step(clock, stop, observer)? {
             break end;
         }
     };
-    if end != MissionEnd::Completed {
-        observer.event(world.time(), &Event::Ended { end: end.clone() });
-    }
-    let candidates = autopilot
-        .map()
-        .candidates()
-        .iter()
-        .filter(|c| c.confirmed)
-        .count();
-    let wall = timed((clock.now() - t_wall).as_secs_f64());
-    let summary = referee.summary(end, settings.seed, &world, candidates, wall);
-    observer.finish(&summary);
-    Ok(summary)
+    let wall = mission.timed((clock.now() - t_wall).as_secs_f64());
+    Ok(mission.finish(end, wall, observer))
 }
 
-/// The three parts of a mission, built and checked before take-off.
-struct Setup<'a> {
+/// A mission in progress: the [`Autopilot`] flying in the simulated [`World`], judged by the
+/// [`Referee`], stepped in lock step one pilot period at a time ([`Mission::step`]):
+///
+/// ```text
+/// World ──estimate, camera frame──▶ Autopilot::tick ──motor commands──▶ World::step
+///   │                                   │ events
+///   └──────── truth ──────────▶ Referee::observe ──judged events──▶ observer (log, progress)
+/// ```
+#[derive(Debug)]
+pub struct Mission<'a> {
     world: World,
     autopilot: Autopilot,
     referee: Referee<'a>,
     field: FieldBounds,
+    settings: MissionSettings,
+    log_every: u64,
 }
 
-impl<'a> Setup<'a> {
-    fn new(
+impl<'a> Mission<'a> {
+    /// Builds and checks the three parts before take-off.
+    pub fn new(
         vehicle: &VehicleParams,
         map: &'a FlowerMap,
         settings: &MissionSettings,
@@ -749,11 +696,144 @@ impl<'a> Setup<'a> {
             settings.reach_tolerance,
             settings.perception,
         );
+        let log_every = ((1.0 / settings.log_rate_hz) / autopilot.period())
+            .round()
+            .max(1.0) as u64;
         Ok(Self {
             world,
             autopilot,
             referee,
             field,
+            settings: settings.clone(),
+            log_every,
         })
+    }
+
+    /// Tells the observer what the scene is and commands the take-off.
+    pub fn start(&mut self, observer: &mut dyn MissionObserver) -> Result<(), MissionError> {
+        observer.start(self.world.detector(), &self.settings, &self.field);
+        self.autopilot.command(Command::Start)?;
+        Ok(())
+    }
+
+    /// One pilot period: the world's estimate and frame to the autopilot, its events to the
+    /// referee and the observer, its motor commands to the world. Returns how the mission ended,
+    /// once it has (`stop`: a stop request).
+    pub fn step(
+        &mut self,
+        clock: &dyn Clock,
+        stop: bool,
+        observer: &mut dyn MissionObserver,
+    ) -> Result<Option<MissionEnd>, MissionError> {
+        let (world, autopilot, referee) = (&mut self.world, &mut self.autopilot, &mut self.referee);
+        let t = world.time();
+        let estimate = world.estimate();
+        if world.frame().is_some_and(|f| !f.is_empty()) {
+            observer.detections(t, world.true_frame());
+        }
+        // The frame was taken now, where the estimate places the camera.
+        let camera = Point3::new(estimate[0], estimate[1], estimate[2]);
+        let frame = world.frame_at(camera);
+        let out = autopilot.tick(t, &estimate, frame.as_ref(), clock)?;
+        let timed = |s: f64| if self.settings.record_timings { s } else { 0.0 };
+        for e in autopilot.events() {
+            match e {
+                aps_autopilot::Event::PlanChanged { seconds } => {
+                    referee.planner_solve(timed(*seconds));
+                    observer.solve(t, Solver::Planner, timed(*seconds), "replanned");
+                    observer.plan(t, autopilot.map(), autopilot.plan());
+                }
+                aps_autopilot::Event::Progress {
+                    handled,
+                    known,
+                    frontier,
+                } => observer.progress(t, *handled, *known, *frontier),
+                _ => {}
+            }
+            if let Some(judged) = referee.observe(t, e, world) {
+                observer.event(t, &judged);
+            }
+        }
+        if out.done {
+            // Motors off: let it come to rest, then judge the landing.
+            world.rest(0.5)?;
+            if let Some(c) = world.crash() {
+                return Ok(Some(MissionEnd::Crashed(format!("on landing: {c:?}"))));
+            }
+            observer.event(world.time(), &Event::Landed);
+            return Ok(Some(MissionEnd::Completed));
+        }
+        if let Some((action, seconds)) = out.solve {
+            referee.control_solve(timed(seconds));
+            observer.solve(t, Solver::Control, timed(seconds), &format!("{action:?}"));
+        }
+        referee.watch(&world.truth(), &out.reference);
+        world.step(&out.motors)?;
+        if world.ticks().is_multiple_of(self.log_every) {
+            observer.sample(&Sample {
+                time: world.time(),
+                state: world.truth(),
+                reference: out.reference,
+                control: out.control,
+                motor_forces: world.motor_forces(),
+                wind: world.wind(),
+            });
+        }
+        let ceiling = autopilot.survey_height();
+        Ok(referee.check(world, &self.field, ceiling, stop, self.settings.max_time))
+    }
+
+    /// Ends the mission that ended with `end` (from [`Self::step`], or a stop of the caller's):
+    /// tells the observer, and returns the summary; `wall` is the wall time it took (s).
+    pub fn finish(
+        self,
+        end: MissionEnd,
+        wall: f64,
+        observer: &mut dyn MissionObserver,
+    ) -> MissionSummary {
+        if end != MissionEnd::Completed {
+            observer.event(self.world.time(), &Event::Ended { end: end.clone() });
+        }
+        let candidates = self
+            .autopilot
+            .map()
+            .candidates()
+            .iter()
+            .filter(|c| c.confirmed)
+            .count();
+        let summary = self
+            .referee
+            .summary(end, self.settings.seed, &self.world, candidates, wall);
+        observer.finish(&summary);
+        summary
+    }
+
+    /// A wall time as recorded: 0 when timings are off.
+    pub fn timed(&self, seconds: f64) -> f64 {
+        if self.settings.record_timings {
+            seconds
+        } else {
+            0.0
+        }
+    }
+
+    /// The simulated world (truth included).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The world, to disturb it (e.g. [`World::displace`]).
+    pub fn world_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
+
+    /// The autopilot.
+    pub fn autopilot(&self) -> &Autopilot {
+        &self.autopilot
+    }
+
+    /// The autopilot, to command it ([`Autopilot::command`]).
+    pub fn autopilot_mut(&mut self) -> &mut Autopilot {
+        &mut self.autopilot
     }
 }

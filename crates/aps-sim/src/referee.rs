@@ -132,6 +132,12 @@ impl<'a> Referee<'a> {
     pub fn watch(&mut self, truth: &State, reference: &State) {
         self.tracking
             .push((reference.fixed_rows::<3>(POS) - truth.fixed_rows::<3>(POS)).norm());
+        if let Some((candidate, worst)) = self.dwell
+            && let Some(pose) = self.true_pose(candidate)
+        {
+            let d = (Point3::new(truth[0], truth[1], truth[2]) - pose).norm();
+            self.dwell = Some((candidate, worst.max(d)));
+        }
     }
 
     /// Records the wall time of a planner solve (s).
@@ -144,8 +150,12 @@ impl<'a> Referee<'a> {
         self.control_times.push(seconds);
     }
 
-    fn judge(&mut self, _time: f64, candidate: u32, settled: bool, p: Point3<f64>) -> Event {
-        self.dwell = None;
+    fn judge(&mut self, time: f64, candidate: u32, settled: bool, p: Point3<f64>) -> Event {
+        // The largest distance from the pose during the dwell, if it was this candidate's.
+        let dwell = match self.dwell.take() {
+            Some((c, worst)) if c == candidate => worst,
+            _ => 0.0,
+        };
         self.visit_order.push(candidate);
         match self.sources.get(&candidate).copied() {
             Some(Source::Clutter(_)) => {
@@ -154,7 +164,7 @@ impl<'a> Referee<'a> {
             }
             Some(Source::Flower(fid)) => {
                 let true_pose = self.true_pose(candidate).unwrap_or(p);
-                let error = (p - true_pose).norm();
+                let error = (p - true_pose).norm().max(dwell);
                 let already = self
                     .judged
                     .get(&fid)
@@ -164,14 +174,15 @@ impl<'a> Referee<'a> {
                     Event::Duplicate { candidate }
                 } else if settled && error <= self.reach_tolerance {
                     self.judged
-                        .insert(fid, (FlowerOutcome::Pollinated, error, _time));
+                        .insert(fid, (FlowerOutcome::Pollinated, error, time));
                     Event::Pollinated {
                         flower: fid,
                         candidate,
                         error,
                     }
                 } else {
-                    self.judged.insert(fid, (FlowerOutcome::Missed, error, _time));
+                    self.judged
+                        .insert(fid, (FlowerOutcome::Missed, error, time));
                     Event::Missed {
                         flower: Some(fid),
                         candidate,

@@ -331,7 +331,9 @@ impl QuadSim {
     /// injected disturbance (a knock, a collision) for tests of what judges the flight.
     pub fn displace(&mut self, offset: &Vector3<f64>) -> Result<(), SimError> {
         if !offset.iter().all(|v| v.is_finite()) {
-            return Err(SimError::Input(format!("the offset {offset} is not finite")));
+            return Err(SimError::Input(format!(
+                "the offset {offset} is not finite"
+            )));
         }
         let Some(rb) = self.world.bodies.get_mut(self.body) else {
             return Err(SimError::Input(

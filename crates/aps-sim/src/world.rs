@@ -11,7 +11,7 @@ use nalgebra::{Point3, Vector3, Vector4};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use aps_core::camera::{Detection, DetectorSettings};
+use aps_core::camera::{CameraFrame, Detection, DetectorSettings};
 use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_core::model::State;
 use aps_core::random::standard_normal;
@@ -143,10 +143,17 @@ impl World {
         x
     }
 
-    /// The camera frame taken at the end of the last step, as the onboard side receives it
-    /// (`None` when no frame was due).
+    /// The detections of the camera frame taken at the end of the last step, as the onboard
+    /// side receives them (`None` when no frame was due). The frame's camera position is the
+    /// onboard estimate's business: see [`CameraFrame`].
     pub fn frame(&self) -> Option<&[Detection]> {
         self.frame_taken.then_some(self.onboard.as_slice())
+    }
+
+    /// The frame of [`Self::frame`] placed at `camera`, the estimated camera position.
+    pub fn frame_at(&self, camera: Point3<f64>) -> Option<CameraFrame<'_>> {
+        self.frame()
+            .map(|detections| CameraFrame { camera, detections })
     }
 
     /// The last frame with what each detection really was.
