@@ -20,6 +20,20 @@ cargo fmt --all --check
 step "cargo clippy (all targets, warnings are errors)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
+# The onboard crates must build for a companion computer: no physics engine, log writer, IPC or
+# Python in their dependency trees (ARCHITECTURE.md).
+step "onboard crates: no simulator, log, IPC or Python dependency"
+for crate in aps-core aps-plan aps-control aps-autopilot; do
+  bad=$(cargo tree --locked -p "$crate" -e normal --prefix none \
+    | grep -E '^(aps-sim|rapier3d|rapier3d-f64|parry3d|mcap|foxglove|iceoryx2|pyo3|numpy) ' || true)
+  if [ -n "$bad" ]; then
+    echo "$crate depends on what must stay off the vehicle:" >&2
+    echo "$bad" | sort -u >&2
+    exit 1
+  fi
+  echo "$crate: ok"
+done
+
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 

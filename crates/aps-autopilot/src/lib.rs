@@ -252,7 +252,7 @@ pub enum Event {
 /// What a tick returns besides its events.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TickOutput {
-    /// Motor thrust commands (N) until the next tick.
+    /// Motor thrust commands (N) until the next tick, saturated to [0, F_max].
     pub motors: Vector4<f64>,
     /// The controls [u1..u4] behind them.
     pub control: Control,
@@ -364,6 +364,7 @@ pub struct Autopilot {
     camera: DetectorSettings,
     area: MissionArea,
     mixer: Mixer,
+    f_max: f64,
     pilot: Pilot,
     planner: RecedingHorizon,
     map: DetectionMap,
@@ -418,7 +419,8 @@ impl Autopilot {
         let pilot = Pilot::new(vehicle, settings.pilot.clone())?;
         let mut planner_settings = settings.planner;
         planner_settings.row_end = area.field.x_max;
-        let planner = RecedingHorizon::new(planner_settings, known)?;
+        let mut planner = RecedingHorizon::new(planner_settings, known)?;
+        planner.reserve(settings.max_candidates);
         let map = if settings.perception {
             DetectionMap::new(camera, settings.max_candidates)
         } else {
@@ -439,6 +441,7 @@ impl Autopilot {
             camera: *camera,
             area,
             mixer,
+            f_max: vehicle.f_max,
             pilot,
             planner,
             map,
@@ -624,8 +627,12 @@ impl Autopilot {
         let solve = out
             .solve
             .map(|(action, _)| (action, (clock.now() - c0).as_secs_f64()));
+        let f_max = self.f_max;
         Ok(TickOutput {
-            motors: self.mixer.forces_from_controls(&out.control),
+            motors: self
+                .mixer
+                .forces_from_controls(&out.control)
+                .map(|f| f.clamp(0.0, f_max)),
             control: out.control,
             reference: out.reference,
             solve,

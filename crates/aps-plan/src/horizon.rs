@@ -140,6 +140,14 @@ impl RecedingHorizon {
         Ok(p)
     }
 
+    /// Reserves room for `additional` more flowers, so that adding them later does not allocate
+    /// (onboard: reserve the detection map's capacity once at set-up).
+    pub fn reserve(&mut self, additional: usize) {
+        self.known.reserve(additional);
+        self.plan
+            .reserve(self.known.capacity().saturating_sub(self.plan.len()));
+    }
+
     /// Adds flowers (new detections). A known id is updated in place (its position refined).
     pub fn add(&mut self, flowers: &[Flower]) -> Result<(), PlanError> {
         for f in flowers {

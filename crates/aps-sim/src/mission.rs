@@ -1,23 +1,14 @@
-//! The coupled pollination mission (formulation §4): receding-horizon path planning, the flight MPC with
-//! its feedback layer ([`aps_control::pilot`]), the rapier vehicle and the flower detector.
+//! The coupled pollination mission (formulation §4): the onboard [`Autopilot`] (planner,
+//! flight controller, detection map, survey) flying in the simulated [`World`] (rapier vehicle,
+//! wind, detector, estimate noise), judged by the [`Referee`], in lock step one pilot period at
+//! a time ([`Mission::step`]; [`fly_mission`] runs one to its end). ARCHITECTURE.md draws the
+//! data flow.
 //!
-//! **The loop.** Ask the planner what is next. For a flower: fly a hop to its pollination pose
-//! (the flower's estimated position + standoff) in max(min hop time, distance / cruise speed);
-//! settle until within half the reach tolerance and slower than the reach speed; hover for the
-//! dwell time; the flower is *pollinated* when the vehicle is then within the reach tolerance of
-//! the **true** flower's pose. A candidate that came from clutter is *found empty* (a false
-//! positive visited). A vehicle that does not settle in time tries again (`retries`), then the
-//! flower counts as *missed*.
-//!
-//! **Perception.** With perception on (the default) the planner knows only what the detector has
-//! confirmed. The vehicle surveys the row block by block: when the planner has nothing left in
-//! the surveyed part, it climbs to the survey altitude (where the camera footprint spans the
-//! field's width) over the next block, then pollinates what it found there. The *frontier* is
-//! the x up to which the row has been seen across its whole width. With perception off the whole
-//! map is known up front (the paper's orthoimage case).
-//!
-//! **The end.** When every known flower is handled and the row is surveyed, the vehicle flies to
-//! the end point and lands. A crash (ground impact, tilt, a non-finite state, leaving the field)
+//! The mission logic is the autopilot's (see [`aps_autopilot`]); the outcome of each flower is
+//! the referee's, on the truth: *pollinated* when the vehicle settled and stayed within the
+//! reach tolerance of the true flower's pose through the dwell, *missed* when not, a *false
+//! positive visited* when the candidate came from clutter, a *duplicate* when its flower was
+//! already pollinated. A crash (ground impact, tilt, a non-finite state, leaving the field)
 //! ends the mission with that outcome; so do the time limit and a stop request (Ctrl-C). The
 //! summary is always returned, partial if the mission ended early.
 //!

@@ -338,3 +338,73 @@ mod properties {
         }
     }
 }
+
+/// Steps a whole-map mission over `map`, calling `disturb` with the autopilot's events of each
+/// tick and the world (to push the vehicle), and returns the summary.
+fn stepped(
+    map: &FlowerMap,
+    s: &MissionSettings,
+    mut disturb: impl FnMut(&[aps_autopilot::Event], &mut aps_sim::world::World),
+) -> MissionSummary {
+    use aps_sim::mission::Mission;
+    let v = VehicleParams::paper();
+    let clock = MonotonicClock::new();
+    let mut m = Mission::new(&v, map, s).unwrap();
+    m.start(&mut NoObserver).unwrap();
+    let end = loop {
+        if let Some(end) = m.step(&clock, false, &mut NoObserver).unwrap() {
+            break end;
+        }
+        let events = m.autopilot().events().to_vec();
+        disturb(&events, m.world_mut());
+    };
+    m.finish(end, 0.0, &mut NoObserver)
+}
+
+#[test]
+fn r10_a_vehicle_displaced_during_the_dwell_is_judged_missed() {
+    use aps_autopilot::Event as E;
+    let field = FieldBounds::new(6.0, 4.0);
+    let map = FlowerMap::from_positions(&[Point3::new(3.0, 2.0, 0.2)]).unwrap();
+    let mut s = settings(field, false, 0.0, 1);
+    // A dwell long enough for the controller to bring it back before the end.
+    s.dwell = 2.0;
+    // Undisturbed: pollinated.
+    let calm = stepped(&map, &s, |_, _| {});
+    assert_eq!(calm.pollinated, 1, "{:?}", calm.flowers);
+    // Knocked 0.4 m sideways one tick into the dwell: the controller brings it back within the
+    // dwell, but it left the pose meanwhile, so the flower is missed.
+    let mut dwell_ticks = None::<u32>;
+    let knocked = stepped(&map, &s, |events, world| {
+        if events.iter().any(|e| matches!(e, E::Pollinating { .. })) {
+            dwell_ticks = Some(0);
+        }
+        if let Some(k) = dwell_ticks.as_mut() {
+            *k += 1;
+            if *k == 2 {
+                world.displace(&Vector3::new(0.0, 0.4, 0.0)).unwrap();
+            }
+        }
+    });
+    assert_eq!(knocked.end, MissionEnd::Completed);
+    assert_eq!(knocked.pollinated, 0, "{:?}", knocked.flowers);
+    assert_eq!(knocked.missed, 1);
+    let error = knocked.flowers[0].error.unwrap();
+    assert!(
+        error > 0.3,
+        "the largest distance in the dwell is reported: {error}"
+    );
+    // The same knock during the transit before it does not cost the flower.
+    let mut hops = 0;
+    let early = stepped(&map, &s, |events, world| {
+        for e in events {
+            if matches!(e, E::HopStarted { .. }) {
+                hops += 1;
+                if hops == 1 {
+                    world.displace(&Vector3::new(0.0, 0.4, 0.0)).unwrap();
+                }
+            }
+        }
+    });
+    assert_eq!(early.pollinated, 1, "{:?}", early.flowers);
+}

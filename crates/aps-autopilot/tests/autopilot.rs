@@ -1,0 +1,287 @@
+//! The autopilot driven tick by tick without the simulator: the "world" here is the paper's
+//! rigid-body model integrated with RK4 and a scripted camera that sees every flower in its
+//! footprint exactly. Recorded ticks are played back into a fresh autopilot, and the operator's
+//! commands are checked against what the vehicle does.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
+
+mod common;
+
+use aps_autopilot::{Autopilot, AutopilotError, AutopilotSettings, Command, Event, MissionArea};
+use aps_core::camera::{CameraFrame, Detection, DetectorSettings};
+use aps_core::clock::MonotonicClock;
+use aps_core::model::State;
+use aps_core::vehicle::VehicleParams;
+use common::*;
+use nalgebra::{Point3, Vector3, Vector4};
+
+#[test]
+fn a_perception_mission_finds_visits_and_lands() {
+    let mut rig = Rig::new(true);
+    rig.autopilot.command(Command::Start).unwrap();
+    rig.fly(200 * 200);
+    let ev = rig.events();
+    assert_eq!(ev.first(), Some(&Event::TakeOff));
+    assert_eq!(ev.last(), Some(&Event::MotorsOff));
+    assert!(rig.autopilot.is_done());
+    // The footprint at the survey altitude is about 5 m long: two survey points cover the row.
+    assert_eq!(
+        count(&ev, |e| matches!(e, Event::Survey { .. })),
+        2,
+        "{ev:?}"
+    );
+    assert!(rig.autopilot.frontier() >= field().x_max);
+    // Every flower is detected once, then visited and settled at.
+    assert_eq!(count(&ev, |e| matches!(e, Event::Detected { .. })), 3);
+    let done: Vec<(u32, bool)> = ev
+        .iter()
+        .filter_map(|e| match e {
+            Event::FlowerDone { candidate, settled } => Some((*candidate, *settled)),
+            _ => None,
+        })
+        .collect();
+    let mut ids: Vec<u32> = done.iter().map(|d| d.0).collect();
+    ids.sort_unstable();
+    assert_eq!(ids, vec![0, 1, 2], "{done:?}");
+    assert!(done.iter().all(|d| d.1), "{done:?}");
+    // Each candidate was detected before it was visited, and its pose is where the flower is.
+    for (id, _) in &done {
+        let detected = ev
+            .iter()
+            .position(|e| matches!(e, Event::Detected { candidate, .. } if candidate == id));
+        let visited = ev
+            .iter()
+            .position(|e| matches!(e, Event::FlowerDone { candidate, .. } if candidate == id));
+        assert!(detected < visited);
+        let c = rig.autopilot.map().get(*id).unwrap();
+        assert!(
+            flowers().iter().any(|p| (p - c.position).norm() < 1e-9),
+            "candidate {id} at {}",
+            c.position
+        );
+    }
+    // A dwell at each flower, and a plan before the first hop to one.
+    assert_eq!(count(&ev, |e| matches!(e, Event::Pollinating { .. })), 3);
+    assert!(count(&ev, |e| matches!(e, Event::PlanChanged { .. })) >= 1);
+    // Landed at the end point (6, 2) on the ground.
+    let p = rig.position();
+    assert!(
+        (p.x - 6.0).abs() < 0.1 && (p.y - 2.0).abs() < 0.1 && p.z < 0.15,
+        "{p}"
+    );
+}
+
+#[test]
+fn recorded_estimates_and_frames_replay_to_the_same_commands_and_events() {
+    let mut rig = Rig::new(true);
+    rig.autopilot.command(Command::Start).unwrap();
+    rig.fly(200 * 200);
+    // A fresh autopilot fed the recorded inputs alone (no model, no camera).
+    let mut replay = new_autopilot(true, &[]);
+    replay.command(Command::Start).unwrap();
+    for (i, rec) in rig.log.iter().enumerate() {
+        let cf = rec.frame.as_ref().map(|(camera, d)| CameraFrame {
+            camera: *camera,
+            detections: d,
+        });
+        let out = replay
+            .tick(rec.time, &rec.estimate, cf.as_ref(), &MonotonicClock::new())
+            .unwrap();
+        assert_eq!(out.motors, rec.motors, "tick {i}");
+        let events: Vec<Event> = replay
+            .events()
+            .iter()
+            .map(|e| match e {
+                // Wall times differ between runs.
+                Event::PlanChanged { .. } => Event::PlanChanged { seconds: 0.0 },
+                e => *e,
+            })
+            .collect();
+        let recorded: Vec<Event> = rec
+            .events
+            .iter()
+            .map(|e| match e {
+                Event::PlanChanged { .. } => Event::PlanChanged { seconds: 0.0 },
+                e => *e,
+            })
+            .collect();
+        assert_eq!(events, recorded, "tick {i}");
+    }
+    assert!(replay.is_done());
+}
+
+#[test]
+fn pause_hovers_in_place_and_start_resumes() {
+    let mut rig = Rig::new(false);
+    rig.autopilot.command(Command::Start).unwrap();
+    for _ in 0..300 {
+        rig.step().unwrap();
+    }
+    rig.autopilot.command(Command::Pause).unwrap();
+    rig.step().unwrap();
+    assert!(rig.events().contains(&Event::Paused));
+    // After the stopping hop (and its settling) it holds still.
+    for _ in 0..(200 * 5) {
+        rig.step().unwrap();
+    }
+    let held = rig.position();
+    for _ in 0..(200 * 3) {
+        rig.step().unwrap();
+        assert!(
+            (rig.position() - held).norm() < 0.02,
+            "drifted while paused"
+        );
+    }
+    let done_before = count(&rig.events(), |e| matches!(e, Event::FlowerDone { .. }));
+    // Start resumes the mission; it ends with every flower done.
+    rig.autopilot.command(Command::Start).unwrap();
+    rig.fly(200 * 200);
+    let ev = rig.events();
+    assert_eq!(count(&ev, |e| matches!(e, Event::FlowerDone { .. })), 3);
+    assert!(done_before < 3);
+    assert_eq!(ev.last(), Some(&Event::MotorsOff));
+}
+
+#[test]
+fn return_home_lands_at_the_take_off_point_and_land_lands_below() {
+    let mut rig = Rig::new(false);
+    rig.autopilot.command(Command::Start).unwrap();
+    for _ in 0..(200 * 8) {
+        rig.step().unwrap();
+    }
+    assert!(rig.position().x > 0.5, "it has left the start");
+    rig.autopilot.command(Command::ReturnHome).unwrap();
+    rig.fly(200 * 120);
+    let p = rig.position();
+    assert!(
+        (p.x - 0.0).abs() < 0.1 && (p.y - 2.0).abs() < 0.1 && p.z < 0.15,
+        "home is (0, 2): {p}"
+    );
+    assert!(rig.events().contains(&Event::ReturningHome));
+
+    let mut rig = Rig::new(false);
+    rig.autopilot.command(Command::Start).unwrap();
+    for _ in 0..(200 * 8) {
+        rig.step().unwrap();
+    }
+    let above = rig.position();
+    rig.autopilot.command(Command::Land).unwrap();
+    rig.fly(200 * 60);
+    let p = rig.position();
+    assert!(
+        (p.xy() - above.xy()).norm() < 0.3 && p.z < 0.15,
+        "landed at {p}, from above {above}"
+    );
+    // After landing every command is refused.
+    for c in [
+        Command::Start,
+        Command::Pause,
+        Command::ReturnHome,
+        Command::Land,
+    ] {
+        assert!(matches!(
+            rig.autopilot.command(c),
+            Err(AutopilotError::Command { .. })
+        ));
+    }
+}
+
+#[test]
+fn commands_that_make_no_sense_are_refused() {
+    let mut a = new_autopilot(true, &[]);
+    for c in [Command::Pause, Command::ReturnHome, Command::Land] {
+        let e = a.command(c).unwrap_err();
+        assert!(e.to_string().contains("has not taken off"), "{e}");
+    }
+    // Before take-off the motors stay off.
+    let out = a
+        .tick(0.0, &start_state(), None, &MonotonicClock::new())
+        .unwrap();
+    assert_eq!(out.motors, Vector4::zeros());
+    a.command(Command::Start).unwrap();
+    a.tick(0.0, &start_state(), None, &MonotonicClock::new())
+        .unwrap();
+    let e = a.command(Command::Start).unwrap_err();
+    assert!(e.to_string().contains("already flying"), "{e}");
+}
+
+#[test]
+fn bad_inputs_are_errors_not_panics() {
+    let mut a = new_autopilot(true, &[]);
+    a.command(Command::Start).unwrap();
+    let clock = MonotonicClock::new();
+    let mut x = start_state();
+    x[4] = f64::NAN;
+    assert!(matches!(
+        a.tick(0.0, &x, None, &clock),
+        Err(AutopilotError::Input(_))
+    ));
+    assert!(a.tick(f64::INFINITY, &start_state(), None, &clock).is_err());
+    let d = [Detection {
+        id: 0,
+        offset: Vector3::new(f64::NAN, 0.0, -1.0),
+    }];
+    let frame = CameraFrame {
+        camera: Point3::new(0.0, 2.0, 1.0),
+        detections: &d,
+    };
+    let e = a
+        .tick(0.0, &start_state(), Some(&frame), &clock)
+        .unwrap_err();
+    assert!(e.to_string().contains("detection 0"), "{e}");
+    // Bad settings.
+    for s in [
+        AutopilotSettings {
+            standoff: -1.0,
+            ..AutopilotSettings::default()
+        },
+        AutopilotSettings {
+            dwell: f64::NAN,
+            ..AutopilotSettings::default()
+        },
+        AutopilotSettings {
+            max_candidates: 0,
+            ..AutopilotSettings::default()
+        },
+    ] {
+        let r = Autopilot::new(
+            &VehicleParams::paper(),
+            s,
+            &DetectorSettings::default(),
+            MissionArea::new(field(), None, None),
+            &[],
+            &start_state(),
+        );
+        assert!(matches!(r, Err(AutopilotError::Setting { .. })));
+    }
+}
+
+mod properties {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+        /// Any sequence of estimates and detections, however wild, gives commands or errors:
+        /// never a panic, never a non-finite motor command.
+        #[test]
+        fn arbitrary_inputs_never_panic(
+            steps in proptest::collection::vec(
+                (proptest::array::uniform12(-50.0f64..50.0), any::<bool>(), -20.0f64..20.0, -20.0f64..20.0),
+                1..60,
+            )
+        ) {
+            let mut a = new_autopilot(true, &[]);
+            a.command(Command::Start).unwrap();
+            let clock = MonotonicClock::new();
+            for (i, (x, seen, dx, dy)) in steps.iter().enumerate() {
+                let x = State::from_column_slice(x);
+                let d = [Detection { id: i as u64, offset: Vector3::new(*dx, *dy, -x[2].abs() - 0.3) }];
+                let frame = CameraFrame { camera: Point3::new(x[0], x[1], x[2]), detections: &d };
+                let f = seen.then_some(&frame);
+                if let Ok(out) = a.tick(i as f64 * a.period(), &x, f, &clock) {
+                    prop_assert!(out.motors.iter().all(|m| m.is_finite()));
+                }
+            }
+        }
+    }
+}
