@@ -382,17 +382,20 @@ fn run_mission(a: MissionArgs) -> Result<()> {
         if !w.is_finite() {
             bail!("--wind must be a finite speed in m/s, got {w}");
         }
-        config.wind.steady = [0.0, w, 0.0];
-        config.wind.gust_std = 0.3 * w.abs();
+        config.mission.sim.wind.steady = nalgebra::Vector3::new(0.0, w, 0.0);
+        config.mission.sim.wind.gust_std = 0.3 * w.abs();
     }
     if a.no_perception {
-        config.mission.perception = false;
+        config.mission.autopilot.perception = false;
     }
     if let Some(m) = a.planner {
-        config.planner.method = m;
+        config.mission.autopilot.planner.method = m;
     }
     if let Some(ap) = a.approach {
-        config.control.approach = ap;
+        config.mission.autopilot.pilot.qfcp.approach = match ap {
+            1 => aps::control::qfcp::Approach::One,
+            _ => aps::control::qfcp::Approach::Two,
+        };
     }
     if let Some(v) = &a.vehicle {
         config.vehicle.spec = v.clone();
@@ -417,7 +420,7 @@ fn run_mission(a: MissionArgs) -> Result<()> {
         }
         aps::sim::mission::MissionEnd::Crashed(why) => bail!(
             "the vehicle crashed: {why}. A small, fast vehicle (e.g. the Crazyflie) needs a finer \
-             QFCP node step: try control.dt = 0.1 with control.steps_per_solve = 4"
+             QFCP node step: try dt = 0.1 with steps_per_solve = 4 in [mission.autopilot.pilot]"
         ),
         aps::sim::mission::MissionEnd::TimeLimit => {
             bail!("the mission reached its time limit (mission.max_time) before the end of the row")

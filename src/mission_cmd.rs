@@ -168,7 +168,7 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     let (map, field) = cfg.flower_map()?;
     check_map_in_field(&map, &field)?;
     let settings = cfg.settings(field)?;
-    let effective = toml::to_string_pretty(cfg).context("cannot serialise the configuration")?;
+    let effective = cfg.to_toml()?;
     if r.dry_run {
         print!("{effective}");
         eprintln!(

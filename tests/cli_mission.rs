@@ -120,7 +120,7 @@ fn the_printed_example_configuration_is_the_default() {
     assert!(with.status.success(), "{}", stderr(&with));
     assert!(without.status.success(), "{}", stderr(&without));
     assert_eq!(stdout(&with), stdout(&without));
-    assert!(stdout(&with).contains("[detector]"));
+    assert!(stdout(&with).contains("[mission.detector]"));
 }
 
 #[test]
@@ -131,7 +131,11 @@ fn r9_every_planner_name_reaches_the_mission() {
     let cfg = dir.path().join("p.toml");
     for m in aps::plan::Method::ALL {
         let name = m.name();
-        std::fs::write(&cfg, format!("[planner]\nmethod = \"{name}\"\n")).unwrap();
+        std::fs::write(
+            &cfg,
+            format!("[mission.autopilot.planner]\nmethod = \"{name}\"\n"),
+        )
+        .unwrap();
         for args in [
             vec!["mission", "--planner", name, "--dry-run", "--quiet"],
             vec![
@@ -154,7 +158,7 @@ fn r9_every_planner_name_reaches_the_mission() {
             }
         }
     }
-    std::fs::write(&cfg, "[planner]\nmethod = \"fastest\"\n").unwrap();
+    std::fs::write(&cfg, "[mission.autopilot.planner]\nmethod = \"fastest\"\n").unwrap();
     let o = run(&["mission", "--config", cfg.to_str().unwrap(), "--dry-run"]);
     assert!(!o.status.success());
     assert!(

@@ -276,10 +276,10 @@ fn fuzz_vehicle_toml() {
 fn fuzz_mission_toml() {
     let seeds = vec![
         EXAMPLE_CONFIG.as_bytes().to_vec(),
-        b"seed = 3\n[field]\nflowers = 12\nlength = 20.0\n[planner]\nmethod = \"exact\"\n".to_vec(),
+        b"seed = 3\n[field]\nflowers = 12\nlength = 20.0\n[mission.autopilot.planner]\nmethod = \"exact\"\n".to_vec(),
     ];
     fuzz("mission toml", seeds, |text| {
-        let Ok(cfg) = toml::from_str::<MissionConfig>(text) else {
+        let Ok(cfg) = MissionConfig::parse(text, "fuzz") else {
             return false;
         };
         let Ok((map, field)) = cfg.flower_map() else {

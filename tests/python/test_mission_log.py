@@ -114,14 +114,14 @@ def test_the_configuration_travels_in_the_file(mission):
         assert json.loads(metadata["aps.summary"]["json"]) == mission[1]
         attachments = {a.name: a for a in reader.iter_attachments()}
         text = attachments["mission.toml"].data.decode()
-        assert "seed = 3" in text and "[detector]" in text
+        assert "seed = 3" in text and "[mission.detector]" in text
 
 
 def test_ctrl_c_leaves_a_finished_file_and_a_partial_summary(tmp_path):
     out = tmp_path / "interrupted"
     cfg = tmp_path / "long.toml"
     # A long mission with the whole map known, so that it is surely still flying at the signal.
-    cfg.write_text("[field]\nflowers = 400\nlength = 200.0\n[mission]\nperception = false\n")
+    cfg.write_text("[field]\nflowers = 400\nlength = 200.0\n[mission.autopilot]\nperception = false\n")
     proc = subprocess.Popen([APS, "mission", "--quiet", "--json", "--config", str(cfg),
                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)

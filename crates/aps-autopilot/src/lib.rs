@@ -51,7 +51,8 @@ pub use map::{Candidate, DetectionMap};
 
 /// Settings of the autopilot. [`Default`] is the paper's mission with the defaults of
 /// docs/formulation.md.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct AutopilotSettings {
     /// Height of the pollination pose above a flower (m). Default 0.3.
     pub standoff: f64,

@@ -39,10 +39,11 @@ use crate::qfcp::{Bounds, QfcpSettings};
 use crate::tracker::{Tracker, TrackerSettings};
 
 /// Settings of the pilot.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PilotSettings {
-    /// The QFCP of each hop; `nodes` and `duration` are set per hop. Default: Approach 2 with
-    /// motor bounds (what a real vehicle can produce).
+    /// The QFCP of each hop; `nodes` and `duration` are set per hop (they are not read from a
+    /// configuration). Default: Approach 2 with motor bounds (what a real vehicle can produce).
     pub qfcp: QfcpSettings,
     /// Node step dt (s). Default 0.2 (the paper's).
     pub dt: f64,

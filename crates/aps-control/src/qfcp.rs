@@ -29,6 +29,7 @@ use crate::workspace::{Outcome, QfcpWorkspace};
 
 /// Which 6-DoF objective is minimised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Approach {
     /// Approach 1 (Problem 2): Σ w_k u1,k².
     One,
@@ -39,6 +40,7 @@ pub enum Approach {
 
 /// The form of the Approach 2 objective.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum DeviationForm {
     /// W1‖[φ, θ, ψ] − [φ*, θ*, ψ*]‖² + W2 (u1 − u1*)² (default).
     #[default]
@@ -49,6 +51,7 @@ pub enum DeviationForm {
 
 /// Control bounds of the 6-DoF problem.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Bounds {
     /// The paper's: u1 ∈ [−10, 40] N, u2..u4 ∈ [−20, 20].
     #[default]
@@ -59,6 +62,7 @@ pub enum Bounds {
 
 /// The yaw ψ* held by the attitude recovery along the hop.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum YawSchedule {
     /// Linear from the initial state's yaw to the final state's (default; 0 for the paper's hop).
     #[default]
@@ -79,6 +83,7 @@ impl YawSchedule {
 
 /// Settings of a QFCP solve. Defaults are the paper's reference set-up.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct QfcpSettings {
     /// Number of nodes N (≥ 4 for Problem 4, ≥ 6 for the 6-DoF problem). Default 10.
     pub nodes: usize,

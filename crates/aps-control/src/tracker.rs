@@ -27,7 +27,8 @@ use crate::ControlError;
 /// Settings of the tracker: its rate and the largest deviations one would accept (Bryson's rule:
 /// each weight is 1 / deviation²). The control deviations are relative to the vehicle, so one
 /// set of defaults suits a 0.5 kg quadrotor and a 27 g Crazyflie alike.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct TrackerSettings {
     /// Rate of the feedback loop (Hz). Default 200.
     pub rate_hz: f64,

@@ -48,7 +48,8 @@ impl CameraFrame<'_> {
 }
 
 /// Settings of the detector and the detection map.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct DetectorSettings {
     /// Full field of view of the downward camera, square (rad). Default 90°.
     pub fov: f64,

@@ -86,3 +86,36 @@ impl Deadline {
 /// The longest duration any APS setting or option accepts (s): 10⁶ s, about 11.6 days. Longer
 /// values are almost surely typos, and converting them to [`Duration`] can overflow.
 pub const MAX_SECONDS: f64 = 1.0e6;
+
+/// Serde for an optional [`Duration`] written as seconds (`time_limit = 2.5`; absent: `None`),
+/// rejecting negative, non-finite and out-of-range values (above [`MAX_SECONDS`]). Use with
+/// `#[serde(default, with = "aps_core::clock::optional_seconds")]`.
+pub mod optional_seconds {
+    use std::time::Duration;
+
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    use super::MAX_SECONDS;
+
+    /// Writes `Some(d)` as seconds; `None` is left out by the caller's `skip_serializing_if`.
+    pub fn serialize<S: Serializer>(d: &Option<Duration>, s: S) -> Result<S::Ok, S::Error> {
+        match d {
+            Some(d) => s.serialize_some(&d.as_secs_f64()),
+            None => s.serialize_none(),
+        }
+    }
+
+    /// Reads seconds into `Some(Duration)`.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Duration>, D::Error> {
+        let v = Option::<f64>::deserialize(d)?;
+        match v {
+            None => Ok(None),
+            Some(s) if s.is_finite() && (0.0..=MAX_SECONDS).contains(&s) => {
+                Ok(Some(Duration::from_secs_f64(s)))
+            }
+            Some(s) => Err(serde::de::Error::custom(format!(
+                "a duration must be from 0 to {MAX_SECONDS:e} seconds, got {s}"
+            ))),
+        }
+    }
+}

@@ -18,7 +18,8 @@ use crate::problem::{PathProblem, PlanError};
 use crate::{Method, PlanSettings, solve};
 
 /// Settings of the receding-horizon planner.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct HorizonSettings {
     /// How far ahead along the row (+x) waypoints are planned over (m). Default 20.
     pub distance_horizon: f64,
@@ -29,6 +30,8 @@ pub struct HorizonSettings {
     /// Settings of the inner solver.
     pub plan: PlanSettings,
     /// x at which the row ends: where the drone goes when every known waypoint is visited (m).
+    /// Set by the caller from the field (not read from a configuration).
+    #[serde(skip)]
     pub row_end: f64,
 }
 

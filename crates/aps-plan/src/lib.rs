@@ -173,11 +173,17 @@ fn highs_missing() -> PlanError {
 }
 
 /// The settings every method shares.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PlanSettings {
     /// Random seed (GA methods, and the incumbent heuristic of the exact solvers). Default 0.
     pub seed: u64,
-    /// Time limit. Default `None` (GA: its iteration budget; exact: until proven).
+    /// Time limit (s in a configuration). Default `None` (GA: its iteration budget; exact: until
+    /// proven).
+    #[serde(
+        with = "aps_core::clock::optional_seconds",
+        skip_serializing_if = "Option::is_none"
+    )]
     pub time_limit: Option<Duration>,
 }
 

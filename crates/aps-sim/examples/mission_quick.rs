@@ -26,9 +26,9 @@ fn main() {
     let mut s = MissionSettings {
         seed,
         field: Some(field),
-        perception,
         ..MissionSettings::default()
     };
+    s.autopilot.perception = perception;
     s.sim.wind = WindSettings {
         steady: Vector3::new(0.0, wind, 0.0),
         gust_std: 0.3 * wind,

@@ -19,10 +19,9 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use nalgebra::{Point3, Vector3, Vector4};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use aps_autopilot::{Autopilot, AutopilotSettings, Command, DetectionMap, MissionArea};
-use aps_control::pilot::PilotSettings;
 use aps_control::qfcp::rest_state;
 use aps_core::camera::DetectorSettings;
 use aps_core::clock::{Clock, MAX_SECONDS};
@@ -30,7 +29,6 @@ use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_core::model::{Control, GRAVITY, State};
 use aps_core::random::stream_seed;
 use aps_core::vehicle::VehicleParams;
-use aps_plan::horizon::HorizonSettings;
 
 use crate::SimError;
 use crate::detector::{Detector, TrueDetection};
@@ -38,61 +36,53 @@ use crate::referee::Referee;
 use crate::vehicle::SimSettings;
 use crate::world::{World, WorldSettings};
 
-/// Settings of a mission. [`Default`] is the paper's row with the defaults of docs/formulation.md.
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of a mission: one settings type per part, composed. [`Default`] is the paper's row
+/// with the defaults of docs/formulation.md and a light breeze across the row (1 m/s steady,
+/// 0.3 m/s gusts).
+///
+/// It reads from and writes to a configuration (serde) as it is, except what a mission
+/// configuration gives elsewhere: the seed, the field, and the log settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct MissionSettings {
-    /// Seed of every random draw (detector, clutter, gusts). Default 0.
+    /// Seed of every random draw (detector, clutter, gusts, estimate noise). Default 0.
+    #[serde(skip)]
     pub seed: u64,
     /// The field. `None` takes the map's bounding box when the map is known up front
-    /// (`perception` off); a perception mission must give it. Default `None`.
+    /// (`autopilot.perception` off); a perception mission must give it. Default `None`.
+    #[serde(skip)]
     pub field: Option<FieldBounds>,
     /// Take-off point on the ground (m); `None`: the field's start edge, mid-width.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub start: Option<Point3<f64>>,
     /// Landing point on the ground (m); `None`: the field's end edge, mid-width.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub end: Option<Point3<f64>>,
-    /// Height of the pollination pose above a flower (m). Default 0.3.
-    pub standoff: f64,
-    /// The pose counts as reached within this distance (m). Default 0.15.
-    pub reach_tolerance: f64,
-    /// … and below this speed (m/s). Default 0.3.
-    pub reach_speed: f64,
-    /// Longest wait after a hop's end to settle at the pose (s). Default 2.
-    pub settle_time: f64,
-    /// Hover time at a flower for pollination (s). Default 0.5.
-    pub dwell: f64,
-    /// Extra hops to a flower not reached. Default 1.
-    pub retries: u32,
-    /// Height of transit and landing approaches (m). Default 1.
-    pub cruise_altitude: f64,
-    /// Discover flowers in flight with the detector (false: the whole map is known). Default true.
-    pub perception: bool,
-    /// Survey altitude (m); `None`: the height at which the footprint spans the field's width
-    /// plus 1 m.
-    pub survey_altitude: Option<f64>,
-    /// The detector.
-    pub detector: DetectorSettings,
-    /// The flight controller.
-    pub pilot: PilotSettings,
-    /// The path planner (its `row_end` is set from the field).
-    pub planner: HorizonSettings,
-    /// The vehicle simulation (its wind seed is derived from `seed`).
-    pub sim: SimSettings,
     /// Give up after this much simulated time (s). Default 3600.
     pub max_time: f64,
+    /// The onboard side: mission logic, planner, flight controller.
+    pub autopilot: AutopilotSettings,
+    /// The camera and the onboard map's merging of its detections.
+    pub detector: DetectorSettings,
+    /// The vehicle simulation (its wind seed is derived from `seed`).
+    pub sim: SimSettings,
+    /// How the controller's output is held between its updates at the physics rate.
+    pub hold: Hold,
+    /// Noise of the state estimate the autopilot sees (standard deviations, seeded); flowers
+    /// are still judged on the true state. Default: none.
+    pub estimate_noise: EstimateNoise,
     /// Rate of state samples for observers and logs (Hz). Default 50.
+    #[serde(skip)]
     pub log_rate_hz: f64,
     /// Record wall-clock solve times (off: they are recorded as 0 so that outputs are
     /// bit-identical between runs). Default true.
+    #[serde(skip)]
     pub record_timings: bool,
-    /// How the controller's output is held between its updates at the physics rate.
-    pub hold: Hold,
-    /// Noise of the state estimate the controller sees (standard deviations, seeded); the
-    /// outcome of a flower is still judged on the true state. Default: none.
-    pub estimate_noise: EstimateNoise,
 }
 
 /// Standard deviations of the state-estimate noise, per axis, white at the control rate.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct EstimateNoise {
     /// Position (m).
     pub position: f64,
@@ -112,7 +102,8 @@ impl EstimateNoise {
 }
 
 /// How controls are held between controller updates (the physics runs faster).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Hold {
     /// Constant until the next update (the default; what a motor ESC does with a set-point).
     #[default]
@@ -123,95 +114,42 @@ pub enum Hold {
 
 impl Default for MissionSettings {
     fn default() -> Self {
+        let mut sim = SimSettings::default();
+        sim.wind.steady = Vector3::new(0.0, 1.0, 0.0);
+        sim.wind.gust_std = 0.3;
         Self {
             seed: 0,
             field: None,
             start: None,
             end: None,
-            standoff: 0.3,
-            reach_tolerance: 0.15,
-            reach_speed: 0.3,
-            settle_time: 2.0,
-            dwell: 0.5,
-            retries: 1,
-            cruise_altitude: 1.0,
-            perception: true,
-            survey_altitude: None,
-            detector: DetectorSettings::default(),
-            pilot: PilotSettings::default(),
-            planner: HorizonSettings::default(),
-            sim: SimSettings::default(),
             max_time: 3600.0,
-            log_rate_hz: 50.0,
-            record_timings: true,
+            autopilot: AutopilotSettings::default(),
+            detector: DetectorSettings::default(),
+            sim,
             hold: Hold::Zero,
             estimate_noise: EstimateNoise::default(),
+            log_rate_hz: 50.0,
+            record_timings: true,
         }
     }
 }
 
 impl MissionSettings {
-    /// The autopilot's share of the settings.
-    pub fn autopilot(&self) -> AutopilotSettings {
-        AutopilotSettings {
-            standoff: self.standoff,
-            reach_tolerance: self.reach_tolerance,
-            reach_speed: self.reach_speed,
-            settle_time: self.settle_time,
-            dwell: self.dwell,
-            retries: self.retries,
-            cruise_altitude: self.cruise_altitude,
-            perception: self.perception,
-            survey_altitude: self.survey_altitude,
-            max_candidates: AutopilotSettings::default().max_candidates,
-            pilot: self.pilot.clone(),
-            planner: self.planner,
-        }
-    }
-
     /// Checks every setting (the nested ones included) without flying.
     pub fn validate(&self) -> Result<(), MissionError> {
-        let positive = |v: f64| v.is_finite() && v > 0.0;
-        for (setting, v) in [
-            ("settle_time", self.settle_time),
-            ("max_time", self.max_time),
-            ("dwell", self.dwell),
-        ] {
-            if v > MAX_SECONDS {
-                return Err(MissionError::Setting {
-                    setting,
-                    message: format!("must be at most {MAX_SECONDS:e} s, got {v}"),
-                });
-            }
-        }
-        for (setting, v) in [
-            ("standoff", self.standoff),
-            ("reach_tolerance", self.reach_tolerance),
-            ("reach_speed", self.reach_speed),
-            ("settle_time", self.settle_time),
-            ("cruise_altitude", self.cruise_altitude),
-            ("max_time", self.max_time),
-            ("log_rate_hz", self.log_rate_hz),
-        ] {
-            if !positive(v) {
-                return Err(MissionError::Setting {
-                    setting,
-                    message: format!("must be positive and finite, got {v}"),
-                });
-            }
-        }
-        if !(self.dwell.is_finite() && self.dwell >= 0.0) {
+        if !(self.max_time.is_finite() && self.max_time > 0.0 && self.max_time <= MAX_SECONDS) {
             return Err(MissionError::Setting {
-                setting: "dwell",
-                message: format!("must be ≥ 0 s, got {}", self.dwell),
+                setting: "max_time",
+                message: format!(
+                    "must be positive and at most {MAX_SECONDS:e} s, got {}",
+                    self.max_time
+                ),
             });
         }
-        if let Some(h) = self.survey_altitude
-            && !positive(h)
-        {
+        if !(self.log_rate_hz.is_finite() && self.log_rate_hz > 0.0) {
             return Err(MissionError::Setting {
-                setting: "survey_altitude",
-                message: format!("must be positive, got {h}"),
+                setting: "log_rate_hz",
+                message: format!("must be positive and finite, got {}", self.log_rate_hz),
             });
         }
         for (setting, p) in [("start", self.start), ("end", self.end)] {
@@ -244,9 +182,8 @@ impl MissionSettings {
                 message: e.to_string(),
             })?;
         }
+        self.autopilot.validate()?;
         self.detector.validate().map_err(SimError::from)?;
-        self.pilot.validate()?;
-        self.planner.validate()?;
         self.sim.validate()?;
         Ok(())
     }
@@ -642,7 +579,7 @@ impl<'a> Mission<'a> {
             }
             // Only a drone that knows the map up front may take the field from it: with
             // perception on, the flowers are what it is looking for.
-            None if settings.perception => {
+            None if settings.autopilot.perception => {
                 return Err(MissionError::Setting {
                     setting: "field",
                     message: "a perception mission needs the field it surveys (the true map is not known onboard); give `field`".into(),
@@ -655,14 +592,14 @@ impl<'a> Mission<'a> {
         // The airframe rests on its 5 cm contact ball.
         let s = area.start;
         let x0 = rest_state([s.x, s.y, s.z.max(0.05)]);
-        let known = if settings.perception {
+        let known = if settings.autopilot.perception {
             &[][..]
         } else {
             map.flowers()
         };
         let autopilot = Autopilot::new(
             vehicle,
-            settings.autopilot(),
+            settings.autopilot.clone(),
             &settings.detector,
             area,
             known,
@@ -673,7 +610,7 @@ impl<'a> Mission<'a> {
         let world_settings = WorldSettings {
             sim,
             detector: settings.detector,
-            perception: settings.perception,
+            perception: settings.autopilot.perception,
             estimate_noise: settings.estimate_noise,
             hold: settings.hold,
             period: autopilot.period(),
@@ -683,9 +620,9 @@ impl<'a> Mission<'a> {
         let world = World::new(vehicle, map, field, &world_settings, &x0)?;
         let referee = Referee::new(
             map,
-            settings.standoff,
-            settings.reach_tolerance,
-            settings.perception,
+            settings.autopilot.standoff,
+            settings.autopilot.reach_tolerance,
+            settings.autopilot.perception,
         );
         let log_every = ((1.0 / settings.log_rate_hz) / autopilot.period())
             .round()

@@ -20,7 +20,8 @@ use crate::SimError;
 use crate::wind::{Wind, WindSettings};
 
 /// Settings of the vehicle simulation.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct SimSettings {
     /// Physics step (s). Default 0.001 (1 kHz).
     pub physics_dt: f64,

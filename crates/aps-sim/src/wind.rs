@@ -9,7 +9,8 @@ use aps_core::random::standard_normal;
 use crate::SimError;
 
 /// Wind settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct WindSettings {
     /// Steady wind (m/s, world frame). Default zero.
     pub steady: Vector3<f64>,
@@ -17,7 +18,9 @@ pub struct WindSettings {
     pub gust_std: f64,
     /// Correlation time of the gusts (s). Default 2.
     pub gust_time_constant: f64,
-    /// Seed of the gust process. Default 0.
+    /// Seed of the gust process. Default 0. (A mission derives it from its seed; it is not read
+    /// from a configuration.)
+    #[serde(skip)]
     pub seed: u64,
 }
 

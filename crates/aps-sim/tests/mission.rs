@@ -19,9 +19,9 @@ fn settings(field: FieldBounds, perception: bool, wind: f64, seed: u64) -> Missi
     let mut s = MissionSettings {
         seed,
         field: Some(field),
-        perception,
         ..MissionSettings::default()
     };
+    s.autopilot.perception = perception;
     s.sim.wind = WindSettings {
         steady: Vector3::new(0.0, wind, 0.0),
         gust_std: 0.3 * wind,
@@ -64,7 +64,7 @@ fn ten_flowers_full_map_no_wind_all_pollinated() {
         // Every flower judged against its true pose, within tolerance.
         for f in &sum.flowers {
             assert_eq!(f.outcome, FlowerOutcome::Pollinated);
-            assert!(f.error.unwrap() <= s.reach_tolerance);
+            assert!(f.error.unwrap() <= s.autopilot.reach_tolerance);
         }
         // The visiting order is a permutation of the flowers.
         let mut order = sum.visit_order.clone();
@@ -129,7 +129,7 @@ fn flowers_outside_the_field_and_bad_settings_are_rejected() {
     let err = refused(&map, &s);
     assert!(err.to_string().contains("outside the field"), "{err}");
     let mut s = settings(FieldBounds::new(60.0, 10.0), false, 0.0, 0);
-    s.reach_tolerance = -1.0;
+    s.autopilot.reach_tolerance = -1.0;
     let err = refused(&map, &s);
     assert!(err.to_string().contains("reach_tolerance"), "{err}");
 }
@@ -145,7 +145,7 @@ fn r9_a_perception_mission_does_not_take_its_field_from_the_true_map() {
     let err = refused(&map, &s);
     assert!(err.to_string().contains("needs the field"), "{err}");
     // With the map known up front, its bounding box is onboard knowledge and may serve.
-    s.perception = false;
+    s.autopilot.perception = false;
     let summary = fly(&map, &s);
     assert_eq!(summary.pollinated, 2, "{summary:?}");
 }
@@ -256,8 +256,8 @@ fn the_crazyflie_flies_a_mission_with_a_finer_node_step() {
     let field = FieldBounds::new(10.0, 6.0);
     let map = FlowerMap::uniform(5, field, 0.2, 2).unwrap();
     let mut s = settings(field, false, 0.5, 2);
-    s.pilot.dt = 0.1;
-    s.pilot.steps_per_solve = 4;
+    s.autopilot.pilot.dt = 0.1;
+    s.autopilot.pilot.steps_per_solve = 4;
     let sum = fly_mission(
         &VehicleParams::crazyflie(),
         &map,
@@ -368,7 +368,7 @@ fn r10_a_vehicle_displaced_during_the_dwell_is_judged_missed() {
     let map = FlowerMap::from_positions(&[Point3::new(3.0, 2.0, 0.2)]).unwrap();
     let mut s = settings(field, false, 0.0, 1);
     // A dwell long enough for the controller to bring it back before the end.
-    s.dwell = 2.0;
+    s.autopilot.dwell = 2.0;
     // Undisturbed: pollinated.
     let calm = stepped(&map, &s, |_, _| {});
     assert_eq!(calm.pollinated, 1, "{:?}", calm.flowers);
