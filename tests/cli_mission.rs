@@ -210,3 +210,61 @@ fn r9_a_perception_mission_over_a_map_file_surveys_the_configured_field() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+#[test]
+fn r10_exit_codes_say_how_a_mission_ended_and_outputs_replace_old_ones_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let cfg = dir.path().join("short.toml");
+    // A mission stopped by its time limit: outputs written, exit code 3.
+    std::fs::write(&cfg, "[mission]\nmax_time = 3.0\n").unwrap();
+    let args = |cfg: &Path| {
+        vec![
+            "mission".to_string(),
+            "--flowers".into(),
+            "3".into(),
+            "--quiet".into(),
+            "--repeatable".into(),
+            "--config".into(),
+            cfg.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+            "--force".into(),
+        ]
+    };
+    let a = args(&cfg);
+    let o = run(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("time limit"), "{}", stderr(&o));
+    let first = std::fs::read(out.join("summary.json")).unwrap();
+    let summary: serde_json::Value = serde_json::from_slice(&first).unwrap();
+    assert_eq!(summary["end"]["kind"], "time_limit");
+    // A run that fails before take-off (a bad setting) leaves the earlier outputs as they were.
+    std::fs::write(&cfg, "[mission.autopilot]\ndwell = -1.0\n").unwrap();
+    let a = args(&cfg);
+    let o = run(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("dwell"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), first);
+    // No temporary file is left behind.
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.contains(".tmp-")), "{names:?}");
+    assert_eq!(names.len(), 4, "{names:?}");
+    // A crash: exit code 3 and the hint.
+    let o = run(&[
+        "mission",
+        "--vehicle",
+        "crazyflie",
+        "--flowers",
+        "3",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--force",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("crashed"), "{}", stderr(&o));
+}

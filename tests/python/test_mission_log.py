@@ -126,12 +126,13 @@ def test_ctrl_c_leaves_a_finished_file_and_a_partial_summary(tmp_path):
                              "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     deadline = time.time() + 60
-    while not (out / "mission.mcap").exists() and time.time() < deadline:
+    # The log is written to a temporary file in the folder and moved into place when finished.
+    while not list(out.glob(".mission.mcap.tmp-*")) and time.time() < deadline:
         time.sleep(0.05)
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 0, stderr
+    assert proc.returncode == 130, stderr  # interrupted: outputs complete, exit code 130
     summary = json.loads(stdout)
     assert summary["end"]["kind"] == "interrupted"
     assert summary["pollinated"] < 400

@@ -22,6 +22,8 @@ use aps::sim::mission::{
 };
 use aps::svg::{Plot, Series, Style};
 
+use crate::cmd::{temporary_path, write_atomically};
+
 /// Records what the SVG plot and the progress bar need.
 struct Recorder {
     flown: Vec<(f64, f64)>,
@@ -201,13 +203,14 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     for n in notes {
         eprintln!("note: {n}");
     }
-    std::fs::write(out.join("mission.toml"), &effective)
-        .with_context(|| format!("cannot write {}", out.join("mission.toml").display()))?;
+    write_atomically(&out.join("mission.toml"), &effective, true)?;
 
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
-        // A second Ctrl-C while stopping ends the process the usual way.
+        // The first Ctrl-C stops the mission at its next step and the outputs are finished
+        // (exit code 130). A second one, while a long solve holds the step up, ends the process
+        // at once: the one exit that cannot return through `main`, from a signal handler.
         let _ = ctrlc::set_handler(move || {
             if stop.swap(true, Ordering::SeqCst) {
                 std::process::exit(130);
@@ -239,18 +242,29 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     let clock = MonotonicClock::new();
     let mcap_path = out.join("mission.mcap");
     let summary = if cfg.log.mcap {
-        let file = std::fs::File::create(&mcap_path)
-            .with_context(|| format!("cannot create {}", mcap_path.display()))?;
-        let mut logger = McapLogger::new(BufWriter::new(file), 10.0)?;
-        logger.attach_config("mission.toml", "application/toml", &effective);
-        let summary = {
-            let mut tee = Tee(&mut logger, &mut rec);
-            fly_mission(&vehicle, &map, &settings, &clock, Some(&stop), &mut tee)?
-        };
-        let w = logger.finish()?;
-        w.into_inner()
-            .map_err(|e| anyhow::anyhow!("cannot finish {}: {}", mcap_path.display(), e))?;
-        summary
+        // Written to a temporary file and moved into place once finished: an earlier
+        // mission.mcap in a --force folder is replaced whole or kept.
+        let tmp = temporary_path(&mcap_path)?;
+        let logged = (|| -> Result<_> {
+            let file = std::fs::File::create(&tmp)
+                .with_context(|| format!("cannot create {}", tmp.display()))?;
+            let mut logger = McapLogger::new(BufWriter::new(file), 10.0)?;
+            logger.attach_config("mission.toml", "application/toml", &effective);
+            let summary = {
+                let mut tee = Tee(&mut logger, &mut rec);
+                fly_mission(&vehicle, &map, &settings, &clock, Some(&stop), &mut tee)?
+            };
+            let w = logger.finish()?;
+            w.into_inner()
+                .map_err(|e| anyhow::anyhow!("cannot finish {}: {}", tmp.display(), e))?;
+            std::fs::rename(&tmp, &mcap_path)
+                .with_context(|| format!("cannot move the log to {}", mcap_path.display()))?;
+            Ok(summary)
+        })();
+        if logged.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        logged?
     } else {
         fly_mission(&vehicle, &map, &settings, &clock, Some(&stop), &mut rec)?
     };
@@ -258,8 +272,12 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
         p.finish_and_clear();
     }
     let json = serde_json::to_string_pretty(&summary)?;
-    std::fs::write(out.join("summary.json"), format!("{json}\n"))?;
-    std::fs::write(out.join("field.svg"), field_svg(&summary, &rec, &field))?;
+    write_atomically(&out.join("summary.json"), &format!("{json}\n"), true)?;
+    write_atomically(
+        &out.join("field.svg"),
+        &field_svg(&summary, &rec, &field),
+        true,
+    )?;
     if r.json {
         println!("{json}");
     } else {

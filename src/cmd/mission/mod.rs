@@ -1,0 +1,144 @@
+//! `aps mission`: the command-line options over the configuration file, then the run and its
+//! outputs ([`run`]).
+
+pub mod run;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Result, bail};
+
+use aps::plan::Method;
+
+#[derive(clap::Args, Debug, Default)]
+#[command(allow_negative_numbers = true)]
+pub struct MissionArgs {
+    /// Mission configuration (TOML); see --print-config.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Flower map file (.csv or .geojson) instead of the generator.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// Number of generated flowers.
+    #[arg(long)]
+    pub flowers: Option<usize>,
+    /// Seed of every random draw.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Steady wind across the row (+y), m/s; gusts scale with it (0.3 ×).
+    #[arg(long)]
+    pub wind: Option<f64>,
+    /// Output folder (default: a fresh out/mission-NNN).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Overwrite the files of an existing --out folder.
+    #[arg(long)]
+    pub force: bool,
+    /// Know the whole map up front (the paper's orthoimage case) instead of detecting in flight.
+    #[arg(long)]
+    pub no_perception: bool,
+    /// Path planner inside the receding horizon.
+    #[arg(long, value_enum)]
+    pub planner: Option<Method>,
+    /// QFCP approach: 1 (Problem 2) or 2 (Problem 5).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub approach: Option<u8>,
+    /// Vehicle: a preset (paper, crazyflie), a .urdf or a .toml file.
+    #[arg(long)]
+    pub vehicle: Option<String>,
+    /// Record no wall-clock times, so that two runs give byte-identical files.
+    #[arg(long)]
+    pub repeatable: bool,
+    /// Print the JSON summary instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print the documented example configuration (every key, its default) and exit.
+    #[arg(long)]
+    pub print_config: bool,
+    /// Check the configuration, vehicle and map, print the effective configuration, do not fly.
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+pub fn run(a: MissionArgs) -> Result<ExitCode> {
+    if a.print_config {
+        print!("{}", aps::config::EXAMPLE_CONFIG);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut config = match &a.config {
+        Some(p) => aps::config::MissionConfig::read(p)?,
+        None => aps::config::MissionConfig::default(),
+    };
+    if let Some(m) = &a.map {
+        config.field.map = Some(m.clone());
+    }
+    if let Some(n) = a.flowers {
+        if a.map.is_some() || config.field.map.is_some() {
+            bail!("--flowers sets the generator's count; it cannot be used with a map file");
+        }
+        config.field.flowers = n;
+    }
+    if let Some(s) = a.seed {
+        config.seed = s;
+    }
+    if let Some(w) = a.wind {
+        if !w.is_finite() {
+            bail!("--wind must be a finite speed in m/s, got {w}");
+        }
+        config.mission.sim.wind.steady = nalgebra::Vector3::new(0.0, w, 0.0);
+        config.mission.sim.wind.gust_std = 0.3 * w.abs();
+    }
+    if a.no_perception {
+        config.mission.autopilot.perception = false;
+    }
+    if let Some(m) = a.planner {
+        config.mission.autopilot.planner.method = m;
+    }
+    if let Some(ap) = a.approach {
+        config.mission.autopilot.pilot.qfcp.approach = match ap {
+            1 => aps::control::qfcp::Approach::One,
+            _ => aps::control::qfcp::Approach::Two,
+        };
+    }
+    if let Some(v) = &a.vehicle {
+        config.vehicle.spec = v.clone();
+    }
+    if a.repeatable {
+        config.log.timings = false;
+    }
+    let summary = run::run(run::MissionRun {
+        config,
+        out: a.out,
+        force: a.force,
+        json: a.json,
+        quiet: a.quiet,
+        dry_run: a.dry_run,
+    })?;
+    let Some(summary) = summary else {
+        return Ok(ExitCode::SUCCESS);
+    };
+    // The outputs are written whatever the end; the exit code says how it ended.
+    use aps::sim::mission::MissionEnd;
+    match summary.end {
+        MissionEnd::Completed => Ok(ExitCode::SUCCESS),
+        MissionEnd::Interrupted => Ok(ExitCode::from(130)),
+        MissionEnd::Crashed(why) => {
+            eprintln!(
+                "error: the vehicle crashed: {why}. A small, fast vehicle (e.g. the Crazyflie) \
+                 needs a finer QFCP node step: try dt = 0.1 with steps_per_solve = 4 in \
+                 [mission.autopilot.pilot]"
+            );
+            Ok(ExitCode::from(3))
+        }
+        MissionEnd::TimeLimit => {
+            eprintln!(
+                "error: the mission reached its time limit (mission.max_time) before the end of \
+                 the row"
+            );
+            Ok(ExitCode::from(3))
+        }
+    }
+}

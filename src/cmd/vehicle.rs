@@ -1,0 +1,116 @@
+//! `aps vehicle`: load a vehicle (preset, URDF or TOML) and print its parameters and derived
+//! figures.
+
+use std::io::Write;
+use std::process::ExitCode;
+
+use anyhow::Result;
+
+use aps::core::vehicle::VehicleParams;
+
+#[derive(clap::Args, Debug)]
+pub struct VehicleArgs {
+    /// A preset name (paper, crazyflie), a .urdf file or a .toml file.
+    #[arg(default_value = "paper")]
+    pub vehicle: String,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(a: VehicleArgs) -> Result<ExitCode> {
+    let (v, notes) = VehicleParams::load(&a.vehicle)?;
+    let d = v.derived()?;
+    let inertia = v.inertia;
+    if a.json {
+        let obj = serde_json::json!({
+            "name": v.name,
+            "mass_kg": v.mass,
+            "inertia_kg_m2": [[inertia[(0,0)], inertia[(0,1)], inertia[(0,2)]],
+                              [inertia[(1,0)], inertia[(1,1)], inertia[(1,2)]],
+                              [inertia[(2,0)], inertia[(2,1)], inertia[(2,2)]]],
+            "arm_length_m": v.arm_length,
+            "rotors": v.rotors.iter().map(|r| serde_json::json!({
+                "position_m": [r.position.x, r.position.y, r.position.z], "spin": r.spin })).collect::<Vec<_>>(),
+            "f_max_n": v.f_max,
+            "kappa_m": v.kappa,
+            "motor_time_constant_s": v.motor_time_constant,
+            "drag_linear": [v.drag_linear.x, v.drag_linear.y, v.drag_linear.z],
+            "drag_quadratic": [v.drag_quadratic.x, v.drag_quadratic.y, v.drag_quadratic.z],
+            "weight_n": d.weight,
+            "hover_thrust_per_motor_n": d.hover_thrust_per_motor,
+            "hover_throttle": d.hover_throttle,
+            "thrust_to_weight": d.thrust_to_weight,
+            "max_level_tilt_deg": d.max_level_tilt.map(f64::to_degrees),
+            "assumptions": notes,
+        });
+        println!("{}", serde_json::to_string_pretty(&obj)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "vehicle            {}", v.name)?;
+    writeln!(out, "mass               {:.6} kg", v.mass)?;
+    writeln!(
+        out,
+        "inertia (diag)     Ix {:.4e}  Iy {:.4e}  Iz {:.4e} kg·m²",
+        inertia[(0, 0)],
+        inertia[(1, 1)],
+        inertia[(2, 2)]
+    )?;
+    let off = inertia[(0, 1)]
+        .abs()
+        .max(inertia[(0, 2)].abs())
+        .max(inertia[(1, 2)].abs());
+    if off > 0.0 {
+        writeln!(out, "inertia (off-diag) max |I_ij| {off:.4e} kg·m²")?;
+    }
+    writeln!(out, "arm length         {:.4} m", v.arm_length)?;
+    writeln!(
+        out,
+        "rotors             #   x (m)     y (m)     z (m)   spin"
+    )?;
+    for (i, r) in v.rotors.iter().enumerate() {
+        writeln!(
+            out,
+            "                   {}  {:+.4}   {:+.4}   {:+.4}   {:+}",
+            i + 1,
+            r.position.x,
+            r.position.y,
+            r.position.z,
+            r.spin
+        )?;
+    }
+    writeln!(out, "F_max per motor    {:.4} N", v.f_max)?;
+    writeln!(out, "kappa              {:.5} m", v.kappa)?;
+    writeln!(out, "motor time const.  {:.4} s", v.motor_time_constant)?;
+    writeln!(
+        out,
+        "drag (linear)      [{:.3}, {:.3}, {:.3}] N·s/m",
+        v.drag_linear.x, v.drag_linear.y, v.drag_linear.z
+    )?;
+    writeln!(out, "--- derived ---")?;
+    writeln!(out, "weight             {:.4} N", d.weight)?;
+    let h = d.hover_thrust_per_motor;
+    writeln!(
+        out,
+        "hover thrust/motor {:.4} {:.4} {:.4} {:.4} N",
+        h[0], h[1], h[2], h[3]
+    )?;
+    writeln!(
+        out,
+        "hover throttle     {:.1} % of F_max",
+        100.0 * d.hover_throttle
+    )?;
+    writeln!(out, "thrust-to-weight   {:.3}", d.thrust_to_weight)?;
+    match d.max_level_tilt {
+        Some(t) => writeln!(out, "max level tilt     {:.1}°", t.to_degrees())?,
+        None => writeln!(
+            out,
+            "WARNING            the motors cannot lift this vehicle (thrust-to-weight < 1)"
+        )?,
+    }
+    for n in &notes {
+        writeln!(out, "assumed            {n}")?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
