@@ -89,7 +89,7 @@ fn main() -> Result<()> {
         let mut proven = 0;
         for seed in 0..seeds {
             let p = instance(n, seed);
-            let opt = exact.solve(&p);
+            let opt = exact.solve(&p)?;
             proven += usize::from(opt.status == Status::Optimal);
             t_exact.push(opt.stats.seconds * 1e3);
             // Long run, recording when the best first comes within 15%.
@@ -100,11 +100,11 @@ fn main() -> Result<()> {
                 iterations: Some(20 * paper_budget(n)),
                 ..PaperGaSettings::default()
             })?;
-            ga.solve_with(&p, &aps::core::clock::MonotonicClock::new(), &mut |g, l| {
+            ga.solve_observed(&p, &aps::core::clock::MonotonicClock::new(), &mut |g, l| {
                 if first.is_none() && l <= target + 1e-9 {
                     first = Some(g);
                 }
-            });
+            })?;
             iters.push(first.map(|g| g as f64).unwrap_or(f64::NAN));
             let paper = solve(
                 &p,
@@ -130,7 +130,7 @@ fn main() -> Result<()> {
                 let mtz = Mtz::new(MtzSettings {
                     time_limit: Some(Duration::from_secs(20)),
                     ..MtzSettings::default()
-                })
+                })?
                 .solve(&p)?;
                 t_mtz.push(mtz.stats.seconds * 1e3);
             }
@@ -276,7 +276,7 @@ fn main() -> Result<()> {
             let mut pos = Point3::new(0.0, 5.0, 0.2);
             let (mut t, mut dist) = (0.0, 0.0);
             loop {
-                match planner.next(pos, t)? {
+                match planner.next(pos, t, &aps::core::clock::MonotonicClock::new())? {
                     Next::Waypoint { id, position } => {
                         let d = (position - pos).norm();
                         dist += d;

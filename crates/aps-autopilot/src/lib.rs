@@ -42,7 +42,7 @@ use aps_core::camera::{CameraFrame, DetectorSettings};
 use aps_core::clock::{Clock, MAX_SECONDS};
 use aps_core::flowers::{DEFAULT_FLOWER_HEIGHT, FieldBounds, Flower};
 use aps_core::model::{Control, State, VEL};
-use aps_core::vehicle::{Mixer, VehicleParams};
+use aps_core::vehicle::{Mixer, Vehicle, VehicleSpec};
 use aps_plan::PlanError;
 use aps_plan::horizon::{HorizonSettings, Next, RecedingHorizon};
 use nalgebra::{Point3, Vector3, Vector4};
@@ -387,7 +387,7 @@ impl Autopilot {
     /// are the flowers known up front (the whole map without perception; usually empty with
     /// perception). `initial` is the state estimate on the ground before take-off.
     pub fn new(
-        vehicle: &VehicleParams,
+        vehicle: &impl VehicleSpec,
         settings: AutopilotSettings,
         camera: &DetectorSettings,
         area: MissionArea,
@@ -416,7 +416,9 @@ impl Autopilot {
                 "the initial state estimate has a non-finite entry".into(),
             ));
         }
-        let mixer = vehicle.validate()?;
+        let vehicle = vehicle.checked()?;
+        let vehicle: &Vehicle = &vehicle;
+        let mixer = *vehicle.mixer();
         let pilot = Pilot::new(vehicle, settings.pilot.clone())?;
         let mut planner_settings = settings.planner;
         planner_settings.row_end = area.field.x_max;
@@ -624,7 +626,7 @@ impl Autopilot {
             _ => 0.0,
         };
         let c0 = clock.now();
-        let out = self.pilot.control(t_hop, estimate)?;
+        let out = self.pilot.control(t_hop, estimate, clock)?;
         let solve = out
             .solve
             .map(|(action, _)| (action, (clock.now() - c0).as_secs_f64()));
@@ -712,7 +714,9 @@ impl Autopilot {
     /// Asks the planner what is next and starts it.
     fn decide(&mut self, clock: &dyn Clock) -> Result<(), AutopilotError> {
         let c0 = clock.now();
-        let (next, replanned) = self.planner.decide(self.believed_position(), self.time)?;
+        let (next, replanned) = self
+            .planner
+            .decide(self.believed_position(), self.time, clock)?;
         if replanned {
             let seconds = (clock.now() - c0).as_secs_f64();
             self.plan_positions.clear();

@@ -29,13 +29,15 @@ fn main() {
             ..MpcSettings::default()
         };
         let n = settings.qfcp.nodes;
-        let mut mpc = FlightMpc::new(v.clone(), settings).unwrap();
+        let mut mpc = FlightMpc::new(&v, settings).unwrap();
         mpc.start_hop(target);
         let mut out: Vec<(f64, Control)> = Vec::with_capacity(n + 2);
         let mut x = x0;
         let mut k = 0;
         while k < n - 1 {
-            let action = mpc.controls_into(k, &x, &mut out).unwrap();
+            let action = mpc
+                .controls_into(k, &x, &mut out, &aps_core::clock::MonotonicClock::new())
+                .unwrap();
             for w in out.windows(2) {
                 x = model.integrate_interval(&x, &w[0].1, &w[1].1, w[1].0 - w[0].0, 50, &accel);
             }

@@ -20,6 +20,7 @@
 
 pub mod mpc;
 pub mod pilot;
+mod problem;
 pub mod qfcp;
 mod sparse;
 pub mod tracker;

@@ -11,9 +11,9 @@
 //! The controller is a plain struct: the caller owns the clock and the vehicle (simulated or
 //! real) and calls [`FlightMpc::controls`] at the re-solve instants.
 
-use aps_core::clock::{Clock, MonotonicClock};
+use aps_core::clock::Clock;
 use aps_core::model::{Control, QuadModel, State};
-use aps_core::vehicle::VehicleParams;
+use aps_core::vehicle::{Vehicle, VehicleSpec};
 
 use crate::ControlError;
 use crate::qfcp::QfcpSettings;
@@ -101,7 +101,6 @@ pub enum MpcAction {
 pub struct FlightMpc {
     settings: MpcSettings,
     workspaces: Vec<QfcpWorkspace>,
-    clock: MonotonicClock,
     hover: Control,
     target: State,
     /// The plan: hop times (s from the hop's start), controls and states.
@@ -113,11 +112,12 @@ pub struct FlightMpc {
 }
 
 impl FlightMpc {
-    /// A controller for `vehicle`.
-    pub fn new(vehicle: VehicleParams, settings: MpcSettings) -> Result<Self, ControlError> {
+    /// A controller for `vehicle` (checked once here, not per re-solve workspace).
+    pub fn new(vehicle: &impl VehicleSpec, settings: MpcSettings) -> Result<Self, ControlError> {
         settings.validate()?;
-        vehicle.validate()?;
-        let hover = QuadModel::from_vehicle(&vehicle).hover_control();
+        let vehicle = vehicle.checked()?;
+        let vehicle: &Vehicle = &vehicle;
+        let hover = QuadModel::from_vehicle(vehicle).hover_control();
         let (n, m, dt) = (settings.qfcp.nodes, settings.steps_per_solve, settings.dt());
         // One workspace per re-solve instant k = 0, m, 2m, … (node count and duration differ).
         let mut workspaces = Vec::new();
@@ -129,14 +129,13 @@ impl FlightMpc {
                 duration: (remaining - 1) as f64 * dt,
                 ..settings.qfcp.clone()
             };
-            workspaces.push(QfcpWorkspace::new(&vehicle, &s)?);
+            workspaces.push(QfcpWorkspace::new(vehicle, &s)?);
             k += m;
         }
         let most = n.max(settings.min_nodes);
         Ok(Self {
             settings,
             workspaces,
-            clock: MonotonicClock::new(),
             hover,
             target: State::zeros(),
             plan_t: Vec::with_capacity(most),
@@ -174,14 +173,15 @@ impl FlightMpc {
     /// Called at node `k` (a multiple of `steps_per_solve`) with the measured state: re-solves
     /// from it and returns what it did and the control profile until node k + m as (hop time,
     /// control) points — the coarse nodes plus any finer plan nodes between them — to be applied
-    /// piecewise linearly.
+    /// piecewise linearly. `clock` times the solve (the caller owns time).
     pub fn controls(
         &mut self,
         k: usize,
         x: &State,
+        clock: &dyn Clock,
     ) -> Result<(MpcAction, Vec<(f64, Control)>), ControlError> {
         let mut out = Vec::with_capacity(self.settings.qfcp.nodes.max(self.settings.min_nodes) + 2);
-        let action = self.controls_into(k, x, &mut out)?;
+        let action = self.controls_into(k, x, &mut out, clock)?;
         Ok((action, out))
     }
 
@@ -192,6 +192,7 @@ impl FlightMpc {
         k: usize,
         x: &State,
         out: &mut Vec<(f64, Control)>,
+        clock: &dyn Clock,
     ) -> Result<MpcAction, ControlError> {
         let n = self.settings.qfcp.nodes;
         let m = self.settings.steps_per_solve;
@@ -203,12 +204,11 @@ impl FlightMpc {
         }
         let mut action = MpcAction::KeptPlan;
         if k.is_multiple_of(m) && k / m < self.workspaces.len() {
-            let t = self.clock.now();
+            let t = clock.now();
             let ws = &mut self.workspaces[k / m];
-            let (outcome, _) = ws.solve(x, &self.target, &self.clock)?;
+            let (outcome, _) = ws.solve(x, &self.target, clock)?;
             if self.solve_seconds.len() < self.solve_seconds.capacity() {
-                self.solve_seconds
-                    .push((self.clock.now() - t).as_secs_f64());
+                self.solve_seconds.push((clock.now() - t).as_secs_f64());
             }
             // Only a "solved" plan is checked: a failed solve is discarded anyway.
             let finite = || {

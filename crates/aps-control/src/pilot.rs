@@ -9,8 +9,9 @@
 //! ```
 //! use aps_control::pilot::{Pilot, PilotSettings};
 //! use aps_control::qfcp::rest_state;
+//! use aps_core::clock::MonotonicClock;
 //! use aps_core::model::QuadModel;
-//! use aps_core::vehicle::VehicleParams;
+//! use aps_core::vehicle::{Vehicle, VehicleSpec};
 //! use nalgebra::Vector3;
 //!
 //! let v = VehicleParams::paper();
@@ -21,7 +22,7 @@
 //! let h = pilot.period();
 //! let mut t = 0.0;
 //! while t < duration + 1.0 {
-//!     let out = pilot.control(t, &x).unwrap();
+//!     let out = pilot.control(t, &x, &MonotonicClock::new()).unwrap();
 //!     x = model.rk4_step(&x, &out.control, &out.control, h, &Vector3::zeros());
 //!     t += h;
 //! }
@@ -30,8 +31,9 @@
 
 use std::collections::BTreeMap;
 
+use aps_core::clock::Clock;
 use aps_core::model::{Control, POS, State};
-use aps_core::vehicle::VehicleParams;
+use aps_core::vehicle::{Vehicle, VehicleSpec};
 
 use crate::ControlError;
 use crate::mpc::{FlightMpc, MpcAction, MpcSettings};
@@ -149,7 +151,7 @@ struct Hop {
 /// Flies hops with the MPC and the tracker (see the module docs).
 #[derive(Debug)]
 pub struct Pilot {
-    vehicle: VehicleParams,
+    vehicle: Vehicle,
     settings: PilotSettings,
     mpcs: BTreeMap<usize, FlightMpc>,
     tracker: Tracker,
@@ -160,11 +162,12 @@ pub struct Pilot {
 impl Pilot {
     /// A pilot for `vehicle`. The MPC for the shortest hop is built here; longer hops build
     /// theirs when first flown.
-    pub fn new(vehicle: &VehicleParams, settings: PilotSettings) -> Result<Self, ControlError> {
+    pub fn new(vehicle: &impl VehicleSpec, settings: PilotSettings) -> Result<Self, ControlError> {
         settings.validate()?;
-        let tracker = Tracker::new(vehicle, settings.tracker)?;
+        let vehicle = vehicle.checked()?.into_owned();
+        let tracker = Tracker::new(&vehicle, settings.tracker)?;
         let mut p = Self {
-            vehicle: vehicle.clone(),
+            vehicle,
             settings,
             mpcs: BTreeMap::new(),
             tracker,
@@ -215,7 +218,7 @@ impl Pilot {
                     steps_per_solve: self.settings.steps_per_solve,
                     min_nodes: 6,
                 };
-                let mpc = FlightMpc::new(self.vehicle.clone(), settings)?;
+                let mpc = FlightMpc::new(&self.vehicle, settings)?;
                 self.points
                     .reserve((nodes + 2).saturating_sub(self.points.capacity()));
                 Ok(e.insert(mpc))
@@ -246,7 +249,13 @@ impl Pilot {
     /// The control at hop time `t` (s since [`Self::start_hop`]) for the measured state `x`:
     /// re-solves the QFCP when a re-solve instant has come, then tracks the plan (after the
     /// hop's end: holds its target). Calling it before any [`Self::start_hop`] is an error.
-    pub fn control(&mut self, t: f64, x: &State) -> Result<PilotOutput, ControlError> {
+    /// `clock` times the re-solves (the caller owns time).
+    pub fn control(
+        &mut self,
+        t: f64,
+        x: &State,
+        clock: &dyn Clock,
+    ) -> Result<PilotOutput, ControlError> {
         if !x.iter().all(|v| v.is_finite()) || !t.is_finite() {
             return Err(ControlError::Input(
                 "the measured state or the time is not finite".into(),
@@ -260,7 +269,7 @@ impl Pilot {
         // The control-point buffer goes back into `self` on every path, errors included, so
         // that its capacity (reserved at set-up) is never lost.
         let mut points = std::mem::take(&mut self.points);
-        let out = self.step(t, x, &mut hop, &mut points);
+        let out = self.step(t, x, &mut hop, &mut points, clock);
         self.points = points;
         if out.is_ok() {
             self.hop = Some(hop);
@@ -275,6 +284,7 @@ impl Pilot {
         x: &State,
         hop: &mut Hop,
         points: &mut Vec<(f64, Control)>,
+        clock: &dyn Clock,
     ) -> Result<PilotOutput, ControlError> {
         let dt = self.settings.dt;
         let m = self.settings.steps_per_solve;
@@ -283,7 +293,7 @@ impl Pilot {
         let mpc = self.mpc(hop.nodes)?;
         if hop.next_k + 1 < hop.nodes && t >= hop.next_k as f64 * dt - 1e-9 {
             let before = mpc.solve_times().len();
-            let action = mpc.controls_into(hop.next_k, x, points)?;
+            let action = mpc.controls_into(hop.next_k, x, points, clock)?;
             // This call's solve time, if it solved (none at the hop's end, where the plan is kept).
             let times = mpc.solve_times();
             let seconds = if times.len() > before {

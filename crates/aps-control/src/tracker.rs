@@ -20,7 +20,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use aps_core::model::{ATT, Control, QuadModel, State};
-use aps_core::vehicle::VehicleParams;
+use aps_core::vehicle::{VehicleParams, VehicleSpec};
 
 use crate::ControlError;
 
@@ -163,9 +163,13 @@ fn discretise(
 impl Tracker {
     /// The tracker of `vehicle`: linearises the model at hover, discretises it at the tracker's
     /// period and solves the discrete algebraic Riccati equation by iteration.
-    pub fn new(vehicle: &VehicleParams, settings: TrackerSettings) -> Result<Self, ControlError> {
+    pub fn new(
+        vehicle: &impl VehicleSpec,
+        settings: TrackerSettings,
+    ) -> Result<Self, ControlError> {
         settings.validate()?;
-        vehicle.validate()?;
+        let vehicle = vehicle.checked()?;
+        let vehicle: &VehicleParams = &vehicle;
         let model = QuadModel::from_vehicle(vehicle);
         let hover = model.hover_control();
         let x0 = State::zeros();

@@ -15,10 +15,10 @@ use nalgebra::{Matrix4, SMatrix, Vector3};
 
 use aps_core::clock::Clock;
 use aps_core::model::{ATT, Control, QuadModel, RATE, State, VEL};
-use aps_core::vehicle::VehicleParams;
+use aps_core::vehicle::{VehicleParams, VehicleSpec};
 
 use crate::ControlError;
-use crate::qfcp::{
+use crate::problem::{
     Approach, Bounds, DeviationForm, QfcpSettings, recover_attitude, solver_settings, thrust_limit,
 };
 use crate::sparse::Triplets;
@@ -177,9 +177,11 @@ impl std::fmt::Debug for QfcpWorkspace {
 
 impl QfcpWorkspace {
     /// Builds the solvers for `settings.nodes` nodes over `settings.duration`.
-    pub fn new(vehicle: &VehicleParams, settings: &QfcpSettings) -> Result<Self, ControlError> {
+    pub fn new(vehicle: &impl VehicleSpec, settings: &QfcpSettings) -> Result<Self, ControlError> {
         settings.validate()?;
-        let mixer = vehicle.validate()?;
+        let vehicle = vehicle.checked()?;
+        let mixer = *vehicle.mixer();
+        let vehicle: &VehicleParams = &vehicle;
         let n = settings.nodes;
         let dt = settings.duration / (n - 1) as f64;
         let model = QuadModel::from_vehicle(vehicle);
@@ -191,7 +193,7 @@ impl QfcpWorkspace {
             mixer_inv: *mixer.inverse(),
             f_max: vehicle.f_max,
             u_max: thrust_limit(vehicle, settings.bounds),
-            w: crate::qfcp::trapezoid_weights(n, dt),
+            w: crate::problem::trapezoid_weights(n, dt),
             p4: None,
             p6: None,
             tp: vec![Vector3::zeros(); n],

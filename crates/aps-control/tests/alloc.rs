@@ -93,7 +93,8 @@ fn mpc_re_solves_allocate_within_the_measured_bound() {
     let model = QuadModel::from_vehicle(&v);
     let settings = MpcSettings::default();
     let (n, m) = (settings.qfcp.nodes, settings.steps_per_solve);
-    let mut mpc = FlightMpc::new(v, settings).unwrap();
+    let mut mpc = FlightMpc::new(&v, settings).unwrap();
+    let clock = MonotonicClock::new();
     let mut out: Vec<(f64, Control)> = Vec::with_capacity(n + 2);
     let accel = nalgebra::Vector3::new(0.0, 0.3, 0.0);
     let mut worst = (0u64, 0u64);
@@ -102,7 +103,7 @@ fn mpc_re_solves_allocate_within_the_measured_bound() {
         let mut x = rest_state([0.3, 0.4, 1.5]);
         let mut k = 0;
         while k < n - 1 {
-            let (action, a, b) = count(|| mpc.controls_into(k, &x, &mut out).unwrap());
+            let (action, a, b) = count(|| mpc.controls_into(k, &x, &mut out, &clock).unwrap());
             assert_ne!(action, MpcAction::Hover);
             if hop > 0 {
                 worst = (worst.0.max(a), worst.1.max(b)); // the first hop warms every workspace up
@@ -154,6 +155,7 @@ fn pilot_control_steps_allocate_only_inside_clarabel_re_solves() {
     let v = VehicleParams::paper();
     let model = QuadModel::from_vehicle(&v);
     let mut pilot = Pilot::new(&v, PilotSettings::default()).unwrap();
+    let clock = MonotonicClock::new();
     let h = pilot.period();
     let accel = nalgebra::Vector3::new(0.0, 0.3, 0.0);
     let (mut tracking_allocs, mut worst_solve) = (0u64, (0u64, 0u64));
@@ -163,7 +165,7 @@ fn pilot_control_steps_allocate_only_inside_clarabel_re_solves() {
         let target = rest_state([1.0, 0.5, 1.2]);
         let duration = pilot.start_hop(&x, &target).unwrap();
         for i in 0..((duration + 0.5) / h).round() as usize {
-            let (out, a, b) = count(|| pilot.control(i as f64 * h, &x).unwrap());
+            let (out, a, b) = count(|| pilot.control(i as f64 * h, &x, &clock).unwrap());
             if hop > 0 {
                 if out.solve.is_some() {
                     worst_solve = (worst_solve.0.max(a), worst_solve.1.max(b));

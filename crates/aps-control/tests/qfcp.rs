@@ -289,14 +289,16 @@ fn fly(wind_force_y: f64, steps_per_solve: usize) -> f64 {
         ..MpcSettings::default()
     };
     let n = settings.qfcp.nodes;
-    let mut mpc = FlightMpc::new(v, settings).unwrap();
+    let mut mpc = FlightMpc::new(&v, settings).unwrap();
     mpc.start_hop(rest_state([0.0; 3]));
     let accel = Vector3::new(0.0, wind_force_y / model.mass, 0.0);
     let mut x: State = rest_state([0.3, 0.4, 1.5]);
     let settings_m = mpc.settings().steps_per_solve;
     let mut k = 0;
     while k < n - 1 {
-        let (action, us) = mpc.controls(k, &x).unwrap();
+        let (action, us) = mpc
+            .controls(k, &x, &aps_core::clock::MonotonicClock::new())
+            .unwrap();
         assert_ne!(action, MpcAction::Hover);
         for w in us.windows(2) {
             x = model.integrate_interval(&x, &w[0].1, &w[1].1, w[1].0 - w[0].0, 50, &accel);
@@ -437,7 +439,7 @@ fn r9_mpc_solve_times_restart_with_every_hop() {
     let v = paper();
     let settings = MpcSettings::default();
     let (n, m) = (settings.qfcp.nodes, settings.steps_per_solve);
-    let mut mpc = FlightMpc::new(v, settings).unwrap();
+    let mut mpc = FlightMpc::new(&v, settings).unwrap();
     let mut x: State = rest_state([0.3, 0.4, 1.5]);
     for hop in 0..4 {
         let target = rest_state([0.5 * hop as f64, 0.0, 1.0]);
@@ -446,7 +448,9 @@ fn r9_mpc_solve_times_restart_with_every_hop() {
         let mut solves = 0;
         let mut k = 0;
         while k < n - 1 {
-            let (action, _) = mpc.controls(k, &x).unwrap();
+            let (action, _) = mpc
+                .controls(k, &x, &aps_core::clock::MonotonicClock::new())
+                .unwrap();
             // Every action but keeping the plan at the hop's end is a solve.
             if action != MpcAction::KeptPlan {
                 solves += 1;

@@ -38,7 +38,7 @@ fn paper_ga(c: &mut Criterion) {
         let p = instance(n, 1);
         let mut ga = PaperGa::new(PaperGaSettings::default()).unwrap();
         g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
-            b.iter(|| black_box(ga.solve(p)))
+            b.iter(|| black_box(ga.solve(p).unwrap()))
         });
     }
     g.finish();
@@ -59,8 +59,11 @@ fn default_planner(c: &mut Criterion) {
         let mut gaps: Vec<f64> = (0..count)
             .filter_map(|seed| {
                 let p = instance(n, 100 + seed);
-                let opt = exact.solve(&p);
-                let ours = Memetic::new(MemeticSettings::default()).unwrap().solve(&p);
+                let opt = exact.solve(&p).unwrap();
+                let ours = Memetic::new(MemeticSettings::default())
+                    .unwrap()
+                    .solve(&p)
+                    .unwrap();
                 (opt.status == Status::Optimal).then(|| ours.length / opt.length - 1.0)
             })
             .collect();
@@ -76,7 +79,7 @@ fn default_planner(c: &mut Criterion) {
         let p = instance(n, 1);
         let mut planner = Memetic::new(MemeticSettings::default()).unwrap();
         g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
-            b.iter(|| black_box(planner.solve(p)))
+            b.iter(|| black_box(planner.solve(p).unwrap()))
         });
     }
     g.finish();
@@ -97,7 +100,7 @@ fn fast_exact(c: &mut Criterion) {
             };
             g.bench_with_input(BenchmarkId::new(label, n), &p, |b, p| {
                 b.iter(|| {
-                    let r = exact.solve(p);
+                    let r = exact.solve(p).unwrap();
                     assert_eq!(r.status, Status::Optimal);
                     black_box(r)
                 })
@@ -108,7 +111,7 @@ fn fast_exact(c: &mut Criterion) {
 }
 
 fn mtz(c: &mut Criterion) {
-    let mtz = Mtz::new(MtzSettings::default());
+    let mtz = Mtz::new(MtzSettings::default()).unwrap();
     let mut g = c.benchmark_group("mtz");
     g.sample_size(10);
     for n in [8, 12, 15] {

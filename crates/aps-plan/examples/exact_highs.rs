@@ -25,7 +25,8 @@ fn main() {
     let dfj = HighsDfj::new(HighsSettings {
         time_limit: limit,
         ..HighsSettings::default()
-    });
+    })
+    .unwrap();
     let hk = HeldKarp::new(ExactSettings {
         time_limit: limit,
         ..ExactSettings::default()
@@ -38,7 +39,7 @@ fn main() {
             let map = FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, seed).unwrap();
             let p = PathProblem::from_map(&map, Point3::new(0.0, 5.0, 0.2), None).unwrap();
             let d = dfj.solve(&p).unwrap();
-            let h = hk.solve(&p);
+            let h = hk.solve(&p).unwrap();
             let settings = PlanSettings {
                 time_limit: limit,
                 ..PlanSettings::default()

@@ -51,7 +51,7 @@ fn main() {
             for seed in 0..seeds {
                 let map = FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, seed).unwrap();
                 let p = PathProblem::from_map(&map, Point3::new(0.0, 5.0, 0.2), end).unwrap();
-                let r = exact.solve(&p);
+                let r = exact.solve(&p).unwrap();
                 let best_ga = (1..4)
                     .map(|s| {
                         solve(

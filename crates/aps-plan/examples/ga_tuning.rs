@@ -23,7 +23,7 @@ fn main() {
         .filter_map(|seed| {
             let map = FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, 100 + seed).unwrap();
             let p = PathProblem::from_map(&map, Point3::new(0.0, 5.0, 0.2), None).unwrap();
-            let r = exact.solve(&p);
+            let r = exact.solve(&p).unwrap();
             (r.status == Status::Optimal).then_some((p, r.length))
         })
         .collect();
@@ -34,6 +34,7 @@ fn main() {
             PaperGa::new(PaperGaSettings::default())
                 .unwrap()
                 .solve(p)
+                .unwrap()
                 .stats
                 .seconds
         })
@@ -49,7 +50,8 @@ fn main() {
                 ..MemeticSettings::default()
             })
             .unwrap()
-            .solve(p);
+            .solve(p)
+            .unwrap();
             gaps.push(100.0 * (r.length / opt - 1.0));
             times.push(r.stats.seconds * 1e3);
         }

@@ -112,13 +112,31 @@ impl PaperGa {
     }
 
     /// Solves with the system clock.
-    pub fn solve(&mut self, p: &PathProblem) -> PathResult {
-        self.solve_with(p, &MonotonicClock::new(), &mut |_, _| {})
+    pub fn solve(&mut self, p: &PathProblem) -> Result<PathResult, PlanError> {
+        self.solve_with(p, &MonotonicClock::new())
     }
 
-    /// Solves with an injected clock, calling `on_improve(generation, best_length)` each time the
-    /// global best improves (generation 0 is the initial population).
+    /// Solves with an injected clock.
     pub fn solve_with(
+        &mut self,
+        p: &PathProblem,
+        clock: &dyn Clock,
+    ) -> Result<PathResult, PlanError> {
+        Ok(self.run(p, clock, &mut |_, _| {}))
+    }
+
+    /// [`Self::solve_with`], calling `on_improve(generation, best_length)` each time the global
+    /// best improves (generation 0 is the initial population).
+    pub fn solve_observed(
+        &mut self,
+        p: &PathProblem,
+        clock: &dyn Clock,
+        on_improve: &mut dyn FnMut(u64, f64),
+    ) -> Result<PathResult, PlanError> {
+        Ok(self.run(p, clock, on_improve))
+    }
+
+    fn run(
         &mut self,
         p: &PathProblem,
         clock: &dyn Clock,
@@ -338,12 +356,20 @@ impl Memetic {
     }
 
     /// Solves with the system clock.
-    pub fn solve(&mut self, p: &PathProblem) -> PathResult {
+    pub fn solve(&mut self, p: &PathProblem) -> Result<PathResult, PlanError> {
         self.solve_with(p, &MonotonicClock::new())
     }
 
     /// Solves with an injected clock.
-    pub fn solve_with(&mut self, p: &PathProblem, clock: &dyn Clock) -> PathResult {
+    pub fn solve_with(
+        &mut self,
+        p: &PathProblem,
+        clock: &dyn Clock,
+    ) -> Result<PathResult, PlanError> {
+        Ok(self.run(p, clock))
+    }
+
+    fn run(&mut self, p: &PathProblem, clock: &dyn Clock) -> PathResult {
         let t0 = clock.now();
         if let Some(r) = p.trivial() {
             return r;

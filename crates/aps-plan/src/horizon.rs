@@ -8,14 +8,17 @@
 //! and at least every time horizon. With nothing in reach it sends the drone along the row
 //! towards the next known waypoints, or to the end of the row.
 //!
-//! Time is passed in by the caller (simulation time), never read from a clock.
+//! Time is passed in by the caller: the mission time as a number, and the wall clock that times
+//! the solves (and bounds them, with a time limit) as a [`Clock`]; none is read here.
 
 use nalgebra::Point3;
 
 use aps_core::flowers::Flower;
 
 use crate::problem::{PathProblem, PlanError};
-use crate::{Method, PlanSettings, solve};
+use aps_core::clock::Clock;
+
+use crate::{Method, PlanSettings, solve_with};
 
 /// Settings of the receding-horizon planner.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -206,8 +209,14 @@ impl RecedingHorizon {
                 .is_none_or(|t| now - t >= self.settings.time_horizon)
     }
 
-    /// Replans from `position` at time `now` over the waypoints in the horizon.
-    pub fn replan(&mut self, position: Point3<f64>, now: f64) -> Result<(), PlanError> {
+    /// Replans from `position` at time `now` over the waypoints in the horizon; `clock` times
+    /// the solve.
+    pub fn replan(
+        &mut self,
+        position: Point3<f64>,
+        now: f64,
+        clock: &dyn Clock,
+    ) -> Result<(), PlanError> {
         let reach = position.x + self.settings.distance_horizon;
         let window: Vec<&Known> = self
             .known
@@ -219,7 +228,7 @@ impl RecedingHorizon {
             let pts: Vec<Point3<f64>> = window.iter().map(|k| k.flower.position).collect();
             let ids: Vec<u32> = window.iter().map(|k| k.flower.id).collect();
             let problem = PathProblem::from_points(position, &pts, None)?.with_ids(ids)?;
-            let r = solve(&problem, self.settings.method, &self.settings.plan)?;
+            let r = solve_with(&problem, self.settings.method, &self.settings.plan, clock)?;
             self.stats.solve_seconds += r.stats.seconds;
             self.stats.max_solve_seconds = self.stats.max_solve_seconds.max(r.stats.seconds);
             self.stats.max_window = self.stats.max_window.max(window.len());
@@ -232,16 +241,26 @@ impl RecedingHorizon {
     }
 
     /// Replans if due, then returns what to do next from `position` at time `now`.
-    pub fn next(&mut self, position: Point3<f64>, now: f64) -> Result<Next, PlanError> {
-        self.decide(position, now).map(|(next, _)| next)
+    pub fn next(
+        &mut self,
+        position: Point3<f64>,
+        now: f64,
+        clock: &dyn Clock,
+    ) -> Result<Next, PlanError> {
+        self.decide(position, now, clock).map(|(next, _)| next)
     }
 
     /// [`Self::next`], also saying whether this call replanned (so that a caller can time the
     /// solve and publish the new plan).
-    pub fn decide(&mut self, position: Point3<f64>, now: f64) -> Result<(Next, bool), PlanError> {
+    pub fn decide(
+        &mut self,
+        position: Point3<f64>,
+        now: f64,
+        clock: &dyn Clock,
+    ) -> Result<(Next, bool), PlanError> {
         let replanned = self.replan_due(now);
         if replanned {
-            self.replan(position, now)?;
+            self.replan(position, now, clock)?;
         }
         Ok((self.next_after_plan(position), replanned))
     }

@@ -187,6 +187,49 @@ pub struct PlanSettings {
     pub time_limit: Option<Duration>,
 }
 
+/// The one shape of every path solver: built from its settings (checked), then solving a
+/// problem on the system clock or an injected one. Each solver also has these as inherent
+/// methods; the trait is for code generic over solvers.
+pub trait PathSolver: Sized {
+    /// Its settings.
+    type Settings;
+    /// A solver with checked settings.
+    fn new(settings: Self::Settings) -> Result<Self, PlanError>;
+    /// Solves `p` on an injected clock (time limits and the reported time).
+    fn solve_with(&mut self, p: &PathProblem, clock: &dyn Clock) -> Result<PathResult, PlanError>;
+    /// Solves `p` on the system clock.
+    fn solve(&mut self, p: &PathProblem) -> Result<PathResult, PlanError> {
+        self.solve_with(p, &MonotonicClock::new())
+    }
+}
+
+macro_rules! path_solver {
+    ($t:ty, $s:ty) => {
+        impl PathSolver for $t {
+            type Settings = $s;
+            fn new(settings: $s) -> Result<Self, PlanError> {
+                <$t>::new(settings)
+            }
+            fn solve_with(
+                &mut self,
+                p: &PathProblem,
+                clock: &dyn Clock,
+            ) -> Result<PathResult, PlanError> {
+                <$t>::solve_with(self, p, clock)
+            }
+        }
+    };
+}
+
+path_solver!(ga::PaperGa, ga::PaperGaSettings);
+path_solver!(ga::Memetic, ga::MemeticSettings);
+path_solver!(exact::HeldKarp, exact::ExactSettings);
+path_solver!(exact::Mtz, exact::MtzSettings);
+#[cfg(feature = "highs")]
+path_solver!(exact::HighsDfj, exact::HighsSettings);
+#[cfg(feature = "highs")]
+path_solver!(exact::HighsMtz, exact::HighsSettings);
+
 /// Solves `p` with `method` on the system clock.
 pub fn solve(
     p: &PathProblem,
@@ -209,24 +252,24 @@ pub fn solve_with(
         ..ga::PaperGaSettings::default()
     };
     match method {
-        Method::PaperGa => Ok(ga::PaperGa::new(ga)?.solve_with(p, clock, &mut |_, _| {})),
-        Method::Ga => Ok(ga::Memetic::new(ga::MemeticSettings {
+        Method::PaperGa => ga::PaperGa::new(ga)?.solve_with(p, clock),
+        Method::Ga => ga::Memetic::new(ga::MemeticSettings {
             ga,
             kicks: None,
             time_limit: s.time_limit,
         })?
-        .solve_with(p, clock)),
+        .solve_with(p, clock),
         Method::Mtz => exact::Mtz::new(exact::MtzSettings {
             time_limit: s.time_limit.or(exact::MtzSettings::default().time_limit),
             ..exact::MtzSettings::default()
-        })
+        })?
         .solve_with(p, clock),
-        Method::Exact => Ok(exact::HeldKarp::new(exact::ExactSettings {
+        Method::Exact => exact::HeldKarp::new(exact::ExactSettings {
             time_limit: s.time_limit,
             seed: s.seed,
             ..exact::ExactSettings::default()
         })?
-        .solve_with(p, clock)),
+        .solve_with(p, clock),
         #[cfg(feature = "highs")]
         Method::Dfj => {
             // Held–Karp first for up to a second (it proves most rows of up to ~100 flowers in
@@ -239,7 +282,7 @@ pub fn solve_with(
                 seed: s.seed,
                 ..exact::ExactSettings::default()
             })?
-            .solve_with(p, clock);
+            .solve_with(p, clock)?;
             if hk.status == Status::Optimal {
                 return Ok(hk);
             }
@@ -249,9 +292,9 @@ pub fn solve_with(
                 ..exact::HighsSettings::default()
             };
             let mut r = if p.is_symmetric() {
-                exact::HighsDfj::new(settings).solve_with(p, clock)?
+                exact::HighsDfj::new(settings)?.solve_with(p, clock)?
             } else {
-                exact::HighsMtz::new(settings).solve_with(p, clock)?
+                exact::HighsMtz::new(settings)?.solve_with(p, clock)?
             };
             if r.status != Status::Optimal && hk.length < r.length {
                 r.order = hk.order;

@@ -38,7 +38,7 @@ static A: Counting = Counting;
 
 fn allocations_for(ga: &mut PaperGa, p: &PathProblem) -> u64 {
     let before = ALLOCS.with(Cell::get);
-    let r = ga.solve(p);
+    let r = ga.solve(p).unwrap();
     let after = ALLOCS.with(Cell::get);
     assert!(p.is_valid_order(&r.order));
     after - before

@@ -107,7 +107,7 @@ fn exact() -> HeldKarp {
 fn both_starts(p: &PathProblem) -> [PathResult; 2] {
     let hk = exact();
     [
-        hk.solve(p),
+        hk.solve(p).unwrap(),
         hk.solve_from(p, &bad_order(p), &MonotonicClock::new())
             .unwrap(),
     ]
@@ -144,7 +144,8 @@ fn exact_matches_mtz_on_microlp_from_eleven_to_fourteen() {
     let mtz = Mtz::new(MtzSettings {
         time_limit: Some(Duration::from_secs(60)),
         ..MtzSettings::default()
-    });
+    })
+    .unwrap();
     for (n, seed) in [(11, 1), (12, 2), (14, 3)] {
         for kind in [Kind::Row, Kind::Symmetric, Kind::Asymmetric] {
             for fixed in [false, true] {
@@ -333,7 +334,7 @@ proptest! {
         let r = if bad_start {
             hk.solve_from(&p, &bad_order(&p), &MonotonicClock::new()).unwrap()
         } else {
-            hk.solve(&p)
+            hk.solve(&p).unwrap()
         };
         prop_assert!(p.is_valid_order(&r.order));
         let lb = r.lower_bound.unwrap_or(f64::NEG_INFINITY);

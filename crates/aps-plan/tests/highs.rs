@@ -16,11 +16,11 @@ fn row(n: usize, seed: u64, end: Option<Point3<f64>>) -> PathProblem {
 #[test]
 fn dfj_agrees_with_held_karp_free_and_fixed_end() {
     let hk = HeldKarp::new(ExactSettings::default()).unwrap();
-    let dfj = HighsDfj::new(HighsSettings::default());
+    let dfj = HighsDfj::new(HighsSettings::default()).unwrap();
     for (n, seed) in [(8, 1), (15, 2), (30, 3), (60, 4)] {
         for end in [None, Some(Point3::new(100.0, 5.0, 0.2))] {
             let p = row(n, seed, end);
-            let a = hk.solve(&p);
+            let a = hk.solve(&p).unwrap();
             let b = dfj.solve(&p).unwrap();
             assert_eq!(b.status, Status::Optimal);
             assert!(p.is_valid_order(&b.order));
@@ -37,10 +37,10 @@ fn dfj_agrees_with_held_karp_free_and_fixed_end() {
 #[test]
 fn mtz_on_highs_agrees_with_held_karp() {
     let hk = HeldKarp::new(ExactSettings::default()).unwrap();
-    let mtz = HighsMtz::new(HighsSettings::default());
+    let mtz = HighsMtz::new(HighsSettings::default()).unwrap();
     for (n, seed) in [(8, 5), (12, 6)] {
         let p = row(n, seed, None);
-        let a = hk.solve(&p);
+        let a = hk.solve(&p).unwrap();
         let b = mtz.solve(&p).unwrap();
         assert_eq!(b.status, Status::Optimal);
         assert!((a.length - b.length).abs() < 1e-6 * a.length);

@@ -127,12 +127,12 @@ fn trivial_sizes_are_answers_not_errors() {
 #[test]
 fn brute_force_agrees_with_both_exact_solvers_up_to_nine() {
     let exact = HeldKarp::new(ExactSettings::default()).unwrap();
-    let mtz = Mtz::new(MtzSettings::default());
+    let mtz = Mtz::new(MtzSettings::default()).unwrap();
     for n in 3..=9 {
         for seed in 0..2 {
             for (name, p) in instances(n, seed) {
                 let best = brute_force(&p).unwrap();
-                let r = exact.solve(&p);
+                let r = exact.solve(&p).unwrap();
                 assert_eq!(r.status, Status::Optimal, "{name}");
                 assert!(
                     (r.length - best.length).abs() < 1e-9,
@@ -160,11 +160,12 @@ fn mtz_and_exact_agree_where_mtz_finishes() {
     let mtz = Mtz::new(MtzSettings {
         time_limit: Some(Duration::from_secs(20)),
         ..MtzSettings::default()
-    });
+    })
+    .unwrap();
     for (n, seed) in [(12, 1), (12, 2), (14, 3)] {
         let pts = random_points(n + 1, seed);
         let p = PathProblem::from_points(pts[0], &pts[1..], None).unwrap();
-        let a = exact.solve(&p);
+        let a = exact.solve(&p).unwrap();
         let b = mtz.solve(&p).unwrap();
         assert_eq!(a.status, Status::Optimal);
         if b.status == Status::Optimal {
@@ -187,7 +188,7 @@ fn exact_proves_larger_instances_and_its_bound_is_consistent() {
     for seed in 0..3 {
         let pts = random_points(41, seed);
         let p = PathProblem::from_points(pts[0], &pts[1..], None).unwrap();
-        let r = exact.solve(&p);
+        let r = exact.solve(&p).unwrap();
         assert_eq!(r.status, Status::Optimal);
         assert!((r.lower_bound.unwrap() - r.length).abs() < 1e-9);
         // The heuristic can only be as good or worse.
@@ -214,7 +215,8 @@ fn exact_reports_limits_with_a_path_and_a_bound() {
         ..ExactSettings::default()
     })
     .unwrap()
-    .solve(&p);
+    .solve(&p)
+    .unwrap();
     assert!(matches!(r.status, Status::NodeLimit | Status::Optimal));
     assert!(p.is_valid_order(&r.order));
     let lb = r.lower_bound.unwrap();
@@ -224,6 +226,7 @@ fn exact_reports_limits_with_a_path_and_a_bound() {
         time_limit: Some(Duration::from_millis(300)),
         ..MtzSettings::default()
     })
+    .unwrap()
     .solve(&p)
     .unwrap();
     assert_eq!(r.status, Status::TimeLimit);
@@ -243,6 +246,7 @@ fn paper_ga_is_bit_for_bit_reproducible() {
         })
         .unwrap()
         .solve(&p)
+        .unwrap()
     };
     let (a, b, c) = (run(7), run(7), run(8));
     assert_eq!(a.order, b.order);
@@ -261,13 +265,14 @@ fn paper_ga_gets_close_with_the_paper_budget() {
             .map(|seed| {
                 let pts = random_points(n + 1, seed);
                 let p = PathProblem::from_points(pts[0], &pts[1..], None).unwrap();
-                let opt = exact.solve(&p).length;
+                let opt = exact.solve(&p).unwrap().length;
                 let ga = PaperGa::new(PaperGaSettings {
                     seed,
                     ..PaperGaSettings::default()
                 })
                 .unwrap()
-                .solve(&p);
+                .solve(&p)
+                .unwrap();
                 assert!(ga.length >= opt - 1e-9);
                 ga.length / opt - 1.0
             })
@@ -382,8 +387,8 @@ proptest! {
         let pts = random_points(n + 1, seed);
         let p = PathProblem::from_points(pts[0], &pts[1..], None).unwrap();
         let ga = PaperGaSettings { seed, iterations: Some(iters), ..PaperGaSettings::default() };
-        let paper = PaperGa::new(ga.clone()).unwrap().solve(&p);
-        let ours = Memetic::new(MemeticSettings { ga, ..MemeticSettings::default() }).unwrap().solve(&p);
+        let paper = PaperGa::new(ga.clone()).unwrap().solve(&p).unwrap();
+        let ours = Memetic::new(MemeticSettings { ga, ..MemeticSettings::default() }).unwrap().solve(&p).unwrap();
         prop_assert!(ours.length <= paper.length + 1e-9, "{} > {}", ours.length, paper.length);
     }
 }
@@ -397,7 +402,10 @@ fn receding_horizon_visits_every_waypoint_once() {
     let mut t = 0.0;
     let mut visited = Vec::new();
     for _ in 0..1000 {
-        match planner.next(pos, t).unwrap() {
+        match planner
+            .next(pos, t, &aps_core::clock::MonotonicClock::new())
+            .unwrap()
+        {
             Next::Waypoint { id, position } => {
                 t += (position - pos).norm();
                 pos = position;
@@ -437,7 +445,10 @@ fn receding_horizon_with_infinite_horizon_follows_the_exact_plan() {
     let mut planner = RecedingHorizon::new(settings, map.flowers()).unwrap();
     let p = PathProblem::from_map(&map, start, None).unwrap();
     let exact = solve(&p, Method::Exact, &PlanSettings::default()).unwrap();
-    match planner.next(start, 0.0).unwrap() {
+    match planner
+        .next(start, 0.0, &aps_core::clock::MonotonicClock::new())
+        .unwrap()
+    {
         Next::Waypoint { id, .. } => assert_eq!(id, exact.ids[0]),
         other => panic!("{other:?}"),
     }

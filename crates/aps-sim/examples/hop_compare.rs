@@ -55,7 +55,9 @@ fn main() {
                 if let Some(s) = &sim {
                     x = s.state();
                 }
-                let out = pilot.control(i as f64 * h, &x).unwrap();
+                let out = pilot
+                    .control(i as f64 * h, &x, &aps_core::clock::MonotonicClock::new())
+                    .unwrap();
                 worst = worst.max((out.reference.fixed_rows::<3>(0) - x.fixed_rows::<3>(0)).norm());
                 match &mut sim {
                     None => {

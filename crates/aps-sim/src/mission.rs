@@ -28,7 +28,7 @@ use aps_core::clock::{Clock, MAX_SECONDS};
 use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_core::model::{Control, GRAVITY, State};
 use aps_core::random::stream_seed;
-use aps_core::vehicle::VehicleParams;
+use aps_core::vehicle::{Vehicle, VehicleSpec};
 
 use crate::SimError;
 use crate::detector::{Detector, TrueDetection};
@@ -516,7 +516,7 @@ pub fn check_map_in_field(map: &FlowerMap, field: &FieldBounds) -> Result<(), Mi
 /// `clock` measures wall time only; `stop` (e.g. set by a Ctrl-C handler) ends the mission at
 /// the next control step.
 pub fn fly_mission(
-    vehicle: &VehicleParams,
+    vehicle: &impl VehicleSpec,
     map: &FlowerMap,
     settings: &MissionSettings,
     clock: &dyn Clock,
@@ -557,12 +557,14 @@ pub struct Mission<'a> {
 impl<'a> Mission<'a> {
     /// Builds and checks the three parts before take-off.
     pub fn new(
-        vehicle: &VehicleParams,
+        vehicle: &impl VehicleSpec,
         map: &'a FlowerMap,
         settings: &MissionSettings,
     ) -> Result<Self, MissionError> {
         settings.validate()?;
-        vehicle.validate().map_err(SimError::from)?;
+        // Checked once; the autopilot, its pilot and MPCs, and the world take it as it is.
+        let vehicle = vehicle.checked().map_err(SimError::from)?;
+        let vehicle: &Vehicle = &vehicle;
         let weight = vehicle.mass * GRAVITY;
         if 4.0 * vehicle.f_max < 1.2 * weight {
             return Err(MissionError::CannotLift {

@@ -14,7 +14,7 @@ use nalgebra::{Isometry3, Matrix3, UnitQuaternion, Vector3, Vector4};
 use rapier3d_f64::prelude::*;
 
 use aps_core::model::{ATT, RATE, State, VEL};
-use aps_core::vehicle::{Mixer, VehicleParams};
+use aps_core::vehicle::{Mixer, VehicleParams, VehicleSpec};
 
 use crate::SimError;
 use crate::wind::{Wind, WindSettings};
@@ -152,12 +152,14 @@ impl QuadSim {
     /// A simulation of `vehicle` starting at the paper-convention state `initial`, with the
     /// motors at hover thrust.
     pub fn new(
-        vehicle: &VehicleParams,
+        vehicle: &impl VehicleSpec,
         settings: SimSettings,
         initial: &State,
     ) -> Result<Self, SimError> {
         settings.validate()?;
-        let mixer = vehicle.validate()?;
+        let vehicle = vehicle.checked()?;
+        let mixer = *vehicle.mixer();
+        let vehicle: &VehicleParams = &vehicle;
         if initial.iter().any(|v| !v.is_finite()) {
             return Err(SimError::Input(
                 "the initial state has a non-finite entry".into(),

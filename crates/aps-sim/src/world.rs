@@ -15,7 +15,7 @@ use aps_core::camera::{CameraFrame, Detection, DetectorSettings};
 use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_core::model::State;
 use aps_core::random::standard_normal;
-use aps_core::vehicle::VehicleParams;
+use aps_core::vehicle::VehicleSpec;
 
 use crate::SimError;
 use crate::detector::{Detector, Source, TrueDetection};
@@ -68,7 +68,7 @@ pub struct World {
 impl World {
     /// The world of the true flowers of `map` in `field`, with `vehicle` at rest in state `x0`.
     pub fn new(
-        vehicle: &VehicleParams,
+        vehicle: &impl VehicleSpec,
         map: &FlowerMap,
         field: FieldBounds,
         settings: &WorldSettings,

@@ -329,3 +329,56 @@ pub fn plus_layout(l: f64) -> [Rotor; 4] {
 
 #[cfg(test)]
 mod tests;
+
+/// Vehicle parameters that passed [`VehicleParams::validate`], with the [`Mixer`] the check
+/// produced: validated once, then handed to every part that needs the vehicle (simulator,
+/// tracker, MPC, autopilot) without checking it again. Reads as the parameters (`Deref`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Vehicle {
+    params: VehicleParams,
+    mixer: Mixer,
+}
+
+impl Vehicle {
+    /// Checks `params` (see [`VehicleParams::validate`]).
+    pub fn new(params: VehicleParams) -> Result<Self, VehicleError> {
+        let mixer = params.validate()?;
+        Ok(Self { params, mixer })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &VehicleParams {
+        &self.params
+    }
+
+    /// The motor mixer.
+    pub fn mixer(&self) -> &Mixer {
+        &self.mixer
+    }
+}
+
+impl std::ops::Deref for Vehicle {
+    type Target = VehicleParams;
+    fn deref(&self) -> &VehicleParams {
+        &self.params
+    }
+}
+
+/// What a constructor that needs a vehicle takes: a checked [`Vehicle`] (used as it is) or
+/// [`VehicleParams`] (checked now).
+pub trait VehicleSpec {
+    /// The checked vehicle.
+    fn checked(&self) -> Result<std::borrow::Cow<'_, Vehicle>, VehicleError>;
+}
+
+impl VehicleSpec for Vehicle {
+    fn checked(&self) -> Result<std::borrow::Cow<'_, Vehicle>, VehicleError> {
+        Ok(std::borrow::Cow::Borrowed(self))
+    }
+}
+
+impl VehicleSpec for VehicleParams {
+    fn checked(&self) -> Result<std::borrow::Cow<'_, Vehicle>, VehicleError> {
+        Vehicle::new(self.clone()).map(std::borrow::Cow::Owned)
+    }
+}

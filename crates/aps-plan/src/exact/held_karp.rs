@@ -946,7 +946,7 @@ impl HeldKarp {
     }
 
     /// Solves with the system clock.
-    pub fn solve(&self, p: &PathProblem) -> PathResult {
+    pub fn solve(&self, p: &PathProblem) -> Result<PathResult, PlanError> {
         self.solve_with(p, &MonotonicClock::new())
     }
 
@@ -956,10 +956,10 @@ impl HeldKarp {
     /// closed with a lower bound no smaller than the path's length (to a relative 10⁻⁹), and
     /// `lower_bound` is the smallest of those bounds (at most the length). A time or node limit
     /// returns the best path found with the bound proven so far.
-    pub fn solve_with(&self, p: &PathProblem, clock: &dyn Clock) -> PathResult {
+    pub fn solve_with(&self, p: &PathProblem, clock: &dyn Clock) -> Result<PathResult, PlanError> {
         let t0 = clock.now();
         if let Some(r) = p.trivial() {
-            return r;
+            return Ok(r);
         }
         let deadline = Deadline::after(clock, self.settings.time_limit);
         // Incumbent: the default planner's path. When the root does not prove it, a few more
@@ -967,7 +967,7 @@ impl HeldKarp {
         let start = self
             .heuristic(p, 0..1, clock)
             .unwrap_or_else(|| (0..p.len()).collect());
-        self.search(p, start, true, clock, t0, deadline)
+        Ok(self.search(p, start, true, clock, t0, deadline))
     }
 
     /// The best path of the default planner over the seeds `seed + k` for `k` in `runs`, each
@@ -993,7 +993,10 @@ impl HeldKarp {
             }) else {
                 break;
             };
-            let order = h.solve_with(p, clock).order;
+            let Ok(r) = h.solve_with(p, clock) else {
+                break;
+            };
+            let order = r.order;
             let length = p.length(&order);
             if best.as_ref().is_none_or(|(l, _)| length < *l) {
                 best = Some((length, order));

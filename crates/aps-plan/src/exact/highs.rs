@@ -36,6 +36,19 @@ impl Default for HighsSettings {
     }
 }
 
+impl HighsSettings {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        if self.threads == 0 {
+            return Err(PlanError::Setting {
+                setting: "threads",
+                message: "must be at least 1".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
 fn err(what: &str, e: impl std::fmt::Debug) -> PlanError {
     PlanError::Backend(format!("HiGHS: {what}: {e:?}"))
 }
@@ -66,9 +79,10 @@ pub struct HighsDfj {
 }
 
 impl HighsDfj {
-    /// A solver with the given settings.
-    pub fn new(settings: HighsSettings) -> Self {
-        Self { settings }
+    /// A solver with validated settings.
+    pub fn new(settings: HighsSettings) -> Result<Self, PlanError> {
+        settings.validate()?;
+        Ok(Self { settings })
     }
 
     /// Solves with the system clock.
@@ -116,7 +130,8 @@ impl HighsDfj {
         // The default planner's path: a MIP start every round (it satisfies every subtour cut)
         // and the answer if time runs out.
         let incumbent = Memetic::new(MemeticSettings::default())
-            .map(|mut h| h.solve_with(p, clock).order)
+            .and_then(|mut h| h.solve_with(p, clock))
+            .map(|r| r.order)
             .unwrap_or_else(|_| (0..p.len()).collect());
         let mut start = vec![0.0; edges.len()];
         {
@@ -207,9 +222,10 @@ pub struct HighsMtz {
 }
 
 impl HighsMtz {
-    /// A solver with the given settings.
-    pub fn new(settings: HighsSettings) -> Self {
-        Self { settings }
+    /// A solver with validated settings.
+    pub fn new(settings: HighsSettings) -> Result<Self, PlanError> {
+        settings.validate()?;
+        Ok(Self { settings })
     }
 
     /// Solves with the system clock.

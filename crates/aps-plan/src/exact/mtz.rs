@@ -128,10 +128,24 @@ pub struct Mtz {
     settings: MtzSettings,
 }
 
+impl MtzSettings {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        if self.node_limit == Some(0) {
+            return Err(PlanError::Setting {
+                setting: "node_limit",
+                message: "must be at least 1 (or none)".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
 impl Mtz {
-    /// A solver with the given settings.
-    pub fn new(settings: MtzSettings) -> Self {
-        Self { settings }
+    /// A solver with validated settings.
+    pub fn new(settings: MtzSettings) -> Result<Self, PlanError> {
+        settings.validate()?;
+        Ok(Self { settings })
     }
 
     /// Solves with the system clock.
@@ -179,7 +193,8 @@ impl Mtz {
         opts.node_limit = self.settings.node_limit;
         if self.settings.warm_start {
             let order = Memetic::new(MemeticSettings::default())
-                .map(|mut h| h.solve_with(p, clock).order)
+                .and_then(|mut h| h.solve_with(p, clock))
+                .map(|r| r.order)
                 .unwrap_or_else(|_| (0..n).collect());
             let mut hint = Vec::new();
             let mut prev = 0;
