@@ -246,8 +246,8 @@ pub enum Event {
     ReturningHome,
     /// Descending to land.
     Landing,
-    /// Landed, motors off: the mission is over.
-    MotorsOff,
+    /// Landed and the motors are off: the mission is done.
+    MissionDone,
 }
 
 /// What a tick returns besides its events.
@@ -872,7 +872,7 @@ impl Autopilot {
                 Purpose::Approach { touchdown } => self.start_hop(touchdown, Then::Touchdown)?,
             },
             Then::Touchdown => {
-                self.events.push(Event::MotorsOff);
+                self.events.push(Event::MissionDone);
                 self.phase = Phase::Off;
             }
             Then::Hover => {

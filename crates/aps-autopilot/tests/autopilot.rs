@@ -21,7 +21,7 @@ fn a_perception_mission_finds_visits_and_lands() {
     rig.fly(200 * 200);
     let ev = rig.events();
     assert_eq!(ev.first(), Some(&Event::TakeOff));
-    assert_eq!(ev.last(), Some(&Event::MotorsOff));
+    assert_eq!(ev.last(), Some(&Event::MissionDone));
     assert!(rig.autopilot.is_done());
     // The footprint at the survey altitude is about 5 m long: two survey points cover the row.
     assert_eq!(
@@ -138,7 +138,7 @@ fn pause_hovers_in_place_and_start_resumes() {
     let ev = rig.events();
     assert_eq!(count(&ev, |e| matches!(e, Event::FlowerDone { .. })), 3);
     assert!(done_before < 3);
-    assert_eq!(ev.last(), Some(&Event::MotorsOff));
+    assert_eq!(ev.last(), Some(&Event::MissionDone));
 }
 
 #[test]

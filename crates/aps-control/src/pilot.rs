@@ -11,7 +11,7 @@
 //! use aps_control::qfcp::rest_state;
 //! use aps_core::clock::MonotonicClock;
 //! use aps_core::model::QuadModel;
-//! use aps_core::vehicle::{Vehicle, VehicleSpec};
+//! use aps_core::vehicle::VehicleParams;
 //! use nalgebra::Vector3;
 //!
 //! let v = VehicleParams::paper();

@@ -123,7 +123,7 @@ impl<'a> Referee<'a> {
             | Onboard::Paused
             | Onboard::ReturningHome
             | Onboard::Landing
-            | Onboard::MotorsOff => None,
+            | Onboard::MissionDone => None,
         }
     }
 

@@ -348,6 +348,18 @@ impl QuadSim {
         Ok(())
     }
 
+    /// The position of the centre of mass (m): [`Self::state`]'s first three entries, without
+    /// the attitude and rate conversions.
+    pub fn position(&self) -> nalgebra::Point3<f64> {
+        match self.world.bodies.get(self.body) {
+            Some(rb) => {
+                let t: Vector3<f64> = rb.translation().into();
+                t.into()
+            }
+            None => nalgebra::Point3::origin(),
+        }
+    }
+
     /// The state in the paper's convention.
     pub fn state(&self) -> State {
         let mut x = State::zeros();

@@ -122,8 +122,7 @@ impl World {
 
     /// The true position.
     pub fn position(&self) -> Point3<f64> {
-        let x = self.sim.state();
-        Point3::new(x[0], x[1], x[2])
+        self.sim.position()
     }
 
     /// A state estimate: the true state plus the estimate noise (one draw per call).
