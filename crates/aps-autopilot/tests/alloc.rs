@@ -10,49 +10,16 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use aps_autopilot::{Command, Event};
-use aps_core::camera::CameraFrame;
 use aps_core::clock::MonotonicClock;
 use common::Rig;
-use nalgebra::Vector3;
 
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-    static BYTES: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note(bytes: usize) {
-    let _ = ALLOCS.try_with(|a| a.set(a.get() + 1));
-    let _ = BYTES.try_with(|b| b.set(b.get() + bytes as u64));
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        note(l.size());
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, s: usize) -> *mut u8 {
-        note(s);
-        unsafe { System.realloc(p, l, s) }
-    }
-}
+#[path = "../../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::count;
 
 #[global_allocator]
-static A: Counting = Counting;
-
-fn count<R>(f: impl FnOnce() -> R) -> (R, u64, u64) {
-    let (a0, b0) = (ALLOCS.with(Cell::get), BYTES.with(Cell::get));
-    let r = f();
-    (r, ALLOCS.with(Cell::get) - a0, BYTES.with(Cell::get) - b0)
-}
+static A: counting_alloc::Counting = counting_alloc::Counting;
 
 #[test]
 fn flying_ticks_allocate_nothing_and_re_solves_only_inside_clarabel() {
@@ -67,25 +34,22 @@ fn flying_ticks_allocate_nothing_and_re_solves_only_inside_clarabel() {
     let mut rig = Rig::with_flowers(true, flowers);
     rig.autopilot.command(Command::Start).unwrap();
     let clock = MonotonicClock::new();
-    let h = rig.autopilot.period();
     let (mut flying, mut solving, mut deciding) = (0u64, 0u64, 0u64);
     // Flying ticks whose frame confirmed a candidate (handed to the planner).
     let mut confirming = 0u64;
     let (mut solve_allocs_max, mut decide_allocs) = (0u64, 0u64);
     for _ in 0..200 * 200 {
-        let time = rig.ticks as f64 * h;
-        let estimate = rig.x;
-        let frame = rig.frame();
-        let cf = frame.as_ref().map(|(camera, d)| CameraFrame {
-            camera: *camera,
-            detections: d,
-        });
-        let (out, allocs, bytes) =
-            count(|| rig.autopilot.tick(time, &estimate, cf.as_ref(), &clock));
-        let out = out.unwrap();
-        let decided = rig
-            .autopilot
-            .events()
+        // The rig's own bookkeeping (frames, the log) allocates; only the tick is counted.
+        let (mut allocs, mut bytes, mut time) = (0, 0, 0.0);
+        let out = rig
+            .step_with(|autopilot, t, estimate, frame| {
+                let (out, a, b) = count(|| autopilot.tick(t, estimate, frame, &clock));
+                (allocs, bytes, time) = (a, b, t);
+                out
+            })
+            .unwrap();
+        let events = rig.autopilot.events();
+        let decided = events
             .iter()
             .any(|e| matches!(e, Event::PlanChanged { .. } | Event::HopStarted { .. }));
         if decided {
@@ -102,25 +66,14 @@ fn flying_ticks_allocate_nothing_and_re_solves_only_inside_clarabel() {
             );
         } else {
             flying += 1;
-            if rig
-                .autopilot
-                .events()
-                .iter()
-                .any(|e| matches!(e, Event::Detected { .. }))
-            {
+            if events.iter().any(|e| matches!(e, Event::Detected { .. })) {
                 confirming += 1;
             }
             assert_eq!(
-                allocs,
-                0,
-                "a flying tick at t = {time:.3} s made {allocs} allocations ({bytes} B); events {:?}",
-                rig.autopilot.events()
+                allocs, 0,
+                "a flying tick at t = {time:.3} s made {allocs} allocations ({bytes} B); events {events:?}"
             );
         }
-        rig.x = rig
-            .model
-            .rk4_step(&rig.x, &out.control, &out.control, h, &Vector3::zeros());
-        rig.ticks += 1;
         if out.done {
             break;
         }

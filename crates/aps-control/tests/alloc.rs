@@ -6,9 +6,6 @@
 //! measured figures as upper bounds so that any growth is caught.
 #![allow(clippy::unwrap_used, unsafe_code, missing_docs)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use aps_control::mpc::{FlightMpc, MpcAction, MpcSettings};
 use aps_control::qfcp::{QfcpSettings, rest_state};
 use aps_control::workspace::{Outcome, QfcpWorkspace};
@@ -16,41 +13,12 @@ use aps_core::clock::MonotonicClock;
 use aps_core::model::Control;
 use aps_core::vehicle::VehicleParams;
 
-struct Counting;
-
-thread_local! {
-    // Per thread, so that tests running in parallel do not count each other's allocations.
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-    static BYTES: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note(bytes: usize) {
-    let _ = ALLOCS.try_with(|a| a.set(a.get() + 1));
-    let _ = BYTES.try_with(|b| b.set(b.get() + bytes as u64));
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        note(l.size());
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, s: usize) -> *mut u8 {
-        note(s);
-        unsafe { System.realloc(p, l, s) }
-    }
-}
+#[path = "../../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::count;
 
 #[global_allocator]
-static A: Counting = Counting;
-
-fn count<R>(f: impl FnOnce() -> R) -> (R, u64, u64) {
-    let (a0, b0) = (ALLOCS.with(Cell::get), BYTES.with(Cell::get));
-    let r = f();
-    (r, ALLOCS.with(Cell::get) - a0, BYTES.with(Cell::get) - b0)
-}
+static A: counting_alloc::Counting = counting_alloc::Counting;
 
 #[test]
 fn workspace_re_solve_allocates_only_inside_clarabel() {

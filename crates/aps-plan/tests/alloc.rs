@@ -3,45 +3,19 @@
 //! thread (the test harness's own threads allocate at times of their own).
 #![allow(clippy::unwrap_used, unsafe_code, missing_docs)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use aps_plan::ga::{PaperGa, PaperGaSettings};
 use aps_plan::prelude::*;
 
-struct Counting;
-
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn note() {
-    let _ = ALLOCS.try_with(|a| a.set(a.get() + 1));
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        note();
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, s: usize) -> *mut u8 {
-        note();
-        unsafe { System.realloc(p, l, s) }
-    }
-}
+#[path = "../../../tests/support/counting_alloc.rs"]
+mod counting_alloc;
 
 #[global_allocator]
-static A: Counting = Counting;
+static A: counting_alloc::Counting = counting_alloc::Counting;
 
 fn allocations_for(ga: &mut PaperGa, p: &PathProblem) -> u64 {
-    let before = ALLOCS.with(Cell::get);
-    let r = ga.solve(p).unwrap();
-    let after = ALLOCS.with(Cell::get);
+    let (r, allocs, _) = counting_alloc::count(|| ga.solve(p).unwrap());
     assert!(p.is_valid_order(&r.order));
-    after - before
+    allocs
 }
 
 #[test]

@@ -132,6 +132,22 @@ impl Rig {
 
     /// One tick: the autopilot on the true state (a perfect estimate), then the model.
     pub fn step(&mut self) -> Result<TickOutput, AutopilotError> {
+        self.step_with(|autopilot, time, estimate, frame| {
+            autopilot.tick(time, estimate, frame, &MonotonicClock::new())
+        })
+    }
+
+    /// [`Self::step`] with the tick itself made by `tick(autopilot, time, estimate, frame)`
+    /// (e.g. to count what it allocates).
+    pub fn step_with(
+        &mut self,
+        tick: impl FnOnce(
+            &mut Autopilot,
+            f64,
+            &State,
+            Option<&CameraFrame<'_>>,
+        ) -> Result<TickOutput, AutopilotError>,
+    ) -> Result<TickOutput, AutopilotError> {
         let h = self.autopilot.period();
         let time = self.ticks as f64 * h;
         let estimate = self.x;
@@ -140,9 +156,7 @@ impl Rig {
             camera: *camera,
             detections: d,
         });
-        let out = self
-            .autopilot
-            .tick(time, &estimate, cf.as_ref(), &MonotonicClock::new())?;
+        let out = tick(&mut self.autopilot, time, &estimate, cf.as_ref())?;
         self.log.push(Tick {
             time,
             estimate,
