@@ -32,6 +32,7 @@
 
 #![warn(missing_docs)]
 
+pub mod ipc;
 pub mod map;
 
 use aps_control::ControlError;

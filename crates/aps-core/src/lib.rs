@@ -29,6 +29,7 @@ pub mod camera;
 pub mod clock;
 pub mod error;
 pub mod flowers;
+pub mod ipc;
 pub mod model;
 pub mod random;
 pub mod trajectory;
