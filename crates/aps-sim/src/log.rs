@@ -38,8 +38,6 @@ use serde_json::json;
 
 use aps_core::flowers::FieldBounds;
 
-use aps_autopilot::DetectionMap;
-
 use crate::detector::{Detector, Source, TrueDetection};
 use crate::mission::{
     Event, FlowerOutcome, MissionObserver, MissionSettings, MissionSummary, Sample, Solver,
@@ -491,13 +489,11 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
         );
     }
 
-    fn plan(&mut self, time: f64, map: &DetectionMap, order: &[Point3<f64>]) {
-        let cubes: Vec<CubePrimitive> = map
-            .candidates()
+    fn plan(&mut self, time: f64, candidates: &[(u32, Point3<f64>)], order: &[Point3<f64>]) {
+        let cubes: Vec<CubePrimitive> = candidates
             .iter()
-            .filter(|c| c.confirmed)
-            .map(|c| CubePrimitive {
-                pose: pose_at(&c.position),
+            .map(|(_, p)| CubePrimitive {
+                pose: pose_at(p),
                 size: Some(FoxVector {
                     x: 0.08,
                     y: 0.08,

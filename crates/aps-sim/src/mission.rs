@@ -21,7 +21,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use nalgebra::{Point3, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
-use aps_autopilot::{Autopilot, AutopilotSettings, Command, DetectionMap, MissionArea};
+use aps_autopilot::{Autopilot, AutopilotSettings, Command, MissionArea, TickOutput};
 use aps_control::qfcp::rest_state;
 use aps_core::camera::DetectorSettings;
 use aps_core::clock::{Clock, MAX_SECONDS};
@@ -479,8 +479,9 @@ pub trait MissionObserver {
     fn sample(&mut self, _s: &Sample) {}
     /// The detections of one frame.
     fn detections(&mut self, _time: f64, _d: &[TrueDetection]) {}
-    /// The confirmed candidates and the planned visiting order (positions), after a replan.
-    fn plan(&mut self, _time: f64, _map: &DetectionMap, _order: &[Point3<f64>]) {}
+    /// The confirmed candidates (id, position) and the planned visiting order (positions),
+    /// after a replan.
+    fn plan(&mut self, _time: f64, _candidates: &[(u32, Point3<f64>)], _order: &[Point3<f64>]) {}
     /// A solver ran.
     fn solve(&mut self, _time: f64, _solver: Solver, _seconds: f64, _status: &str) {}
     /// An event.
@@ -536,35 +537,58 @@ pub fn fly_mission(
     Ok(mission.finish(end, wall, observer))
 }
 
-/// A mission in progress: the [`Autopilot`] flying in the simulated [`World`], judged by the
-/// [`Referee`], stepped in lock step one pilot period at a time ([`Mission::step`]):
+/// A mission in progress: the [`Autopilot`] flying in the simulated world ([`SimSide`]: the
+/// [`World`] judged by the [`Referee`]), stepped in lock step one pilot period at a time
+/// ([`Mission::step`]):
 ///
 /// ```text
 /// World ──estimate, camera frame──▶ Autopilot::tick ──motor commands──▶ World::step
 ///   │                                   │ events
 ///   └──────── truth ──────────▶ Referee::observe ──judged events──▶ observer (log, progress)
 /// ```
+///
+/// A step is [`SimSide::sense`], the autopilot's tick, then [`SimSide::apply`]: a runtime that
+/// puts the autopilot in another process calls the same two halves around a message exchange.
 #[derive(Debug)]
 pub struct Mission<'a> {
-    world: World,
+    sim: SimSide<'a>,
     autopilot: Autopilot,
+}
+
+/// What the world side hands the autopilot for one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensed {
+    /// Mission time (s).
+    pub time: f64,
+    /// The state estimate.
+    pub estimate: State,
+    /// Where the estimate places the camera (the frame was taken now).
+    pub camera: Point3<f64>,
+}
+
+/// The simulation side of a mission: the world, the referee that judges it, and what the
+/// observer is told. Everything but the autopilot.
+#[derive(Debug)]
+pub struct SimSide<'a> {
+    world: World,
     referee: Referee<'a>,
     field: FieldBounds,
     settings: MissionSettings,
     log_every: u64,
+    ceiling: f64,
+    candidates: usize,
 }
 
-impl<'a> Mission<'a> {
-    /// Builds and checks the three parts before take-off.
+impl<'a> SimSide<'a> {
+    /// Builds and checks the world side; returns it with the mission area and the state at
+    /// take-off, from which the autopilot is built.
     pub fn new(
-        vehicle: &impl VehicleSpec,
+        vehicle: &Vehicle,
         map: &'a FlowerMap,
         settings: &MissionSettings,
-    ) -> Result<Self, MissionError> {
+        period: f64,
+    ) -> Result<(Self, MissionArea, State), MissionError> {
         settings.validate()?;
-        // Checked once; the autopilot, its pilot and MPCs, and the world take it as it is.
-        let vehicle = vehicle.checked().map_err(SimError::from)?;
-        let vehicle: &Vehicle = &vehicle;
         let weight = vehicle.mass * GRAVITY;
         if 4.0 * vehicle.f_max < 1.2 * weight {
             return Err(MissionError::CannotLift {
@@ -594,6 +618,193 @@ impl<'a> Mission<'a> {
         // The airframe rests on its 5 cm contact ball.
         let s = area.start;
         let x0 = rest_state([s.x, s.y, s.z.max(0.05)]);
+        let mut sim = settings.sim;
+        sim.wind.seed = stream_seed(settings.seed, "wind");
+        let world_settings = WorldSettings {
+            sim,
+            detector: settings.detector,
+            perception: settings.autopilot.perception,
+            estimate_noise: settings.estimate_noise,
+            hold: settings.hold,
+            period,
+            detector_seed: stream_seed(settings.seed, "detector"),
+            noise_seed: stream_seed(settings.seed, "estimate"),
+        };
+        let world = World::new(vehicle, map, field, &world_settings, &x0)?;
+        let referee = Referee::new(
+            map,
+            settings.autopilot.standoff,
+            settings.autopilot.reach_tolerance,
+            settings.autopilot.perception,
+        );
+        let log_every = ((1.0 / settings.log_rate_hz) / period).round().max(1.0) as u64;
+        let ceiling = settings.autopilot.survey_altitude.unwrap_or_else(|| {
+            aps_core::flowers::DEFAULT_FLOWER_HEIGHT
+                + settings.detector.height_for_width(field.width() + 1.0)
+        });
+        let candidates = if settings.autopilot.perception {
+            0
+        } else {
+            map.len()
+        };
+        let side = Self {
+            world,
+            referee,
+            field,
+            settings: settings.clone(),
+            log_every,
+            ceiling,
+            candidates,
+        };
+        Ok((side, area, x0))
+    }
+
+    /// Tells the observer what the scene is.
+    pub fn start(&mut self, observer: &mut dyn MissionObserver) {
+        observer.start(self.world.detector(), &self.settings, &self.field);
+    }
+
+    /// The first half of a step: the estimate and the camera for the autopilot (the frame's
+    /// detections are [`World::frame`]); the observer gets the frame's true detections.
+    pub fn sense(&mut self, observer: &mut dyn MissionObserver) -> Sensed {
+        let time = self.world.time();
+        let estimate = self.world.estimate();
+        if self.world.frame().is_some_and(|f| !f.is_empty()) {
+            observer.detections(time, self.world.true_frame());
+        }
+        Sensed {
+            time,
+            estimate,
+            camera: Point3::new(estimate[0], estimate[1], estimate[2]),
+        }
+    }
+
+    /// A wall time as recorded: 0 when timings are off.
+    pub fn timed(&self, seconds: f64) -> f64 {
+        if self.settings.record_timings {
+            seconds
+        } else {
+            0.0
+        }
+    }
+
+    /// The second half of a step, with what the autopilot answered at time `t`: its `events`
+    /// (judged and told), its plan and confirmed candidates (for the observer when it
+    /// replanned), then its motor commands to the world; returns how the mission ended, once it
+    /// has (`stop`: a stop request).
+    #[allow(clippy::too_many_arguments)]
+    pub fn apply(
+        &mut self,
+        t: f64,
+        out: &TickOutput,
+        events: &[aps_autopilot::Event],
+        plan: &[Point3<f64>],
+        candidates: &[(u32, Point3<f64>)],
+        stop: bool,
+        observer: &mut dyn MissionObserver,
+    ) -> Result<Option<MissionEnd>, MissionError> {
+        for e in events {
+            match e {
+                aps_autopilot::Event::PlanChanged { seconds } => {
+                    let seconds = self.timed(*seconds);
+                    self.referee.planner_solve(seconds);
+                    observer.solve(t, Solver::Planner, seconds, "replanned");
+                    observer.plan(t, candidates, plan);
+                }
+                aps_autopilot::Event::Progress {
+                    handled,
+                    known,
+                    frontier,
+                } => observer.progress(t, *handled, *known, *frontier),
+                aps_autopilot::Event::Detected { .. } => self.candidates += 1,
+                _ => {}
+            }
+            if let Some(judged) = self.referee.observe(t, e, &self.world) {
+                observer.event(t, &judged);
+            }
+        }
+        let world = &mut self.world;
+        if out.done {
+            // Motors off: let it come to rest, then judge the landing.
+            world.rest(0.5)?;
+            if let Some(c) = world.crash() {
+                return Ok(Some(MissionEnd::Crashed(format!("on landing: {c:?}"))));
+            }
+            observer.event(world.time(), &Event::Landed);
+            return Ok(Some(MissionEnd::Completed));
+        }
+        if let Some((action, seconds)) = out.solve {
+            let seconds = if self.settings.record_timings {
+                seconds
+            } else {
+                0.0
+            };
+            self.referee.control_solve(seconds);
+            observer.solve(t, Solver::Control, seconds, &format!("{action:?}"));
+        }
+        self.referee.watch(&world.truth(), &out.reference);
+        world.step(&out.motors)?;
+        if world.ticks().is_multiple_of(self.log_every) {
+            observer.sample(&Sample {
+                time: world.time(),
+                state: world.truth(),
+                reference: out.reference,
+                control: out.control,
+                motor_forces: world.motor_forces(),
+                wind: world.wind(),
+            });
+        }
+        Ok(self.referee.check(
+            world,
+            &self.field,
+            self.ceiling,
+            stop,
+            self.settings.max_time,
+        ))
+    }
+
+    /// Ends the mission that ended with `end`: tells the observer, and returns the summary;
+    /// `wall` is the wall time it took (s).
+    pub fn finish(
+        self,
+        end: MissionEnd,
+        wall: f64,
+        observer: &mut dyn MissionObserver,
+    ) -> MissionSummary {
+        if end != MissionEnd::Completed {
+            observer.event(self.world.time(), &Event::Ended { end: end.clone() });
+        }
+        let summary =
+            self.referee
+                .summary(end, self.settings.seed, &self.world, self.candidates, wall);
+        observer.finish(&summary);
+        summary
+    }
+
+    /// The simulated world (truth included).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The world, to disturb it (e.g. [`World::displace`]).
+    pub fn world_mut(&mut self) -> &mut World {
+        &mut self.world
+    }
+}
+
+impl<'a> Mission<'a> {
+    /// Builds and checks the three parts before take-off.
+    pub fn new(
+        vehicle: &impl VehicleSpec,
+        map: &'a FlowerMap,
+        settings: &MissionSettings,
+    ) -> Result<Self, MissionError> {
+        settings.validate()?;
+        // Checked once; the autopilot, its pilot and MPCs, and the world take it as it is.
+        let vehicle = vehicle.checked().map_err(SimError::from)?;
+        let vehicle: &Vehicle = &vehicle;
+        let period = settings.autopilot.pilot.tracker.period();
+        let (sim, area, x0) = SimSide::new(vehicle, map, settings, period)?;
         let known = if settings.autopilot.perception {
             &[][..]
         } else {
@@ -607,110 +818,47 @@ impl<'a> Mission<'a> {
             known,
             &x0,
         )?;
-        let mut sim = settings.sim;
-        sim.wind.seed = stream_seed(settings.seed, "wind");
-        let world_settings = WorldSettings {
-            sim,
-            detector: settings.detector,
-            perception: settings.autopilot.perception,
-            estimate_noise: settings.estimate_noise,
-            hold: settings.hold,
-            period: autopilot.period(),
-            detector_seed: stream_seed(settings.seed, "detector"),
-            noise_seed: stream_seed(settings.seed, "estimate"),
-        };
-        let world = World::new(vehicle, map, field, &world_settings, &x0)?;
-        let referee = Referee::new(
-            map,
-            settings.autopilot.standoff,
-            settings.autopilot.reach_tolerance,
-            settings.autopilot.perception,
-        );
-        let log_every = ((1.0 / settings.log_rate_hz) / autopilot.period())
-            .round()
-            .max(1.0) as u64;
-        Ok(Self {
-            world,
-            autopilot,
-            referee,
-            field,
-            settings: settings.clone(),
-            log_every,
-        })
+        Ok(Self { sim, autopilot })
     }
 
     /// Tells the observer what the scene is and commands the take-off.
     pub fn start(&mut self, observer: &mut dyn MissionObserver) -> Result<(), MissionError> {
-        observer.start(self.world.detector(), &self.settings, &self.field);
+        self.sim.start(observer);
         self.autopilot.command(Command::Start)?;
         Ok(())
     }
 
-    /// One pilot period: the world's estimate and frame to the autopilot, its events to the
-    /// referee and the observer, its motor commands to the world. Returns how the mission ended,
-    /// once it has (`stop`: a stop request).
+    /// One pilot period: [`SimSide::sense`], the autopilot's tick, [`SimSide::apply`]. Returns
+    /// how the mission ended, once it has (`stop`: a stop request).
     pub fn step(
         &mut self,
         clock: &dyn Clock,
         stop: bool,
         observer: &mut dyn MissionObserver,
     ) -> Result<Option<MissionEnd>, MissionError> {
-        let (world, autopilot, referee) = (&mut self.world, &mut self.autopilot, &mut self.referee);
-        let t = world.time();
-        let estimate = world.estimate();
-        if world.frame().is_some_and(|f| !f.is_empty()) {
-            observer.detections(t, world.true_frame());
-        }
-        // The frame was taken now, where the estimate places the camera.
-        let camera = Point3::new(estimate[0], estimate[1], estimate[2]);
-        let frame = world.frame_at(camera);
-        let out = autopilot.tick(t, &estimate, frame.as_ref(), clock)?;
-        let timed = |s: f64| if self.settings.record_timings { s } else { 0.0 };
-        for e in autopilot.events() {
-            match e {
-                aps_autopilot::Event::PlanChanged { seconds } => {
-                    referee.planner_solve(timed(*seconds));
-                    observer.solve(t, Solver::Planner, timed(*seconds), "replanned");
-                    observer.plan(t, autopilot.map(), autopilot.plan());
-                }
-                aps_autopilot::Event::Progress {
-                    handled,
-                    known,
-                    frontier,
-                } => observer.progress(t, *handled, *known, *frontier),
-                _ => {}
-            }
-            if let Some(judged) = referee.observe(t, e, world) {
-                observer.event(t, &judged);
-            }
-        }
-        if out.done {
-            // Motors off: let it come to rest, then judge the landing.
-            world.rest(0.5)?;
-            if let Some(c) = world.crash() {
-                return Ok(Some(MissionEnd::Crashed(format!("on landing: {c:?}"))));
-            }
-            observer.event(world.time(), &Event::Landed);
-            return Ok(Some(MissionEnd::Completed));
-        }
-        if let Some((action, seconds)) = out.solve {
-            referee.control_solve(timed(seconds));
-            observer.solve(t, Solver::Control, timed(seconds), &format!("{action:?}"));
-        }
-        referee.watch(&world.truth(), &out.reference);
-        world.step(&out.motors)?;
-        if world.ticks().is_multiple_of(self.log_every) {
-            observer.sample(&Sample {
-                time: world.time(),
-                state: world.truth(),
-                reference: out.reference,
-                control: out.control,
-                motor_forces: world.motor_forces(),
-                wind: world.wind(),
-            });
-        }
-        let ceiling = autopilot.survey_height();
-        Ok(referee.check(world, &self.field, ceiling, stop, self.settings.max_time))
+        let input = self.sim.sense(observer);
+        let frame = self.sim.world().frame_at(input.camera);
+        let out = self
+            .autopilot
+            .tick(input.time, &input.estimate, frame.as_ref(), clock)?;
+        let events = self.autopilot.events();
+        let replanned = events
+            .iter()
+            .any(|e| matches!(e, aps_autopilot::Event::PlanChanged { .. }));
+        let candidates: Vec<(u32, Point3<f64>)> = if replanned {
+            confirmed(&self.autopilot)
+        } else {
+            Vec::new()
+        };
+        self.sim.apply(
+            input.time,
+            &out,
+            events,
+            self.autopilot.plan(),
+            &candidates,
+            stop,
+            observer,
+        )
     }
 
     /// Ends the mission that ended with `end` (from [`Self::step`], or a stop of the caller's):
@@ -721,40 +869,22 @@ impl<'a> Mission<'a> {
         wall: f64,
         observer: &mut dyn MissionObserver,
     ) -> MissionSummary {
-        if end != MissionEnd::Completed {
-            observer.event(self.world.time(), &Event::Ended { end: end.clone() });
-        }
-        let candidates = self
-            .autopilot
-            .map()
-            .candidates()
-            .iter()
-            .filter(|c| c.confirmed)
-            .count();
-        let summary = self
-            .referee
-            .summary(end, self.settings.seed, &self.world, candidates, wall);
-        observer.finish(&summary);
-        summary
+        self.sim.finish(end, wall, observer)
     }
 
     /// A wall time as recorded: 0 when timings are off.
     pub fn timed(&self, seconds: f64) -> f64 {
-        if self.settings.record_timings {
-            seconds
-        } else {
-            0.0
-        }
+        self.sim.timed(seconds)
     }
 
     /// The simulated world (truth included).
     pub fn world(&self) -> &World {
-        &self.world
+        self.sim.world()
     }
 
     /// The world, to disturb it (e.g. [`World::displace`]).
     pub fn world_mut(&mut self) -> &mut World {
-        &mut self.world
+        self.sim.world_mut()
     }
 
     /// The autopilot.
@@ -766,4 +896,14 @@ impl<'a> Mission<'a> {
     pub fn autopilot_mut(&mut self) -> &mut Autopilot {
         &mut self.autopilot
     }
+}
+
+/// The autopilot's confirmed candidates as (id, position).
+fn confirmed(a: &Autopilot) -> Vec<(u32, Point3<f64>)> {
+    a.map()
+        .candidates()
+        .iter()
+        .filter(|c| c.confirmed)
+        .map(|c| (c.id, c.position))
+        .collect()
 }

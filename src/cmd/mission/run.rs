@@ -9,7 +9,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
 
-use aps::autopilot::DetectionMap;
 use aps::config::MissionConfig;
 use aps::core::clock::MonotonicClock;
 use aps::core::flowers::FieldBounds;
@@ -58,14 +57,9 @@ impl MissionObserver for Recorder {
             p.set_position((done * 1000.0) as u64);
         }
     }
-    fn plan(&mut self, _t: f64, map: &DetectionMap, order: &[Point3<f64>]) {
+    fn plan(&mut self, _t: f64, candidates: &[(u32, Point3<f64>)], order: &[Point3<f64>]) {
         self.last_plan = order.iter().map(|p| (p.x, p.y)).collect();
-        self.candidates = map
-            .candidates()
-            .iter()
-            .filter(|c| c.confirmed)
-            .map(|c| (c.id, c.position))
-            .collect();
+        self.candidates = candidates.to_vec();
     }
     fn event(&mut self, _t: f64, e: &Event) {
         if let Event::FalsePositive { candidate } = e
@@ -109,7 +103,7 @@ impl MissionObserver for Tee<'_> {
         self.0.detections(t, d);
         self.1.detections(t, d);
     }
-    fn plan(&mut self, t: f64, m: &DetectionMap, o: &[Point3<f64>]) {
+    fn plan(&mut self, t: f64, m: &[(u32, Point3<f64>)], o: &[Point3<f64>]) {
         self.0.plan(t, m, o);
         self.1.plan(t, m, o);
     }
