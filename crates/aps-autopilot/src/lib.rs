@@ -34,6 +34,8 @@
 
 pub mod ipc;
 pub mod map;
+#[cfg(feature = "ipc")]
+pub mod node;
 
 use aps_control::ControlError;
 use aps_control::mpc::MpcAction;

@@ -14,6 +14,8 @@ pub mod detector;
 pub mod log;
 pub mod mission;
 pub mod referee;
+#[cfg(feature = "ipc")]
+pub mod runtime;
 pub mod vehicle;
 pub mod wind;
 pub mod world;

@@ -18,6 +18,9 @@
 #![cfg_attr(feature = "ipc", allow(unsafe_code))]
 
 #[cfg(feature = "ipc")]
+pub mod bus;
+
+#[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::camera::{CameraFrame, Detection};
@@ -30,9 +33,11 @@ pub const MAX_DETECTIONS: usize = 128;
 pub const MAX_EVENTS: usize = 32;
 /// Most points in one [`PlanMsg`].
 pub const MAX_PLAN: usize = 512;
+/// Most confirmed candidates in one [`PlanMsg`].
+pub const MAX_CANDIDATES: usize = 1024;
 
 /// Topic of [`EstimateMsg`] (world → autopilot).
-pub const ESTIMATE: &str = "estimate";
+pub const ESTIMATES: &str = "estimates";
 /// Topic of [`DetectionsMsg`] (world → autopilot).
 pub const DETECTIONS: &str = "detections";
 /// Topic of [`MotorMsg`] (autopilot → world).
@@ -325,7 +330,25 @@ impl EventsMsg {
     }
 }
 
-/// The planned visiting order as points (autopilot → recorder).
+/// A confirmed candidate: its id and position (m).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("aps::ipc::CandidateItem/1")
+)]
+#[repr(C)]
+pub struct CandidateItem {
+    /// The candidate's id.
+    pub id: u32,
+    /// Reserved (0).
+    pub reserved: u32,
+    /// Its estimated position (m).
+    pub position: [f64; 3],
+}
+
+/// A new plan: the visiting order as points and the confirmed candidates it was made over
+/// (autopilot → recorder).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(
     feature = "ipc",
@@ -340,8 +363,14 @@ pub struct PlanMsg {
     pub count: u32,
     /// Points of the plan that did not fit.
     pub dropped: u32,
+    /// How many of `candidates` are set.
+    pub candidate_count: u32,
+    /// Candidates that did not fit.
+    pub candidates_dropped: u32,
     /// The points (m), in visiting order.
     pub points: [[f64; 3]; MAX_PLAN],
+    /// The confirmed candidates.
+    pub candidates: [CandidateItem; MAX_CANDIDATES],
 }
 
 impl Default for PlanMsg {
@@ -350,14 +379,17 @@ impl Default for PlanMsg {
             header: Header::default(),
             count: 0,
             dropped: 0,
+            candidate_count: 0,
+            candidates_dropped: 0,
             points: [[0.0; 3]; MAX_PLAN],
+            candidates: [CandidateItem::default(); MAX_CANDIDATES],
         }
     }
 }
 
 impl PlanMsg {
-    /// The message of `plan`; points beyond [`MAX_PLAN`] are counted in `dropped`.
-    pub fn new(header: Header, plan: &[Point3<f64>]) -> Self {
+    /// The message of `plan` over `candidates`; what does not fit is counted.
+    pub fn new(header: Header, plan: &[Point3<f64>], candidates: &[(u32, Point3<f64>)]) -> Self {
         let mut m = Self {
             header,
             ..Self::default()
@@ -367,6 +399,15 @@ impl PlanMsg {
         }
         m.count = plan.len().min(MAX_PLAN) as u32;
         m.dropped = plan.len().saturating_sub(MAX_PLAN) as u32;
+        for (slot, (id, p)) in m.candidates.iter_mut().zip(candidates) {
+            *slot = CandidateItem {
+                id: *id,
+                reserved: 0,
+                position: [p.x, p.y, p.z],
+            };
+        }
+        m.candidate_count = candidates.len().min(MAX_CANDIDATES) as u32;
+        m.candidates_dropped = candidates.len().saturating_sub(MAX_CANDIDATES) as u32;
         m
     }
 
@@ -375,6 +416,13 @@ impl PlanMsg {
         self.points[..(self.count as usize).min(MAX_PLAN)]
             .iter()
             .map(|p| Point3::from(*p))
+    }
+
+    /// The candidates set, as (id, position).
+    pub fn candidates(&self) -> impl Iterator<Item = (u32, Point3<f64>)> + '_ {
+        self.candidates[..(self.candidate_count as usize).min(MAX_CANDIDATES)]
+            .iter()
+            .map(|c| (c.id, Point3::from(c.position)))
     }
 }
 
@@ -473,16 +521,18 @@ mod tests {
         let plan: Vec<Point3<f64>> = (0..(MAX_PLAN + 1))
             .map(|i| Point3::new(i as f64, 0.0, 0.5))
             .collect();
-        let p = PlanMsg::new(Header::default(), &plan);
+        let cands: Vec<(u32, Point3<f64>)> = (0..3).map(|i| (i, plan[i as usize])).collect();
+        let p = PlanMsg::new(Header::default(), &plan, &cands);
         assert_eq!((p.count as usize, p.dropped), (MAX_PLAN, 1));
         assert_eq!(p.points().nth(7), Some(plan[7]));
+        assert_eq!(p.candidates().collect::<Vec<_>>(), cands);
     }
 
     #[test]
     fn service_names_carry_the_mission() {
         assert_eq!(
-            service_name(0xab, ESTIMATE),
-            "aps/00000000000000ab/estimate"
+            service_name(0xab, ESTIMATES),
+            "aps/00000000000000ab/estimates"
         );
         assert_ne!(service_name(1, MOTORS), service_name(2, MOTORS));
     }

@@ -1,0 +1,229 @@
+//! The transport of the runtime (feature `ipc`): one iceoryx2 node per process, and for each
+//! topic a publish–subscribe service paired with an event service, so that a receiver sleeps
+//! until a sender has published (event-driven, never busy polling).
+//!
+//! Service names carry the mission id ([`super::service_name`]); a [`Bus`] built with its own
+//! [`BusConfig`] (prefix and root path) shares nothing with other configurations, which is how
+//! tests run in parallel and clean up after themselves.
+
+use std::fmt::Debug;
+use std::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use super::service_name;
+
+/// The iceoryx2 service flavour of the runtime (inter-process, one thread per port).
+pub type Ipc = ipc::Service;
+
+/// A transport failure, with what was being done.
+#[derive(Debug, thiserror::Error)]
+#[error("inter-process transport: {0}")]
+pub struct BusError(pub String);
+
+fn bad(what: impl std::fmt::Display, e: impl Debug) -> BusError {
+    BusError(format!("{what}: {e:?}"))
+}
+
+/// Where the runtime's shared state lives: a file-name prefix and a root directory. Two
+/// configurations with different prefixes or roots never see each other.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BusConfig {
+    /// Prefix of every shared-memory object and file (letters, digits, `_`, `-`).
+    pub prefix: String,
+    /// Directory of the node and service records (`None`: iceoryx2's default, /tmp/iceoryx2/).
+    pub root: Option<std::path::PathBuf>,
+}
+
+impl Default for BusConfig {
+    fn default() -> Self {
+        Self {
+            prefix: "aps_".into(),
+            root: None,
+        }
+    }
+}
+
+impl BusConfig {
+    fn to_iceoryx(&self) -> Result<Config, BusError> {
+        let mut c = Config::default();
+        c.global.prefix = FileName::new(self.prefix.as_bytes())
+            .map_err(|e| bad(format!("the prefix `{}`", self.prefix), e))?;
+        if let Some(root) = &self.root {
+            let mut text = root.display().to_string();
+            if !text.ends_with('/') {
+                text.push('/');
+            }
+            let p = Path::new(text.as_bytes())
+                .map_err(|e| bad(format!("the root path {}", root.display()), e))?;
+            c.global.set_root_path(&p);
+        }
+        Ok(c)
+    }
+}
+
+/// One process's connection to a mission's services.
+pub struct Bus {
+    node: Node<Ipc>,
+    mission: u64,
+}
+
+impl Debug for Bus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bus")
+            .field("mission", &self.mission)
+            .finish()
+    }
+}
+
+/// A topic's sending end: publishes, then wakes the receivers.
+pub struct Sender<T: Debug + ZeroCopySend + 'static> {
+    publisher: Publisher<Ipc, T, ()>,
+    notifier: Notifier<Ipc>,
+}
+
+/// A topic's receiving end.
+pub struct Receiver<T: Debug + ZeroCopySend + 'static> {
+    subscriber: Subscriber<Ipc, T, ()>,
+    listener: Listener<Ipc>,
+}
+
+impl Bus {
+    /// A node of mission `mission` named `name`. Records of dead nodes (a `kill -9` of an earlier
+    /// run) are cleaned up first, so that they never block a start. iceoryx2's own signal
+    /// handling is off: the caller owns Ctrl-C.
+    pub fn new(mission: u64, name: &str, config: &BusConfig) -> Result<Self, BusError> {
+        let c = config.to_iceoryx()?;
+        let node_name = NodeName::new(name).map_err(|e| bad(format!("node name `{name}`"), e))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(&c)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(|e| bad("cannot create the node", e))?;
+        let _ = node.try_cleanup_dead_nodes();
+        Ok(Self { node, mission })
+    }
+
+    /// The mission id.
+    pub fn mission(&self) -> u64 {
+        self.mission
+    }
+
+    fn names(&self, topic: &str) -> Result<(ServiceName, ServiceName), BusError> {
+        let data = service_name(self.mission, topic);
+        let wake = format!("{data}/wake");
+        let n = |s: &str| ServiceName::new(s).map_err(|e| bad(format!("service name `{s}`"), e));
+        Ok((n(&data)?, n(&wake)?))
+    }
+
+    fn pubsub<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        name: &ServiceName,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, BusError>
+    {
+        self.node
+            .service_builder(name)
+            .publish_subscribe::<T>()
+            .max_publishers(4)
+            .max_subscribers(8)
+            .subscriber_max_buffer_size(64)
+            .history_size(0)
+            .open_or_create()
+            .map_err(|e| bad(format!("service {name}"), e))
+    }
+
+    fn event(
+        &self,
+        name: &ServiceName,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, BusError> {
+        self.node
+            .service_builder(name)
+            .event()
+            .max_notifiers(8)
+            .max_listeners(8)
+            .open_or_create()
+            .map_err(|e| bad(format!("event service {name}"), e))
+    }
+
+    /// The sending end of `topic`.
+    pub fn sender<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        topic: &str,
+    ) -> Result<Sender<T>, BusError> {
+        let (data, wake) = self.names(topic)?;
+        let publisher = self
+            .pubsub::<T>(&data)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| bad(format!("publisher of {topic}"), e))?;
+        let notifier = self
+            .event(&wake)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| bad(format!("notifier of {topic}"), e))?;
+        Ok(Sender {
+            publisher,
+            notifier,
+        })
+    }
+
+    /// The receiving end of `topic`.
+    pub fn receiver<T: Debug + ZeroCopySend + 'static>(
+        &self,
+        topic: &str,
+    ) -> Result<Receiver<T>, BusError> {
+        let (data, wake) = self.names(topic)?;
+        let subscriber = self
+            .pubsub::<T>(&data)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| bad(format!("subscriber of {topic}"), e))?;
+        let listener = self
+            .event(&wake)?
+            .listener_builder()
+            .create()
+            .map_err(|e| bad(format!("listener of {topic}"), e))?;
+        Ok(Receiver {
+            subscriber,
+            listener,
+        })
+    }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
+    /// Publishes `msg` and wakes the receivers.
+    pub fn send(&self, msg: T) -> Result<(), BusError> {
+        self.publisher
+            .send_copy(msg)
+            .map_err(|e| bad("cannot publish", e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| bad("cannot notify", e))?;
+        Ok(())
+    }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
+    /// The next message received, if any (oldest first).
+    pub fn try_recv(&self) -> Result<Option<T>, BusError> {
+        Ok(self
+            .subscriber
+            .receive()
+            .map_err(|e| bad("cannot receive", e))?
+            .map(|s| *s))
+    }
+
+    /// Sleeps until a sender has published or `timeout` has passed; returns whether woken.
+    pub fn wait(&self, timeout: Duration) -> Result<bool, BusError> {
+        let n = self
+            .listener
+            .timed_wait(|_| {}, timeout)
+            .map_err(|e| bad("cannot wait", e))?;
+        Ok(n > 0)
+    }
+}
