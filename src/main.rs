@@ -71,6 +71,20 @@ enum Command {
     ///   aps qfcp --from 0.3,0.4,1.5 --to 0,0,0 --duration 2 --nodes 400 --json
     ///   aps qfcp --nodes 40 --refine --csv hop.csv --plot hop.svg
     Qfcp(QfcpArgs),
+    /// Run one node of a mission flown as processes over shared memory (iceoryx2): `world` or
+    /// `autopilot`, with a shared --mission-id and `aps mission`'s options.
+    #[command(subcommand)]
+    Node(cmd::node::NodeCommand),
+    /// Fly a mission as processes: start `aps node autopilot` and `aps node world` with a fresh
+    /// mission id and these options (those of `aps mission`), in lock step; same outputs.
+    ///
+    /// Example:
+    ///   aps launch --flowers 20 --seed 3 --out runs/ipc
+    Launch {
+        /// `aps mission`'s options.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -82,6 +96,8 @@ fn main() -> ExitCode {
         Some(Command::Vehicle(a)) => cmd::vehicle::run(a),
         Some(Command::Plan(a)) => cmd::plan::run(a),
         Some(Command::Qfcp(a)) => cmd::qfcp::run(a),
+        Some(Command::Node(c)) => cmd::node::run(c),
+        Some(Command::Launch { args }) => cmd::node::launch(&args),
     };
     match result {
         Ok(code) => code,

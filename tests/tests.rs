@@ -5,6 +5,7 @@
 mod harness;
 
 mod cli_field;
+mod cli_launch;
 mod cli_mission;
 mod cli_plan;
 mod cli_qfcp;

@@ -3,6 +3,7 @@
 
 pub mod field;
 pub mod mission;
+pub mod node;
 pub mod plan;
 pub mod qfcp;
 pub mod vehicle;

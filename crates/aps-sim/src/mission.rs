@@ -498,6 +498,37 @@ pub struct NoObserver;
 
 impl MissionObserver for NoObserver {}
 
+/// Where a mission over `map` takes place and the state at take-off (on the ground at the
+/// start): the field (given, or the map's bounding box when the map is known up front), checked
+/// to hold every flower. The world side and a separate autopilot process compute it alike.
+pub fn take_off(
+    map: &FlowerMap,
+    settings: &MissionSettings,
+) -> Result<(MissionArea, State), MissionError> {
+    let field = match settings.field {
+        Some(f) => f,
+        None if map.is_empty() => {
+            return Err(MissionError::Map(
+                "the map is empty and no field is given: nothing to fly over".into(),
+            ));
+        }
+        // Only a drone that knows the map up front may take the field from it: with
+        // perception on, the flowers are what it is looking for.
+        None if settings.autopilot.perception => {
+            return Err(MissionError::Setting {
+                setting: "field",
+                message: "a perception mission needs the field it surveys (the true map is not known onboard); give `field`".into(),
+            });
+        }
+        None => map.bounding_box(),
+    };
+    check_map_in_field(map, &field)?;
+    let area = MissionArea::new(field, settings.start, settings.end);
+    // The airframe rests on its 5 cm contact ball.
+    let s = area.start;
+    Ok((area, rest_state([s.x, s.y, s.z.max(0.05)])))
+}
+
 /// Checks that every flower of `map` lies in `field` (a mission's world must fit its field).
 pub fn check_map_in_field(map: &FlowerMap, field: &FieldBounds) -> Result<(), MissionError> {
     match map
@@ -596,28 +627,8 @@ impl<'a> SimSide<'a> {
                 weight,
             });
         }
-        let field = match settings.field {
-            Some(f) => f,
-            None if map.is_empty() => {
-                return Err(MissionError::Map(
-                    "the map is empty and no field is given: nothing to fly over".into(),
-                ));
-            }
-            // Only a drone that knows the map up front may take the field from it: with
-            // perception on, the flowers are what it is looking for.
-            None if settings.autopilot.perception => {
-                return Err(MissionError::Setting {
-                    setting: "field",
-                    message: "a perception mission needs the field it surveys (the true map is not known onboard); give `field`".into(),
-                });
-            }
-            None => map.bounding_box(),
-        };
-        check_map_in_field(map, &field)?;
-        let area = MissionArea::new(field, settings.start, settings.end);
-        // The airframe rests on its 5 cm contact ball.
-        let s = area.start;
-        let x0 = rest_state([s.x, s.y, s.z.max(0.05)]);
+        let (area, x0) = take_off(map, settings)?;
+        let field = area.field;
         let mut sim = settings.sim;
         sim.wind.seed = stream_seed(settings.seed, "wind");
         let world_settings = WorldSettings {

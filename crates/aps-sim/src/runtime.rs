@@ -102,42 +102,25 @@ impl WorldNode {
             command: command_code(Command::Start),
             reserved: 0,
         };
+        // (The take-off hand-shake may use sequence numbers 0, 1, …: ticks count on from it.)
         let mut seq = 0u64;
         loop {
             let input = sim.sense(observer);
             let h = header(seq, input.time);
             let estimate = EstimateMsg::new(h, &input.estimate);
             let motor = if seq == 0 {
-                // The autopilot may not be listening yet: offer the take-off and the first
-                // estimate again until it answers (it ticks once per sequence number).
-                let mut waited = Duration::ZERO;
-                let step = Duration::from_millis(10);
-                loop {
-                    self.commands.send(start)?;
-                    self.estimates.send(estimate)?;
-                    match self.answer(0, input.time, step) {
-                        Ok(m) => break m,
-                        Err(RuntimeError::AutopilotSilent { .. }) if waited < connect => {
-                            waited += step;
-                        }
-                        Err(RuntimeError::AutopilotSilent { .. }) => {
-                            return Err(RuntimeError::AutopilotSilent {
-                                tick: 0,
-                                time: input.time,
-                                deadline: connect,
-                            });
-                        }
-                        Err(e) => return Err(e),
-                    }
-                }
+                let (m, first) = self.take_off(&input, &start, connect)?;
+                seq = first;
+                m
             } else {
                 if let Some(d) = sim.world().frame() {
                     self.detections.send(DetectionsMsg::new(h, d))?;
                 }
                 self.estimates.send(estimate)?;
-                self.answer(seq, input.time, deadline)?
+                let m = self.answer(seq, input.time, deadline)?;
+                self.collect(seq)?;
+                m
             };
-            self.collect(seq)?;
             let out = tick_output(&motor);
             let end = sim.apply(
                 input.time,
@@ -152,6 +135,52 @@ impl WorldNode {
                 return Ok(end);
             }
             seq += 1;
+        }
+    }
+
+    /// The hand-shake of the first tick: the take-off command and the first estimate, offered
+    /// until the autopilot answers having taken off. An answer without take-off (the estimate
+    /// overtook the command while the autopilot was connecting) came from an idle tick, which
+    /// changes nothing in the autopilot: the offer is repeated under the next sequence number.
+    /// While no answer comes, the same number is offered again (the autopilot ticks once per
+    /// number). Returns the answer and its sequence number.
+    fn take_off(
+        &mut self,
+        input: &crate::mission::Sensed,
+        start: &CommandMsg,
+        connect: Duration,
+    ) -> Result<(MotorMsg, u64), RuntimeError> {
+        let step = Duration::from_millis(10);
+        let (mut seq, mut waited) = (0u64, Duration::ZERO);
+        loop {
+            let h = Header {
+                mission: self.mission,
+                seq,
+                time: input.time,
+            };
+            self.commands.send(CommandMsg {
+                header: h,
+                ..*start
+            })?;
+            self.estimates.send(EstimateMsg::new(h, &input.estimate))?;
+            match self.answer(seq, input.time, step) {
+                Ok(m) => {
+                    self.collect(seq)?;
+                    if self.onboard.contains(&Onboard::TakeOff) {
+                        return Ok((m, seq));
+                    }
+                    seq += 1;
+                }
+                Err(RuntimeError::AutopilotSilent { .. }) if waited < connect => waited += step,
+                Err(RuntimeError::AutopilotSilent { .. }) => {
+                    return Err(RuntimeError::AutopilotSilent {
+                        tick: seq,
+                        time: input.time,
+                        deadline: connect,
+                    });
+                }
+                Err(e) => return Err(e),
+            }
         }
     }
 

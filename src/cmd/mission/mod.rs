@@ -68,6 +68,29 @@ pub fn run(a: MissionArgs) -> Result<ExitCode> {
         print!("{}", aps::config::EXAMPLE_CONFIG);
         return Ok(ExitCode::SUCCESS);
     }
+    fly(a, run::Flight::InProcess)
+}
+
+/// Runs the mission of `a` as `flight` says, writes its outputs, and says how it ended.
+pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
+    let config = config_of(&a)?;
+    let summary = run::run(run::MissionRun {
+        config,
+        out: a.out,
+        force: a.force,
+        json: a.json,
+        quiet: a.quiet,
+        dry_run: a.dry_run,
+        flight,
+    })?;
+    let Some(summary) = summary else {
+        return Ok(ExitCode::SUCCESS);
+    };
+    exit_code(&summary.end)
+}
+
+/// The configuration of `a`: its file (or the defaults) with the options over it.
+pub fn config_of(a: &MissionArgs) -> Result<aps::config::MissionConfig> {
     let mut config = match &a.config {
         Some(p) => aps::config::MissionConfig::read(p)?,
         None => aps::config::MissionConfig::default(),
@@ -109,20 +132,14 @@ pub fn run(a: MissionArgs) -> Result<ExitCode> {
     if a.repeatable {
         config.log.timings = false;
     }
-    let summary = run::run(run::MissionRun {
-        config,
-        out: a.out,
-        force: a.force,
-        json: a.json,
-        quiet: a.quiet,
-        dry_run: a.dry_run,
-    })?;
-    let Some(summary) = summary else {
-        return Ok(ExitCode::SUCCESS);
-    };
+    Ok(config)
+}
+
+/// The exit code of a mission that ended with `end`.
+fn exit_code(end: &aps::sim::mission::MissionEnd) -> Result<ExitCode> {
     // The outputs are written whatever the end; the exit code says how it ended.
     use aps::sim::mission::MissionEnd;
-    match summary.end {
+    match end {
         MissionEnd::Completed => Ok(ExitCode::SUCCESS),
         MissionEnd::Interrupted => Ok(ExitCode::from(130)),
         MissionEnd::Crashed(why) => {

@@ -139,6 +139,65 @@ fn fresh_folder(base: &Path) -> Result<PathBuf> {
     )
 }
 
+/// How the mission is flown.
+#[derive(Debug, Clone, Default)]
+pub enum Flight {
+    /// The autopilot in this process (`aps mission`).
+    #[default]
+    InProcess,
+    /// This process is the world node; the autopilot is another process on the bus (`aps node
+    /// world`, `aps launch`), in lock step.
+    World {
+        /// The mission id on the bus.
+        mission: u64,
+        /// The bus configuration.
+        bus: aps::core::ipc::bus::BusConfig,
+        /// Longest wait for the autopilot's answer to a tick.
+        deadline: std::time::Duration,
+        /// Longest wait for the autopilot to answer the first tick (start-up).
+        connect: std::time::Duration,
+    },
+}
+
+/// Flies the mission as `flight` says.
+fn fly(
+    flight: &Flight,
+    vehicle: &VehicleParams,
+    map: &aps::core::flowers::FlowerMap,
+    settings: &aps::sim::mission::MissionSettings,
+    clock: &MonotonicClock,
+    stop: &AtomicBool,
+    observer: &mut dyn MissionObserver,
+) -> Result<MissionSummary> {
+    match flight {
+        Flight::InProcess => Ok(fly_mission(
+            vehicle,
+            map,
+            settings,
+            clock,
+            Some(stop),
+            observer,
+        )?),
+        Flight::World {
+            mission,
+            bus,
+            deadline,
+            connect,
+        } => {
+            use aps::core::clock::Clock;
+            let t0 = clock.now();
+            let vehicle = aps::core::vehicle::Vehicle::new(vehicle.clone())?;
+            let period = settings.autopilot.pilot.tracker.period();
+            let (mut sim, _, _) = aps::sim::mission::SimSide::new(&vehicle, map, settings, period)?;
+            let bus = aps::core::ipc::bus::Bus::new(*mission, "world", bus)?;
+            let mut node = aps::sim::runtime::WorldNode::new(&bus)?;
+            let end = node.run(&mut sim, stop, *deadline, *connect, observer)?;
+            let wall = sim.timed((clock.now() - t0).as_secs_f64());
+            Ok(sim.finish(end, wall, observer))
+        }
+    }
+}
+
 /// What the command needs from the command line.
 #[derive(Debug, Default)]
 pub struct MissionRun {
@@ -154,6 +213,8 @@ pub struct MissionRun {
     pub quiet: bool,
     /// Check everything and print the effective configuration; do not fly.
     pub dry_run: bool,
+    /// How the mission is flown.
+    pub flight: Flight,
 }
 
 /// Runs a mission and writes its outputs; returns the summary (`None` for a dry run).
@@ -246,7 +307,9 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
             logger.attach_config("mission.toml", "application/toml", &effective);
             let summary = {
                 let mut tee = Tee(&mut logger, &mut rec);
-                fly_mission(&vehicle, &map, &settings, &clock, Some(&stop), &mut tee)?
+                fly(
+                    &r.flight, &vehicle, &map, &settings, &clock, &stop, &mut tee,
+                )?
             };
             let w = logger.finish()?;
             w.into_inner()
@@ -260,7 +323,9 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
         }
         logged?
     } else {
-        fly_mission(&vehicle, &map, &settings, &clock, Some(&stop), &mut rec)?
+        fly(
+            &r.flight, &vehicle, &map, &settings, &clock, &stop, &mut rec,
+        )?
     };
     if let Some(p) = &rec.progress {
         p.finish_and_clear();
