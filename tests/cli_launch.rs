@@ -58,3 +58,108 @@ fn r11_a_world_node_without_an_autopilot_says_so_and_fails() {
         stderr(&o)
     );
 }
+
+/// `aps mission`'s outputs for `opts` into `out`.
+fn mission_into(out: &std::path::Path, opts: &[&str]) {
+    let mut args = vec![
+        "mission",
+        "--repeatable",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(opts);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn r11_two_missions_at_once_never_see_each_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let spawn = |name: &str, seed: &str| {
+        crate::harness::aps()
+            .args([
+                "launch",
+                "--flowers",
+                "4",
+                "--seed",
+                seed,
+                "--repeatable",
+                "--quiet",
+            ])
+            .arg("--out")
+            .arg(dir.path().join(name))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (spawn("a", "1"), spawn("b", "2"));
+    for (child, name, seed) in [(a, "a", "1"), (b, "b", "2")] {
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let reference = dir.path().join(format!("{name}-ref"));
+        mission_into(&reference, &["--flowers", "4", "--seed", seed]);
+        assert_eq!(
+            std::fs::read(dir.path().join(name).join("summary.json")).unwrap(),
+            std::fs::read(reference.join("summary.json")).unwrap(),
+            "mission {name} was disturbed by the other"
+        );
+    }
+}
+
+#[test]
+fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
+    let dir = tempfile::tempdir().unwrap();
+    let id = format!("{}", 0x7e57_0000_u64 + u64::from(std::process::id()));
+    let node = |which: &str, out: &str, flowers: &str| {
+        let mut c = crate::harness::aps();
+        c.args([
+            "node",
+            which,
+            "--mission-id",
+            &id,
+            "--flowers",
+            flowers,
+            "--seed",
+            "5",
+        ])
+        .args(["--repeatable", "--quiet", "--out"])
+        .arg(dir.path().join(out))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped());
+        c.spawn().unwrap()
+    };
+    // A run killed with SIGKILL mid-flight leaves its shared memory and node records behind.
+    let (mut w, mut a) = (
+        node("world", "killed", "60"),
+        node("autopilot", "killed", "60"),
+    );
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    w.kill().unwrap();
+    a.kill().unwrap();
+    let _ = (w.wait(), a.wait());
+    assert!(
+        !dir.path().join("killed").join("summary.json").exists(),
+        "the first run ended before it was killed"
+    );
+    // The same mission id again: it starts and completes as if nothing had happened.
+    let (w, a) = (node("world", "again", "4"), node("autopilot", "again", "4"));
+    let (wo, ao) = (w.wait_with_output().unwrap(), a.wait_with_output().unwrap());
+    assert!(
+        wo.status.success(),
+        "{}",
+        String::from_utf8_lossy(&wo.stderr)
+    );
+    assert!(
+        ao.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ao.stderr)
+    );
+    let reference = dir.path().join("ref");
+    mission_into(&reference, &["--flowers", "4", "--seed", "5"]);
+    assert_eq!(
+        std::fs::read(dir.path().join("again").join("summary.json")).unwrap(),
+        std::fs::read(reference.join("summary.json")).unwrap()
+    );
+}
