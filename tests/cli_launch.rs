@@ -163,3 +163,53 @@ fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
         std::fs::read(reference.join("summary.json")).unwrap()
     );
 }
+
+#[test]
+fn r11_a_killed_autopilot_triggers_the_failsafe_which_holds_then_lands() {
+    let dir = tempfile::tempdir().unwrap();
+    let id = format!("{}", 0xfa11_0000_u64 + u64::from(std::process::id()));
+    let out = dir.path().join("w");
+    let node = |which: &str| {
+        let mut c = crate::harness::aps();
+        c.args([
+            "node",
+            which,
+            "--mission-id",
+            &id,
+            "--flowers",
+            "40",
+            "--seed",
+            "6",
+        ])
+        .args(["--repeatable", "--quiet", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped());
+        c.spawn().unwrap()
+    };
+    let (mut pilot, world) = (node("autopilot"), node("world"));
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    pilot.kill().unwrap();
+    let _ = pilot.wait();
+    let o = world.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["end"]["kind"], "failsafe", "{summary}");
+    let why = summary["end"]["reason"].as_str().unwrap();
+    assert!(why.contains("died") && why.contains("landed"), "{why}");
+    // Noticed within the 50 ms deadline of a flight controller's failsafe.
+    let ms: f64 = why
+        .split_once("ms after the estimate")
+        .and_then(|(before, _)| before.rsplit(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no reaction time in {why}"));
+    assert!(ms < 50.0, "noticed {ms} ms after the estimate");
+    // It held for 10 s and landed where it was, on the ground, without a crash.
+    assert!(summary["mission_time"].as_f64().unwrap() > 10.0);
+}

@@ -215,6 +215,9 @@ pub enum MissionEnd {
     TimeLimit,
     /// Stopped on request (Ctrl-C).
     Interrupted,
+    /// The autopilot was lost (its process died or stopped answering): the world's own hover
+    /// stabiliser held the vehicle, then landed it (what happened).
+    Failsafe(String),
 }
 
 /// A mission event.
@@ -608,6 +611,8 @@ pub struct SimSide<'a> {
     log_every: u64,
     ceiling: f64,
     candidates: usize,
+    vehicle: Vehicle,
+    ground: f64,
 }
 
 impl<'a> SimSide<'a> {
@@ -666,6 +671,8 @@ impl<'a> SimSide<'a> {
             log_every,
             ceiling,
             candidates,
+            vehicle: vehicle.clone(),
+            ground: area.start.z,
         };
         Ok((side, area, x0))
     }
@@ -800,6 +807,16 @@ impl<'a> SimSide<'a> {
     /// The world, to disturb it (e.g. [`World::displace`]).
     pub fn world_mut(&mut self) -> &mut World {
         &mut self.world
+    }
+
+    /// The vehicle.
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    /// Height of the ground at the take-off point (m).
+    pub fn ground(&self) -> f64 {
+        self.ground
     }
 }
 

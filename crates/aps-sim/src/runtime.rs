@@ -31,6 +31,18 @@ pub enum RuntimeError {
     /// The mission failed.
     #[error(transparent)]
     Mission(#[from] MissionError),
+    /// The autopilot's process is gone.
+    #[error(
+        "the autopilot node died (tick {tick}, t = {time:.3} s, {waited:?} after the estimate)"
+    )]
+    AutopilotDead {
+        /// The tick.
+        tick: u64,
+        /// Its mission time (s).
+        time: f64,
+        /// How long after the estimate it was noticed.
+        waited: Duration,
+    },
     /// The autopilot did not answer within the deadline.
     #[error(
         "the autopilot did not answer tick {tick} (t = {time:.3} s) within {deadline:?}: is `aps node autopilot` running for this mission?"
@@ -45,8 +57,31 @@ pub enum RuntimeError {
     },
 }
 
+/// What the world does when the autopilot is lost (a flight controller's failsafe).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Failsafe {
+    /// How long it holds the vehicle in place before landing. Default 10 s.
+    pub hold: Duration,
+    /// Descent speed when landing (m/s). Default 0.3.
+    pub descent_speed: f64,
+    /// Deceleration from the speed it had to a stop (m/s²). Default 1.
+    pub brake: f64,
+}
+
+impl Default for Failsafe {
+    fn default() -> Self {
+        Self {
+            hold: Duration::from_secs(10),
+            descent_speed: 0.3,
+            brake: 1.0,
+        }
+    }
+}
+
 /// The world's ports.
 pub struct WorldNode {
+    bus: Bus,
+    failsafe: Failsafe,
     estimates: Sender<EstimateMsg>,
     detections: Sender<DetectionsMsg>,
     commands: Sender<CommandMsg>,
@@ -68,8 +103,8 @@ impl std::fmt::Debug for WorldNode {
 }
 
 impl WorldNode {
-    /// The ports on `bus`.
-    pub fn new(bus: &Bus) -> Result<Self, RuntimeError> {
+    /// The ports on `bus`; `failsafe` says what to do when the autopilot is lost.
+    pub fn new(bus: Bus, failsafe: Failsafe) -> Result<Self, RuntimeError> {
         Ok(Self {
             estimates: bus.sender(ESTIMATES)?,
             detections: bus.sender(DETECTIONS)?,
@@ -81,6 +116,8 @@ impl WorldNode {
             onboard: Vec::with_capacity(64),
             plan: Vec::new(),
             candidates: Vec::new(),
+            bus,
+            failsafe,
         })
     }
 
@@ -117,9 +154,19 @@ impl WorldNode {
                     self.detections.send(DetectionsMsg::new(h, d))?;
                 }
                 self.estimates.send(estimate)?;
-                let m = self.answer(seq, input.time, deadline)?;
-                self.collect(seq)?;
-                m
+                match self.answer(seq, input.time, deadline, true) {
+                    Ok(m) => {
+                        self.collect(seq)?;
+                        m
+                    }
+                    Err(
+                        e @ (RuntimeError::AutopilotDead { .. }
+                        | RuntimeError::AutopilotSilent { .. }),
+                    ) => {
+                        return self.fail_safe(sim, &input, &e.to_string(), stop, observer);
+                    }
+                    Err(e) => return Err(e),
+                }
             };
             let out = tick_output(&motor);
             let end = sim.apply(
@@ -163,7 +210,8 @@ impl WorldNode {
                 ..*start
             })?;
             self.estimates.send(EstimateMsg::new(h, &input.estimate))?;
-            match self.answer(seq, input.time, step) {
+            // Before take-off an absent autopilot has not started yet: no liveness check.
+            match self.answer(seq, input.time, step, false) {
                 Ok(m) => {
                     self.collect(seq)?;
                     if self.onboard.contains(&Onboard::TakeOff) {
@@ -184,17 +232,38 @@ impl WorldNode {
         }
     }
 
-    /// The motor command answering tick `seq` (older answers are dropped).
-    fn answer(&self, seq: u64, time: f64, deadline: Duration) -> Result<MotorMsg, RuntimeError> {
+    /// The motor command answering tick `seq` (older answers are dropped). Between waits it
+    /// checks that the autopilot's process lives: a dead one is noticed within a few ms.
+    fn answer(
+        &self,
+        seq: u64,
+        time: f64,
+        deadline: Duration,
+        check_alive: bool,
+    ) -> Result<MotorMsg, RuntimeError> {
         let mut waited = Duration::ZERO;
         let step = deadline
-            .min(Duration::from_millis(10))
+            .min(Duration::from_millis(5))
             .max(Duration::from_micros(1));
+        let t0 = std::time::Instant::now();
         loop {
             while let Some(m) = self.motors.try_recv()? {
                 if m.header.seq == seq {
                     return Ok(m);
                 }
+            }
+            if check_alive && waited > Duration::ZERO && !self.bus.alive("autopilot")? {
+                // One more look: it may have answered just before it went.
+                while let Some(m) = self.motors.try_recv()? {
+                    if m.header.seq == seq {
+                        return Ok(m);
+                    }
+                }
+                return Err(RuntimeError::AutopilotDead {
+                    tick: seq,
+                    time,
+                    waited: t0.elapsed(),
+                });
             }
             if waited >= deadline {
                 return Err(RuntimeError::AutopilotSilent {
@@ -206,6 +275,102 @@ impl WorldNode {
             if !self.motors.wait(step)? {
                 waited += step;
             }
+        }
+    }
+
+    /// The failsafe: the world's own hover stabiliser (the LQR tracker about hover) brakes the
+    /// vehicle to a stop along its path, holds it there for the hold time, then descends it at
+    /// the descent speed and lands; returns how the mission ended.
+    fn fail_safe(
+        &mut self,
+        sim: &mut SimSide<'_>,
+        lost: &crate::mission::Sensed,
+        why: &str,
+        stop: &AtomicBool,
+        observer: &mut dyn MissionObserver,
+    ) -> Result<MissionEnd, RuntimeError> {
+        use aps_control::tracker::{Tracker, TrackerSettings};
+        use aps_core::model::{Control, GRAVITY};
+        eprintln!("failsafe: {why}; holding position");
+        let fs = self.failsafe;
+        let vehicle = sim.vehicle().clone();
+        let mut tracker =
+            Tracker::new(&vehicle, TrackerSettings::default()).map_err(MissionError::Control)?;
+        let hover = Control::new(vehicle.mass * GRAVITY, 0.0, 0.0, 0.0);
+        // Brake along the path at `brake` m/s² to a stop, then hold there: a step from cruise
+        // speed to rest would ask the hover tracker for more than it can give.
+        let v0 = nalgebra::Vector3::new(lost.estimate[6], lost.estimate[7], lost.estimate[8]);
+        let brake_time = (v0.norm() / fs.brake).max(0.5);
+        let stop_at = lost.camera + v0 * (0.5 * brake_time);
+        let p0 = stop_at;
+        let floor = sim.ground() + 0.06;
+        let mut input = *lost;
+        loop {
+            let since = input.time - lost.time;
+            let hold_end = brake_time + fs.hold.as_secs_f64();
+            let descending = since > hold_end;
+            let mut reference = if since < brake_time {
+                let p = lost.camera + v0 * (since - since * since / (2.0 * brake_time));
+                let v = v0 * (1.0 - since / brake_time);
+                let mut r = aps_control::qfcp::rest_state([p.x, p.y, p.z]);
+                r[6] = v.x;
+                r[7] = v.y;
+                r[8] = v.z;
+                r
+            } else {
+                let z = if descending {
+                    (p0.z - fs.descent_speed * (since - hold_end)).max(floor)
+                } else {
+                    p0.z
+                };
+                aps_control::qfcp::rest_state([p0.x, p0.y, z])
+            };
+            if descending && reference[2] > floor {
+                reference[8] = -fs.descent_speed;
+            }
+            let landed = descending && input.estimate[2] <= floor + 0.04;
+            let control = tracker
+                .control(&input.estimate, &reference, &hover)
+                .map_err(MissionError::Control)?;
+            let motors = if landed {
+                nalgebra::Vector4::zeros()
+            } else {
+                vehicle
+                    .mixer()
+                    .forces_from_controls(&control)
+                    .map(|f| f.clamp(0.0, vehicle.f_max))
+            };
+            let out = aps_autopilot::TickOutput {
+                motors,
+                control,
+                reference,
+                solve: None,
+                done: landed,
+            };
+            let end = sim.apply(
+                input.time,
+                &out,
+                &[],
+                &[],
+                &[],
+                stop.load(Ordering::Relaxed),
+                observer,
+            )?;
+            match end {
+                None => {}
+                Some(MissionEnd::Completed) => {
+                    return Ok(MissionEnd::Failsafe(format!(
+                        "{why}; held ({:.1}, {:.1}, {:.1}) for {:.0} s, then landed at t = {:.1} s",
+                        p0.x,
+                        p0.y,
+                        p0.z,
+                        fs.hold.as_secs_f64(),
+                        sim.world().time()
+                    )));
+                }
+                Some(other) => return Ok(other),
+            }
+            input = sim.sense(observer);
         }
     }
 

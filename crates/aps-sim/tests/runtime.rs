@@ -14,7 +14,7 @@ use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_core::ipc::bus::{Bus, BusConfig};
 use aps_core::vehicle::{Vehicle, VehicleParams};
 use aps_sim::mission::{MissionSettings, MissionSummary, NoObserver, SimSide, fly_mission};
-use aps_sim::runtime::WorldNode;
+use aps_sim::runtime::{Failsafe, WorldNode};
 
 fn settings(perception: bool, seed: u64) -> MissionSettings {
     let mut s = MissionSettings {
@@ -95,7 +95,7 @@ fn over_ipc(map: &FlowerMap, s: &MissionSettings, tag: &str) -> MissionSummary {
         .unwrap()
     });
     let bus = Bus::new(mission, "world", &cfg).unwrap();
-    let mut world = WorldNode::new(&bus).unwrap();
+    let mut world = WorldNode::new(bus, Failsafe::default()).unwrap();
     let stop = AtomicBool::new(false);
     let end = world
         .run(
@@ -107,7 +107,7 @@ fn over_ipc(map: &FlowerMap, s: &MissionSettings, tag: &str) -> MissionSummary {
         )
         .unwrap();
     assert_eq!(pilot.join().unwrap(), NodeEnd::Done);
-    drop(bus);
+    drop(world);
     sim.finish(end, 0.0, &mut NoObserver)
 }
 

@@ -150,6 +150,10 @@ fn exit_code(end: &aps::sim::mission::MissionEnd) -> Result<ExitCode> {
             );
             Ok(ExitCode::from(3))
         }
+        MissionEnd::Failsafe(what) => {
+            eprintln!("error: the autopilot was lost; the failsafe took over: {what}");
+            Ok(ExitCode::from(3))
+        }
         MissionEnd::TimeLimit => {
             eprintln!(
                 "error: the mission reached its time limit (mission.max_time) before the end of \

@@ -190,7 +190,8 @@ fn fly(
             let period = settings.autopilot.pilot.tracker.period();
             let (mut sim, _, _) = aps::sim::mission::SimSide::new(&vehicle, map, settings, period)?;
             let bus = aps::core::ipc::bus::Bus::new(*mission, "world", bus)?;
-            let mut node = aps::sim::runtime::WorldNode::new(&bus)?;
+            let mut node =
+                aps::sim::runtime::WorldNode::new(bus, aps::sim::runtime::Failsafe::default())?;
             let end = node.run(&mut sim, stop, *deadline, *connect, observer)?;
             let wall = sim.timed((clock.now() - t0).as_secs_f64());
             Ok(sim.finish(end, wall, observer))
@@ -360,6 +361,7 @@ fn print_table(s: &MissionSummary, vehicle: &str) {
         MissionEnd::Crashed(why) => format!("CRASHED: {why}"),
         MissionEnd::TimeLimit => "stopped at the time limit".into(),
         MissionEnd::Interrupted => "interrupted (Ctrl-C): partial summary".into(),
+        MissionEnd::Failsafe(what) => format!("AUTOPILOT LOST, failsafe: {what}"),
     };
     let pct = |n: usize| 100.0 * n as f64 / s.flowers_in_field.max(1) as f64;
     let undetected = s

@@ -9,6 +9,7 @@
 use std::fmt::Debug;
 use std::time::Duration;
 
+use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -70,6 +71,7 @@ impl BusConfig {
 pub struct Bus {
     node: Node<Ipc>,
     mission: u64,
+    config: Config,
 }
 
 impl Debug for Bus {
@@ -98,7 +100,8 @@ impl Bus {
     /// handling is off: the caller owns Ctrl-C.
     pub fn new(mission: u64, name: &str, config: &BusConfig) -> Result<Self, BusError> {
         let c = config.to_iceoryx()?;
-        let node_name = NodeName::new(name).map_err(|e| bad(format!("node name `{name}`"), e))?;
+        let name = Self::node_name(mission, name);
+        let node_name = NodeName::new(&name).map_err(|e| bad(format!("node name `{name}`"), e))?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&c)
@@ -106,7 +109,36 @@ impl Bus {
             .create::<Ipc>()
             .map_err(|e| bad("cannot create the node", e))?;
         let _ = node.try_cleanup_dead_nodes();
-        Ok(Self { node, mission })
+        Ok(Self {
+            node,
+            mission,
+            config: c,
+        })
+    }
+
+    fn node_name(mission: u64, name: &str) -> String {
+        format!("{name}-{mission:016x}")
+    }
+
+    /// Whether a live node of this mission named `name` exists (a process killed with SIGKILL
+    /// shows as dead at once: iceoryx2 watches its owner process).
+    pub fn alive(&self, name: &str) -> Result<bool, BusError> {
+        let wanted = Self::node_name(self.mission, name);
+        let mut found = false;
+        Node::<Ipc>::list(&self.config, |state| {
+            if let NodeState::Alive(view) = &state
+                && view
+                    .details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().as_bytes() == wanted.as_bytes())
+            {
+                found = true;
+                return CallbackProgression::Stop;
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(|e| bad("cannot list the nodes", e))?;
+        Ok(found)
     }
 
     /// The mission id.
