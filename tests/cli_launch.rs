@@ -59,6 +59,34 @@ fn r11_a_world_node_without_an_autopilot_says_so_and_fails() {
     );
 }
 
+/// `aps node <which>` of mission `id` over `flowers` generated flowers (seed `seed`), writing
+/// into `out`, its standard error captured.
+fn node(
+    which: &str,
+    id: &str,
+    flowers: &str,
+    seed: &str,
+    out: &std::path::Path,
+) -> std::process::Child {
+    crate::harness::aps()
+        .args([
+            "node",
+            which,
+            "--mission-id",
+            id,
+            "--flowers",
+            flowers,
+            "--seed",
+            seed,
+        ])
+        .args(["--repeatable", "--quiet", "--out"])
+        .arg(out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 /// `aps mission`'s outputs for `opts` into `out`.
 fn mission_into(out: &std::path::Path, opts: &[&str]) {
     let mut args = vec![
@@ -113,22 +141,7 @@ fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
     let dir = tempfile::tempdir().unwrap();
     let id = format!("{}", 0x7e57_0000_u64 + u64::from(std::process::id()));
     let node = |which: &str, out: &str, flowers: &str| {
-        let mut c = crate::harness::aps();
-        c.args([
-            "node",
-            which,
-            "--mission-id",
-            &id,
-            "--flowers",
-            flowers,
-            "--seed",
-            "5",
-        ])
-        .args(["--repeatable", "--quiet", "--out"])
-        .arg(dir.path().join(out))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped());
-        c.spawn().unwrap()
+        node(which, &id, flowers, "5", &dir.path().join(out))
     };
     // A run killed with SIGKILL mid-flight leaves its shared memory and node records behind.
     let (mut w, mut a) = (
@@ -169,25 +182,10 @@ fn r11_a_killed_autopilot_triggers_the_failsafe_which_holds_then_lands() {
     let dir = tempfile::tempdir().unwrap();
     let id = format!("{}", 0xfa11_0000_u64 + u64::from(std::process::id()));
     let out = dir.path().join("w");
-    let node = |which: &str| {
-        let mut c = crate::harness::aps();
-        c.args([
-            "node",
-            which,
-            "--mission-id",
-            &id,
-            "--flowers",
-            "40",
-            "--seed",
-            "6",
-        ])
-        .args(["--repeatable", "--quiet", "--out"])
-        .arg(&out)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped());
-        c.spawn().unwrap()
-    };
-    let (mut pilot, world) = (node("autopilot"), node("world"));
+    let (mut pilot, world) = (
+        node("autopilot", &id, "40", "6", &out),
+        node("world", &id, "40", "6", &out),
+    );
     std::thread::sleep(std::time::Duration::from_millis(1500));
     pilot.kill().unwrap();
     let _ = pilot.wait();
