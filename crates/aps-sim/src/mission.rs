@@ -741,6 +741,9 @@ impl<'a> SimSide<'a> {
                 observer.event(t, &judged);
             }
         }
+        let solve = out
+            .solve
+            .map(|(action, seconds)| (action, self.timed(seconds)));
         let world = &mut self.world;
         if out.done {
             // Motors off: let it come to rest, then judge the landing.
@@ -751,12 +754,7 @@ impl<'a> SimSide<'a> {
             observer.event(world.time(), &Event::Landed);
             return Ok(Some(MissionEnd::Completed));
         }
-        if let Some((action, seconds)) = out.solve {
-            let seconds = if self.settings.record_timings {
-                seconds
-            } else {
-                0.0
-            };
+        if let Some((action, seconds)) = solve {
             self.referee.control_solve(seconds);
             observer.solve(t, Solver::Control, seconds, &format!("{action:?}"));
         }
