@@ -104,6 +104,13 @@ impl Default for AutopilotSettings {
 }
 
 impl AutopilotSettings {
+    /// The survey altitude over `field` with `camera` (m): the setting, or the height at which
+    /// the camera's footprint spans the field's width plus 1 m.
+    pub fn survey_height(&self, camera: &DetectorSettings, field: &FieldBounds) -> f64 {
+        self.survey_altitude
+            .unwrap_or_else(|| DEFAULT_FLOWER_HEIGHT + camera.height_for_width(field.width() + 1.0))
+    }
+
     /// Checks every setting (the nested ones included).
     pub fn validate(&self) -> Result<(), AutopilotError> {
         let bad = |setting: &'static str, message: String| {
@@ -432,9 +439,7 @@ impl Autopilot {
         } else {
             DetectionMap::known(camera, settings.max_candidates, known)
         };
-        let survey_height = settings.survey_altitude.unwrap_or_else(|| {
-            DEFAULT_FLOWER_HEIGHT + camera.height_for_width(area.field.width() + 1.0)
-        });
+        let survey_height = settings.survey_height(camera, &area.field);
         let capacity = map.capacity();
         Ok(Self {
             frontier: if settings.perception {

@@ -139,6 +139,14 @@ impl DetectionMap {
         &self.candidates
     }
 
+    /// The confirmed candidates as (id, position), in order of first detection.
+    pub fn confirmed(&self) -> impl Iterator<Item = (u32, Point3<f64>)> + '_ {
+        self.candidates
+            .iter()
+            .filter(|c| c.confirmed)
+            .map(|c| (c.id, c.position))
+    }
+
     /// The candidate with planner id `id`.
     pub fn get(&self, id: u32) -> Option<&Candidate> {
         self.candidates.iter().find(|c| c.id == id)

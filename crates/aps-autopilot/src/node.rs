@@ -186,13 +186,7 @@ impl AutopilotNode {
             self.events.send(msg)?;
         }
         if replanned {
-            let candidates: Vec<(u32, Point3<f64>)> = autopilot
-                .map()
-                .candidates()
-                .iter()
-                .filter(|c| c.confirmed)
-                .map(|c| (c.id, c.position))
-                .collect();
+            let candidates: Vec<(u32, Point3<f64>)> = autopilot.map().confirmed().collect();
             self.plans
                 .send(PlanMsg::new(header, autopilot.plan(), &candidates))?;
         }

@@ -654,10 +654,8 @@ impl<'a> SimSide<'a> {
             settings.autopilot.perception,
         );
         let log_every = ((1.0 / settings.log_rate_hz) / period).round().max(1.0) as u64;
-        let ceiling = settings.autopilot.survey_altitude.unwrap_or_else(|| {
-            aps_core::flowers::DEFAULT_FLOWER_HEIGHT
-                + settings.detector.height_for_width(field.width() + 1.0)
-        });
+        // The autopilot's survey altitude: the referee's ceiling is 20 m above it.
+        let ceiling = settings.autopilot.survey_height(&settings.detector, &field);
         let candidates = if settings.autopilot.perception {
             0
         } else {
@@ -872,7 +870,7 @@ impl<'a> Mission<'a> {
             .iter()
             .any(|e| matches!(e, aps_autopilot::Event::PlanChanged { .. }));
         let candidates: Vec<(u32, Point3<f64>)> = if replanned {
-            confirmed(&self.autopilot)
+            self.autopilot.map().confirmed().collect()
         } else {
             Vec::new()
         };
@@ -922,14 +920,4 @@ impl<'a> Mission<'a> {
     pub fn autopilot_mut(&mut self) -> &mut Autopilot {
         &mut self.autopilot
     }
-}
-
-/// The autopilot's confirmed candidates as (id, position).
-fn confirmed(a: &Autopilot) -> Vec<(u32, Point3<f64>)> {
-    a.map()
-        .candidates()
-        .iter()
-        .filter(|c| c.confirmed)
-        .map(|c| (c.id, c.position))
-        .collect()
 }
