@@ -32,6 +32,7 @@
 
 #![warn(missing_docs)]
 
+pub mod checkpoint;
 pub mod ipc;
 pub mod map;
 #[cfg(feature = "ipc")]
@@ -50,6 +51,7 @@ use aps_plan::PlanError;
 use aps_plan::horizon::{HorizonSettings, Next, RecedingHorizon};
 use nalgebra::{Point3, Vector3, Vector4};
 
+pub use checkpoint::{CHECKPOINT_VERSION, CandidateState, Checkpoint};
 pub use map::{Candidate, DetectionMap};
 
 /// Settings of the autopilot. [`Default`] is the paper's mission with the defaults of
@@ -290,6 +292,9 @@ pub enum AutopilotError {
     /// An input of a tick is malformed.
     #[error("invalid autopilot input: {0}")]
     Input(String),
+    /// A checkpoint to resume from does not fit this mission.
+    #[error("cannot resume from the checkpoint: {0}")]
+    Checkpoint(String),
     /// A command that cannot be obeyed in the current state.
     #[error("command {command:?} refused: {why}")]
     Command {
@@ -515,6 +520,98 @@ impl Autopilot {
     /// Whether the mission is over (landed, motors off).
     pub fn is_done(&self) -> bool {
         self.phase == Phase::Off
+    }
+
+    /// The progress so far, to resume from with [`Self::resume`] (allocates: call it when the
+    /// progress changed, not every tick).
+    pub fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            version: CHECKPOINT_VERSION,
+            time: self.time,
+            started: self.phase != Phase::Idle,
+            done: self.phase == Phase::Off,
+            frontier: self.frontier.is_finite().then_some(self.frontier),
+            candidates: self.map.candidates().iter().map(Into::into).collect(),
+            dropped: self.map.dropped(),
+            visited: self.planner.visited().collect(),
+        }
+    }
+
+    /// An autopilot that resumes the mission recorded in `checkpoint` (the other arguments as
+    /// in [`Self::new`], with `estimate` the vehicle's state now). Its detection map, visited
+    /// set and survey frontier are the checkpoint's; if the vehicle had taken off, the first
+    /// tick plans afresh from where the vehicle is, without the Start command. A checkpoint
+    /// that does not fit (another version, a map larger than the capacity, an unknown id, a
+    /// whole-map checkpoint for a perception mission or the reverse) is refused.
+    pub fn resume(
+        vehicle: &impl VehicleSpec,
+        settings: AutopilotSettings,
+        camera: &DetectorSettings,
+        area: MissionArea,
+        known: &[Flower],
+        checkpoint: &Checkpoint,
+        estimate: &State,
+    ) -> Result<Self, AutopilotError> {
+        let bad = |m: String| AutopilotError::Checkpoint(m);
+        if checkpoint.version != CHECKPOINT_VERSION {
+            return Err(bad(format!(
+                "it is version {}, this autopilot reads version {CHECKPOINT_VERSION}",
+                checkpoint.version
+            )));
+        }
+        if !checkpoint.time.is_finite() || checkpoint.time < 0.0 {
+            return Err(bad(format!(
+                "its time {} is not a mission time",
+                checkpoint.time
+            )));
+        }
+        let mut a = Self::new(vehicle, settings, camera, area, known, estimate)?;
+        if a.s.perception != checkpoint.frontier.is_some() {
+            return Err(bad(if a.s.perception {
+                "it is of a mission without perception (no survey frontier)".into()
+            } else {
+                "it is of a mission with perception (it has a survey frontier)".into()
+            }));
+        }
+        let candidates: Vec<Candidate> = checkpoint.candidates.iter().map(Into::into).collect();
+        if !a.s.perception && candidates.as_slice() != a.map.candidates() {
+            return Err(bad(
+                "its flowers are not this mission's (another field or seed?)".into(),
+            ));
+        }
+        a.map
+            .restore(&candidates, checkpoint.dropped)
+            .map_err(bad)?;
+        if a.s.perception {
+            let confirmed: Vec<Flower> = a
+                .map
+                .confirmed()
+                .map(|(id, position)| Flower { id, position })
+                .collect();
+            a.planner.add(&confirmed)?;
+        }
+        for &id in &checkpoint.visited {
+            if !a.planner.mark_visited(id) {
+                return Err(bad(format!(
+                    "it marks candidate {id} visited, which it does not know"
+                )));
+            }
+        }
+        if let Some(f) = checkpoint.frontier {
+            if !f.is_finite() {
+                return Err(bad(format!("its survey frontier {f} is not finite")));
+            }
+            a.frontier = f;
+        }
+        a.time = checkpoint.time;
+        a.phase = if checkpoint.done {
+            Phase::Off
+        } else if checkpoint.started {
+            Phase::Decide
+        } else {
+            Phase::Idle
+        };
+        Ok(a)
     }
 
     /// Takes an operator's command; it is applied at the next tick. A command that makes no sense

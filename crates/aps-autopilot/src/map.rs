@@ -152,6 +152,45 @@ impl DetectionMap {
         self.candidates.iter().find(|c| c.id == id)
     }
 
+    /// Replaces the map's contents with `candidates` and the count of dropped detections (a
+    /// restored checkpoint). The candidates must have the ids 0, 1, 2, … in order (as
+    /// [`Self::merge`] gives them) unless the map was made with [`Self::known`], and fit the
+    /// capacity; returns what is wrong otherwise.
+    pub fn restore(&mut self, candidates: &[Candidate], dropped: u64) -> Result<(), String> {
+        if candidates.len() > self.capacity {
+            return Err(format!(
+                "{} candidates, more than the map's capacity {}",
+                candidates.len(),
+                self.capacity
+            ));
+        }
+        if let Some(c) = candidates
+            .iter()
+            .find(|c| !c.position.iter().all(|v| v.is_finite()) || c.hits == 0)
+        {
+            return Err(format!(
+                "candidate {} has a non-finite position or no detection",
+                c.id
+            ));
+        }
+        let discovered = self.candidates.iter().all(|c| c.first_detection.is_some());
+        if discovered
+            && let Some((k, c)) = candidates
+                .iter()
+                .enumerate()
+                .find(|(k, c)| c.id as usize != *k)
+        {
+            return Err(format!(
+                "candidate number {k} has id {}; detected candidates are numbered 0, 1, 2, …",
+                c.id
+            ));
+        }
+        self.candidates.clear();
+        self.candidates.extend_from_slice(candidates);
+        self.dropped = dropped;
+        Ok(())
+    }
+
     /// Most candidates the map holds.
     pub fn capacity(&self) -> usize {
         self.capacity

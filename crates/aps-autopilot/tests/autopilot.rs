@@ -6,7 +6,9 @@
 
 mod common;
 
-use aps_autopilot::{Autopilot, AutopilotError, AutopilotSettings, Command, Event, MissionArea};
+use aps_autopilot::{
+    Autopilot, AutopilotError, AutopilotSettings, Checkpoint, Command, Event, MissionArea,
+};
 use aps_core::camera::{CameraFrame, Detection, DetectorSettings};
 use aps_core::clock::MonotonicClock;
 use aps_core::model::State;
@@ -284,4 +286,161 @@ mod properties {
             }
         }
     }
+}
+
+/// Flies `rig` until the first flower is done, then replaces its autopilot by one resumed from
+/// a checkpoint that went through JSON; returns the events before the switch.
+fn restart_after_first_flower(rig: &mut Rig, perception: bool) -> Vec<Event> {
+    for _ in 0..200 * 200 {
+        rig.step().unwrap();
+        if rig
+            .autopilot
+            .events()
+            .iter()
+            .any(|e| matches!(e, Event::FlowerDone { .. }))
+        {
+            break;
+        }
+    }
+    let before = rig.events();
+    assert_eq!(count(&before, |e| matches!(e, Event::FlowerDone { .. })), 1);
+    let json = serde_json::to_string(&rig.autopilot.checkpoint()).unwrap();
+    let checkpoint: Checkpoint = serde_json::from_str(&json).unwrap();
+    assert!(checkpoint.started && !checkpoint.done);
+    assert_eq!(checkpoint.visited.len(), 1);
+    let known = known_flowers(perception);
+    rig.autopilot = Autopilot::resume(
+        &VehicleParams::paper(),
+        AutopilotSettings {
+            perception,
+            ..AutopilotSettings::default()
+        },
+        &DetectorSettings::default(),
+        MissionArea::new(field(), None, None),
+        &known,
+        &checkpoint,
+        &rig.x,
+    )
+    .unwrap();
+    rig.log.clear();
+    before
+}
+
+fn known_flowers(perception: bool) -> Vec<aps_core::flowers::Flower> {
+    if perception {
+        return Vec::new();
+    }
+    flowers()
+        .iter()
+        .enumerate()
+        .map(|(i, p)| aps_core::flowers::Flower {
+            id: i as u32,
+            position: *p,
+        })
+        .collect()
+}
+
+fn done_ids(ev: &[Event]) -> Vec<u32> {
+    ev.iter()
+        .filter_map(|e| match e {
+            Event::FlowerDone { candidate, .. } => Some(*candidate),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn a_resumed_autopilot_finishes_without_revisiting_a_flower() {
+    for perception in [true, false] {
+        let mut rig = Rig::new(perception);
+        rig.autopilot.command(Command::Start).unwrap();
+        let before = restart_after_first_flower(&mut rig, perception);
+        // No Start command: a checkpoint of a flying mission resumes flying.
+        rig.fly(200 * 200);
+        let after = rig.events();
+        assert!(!after.contains(&Event::TakeOff), "{after:?}");
+        assert_eq!(after.last(), Some(&Event::MissionDone));
+        let mut ids = done_ids(&before);
+        ids.extend(done_ids(&after));
+        let mut sorted = ids.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, vec![0, 1, 2], "perception {perception}: {ids:?}");
+        // With perception, the candidates found before the restart are not detected again.
+        if perception {
+            let again: Vec<u32> = after
+                .iter()
+                .filter_map(|e| match e {
+                    Event::Detected { candidate, .. } => Some(*candidate),
+                    _ => None,
+                })
+                .collect();
+            let first: Vec<u32> = before
+                .iter()
+                .filter_map(|e| match e {
+                    Event::Detected { candidate, .. } => Some(*candidate),
+                    _ => None,
+                })
+                .collect();
+            assert!(
+                again.iter().all(|c| !first.contains(c)),
+                "{first:?} {again:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn checkpoints_that_do_not_fit_the_mission_are_refused() {
+    let mut rig = Rig::new(true);
+    rig.autopilot.command(Command::Start).unwrap();
+    let _ = restart_after_first_flower(&mut rig, true);
+    let good = rig.autopilot.checkpoint();
+    let resume = |c: &Checkpoint, perception: bool| {
+        Autopilot::resume(
+            &VehicleParams::paper(),
+            AutopilotSettings {
+                perception,
+                ..AutopilotSettings::default()
+            },
+            &DetectorSettings::default(),
+            MissionArea::new(field(), None, None),
+            &known_flowers(perception),
+            c,
+            &start_state(),
+        )
+    };
+    assert!(resume(&good, true).is_ok());
+    let mut cases: Vec<(Checkpoint, bool, &str)> = Vec::new();
+    let mut c = good.clone();
+    c.version = 99;
+    cases.push((c, true, "version 99"));
+    cases.push((good.clone(), false, "with perception"));
+    let mut c = good.clone();
+    c.visited.push(77);
+    cases.push((c, true, "candidate 77"));
+    let mut c = good.clone();
+    c.candidates[0].position[0] = f64::NAN;
+    cases.push((c, true, "non-finite"));
+    let mut c = good.clone();
+    c.candidates.swap(0, 1);
+    cases.push((c, true, "numbered"));
+    let mut c = good.clone();
+    c.time = f64::INFINITY;
+    cases.push((c, true, "mission time"));
+    for (c, perception, needle) in cases {
+        match resume(&c, perception) {
+            Err(e @ AutopilotError::Checkpoint(_)) => {
+                assert!(e.to_string().contains(needle), "{e} (expected {needle})")
+            }
+            other => panic!("expected a checkpoint error with {needle}, got {other:?}"),
+        }
+    }
+    // A whole-map checkpoint of another field.
+    let mut rig = Rig::new(false);
+    rig.autopilot.command(Command::Start).unwrap();
+    let _ = restart_after_first_flower(&mut rig, false);
+    let mut c = rig.autopilot.checkpoint();
+    c.candidates[1].position[1] += 1.0;
+    let e = resume(&c, false).unwrap_err();
+    assert!(e.to_string().contains("not this mission's"), "{e}");
 }

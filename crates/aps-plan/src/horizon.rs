@@ -201,6 +201,11 @@ impl RecedingHorizon {
         }
     }
 
+    /// The ids of the visited waypoints, in the order they are known.
+    pub fn visited(&self) -> impl Iterator<Item = u32> + '_ {
+        self.known.iter().filter(|k| k.visited).map(|k| k.flower.id)
+    }
+
     /// Whether a replan is due at time `now` (s).
     pub fn replan_due(&self, now: f64) -> bool {
         self.dirty

@@ -1,0 +1,85 @@
+//! The autopilot's progress as data, so that a restarted autopilot resumes the mission where
+//! the last one stopped: [`Autopilot::checkpoint`] takes it, [`Autopilot::resume`] builds an
+//! autopilot from it.
+//!
+//! **Why a checkpoint, not a replay of the recorded stream.** The progress is small (the
+//! detection map, the visited set, the survey frontier: a few kB for a 100-flower row) and
+//! changes only a few times a second; the autopilot's own copy, written atomically by its node
+//! after each change, is enough to resume without re-visiting a flower, needs no recorder to be
+//! running, and works the same onboard, where the recorder may be the first thing to go. The
+//! hop in flight is not saved: the resumed autopilot plans afresh from the vehicle's state
+//! (held in place by the world's failsafe meanwhile). A flower whose dwell was interrupted was
+//! never reported done, so it is flown to again — the one visit that counts.
+
+use nalgebra::Point3;
+use serde::{Deserialize, Serialize};
+
+use crate::map::Candidate;
+
+/// Format version written into every checkpoint; a checkpoint of another version is refused.
+pub const CHECKPOINT_VERSION: u32 = 1;
+
+/// One candidate of the detection map.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CandidateState {
+    /// Its id in the planner's map.
+    pub id: u32,
+    /// Mean of its detections (m).
+    pub position: [f64; 3],
+    /// Detections merged into it.
+    pub hits: u32,
+    /// The detection that started it (absent for a flower known up front).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_detection: Option<u64>,
+    /// Confirmed and handed to the planner.
+    pub confirmed: bool,
+}
+
+impl From<&Candidate> for CandidateState {
+    fn from(c: &Candidate) -> Self {
+        Self {
+            id: c.id,
+            position: [c.position.x, c.position.y, c.position.z],
+            hits: c.hits,
+            first_detection: c.first_detection,
+            confirmed: c.confirmed,
+        }
+    }
+}
+
+impl From<&CandidateState> for Candidate {
+    fn from(c: &CandidateState) -> Self {
+        Self {
+            id: c.id,
+            position: Point3::from(c.position),
+            hits: c.hits,
+            first_detection: c.first_detection,
+            confirmed: c.confirmed,
+        }
+    }
+}
+
+/// The autopilot's progress through a mission (see the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Checkpoint {
+    /// [`CHECKPOINT_VERSION`].
+    pub version: u32,
+    /// Mission time of the tick it was taken at (s).
+    pub time: f64,
+    /// Whether the vehicle has taken off.
+    pub started: bool,
+    /// Whether the mission is over (landed, motors off).
+    pub done: bool,
+    /// The survey frontier: the x up to which the row has been seen across its width (absent
+    /// when the whole map was known up front).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frontier: Option<f64>,
+    /// The detection map.
+    pub candidates: Vec<CandidateState>,
+    /// Detections dropped because the map was full.
+    pub dropped: u64,
+    /// Candidates handled (pollinated, or given up), in the order they are known.
+    pub visited: Vec<u32>,
+}
