@@ -67,6 +67,7 @@ fn node(
     flowers: &str,
     seed: &str,
     out: &std::path::Path,
+    extra: &[&str],
 ) -> std::process::Child {
     crate::harness::aps()
         .args([
@@ -79,6 +80,7 @@ fn node(
             "--seed",
             seed,
         ])
+        .args(extra)
         .args(["--repeatable", "--quiet", "--out"])
         .arg(out)
         .stdout(std::process::Stdio::null())
@@ -141,7 +143,7 @@ fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
     let dir = tempfile::tempdir().unwrap();
     let id = format!("{}", 0x7e57_0000_u64 + u64::from(std::process::id()));
     let node = |which: &str, out: &str, flowers: &str| {
-        node(which, &id, flowers, "5", &dir.path().join(out))
+        node(which, &id, flowers, "5", &dir.path().join(out), &[])
     };
     // A run killed with SIGKILL mid-flight leaves its shared memory and node records behind.
     let (mut w, mut a) = (
@@ -183,8 +185,8 @@ fn r11_a_killed_autopilot_triggers_the_failsafe_which_holds_then_lands() {
     let id = format!("{}", 0xfa11_0000_u64 + u64::from(std::process::id()));
     let out = dir.path().join("w");
     let (mut pilot, world) = (
-        node("autopilot", &id, "40", "6", &out),
-        node("world", &id, "40", "6", &out),
+        node("autopilot", &id, "40", "6", &out, &[]),
+        node("world", &id, "40", "6", &out, &["--failsafe-hold", "2"]),
     );
     std::thread::sleep(std::time::Duration::from_millis(1500));
     pilot.kill().unwrap();
@@ -199,6 +201,7 @@ fn r11_a_killed_autopilot_triggers_the_failsafe_which_holds_then_lands() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["end"]["kind"], "failsafe", "{summary}");
+    assert_eq!(summary["failsafe_takeovers"], 1, "{summary}");
     let why = summary["end"]["reason"].as_str().unwrap();
     assert!(why.contains("died") && why.contains("landed"), "{why}");
     // The reaction time is reported (measured figures are in the note: no timing assertion in
@@ -209,6 +212,119 @@ fn r11_a_killed_autopilot_triggers_the_failsafe_which_holds_then_lands() {
         .and_then(|v| v.parse().ok())
         .unwrap_or_else(|| panic!("no reaction time in {why}"));
     assert!(ms.is_finite() && ms > 0.0, "{why}");
-    // It held for 10 s and landed where it was, on the ground, without a crash.
-    assert!(summary["mission_time"].as_f64().unwrap() > 10.0);
+    // It held for the hold time (in real time: an autopilot could have come back) and landed
+    // where it was, on the ground, without a crash.
+    assert!(why.contains("for 2 s, then landed"), "{why}");
+}
+
+/// The pid of the child of `parent` whose command line contains `needle`.
+fn child_with(parent: u32, needle: &str) -> Option<i32> {
+    let children =
+        std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children")).ok()?;
+    children.split_whitespace().find_map(|pid| {
+        let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        cmd.contains(needle).then(|| pid.parse().ok()).flatten()
+    })
+}
+
+#[test]
+fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
+    use nix::sys::signal::{Signal, kill};
+    use nix::unistd::Pid;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("resumed");
+    let opts = ["--flowers", "12", "--seed", "6"];
+    let launch = crate::harness::aps()
+        .arg("launch")
+        .args(opts)
+        .args(["--repeatable", "--quiet", "--failsafe-hold", "30", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Mid-flight: after the first flowers (the checkpoint has some progress to keep).
+    let t0 = std::time::Instant::now();
+    let pilot = loop {
+        let found = child_with(launch.id(), "node autopilot");
+        if let Some(pid) = found
+            && t0.elapsed() > std::time::Duration::from_millis(1500)
+        {
+            break pid;
+        }
+        assert!(t0.elapsed().as_secs() < 60, "no autopilot node appeared");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    kill(Pid::from_raw(pilot), Signal::SIGKILL).unwrap();
+    let o = launch.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    for said in [
+        "failsafe:",
+        "restarting it from its checkpoint",
+        "resuming from",
+    ] {
+        assert!(err.contains(said), "no `{said}` in:\n{err}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["end"]["kind"], "completed", "{summary}");
+    assert_eq!(summary["failsafe_takeovers"], 1, "{summary}");
+    // No flower visited twice, and as many pollinated as without the fault.
+    let order: Vec<u64> = summary["visit_order"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    let mut unique = order.clone();
+    unique.sort_unstable();
+    unique.dedup();
+    assert_eq!(
+        unique.len(),
+        order.len(),
+        "a candidate visited twice: {order:?}"
+    );
+    assert_eq!(summary["duplicates_visited"], 0, "{summary}");
+    let reference = dir.path().join("ref");
+    mission_into(&reference, &opts);
+    let expected: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(reference.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["pollinated"], expected["pollinated"], "{summary}");
+    assert_ne!(summary, expected, "the fault left no trace");
+}
+
+#[test]
+fn r11_an_interrupt_to_launch_reaches_both_nodes_which_stop_cleanly() {
+    use nix::sys::signal::{Signal, kill};
+    use nix::unistd::Pid;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("stopped");
+    // SIGINT to `aps launch` alone (not to its process group, as a terminal would).
+    let launch = crate::harness::aps()
+        .args(["launch", "--flowers", "40", "--seed", "3"])
+        .args(["--repeatable", "--quiet", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while child_with(launch.id(), "node world").is_none()
+        || t0.elapsed() < std::time::Duration::from_millis(1500)
+    {
+        assert!(t0.elapsed().as_secs() < 60, "no world node appeared");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let pid = i32::try_from(launch.id()).unwrap();
+    kill(Pid::from_raw(pid), Signal::SIGINT).unwrap();
+    let o = launch.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    // The world wrote its outputs, ended as interrupted (not a failsafe, not a restart).
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["end"]["kind"], "interrupted", "{summary}");
+    assert!(!err.contains("restarting"), "{err}");
 }

@@ -3,7 +3,15 @@
 //! operator's commands received meanwhile), and answers with its events, a new plan when it
 //! replanned, and the motor commands — stamped with the estimate's sequence number, so that a
 //! lock-step world knows which tick they answer.
+//!
+//! With [`AutopilotNode::checkpoint_to`] it also writes the autopilot's
+//! [`Checkpoint`](crate::Checkpoint) to a file after every tick that changed the progress
+//! (take-off, a survey leg, a detection, a flower done, the end), atomically (a
+//! temporary file renamed over the old one), so that a restarted node resumes from it
+//! ([`crate::Autopilot::resume`]).
 
+use std::io::Write;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -39,6 +47,36 @@ pub enum NodeError {
     /// The autopilot failed.
     #[error(transparent)]
     Autopilot(#[from] AutopilotError),
+    /// The checkpoint could not be written.
+    #[error("cannot write the checkpoint {}: {source}", path.display())]
+    Checkpoint {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// Writes `checkpoint` to `path` atomically: a temporary file beside it, flushed to disk, then
+/// renamed over it (a reader sees the old checkpoint or the new one, never a torn one).
+pub fn write_checkpoint(path: &Path, checkpoint: &crate::Checkpoint) -> std::io::Result<()> {
+    let json = serde_json::to_vec_pretty(checkpoint).map_err(std::io::Error::other)?;
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(&json)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+/// Reads a checkpoint written by [`write_checkpoint`].
+pub fn read_checkpoint(path: &Path) -> std::io::Result<crate::Checkpoint> {
+    let bytes = std::fs::read(path)?;
+    serde_json::from_slice(&bytes)
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))
 }
 
 /// The autopilot's ports.
@@ -55,6 +93,8 @@ pub struct AutopilotNode {
     /// The sequence number of the last estimate ticked on: a repeated estimate is not ticked
     /// twice.
     last: Option<u64>,
+    /// Where the checkpoint goes.
+    checkpoint: Option<PathBuf>,
 }
 
 impl std::fmt::Debug for AutopilotNode {
@@ -79,7 +119,32 @@ impl AutopilotNode {
             buf: Vec::with_capacity(MAX_DETECTIONS),
             refused: 0,
             last: None,
+            checkpoint: None,
         })
+    }
+
+    /// Writes the autopilot's checkpoint to `path` whenever its progress changes.
+    pub fn checkpoint_to(&mut self, path: impl Into<PathBuf>) {
+        self.checkpoint = Some(path.into());
+    }
+
+    /// Waits up to `timeout` for a state estimate and returns the newest (without ticking on
+    /// it): a resuming autopilot starts from where the vehicle is.
+    pub fn wait_estimate(
+        &mut self,
+        timeout: Duration,
+    ) -> Result<Option<aps_core::model::State>, NodeError> {
+        let t0 = std::time::Instant::now();
+        loop {
+            if let Some(e) = self.latest_estimate()? {
+                return Ok(Some(e.to_state()));
+            }
+            let left = timeout.saturating_sub(t0.elapsed());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            self.estimates.wait(left.min(Duration::from_millis(50)))?;
+        }
     }
 
     /// Commands refused so far (they made no sense in the autopilot's state).
@@ -191,6 +256,29 @@ impl AutopilotNode {
                 .send(PlanMsg::new(header, autopilot.plan(), &candidates))?;
         }
         self.motors.send(motor_msg(header, &out))?;
+        // After the answer: the world need not wait for the disk.
+        if let Some(path) = &self.checkpoint {
+            // The frontier moves on most frames of a survey leg; it is saved with the next
+            // survey, detection or flower (a resumed autopilot re-surveys at most one leg).
+            let progressed = autopilot.events().iter().any(|e| {
+                matches!(
+                    e,
+                    Event::TakeOff
+                        | Event::Survey { .. }
+                        | Event::Detected { .. }
+                        | Event::FlowerDone { .. }
+                        | Event::MissionDone
+                )
+            });
+            if progressed {
+                write_checkpoint(path, &autopilot.checkpoint()).map_err(|source| {
+                    NodeError::Checkpoint {
+                        path: path.clone(),
+                        source,
+                    }
+                })?;
+            }
+        }
         Ok(out.done)
     }
 }

@@ -400,6 +400,9 @@ pub struct MissionSummary {
     pub control_seconds: TimeStats,
     /// Hops flown.
     pub hops: usize,
+    /// Times the world's failsafe took the vehicle over from a lost autopilot (runtime only;
+    /// a mission that completed after one was resumed by a restarted autopilot).
+    pub failsafe_takeovers: usize,
     /// Physics steps taken.
     pub physics_steps: u64,
     /// Wall time of the mission (s), 0 when timings are not recorded.
@@ -793,6 +796,11 @@ impl<'a> SimSide<'a> {
                 .summary(end, self.settings.seed, &self.world, self.candidates, wall);
         observer.finish(&summary);
         summary
+    }
+
+    /// Records that the world's failsafe took the vehicle over (counted in the summary).
+    pub fn failsafe_took_over(&mut self) {
+        self.referee.failsafe_took_over();
     }
 
     /// The simulated world (truth included).

@@ -40,6 +40,7 @@ pub struct Referee<'a> {
     false_pos: usize,
     dups: usize,
     hops: usize,
+    takeovers: usize,
     tracking: Vec<f64>,
     arrivals: Vec<f64>,
     planner_times: Vec<f64>,
@@ -70,6 +71,7 @@ impl<'a> Referee<'a> {
             false_pos: 0,
             dups: 0,
             hops: 0,
+            takeovers: 0,
             tracking: Vec::new(),
             arrivals: Vec::new(),
             planner_times: Vec::new(),
@@ -125,6 +127,11 @@ impl<'a> Referee<'a> {
             | Onboard::Landing
             | Onboard::MissionDone => None,
         }
+    }
+
+    /// Records that the world's failsafe took the vehicle over.
+    pub fn failsafe_took_over(&mut self) {
+        self.takeovers += 1;
     }
 
     /// Watches the true state once per tick: the deviation from the controller's `reference`,
@@ -301,6 +308,7 @@ impl<'a> Referee<'a> {
             planner_seconds: TimeStats::of(&self.planner_times),
             control_seconds: TimeStats::of(&self.control_times),
             hops: self.hops,
+            failsafe_takeovers: self.takeovers,
             physics_steps: world.physics_steps(),
             wall_seconds: wall,
             real_time_factor: if wall > 0.0 { mission_time / wall } else { 0.0 },

@@ -78,6 +78,14 @@ impl Default for Failsafe {
     }
 }
 
+/// How a failsafe ended.
+enum Lost {
+    /// The mission ended under the failsafe (landed, or another end).
+    Ended(MissionEnd),
+    /// An autopilot answered tick `seq`, which was applied: lock step goes on after it.
+    Back { seq: u64 },
+}
+
 /// The world's ports.
 pub struct WorldNode {
     bus: Bus,
@@ -162,9 +170,13 @@ impl WorldNode {
                     Err(
                         e @ (RuntimeError::AutopilotDead { .. }
                         | RuntimeError::AutopilotSilent { .. }),
-                    ) => {
-                        return self.fail_safe(sim, &input, &e.to_string(), stop, observer);
-                    }
+                    ) => match self.fail_safe(sim, &input, &e.to_string(), seq, stop, observer)? {
+                        Lost::Ended(end) => return Ok(end),
+                        Lost::Back { seq: answered } => {
+                            seq = answered + 1;
+                            continue;
+                        }
+                    },
                     Err(e) => return Err(e),
                 }
             };
@@ -280,18 +292,23 @@ impl WorldNode {
 
     /// The failsafe: the world's own hover stabiliser (the LQR tracker about hover) brakes the
     /// vehicle to a stop along its path, holds it there for the hold time, then descends it at
-    /// the descent speed and lands; returns how the mission ended.
+    /// the descent speed and lands. With no autopilot to keep step with, it runs in real time
+    /// (paced to the wall clock), and it goes on offering each tick's estimate (sequence
+    /// numbers after `lost_seq`): an autopilot that answers one — a restarted node resuming
+    /// from its checkpoint — takes the vehicle back from that tick on, in lock step again.
     fn fail_safe(
         &mut self,
         sim: &mut SimSide<'_>,
         lost: &crate::mission::Sensed,
         why: &str,
+        lost_seq: u64,
         stop: &AtomicBool,
         observer: &mut dyn MissionObserver,
-    ) -> Result<MissionEnd, RuntimeError> {
+    ) -> Result<Lost, RuntimeError> {
         use aps_control::tracker::{Tracker, TrackerSettings};
         use aps_core::model::{Control, GRAVITY};
         eprintln!("failsafe: {why}; holding position");
+        sim.failsafe_took_over();
         let fs = self.failsafe;
         let vehicle = sim.vehicle().clone();
         let mut tracker =
@@ -305,6 +322,8 @@ impl WorldNode {
         let p0 = stop_at;
         let floor = sim.ground() + 0.06;
         let mut input = *lost;
+        let mut seq = lost_seq;
+        let wall0 = std::time::Instant::now();
         loop {
             let since = input.time - lost.time;
             let hold_end = brake_time + fs.hold.as_secs_f64();
@@ -347,6 +366,29 @@ impl WorldNode {
                 solve: None,
                 done: landed,
             };
+            // Real time: wait for the wall clock to reach this tick, taking an autopilot's
+            // answer to it if one comes meanwhile.
+            let due = wall0 + Duration::from_secs_f64((input.time - lost.time).max(0.0));
+            if let Some(m) = self.answer_by(seq, due)? {
+                self.collect(seq)?;
+                eprintln!(
+                    "failsafe: an autopilot answered tick {seq} (t = {:.3} s); it has the vehicle again",
+                    input.time
+                );
+                let end = sim.apply(
+                    input.time,
+                    &tick_output(&m),
+                    &self.onboard,
+                    &self.plan,
+                    &self.candidates,
+                    stop.load(Ordering::Relaxed),
+                    observer,
+                )?;
+                return Ok(match end {
+                    Some(end) => Lost::Ended(end),
+                    None => Lost::Back { seq },
+                });
+            }
             let end = sim.apply(
                 input.time,
                 &out,
@@ -359,18 +401,49 @@ impl WorldNode {
             match end {
                 None => {}
                 Some(MissionEnd::Completed) => {
-                    return Ok(MissionEnd::Failsafe(format!(
+                    return Ok(Lost::Ended(MissionEnd::Failsafe(format!(
                         "{why}; held ({:.1}, {:.1}, {:.1}) for {:.0} s, then landed at t = {:.1} s",
                         p0.x,
                         p0.y,
                         p0.z,
                         fs.hold.as_secs_f64(),
                         sim.world().time()
-                    )));
+                    ))));
                 }
-                Some(other) => return Ok(other),
+                Some(other) => return Ok(Lost::Ended(other)),
             }
             input = sim.sense(observer);
+            seq += 1;
+            let h = Header {
+                mission: self.mission,
+                seq,
+                time: input.time,
+            };
+            if let Some(d) = sim.world().frame() {
+                self.detections.send(DetectionsMsg::new(h, d))?;
+            }
+            self.estimates.send(EstimateMsg::new(h, &input.estimate))?;
+        }
+    }
+
+    /// The motor command answering tick `seq` if one arrives before `due` (older answers are
+    /// dropped); `None` once `due` has passed.
+    fn answer_by(
+        &self,
+        seq: u64,
+        due: std::time::Instant,
+    ) -> Result<Option<MotorMsg>, RuntimeError> {
+        loop {
+            while let Some(m) = self.motors.try_recv()? {
+                if m.header.seq == seq {
+                    return Ok(Some(m));
+                }
+            }
+            let now = std::time::Instant::now();
+            if now >= due {
+                return Ok(None);
+            }
+            self.motors.wait(due - now)?;
         }
     }
 

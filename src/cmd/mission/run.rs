@@ -156,6 +156,8 @@ pub enum Flight {
         deadline: std::time::Duration,
         /// Longest wait for the autopilot to answer the first tick (start-up).
         connect: std::time::Duration,
+        /// What the world does when the autopilot is lost.
+        failsafe: aps::sim::runtime::Failsafe,
     },
 }
 
@@ -183,6 +185,7 @@ fn fly(
             bus,
             deadline,
             connect,
+            failsafe,
         } => {
             use aps::core::clock::Clock;
             let t0 = clock.now();
@@ -190,8 +193,7 @@ fn fly(
             let period = settings.autopilot.pilot.tracker.period();
             let (mut sim, _, _) = aps::sim::mission::SimSide::new(&vehicle, map, settings, period)?;
             let bus = aps::core::ipc::bus::Bus::new(*mission, "world", bus)?;
-            let mut node =
-                aps::sim::runtime::WorldNode::new(bus, aps::sim::runtime::Failsafe::default())?;
+            let mut node = aps::sim::runtime::WorldNode::new(bus, *failsafe)?;
             let end = node.run(&mut sim, stop, *deadline, *connect, observer)?;
             let wall = sim.timed((clock.now() - t0).as_secs_f64());
             Ok(sim.finish(end, wall, observer))
@@ -398,6 +400,12 @@ fn print_table(s: &MissionSummary, vehicle: &str) {
         "  path length              {:.1} m in {} hops",
         s.path_length, s.hops
     );
+    if s.failsafe_takeovers > 0 {
+        println!(
+            "  failsafe takeovers       {} (the autopilot was lost and came back)",
+            s.failsafe_takeovers
+        );
+    }
     println!("  mission time             {:.1} s", s.mission_time);
     println!(
         "  energy ∫u1² dt           {:.0} N²·s",
