@@ -1,4 +1,5 @@
-//! `aps launch` and `aps node`: the mission as two processes over iceoryx2, in lock step.
+//! `aps launch` and `aps node`: the mission as processes (world, autopilot, recorder) over
+//! iceoryx2, in lock step; a launched mission writes what `aps mission` writes, MCAP included.
 
 use crate::harness::{run, stderr};
 
@@ -327,4 +328,91 @@ fn r11_an_interrupt_to_launch_reaches_both_nodes_which_stop_cleanly() {
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["end"]["kind"], "interrupted", "{summary}");
     assert!(!err.contains("restarting"), "{err}");
+}
+
+/// The messages of an MCAP file a stream reader recovers (all of a complete file; those of
+/// the complete chunks of a file whose writer was killed), as (channel topic, log time).
+fn recovered(path: &std::path::Path) -> Vec<(String, u64)> {
+    let bytes = std::fs::read(path).unwrap();
+    let mut out = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        match m {
+            Ok(m) => out.push((m.channel.topic.clone(), m.log_time)),
+            Err(_) => break,
+        }
+    }
+    out
+}
+
+#[test]
+fn r11_launch_writes_the_log_through_a_recorder_node_which_may_die_and_restart() {
+    use nix::sys::signal::{Signal, kill};
+    use nix::unistd::Pid;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("logged");
+    let launch = crate::harness::aps()
+        .args(["launch", "--flowers", "40", "--seed", "4"])
+        .args(["--repeatable", "--quiet", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Kill the recorder once its file holds a few complete chunks.
+    let first = out.join("mission.mcap");
+    let t0 = std::time::Instant::now();
+    let pid = loop {
+        let size = std::fs::metadata(&first).map(|m| m.len()).unwrap_or(0);
+        if size > 400_000
+            && let Some(pid) = child_with(launch.id(), "node recorder")
+        {
+            break pid;
+        }
+        assert!(t0.elapsed().as_secs() < 60, "the recorder wrote nothing");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    kill(Pid::from_raw(pid), Signal::SIGKILL).unwrap();
+    let o = launch.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("restarting it into mission.1.mcap"), "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["end"]["kind"], "completed", "{summary}");
+    // The killed recorder's file: its complete chunks are readable, in time order.
+    let a = recovered(&first);
+    assert!(a.len() > 100, "{} messages recovered", a.len());
+    assert!(a.windows(2).all(|w| w[0].1 <= w[1].1));
+    // The restarted recorder's file is complete (footer and summary) and goes on from later.
+    let second = out.join("mission.1.mcap");
+    let bytes = std::fs::read(&second).unwrap();
+    assert!(
+        bytes.ends_with(b"\x89MCAP0\r\n"),
+        "mission.1.mcap is not finished"
+    );
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(
+        summary
+            .metadata_indexes
+            .iter()
+            .any(|m| m.name == "aps.summary")
+    );
+    let b = recovered(&second);
+    let last_a = a.iter().map(|m| m.1).max().unwrap();
+    let first_pose_b = b
+        .iter()
+        .filter(|m| m.0 == "/drone/pose")
+        .map(|m| m.1)
+        .min()
+        .unwrap();
+    assert!(first_pose_b > last_a, "{first_pose_b} ≤ {last_a}");
+    // The mission's end (landing) is in the second file.
+    let end = (summary_time(&out) * 1e9) as u64;
+    assert!(b.iter().any(|m| m.1 + 1_000_000_000 >= end));
+}
+
+fn summary_time(out: &std::path::Path) -> f64 {
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    s["mission_time"].as_f64().unwrap()
 }

@@ -43,6 +43,14 @@ pub struct NodeArgs {
     /// restarted node can `--resume` from it.
     #[arg(long, value_name = "FILE")]
     pub checkpoint: Option<std::path::PathBuf>,
+    /// World: a recorder node (`aps node recorder`) writes the MCAP log; the world sends it the
+    /// log stream and waits for it to connect before take-off.
+    #[arg(long)]
+    pub recorder: bool,
+    /// Recorder: which part of the log this recorder writes — 0: `mission.mcap`; k > 0:
+    /// `mission.k.mcap` (a restarted recorder continues into a new file).
+    #[arg(long, default_value_t = 0)]
+    pub part: u32,
     /// Autopilot: resume the mission from the `--checkpoint` file (a restart after the node
     /// was lost); the vehicle is taken back where the world's failsafe holds it.
     #[arg(long, requires = "checkpoint")]
@@ -59,6 +67,9 @@ pub enum NodeCommand {
     World(NodeArgs),
     /// The autopilot: planner, flight controller, detection map.
     Autopilot(NodeArgs),
+    /// The recorder: writes the MCAP log from the world's log stream (with `aps node world
+    /// --recorder`).
+    Recorder(NodeArgs),
 }
 
 /// Runs a node.
@@ -77,10 +88,132 @@ pub fn run(c: NodeCommand) -> Result<ExitCode> {
                         hold: Duration::from_secs_f64(a.failsafe_hold),
                         ..Default::default()
                     },
+                    recorder: a.recorder,
                 },
             )
         }
         NodeCommand::Autopilot(a) => autopilot(a),
+        NodeCommand::Recorder(a) => recorder(a),
+    }
+}
+
+/// `aps node recorder`: the log stream of mission `a.mission_id` into `mission.mcap` (or
+/// `mission.<part>.mcap`) in the mission's `--out` folder. The file is the one the in-process
+/// mission writes: the same logger, fed the same observer calls in the same order, with the
+/// scene built here from the same options and seed. Its chunks close every 10 s of mission
+/// time, so a killed recorder loses at most the records since the last one (a stream reader
+/// recovers the rest); a restarted one (`--part k`) writes the mission from where it joined
+/// into a new file. It ends when the world sends the summary, or when the world is gone.
+fn recorder(a: NodeArgs) -> Result<ExitCode> {
+    use aps::sim::log::McapLogger;
+    use aps::sim::records::{Record, RecordReceiver};
+    let Some(out) = a.mission.out.clone() else {
+        bail!("the recorder needs the mission's --out folder (the world node's)");
+    };
+    let cfg = mission::config_of(&a.mission)?;
+    if !cfg.log.mcap {
+        eprintln!("recorder: log.mcap = false in the configuration: nothing to record");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let effective = cfg.to_toml()?;
+    let bus = Bus::new(a.mission_id, "recorder", &BusConfig::default())?;
+    // Subscribe first: the world waits for a recorder before take-off.
+    let mut stream = RecordReceiver::new(&bus)?;
+    let (params, _notes) = VehicleParams::load(&cfg.vehicle.spec)?;
+    let vehicle = Vehicle::new(params)?;
+    let (map, field) = cfg.flower_map()?;
+    let settings = cfg.settings(field)?;
+    let period = settings.autopilot.pilot.tracker.period();
+    // The scene as the world has it (same options, same seed).
+    let (scene, _, _) = aps::sim::mission::SimSide::new(&vehicle, &map, &settings, period)?;
+    let name = if a.part == 0 {
+        "mission.mcap".to_string()
+    } else {
+        format!("mission.{}.mcap", a.part)
+    };
+    let path = out.join(&name);
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
+    let idle = Duration::from_secs_f64(a.deadline).max(Duration::from_secs(30));
+    let mut logger: Option<McapLogger<std::io::BufWriter<std::fs::File>>> = None;
+    let mut silent = Duration::ZERO;
+    let poll = Duration::from_millis(50);
+    let mut finished = false;
+    let mut seen_world = false;
+    let mut records = 0u64;
+    loop {
+        let Some(record) = stream.try_recv()? else {
+            // Interrupted: the world ends the mission and sends its summary; wait for it while
+            // the world lives.
+            if stream.wait(poll)? {
+                silent = Duration::ZERO;
+                continue;
+            }
+            silent += poll;
+            let world = bus.alive("world-records")?;
+            seen_world |= world;
+            if (seen_world && !world) || silent >= idle {
+                break;
+            }
+            if stop.load(Ordering::SeqCst) && silent >= Duration::from_secs(2) {
+                break;
+            }
+            continue;
+        };
+        silent = Duration::ZERO;
+        records += 1;
+        // The file is created with the first record: the world has checked its --out folder.
+        let log = match &mut logger {
+            Some(l) => l,
+            None => {
+                let file = std::fs::File::create(&path)
+                    .with_context(|| format!("cannot create {}", path.display()))?;
+                let mut l = McapLogger::new(std::io::BufWriter::new(file), 10.0)?;
+                l.attach_config("mission.toml", "application/toml", &effective);
+                if record != Record::Start {
+                    // Joined mid-mission: the scene first, as a file of its own needs it.
+                    aps::sim::mission::MissionObserver::start(
+                        &mut l,
+                        scene.world().detector(),
+                        &settings,
+                        &field,
+                    );
+                }
+                logger.insert(l)
+            }
+        };
+        record.replay(log, (scene.world().detector(), &settings, &field));
+        if matches!(record, Record::Finish(_)) {
+            finished = true;
+            break;
+        }
+    }
+    let lost = stream.lost_parts();
+    let Some(log) = logger else {
+        bail!(
+            "no record arrived in {idle:?}: is `aps node world --recorder --mission-id {}` running?",
+            a.mission_id
+        );
+    };
+    let w = log.finish()?;
+    w.into_inner()
+        .map_err(|e| anyhow::anyhow!("cannot finish {}: {}", path.display(), e))?;
+    if lost > 0 {
+        eprintln!(
+            "warning: the recorder fell behind and lost {lost} parts of the log stream ({records} records written)"
+        );
+    }
+    if finished {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!(
+            "recorder: the world ended without a summary; {} holds the {records} records received",
+            path.display()
+        );
+        Ok(ExitCode::from(4))
     }
 }
 
@@ -169,11 +302,12 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
 /// How often `aps launch` restarts an autopilot node that failed while the world flies.
 const MAX_RESTARTS: u32 = 3;
 
-/// `aps launch`: both nodes as child processes of this one, supervised. An autopilot node that
-/// dies while the world still flies (killed, crashed) is restarted with `--resume` from the
-/// checkpoint it keeps (at most [`MAX_RESTARTS`] times): meanwhile the world's failsafe holds
-/// the vehicle. Ctrl-C (SIGINT to this process) is forwarded to both nodes, which
-/// stop cleanly; the exit status is the world's (non-zero when either node failed).
+/// `aps launch`: the world, autopilot and recorder nodes as child processes of this one,
+/// supervised. A node that dies while the world still flies is restarted: the autopilot with
+/// `--resume` from the checkpoint it keeps (meanwhile the world's failsafe holds the vehicle),
+/// the recorder into the next file (`mission.1.mcap`, …), each at most [`MAX_RESTARTS`] times.
+/// Ctrl-C (SIGINT to this process) is forwarded to every node, which stop cleanly; the exit
+/// status is the world's (non-zero when a node failed for good).
 pub fn launch(args: &[String]) -> Result<ExitCode> {
     let exe = std::env::current_exe().context("cannot find the aps executable")?;
     // A fresh id: this process's id and the time, so that concurrent launches never meet.
@@ -183,6 +317,16 @@ pub fn launch(args: &[String]) -> Result<ExitCode> {
         .unwrap_or(0);
     let id = (u64::from(std::process::id()) << 32) ^ nanos;
     let checkpoint = std::env::temp_dir().join(format!("aps-{id}.autopilot.json"));
+    // Every node writes into one folder: the world's outputs and the recorder's log.
+    let mut args = args.to_vec();
+    let helps = args
+        .iter()
+        .any(|a| matches!(a.as_str(), "-h" | "--help" | "--print-config" | "--dry-run"));
+    if !helps && !args.iter().any(|a| a == "--out" || a.starts_with("--out=")) {
+        let out = super::mission::run::fresh_folder(std::path::Path::new("out"))?;
+        args.push("--out".into());
+        args.push(out.display().to_string());
+    }
     let spawn = |node: &str, extra: &[&std::ffi::OsStr]| {
         std::process::Command::new(&exe)
             .arg("node")
@@ -190,7 +334,7 @@ pub fn launch(args: &[String]) -> Result<ExitCode> {
             .arg("--mission-id")
             .arg(id.to_string())
             .args(extra)
-            .args(args)
+            .args(&args)
             .spawn()
             .with_context(|| format!("cannot start `aps node {node}`"))
     };
@@ -201,23 +345,37 @@ pub fn launch(args: &[String]) -> Result<ExitCode> {
         }
         spawn("autopilot", &extra)
     };
+    let spawn_recorder = |part: u32| {
+        let part = part.to_string();
+        spawn("recorder", &[std::ffi::OsStr::new("--part"), part.as_ref()])
+    };
     let interrupted = Arc::new(AtomicBool::new(false));
     {
         let interrupted = interrupted.clone();
         let _ = ctrlc::set_handler(move || interrupted.store(true, Ordering::SeqCst));
     }
-    let mut autopilot = spawn_autopilot(false)?;
-    let mut world = match spawn("world", &[]) {
-        Ok(w) => w,
-        Err(e) => {
-            let _ = autopilot.kill();
-            let _ = autopilot.wait();
-            return Err(e);
+    let mut nodes: Vec<std::process::Child> = Vec::new();
+    let started = (|| -> Result<()> {
+        nodes.push(spawn("world", &[std::ffi::OsStr::new("--recorder")])?);
+        nodes.push(spawn_autopilot(false)?);
+        nodes.push(spawn_recorder(0)?);
+        Ok(())
+    })();
+    if let Err(e) = started {
+        for n in &mut nodes {
+            let _ = n.kill();
+            let _ = n.wait();
         }
+        return Err(e);
+    }
+    let (mut world, mut autopilot, mut recorder) = match <[_; 3]>::try_from(nodes) {
+        Ok([w, a, r]) => (w, a, r),
+        Err(_) => bail!("the nodes did not start"),
     };
     let mut forwarded = false;
-    let mut restarts = 0;
+    let (mut autopilot_restarts, mut recorder_parts) = (0, 0);
     let mut autopilot_status = None;
+    let mut recorder_status = None;
     let world_status = loop {
         if interrupted.load(Ordering::SeqCst) && !forwarded {
             forwarded = true;
@@ -225,44 +383,94 @@ pub fn launch(args: &[String]) -> Result<ExitCode> {
             if autopilot_status.is_none() {
                 interrupt(&autopilot);
             }
+            if recorder_status.is_none() {
+                interrupt(&recorder);
+            }
         }
         if let Some(s) = world.try_wait().context("waiting for the world node")? {
             break s;
         }
+        // Exit code 4: the node found the world gone; no point in a restart.
+        let lost = |s: &std::process::ExitStatus| !s.success() && s.code() != Some(4);
         if autopilot_status.is_none()
             && let Some(s) = autopilot
                 .try_wait()
                 .context("waiting for the autopilot node")?
         {
-            // Exit code 4: the autopilot found the world gone; no point in a restart.
-            let lost = !s.success() && s.code() != Some(4) && !forwarded;
-            if lost && restarts < MAX_RESTARTS {
-                restarts += 1;
+            if lost(&s) && !forwarded && autopilot_restarts < MAX_RESTARTS {
+                autopilot_restarts += 1;
                 eprintln!(
-                    "launch: the autopilot node failed ({s}); restarting it from its checkpoint ({restarts} of {MAX_RESTARTS})"
+                    "launch: the autopilot node failed ({s}); restarting it from its checkpoint ({autopilot_restarts} of {MAX_RESTARTS})"
                 );
                 autopilot = spawn_autopilot(true)?;
             } else {
                 autopilot_status = Some(s);
             }
         }
+        if recorder_status.is_none()
+            && let Some(s) = recorder
+                .try_wait()
+                .context("waiting for the recorder node")?
+        {
+            if lost(&s) && !forwarded && recorder_parts < MAX_RESTARTS {
+                recorder_parts += 1;
+                eprintln!(
+                    "launch: the recorder node failed ({s}); restarting it into mission.{recorder_parts}.mcap"
+                );
+                recorder = spawn_recorder(recorder_parts)?;
+            } else {
+                recorder_status = Some(s);
+            }
+        }
         std::thread::sleep(Duration::from_millis(20));
     };
-    if autopilot_status.is_none() && !world_status.success() {
-        // The autopilot may be waiting for a world that is gone: it gives up after its idle
-        // timeout, but there is no reason to wait for that.
-        let _ = autopilot.kill();
-    }
-    let autopilot_status = match autopilot_status {
-        Some(s) => s,
-        None => autopilot.wait().context("waiting for the autopilot node")?,
+    // What is left of the others once the world is done: the recorder finishes its file (it
+    // has the summary), an autopilot waiting for a world that is gone is stopped.
+    let finish = |child: &mut std::process::Child,
+                  status: Option<std::process::ExitStatus>,
+                  patience: Duration,
+                  what: &str|
+     -> Result<std::process::ExitStatus> {
+        if let Some(s) = status {
+            return Ok(s);
+        }
+        let t0 = std::time::Instant::now();
+        loop {
+            if let Some(s) = child.try_wait()? {
+                return Ok(s);
+            }
+            if t0.elapsed() >= patience {
+                if !patience.is_zero() {
+                    eprintln!("launch: the {what} node did not stop after the world; killing it");
+                }
+                let _ = child.kill();
+                return Ok(child.wait()?);
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
     };
+    // After a failed world an autopilot would wait for its idle timeout: stop it now.
+    let patience = if world_status.success() {
+        Duration::from_secs(10)
+    } else {
+        Duration::ZERO
+    };
+    let autopilot_status = finish(&mut autopilot, autopilot_status, patience, "autopilot")?;
+    let recorder_status = finish(
+        &mut recorder,
+        recorder_status,
+        Duration::from_secs(10),
+        "recorder",
+    )?;
     for f in [checkpoint.clone(), checkpoint.with_extension("json.tmp")] {
         let _ = std::fs::remove_file(f);
     }
     match world_status.code() {
         Some(0) if !autopilot_status.success() => {
             bail!("the autopilot node failed ({autopilot_status})")
+        }
+        Some(0) if !recorder_status.success() => {
+            bail!("the recorder node failed ({recorder_status}); the log may be incomplete")
         }
         Some(code) => Ok(ExitCode::from(u8::try_from(code).unwrap_or(1))),
         None => bail!("the world node was killed ({world_status})"),

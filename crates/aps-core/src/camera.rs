@@ -21,7 +21,7 @@ pub struct SettingError {
 }
 
 /// One detection of a camera frame, as the onboard side receives it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Detection {
     /// Unique within a mission (0, 1, 2, … in order of capture): the handle by which a judge
     /// can ask the world what was seen, without the onboard side knowing.

@@ -27,7 +27,9 @@ use aps_core::random::standard_normal;
 use crate::SimError;
 
 /// What an object in the scene is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub enum Source {
     /// A true flower (its id).
     Flower(u32),
@@ -37,7 +39,7 @@ pub enum Source {
 
 /// One detection in a frame with what it really was: the world's record. The onboard side gets
 /// only [`Self::detection`]; the source is for the judge and the log.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrueDetection {
     /// What the onboard side receives (id and measured offset from the camera).
     pub detection: Detection,

@@ -13,6 +13,8 @@
 pub mod detector;
 pub mod log;
 pub mod mission;
+#[cfg(feature = "ipc")]
+pub mod records;
 pub mod referee;
 #[cfg(feature = "ipc")]
 pub mod runtime;

@@ -190,7 +190,7 @@ impl MissionSettings {
 }
 
 /// What happened to a true flower.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FlowerOutcome {
     /// Reached and pollinated.
@@ -204,7 +204,7 @@ pub enum FlowerOutcome {
 }
 
 /// How a mission ended.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "kind", content = "reason")]
 pub enum MissionEnd {
     /// The row is done and the vehicle landed at the end point.
@@ -221,7 +221,7 @@ pub enum MissionEnd {
 }
 
 /// A mission event.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "kind")]
 pub enum Event {
     /// Motors on.
@@ -275,7 +275,7 @@ pub enum Event {
 }
 
 /// Median, 99th percentile, largest and total of a set of times (s).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct TimeStats {
     /// Number of samples.
     pub count: usize,
@@ -309,7 +309,7 @@ impl TimeStats {
 }
 
 /// Mean, RMS and largest of a set of distances (m).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ErrorStats {
     /// Mean (m).
     pub mean: f64,
@@ -339,7 +339,7 @@ impl ErrorStats {
 }
 
 /// One true flower in the summary.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FlowerRecord {
     /// Its id in the field.
     pub id: u32,
@@ -354,7 +354,7 @@ pub struct FlowerRecord {
 }
 
 /// The mission's figures.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MissionSummary {
     /// How it ended.
     pub end: MissionEnd,
@@ -450,7 +450,7 @@ pub enum MissionError {
 }
 
 /// A sample of the flight, at the log rate.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
     /// Mission time (s).
     pub time: f64,
@@ -467,7 +467,7 @@ pub struct Sample {
 }
 
 /// Which solver a timing belongs to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Solver {
     /// The path planner.

@@ -146,3 +146,68 @@ fn lock_step_over_iceoryx2_equals_the_in_process_mission() {
         .unwrap_or(0);
     assert_eq!(left, 0, "shared memory left behind");
 }
+
+#[test]
+fn the_log_stream_reassembles_large_records_and_counts_what_a_slow_recorder_lost() {
+    use aps_core::ipc::{RECORD_BUFFER, RECORD_BYTES};
+    use aps_sim::mission::Event;
+    use aps_sim::records::{Record, RecordReceiver, RecordSender};
+    let iso = isolated("records");
+    let bus = Bus::new(7, "world-records", &iso.cfg).unwrap();
+    let mut tx = RecordSender::new(&bus).unwrap();
+    let mut rx = RecordReceiver::new(&bus).unwrap();
+    assert_eq!(tx.recorders(), 1);
+    // A record of several parts (a long plan), NaN and a tagged enum: all survive exactly.
+    let order: Vec<nalgebra::Point3<f64>> = (0..400)
+        .map(|i| nalgebra::Point3::new(i as f64 * 0.1, 1.0 / 3.0, 0.2))
+        .collect();
+    let plan = Record::Plan {
+        time: 1.5,
+        candidates: (0..400).map(|i| (i, order[i as usize])).collect(),
+        order: order.clone(),
+    };
+    let missed = Record::Event {
+        time: 2.0,
+        event: Event::Missed {
+            flower: None,
+            candidate: 3,
+            error: f64::NAN,
+        },
+    };
+    tx.send(&plan);
+    tx.send(&missed);
+    assert_eq!(rx.try_recv().unwrap(), Some(plan.clone()));
+    match rx.try_recv().unwrap() {
+        Some(Record::Event {
+            event: Event::Missed {
+                error, candidate, ..
+            },
+            ..
+        }) => assert!(error.is_nan() && candidate == 3),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(rx.try_recv().unwrap(), None);
+    assert!(
+        RECORD_BYTES < 400 * 50,
+        "the plan record must need several parts"
+    );
+    // A recorder that does not read while the buffer overflows loses the oldest parts, says how
+    // many, and goes on with the next whole record.
+    for k in 0..RECORD_BUFFER + 100 {
+        tx.send(&Record::Progress {
+            time: k as f64,
+            handled: k,
+            known: 0,
+            frontier: 0.0,
+        });
+    }
+    tx.send(&plan);
+    let mut got = Vec::new();
+    while let Some(r) = rx.try_recv().unwrap() {
+        got.push(r);
+    }
+    assert!(rx.lost_parts() >= 100, "lost {}", rx.lost_parts());
+    assert_eq!(got.last(), Some(&plan));
+    assert!(matches!(got[0], Record::Progress { handled, .. } if handled >= 100));
+    assert!(tx.error().is_none());
+}

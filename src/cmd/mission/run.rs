@@ -126,7 +126,7 @@ impl MissionObserver for Tee<'_> {
 }
 
 /// A fresh output folder: `out/mission-NNN` with the first free number.
-fn fresh_folder(base: &Path) -> Result<PathBuf> {
+pub(crate) fn fresh_folder(base: &Path) -> Result<PathBuf> {
     for i in 1..10_000 {
         let p = base.join(format!("mission-{i:03}"));
         if !p.exists() {
@@ -158,6 +158,8 @@ pub enum Flight {
         connect: std::time::Duration,
         /// What the world does when the autopilot is lost.
         failsafe: aps::sim::runtime::Failsafe,
+        /// A recorder node writes the MCAP log: send it the log stream instead of writing it.
+        recorder: bool,
     },
 }
 
@@ -186,6 +188,7 @@ fn fly(
             deadline,
             connect,
             failsafe,
+            ..
         } => {
             use aps::core::clock::Clock;
             let t0 = clock.now();
@@ -299,7 +302,46 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     };
     let clock = MonotonicClock::new();
     let mcap_path = out.join("mission.mcap");
-    let summary = if cfg.log.mcap {
+    let recorder = match &r.flight {
+        Flight::World {
+            recorder: true,
+            mission,
+            bus,
+            connect,
+            ..
+        } if cfg.log.mcap => Some((*mission, bus.clone(), *connect)),
+        _ => None,
+    };
+    let summary = if let Some((mission, bus, connect)) = recorder.clone() {
+        // The recorder node writes mission.mcap from the log stream.
+        let bus = aps::core::ipc::bus::Bus::new(mission, "world-records", &bus)?;
+        let mut sender = aps::sim::records::RecordSender::new(&bus)?;
+        let t0 = std::time::Instant::now();
+        while sender.recorders() == 0 {
+            if t0.elapsed() > connect {
+                bail!(
+                    "no recorder connected in {connect:?}: start `aps node recorder --mission-id {mission}` (or drop --recorder to write the log here)"
+                );
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        let summary = {
+            let mut tee = Tee(&mut sender, &mut rec);
+            fly(
+                &r.flight, &vehicle, &map, &settings, &clock, &stop, &mut tee,
+            )?
+        };
+        if let Some(e) = sender.error() {
+            eprintln!("warning: the log stream to the recorder failed: {e}");
+        }
+        // The recorder reads the last records, writes the file and leaves: wait for it (the
+        // records live in this process's shared memory).
+        let t0 = std::time::Instant::now();
+        while bus.alive("recorder")? && t0.elapsed() < std::time::Duration::from_secs(30) {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        summary
+    } else if cfg.log.mcap {
         // Written to a temporary file and moved into place once finished: an earlier
         // mission.mcap in a --force folder is replaced whole or kept.
         let tmp = temporary_path(&mcap_path)?;
@@ -348,7 +390,13 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     eprintln!(
         "wrote {}/: {}summary.json, field.svg, mission.toml",
         out.display(),
-        if cfg.log.mcap { "mission.mcap, " } else { "" }
+        if recorder.is_some() {
+            "(the recorder: mission.mcap), "
+        } else if cfg.log.mcap {
+            "mission.mcap, "
+        } else {
+            ""
+        }
     );
     Ok(Some(summary))
 }

@@ -84,6 +84,7 @@ impl Debug for Bus {
 
 /// A topic's sending end: publishes, then wakes the receivers.
 pub struct Sender<T: Debug + ZeroCopySend + 'static> {
+    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
     publisher: Publisher<Ipc, T, ()>,
     notifier: Notifier<Ipc>,
 }
@@ -156,14 +157,22 @@ impl Bus {
     fn pubsub<T: Debug + ZeroCopySend + 'static>(
         &self,
         name: &ServiceName,
+        topic: &str,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, BusError>
     {
+        // The log stream may fall behind for a while (a recorder writing to disk) and has one
+        // subscriber; the control topics hold little and may have several.
+        let (subscribers, buffer) = if topic == super::RECORDS {
+            (2, super::RECORD_BUFFER)
+        } else {
+            (8, 64)
+        };
         self.node
             .service_builder(name)
             .publish_subscribe::<T>()
             .max_publishers(4)
-            .max_subscribers(8)
-            .subscriber_max_buffer_size(64)
+            .max_subscribers(subscribers)
+            .subscriber_max_buffer_size(buffer)
             .history_size(0)
             .open_or_create()
             .map_err(|e| bad(format!("service {name}"), e))
@@ -188,8 +197,8 @@ impl Bus {
         topic: &str,
     ) -> Result<Sender<T>, BusError> {
         let (data, wake) = self.names(topic)?;
-        let publisher = self
-            .pubsub::<T>(&data)?
+        let service = self.pubsub::<T>(&data, topic)?;
+        let publisher = service
             .publisher_builder()
             .create()
             .map_err(|e| bad(format!("publisher of {topic}"), e))?;
@@ -199,6 +208,7 @@ impl Bus {
             .create()
             .map_err(|e| bad(format!("notifier of {topic}"), e))?;
         Ok(Sender {
+            service,
             publisher,
             notifier,
         })
@@ -211,7 +221,7 @@ impl Bus {
     ) -> Result<Receiver<T>, BusError> {
         let (data, wake) = self.names(topic)?;
         let subscriber = self
-            .pubsub::<T>(&data)?
+            .pubsub::<T>(&data, topic)?
             .subscriber_builder()
             .create()
             .map_err(|e| bad(format!("subscriber of {topic}"), e))?;
@@ -228,6 +238,12 @@ impl Bus {
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
+    /// How many receivers of the topic are connected now.
+    pub fn receivers(&self) -> usize {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
     /// Publishes `msg` and wakes the receivers.
     pub fn send(&self, msg: T) -> Result<(), BusError> {
         self.publisher

@@ -50,6 +50,13 @@ pub const EVENTS: &str = "events";
 pub const PLAN: &str = "plan";
 /// Topic of [`HeartbeatMsg`] (every node).
 pub const HEARTBEAT: &str = "heartbeat";
+/// Topic of [`RecordMsg`] (world → recorder).
+pub const RECORDS: &str = "records";
+/// Payload bytes in one [`RecordMsg`].
+pub const RECORD_BYTES: usize = 4048;
+/// How many [`RecordMsg`] a recorder may fall behind before the oldest are lost (the
+/// subscriber's buffer of [`RECORDS`]; the other topics hold 64).
+pub const RECORD_BUFFER: usize = 1024;
 
 /// The name of the service of `topic` in mission `mission`.
 pub fn service_name(mission: u64, topic: &str) -> String {
@@ -545,5 +552,51 @@ mod tests {
         assert_eq!(size_of::<MotorMsg>(), 24 + 32 + 32 + 96 + 8 + 8);
         assert_eq!(size_of::<DetectionsMsg>(), 24 + 8 + 32 * MAX_DETECTIONS);
         assert_eq!(size_of::<EventsMsg>(), 24 + 8 + 56 * MAX_EVENTS);
+    }
+}
+
+/// One part of a record of the simulated world's log stream (world → recorder): what the
+/// in-process mission hands its log observer, encoded by the world (`aps-sim`'s recorder
+/// module says how) and cut into parts of at most [`RECORD_BYTES`]. `header.seq` counts the
+/// parts the world sent (from 0, +1 each), so a recorder sees a gap when it fell behind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("aps::ipc::RecordMsg/1")
+)]
+#[repr(C)]
+pub struct RecordMsg {
+    /// Header (`time`: the mission time of the record).
+    pub header: Header,
+    /// Which part of its record this is (from 0).
+    pub part: u32,
+    /// How many parts the record has.
+    pub parts: u32,
+    /// Bytes of `bytes` that are set.
+    pub len: u32,
+    /// Zero.
+    pub reserved: u32,
+    /// The part's bytes.
+    pub bytes: [u8; RECORD_BYTES],
+}
+
+impl Default for RecordMsg {
+    fn default() -> Self {
+        Self {
+            header: Header::default(),
+            part: 0,
+            parts: 0,
+            len: 0,
+            reserved: 0,
+            bytes: [0; RECORD_BYTES],
+        }
+    }
+}
+
+impl RecordMsg {
+    /// The part's payload.
+    pub fn payload(&self) -> &[u8] {
+        &self.bytes[..(self.len as usize).min(RECORD_BYTES)]
     }
 }
