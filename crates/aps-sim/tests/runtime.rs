@@ -174,6 +174,12 @@ fn the_log_stream_reassembles_large_records_and_counts_what_a_slow_recorder_lost
             error: f64::NAN,
         },
     };
+    let mut encoded = Vec::new();
+    ciborium::into_writer(&plan, &mut encoded).unwrap();
+    assert!(
+        encoded.len() > 2 * RECORD_BYTES,
+        "the plan record must need several parts"
+    );
     tx.send(&plan);
     tx.send(&missed);
     assert_eq!(rx.try_recv().unwrap(), Some(plan.clone()));
@@ -187,10 +193,6 @@ fn the_log_stream_reassembles_large_records_and_counts_what_a_slow_recorder_lost
         other => panic!("{other:?}"),
     }
     assert_eq!(rx.try_recv().unwrap(), None);
-    assert!(
-        RECORD_BYTES < 400 * 50,
-        "the plan record must need several parts"
-    );
     // A recorder that does not read while the buffer overflows loses the oldest parts, says how
     // many, and goes on with the next whole record.
     for k in 0..RECORD_BUFFER + 100 {
