@@ -1,13 +1,15 @@
-//! `aps node world|autopilot` and `aps launch`: the mission as processes over iceoryx2 shared
-//! memory, in lock step (the world advances only when the autopilot has answered), giving the
-//! same outcome, summary and log as `aps mission`.
+//! `aps node world|autopilot|recorder` and `aps launch`: the mission as processes over iceoryx2
+//! shared memory, in lock step (the world advances only when the autopilot has answered), giving
+//! the same outcome, summary and log as `aps mission`.
 //!
 //! `aps node world` is the simulator side (vehicle, detector, referee) and writes the mission's
-//! outputs; `aps node autopilot` is the onboard side. Both take `aps mission`'s options and
-//! configuration, which must agree, and a `--mission-id` shared by the two (their services are
-//! named after it, so two missions on one machine never meet). `aps launch` starts both with a
-//! fresh mission id and the options it was given, waits for them and exits with the world's
-//! status (non-zero when either failed).
+//! outputs (with `--recorder`, all but the MCAP log, which it streams to the recorder);
+//! `aps node autopilot` is the onboard side; `aps node recorder` writes the log. All take
+//! `aps mission`'s options and configuration, which must agree, and a `--mission-id` shared by
+//! them (their services are named after it, so two missions on one machine never meet).
+//! `aps launch` starts the three with a fresh mission id and the options it was given,
+//! supervises them (restarts, Ctrl-C) and exits with the world's status (non-zero when a node
+//! failed for good).
 
 use std::process::ExitCode;
 use std::sync::Arc;
