@@ -46,6 +46,8 @@ fn r11_a_world_node_without_an_autopilot_says_so_and_fails() {
         "987654321",
         "--deadline",
         "0.2",
+        "--connect",
+        "0.6",
         "--flowers",
         "3",
         "--quiet",
@@ -415,4 +417,48 @@ fn summary_time(out: &std::path::Path) -> f64 {
     let s: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     s["mission_time"].as_f64().unwrap()
+}
+
+/// `aps launch` in real time over a small field (2 flowers, 12 m × 4 m) at `speed`; returns the
+/// summary and the wall time.
+fn real_time(dir: &std::path::Path, name: &str, speed: &str) -> (serde_json::Value, f64) {
+    let config = dir.join("small.toml");
+    std::fs::write(
+        &config,
+        "[field]\nflowers = 2\nlength = 12.0\nwidth = 4.0\n",
+    )
+    .unwrap();
+    let out = dir.join(name);
+    let t0 = std::time::Instant::now();
+    let o = crate::harness::aps()
+        .arg("launch")
+        .arg("--config")
+        .arg(&config)
+        .args(["--seed", "1", "--clock", "real-time", "--speed", speed])
+        .args(["--repeatable", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let wall = t0.elapsed().as_secs_f64();
+    let summary = std::fs::read(out.join("summary.json"))
+        .unwrap_or_else(|_| panic!("no summary: {}", String::from_utf8_lossy(&o.stderr)));
+    (serde_json::from_slice(&summary).unwrap(), wall)
+}
+
+#[test]
+fn r11_real_time_paces_to_the_wall_clock_and_counts_late_commands() {
+    let dir = tempfile::tempdir().unwrap();
+    // Four times real time: the world never runs ahead of the wall clock.
+    let (s, wall) = real_time(dir.path(), "x4", "4");
+    let mission = s["mission_time"].as_f64().unwrap();
+    assert!(mission > 5.0, "{s}");
+    assert!(
+        wall >= mission / 4.0,
+        "{mission} s of mission in {wall} s of wall time"
+    );
+    assert!(s["late_commands"].is_u64(), "{s}");
+    // Fifty times real time leaves the autopilot 0.1 ms a period: it cannot keep up, and every
+    // period it misses is counted, whatever becomes of the flight.
+    let (s, _) = real_time(dir.path(), "x50", "50");
+    assert!(s["late_commands"].as_u64().unwrap() > 10, "{s}");
 }

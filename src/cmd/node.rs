@@ -33,10 +33,23 @@ pub struct NodeArgs {
     /// The mission's id on the bus (the same for every node of one mission).
     #[arg(long)]
     pub mission_id: u64,
-    /// Longest wait for the other side's answer to a tick (s); three times as long for the
-    /// first.
-    #[arg(long, default_value_t = 10.0, value_parser = super::parse_seconds)]
-    pub deadline: f64,
+    /// Longest wait for the other side's answer to a tick (s). Default 10 s in lock step
+    /// (a long solve is no fault there), 0.05 s in real time.
+    #[arg(long, value_parser = super::parse_seconds)]
+    pub deadline: Option<f64>,
+    /// World: longest wait for the autopilot (and the recorder) to start and answer the first
+    /// tick (s).
+    #[arg(long, default_value_t = 30.0, value_parser = super::parse_seconds)]
+    pub connect: f64,
+    /// World: how the clock runs — `lock-step` (advance only when the autopilot answered; the
+    /// outcome equals `aps mission`'s) or `real-time` (pace to the wall clock; late motor
+    /// commands are counted).
+    #[arg(long, value_enum, default_value_t = ClockArg::LockStep)]
+    pub clock: ClockArg,
+    /// World, real time: simulated seconds per wall second (e.g. 4 to run four times faster
+    /// than real time).
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
     /// World: how long the failsafe holds the vehicle when the autopilot is lost before it
     /// lands it (s); an autopilot that comes back meanwhile takes over again.
     #[arg(long, default_value_t = 10.0, value_parser = super::parse_seconds)]
@@ -62,6 +75,26 @@ pub struct NodeArgs {
     pub mission: MissionArgs,
 }
 
+/// How the world's clock runs.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClockArg {
+    /// Advance one period only when the autopilot has answered it.
+    LockStep,
+    /// Pace to the wall clock (× `--speed`).
+    RealTime,
+}
+
+impl NodeArgs {
+    /// The answer deadline: as given, or the clock mode's default.
+    fn deadline(&self) -> Duration {
+        let default = match self.clock {
+            ClockArg::LockStep => 10.0,
+            ClockArg::RealTime => 0.05,
+        };
+        Duration::from_secs_f64(self.deadline.unwrap_or(default))
+    }
+}
+
 /// Which node.
 #[derive(clap::Subcommand, Debug)]
 pub enum NodeCommand {
@@ -78,14 +111,25 @@ pub enum NodeCommand {
 pub fn run(c: NodeCommand) -> Result<ExitCode> {
     match c {
         NodeCommand::World(a) => {
-            let deadline = Duration::from_secs_f64(a.deadline);
+            let deadline = a.deadline();
+            if !(a.speed.is_finite() && a.speed > 0.0) {
+                bail!(
+                    "--speed must be a positive number of simulated seconds per wall second, got {}",
+                    a.speed
+                );
+            }
+            let clock = match a.clock {
+                ClockArg::LockStep => aps::sim::runtime::ClockMode::LockStep,
+                ClockArg::RealTime => aps::sim::runtime::ClockMode::RealTime { speed: a.speed },
+            };
             mission::fly(
                 a.mission,
                 Flight::World {
                     mission: a.mission_id,
                     bus: BusConfig::default(),
                     deadline,
-                    connect: 3 * deadline,
+                    connect: Duration::from_secs_f64(a.connect),
+                    clock,
                     failsafe: aps::sim::runtime::Failsafe {
                         hold: Duration::from_secs_f64(a.failsafe_hold),
                         ..Default::default()
@@ -139,7 +183,7 @@ fn recorder(a: NodeArgs) -> Result<ExitCode> {
         let stop = stop.clone();
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
     }
-    let idle = Duration::from_secs_f64(a.deadline).max(Duration::from_secs(30));
+    let idle = a.deadline().max(Duration::from_secs(30));
     let mut logger: Option<McapLogger<std::io::BufWriter<std::fs::File>>> = None;
     let mut silent = Duration::ZERO;
     let poll = Duration::from_millis(50);
@@ -244,11 +288,12 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
             })?;
             // Where the vehicle is now: the latest estimate the world offers.
             let estimate = node
-                .wait_estimate(Duration::from_secs_f64(a.deadline))?
+                .wait_estimate(a.deadline().max(Duration::from_secs(10)))?
                 .with_context(|| {
                     format!(
-                        "no state estimate arrived in {} s: is the world node of mission {} running?",
-                        a.deadline, a.mission_id
+                        "no state estimate arrived in {:?}: is the world node of mission {} running?",
+                        a.deadline().max(Duration::from_secs(10)),
+                        a.mission_id
                     )
                 })?;
             eprintln!(
@@ -285,7 +330,7 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
         let stop = stop.clone();
         let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
     }
-    let idle = Duration::from_secs_f64(a.deadline).max(Duration::from_secs(30));
+    let idle = a.deadline().max(Duration::from_secs(30));
     match node.run(
         &mut pilot,
         &MonotonicClock::new(),

@@ -403,6 +403,9 @@ pub struct MissionSummary {
     /// Times the world's failsafe took the vehicle over from a lost autopilot (runtime only;
     /// a mission that completed after one was resumed by a restarted autopilot).
     pub failsafe_takeovers: usize,
+    /// Motor commands that missed their tick in real time (the previous one was held for it);
+    /// always 0 in lock step.
+    pub late_commands: u64,
     /// Physics steps taken.
     pub physics_steps: u64,
     /// Wall time of the mission (s), 0 when timings are not recorded.
@@ -616,6 +619,7 @@ pub struct SimSide<'a> {
     candidates: usize,
     vehicle: Vehicle,
     ground: f64,
+    period: f64,
 }
 
 impl<'a> SimSide<'a> {
@@ -674,6 +678,7 @@ impl<'a> SimSide<'a> {
             candidates,
             vehicle: vehicle.clone(),
             ground: area.start.z,
+            period,
         };
         Ok((side, area, x0))
     }
@@ -796,6 +801,16 @@ impl<'a> SimSide<'a> {
                 .summary(end, self.settings.seed, &self.world, self.candidates, wall);
         observer.finish(&summary);
         summary
+    }
+
+    /// The pilot period: mission time per step (s).
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// Records a motor command that missed its tick in real time (counted in the summary).
+    pub fn late_command(&mut self) {
+        self.referee.late_command();
     }
 
     /// Records that the world's failsafe took the vehicle over (counted in the summary).

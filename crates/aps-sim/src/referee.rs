@@ -41,6 +41,7 @@ pub struct Referee<'a> {
     dups: usize,
     hops: usize,
     takeovers: usize,
+    late: u64,
     tracking: Vec<f64>,
     arrivals: Vec<f64>,
     planner_times: Vec<f64>,
@@ -72,6 +73,7 @@ impl<'a> Referee<'a> {
             dups: 0,
             hops: 0,
             takeovers: 0,
+            late: 0,
             tracking: Vec::new(),
             arrivals: Vec::new(),
             planner_times: Vec::new(),
@@ -127,6 +129,11 @@ impl<'a> Referee<'a> {
             | Onboard::Landing
             | Onboard::MissionDone => None,
         }
+    }
+
+    /// Records a motor command that missed its tick (real time).
+    pub fn late_command(&mut self) {
+        self.late += 1;
     }
 
     /// Records that the world's failsafe took the vehicle over.
@@ -309,6 +316,7 @@ impl<'a> Referee<'a> {
             control_seconds: TimeStats::of(&self.control_times),
             hops: self.hops,
             failsafe_takeovers: self.takeovers,
+            late_commands: self.late,
             physics_steps: world.physics_steps(),
             wall_seconds: wall,
             real_time_factor: if wall > 0.0 { mission_time / wall } else { 0.0 },

@@ -78,12 +78,46 @@ impl Default for Failsafe {
     }
 }
 
+/// How the world's clock runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ClockMode {
+    /// The world advances one pilot period only when the autopilot has answered it: the
+    /// outcome equals the in-process mission's, whatever the machine's load.
+    LockStep,
+    /// The world paces itself to the wall clock, `speed` × real time (1 = real time). A motor
+    /// command that has not arrived when its period is over is late: the world holds the
+    /// previous command for that period (as a motor controller does) and counts it
+    /// ([`crate::mission::MissionSummary::late_commands`]); a late answer that arrives later is
+    /// dropped. Events are never dropped: those of a late tick are taken with the next one.
+    RealTime {
+        /// Simulated seconds per wall second (> 0).
+        speed: f64,
+    },
+}
+
+/// The wall-clock pacing of a real-time run.
+struct Pace {
+    wall0: std::time::Instant,
+    t0: f64,
+    speed: f64,
+    last: MotorMsg,
+    answered: std::time::Instant,
+}
+
+impl Pace {
+    /// The wall instant at which mission time `t` is due.
+    fn due(&self, t: f64) -> std::time::Instant {
+        self.wall0 + Duration::from_secs_f64(((t - self.t0) / self.speed).max(0.0))
+    }
+}
+
 /// How a failsafe ended.
 enum Lost {
     /// The mission ended under the failsafe (landed, or another end).
     Ended(MissionEnd),
-    /// An autopilot answered tick `seq`, which was applied: lock step goes on after it.
-    Back { seq: u64 },
+    /// An autopilot answered tick `seq` with `motor`, which was applied: the run goes on after
+    /// it.
+    Back { seq: u64, motor: MotorMsg },
 }
 
 /// The world's ports.
@@ -100,6 +134,7 @@ pub struct WorldNode {
     onboard: Vec<Onboard>,
     plan: Vec<Point3<f64>>,
     candidates: Vec<(u32, Point3<f64>)>,
+    clock: ClockMode,
 }
 
 impl std::fmt::Debug for WorldNode {
@@ -124,9 +159,27 @@ impl WorldNode {
             onboard: Vec::with_capacity(64),
             plan: Vec::new(),
             candidates: Vec::new(),
+            clock: ClockMode::LockStep,
             bus,
             failsafe,
         })
+    }
+
+    /// Runs the world's clock as `mode` says (default lock step). A real-time speed that is not
+    /// a positive finite number is refused.
+    pub fn set_clock(&mut self, mode: ClockMode) -> Result<(), RuntimeError> {
+        if let ClockMode::RealTime { speed } = mode
+            && !(speed.is_finite() && speed > 0.0)
+        {
+            return Err(RuntimeError::Mission(MissionError::Setting {
+                setting: "clock speed",
+                message: format!(
+                    "must be a positive number of simulated seconds per wall second, got {speed}"
+                ),
+            }));
+        }
+        self.clock = mode;
+        Ok(())
     }
 
     /// Flies the mission of `sim` in lock step with an autopilot node until it ends (`stop`: a
@@ -149,6 +202,7 @@ impl WorldNode {
         };
         // (The take-off hand-shake may use sequence numbers 0, 1, …: ticks count on from it.)
         let mut seq = 0u64;
+        let mut pace: Option<Pace> = None;
         loop {
             let input = sim.sense(observer);
             let h = header(seq, input.time);
@@ -156,7 +210,88 @@ impl WorldNode {
             let motor = if seq == 0 {
                 let (m, first) = self.take_off(&input, &start, connect)?;
                 seq = first;
+                if let ClockMode::RealTime { speed } = self.clock {
+                    let now = std::time::Instant::now();
+                    pace = Some(Pace {
+                        wall0: now,
+                        t0: input.time,
+                        speed,
+                        last: m,
+                        answered: now,
+                    });
+                }
                 m
+            } else if let Some(p) = &mut pace {
+                // Real time: publish when the tick is due, take the answer if it comes before
+                // the next one is.
+                let due = p.due(input.time);
+                let now = std::time::Instant::now();
+                if due > now {
+                    std::thread::sleep(due - now);
+                }
+                if let Some(d) = sim.world().frame() {
+                    self.detections.send(DetectionsMsg::new(h, d))?;
+                }
+                self.estimates.send(estimate)?;
+                let next = p.due(input.time + sim.period());
+                match self.answer_by(seq, next)? {
+                    Some(m) => {
+                        p.last = m;
+                        p.answered = std::time::Instant::now();
+                        self.collect_upto(seq)?;
+                        m
+                    }
+                    None => {
+                        sim.late_command();
+                        let silent = p.answered.elapsed();
+                        if silent > deadline || !self.bus.alive("autopilot")? {
+                            let why = if silent > deadline {
+                                RuntimeError::AutopilotSilent {
+                                    tick: seq,
+                                    time: input.time,
+                                    deadline,
+                                }
+                            } else {
+                                RuntimeError::AutopilotDead {
+                                    tick: seq,
+                                    time: input.time,
+                                    waited: silent,
+                                }
+                            };
+                            match self.fail_safe(
+                                sim,
+                                &input,
+                                &why.to_string(),
+                                seq,
+                                stop,
+                                observer,
+                            )? {
+                                Lost::Ended(end) => return Ok(end),
+                                Lost::Back {
+                                    seq: answered,
+                                    motor,
+                                } => {
+                                    // Real time again from the tick after the one answered.
+                                    let now = std::time::Instant::now();
+                                    pace = Some(Pace {
+                                        wall0: now,
+                                        t0: sim.world().time(),
+                                        speed: match self.clock {
+                                            ClockMode::RealTime { speed } => speed,
+                                            ClockMode::LockStep => 1.0,
+                                        },
+                                        last: motor,
+                                        answered: now,
+                                    });
+                                    seq = answered + 1;
+                                    continue;
+                                }
+                            }
+                        }
+                        self.collect_upto(seq)?;
+                        p.last
+                    }
+                }
             } else {
                 if let Some(d) = sim.world().frame() {
                     self.detections.send(DetectionsMsg::new(h, d))?;
@@ -172,7 +307,7 @@ impl WorldNode {
                         | RuntimeError::AutopilotSilent { .. }),
                     ) => match self.fail_safe(sim, &input, &e.to_string(), seq, stop, observer)? {
                         Lost::Ended(end) => return Ok(end),
-                        Lost::Back { seq: answered } => {
+                        Lost::Back { seq: answered, .. } => {
                             seq = answered + 1;
                             continue;
                         }
@@ -386,7 +521,7 @@ impl WorldNode {
                 )?;
                 return Ok(match end {
                     Some(end) => Lost::Ended(end),
-                    None => Lost::Back { seq },
+                    None => Lost::Back { seq, motor: m },
                 });
             }
             let end = sim.apply(
@@ -445,6 +580,27 @@ impl WorldNode {
             }
             self.motors.wait(due - now)?;
         }
+    }
+
+    /// The autopilot's events and plan of every tick up to `seq` (real time: a late tick's
+    /// events come with a later one).
+    fn collect_upto(&mut self, seq: u64) -> Result<(), RuntimeError> {
+        self.onboard.clear();
+        while let Some(m) = self.events.try_recv()? {
+            if m.header.seq <= seq {
+                self.onboard
+                    .extend(m.events().iter().filter_map(event_from_item));
+            }
+        }
+        while let Some(p) = self.plans.try_recv()? {
+            if p.header.seq <= seq {
+                self.plan.clear();
+                self.plan.extend(p.points());
+                self.candidates.clear();
+                self.candidates.extend(p.candidates());
+            }
+        }
+        Ok(())
     }
 
     /// The autopilot's events and plan of tick `seq` (sent before its motor command).

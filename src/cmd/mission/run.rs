@@ -160,6 +160,8 @@ pub enum Flight {
         failsafe: aps::sim::runtime::Failsafe,
         /// A recorder node writes the MCAP log: send it the log stream instead of writing it.
         recorder: bool,
+        /// How the world's clock runs.
+        clock: aps::sim::runtime::ClockMode,
     },
 }
 
@@ -188,6 +190,7 @@ fn fly(
             deadline,
             connect,
             failsafe,
+            clock: mode,
             ..
         } => {
             use aps::core::clock::Clock;
@@ -197,6 +200,7 @@ fn fly(
             let (mut sim, _, _) = aps::sim::mission::SimSide::new(&vehicle, map, settings, period)?;
             let bus = aps::core::ipc::bus::Bus::new(*mission, "world", bus)?;
             let mut node = aps::sim::runtime::WorldNode::new(bus, *failsafe)?;
+            node.set_clock(*mode)?;
             let end = node.run(&mut sim, stop, *deadline, *connect, observer)?;
             let wall = sim.timed((clock.now() - t0).as_secs_f64());
             Ok(sim.finish(end, wall, observer))
@@ -448,6 +452,12 @@ fn print_table(s: &MissionSummary, vehicle: &str) {
         "  path length              {:.1} m in {} hops",
         s.path_length, s.hops
     );
+    if s.late_commands > 0 {
+        println!(
+            "  late motor commands      {} (real time: the previous command was held)",
+            s.late_commands
+        );
+    }
     if s.failsafe_takeovers > 0 {
         println!(
             "  failsafe takeovers       {} (the autopilot was lost and came back)",
