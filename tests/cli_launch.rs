@@ -452,8 +452,9 @@ fn r11_real_time_paces_to_the_wall_clock_and_counts_late_commands() {
     let (s, wall) = real_time(dir.path(), "x4", "4");
     let mission = s["mission_time"].as_f64().unwrap();
     assert!(mission > 5.0, "{s}");
+    // (The last 0.5 s, motors off on the ground, are simulated at once.)
     assert!(
-        wall >= mission / 4.0,
+        wall >= (mission - 0.5) / 4.0,
         "{mission} s of mission in {wall} s of wall time"
     );
     assert!(s["late_commands"].is_u64(), "{s}");
