@@ -463,3 +463,49 @@ fn r11_real_time_paces_to_the_wall_clock_and_counts_late_commands() {
     let (s, _) = real_time(dir.path(), "x50", "50");
     assert!(s["late_commands"].as_u64().unwrap() > 10, "{s}");
 }
+
+#[test]
+fn r11_a_stopped_autopilot_is_noticed_by_its_heartbeat_and_takes_over_again_when_continued() {
+    use nix::sys::signal::{Signal, kill};
+    use nix::unistd::Pid;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("stopped");
+    let opts = ["--flowers", "12", "--seed", "6"];
+    let launch = crate::harness::aps()
+        .arg("launch")
+        .args(opts)
+        .args(["--repeatable", "--quiet", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    let pilot = loop {
+        if let Some(pid) = child_with(launch.id(), "node autopilot")
+            && t0.elapsed() > std::time::Duration::from_millis(1500)
+        {
+            break Pid::from_raw(pid);
+        }
+        assert!(t0.elapsed().as_secs() < 60, "no autopilot node appeared");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    // Hung (as far as the world can tell) for half a second: alive, but silent.
+    kill(pilot, Signal::SIGSTOP).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    kill(pilot, Signal::SIGCONT).unwrap();
+    let o = launch.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("stopped beating"), "{err}");
+    assert!(err.contains("it has the vehicle again"), "{err}");
+    assert!(
+        !err.contains("restarting"),
+        "the stopped node was not restarted: {err}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["end"]["kind"], "completed", "{summary}");
+    assert_eq!(summary["failsafe_takeovers"], 1, "{summary}");
+    assert_eq!(summary["duplicates_visited"], 0, "{summary}");
+}

@@ -12,15 +12,16 @@
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
 use aps_core::camera::Detection;
 use aps_core::clock::Clock;
-use aps_core::ipc::bus::{Bus, BusError, Receiver, Sender};
+use aps_core::ipc::bus::{Bus, BusConfig, BusError, Receiver, Sender};
 use aps_core::ipc::{
     COMMANDS, CommandMsg, DETECTIONS, DetectionsMsg, ESTIMATES, EVENTS, EstimateMsg, EventsMsg,
-    Header, MAX_DETECTIONS, MAX_EVENTS, MOTORS, MotorMsg, PLAN, PlanMsg,
+    HEARTBEAT, HEARTBEAT_PERIOD, Header, HeartbeatMsg, MAX_DETECTIONS, MAX_EVENTS, MOTORS,
+    MotorMsg, PLAN, PlanMsg, node_kind, node_state,
 };
 use nalgebra::Point3;
 
@@ -95,6 +96,8 @@ pub struct AutopilotNode {
     last: Option<u64>,
     /// Where the checkpoint goes.
     checkpoint: Option<PathBuf>,
+    /// For the heartbeat thread's own node.
+    bus_config: BusConfig,
 }
 
 impl std::fmt::Debug for AutopilotNode {
@@ -120,6 +123,7 @@ impl AutopilotNode {
             refused: 0,
             last: None,
             checkpoint: None,
+            bus_config: bus.bus_config().clone(),
         })
     }
 
@@ -153,7 +157,9 @@ impl AutopilotNode {
     }
 
     /// Runs `autopilot` until the mission is done, `stop` is set, or no estimate arrives for
-    /// `idle` (checking `stop` at least every `poll`).
+    /// `idle` (checking `stop` at least every `poll`). Meanwhile a thread of its own beats
+    /// every [`HEARTBEAT_PERIOD`] on [`HEARTBEAT`] with the last tick handled, so that the world
+    /// tells a hung or stopped autopilot (no beat) from a busy one (beats, no answer yet).
     pub fn run(
         &mut self,
         autopilot: &mut Autopilot,
@@ -161,6 +167,26 @@ impl AutopilotNode {
         stop: &AtomicBool,
         idle: Duration,
         poll: Duration,
+    ) -> Result<NodeEnd, NodeError> {
+        let progress = AtomicU64::new(0);
+        let done = AtomicBool::new(false);
+        let (mission, config) = (self.mission, self.bus_config.clone());
+        std::thread::scope(|scope| {
+            scope.spawn(|| beat(mission, &config, &progress, &done));
+            let end = self.ticks(autopilot, clock, stop, idle, poll, &progress);
+            done.store(true, Ordering::SeqCst);
+            end
+        })
+    }
+
+    fn ticks(
+        &mut self,
+        autopilot: &mut Autopilot,
+        clock: &dyn Clock,
+        stop: &AtomicBool,
+        idle: Duration,
+        poll: Duration,
+        progress: &AtomicU64,
     ) -> Result<NodeEnd, NodeError> {
         let mut silent = Duration::ZERO;
         loop {
@@ -183,6 +209,7 @@ impl AutopilotNode {
                 continue;
             }
             self.last = Some(estimate.header.seq);
+            progress.store(estimate.header.seq, Ordering::Relaxed);
             if self.tick(autopilot, &estimate, clock)? {
                 return Ok(NodeEnd::Done);
             }
@@ -280,5 +307,41 @@ impl AutopilotNode {
             }
         }
         Ok(out.done)
+    }
+}
+
+/// The heartbeat thread: its own node (`autopilot-beat`), a beat every [`HEARTBEAT_PERIOD`]
+/// until `done`. A heartbeat that cannot start is reported and given up: the world then falls
+/// back to its answer deadline.
+fn beat(mission: u64, config: &BusConfig, progress: &AtomicU64, done: &AtomicBool) {
+    let sender = Bus::new(mission, "autopilot-beat", config).and_then(|bus| {
+        let s: Sender<HeartbeatMsg> = bus.sender(HEARTBEAT)?;
+        Ok((bus, s))
+    });
+    let (_bus, sender) = match sender {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("warning: the autopilot's heartbeat did not start: {e}");
+            return;
+        }
+    };
+    let mut seq = 0u64;
+    while !done.load(Ordering::SeqCst) {
+        let msg = HeartbeatMsg {
+            header: Header {
+                mission,
+                seq,
+                time: 0.0,
+            },
+            node: node_kind::AUTOPILOT,
+            state: node_state::RUNNING,
+            progress: progress.load(Ordering::Relaxed),
+        };
+        if let Err(e) = sender.send(msg) {
+            eprintln!("warning: the autopilot's heartbeat stopped: {e}");
+            return;
+        }
+        seq += 1;
+        std::thread::sleep(HEARTBEAT_PERIOD);
     }
 }

@@ -14,10 +14,11 @@ use nalgebra::Point3;
 
 use aps_autopilot::ipc::{command_code, event_from_item, tick_output};
 use aps_autopilot::{Command, Event as Onboard};
-use aps_core::ipc::bus::{Bus, BusError, Receiver, Sender};
+use aps_core::ipc::bus::{Bus, BusError, Receiver, Sender, Waiter};
 use aps_core::ipc::{
     COMMANDS, CommandMsg, DETECTIONS, DetectionsMsg, ESTIMATES, EVENTS, EstimateMsg, EventsMsg,
-    Header, MOTORS, MotorMsg, PLAN, PlanMsg,
+    HEARTBEAT, HEARTBEAT_DEADLINE, Header, HeartbeatMsg, MOTORS, MotorMsg, PLAN, PlanMsg,
+    node_kind,
 };
 
 use crate::mission::{MissionEnd, MissionError, MissionObserver, SimSide};
@@ -42,6 +43,18 @@ pub enum RuntimeError {
         time: f64,
         /// How long after the estimate it was noticed.
         waited: Duration,
+    },
+    /// The autopilot stopped beating: hung, stopped (SIGSTOP) or dead.
+    #[error(
+        "the autopilot stopped beating (tick {tick}, t = {time:.3} s, no heartbeat for {quiet:?}): hung or stopped"
+    )]
+    AutopilotHung {
+        /// The tick.
+        tick: u64,
+        /// Its mission time (s).
+        time: f64,
+        /// How long it had been silent.
+        quiet: Duration,
     },
     /// The autopilot did not answer within the deadline.
     #[error(
@@ -135,6 +148,10 @@ pub struct WorldNode {
     plan: Vec<Point3<f64>>,
     candidates: Vec<(u32, Point3<f64>)>,
     clock: ClockMode,
+    heartbeats: Receiver<HeartbeatMsg>,
+    waiter: Waiter,
+    /// When the autopilot last beat (`None`: not yet, or a new autopilot).
+    beat: std::cell::Cell<Option<std::time::Instant>>,
 }
 
 impl std::fmt::Debug for WorldNode {
@@ -160,6 +177,9 @@ impl WorldNode {
             plan: Vec::new(),
             candidates: Vec::new(),
             clock: ClockMode::LockStep,
+            heartbeats: bus.receiver(HEARTBEAT)?,
+            waiter: Waiter::new()?,
+            beat: std::cell::Cell::new(None),
             bus,
             failsafe,
         })
@@ -304,6 +324,7 @@ impl WorldNode {
                     }
                     Err(
                         e @ (RuntimeError::AutopilotDead { .. }
+                        | RuntimeError::AutopilotHung { .. }
                         | RuntimeError::AutopilotSilent { .. }),
                     ) => match self.fail_safe(sim, &input, &e.to_string(), seq, stop, observer)? {
                         Lost::Ended(end) => return Ok(end),
@@ -379,8 +400,11 @@ impl WorldNode {
         }
     }
 
-    /// The motor command answering tick `seq` (older answers are dropped). Between waits it
-    /// checks that the autopilot's process lives: a dead one is noticed within a few ms.
+    /// The motor command answering tick `seq` (older answers are dropped). It sleeps on the
+    /// answer and the autopilot's heartbeat at once (a WaitSet); with `check_alive`, an
+    /// autopilot that stops beating for [`HEARTBEAT_DEADLINE`] (hung, stopped, dead) is lost,
+    /// and one whose process is gone is noticed within about 10 ms. An autopilot that beats
+    /// but does not answer (a long solve) is waited for up to `deadline`.
     fn answer(
         &self,
         seq: u64,
@@ -388,30 +412,56 @@ impl WorldNode {
         deadline: Duration,
         check_alive: bool,
     ) -> Result<MotorMsg, RuntimeError> {
-        let mut waited = Duration::ZERO;
-        let step = deadline
-            .min(Duration::from_millis(5))
-            .max(Duration::from_micros(1));
         let t0 = std::time::Instant::now();
-        loop {
-            while let Some(m) = self.motors.try_recv()? {
+        let look = |this: &Self| -> Result<Option<MotorMsg>, RuntimeError> {
+            while let Some(m) = this.motors.try_recv()? {
                 if m.header.seq == seq {
-                    return Ok(m);
+                    return Ok(Some(m));
                 }
             }
-            if check_alive && waited > Duration::ZERO && !self.bus.alive("autopilot")? {
-                // One more look: it may have answered just before it went.
-                while let Some(m) = self.motors.try_recv()? {
-                    if m.header.seq == seq {
+            Ok(None)
+        };
+        let mut checked = t0;
+        loop {
+            if let Some(m) = look(self)? {
+                return Ok(m);
+            }
+            while let Some(b) = self.heartbeats.try_recv()? {
+                if b.node == node_kind::AUTOPILOT {
+                    self.beat.set(Some(std::time::Instant::now()));
+                }
+            }
+            let now = std::time::Instant::now();
+            if check_alive {
+                let stale = self
+                    .beat
+                    .get()
+                    .map(|b| now - b)
+                    .filter(|&q| q > HEARTBEAT_DEADLINE);
+                let dead = now - checked >= Duration::from_millis(10) && {
+                    checked = now;
+                    !self.bus.alive("autopilot")?
+                };
+                if stale.is_some() || dead {
+                    // One more look: it may have answered just before it went.
+                    if let Some(m) = look(self)? {
                         return Ok(m);
                     }
+                    return Err(match stale {
+                        Some(quiet) if !dead => RuntimeError::AutopilotHung {
+                            tick: seq,
+                            time,
+                            quiet,
+                        },
+                        _ => RuntimeError::AutopilotDead {
+                            tick: seq,
+                            time,
+                            waited: t0.elapsed(),
+                        },
+                    });
                 }
-                return Err(RuntimeError::AutopilotDead {
-                    tick: seq,
-                    time,
-                    waited: t0.elapsed(),
-                });
             }
+            let waited = now - t0;
             if waited >= deadline {
                 return Err(RuntimeError::AutopilotSilent {
                     tick: seq,
@@ -419,9 +469,14 @@ impl WorldNode {
                     deadline,
                 });
             }
-            if !self.motors.wait(step)? {
-                waited += step;
+            let mut timeout = (deadline - waited).min(Duration::from_millis(10));
+            if check_alive && let Some(b) = self.beat.get() {
+                timeout = timeout.min((b + HEARTBEAT_DEADLINE).saturating_duration_since(now));
             }
+            self.waiter.wait(
+                &[&self.motors, &self.heartbeats],
+                timeout.max(Duration::from_micros(50)),
+            )?;
         }
     }
 
@@ -443,6 +498,8 @@ impl WorldNode {
         use aps_control::tracker::{Tracker, TrackerSettings};
         use aps_core::model::{Control, GRAVITY};
         eprintln!("failsafe: {why}; holding position");
+        // The autopilot that comes back is judged by its own beats.
+        self.beat.set(None);
         sim.failsafe_took_over();
         let fs = self.failsafe;
         let vehicle = sim.vehicle().clone();

@@ -72,6 +72,7 @@ pub struct Bus {
     node: Node<Ipc>,
     mission: u64,
     config: Config,
+    bus_config: BusConfig,
 }
 
 impl Debug for Bus {
@@ -114,6 +115,7 @@ impl Bus {
             node,
             mission,
             config: c,
+            bus_config: config.clone(),
         })
     }
 
@@ -140,6 +142,11 @@ impl Bus {
         })
         .map_err(|e| bad("cannot list the nodes", e))?;
         Ok(found)
+    }
+
+    /// The configuration this bus was made with (for another node of the same process).
+    pub fn bus_config(&self) -> &BusConfig {
+        &self.bus_config
     }
 
     /// The mission id.
@@ -273,5 +280,72 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             .timed_wait(|_| {}, timeout)
             .map_err(|e| bad("cannot wait", e))?;
         Ok(n > 0)
+    }
+}
+
+/// Something a [`Waiter`] can sleep on: a receiver's wake-up event.
+pub trait Wakeable {
+    /// The event listener beside the receiver's service.
+    fn listener(&self) -> &Listener<Ipc>;
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Wakeable for Receiver<T> {
+    fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+}
+
+/// Sleeps on several receivers at once (an iceoryx2 WaitSet over their wake-up events): the
+/// world waits for the autopilot's answer and its heartbeat in one call.
+pub struct Waiter {
+    ws: iceoryx2::waitset::WaitSet<Ipc>,
+}
+
+impl Debug for Waiter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Waiter").finish()
+    }
+}
+
+impl Waiter {
+    /// A waiter (its own WaitSet).
+    pub fn new() -> Result<Self, BusError> {
+        let ws = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(|e| bad("cannot create a WaitSet", e))?;
+        Ok(Self { ws })
+    }
+
+    /// Sleeps until one of `on` has been sent to, or `timeout` has passed; returns whether
+    /// woken by a sender. (The wake-ups are consumed; the messages stay to be received.)
+    pub fn wait(&self, on: &[&dyn Wakeable], timeout: Duration) -> Result<bool, BusError> {
+        let mut guards = Vec::with_capacity(on.len());
+        for w in on {
+            guards.push(
+                self.ws
+                    .attach_notification(w.listener())
+                    .map_err(|e| bad("cannot attach to the WaitSet", e))?,
+            );
+        }
+        let mut woken = false;
+        self.ws
+            .wait_and_process_once_with_timeout(
+                |_| {
+                    woken = true;
+                    CallbackProgression::Continue
+                },
+                timeout,
+            )
+            .map_err(|e| bad("cannot wait on the WaitSet", e))?;
+        drop(guards);
+        if woken {
+            for w in on {
+                w.listener()
+                    .try_wait(|_| {})
+                    .map_err(|e| bad("cannot take the wake-ups", e))?;
+            }
+        }
+        Ok(woken)
     }
 }

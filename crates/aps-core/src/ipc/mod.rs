@@ -458,17 +458,25 @@ pub mod node_kind {
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("aps::ipc::HeartbeatMsg/1")
+    type_name("aps::ipc::HeartbeatMsg/2")
 )]
 #[repr(C)]
 pub struct HeartbeatMsg {
-    /// Header (the sender's time).
+    /// Header (`seq` counts the beats; `time`: the mission time of the node's last tick).
     pub header: Header,
     /// Which node ([`node_kind`]).
     pub node: u32,
     /// Its state ([`node_state`]).
     pub state: u32,
+    /// The node's progress: the sequence number of the last tick it handled (a beating node
+    /// whose progress stands still is stuck, not slow).
+    pub progress: u64,
 }
+
+/// How often a node beats (the autopilot's heartbeat thread).
+pub const HEARTBEAT_PERIOD: std::time::Duration = std::time::Duration::from_millis(10);
+/// A node silent this long is lost (hung, stopped or dead): five beats missed.
+pub const HEARTBEAT_DEADLINE: std::time::Duration = std::time::Duration::from_millis(50);
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
