@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The whole APS test suite, the same way locally and in CI:
-# formatting, lints, docs, every test of the workspace, and the Python log-reader tests.
+# formatting, lints, docs, every test of the workspace, the Python log-reader tests and the
+# Python package (built, installed, tested, stub-checked).
 # It installs what it needs (the rustfmt and clippy components, a .venv with the Python mcap
-# reader and pytest) and nothing installed by hand is assumed.
+# reader, pytest, maturin, numpy and mypy) and nothing installed by hand is assumed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -56,6 +57,17 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
 [ -x target/release/aps ] || cargo build --release --locked
 APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q tests/python
+
+# The Python package as a user installs it (`pip install ./crates/aps-py`), its tests, its
+# stubs checked against the compiled module (from outside the source tree, so that the
+# installed package is the one checked) and its Python layer type-checked.
+step "python: pip install ./crates/aps-py, pytest, stubtest, mypy"
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r crates/aps-py/requirements-test.txt
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-build-isolation ./crates/aps-py
+APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q crates/aps-py/tests
+(cd "$(mktemp -d)" && "$OLDPWD/.venv/bin/python" -m pytest -q --doctest-modules --pyargs aps \
+  && "$OLDPWD/.venv/bin/python" -m mypy.stubtest aps._aps)
+.venv/bin/python -m mypy crates/aps-py/python/aps
 
 echo
 echo "all checks passed"

@@ -1,5 +1,5 @@
 //! The autopilot's progress as data, so that a restarted autopilot resumes the mission where
-//! the last one stopped: [`Autopilot::checkpoint`] takes it, [`Autopilot::resume`] builds an
+//! the last one stopped: [`crate::Autopilot::checkpoint`] takes it, [`crate::Autopilot::resume`] builds an
 //! autopilot from it.
 //!
 //! **Why a checkpoint, not a replay of the recorded stream.** The progress is small (the

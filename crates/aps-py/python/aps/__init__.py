@@ -1,0 +1,264 @@
+"""APS, the autonomous pollination stack, from Python.
+
+Plan the order in which a quadrotor visits flowers, generate and read flower maps, inspect
+vehicles and fly whole missions in the simulator — numpy in and out. Arrays are ``float64``;
+points are ``(N, 2)`` or ``(N, 3)`` (x, y[, z] in metres).
+
+>>> import aps
+>>> pts = aps.generate_map(20, seed=1)
+>>> pts.shape
+(20, 3)
+>>> r = aps.plan(pts, start=(0.0, 5.0), method="exact")
+>>> r.status, len(r.order)
+('optimal', 20)
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from os import PathLike
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from . import _aps
+from ._errors import (
+    ApsError,
+    ApsIOError,
+    InternalError,
+    InvalidInputError,
+    MissionError,
+    SolverError,
+)
+
+__version__: str = _aps.__version__
+
+__all__ = [
+    "ApsError",
+    "ApsIOError",
+    "InternalError",
+    "InvalidInputError",
+    "MissionError",
+    "PlanResult",
+    "SolverError",
+    "METHODS",
+    "generate_map",
+    "load_map",
+    "plan",
+    "run_mission",
+    "save_map",
+    "vehicle",
+]
+
+#: The planning methods (``dfj`` needs a build with the ``highs`` feature).
+METHODS: Tuple[str, ...] = ("ga", "paper-ga", "exact", "mtz", "dfj")
+
+Point = Union[Sequence[float], np.ndarray]
+
+
+def _points(points: Any, name: str = "points") -> np.ndarray:
+    """``points`` as a C-contiguous float64 ``(N, 2|3)`` array, or a precise ValueError."""
+    a = np.asarray(points)
+    if a.dtype.kind not in "fiu":
+        raise InvalidInputError(f"{name} must be numbers, got dtype {a.dtype}")
+    if a.ndim != 2 or a.shape[1] not in (2, 3):
+        raise InvalidInputError(
+            f"{name} must have shape (N, 2) or (N, 3), got {a.shape}"
+        )
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def _point(p: Optional[Point], name: str) -> Optional[List[float]]:
+    if p is None:
+        return None
+    a = np.asarray(p, dtype=np.float64)
+    if a.ndim != 1 or a.shape[0] not in (2, 3):
+        raise InvalidInputError(f"{name} must be (x, y) or (x, y, z), got shape {a.shape}")
+    return [float(v) for v in a]
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A planned visiting order.
+
+    Attributes:
+        order: ``(K,)`` int64, indices into the planned ``points`` in visiting order (with no
+            ``start`` given, the first point is the start and ``order[0] == 0``).
+        length: the path's length (m), from the start to the end (or the last point).
+        status: ``"optimal"`` (proven), ``"feasible"``, ``"time_limit"`` or ``"node_limit"``.
+        lower_bound: the proven lower bound on the length (exact methods), else ``None``.
+        seconds: the solver's wall time.
+        iterations: the solver's iterations (generations, subgradient steps).
+        nodes: branch-and-bound nodes (exact methods).
+    """
+
+    order: np.ndarray
+    length: float
+    status: str
+    lower_bound: Optional[float]
+    seconds: float
+    iterations: int
+    nodes: int
+
+
+def plan(
+    points: Any,
+    start: Optional[Point] = None,
+    end: Optional[Point] = None,
+    method: str = "ga",
+    seed: int = 0,
+    time_limit: Optional[float] = None,
+) -> PlanResult:
+    """Plans the order in which to visit ``points`` (an open travelling-salesman path).
+
+    Args:
+        points: ``(N, 2)`` or ``(N, 3)`` positions (m).
+        start: where the path starts; ``None``: at ``points[0]``. An ``(x, y)`` start over
+            3-D points is at the flowers' default height (0.2 m), as in ``aps plan``.
+        end: where it must end; ``None``: wherever the last point is (free end); ``(x, y)``
+            as for ``start``.
+        method: ``"ga"`` (default: the paper's GA + local search), ``"paper-ga"``,
+            ``"exact"`` (Held–Karp branch and bound, proven optimum), ``"mtz"`` (the paper's
+            MILP, small N) or ``"dfj"`` (HiGHS builds only).
+        seed: random seed of the GA methods and of the exact solvers' first path.
+        time_limit: seconds; exact methods then return the best path and the bound proven.
+
+    Returns:
+        PlanResult: the order, its length, status and bound; the same as ``aps plan --json``
+        for the same inputs and seed.
+
+    Raises:
+        InvalidInputError: a wrong shape, a non-finite coordinate, an unknown method.
+
+    >>> import numpy as np, aps
+    >>> aps.plan(np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 0.0]])).order.tolist()
+    [0, 2, 1]
+    """
+    a = _points(points)
+    if time_limit is not None:
+        time_limit = float(time_limit)
+    order, length, status, lb, seconds, iterations, nodes = _aps.plan(
+        a, _point(start, "start"), _point(end, "end"), str(method), int(seed), time_limit
+    )
+    return PlanResult(order, length, status, lb, seconds, iterations, nodes)
+
+
+def generate_map(
+    n: int,
+    seed: int = 0,
+    length: float = 100.0,
+    width: float = 10.0,
+    height: float = 0.2,
+    beds: Optional[int] = None,
+) -> np.ndarray:
+    """``n`` flowers in a ``length`` × ``width`` field, as an ``(n, 3)`` float64 array.
+
+    Uniform by default (the paper's test row); with ``beds``, strawberry-like beds along x. The
+    same generator and seed as ``aps field``.
+
+    >>> import aps
+    >>> aps.generate_map(5, seed=2).shape
+    (5, 3)
+    """
+    return _aps.generate_map(int(n), int(seed), float(length), float(width), float(height), beds)
+
+
+def load_map(path: Union[str, PathLike]) -> Tuple[np.ndarray, np.ndarray]:
+    """Reads a flower map (``.csv``, ``.geojson``): ids ``(N,)`` int64 and positions ``(N, 3)``.
+
+    Raises:
+        ApsIOError: the file cannot be read.
+        InvalidInputError: its contents are not a flower map.
+    """
+    return _aps.load_map(str(path))
+
+
+def save_map(
+    path: Union[str, PathLike], points: Any, ids: Optional[Sequence[int]] = None
+) -> None:
+    """Writes flowers to ``path`` (CSV or GeoJSON by its extension); ids default to 0..N-1."""
+    _aps.save_map(str(path), _points(points), None if ids is None else [int(i) for i in ids])
+
+
+def vehicle(spec: str = "paper") -> Dict[str, Any]:
+    """A vehicle's parameters and derived figures (what ``aps vehicle`` prints).
+
+    Args:
+        spec: a preset (``"paper"``, ``"crazyflie"``), a ``.urdf`` or a ``.toml`` file.
+
+    Returns:
+        ``{"params": {...}, "derived": {...}, "notes": [...]}``: mass (kg), inertia (kg·m²),
+        rotors, F_max (N), …; weight, hover throttle, thrust-to-weight, largest level tilt.
+    """
+    return json.loads(_aps.vehicle_json(str(spec)))
+
+
+def run_mission(
+    config: Union[None, str, PathLike, Dict[str, Any]] = None,
+    *,
+    flowers: Optional[int] = None,
+    seed: Optional[int] = None,
+    wind: Optional[float] = None,
+    perception: Optional[bool] = None,
+    vehicle: Optional[str] = None,
+    repeatable: bool = False,
+) -> Dict[str, Any]:
+    """Flies a whole mission in the simulator and returns its summary (``summary.json``).
+
+    Args:
+        config: ``None`` (the default mission), a path to a mission TOML file, or a dict of
+            the same sections (``{"field": {"flowers": 20}, "seed": 3}``); every key left out
+            takes the default (``aps mission --print-config``).
+        flowers, seed, wind, perception, vehicle: the same overrides as ``aps mission``'s
+            options (``wind`` in m/s across the row; gusts scale with it).
+        repeatable: record no wall-clock times, so that two runs give equal summaries.
+
+    Returns:
+        The summary: ``end``, ``pollinated``, ``path_length``, ``mission_time``, energy, …;
+        equal to ``aps mission``'s ``summary.json`` for the same configuration and seed.
+    """
+    text: Optional[str] = None
+    origin = "the configuration"
+    if isinstance(config, dict):
+        text = _toml(config)
+        origin = "the configuration dict"
+    elif config is not None:
+        origin = str(config)
+        with open(config, encoding="utf-8") as f:
+            text = f.read()
+    summary = _aps.run_mission_json(
+        text, origin, flowers, seed, wind, perception, vehicle, bool(repeatable)
+    )
+    return json.loads(summary)
+
+
+def _toml(d: Dict[str, Any], prefix: str = "") -> str:
+    """A dict of sections as TOML text (tables, numbers, strings, booleans, lists)."""
+    scalars = []
+    tables = []
+    for k, v in d.items():
+        if isinstance(v, dict):
+            tables.append((k, v))
+        else:
+            scalars.append(f"{k} = {_toml_value(v)}")
+    out = ""
+    if scalars:
+        if prefix:
+            out += f"[{prefix}]\n"
+        out += "\n".join(scalars) + "\n"
+    for k, v in tables:
+        out += _toml(v, f"{prefix}.{k}" if prefix else k)
+    return out
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float, np.integer, np.floating)):
+        return repr(float(v)) if isinstance(v, (float, np.floating)) else str(int(v))
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise InvalidInputError(f"cannot write {v!r} ({type(v).__name__}) into a configuration")

@@ -1,0 +1,117 @@
+"""The Python bindings: results equal the CLI's, arrays have the documented shapes and dtypes,
+errors map to the documented exceptions (scripts/test.sh runs this after `pip install`)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import aps
+
+ROOT = Path(__file__).resolve().parents[3]
+APS_BIN = os.environ.get("APS_BIN", str(ROOT / "target" / "release" / "aps"))
+
+
+def cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([APS_BIN, *args], check=True, capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("method,end", [("exact", None), ("exact", "100,5"), ("ga", None)])
+def test_plan_equals_the_cli(tmp_path: Path, method: str, end: str | None) -> None:
+    pts = aps.generate_map(30, seed=4)
+    f = tmp_path / "row.csv"
+    aps.save_map(f, pts)
+    _, pts = aps.load_map(f)  # the very coordinates the CLI reads
+    args = ["plan", "--map", str(f), "--start", "0,5", "--method", method, "--json"]
+    if end:
+        args += ["--end", end]
+    want = json.loads(cli(*args).stdout)
+    got = aps.plan(
+        pts,
+        start=(0.0, 5.0),
+        end=None if end is None else [float(v) for v in end.split(",")],
+        method=method,
+    )
+    assert got.order.tolist() == want["order"]
+    assert got.length == pytest.approx(want["length"], rel=1e-12)
+    assert got.status == want["status"]
+    assert got.lower_bound == (None if want["lower_bound"] is None else pytest.approx(want["lower_bound"]))
+
+
+def test_a_mission_equals_the_cli(tmp_path: Path) -> None:
+    cli("mission", "--flowers", "4", "--seed", "2", "--repeatable", "--quiet", "--out", str(tmp_path / "m"))
+    want = json.loads((tmp_path / "m" / "summary.json").read_text())
+    got = aps.run_mission(flowers=4, seed=2, repeatable=True)
+    assert got == want
+    # A dict configuration is the same as the options.
+    assert aps.run_mission({"seed": 2, "field": {"flowers": 4}, "log": {"timings": False}}) == want
+
+
+def test_arrays_have_the_documented_shapes_and_dtypes(tmp_path: Path) -> None:
+    pts = aps.generate_map(12, seed=1, length=20.0, width=4.0)
+    assert pts.shape == (12, 3) and pts.dtype == np.float64
+    assert (pts[:, 0] >= 0).all() and (pts[:, 0] <= 20).all()
+    r = aps.plan(pts[:, :2])  # (N, 2) works too; the first point is then the start
+    assert r.order.dtype == np.int64 and r.order.shape == (12,)
+    assert r.order[0] == 0 and sorted(r.order.tolist()) == list(range(12))
+    # Integer and non-contiguous input is accepted (converted), the result is the same.
+    assert aps.plan(np.asfortranarray(pts)).order.tolist() == aps.plan(pts).order.tolist()
+    for name in ("m.csv", "m.geojson"):
+        aps.save_map(tmp_path / name, pts, ids=range(100, 112))
+        ids, back = aps.load_map(tmp_path / name)
+        assert ids.dtype == np.int64 and ids.tolist() == list(range(100, 112))
+        assert back.shape == (12, 3) and back.dtype == np.float64
+        np.testing.assert_allclose(back, pts, atol=1e-6)
+
+
+def test_every_planner_gives_a_valid_order_and_exact_is_never_beaten() -> None:
+    pts = aps.generate_map(9, seed=7, length=30.0, width=5.0)
+    exact = aps.plan(pts, start=(0, 2.5), method="exact")
+    assert exact.status == "optimal" and exact.lower_bound == pytest.approx(exact.length)
+    for method in ("ga", "paper-ga", "mtz"):
+        r = aps.plan(pts, start=(0, 2.5), method=method, seed=3)
+        assert sorted(r.order.tolist()) == list(range(9))
+        assert r.length >= exact.length - 1e-9
+
+
+def test_vehicles_give_the_figures_aps_vehicle_prints() -> None:
+    v = aps.vehicle("paper")
+    assert v["params"]["mass"] == pytest.approx(0.56)
+    assert v["derived"]["thrust_to_weight"] == pytest.approx(40.0 / (0.56 * 9.81), rel=1e-3)
+    assert aps.vehicle("crazyflie")["params"]["mass"] < 0.05
+
+
+def test_errors_map_to_the_exception_tree(tmp_path: Path) -> None:
+    with pytest.raises(aps.InvalidInputError, match=r"shape \(N, 2\) or \(N, 3\), got \(3, 4\)"):
+        aps.plan(np.zeros((3, 4)))
+    with pytest.raises(ValueError):  # InvalidInputError is also a ValueError
+        aps.plan(np.zeros(5))
+    with pytest.raises(aps.InvalidInputError, match="dtype"):
+        aps.plan(np.array([["a", "b"]]))
+    with pytest.raises(aps.InvalidInputError, match="non-finite"):
+        aps.plan(np.array([[0.0, 0.0], [np.nan, 1.0]]))
+    with pytest.raises(aps.InvalidInputError, match="unknown method `nope`"):
+        aps.plan(np.zeros((3, 2)), method="nope")
+    with pytest.raises(aps.InvalidInputError, match="time_limit"):
+        aps.plan(np.zeros((3, 2)), time_limit=1e20)
+    with pytest.raises(aps.InvalidInputError, match="start"):
+        aps.plan(np.zeros((3, 2)), start=(1.0,))
+    with pytest.raises(aps.ApsIOError) as e:
+        aps.load_map(tmp_path / "missing.csv")
+    assert isinstance(e.value, OSError) and "missing.csv" in str(e.value)
+    with pytest.raises(aps.InvalidInputError):
+        aps.vehicle("no-such-vehicle")
+    with pytest.raises(aps.InvalidInputError, match="unknown"):
+        aps.run_mission({"field": {"no_such_key": 1}})
+    for cls in (aps.InvalidInputError, aps.ApsIOError, aps.SolverError, aps.MissionError, aps.InternalError):
+        assert issubclass(cls, aps.ApsError)
+
+
+def test_a_rust_panic_becomes_an_internal_error() -> None:
+    with pytest.raises(aps.InternalError, match="a deliberate panic"):
+        aps._aps._panic_for_tests()
