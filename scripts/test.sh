@@ -63,7 +63,9 @@ APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q tests/python
 # installed package is the one checked) and its Python layer type-checked.
 step "python: pip install ./crates/aps-py, pytest, stubtest, mypy"
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r crates/aps-py/requirements-test.txt
-.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-build-isolation ./crates/aps-py
+# (maturin, the build backend, is the venv's: its bin on PATH.)
+PATH="$PWD/.venv/bin:$PATH" .venv/bin/python -m pip install --quiet --disable-pip-version-check \
+  --no-build-isolation ./crates/aps-py
 APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q crates/aps-py/tests
 (cd "$(mktemp -d)" && "$OLDPWD/.venv/bin/python" -m pytest -q --doctest-modules --pyargs aps \
   && "$OLDPWD/.venv/bin/python" -m mypy.stubtest aps._aps)

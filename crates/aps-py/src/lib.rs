@@ -32,6 +32,8 @@ enum Kind {
     Invalid,
     /// A file could not be read or written (`aps.ApsIOError`, also an `OSError`).
     Io,
+    /// A hop has no solution (`aps.InfeasibleError`).
+    Infeasible,
     /// A solver failed (`aps.SolverError`).
     Solver,
     /// A mission failed in flight (`aps.MissionError`).
@@ -45,6 +47,7 @@ impl Kind {
         match self {
             Kind::Invalid => "InvalidInputError",
             Kind::Io => "ApsIOError",
+            Kind::Infeasible => "InfeasibleError",
             Kind::Solver => "SolverError",
             Kind::Mission => "MissionError",
             Kind::Internal => "InternalError",
@@ -130,6 +133,17 @@ impl From<aps::sim::mission::MissionError> for Failure {
         let kind = match &e {
             M::CannotLift { .. } | M::Setting { .. } | M::Map(_) => Kind::Invalid,
             _ => Kind::Mission,
+        };
+        Self::new(kind, e.to_string())
+    }
+}
+
+impl From<aps::control::ControlError> for Failure {
+    fn from(e: aps::control::ControlError) -> Self {
+        use aps::control::ControlError as C;
+        let kind = match &e {
+            C::Solver(_) => Kind::Solver,
+            _ => Kind::Invalid,
         };
         Self::new(kind, e.to_string())
     }
@@ -353,6 +367,59 @@ fn vehicle_json(py: Python<'_>, spec: String) -> PyResult<String> {
     })
 }
 
+/// `aps mission`'s options over a configuration.
+struct Overrides {
+    flowers: Option<usize>,
+    seed: Option<u64>,
+    wind: Option<f64>,
+    perception: Option<bool>,
+    vehicle: Option<String>,
+    repeatable: bool,
+}
+
+/// A mission configuration: TOML `config` (or the defaults) with the overrides, exactly as
+/// `aps mission` lays its options over its file.
+fn mission_config(
+    config: Option<String>,
+    origin: &str,
+    o: Overrides,
+) -> Result<aps::config::MissionConfig, Failure> {
+    let mut cfg = match config {
+        Some(text) => aps::config::MissionConfig::parse(&text, origin)?,
+        None => aps::config::MissionConfig::default(),
+    };
+    if let Some(n) = o.flowers {
+        if cfg.field.map.is_some() {
+            return Err(Failure::invalid(
+                "flowers sets the generator's count; it cannot be used with a map file",
+            ));
+        }
+        cfg.field.flowers = n;
+    }
+    if let Some(s) = o.seed {
+        cfg.seed = s;
+    }
+    if let Some(w) = o.wind {
+        if !w.is_finite() {
+            return Err(Failure::invalid(format!(
+                "wind must be a finite speed in m/s, got {w}"
+            )));
+        }
+        cfg.mission.sim.wind.steady = nalgebra::Vector3::new(0.0, w, 0.0);
+        cfg.mission.sim.wind.gust_std = 0.3 * w.abs();
+    }
+    if let Some(p) = o.perception {
+        cfg.mission.autopilot.perception = p;
+    }
+    if let Some(v) = o.vehicle {
+        cfg.vehicle.spec = v;
+    }
+    if o.repeatable {
+        cfg.log.timings = false;
+    }
+    Ok(cfg)
+}
+
 /// Runs a mission in this process and returns its summary as JSON (see `aps.run_mission`).
 #[pyfunction]
 #[pyo3(signature = (config, origin, flowers, seed, wind, perception, vehicle, repeatable))]
@@ -369,40 +436,18 @@ fn run_mission_json(
     repeatable: bool,
 ) -> PyResult<String> {
     guarded(py, move || {
-        let mut cfg = match config {
-            Some(text) => aps::config::MissionConfig::parse(&text, &origin)?,
-            None => aps::config::MissionConfig::default(),
-        };
-        // The same overrides as `aps mission`'s options.
-        if let Some(n) = flowers {
-            if cfg.field.map.is_some() {
-                return Err(Failure::invalid(
-                    "flowers sets the generator's count; it cannot be used with a map file",
-                ));
-            }
-            cfg.field.flowers = n;
-        }
-        if let Some(s) = seed {
-            cfg.seed = s;
-        }
-        if let Some(w) = wind {
-            if !w.is_finite() {
-                return Err(Failure::invalid(format!(
-                    "wind must be a finite speed in m/s, got {w}"
-                )));
-            }
-            cfg.mission.sim.wind.steady = nalgebra::Vector3::new(0.0, w, 0.0);
-            cfg.mission.sim.wind.gust_std = 0.3 * w.abs();
-        }
-        if let Some(p) = perception {
-            cfg.mission.autopilot.perception = p;
-        }
-        if let Some(v) = vehicle {
-            cfg.vehicle.spec = v;
-        }
-        if repeatable {
-            cfg.log.timings = false;
-        }
+        let cfg = mission_config(
+            config,
+            &origin,
+            Overrides {
+                flowers,
+                seed,
+                wind,
+                perception,
+                vehicle,
+                repeatable,
+            },
+        )?;
         let (params, _notes) = VehicleParams::load(&cfg.vehicle.spec)?;
         let (map, field) = cfg.flower_map()?;
         aps::sim::mission::check_map_in_field(&map, &field)?;
@@ -417,6 +462,292 @@ fn run_mission_json(
         )?;
         Ok(serde_json::to_string(&summary)?)
     })
+}
+
+/// One hop's trajectory and figures before the Python layer wraps them.
+type Hop<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    f64,
+    f64,
+    Option<[f64; 3]>,
+);
+
+/// Solves one hop's flight-control problem from rest at `start` to rest at `goal` (see
+/// `aps.solve_hop`).
+#[pyfunction]
+#[pyo3(signature = (start, goal, duration, nodes, approach, vehicle, motor_bounds, refine))]
+#[allow(clippy::too_many_arguments)]
+fn solve_hop<'py>(
+    py: Python<'py>,
+    start: Vec<f64>,
+    goal: Vec<f64>,
+    duration: f64,
+    nodes: usize,
+    approach: u8,
+    vehicle: String,
+    motor_bounds: bool,
+    refine: bool,
+) -> PyResult<Hop<'py>> {
+    use aps::control::qfcp::{Approach, Bounds, QfcpSettings, QfcpStatus, rest_state};
+    let (sol, times, states, controls) = guarded(py, move || {
+        let p = |v: &[f64], what: &str| match *v {
+            [x, y, z] => Ok([x, y, z]),
+            _ => Err(Failure::invalid(format!(
+                "{what} must be (x, y, z), got {} coordinates",
+                v.len()
+            ))),
+        };
+        let (a, b) = (p(&start, "start")?, p(&goal, "goal")?);
+        let approach = match approach {
+            1 => Approach::One,
+            2 => Approach::Two,
+            k => {
+                return Err(Failure::invalid(format!(
+                    "approach must be 1 or 2, got {k}"
+                )));
+            }
+        };
+        let (params, _) = VehicleParams::load(&vehicle)?;
+        let settings = QfcpSettings {
+            nodes,
+            duration,
+            approach,
+            bounds: if motor_bounds {
+                Bounds::Motor
+            } else {
+                Bounds::Paper
+            },
+            refine_iterations: if refine { 20 } else { 0 },
+            ..QfcpSettings::default()
+        };
+        let sol = aps::control::solve(&params, &rest_state(a), &rest_state(b), &settings)?;
+        match sol.status {
+            QfcpStatus::Solved => {}
+            QfcpStatus::Infeasible => {
+                return Err(Failure::new(
+                    Kind::Infeasible,
+                    format!(
+                        "the hop has no solution: {}",
+                        sol.reason.as_deref().unwrap_or("infeasible")
+                    ),
+                ));
+            }
+            QfcpStatus::SolverFailure => {
+                return Err(Failure::new(
+                    Kind::Solver,
+                    format!(
+                        "the solver failed: {}",
+                        sol.reason.as_deref().unwrap_or("no reason given")
+                    ),
+                ));
+            }
+        }
+        let Some(t) = &sol.trajectory else {
+            return Err(Failure::new(
+                Kind::Internal,
+                "a solved hop without a trajectory",
+            ));
+        };
+        let times = t.times().to_vec();
+        let states: Vec<f64> = t.states().iter().flat_map(|x| x.iter().copied()).collect();
+        let controls: Vec<f64> = t
+            .controls()
+            .iter()
+            .flat_map(|u| u.iter().copied())
+            .collect();
+        Ok((sol, times, states, controls))
+    })?;
+    let n = times.len();
+    let internal =
+        |e: numpy::ndarray::ShapeError| Failure::new(Kind::Internal, e.to_string()).into_py(py);
+    let states = Array2::from_shape_vec((n, 12), states).map_err(internal)?;
+    let controls = Array2::from_shape_vec((n, 4), controls).map_err(internal)?;
+    let resim = sol.validation.map(|v| {
+        [
+            v.final_position_error,
+            v.final_velocity_error,
+            v.max_deviation,
+        ]
+    });
+    Ok((
+        times.into_pyarray(py),
+        states.into_pyarray(py),
+        controls.into_pyarray(py),
+        sol.objective,
+        sol.seconds,
+        resim,
+    ))
+}
+
+/// The simulated world of a mission, stepped from Python (see `aps.World`): the vehicle's
+/// physics, wind, ground, detector and estimate noise, driven by motor forces.
+#[pyclass(module = "aps._aps")]
+struct World {
+    inner: std::sync::Mutex<aps::sim::world::World>,
+    period: f64,
+    f_max: f64,
+    start: [f64; 3],
+}
+
+impl World {
+    fn with<T>(
+        &self,
+        py: Python<'_>,
+        f: impl FnOnce(&mut aps::sim::world::World) -> Result<T, Failure> + Send,
+    ) -> PyResult<T>
+    where
+        T: Send,
+    {
+        guarded(py, || {
+            let mut w = self
+                .inner
+                .lock()
+                .map_err(|_| Failure::new(Kind::Internal, "the world was poisoned by a panic"))?;
+            f(&mut w)
+        })
+    }
+}
+
+fn vec_array<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    v.to_vec().into_pyarray(py)
+}
+
+#[pymethods]
+impl World {
+    #[new]
+    #[pyo3(signature = (config, origin, flowers, seed, wind, perception, vehicle))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        config: Option<String>,
+        origin: String,
+        flowers: Option<usize>,
+        seed: Option<u64>,
+        wind: Option<f64>,
+        perception: Option<bool>,
+        vehicle: Option<String>,
+    ) -> PyResult<Self> {
+        guarded(py, move || {
+            let cfg = mission_config(
+                config,
+                &origin,
+                Overrides {
+                    flowers,
+                    seed,
+                    wind,
+                    perception,
+                    vehicle,
+                    repeatable: true,
+                },
+            )?;
+            let (params, _) = VehicleParams::load(&cfg.vehicle.spec)?;
+            let vehicle = aps::core::vehicle::Vehicle::new(params)?;
+            let (map, field) = cfg.flower_map()?;
+            aps::sim::mission::check_map_in_field(&map, &field)?;
+            let settings = cfg.settings(field)?;
+            let period = settings.autopilot.pilot.tracker.period();
+            let (world, area, _) = aps::sim::mission::world_of(&vehicle, &map, &settings, period)?;
+            Ok(World {
+                inner: std::sync::Mutex::new(world),
+                period,
+                f_max: vehicle.f_max,
+                start: [area.start.x, area.start.y, area.start.z],
+            })
+        })
+    }
+
+    /// Mission time (s).
+    #[getter]
+    fn time(&self, py: Python<'_>) -> PyResult<f64> {
+        self.with(py, |w| Ok(w.time()))
+    }
+
+    /// One step's duration (s): the pilot period.
+    #[getter]
+    fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// Largest force of one motor (N).
+    #[getter]
+    fn f_max(&self) -> f64 {
+        self.f_max
+    }
+
+    /// The take-off point (m).
+    #[getter]
+    fn start(&self) -> [f64; 3] {
+        self.start
+    }
+
+    /// The true state `(12,)`.
+    fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = self.with(py, |w| Ok(w.truth()))?;
+        Ok(vec_array(py, x.as_slice()))
+    }
+
+    /// The state estimate `(12,)` (the truth plus the configured noise; draws from the noise).
+    fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = self.with(py, |w| Ok(w.estimate()))?;
+        Ok(vec_array(py, x.as_slice()))
+    }
+
+    /// The camera frame taken at the last step, as `(K, 4)` rows (detection id, offset x, y,
+    /// z from the camera in m), or `None` when no frame was taken.
+    fn detections<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let rows = self.with(py, |w| {
+            Ok(w.frame().map(|d| {
+                d.iter()
+                    .flat_map(|d| [d.id as f64, d.offset.x, d.offset.y, d.offset.z])
+                    .collect::<Vec<f64>>()
+            }))
+        })?;
+        rows.map(|r| {
+            let n = r.len() / 4;
+            Array2::from_shape_vec((n, 4), r)
+                .map(|a| a.into_pyarray(py))
+                .map_err(|e| Failure::new(Kind::Internal, e.to_string()).into_py(py))
+        })
+        .transpose()
+    }
+
+    /// Applies motor forces `(4,)` (N, clamped by the motors to [0, F_max]) for one period.
+    fn step(&self, py: Python<'_>, motors: Vec<f64>) -> PyResult<()> {
+        let [a, b, c, d] = motors[..] else {
+            return Err(Failure::invalid(format!(
+                "motors must be 4 forces (N), got {}",
+                motors.len()
+            ))
+            .into_py(py));
+        };
+        if motors.iter().any(|f| !f.is_finite()) {
+            return Err(Failure::invalid("motor forces must be finite").into_py(py));
+        }
+        self.with(py, move |w| {
+            w.step(&nalgebra::Vector4::new(a, b, c, d))
+                .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
+        })
+    }
+
+    /// Why the vehicle crashed, or `None`.
+    #[getter]
+    fn crashed(&self, py: Python<'_>) -> PyResult<Option<String>> {
+        self.with(py, |w| Ok(w.crash().map(|c| format!("{c:?}"))))
+    }
+
+    /// The motor forces produced now `(4,)` (N; they lag the commands).
+    fn motor_forces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let f = self.with(py, |w| Ok(w.motor_forces()))?;
+        Ok(vec_array(py, f.as_slice()))
+    }
+
+    /// Distance flown (m).
+    #[getter]
+    fn path_length(&self, py: Python<'_>) -> PyResult<f64> {
+        self.with(py, |w| Ok(w.path_length()))
+    }
 }
 
 /// A deliberate panic, for the tests of the panic mapping (`aps.InternalError`).
@@ -439,6 +770,8 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(save_map, m)?)?;
     m.add_function(wrap_pyfunction!(vehicle_json, m)?)?;
     m.add_function(wrap_pyfunction!(run_mission_json, m)?)?;
+    m.add_function(wrap_pyfunction!(solve_hop, m)?)?;
+    m.add_class::<World>()?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -115,3 +115,49 @@ def test_errors_map_to_the_exception_tree(tmp_path: Path) -> None:
 def test_a_rust_panic_becomes_an_internal_error() -> None:
     with pytest.raises(aps.InternalError, match="a deliberate panic"):
         aps._aps._panic_for_tests()
+
+
+def test_a_hop_equals_the_cli_and_has_the_documented_arrays() -> None:
+    want = json.loads(cli("qfcp", "--from", "0.3,0.4,1.5", "--to", "0,0,0", "--json").stdout)
+    h = aps.solve_hop((0.3, 0.4, 1.5), (0.0, 0.0, 0.0))
+    assert want["status"] == "solved"
+    assert h.objective == pytest.approx(want["objective"], rel=1e-9)
+    assert h.resim_errors is not None
+    assert h.resim_errors[0] == pytest.approx(want["resim_final_position_error_m"], rel=1e-6, abs=1e-12)
+    assert h.times.shape == (10,) and h.states.shape == (10, 12) and h.controls.shape == (10, 4)
+    assert h.states.dtype == np.float64 and h.controls.dtype == np.float64
+    np.testing.assert_allclose(h.states[0, :3], [0.3, 0.4, 1.5], atol=1e-6)
+    np.testing.assert_allclose(h.states[-1, :3], [0.0, 0.0, 0.0], atol=1e-6)
+    assert h.times[0] == 0.0 and h.times[-1] == pytest.approx(2.0)
+
+
+def test_an_impossible_hop_raises_infeasible() -> None:
+    with pytest.raises(aps.InfeasibleError, match="no solution"):
+        aps.solve_hop((0.0, 0.0, 1.0), (50.0, 0.0, 1.0), duration=0.5)
+    with pytest.raises(aps.InvalidInputError, match="approach"):
+        aps.solve_hop((0.0, 0.0, 1.0), (1.0, 0.0, 1.0), approach=3)
+
+
+def test_a_controller_written_in_python_flies_a_hop_through_the_world() -> None:
+    """A vertical hop: climb from the ground to 1.5 m and hold, with a PD law on the true
+    altitude written here, equal forces on the four motors (the attitude stays level)."""
+    w = aps.World(flowers=3, seed=1, wind=0.0)
+    v = aps.vehicle("paper")["params"]
+    weight = v["mass"] * 9.81
+    z0 = w.truth()[2]
+    target = 1.5
+    for k in range(int(6.0 / w.period)):
+        x = w.truth()
+        ref = min(target, z0 + 0.5 * k * w.period)  # a 0.5 m/s ramp, then hold
+        thrust = weight + 4.0 * (ref - x[2]) - 2.5 * x[8]
+        w.step(np.full(4, thrust / 4.0))
+        assert w.crashed is None
+    x = w.truth()
+    assert abs(x[2] - target) < 0.05, x
+    assert np.linalg.norm(x[6:9]) < 0.05 and np.abs(x[3:5]).max() < 0.01
+    assert w.time == pytest.approx(6.0, abs=w.period)
+    assert w.path_length == pytest.approx(target - z0, rel=0.1)
+    # The motors lag the commands but end at the hover force.
+    np.testing.assert_allclose(w.motor_forces(), weight / 4.0, rtol=0.02)
+    with pytest.raises(aps.InvalidInputError, match=r"shape \(4,\)"):
+        w.step([1.0, 2.0])

@@ -538,6 +538,32 @@ pub fn take_off(
     Ok((area, rest_state([s.x, s.y, s.z.max(0.05)])))
 }
 
+/// The world of a mission over `map` (its wind, detector and estimate noise drawn from the
+/// mission's seed, stepped every `period`), with the mission area and the state at take-off:
+/// what [`SimSide`] flies, for a caller that steps the world itself.
+pub fn world_of(
+    vehicle: &Vehicle,
+    map: &FlowerMap,
+    settings: &MissionSettings,
+    period: f64,
+) -> Result<(World, MissionArea, State), MissionError> {
+    let (area, x0) = take_off(map, settings)?;
+    let mut sim = settings.sim;
+    sim.wind.seed = stream_seed(settings.seed, "wind");
+    let world_settings = WorldSettings {
+        sim,
+        detector: settings.detector,
+        perception: settings.autopilot.perception,
+        estimate_noise: settings.estimate_noise,
+        hold: settings.hold,
+        period,
+        detector_seed: stream_seed(settings.seed, "detector"),
+        noise_seed: stream_seed(settings.seed, "estimate"),
+    };
+    let world = World::new(vehicle, map, area.field, &world_settings, &x0)?;
+    Ok((world, area, x0))
+}
+
 /// Checks that every flower of `map` lies in `field` (a mission's world must fit its field).
 pub fn check_map_in_field(map: &FlowerMap, field: &FieldBounds) -> Result<(), MissionError> {
     match map
@@ -639,21 +665,8 @@ impl<'a> SimSide<'a> {
                 weight,
             });
         }
-        let (area, x0) = take_off(map, settings)?;
+        let (world, area, x0) = world_of(vehicle, map, settings, period)?;
         let field = area.field;
-        let mut sim = settings.sim;
-        sim.wind.seed = stream_seed(settings.seed, "wind");
-        let world_settings = WorldSettings {
-            sim,
-            detector: settings.detector,
-            perception: settings.autopilot.perception,
-            estimate_noise: settings.estimate_noise,
-            hold: settings.hold,
-            period,
-            detector_seed: stream_seed(settings.seed, "detector"),
-            noise_seed: stream_seed(settings.seed, "estimate"),
-        };
-        let world = World::new(vehicle, map, field, &world_settings, &x0)?;
         let referee = Referee::new(
             map,
             settings.autopilot.standoff,

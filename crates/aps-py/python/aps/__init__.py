@@ -26,6 +26,7 @@ from . import _aps
 from ._errors import (
     ApsError,
     ApsIOError,
+    InfeasibleError,
     InternalError,
     InvalidInputError,
     MissionError,
@@ -37,17 +38,21 @@ __version__: str = _aps.__version__
 __all__ = [
     "ApsError",
     "ApsIOError",
+    "HopResult",
+    "InfeasibleError",
     "InternalError",
     "InvalidInputError",
     "MissionError",
     "PlanResult",
     "SolverError",
+    "World",
     "METHODS",
     "generate_map",
     "load_map",
     "plan",
     "run_mission",
     "save_map",
+    "solve_hop",
     "vehicle",
 ]
 
@@ -144,6 +149,78 @@ def plan(
     return PlanResult(order, length, status, lb, seconds, iterations, nodes)
 
 
+@dataclass(frozen=True)
+class HopResult:
+    """One hop's solved flight-control problem (3-DoF SOCP, then the 6-DoF QP).
+
+    Attributes:
+        times: ``(N,)`` node times (s), from 0 to the hop's duration.
+        states: ``(N, 12)`` states at the nodes: position (m), roll/pitch/yaw (rad), velocity
+            (m/s), Euler-angle rates (rad/s).
+        controls: ``(N, 4)`` controls at the nodes: u1 (N), u2, u3 (N), u4 (N·m).
+        objective: J = ∫ u1² dt (N²·s), the paper's energy.
+        seconds: the solve's wall time.
+        resim_errors: the controls re-simulated through the nonlinear model: final position
+            error (m), final velocity error (m/s), largest deviation (m); ``None`` if not run.
+    """
+
+    times: np.ndarray
+    states: np.ndarray
+    controls: np.ndarray
+    objective: float
+    seconds: float
+    resim_errors: Optional[Tuple[float, float, float]]
+
+
+def solve_hop(
+    start: Point,
+    goal: Point,
+    duration: float = 2.0,
+    nodes: int = 10,
+    approach: int = 2,
+    vehicle: str = "paper",
+    motor_bounds: bool = False,
+    refine: bool = False,
+) -> HopResult:
+    """Solves one hop from rest at ``start`` to rest at ``goal`` (what ``aps qfcp`` does).
+
+    Args:
+        start, goal: ``(x, y, z)`` (m).
+        duration: the hop's time (s). nodes: QFCP nodes N.
+        approach: 1 (Problem 2, the 3-DoF SOCP only) or 2 (Problem 5, then the 6-DoF QP).
+        vehicle: a preset, URDF or TOML file. motor_bounds: per-motor bounds instead of the
+            paper's. refine: iterate the 6-DoF QP about its own solution.
+
+    Raises:
+        InfeasibleError: no trajectory satisfies the bounds in ``duration``.
+        SolverError: the solver failed. InvalidInputError: bad arguments.
+
+    >>> import aps
+    >>> h = aps.solve_hop((0.3, 0.4, 1.5), (0.0, 0.0, 0.0))
+    >>> h.states.shape, h.controls.shape
+    ((10, 12), (10, 4))
+    """
+    times, states, controls, objective, seconds, resim = _aps.solve_hop(
+        _point3(start, "start"),
+        _point3(goal, "goal"),
+        float(duration),
+        int(nodes),
+        int(approach),
+        str(vehicle),
+        bool(motor_bounds),
+        bool(refine),
+    )
+    errors = None if resim is None else (float(resim[0]), float(resim[1]), float(resim[2]))
+    return HopResult(times, states, controls, objective, seconds, errors)
+
+
+def _point3(p: Point, name: str) -> List[float]:
+    a = np.asarray(p, dtype=np.float64)
+    if a.shape != (3,):
+        raise InvalidInputError(f"{name} must be (x, y, z), got shape {a.shape}")
+    return [float(v) for v in a]
+
+
 def generate_map(
     n: int,
     seed: int = 0,
@@ -218,19 +295,114 @@ def run_mission(
         The summary: ``end``, ``pollinated``, ``path_length``, ``mission_time``, energy, …;
         equal to ``aps mission``'s ``summary.json`` for the same configuration and seed.
     """
-    text: Optional[str] = None
-    origin = "the configuration"
-    if isinstance(config, dict):
-        text = _toml(config)
-        origin = "the configuration dict"
-    elif config is not None:
-        origin = str(config)
-        with open(config, encoding="utf-8") as f:
-            text = f.read()
+    text, origin = _config_text(config)
     summary = _aps.run_mission_json(
         text, origin, flowers, seed, wind, perception, vehicle, bool(repeatable)
     )
     return json.loads(summary)
+
+
+def _config_text(config: Union[None, str, PathLike, Dict[str, Any]]) -> Tuple[Optional[str], str]:
+    """A configuration as TOML text (or ``None`` for the defaults) and where it came from."""
+    if config is None:
+        return None, "the configuration"
+    if isinstance(config, dict):
+        return _toml(config), "the configuration dict"
+    try:
+        with open(config, encoding="utf-8") as f:
+            return f.read(), str(config)
+    except OSError as e:
+        raise ApsIOError(f"cannot read the configuration {config}: {e}") from e
+
+
+class World:
+    """The simulated world of a mission, to step with your own controller.
+
+    The vehicle's rigid-body physics (rapier), its motors, wind and gusts, the ground, the
+    camera's detector and the state-estimate noise of the mission described by ``config``
+    and the overrides (as :func:`run_mission`). Each :meth:`step` applies four motor forces
+    for one pilot period (:attr:`period`, 5 ms by default).
+
+    >>> import aps
+    >>> w = aps.World(flowers=3, seed=1)
+    >>> x = w.truth()           # (12,): position, roll/pitch/yaw, velocity, angle rates
+    >>> w.step([1.4, 1.4, 1.4, 1.4])
+    >>> round(w.time, 3)
+    0.005
+    """
+
+    def __init__(
+        self,
+        config: Union[None, str, PathLike, Dict[str, Any]] = None,
+        *,
+        flowers: Optional[int] = None,
+        seed: Optional[int] = None,
+        wind: Optional[float] = None,
+        perception: Optional[bool] = None,
+        vehicle: Optional[str] = None,
+    ) -> None:
+        text, origin = _config_text(config)
+        self._w = _aps.World(text, origin, flowers, seed, wind, perception, vehicle)
+
+    @property
+    def time(self) -> float:
+        """Mission time (s)."""
+        return self._w.time
+
+    @property
+    def period(self) -> float:
+        """One step's duration (s)."""
+        return self._w.period
+
+    @property
+    def f_max(self) -> float:
+        """Largest force of one motor (N)."""
+        return self._w.f_max
+
+    @property
+    def start(self) -> Tuple[float, float, float]:
+        """The take-off point (m)."""
+        x, y, z = self._w.start
+        return (x, y, z)
+
+    @property
+    def crashed(self) -> Optional[str]:
+        """Why the vehicle crashed (ground impact, tilt, non-finite state), or ``None``."""
+        return self._w.crashed
+
+    @property
+    def path_length(self) -> float:
+        """Distance flown (m)."""
+        return self._w.path_length
+
+    def truth(self) -> np.ndarray:
+        """The true state ``(12,)`` float64."""
+        return self._w.truth()
+
+    def estimate(self) -> np.ndarray:
+        """The state estimate ``(12,)``: the truth plus the mission's estimate noise."""
+        return self._w.estimate()
+
+    def detections(self) -> Optional[np.ndarray]:
+        """The last step's camera frame as ``(K, 4)`` rows (id, offset x, y, z from the camera,
+        m), or ``None`` when the camera took no frame then."""
+        return self._w.detections()
+
+    def motor_forces(self) -> np.ndarray:
+        """The motor forces produced now ``(4,)`` (N; they lag the commands)."""
+        return self._w.motor_forces()
+
+    def step(self, motors: Any) -> None:
+        """Applies four motor forces (N) for one period; the motors clamp them to [0, F_max].
+
+        Raises:
+            InvalidInputError: not four finite numbers.
+            MissionError: the simulation failed.
+        """
+        m = np.asarray(motors, dtype=np.float64)
+        if m.shape != (4,):
+            raise InvalidInputError(f"motors must have shape (4,), got {m.shape}")
+        self._w.step([float(v) for v in m])
 
 
 def _toml(d: Dict[str, Any], prefix: str = "") -> str:

@@ -1,6 +1,6 @@
 """Stubs of the native module (checked against the compiled module with mypy.stubtest)."""
 
-from typing import List, Optional, Tuple
+from typing import List, Optional, Tuple, final
 
 import numpy as np
 import numpy.typing as npt
@@ -13,6 +13,8 @@ __all__ = [
     "save_map",
     "vehicle_json",
     "run_mission_json",
+    "solve_hop",
+    "World",
     "_panic_for_tests",
     "__version__",
 ]
@@ -41,4 +43,51 @@ def run_mission_json(
     vehicle: Optional[str],
     repeatable: bool,
 ) -> str: ...
+def solve_hop(
+    start: List[float],
+    goal: List[float],
+    duration: float,
+    nodes: int,
+    approach: int,
+    vehicle: str,
+    motor_bounds: bool,
+    refine: bool,
+) -> Tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    float,
+    float,
+    Optional[Tuple[float, float, float]],
+]: ...
 def _panic_for_tests() -> None: ...
+
+@final
+class World:
+    def __new__(
+        cls,
+        config: Optional[str],
+        origin: str,
+        flowers: Optional[int],
+        seed: Optional[int],
+        wind: Optional[float],
+        perception: Optional[bool],
+        vehicle: Optional[str],
+    ) -> World: ...
+    @property
+    def time(self) -> float: ...
+    @property
+    def period(self) -> float: ...
+    @property
+    def f_max(self) -> float: ...
+    @property
+    def start(self) -> Tuple[float, float, float]: ...
+    @property
+    def crashed(self) -> Optional[str]: ...
+    @property
+    def path_length(self) -> float: ...
+    def truth(self) -> npt.NDArray[np.float64]: ...
+    def estimate(self) -> npt.NDArray[np.float64]: ...
+    def detections(self) -> Optional[npt.NDArray[np.float64]]: ...
+    def motor_forces(self) -> npt.NDArray[np.float64]: ...
+    def step(self, motors: List[float]) -> None: ...

@@ -10,6 +10,7 @@ __all__ = [
     "ApsError",
     "InvalidInputError",
     "ApsIOError",
+    "InfeasibleError",
     "SolverError",
     "MissionError",
     "InternalError",
@@ -26,6 +27,10 @@ class InvalidInputError(ApsError, ValueError):
 
 class ApsIOError(ApsError, OSError):
     """A file could not be read or written."""
+
+
+class InfeasibleError(ApsError):
+    """A problem has no solution (a hop its bounds cannot fly in the time given)."""
 
 
 class SolverError(ApsError):
