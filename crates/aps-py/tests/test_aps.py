@@ -161,3 +161,35 @@ def test_a_controller_written_in_python_flies_a_hop_through_the_world() -> None:
     np.testing.assert_allclose(w.motor_forces(), weight / 4.0, rtol=0.02)
     with pytest.raises(aps.InvalidInputError, match=r"shape \(4,\)"):
         w.step([1.0, 2.0])
+
+
+def _jobs() -> list:
+    return [{"flowers": 3, "seed": s, "repeatable": True} for s in range(4)]
+
+
+def test_a_process_campaign_gives_one_row_per_mission_in_order() -> None:
+    rows = aps.campaign(_jobs(), workers=2)
+    assert [r["index"] for r in rows] == [0, 1, 2, 3]
+    assert [r["seed"] for r in rows] == [0, 1, 2, 3]
+    for r, job in zip(rows, _jobs()):
+        s = aps.run_mission(**job)
+        assert set(r) == set(aps.CAMPAIGN_COLUMNS)
+        assert (r["outcome"], r["pollinated"], r["path_length"]) == (
+            s["end"]["kind"],
+            s["pollinated"],
+            s["path_length"],
+        )
+    with pytest.raises(aps.InvalidInputError, match="backend"):
+        aps.campaign(_jobs(), backend="spark")
+    with pytest.raises(aps.InvalidInputError, match=r"configs\[1\]"):
+        aps.campaign([{}, 3])  # type: ignore[list-item]
+
+
+def test_a_ray_campaign_equals_the_process_campaign_row_for_row() -> None:
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        assert aps.campaign(_jobs(), backend="ray") == aps.campaign(_jobs())
+    finally:
+        ray.shutdown()

@@ -274,12 +274,14 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     }
 
     /// Sleeps until a sender has published or `timeout` has passed; returns whether woken.
+    /// A signal that interrupts the sleep (e.g. `SIGSTOP`/`SIGCONT`) counts as a wake-up with
+    /// nothing received: the caller looks again.
     pub fn wait(&self, timeout: Duration) -> Result<bool, BusError> {
-        let n = self
-            .listener
-            .timed_wait(|_| {}, timeout)
-            .map_err(|e| bad("cannot wait", e))?;
-        Ok(n > 0)
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(n) => Ok(n > 0),
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
+            Err(e) => Err(bad("cannot wait", e)),
+        }
     }
 }
 
@@ -341,9 +343,10 @@ impl Waiter {
         drop(guards);
         if woken {
             for w in on {
-                w.listener()
-                    .try_wait(|_| {})
-                    .map_err(|e| bad("cannot take the wake-ups", e))?;
+                match w.listener().try_wait(|_| {}) {
+                    Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+                    Err(e) => return Err(bad("cannot take the wake-ups", e)),
+                }
             }
         }
         Ok(woken)
