@@ -201,8 +201,7 @@ fn r11_a_killed_autopilot_triggers_the_failsafe_which_holds_then_lands() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let summary = summary_at(&out);
     assert_eq!(summary["end"]["kind"], "failsafe", "{summary}");
     assert_eq!(summary["failsafe_takeovers"], 1, "{summary}");
     let why = summary["end"]["reason"].as_str().unwrap();
@@ -231,38 +230,76 @@ fn child_with(parent: u32, needle: &str) -> Option<i32> {
     })
 }
 
-#[test]
-fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
-    use nix::sys::signal::{Signal, kill};
-    use nix::unistd::Pid;
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("resumed");
-    let opts = ["--flowers", "12", "--seed", "6"];
-    let launch = crate::harness::aps()
+/// `aps launch <opts> --repeatable --quiet --out <out>`, its standard error captured.
+fn launch_into(opts: &[&str], out: &std::path::Path) -> std::process::Child {
+    crate::harness::aps()
         .arg("launch")
         .args(opts)
-        .args(["--repeatable", "--quiet", "--failsafe-hold", "30", "--out"])
-        .arg(&out)
+        .args(["--repeatable", "--quiet", "--out"])
+        .arg(out)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
-        .unwrap();
-    // Mid-flight: after the first flowers (the checkpoint has some progress to keep).
+        .unwrap()
+}
+
+/// The pid of `launch`'s node whose command line contains `needle`, once it exists and
+/// `ready()` holds (at most 60 s).
+fn node_of(
+    launch: &std::process::Child,
+    needle: &str,
+    ready: impl Fn() -> bool,
+) -> nix::unistd::Pid {
     let t0 = std::time::Instant::now();
-    let pilot = loop {
-        let found = child_with(launch.id(), "node autopilot");
-        if let Some(pid) = found
-            && t0.elapsed() > std::time::Duration::from_millis(1500)
+    loop {
+        if let Some(pid) = child_with(launch.id(), needle)
+            && ready()
         {
-            break pid;
+            return nix::unistd::Pid::from_raw(pid);
         }
-        assert!(t0.elapsed().as_secs() < 60, "no autopilot node appeared");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    };
-    kill(Pid::from_raw(pilot), Signal::SIGKILL).unwrap();
+        assert!(t0.elapsed().as_secs() < 60, "no `{needle}` node appeared");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
+/// A `ready` condition for [`node_of`]: `t` has passed (mid-flight).
+fn after(t: std::time::Duration) -> impl Fn() -> bool {
+    let t0 = std::time::Instant::now();
+    move || t0.elapsed() >= t
+}
+
+/// The summary a mission wrote into `out`.
+fn summary_at(out: &std::path::Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Waits for `launch`: its exit code and its standard error.
+fn finished(launch: std::process::Child) -> (Option<i32>, String) {
     let o = launch.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{err}");
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
+    use nix::sys::signal::{Signal, kill};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("resumed");
+    let opts = ["--flowers", "12", "--seed", "6"];
+    let mut args = opts.to_vec();
+    args.extend(["--failsafe-hold", "30"]);
+    let launch = launch_into(&args, &out);
+    // Mid-flight: after the first flowers (the checkpoint has some progress to keep).
+    let pilot = node_of(
+        &launch,
+        "node autopilot",
+        after(std::time::Duration::from_millis(1500)),
+    );
+    kill(pilot, Signal::SIGKILL).unwrap();
+    let (code, err) = finished(launch);
+    assert_eq!(code, Some(0), "{err}");
     for said in [
         "failsafe:",
         "restarting it from its checkpoint",
@@ -270,8 +307,7 @@ fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
     ] {
         assert!(err.contains(said), "no `{said}` in:\n{err}");
     }
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let summary = summary_at(&out);
     assert_eq!(summary["end"]["kind"], "completed", "{summary}");
     assert_eq!(summary["failsafe_takeovers"], 1, "{summary}");
     // No flower visited twice, and as many pollinated as without the fault.
@@ -292,8 +328,7 @@ fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
     assert_eq!(summary["duplicates_visited"], 0, "{summary}");
     let reference = dir.path().join("ref");
     mission_into(&reference, &opts);
-    let expected: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(reference.join("summary.json")).unwrap()).unwrap();
+    let expected = summary_at(&reference);
     assert_eq!(summary["pollinated"], expected["pollinated"], "{summary}");
     assert_ne!(summary, expected, "the fault left no trace");
 }
@@ -301,33 +336,21 @@ fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
 #[test]
 fn r11_an_interrupt_to_launch_reaches_both_nodes_which_stop_cleanly() {
     use nix::sys::signal::{Signal, kill};
-    use nix::unistd::Pid;
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("stopped");
     // SIGINT to `aps launch` alone (not to its process group, as a terminal would).
-    let launch = crate::harness::aps()
-        .args(["launch", "--flowers", "40", "--seed", "3"])
-        .args(["--repeatable", "--quiet", "--out"])
-        .arg(&out)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let t0 = std::time::Instant::now();
-    while child_with(launch.id(), "node world").is_none()
-        || t0.elapsed() < std::time::Duration::from_millis(1500)
-    {
-        assert!(t0.elapsed().as_secs() < 60, "no world node appeared");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    let pid = i32::try_from(launch.id()).unwrap();
-    kill(Pid::from_raw(pid), Signal::SIGINT).unwrap();
-    let o = launch.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(130), "{err}");
+    let launch = launch_into(&["--flowers", "40", "--seed", "3"], &out);
+    let _ = node_of(
+        &launch,
+        "node world",
+        after(std::time::Duration::from_millis(1500)),
+    );
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(launch.id()).unwrap());
+    kill(pid, Signal::SIGINT).unwrap();
+    let (code, err) = finished(launch);
+    assert_eq!(code, Some(130), "{err}");
     // The world wrote its outputs, ended as interrupted (not a failsafe, not a restart).
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let summary = summary_at(&out);
     assert_eq!(summary["end"]["kind"], "interrupted", "{summary}");
     assert!(!err.contains("restarting"), "{err}");
 }
@@ -349,37 +372,18 @@ fn recovered(path: &std::path::Path) -> Vec<(String, u64)> {
 #[test]
 fn r11_launch_writes_the_log_through_a_recorder_node_which_may_die_and_restart() {
     use nix::sys::signal::{Signal, kill};
-    use nix::unistd::Pid;
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("logged");
-    let launch = crate::harness::aps()
-        .args(["launch", "--flowers", "40", "--seed", "4"])
-        .args(["--repeatable", "--quiet", "--out"])
-        .arg(&out)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let launch = launch_into(&["--flowers", "40", "--seed", "4"], &out);
     // Kill the recorder once its file holds a few complete chunks.
     let first = out.join("mission.mcap");
-    let t0 = std::time::Instant::now();
-    let pid = loop {
-        let size = std::fs::metadata(&first).map(|m| m.len()).unwrap_or(0);
-        if size > 400_000
-            && let Some(pid) = child_with(launch.id(), "node recorder")
-        {
-            break pid;
-        }
-        assert!(t0.elapsed().as_secs() < 60, "the recorder wrote nothing");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    };
-    kill(Pid::from_raw(pid), Signal::SIGKILL).unwrap();
-    let o = launch.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{err}");
+    let written = || std::fs::metadata(&first).map(|m| m.len()).unwrap_or(0) > 400_000;
+    let recorder = node_of(&launch, "node recorder", written);
+    kill(recorder, Signal::SIGKILL).unwrap();
+    let (code, err) = finished(launch);
+    assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("restarting it into mission.1.mcap"), "{err}");
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let summary = summary_at(&out);
     assert_eq!(summary["end"]["kind"], "completed", "{summary}");
     // The killed recorder's file: its complete chunks are readable, in time order.
     let a = recovered(&first);
@@ -392,9 +396,9 @@ fn r11_launch_writes_the_log_through_a_recorder_node_which_may_die_and_restart()
         bytes.ends_with(b"\x89MCAP0\r\n"),
         "mission.1.mcap is not finished"
     );
-    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let index = mcap::Summary::read(&bytes).unwrap().unwrap();
     assert!(
-        summary
+        index
             .metadata_indexes
             .iter()
             .any(|m| m.name == "aps.summary")
@@ -409,14 +413,8 @@ fn r11_launch_writes_the_log_through_a_recorder_node_which_may_die_and_restart()
         .unwrap();
     assert!(first_pose_b > last_a, "{first_pose_b} ≤ {last_a}");
     // The mission's end (landing) is in the second file.
-    let end = (summary_time(&out) * 1e9) as u64;
+    let end = (summary["mission_time"].as_f64().unwrap() * 1e9) as u64;
     assert!(b.iter().any(|m| m.1 + 1_000_000_000 >= end));
-}
-
-fn summary_time(out: &std::path::Path) -> f64 {
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
-    s["mission_time"].as_f64().unwrap()
 }
 
 /// `aps launch` in real time over a small field (2 flowers, 12 m × 4 m) at `speed`; returns the
@@ -467,44 +465,27 @@ fn r11_real_time_paces_to_the_wall_clock_and_counts_late_commands() {
 #[test]
 fn r11_a_stopped_autopilot_is_noticed_by_its_heartbeat_and_takes_over_again_when_continued() {
     use nix::sys::signal::{Signal, kill};
-    use nix::unistd::Pid;
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("stopped");
-    let opts = ["--flowers", "12", "--seed", "6"];
-    let launch = crate::harness::aps()
-        .arg("launch")
-        .args(opts)
-        .args(["--repeatable", "--quiet", "--out"])
-        .arg(&out)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let t0 = std::time::Instant::now();
-    let pilot = loop {
-        if let Some(pid) = child_with(launch.id(), "node autopilot")
-            && t0.elapsed() > std::time::Duration::from_millis(1500)
-        {
-            break Pid::from_raw(pid);
-        }
-        assert!(t0.elapsed().as_secs() < 60, "no autopilot node appeared");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    };
+    let launch = launch_into(&["--flowers", "12", "--seed", "6"], &out);
+    let pilot = node_of(
+        &launch,
+        "node autopilot",
+        after(std::time::Duration::from_millis(1500)),
+    );
     // Hung (as far as the world can tell) for half a second: alive, but silent.
     kill(pilot, Signal::SIGSTOP).unwrap();
     std::thread::sleep(std::time::Duration::from_millis(500));
     kill(pilot, Signal::SIGCONT).unwrap();
-    let o = launch.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{err}");
+    let (code, err) = finished(launch);
+    assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("stopped beating"), "{err}");
     assert!(err.contains("it has the vehicle again"), "{err}");
     assert!(
         !err.contains("restarting"),
         "the stopped node was not restarted: {err}"
     );
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    let summary = summary_at(&out);
     assert_eq!(summary["end"]["kind"], "completed", "{summary}");
     assert_eq!(summary["failsafe_takeovers"], 1, "{summary}");
     assert_eq!(summary["duplicates_visited"], 0, "{summary}");

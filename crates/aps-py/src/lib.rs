@@ -420,6 +420,18 @@ fn mission_config(
     Ok(cfg)
 }
 
+/// A configuration's vehicle, flower map and mission settings, checked as `aps mission` checks
+/// them before take-off.
+fn mission_parts(
+    cfg: &aps::config::MissionConfig,
+) -> Result<(VehicleParams, FlowerMap, aps::sim::mission::MissionSettings), Failure> {
+    let (params, _notes) = VehicleParams::load(&cfg.vehicle.spec)?;
+    let (map, field) = cfg.flower_map()?;
+    aps::sim::mission::check_map_in_field(&map, &field)?;
+    let settings = cfg.settings(field)?;
+    Ok((params, map, settings))
+}
+
 /// Runs a mission in this process and returns its summary as JSON (see `aps.run_mission`).
 #[pyfunction]
 #[pyo3(signature = (config, origin, flowers, seed, wind, perception, vehicle, repeatable))]
@@ -448,10 +460,7 @@ fn run_mission_json(
                 repeatable,
             },
         )?;
-        let (params, _notes) = VehicleParams::load(&cfg.vehicle.spec)?;
-        let (map, field) = cfg.flower_map()?;
-        aps::sim::mission::check_map_in_field(&map, &field)?;
-        let settings = cfg.settings(field)?;
+        let (params, map, settings) = mission_parts(&cfg)?;
         let summary = aps::sim::mission::fly_mission(
             &params,
             &map,
@@ -642,11 +651,8 @@ impl World {
                     repeatable: true,
                 },
             )?;
-            let (params, _) = VehicleParams::load(&cfg.vehicle.spec)?;
+            let (params, map, settings) = mission_parts(&cfg)?;
             let vehicle = aps::core::vehicle::Vehicle::new(params)?;
-            let (map, field) = cfg.flower_map()?;
-            aps::sim::mission::check_map_in_field(&map, &field)?;
-            let settings = cfg.settings(field)?;
             let period = settings.autopilot.pilot.tracker.period();
             let (world, area, _) = aps::sim::mission::world_of(&vehicle, &map, &settings, period)?;
             Ok(World {

@@ -254,15 +254,20 @@ impl WorldNode {
                 }
                 self.estimates.send(estimate)?;
                 let next = p.due(input.time + sim.period());
-                match self.answer_by(seq, next)? {
+                let (answer, newest) = self.newest_by(seq, next)?;
+                if answer.is_none() {
+                    sim.late_command();
+                }
+                match answer.or(newest) {
                     Some(m) => {
+                        // On time, or the newest late answer (a command that missed its tick
+                        // is still the autopilot's latest word: its last, motors off, too).
                         p.last = m;
                         p.answered = std::time::Instant::now();
                         self.collect_upto(seq)?;
                         m
                     }
                     None => {
-                        sim.late_command();
                         let silent = p.answered.elapsed();
                         if silent > deadline || !self.bus.alive("autopilot")? {
                             let why = if silent > deadline {
@@ -513,6 +518,7 @@ impl WorldNode {
         let stop_at = lost.camera + v0 * (0.5 * brake_time);
         let p0 = stop_at;
         let floor = sim.ground() + 0.06;
+        let grounded = lost.estimate[2] <= floor + 0.04 && v0.norm() < 0.2;
         let mut input = *lost;
         let mut seq = lost_seq;
         let wall0 = std::time::Instant::now();
@@ -539,7 +545,8 @@ impl WorldNode {
             if descending && reference[2] > floor {
                 reference[8] = -fs.descent_speed;
             }
-            let landed = descending && input.estimate[2] <= floor + 0.04;
+            // Already down (lost on the ground, e.g. just after its last answer): motors off.
+            let landed = grounded || (descending && input.estimate[2] <= floor + 0.04);
             let control = tracker
                 .control(&input.estimate, &reference, &hover)
                 .map_err(MissionError::Control)?;
@@ -615,6 +622,31 @@ impl WorldNode {
                 self.detections.send(DetectionsMsg::new(h, d))?;
             }
             self.estimates.send(EstimateMsg::new(h, &input.estimate))?;
+        }
+    }
+
+    /// Real time: the motor command answering tick `seq` if one arrives before `due`, and
+    /// else the newest answer to an earlier tick received meanwhile (a late one).
+    fn newest_by(
+        &self,
+        seq: u64,
+        due: std::time::Instant,
+    ) -> Result<(Option<MotorMsg>, Option<MotorMsg>), RuntimeError> {
+        let mut newest: Option<MotorMsg> = None;
+        loop {
+            while let Some(m) = self.motors.try_recv()? {
+                if m.header.seq == seq {
+                    return Ok((Some(m), None));
+                }
+                if m.header.seq < seq && newest.is_none_or(|n| m.header.seq > n.header.seq) {
+                    newest = Some(m);
+                }
+            }
+            let now = std::time::Instant::now();
+            if now >= due {
+                return Ok((None, newest));
+            }
+            self.motors.wait(due - now)?;
         }
     }
 
