@@ -118,6 +118,18 @@ struct Pace {
 }
 
 impl Pace {
+    /// Pacing from now, at mission time `t0`, `speed` × real time; `last` is the command held.
+    fn start(t0: f64, speed: f64, last: MotorMsg) -> Self {
+        let now = std::time::Instant::now();
+        Self {
+            wall0: now,
+            t0,
+            speed,
+            last,
+            answered: now,
+        }
+    }
+
     /// The wall instant at which mission time `t` is due.
     fn due(&self, t: f64) -> std::time::Instant {
         self.wall0 + Duration::from_secs_f64(((t - self.t0) / self.speed).max(0.0))
@@ -231,14 +243,7 @@ impl WorldNode {
                 let (m, first) = self.take_off(&input, &start, connect)?;
                 seq = first;
                 if let ClockMode::RealTime { speed } = self.clock {
-                    let now = std::time::Instant::now();
-                    pace = Some(Pace {
-                        wall0: now,
-                        t0: input.time,
-                        speed,
-                        last: m,
-                        answered: now,
-                    });
+                    pace = Some(Pace::start(input.time, speed, m));
                 }
                 m
             } else if let Some(p) = &mut pace {
@@ -264,7 +269,7 @@ impl WorldNode {
                         // is still the autopilot's latest word: its last, motors off, too).
                         p.last = m;
                         p.answered = std::time::Instant::now();
-                        self.collect_upto(seq)?;
+                        self.collect(seq)?;
                         m
                     }
                     None => {
@@ -297,23 +302,13 @@ impl WorldNode {
                                     motor,
                                 } => {
                                     // Real time again from the tick after the one answered.
-                                    let now = std::time::Instant::now();
-                                    pace = Some(Pace {
-                                        wall0: now,
-                                        t0: sim.world().time(),
-                                        speed: match self.clock {
-                                            ClockMode::RealTime { speed } => speed,
-                                            ClockMode::LockStep => 1.0,
-                                        },
-                                        last: motor,
-                                        answered: now,
-                                    });
+                                    *p = Pace::start(sim.world().time(), p.speed, motor);
                                     seq = answered + 1;
                                     continue;
                                 }
                             }
                         }
-                        self.collect_upto(seq)?;
+                        self.collect(seq)?;
                         p.last
                     }
                 }
@@ -568,7 +563,7 @@ impl WorldNode {
             // Real time: wait for the wall clock to reach this tick, taking an autopilot's
             // answer to it if one comes meanwhile.
             let due = wall0 + Duration::from_secs_f64((input.time - lost.time).max(0.0));
-            if let Some(m) = self.answer_by(seq, due)? {
+            if let (Some(m), _) = self.newest_by(seq, due)? {
                 self.collect(seq)?;
                 eprintln!(
                     "failsafe: an autopilot answered tick {seq} (t = {:.3} s); it has the vehicle again",
@@ -625,8 +620,8 @@ impl WorldNode {
         }
     }
 
-    /// Real time: the motor command answering tick `seq` if one arrives before `due`, and
-    /// else the newest answer to an earlier tick received meanwhile (a late one).
+    /// The motor command answering tick `seq` if one arrives before `due`, and else the newest
+    /// answer to an earlier tick received meanwhile (a late one, which real time still uses).
     fn newest_by(
         &self,
         seq: u64,
@@ -650,30 +645,9 @@ impl WorldNode {
         }
     }
 
-    /// The motor command answering tick `seq` if one arrives before `due` (older answers are
-    /// dropped); `None` once `due` has passed.
-    fn answer_by(
-        &self,
-        seq: u64,
-        due: std::time::Instant,
-    ) -> Result<Option<MotorMsg>, RuntimeError> {
-        loop {
-            while let Some(m) = self.motors.try_recv()? {
-                if m.header.seq == seq {
-                    return Ok(Some(m));
-                }
-            }
-            let now = std::time::Instant::now();
-            if now >= due {
-                return Ok(None);
-            }
-            self.motors.wait(due - now)?;
-        }
-    }
-
-    /// The autopilot's events and plan of every tick up to `seq` (real time: a late tick's
-    /// events come with a later one).
-    fn collect_upto(&mut self, seq: u64) -> Result<(), RuntimeError> {
+    /// The autopilot's events and plan of every tick up to `seq` (sent before its motor
+    /// command; in real time a late tick's events come with a later one).
+    fn collect(&mut self, seq: u64) -> Result<(), RuntimeError> {
         self.onboard.clear();
         while let Some(m) = self.events.try_recv()? {
             if m.header.seq <= seq {
@@ -683,26 +657,6 @@ impl WorldNode {
         }
         while let Some(p) = self.plans.try_recv()? {
             if p.header.seq <= seq {
-                self.plan.clear();
-                self.plan.extend(p.points());
-                self.candidates.clear();
-                self.candidates.extend(p.candidates());
-            }
-        }
-        Ok(())
-    }
-
-    /// The autopilot's events and plan of tick `seq` (sent before its motor command).
-    fn collect(&mut self, seq: u64) -> Result<(), RuntimeError> {
-        self.onboard.clear();
-        while let Some(m) = self.events.try_recv()? {
-            if m.header.seq == seq {
-                self.onboard
-                    .extend(m.events().iter().filter_map(event_from_item));
-            }
-        }
-        while let Some(p) = self.plans.try_recv()? {
-            if p.header.seq == seq {
                 self.plan.clear();
                 self.plan.extend(p.points());
                 self.candidates.clear();
