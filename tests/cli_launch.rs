@@ -109,7 +109,9 @@ fn mission_into(out: &std::path::Path, opts: &[&str]) {
 #[test]
 fn r11_two_missions_at_once_never_see_each_other() {
     let dir = tempfile::tempdir().unwrap();
+    // One spins before sleeping (the default), the other only sleeps on events: same outcome.
     let spawn = |name: &str, seed: &str| {
+        let spin = if name == "a" { "100" } else { "0" };
         crate::harness::aps()
             .args([
                 "launch",
@@ -119,6 +121,8 @@ fn r11_two_missions_at_once_never_see_each_other() {
                 seed,
                 "--repeatable",
                 "--quiet",
+                "--spin-us",
+                spin,
             ])
             .arg("--out")
             .arg(dir.path().join(name))

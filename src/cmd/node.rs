@@ -66,6 +66,12 @@ pub struct NodeArgs {
     /// `mission.k.mcap` (a restarted recorder continues into a new file).
     #[arg(long, default_value_t = 0)]
     pub part: u32,
+    /// World and autopilot: longest spin for the other side's next message before sleeping on
+    /// its event (µs). An answer within the spin is seen at once (a few µs); waking a sleeping
+    /// node costs tens of µs. 0: sleep at once (no spinning at all).
+    #[arg(long, value_name = "MICROSECONDS", default_value_t = 100,
+          value_parser = clap::value_parser!(u64).range(0..=10_000))]
+    pub spin_us: u64,
     /// Autopilot: resume the mission from the `--checkpoint` file (a restart after the node
     /// was lost); the vehicle is taken back where the world's failsafe holds it.
     #[arg(long, requires = "checkpoint")]
@@ -135,6 +141,7 @@ pub fn run(c: NodeCommand) -> Result<ExitCode> {
                         ..Default::default()
                     },
                     recorder: a.recorder,
+                    spin: Duration::from_micros(a.spin_us),
                 },
             )
         }
@@ -325,6 +332,7 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     if let Some(path) = &a.checkpoint {
         node.checkpoint_to(path);
     }
+    node.set_spin(Duration::from_micros(a.spin_us));
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();

@@ -17,7 +17,7 @@ use std::time::Duration;
 
 use aps_core::camera::Detection;
 use aps_core::clock::Clock;
-use aps_core::ipc::bus::{Bus, BusConfig, BusError, Receiver, Sender};
+use aps_core::ipc::bus::{Bus, BusConfig, BusError, DEFAULT_SPIN, Receiver, Sender, TickTimes};
 use aps_core::ipc::{
     COMMANDS, CommandMsg, DETECTIONS, DetectionsMsg, ESTIMATES, EVENTS, EstimateMsg, EventsMsg,
     HEARTBEAT, HEARTBEAT_PERIOD, Header, HeartbeatMsg, MAX_DETECTIONS, MAX_EVENTS, MOTORS,
@@ -98,6 +98,10 @@ pub struct AutopilotNode {
     checkpoint: Option<PathBuf>,
     /// For the heartbeat thread's own node.
     bus_config: BusConfig,
+    /// How long to spin for the next estimate before sleeping on its event.
+    spin: Duration,
+    /// The compute time of each tick (estimate received → motor command sent), if asked for.
+    tick_times: Option<TickTimes>,
 }
 
 impl std::fmt::Debug for AutopilotNode {
@@ -124,7 +128,27 @@ impl AutopilotNode {
             last: None,
             checkpoint: None,
             bus_config: bus.bus_config().clone(),
+            spin: DEFAULT_SPIN,
+            tick_times: None,
         })
+    }
+
+    /// Spins for up to `spin` for the next estimate before sleeping on its event (default
+    /// [`DEFAULT_SPIN`]; zero: sleep at once). See [`aps_core::ipc::bus::spin_until`].
+    pub fn set_spin(&mut self, spin: Duration) {
+        self.spin = spin;
+    }
+
+    /// Records the compute time of up to `capacity` ticks (from the estimate taken to the
+    /// motor command handed to the transport), for latency measurements: the world's round
+    /// trip minus this is what the transport cost.
+    pub fn time_ticks(&mut self, capacity: usize) {
+        self.tick_times = Some(TickTimes::with_capacity(capacity));
+    }
+
+    /// The tick times recorded (with [`Self::time_ticks`]).
+    pub fn tick_times(&self) -> Option<&TickTimes> {
+        self.tick_times.as_ref()
     }
 
     /// Writes the autopilot's checkpoint to `path` whenever its progress changes.
@@ -194,6 +218,11 @@ impl AutopilotNode {
                 return Ok(NodeEnd::Stopped);
             }
             let Some(estimate) = self.latest_estimate()? else {
+                // A bounded spin first: the next estimate usually comes within microseconds
+                // of the world's physics step; only then sleep on the event.
+                if self.estimates.spin(self.spin)? {
+                    continue;
+                }
                 if self.estimates.wait(poll)? {
                     silent = Duration::ZERO;
                 } else {
@@ -232,6 +261,7 @@ impl AutopilotNode {
         estimate: &EstimateMsg,
         clock: &dyn Clock,
     ) -> Result<bool, NodeError> {
+        let started = std::time::Instant::now();
         while let Some(c) = self.commands.try_recv()? {
             match command_from_msg(&c).map(|c| autopilot.command(c)) {
                 Some(Ok(())) => {}
@@ -282,7 +312,11 @@ impl AutopilotNode {
             self.plans
                 .send(PlanMsg::new(header, autopilot.plan(), &candidates))?;
         }
-        self.motors.send(motor_msg(header, &out))?;
+        let msg = motor_msg(header, &out);
+        if let Some(t) = &mut self.tick_times {
+            t.record(seq, started.elapsed());
+        }
+        self.motors.send(msg)?;
         // After the answer: the world need not wait for the disk.
         if let Some(path) = &self.checkpoint {
             // The frontier moves on most frames of a survey leg; it is saved with the next

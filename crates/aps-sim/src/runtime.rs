@@ -14,7 +14,7 @@ use nalgebra::Point3;
 
 use aps_autopilot::ipc::{command_code, event_from_item, tick_output};
 use aps_autopilot::{Command, Event as Onboard};
-use aps_core::ipc::bus::{Bus, BusError, Receiver, Sender, Waiter};
+use aps_core::ipc::bus::{Bus, BusError, DEFAULT_SPIN, Receiver, Sender, TickTimes, Waiter};
 use aps_core::ipc::{
     COMMANDS, CommandMsg, DETECTIONS, DetectionsMsg, ESTIMATES, EVENTS, EstimateMsg, EventsMsg,
     HEARTBEAT, HEARTBEAT_DEADLINE, Header, HeartbeatMsg, MOTORS, MotorMsg, PLAN, PlanMsg,
@@ -164,6 +164,10 @@ pub struct WorldNode {
     waiter: Waiter,
     /// When the autopilot last beat (`None`: not yet, or a new autopilot).
     beat: std::cell::Cell<Option<std::time::Instant>>,
+    /// How long to spin for an answer before sleeping on its event.
+    spin: Duration,
+    /// Each lock-step tick's round trip (estimate sent → motor command received), if asked.
+    round_trips: Option<TickTimes>,
 }
 
 impl std::fmt::Debug for WorldNode {
@@ -192,9 +196,28 @@ impl WorldNode {
             heartbeats: bus.receiver(HEARTBEAT)?,
             waiter: Waiter::new()?,
             beat: std::cell::Cell::new(None),
+            spin: DEFAULT_SPIN,
+            round_trips: None,
             bus,
             failsafe,
         })
+    }
+
+    /// Spins for up to `spin` for the autopilot's answer before sleeping on its event
+    /// (default [`DEFAULT_SPIN`]; zero: sleep at once). See [`aps_core::ipc::bus::spin_until`].
+    pub fn set_spin(&mut self, spin: Duration) {
+        self.spin = spin;
+    }
+
+    /// Records the round trip of up to `capacity` lock-step ticks: from the state estimate
+    /// handed to the transport to the motor command answering it received.
+    pub fn time_round_trips(&mut self, capacity: usize) {
+        self.round_trips = Some(TickTimes::with_capacity(capacity));
+    }
+
+    /// The round trips recorded (with [`Self::time_round_trips`]).
+    pub fn round_trips(&self) -> Option<&TickTimes> {
+        self.round_trips.as_ref()
     }
 
     /// Runs the world's clock as `mode` says (default lock step). A real-time speed that is not
@@ -316,9 +339,13 @@ impl WorldNode {
                 if let Some(d) = sim.world().frame() {
                     self.detections.send(DetectionsMsg::new(h, d))?;
                 }
+                let sent = std::time::Instant::now();
                 self.estimates.send(estimate)?;
                 match self.answer(seq, input.time, deadline, true) {
                     Ok(m) => {
+                        if let Some(t) = &mut self.round_trips {
+                            t.record(seq, sent.elapsed());
+                        }
                         self.collect(seq)?;
                         m
                     }
@@ -472,6 +499,13 @@ impl WorldNode {
             let mut timeout = (deadline - waited).min(Duration::from_millis(10));
             if check_alive && let Some(b) = self.beat.get() {
                 timeout = timeout.min((b + HEARTBEAT_DEADLINE).saturating_duration_since(now));
+            }
+            // A bounded spin first (an answer within microseconds is seen at once), then sleep.
+            if self
+                .waiter
+                .spin(&[&self.motors, &self.heartbeats], self.spin)?
+            {
+                continue;
             }
             self.waiter.wait(
                 &[&self.motors, &self.heartbeats],
@@ -641,7 +675,12 @@ impl WorldNode {
             if now >= due {
                 return Ok((None, newest));
             }
-            self.motors.wait(due - now)?;
+            if !self.motors.spin(self.spin.min(due - now))? {
+                let now = std::time::Instant::now();
+                if now < due {
+                    self.motors.wait(due - now)?;
+                }
+            }
         }
     }
 

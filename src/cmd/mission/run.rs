@@ -162,6 +162,8 @@ pub enum Flight {
         recorder: bool,
         /// How the world's clock runs.
         clock: aps::sim::runtime::ClockMode,
+        /// Longest spin for an answer before sleeping on its event.
+        spin: std::time::Duration,
     },
 }
 
@@ -191,6 +193,7 @@ fn fly(
             connect,
             failsafe,
             clock: mode,
+            spin,
             ..
         } => {
             use aps::core::clock::Clock;
@@ -201,6 +204,7 @@ fn fly(
             let bus = aps::core::ipc::bus::Bus::new(*mission, "world", bus)?;
             let mut node = aps::sim::runtime::WorldNode::new(bus, *failsafe)?;
             node.set_clock(*mode)?;
+            node.set_spin(*spin);
             let end = node.run(&mut sim, stop, *deadline, *connect, observer)?;
             let wall = sim.timed((clock.now() - t0).as_secs_f64());
             Ok(sim.finish(end, wall, observer))

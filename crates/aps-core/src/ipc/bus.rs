@@ -273,6 +273,19 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
             .map(|s| *s))
     }
 
+    /// Whether a message is waiting to be received.
+    pub fn pending(&self) -> Result<bool, BusError> {
+        self.subscriber
+            .has_samples()
+            .map_err(|e| bad("cannot look for messages", e))
+    }
+
+    /// Spins (without sleeping) for up to `budget` until a message is waiting; returns whether
+    /// one is. With a budget of zero it only looks once. See [`spin_until`].
+    pub fn spin(&self, budget: Duration) -> Result<bool, BusError> {
+        spin_until(budget, || self.pending())
+    }
+
     /// Sleeps until a sender has published or `timeout` has passed; returns whether woken.
     /// A signal that interrupts the sleep (e.g. `SIGSTOP`/`SIGCONT`) counts as a wake-up with
     /// nothing received: the caller looks again.
@@ -285,15 +298,109 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     }
 }
 
+/// The runtime's default spin budget before a receiver sleeps on its event ([`spin_until`]):
+/// longer than the other side's usual work on a tick (the world's physics step, about 50 µs;
+/// the autopilot's tracker, about 1 µs), so that in lock step the next message is usually
+/// seen at once (about 1.5 µs for the exchange, against some 60 µs through a sleep and a
+/// wake-up); when it is not (a trajectory solve), the spin costs 0.1 ms of one core.
+pub const DEFAULT_SPIN: Duration = Duration::from_micros(100);
+
+/// Spins on `ready` for up to `budget` (checking at least once); returns whether it became
+/// true. This is the first, bounded phase of every wait of the runtime's nodes: waking a
+/// sleeping thread through an event costs tens of microseconds (a system call on each side
+/// and a context switch), while an answer that comes within the budget is seen at once.
+/// After the budget the caller sleeps on the event as before (event-driven, never an
+/// unbounded busy poll); a budget of zero turns the spin off.
+pub fn spin_until(
+    budget: Duration,
+    mut ready: impl FnMut() -> Result<bool, BusError>,
+) -> Result<bool, BusError> {
+    if ready()? {
+        return Ok(true);
+    }
+    if budget.is_zero() {
+        return Ok(false);
+    }
+    let t0 = std::time::Instant::now();
+    loop {
+        std::hint::spin_loop();
+        if ready()? {
+            return Ok(true);
+        }
+        if t0.elapsed() >= budget {
+            return Ok(false);
+        }
+    }
+}
+
+/// A bounded log of per-tick durations (set-up allocates it; recording never does): how long
+/// each tick's exchange took, by sequence number. Beyond its capacity it counts and drops.
+#[derive(Debug, Clone, Default)]
+pub struct TickTimes {
+    seq: Vec<u64>,
+    nanos: Vec<u64>,
+    dropped: u64,
+}
+
+impl TickTimes {
+    /// Room for `capacity` ticks.
+    pub fn with_capacity(capacity: usize) -> Self {
+        Self {
+            seq: Vec::with_capacity(capacity),
+            nanos: Vec::with_capacity(capacity),
+            dropped: 0,
+        }
+    }
+
+    /// Records tick `seq`'s duration (dropped and counted when full).
+    pub fn record(&mut self, seq: u64, d: Duration) {
+        if self.seq.len() < self.seq.capacity() {
+            self.seq.push(seq);
+            self.nanos
+                .push(u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+        } else {
+            self.dropped += 1;
+        }
+    }
+
+    /// The ticks recorded, in order: (sequence number, duration).
+    pub fn iter(&self) -> impl Iterator<Item = (u64, Duration)> + '_ {
+        self.seq
+            .iter()
+            .zip(&self.nanos)
+            .map(|(&s, &n)| (s, Duration::from_nanos(n)))
+    }
+
+    /// How many ticks were recorded.
+    pub fn len(&self) -> usize {
+        self.seq.len()
+    }
+
+    /// Whether none was.
+    pub fn is_empty(&self) -> bool {
+        self.seq.is_empty()
+    }
+
+    /// How many did not fit.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+}
+
 /// Something a [`Waiter`] can sleep on: a receiver's wake-up event.
 pub trait Wakeable {
     /// The event listener beside the receiver's service.
     fn listener(&self) -> &Listener<Ipc>;
+    /// Whether a message is waiting to be received.
+    fn pending(&self) -> Result<bool, BusError>;
 }
 
-impl<T: Debug + ZeroCopySend + 'static> Wakeable for Receiver<T> {
+impl<T: Debug + ZeroCopySend + Copy + 'static> Wakeable for Receiver<T> {
     fn listener(&self) -> &Listener<Ipc> {
         &self.listener
+    }
+    fn pending(&self) -> Result<bool, BusError> {
+        Receiver::pending(self)
     }
 }
 
@@ -317,6 +424,19 @@ impl Waiter {
             .create::<Ipc>()
             .map_err(|e| bad("cannot create a WaitSet", e))?;
         Ok(Self { ws })
+    }
+
+    /// Spins for up to `budget` until one of `on` has a message waiting ([`spin_until`]);
+    /// returns whether one has.
+    pub fn spin(&self, on: &[&dyn Wakeable], budget: Duration) -> Result<bool, BusError> {
+        spin_until(budget, || {
+            for w in on {
+                if w.pending()? {
+                    return Ok(true);
+                }
+            }
+            Ok(false)
+        })
     }
 
     /// Sleeps until one of `on` has been sent to, or `timeout` has passed; returns whether
@@ -350,5 +470,52 @@ impl Waiter {
             }
         }
         Ok(woken)
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_spin_ends_when_ready_or_after_its_budget_and_a_zero_budget_looks_once() {
+        let mut looks = 0;
+        assert!(
+            spin_until(Duration::from_secs(10), || {
+                looks += 1;
+                Ok(looks == 3)
+            })
+            .unwrap()
+        );
+        assert_eq!(looks, 3);
+        let t0 = std::time::Instant::now();
+        assert!(!spin_until(Duration::from_micros(200), || Ok(false)).unwrap());
+        assert!(t0.elapsed() >= Duration::from_micros(200));
+        let mut looks = 0;
+        assert!(
+            !spin_until(Duration::ZERO, || {
+                looks += 1;
+                Ok(false)
+            })
+            .unwrap()
+        );
+        assert_eq!(looks, 1);
+        assert!(spin_until(Duration::ZERO, || Err(BusError("gone".into()))).is_err());
+    }
+
+    #[test]
+    fn tick_times_keep_their_capacity_and_count_what_did_not_fit() {
+        let mut t = TickTimes::with_capacity(2);
+        for seq in 0..5 {
+            t.record(seq, Duration::from_nanos(seq * 10));
+        }
+        assert_eq!(t.len(), 2);
+        assert_eq!(t.dropped(), 3);
+        assert_eq!(
+            t.iter().collect::<Vec<_>>(),
+            vec![(0, Duration::ZERO), (1, Duration::from_nanos(10))]
+        );
+        assert!(TickTimes::default().is_empty());
     }
 }
