@@ -5,6 +5,7 @@ use crate::harness::{run, stderr};
 
 #[test]
 fn r11_launch_in_lock_step_writes_what_the_in_process_mission_writes() {
+    let _bus = crate::harness::isolated_bus("launch_eq");
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("launch"), dir.path().join("mission"));
     let opts = |out: &std::path::Path| {
@@ -38,6 +39,7 @@ fn r11_launch_in_lock_step_writes_what_the_in_process_mission_writes() {
 
 #[test]
 fn r11_a_world_node_without_an_autopilot_says_so_and_fails() {
+    let _bus = crate::harness::isolated_bus("no_pilot");
     let dir = tempfile::tempdir().unwrap();
     let o = run(&[
         "node",
@@ -108,6 +110,7 @@ fn mission_into(out: &std::path::Path, opts: &[&str]) {
 
 #[test]
 fn r11_two_missions_at_once_never_see_each_other() {
+    let _bus = crate::harness::isolated_bus("two");
     let dir = tempfile::tempdir().unwrap();
     // One spins before sleeping (the default), the other only sleeps on events: same outcome.
     let spawn = |name: &str, seed: &str| {
@@ -147,6 +150,7 @@ fn r11_two_missions_at_once_never_see_each_other() {
 
 #[test]
 fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
+    let bus = crate::harness::isolated_bus("killed_run");
     let dir = tempfile::tempdir().unwrap();
     let id = format!("{}", 0x7e57_0000_u64 + u64::from(std::process::id()));
     let node = |which: &str, out: &str, flowers: &str| {
@@ -164,6 +168,12 @@ fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
     assert!(
         !dir.path().join("killed").join("summary.json").exists(),
         "the first run ended before it was killed"
+    );
+    // The nodes used this test's own bus: their records are in its root directory.
+    assert!(
+        std::fs::read_dir(bus.root()).unwrap().next().is_some(),
+        "the killed nodes left nothing in {}",
+        bus.root().display()
     );
     // The same mission id again: it starts and completes as if nothing had happened.
     let (w, a) = (node("world", "again", "4"), node("autopilot", "again", "4"));
@@ -188,6 +198,7 @@ fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
 
 #[test]
 fn r11_a_killed_autopilot_triggers_the_failsafe_which_holds_then_lands() {
+    let _bus = crate::harness::isolated_bus("failsafe");
     let dir = tempfile::tempdir().unwrap();
     let id = format!("{}", 0xfa11_0000_u64 + u64::from(std::process::id()));
     let out = dir.path().join("w");
@@ -288,6 +299,7 @@ fn finished(launch: std::process::Child) -> (Option<i32>, String) {
 
 #[test]
 fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
+    let _bus = crate::harness::isolated_bus("restart");
     use nix::sys::signal::{Signal, kill};
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("resumed");
@@ -339,6 +351,7 @@ fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
 
 #[test]
 fn r11_an_interrupt_to_launch_reaches_both_nodes_which_stop_cleanly() {
+    let _bus = crate::harness::isolated_bus("sigint");
     use nix::sys::signal::{Signal, kill};
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("stopped");
@@ -375,6 +388,7 @@ fn recovered(path: &std::path::Path) -> Vec<(String, u64)> {
 
 #[test]
 fn r11_launch_writes_the_log_through_a_recorder_node_which_may_die_and_restart() {
+    let _bus = crate::harness::isolated_bus("recorder");
     use nix::sys::signal::{Signal, kill};
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("logged");
@@ -449,6 +463,7 @@ fn real_time(dir: &std::path::Path, name: &str, speed: &str) -> (serde_json::Val
 
 #[test]
 fn r11_real_time_paces_to_the_wall_clock_and_counts_late_commands() {
+    let _bus = crate::harness::isolated_bus("real_time");
     let dir = tempfile::tempdir().unwrap();
     // Four times real time: the world never runs ahead of the wall clock.
     let (s, wall) = real_time(dir.path(), "x4", "4");
@@ -468,6 +483,7 @@ fn r11_real_time_paces_to_the_wall_clock_and_counts_late_commands() {
 
 #[test]
 fn r11_a_stopped_autopilot_is_noticed_by_its_heartbeat_and_takes_over_again_when_continued() {
+    let _bus = crate::harness::isolated_bus("heartbeat");
     use nix::sys::signal::{Signal, kill};
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("stopped");

@@ -72,6 +72,19 @@ pub struct NodeArgs {
     #[arg(long, value_name = "MICROSECONDS", default_value_t = 100,
           value_parser = clap::value_parser!(u64).range(0..=10_000))]
     pub spin_us: u64,
+    /// Prefix of the shared-memory objects and files of the mission's services (letters,
+    /// digits, `_`, `-`); every node of one mission must use the same.
+    #[arg(
+        long,
+        value_name = "PREFIX",
+        default_value = "aps_",
+        env = "APS_BUS_PREFIX"
+    )]
+    pub bus_prefix: String,
+    /// Directory of the node and service records (default: iceoryx2's, /tmp/iceoryx2/); every
+    /// node of one mission must use the same.
+    #[arg(long, value_name = "DIR", env = "APS_BUS_ROOT")]
+    pub bus_root: Option<std::path::PathBuf>,
     /// Autopilot: resume the mission from the `--checkpoint` file (a restart after the node
     /// was lost); the vehicle is taken back where the world's failsafe holds it.
     #[arg(long, requires = "checkpoint")]
@@ -91,6 +104,14 @@ pub enum ClockArg {
 }
 
 impl NodeArgs {
+    /// The bus configuration the options give.
+    fn bus(&self) -> BusConfig {
+        BusConfig {
+            prefix: self.bus_prefix.clone(),
+            root: self.bus_root.clone(),
+        }
+    }
+
     /// The answer deadline: as given, or the clock mode's default.
     fn deadline(&self) -> Duration {
         let default = match self.clock {
@@ -128,11 +149,12 @@ pub fn run(c: NodeCommand) -> Result<ExitCode> {
                 ClockArg::LockStep => aps::sim::runtime::ClockMode::LockStep,
                 ClockArg::RealTime => aps::sim::runtime::ClockMode::RealTime { speed: a.speed },
             };
+            let bus = a.bus();
             mission::fly(
                 a.mission,
                 Flight::World {
                     mission: a.mission_id,
-                    bus: BusConfig::default(),
+                    bus,
                     deadline,
                     connect: Duration::from_secs_f64(a.connect),
                     clock,
@@ -169,7 +191,7 @@ fn recorder(a: NodeArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let effective = cfg.to_toml()?;
-    let bus = Bus::new(a.mission_id, "recorder", &BusConfig::default())?;
+    let bus = Bus::new(a.mission_id, "recorder", &a.bus())?;
     // Subscribe first: the world waits for a recorder before take-off.
     let mut stream = RecordReceiver::new(&bus)?;
     let (params, _notes) = VehicleParams::load(&cfg.vehicle.spec)?;
@@ -283,7 +305,7 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     } else {
         map.flowers().to_vec()
     };
-    let bus = Bus::new(a.mission_id, "autopilot", &BusConfig::default())?;
+    let bus = Bus::new(a.mission_id, "autopilot", &a.bus())?;
     let mut node = AutopilotNode::new(&bus)?;
     let mut pilot = match (&a.checkpoint, a.resume) {
         (Some(path), true) => {
