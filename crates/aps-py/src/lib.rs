@@ -24,9 +24,11 @@ use aps::core::flowers::{FieldBounds, Flower, FlowerMap};
 use aps::core::vehicle::VehicleParams;
 use aps::plan::{Method, PathProblem, PlanError, PlanSettings};
 
+mod mission;
+
 /// Which exception of the package's tree an error becomes.
 #[derive(Debug, Clone, Copy)]
-enum Kind {
+pub(crate) enum Kind {
     /// Bad input: values, shapes, settings, files' contents (`aps.InvalidInputError`, also a
     /// `ValueError`).
     Invalid,
@@ -57,25 +59,25 @@ impl Kind {
 
 /// An error on its way to Python: which exception, and the Rust message intact.
 #[derive(Debug)]
-struct Failure {
+pub(crate) struct Failure {
     kind: Kind,
     message: String,
 }
 
 impl Failure {
-    fn new(kind: Kind, message: impl Into<String>) -> Self {
+    pub(crate) fn new(kind: Kind, message: impl Into<String>) -> Self {
         Self {
             kind,
             message: message.into(),
         }
     }
 
-    fn invalid(message: impl Into<String>) -> Self {
+    pub(crate) fn invalid(message: impl Into<String>) -> Self {
         Self::new(Kind::Invalid, message)
     }
 
     /// The Python exception (a class of `aps._errors`).
-    fn into_py(self, py: Python<'_>) -> PyErr {
+    pub(crate) fn into_py(self, py: Python<'_>) -> PyErr {
         match py
             .import("aps._errors")
             .and_then(|m| m.getattr(self.kind.class()))
@@ -157,7 +159,10 @@ impl From<serde_json::Error> for Failure {
 
 /// Runs `f` with the GIL released, a panic turned into a [`Failure`], the failure into the
 /// package's exception.
-fn guarded<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T, Failure> + Send) -> PyResult<T> {
+pub(crate) fn guarded<T: Send>(
+    py: Python<'_>,
+    f: impl FnOnce() -> Result<T, Failure> + Send,
+) -> PyResult<T> {
     let out = py.detach(|| catch_unwind(AssertUnwindSafe(f)));
     match out {
         Ok(Ok(v)) => Ok(v),
@@ -368,7 +373,7 @@ fn vehicle_json(py: Python<'_>, spec: String) -> PyResult<String> {
 }
 
 /// `aps mission`'s options over a configuration.
-struct Overrides {
+pub(crate) struct Overrides {
     flowers: Option<usize>,
     seed: Option<u64>,
     wind: Option<f64>,
@@ -379,7 +384,7 @@ struct Overrides {
 
 /// A mission configuration: TOML `config` (or the defaults) with the overrides, exactly as
 /// `aps mission` lays its options over its file.
-fn mission_config(
+pub(crate) fn mission_config(
     config: Option<String>,
     origin: &str,
     o: Overrides,
@@ -422,7 +427,7 @@ fn mission_config(
 
 /// A configuration's vehicle, flower map and mission settings, checked as `aps mission` checks
 /// them before take-off.
-fn mission_parts(
+pub(crate) fn mission_parts(
     cfg: &aps::config::MissionConfig,
 ) -> Result<(VehicleParams, FlowerMap, aps::sim::mission::MissionSettings), Failure> {
     let (params, _notes) = VehicleParams::load(&cfg.vehicle.spec)?;
@@ -778,6 +783,8 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run_mission_json, m)?)?;
     m.add_function(wrap_pyfunction!(solve_hop, m)?)?;
     m.add_class::<World>()?;
+    m.add_class::<mission::Mission>()?;
+    m.add_class::<mission::Autopilot>()?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

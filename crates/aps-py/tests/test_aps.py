@@ -193,3 +193,65 @@ def test_a_ray_campaign_equals_the_process_campaign_row_for_row() -> None:
         assert aps.campaign(_jobs(), backend="ray") == aps.campaign(_jobs())
     finally:
         ray.shutdown()
+
+
+def test_a_stepped_mission_equals_run_mission_and_records_its_flight() -> None:
+    m = aps.Mission(flowers=4, seed=3, repeatable=True)
+    r = m.run(progress=False)
+    assert m.done and r.summary == aps.run_mission(flowers=4, seed=3, repeatable=True)
+    assert r.summary["end"] == {"kind": "completed"} and r.summary["pollinated"] == 4
+    t = r.steps["time"]
+    shapes = {"state": 12, "reference": 12, "control": 4, "motor_forces": 4, "wind": 3}
+    for name, width in shapes.items():
+        a = r.steps[name]
+        assert a.dtype == np.float64 and a.shape == (len(t), width), name
+    assert np.all(np.diff(t) > 0) and abs(t[-1] - r.summary["mission_time"]) < 1.0
+    # The log samples the flight: it rose to fly the row and came back down to land.
+    z = r.steps["state"][:, 2]
+    assert z.max() > 1.0 and z[-1] < 0.5
+    kinds = [e["kind"] for e in r.events]
+    assert kinds[0] == "take_off" and kinds[-1] == "landed"
+    assert kinds.count("pollinated") == r.summary["pollinated"]
+    with pytest.raises(aps.MissionError, match="ended"):
+        m.step()
+
+
+def test_world_and_autopilot_stepped_in_python_fly_the_mission_exactly() -> None:
+    # The parts composed by hand give the very flight the Mission gives (same seed, noise on).
+    m = aps.Mission(flowers=3, seed=2, perception=True, repeatable=True)
+    w = aps.World(flowers=3, seed=2, perception=True)
+    a = aps.Autopilot(flowers=3, seed=2, perception=True)
+    a.command("start")
+    kinds = set()
+    for _ in range(3000):  # 15 s: take-off, survey, first detections
+        m.step()
+        out = a.tick(w.time, w.estimate(), w.detections())
+        assert out.motors.shape == (4,) and out.reference.shape == (12,)
+        kinds.update(e["kind"] for e in out.events)
+        w.step(out.motors)
+    assert np.array_equal(m.truth(), w.truth())
+    assert {"take_off", "survey", "detected"} <= kinds
+    assert a.candidates().shape[1] == 4 and len(a.candidates()) >= 1
+    assert a.checkpoint()["candidates"]
+
+
+def test_motor_commands_of_ones_own_replace_the_autopilots() -> None:
+    flown = aps.Mission(flowers=2, seed=1)
+    cut = aps.Mission(flowers=2, seed=1)
+    for _ in range(600):  # 3 s climbing
+        flown.step()
+        cut.step()
+    assert np.array_equal(cut.truth(), flown.truth())
+    for _ in range(100):  # 0.5 s with the motors off: it falls behind (½ g t² ≈ 1.2 m)
+        flown.step()
+        cut.step([0.0, 0.0, 0.0, 0.0])
+    assert cut.truth()[2] < flown.truth()[2] - 0.5
+    assert cut.truth()[8] < flown.truth()[8] - 2.0
+    with pytest.raises(aps.InvalidInputError, match="shape"):
+        cut.step([1.0, 1.0, 1.0])
+    with pytest.raises(aps.InvalidInputError, match="finite"):
+        cut.step([1.0, 1.0, 1.0, float("inf")])
+    with pytest.raises(aps.InvalidInputError, match="unknown command"):
+        aps.Autopilot(flowers=2).command("fly")
+    with pytest.raises(aps.InvalidInputError, match="estimate"):
+        aps.Autopilot(flowers=2).tick(0.0, np.zeros(11))

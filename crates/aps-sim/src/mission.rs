@@ -616,8 +616,8 @@ pub fn fly_mission(
 /// A step is [`SimSide::sense`], the autopilot's tick, then [`SimSide::apply`]: a runtime that
 /// puts the autopilot in another process calls the same two halves around a message exchange.
 #[derive(Debug)]
-pub struct Mission<'a> {
-    sim: SimSide<'a>,
+pub struct Mission {
+    sim: SimSide,
     autopilot: Autopilot,
 }
 
@@ -635,9 +635,9 @@ pub struct Sensed {
 /// The simulation side of a mission: the world, the referee that judges it, and what the
 /// observer is told. Everything but the autopilot.
 #[derive(Debug)]
-pub struct SimSide<'a> {
+pub struct SimSide {
     world: World,
-    referee: Referee<'a>,
+    referee: Referee,
     field: FieldBounds,
     settings: MissionSettings,
     log_every: u64,
@@ -648,12 +648,12 @@ pub struct SimSide<'a> {
     period: f64,
 }
 
-impl<'a> SimSide<'a> {
+impl SimSide {
     /// Builds and checks the world side; returns it with the mission area and the state at
     /// take-off, from which the autopilot is built.
     pub fn new(
         vehicle: &Vehicle,
-        map: &'a FlowerMap,
+        map: &FlowerMap,
         settings: &MissionSettings,
         period: f64,
     ) -> Result<(Self, MissionArea, State), MissionError> {
@@ -852,11 +852,11 @@ impl<'a> SimSide<'a> {
     }
 }
 
-impl<'a> Mission<'a> {
+impl Mission {
     /// Builds and checks the three parts before take-off.
     pub fn new(
         vehicle: &impl VehicleSpec,
-        map: &'a FlowerMap,
+        map: &FlowerMap,
         settings: &MissionSettings,
     ) -> Result<Self, MissionError> {
         settings.validate()?;
@@ -896,11 +896,45 @@ impl<'a> Mission<'a> {
         stop: bool,
         observer: &mut dyn MissionObserver,
     ) -> Result<Option<MissionEnd>, MissionError> {
+        self.step_inner(clock, stop, observer, None)
+    }
+
+    /// [`Self::step`] with the world driven by `motors` (N per motor; the motors clamp them to
+    /// [0, F_max]) instead of the autopilot's commands: the autopilot still ticks (its plan,
+    /// events and hops go on, judged as usual), so that a controller of one's own can fly in
+    /// its place. Forces that are not finite are refused. Once the autopilot is done (motors
+    /// off) the mission ends as usual.
+    pub fn step_with_motors(
+        &mut self,
+        clock: &dyn Clock,
+        stop: bool,
+        observer: &mut dyn MissionObserver,
+        motors: &Vector4<f64>,
+    ) -> Result<Option<MissionEnd>, MissionError> {
+        if motors.iter().any(|f| !f.is_finite()) {
+            return Err(MissionError::Setting {
+                setting: "motors",
+                message: format!("motor forces must be finite numbers (N), got {motors:?}"),
+            });
+        }
+        self.step_inner(clock, stop, observer, Some(motors))
+    }
+
+    fn step_inner(
+        &mut self,
+        clock: &dyn Clock,
+        stop: bool,
+        observer: &mut dyn MissionObserver,
+        motors: Option<&Vector4<f64>>,
+    ) -> Result<Option<MissionEnd>, MissionError> {
         let input = self.sim.sense(observer);
         let frame = self.sim.world().frame_at(input.camera);
-        let out = self
+        let mut out = self
             .autopilot
             .tick(input.time, &input.estimate, frame.as_ref(), clock)?;
+        if let Some(m) = motors {
+            out.motors = *m;
+        }
         let events = self.autopilot.events();
         let replanned = events
             .iter()

@@ -26,8 +26,8 @@ use crate::world::World;
 
 /// The referee of one mission (see the module docs).
 #[derive(Debug)]
-pub struct Referee<'a> {
-    map: &'a FlowerMap,
+pub struct Referee {
+    map: FlowerMap,
     standoff: f64,
     reach_tolerance: f64,
     perception: bool,
@@ -48,10 +48,10 @@ pub struct Referee<'a> {
     control_times: Vec<f64>,
 }
 
-impl<'a> Referee<'a> {
+impl Referee {
     /// A referee of the true flowers `map`; `perception` says whether the autopilot discovers
     /// them (false: it was given the map, so candidate ids are flower ids).
-    pub fn new(map: &'a FlowerMap, standoff: f64, reach_tolerance: f64, perception: bool) -> Self {
+    pub fn new(map: &FlowerMap, standoff: f64, reach_tolerance: f64, perception: bool) -> Self {
         let sources = if perception {
             BTreeMap::new()
         } else {
@@ -61,7 +61,7 @@ impl<'a> Referee<'a> {
                 .collect()
         };
         Self {
-            map,
+            map: map.clone(),
             standoff,
             reach_tolerance,
             perception,

@@ -241,7 +241,7 @@ impl WorldNode {
     /// stop request); waits at most `deadline` for each answer, and `connect` for the first.
     pub fn run(
         &mut self,
-        sim: &mut SimSide<'_>,
+        sim: &mut SimSide,
         stop: &AtomicBool,
         deadline: Duration,
         connect: Duration,
@@ -522,7 +522,7 @@ impl WorldNode {
     /// from its checkpoint — takes the vehicle back from that tick on, in lock step again.
     fn fail_safe(
         &mut self,
-        sim: &mut SimSide<'_>,
+        sim: &mut SimSide,
         lost: &crate::mission::Sensed,
         why: &str,
         lost_seq: u64,

@@ -45,8 +45,13 @@ __all__ = [
     "MissionError",
     "PlanResult",
     "SolverError",
+    "Autopilot",
+    "Mission",
+    "MissionResult",
+    "TickResult",
     "World",
     "METHODS",
+    "STEP_ARRAYS",
     "campaign",
     "generate_map",
     "load_map",
@@ -524,10 +529,246 @@ class World:
             InvalidInputError: not four finite numbers.
             MissionError: the simulation failed.
         """
-        m = np.asarray(motors, dtype=np.float64)
-        if m.shape != (4,):
-            raise InvalidInputError(f"motors must have shape (4,), got {m.shape}")
-        self._w.step([float(v) for v in m])
+        self._w.step(_motors(motors))
+
+
+def _motors(motors: Any) -> List[float]:
+    m = np.asarray(motors, dtype=np.float64)
+    if m.shape != (4,):
+        raise InvalidInputError(f"motors must have shape (4,), got {m.shape}")
+    return [float(v) for v in m]
+
+
+#: The per-sample arrays of :attr:`MissionResult.steps` and their shapes (T samples).
+STEP_ARRAYS: Tuple[str, ...] = ("time", "state", "reference", "control", "motor_forces", "wind")
+
+
+@dataclass(frozen=True)
+class MissionResult:
+    """A flown mission.
+
+    Attributes:
+        summary: the summary (``summary.json``: ``end``, ``pollinated``, ``path_length``, …).
+        steps: the flight at the log rate (``log.rate_hz``, 50 Hz by default), as float64
+            arrays: ``time`` ``(T,)`` s; ``state`` ``(T, 12)`` the true state (position,
+            roll/pitch/yaw, velocity, angle rates); ``reference`` ``(T, 12)`` the state the
+            controller tracked; ``control`` ``(T, 4)`` [u1 total thrust N, u2..u4 torques N·m];
+            ``motor_forces`` ``(T, 4)`` N; ``wind`` ``(T, 3)`` m/s.
+        events: the judged mission events in order, each a dict with ``time`` and ``kind``
+            (``take_off``, ``survey``, ``detected``, ``pollinated`` with the flower and the
+            error, ``missed``, ``duplicate``, ``landed``, …).
+    """
+
+    summary: Dict[str, Any]
+    steps: Dict[str, np.ndarray]
+    events: List[Dict[str, Any]]
+
+
+class Mission:
+    """A mission flown in this process: the autopilot (planner, flight MPC, tracker,
+    detection map) flying in the simulated world, judged by the referee — what
+    ``aps mission`` runs, to run whole or one pilot period at a time.
+
+    ``config`` and the overrides are :func:`run_mission`'s. :meth:`run` flies to the end;
+    :meth:`step` flies one period, optionally with your own motor commands in place of the
+    autopilot's (the autopilot still ticks: its plan, hops and events go on and are judged).
+
+    >>> import aps
+    >>> m = aps.Mission(flowers=3, seed=1, repeatable=True)
+    >>> r = m.run()
+    >>> r.summary["end"]["kind"], r.summary["pollinated"]
+    ('completed', 3)
+    >>> r.steps["state"].shape[1]
+    12
+    >>> r.summary == aps.run_mission(flowers=3, seed=1, repeatable=True)
+    True
+    """
+
+    def __init__(
+        self,
+        config: Union[None, str, PathLike, Dict[str, Any]] = None,
+        *,
+        flowers: Optional[int] = None,
+        seed: Optional[int] = None,
+        wind: Optional[float] = None,
+        perception: Optional[bool] = None,
+        vehicle: Optional[str] = None,
+        repeatable: bool = False,
+    ) -> None:
+        text, origin = _config_text(config)
+        self._m = _aps.Mission(
+            text, origin, flowers, seed, wind, perception, vehicle, bool(repeatable)
+        )
+
+    @property
+    def time(self) -> float:
+        """Mission time (s)."""
+        return self._m.time
+
+    @property
+    def period(self) -> float:
+        """One step's duration (s): the pilot period."""
+        return self._m.period
+
+    @property
+    def done(self) -> bool:
+        """Whether the mission has ended (:attr:`summary` is then set)."""
+        return self._m.done
+
+    @property
+    def summary(self) -> Optional[Dict[str, Any]]:
+        """The summary once the mission has ended, else ``None``."""
+        s = self._m.summary_json()
+        return None if s is None else json.loads(s)
+
+    def truth(self) -> np.ndarray:
+        """The true state ``(12,)`` now (while flying)."""
+        return self._m.truth()
+
+    def plan(self) -> np.ndarray:
+        """The autopilot's plan ahead ``(K, 3)`` (while flying)."""
+        return self._m.plan()
+
+    def events(self) -> List[Dict[str, Any]]:
+        """The judged events so far (see :class:`MissionResult`)."""
+        out: List[Dict[str, Any]] = json.loads(self._m.events_json())
+        return out
+
+    def steps(self) -> Dict[str, np.ndarray]:
+        """The samples so far (see :class:`MissionResult`)."""
+        return dict(zip(STEP_ARRAYS, self._m.samples()))
+
+    def step(self, motors: Any = None) -> Optional[Dict[str, Any]]:
+        """Flies one pilot period, with the autopilot's motor commands or ``motors`` (4 forces
+        in N; the motors clamp them to [0, F_max]) in their place.
+
+        Returns:
+            ``None`` while flying; the end (``{"kind": "completed"}``, ``{"kind": "crashed",
+            "reason": …}``, …) on the step the mission ends.
+
+        Raises:
+            InvalidInputError: ``motors`` is not four finite numbers.
+            MissionError: the mission has already ended, or the simulation failed.
+        """
+        m = None if motors is None else _motors(motors)
+        end = self._m.advance(1, m)
+        return None if end is None else json.loads(end)
+
+    def run(self, progress: Optional[bool] = None) -> MissionResult:
+        """Flies the mission to its end (from where it is) and returns the result.
+
+        Args:
+            progress: print the mission time to stderr as it goes; default: when stderr is a
+                terminal.
+        """
+        import sys
+        import time as _time
+
+        if progress is None:
+            progress = sys.stderr.isatty()
+        shown = _time.monotonic()
+        while not self.done:
+            # Chunks of 2 s of mission time: Ctrl-C is seen between them.
+            self._m.advance(max(1, int(round(2.0 / self.period))), None)
+            if progress and _time.monotonic() - shown > 0.5:
+                shown = _time.monotonic()
+                print(f"\rmission: t = {self.time:7.1f} s", end="", file=sys.stderr, flush=True)
+        if progress:
+            print(f"\rmission: t = {self.time:7.1f} s, done", file=sys.stderr, flush=True)
+        summary = self.summary
+        assert summary is not None
+        return MissionResult(summary=summary, steps=self.steps(), events=self.events())
+
+
+@dataclass(frozen=True)
+class TickResult:
+    """What one :meth:`Autopilot.tick` answered.
+
+    Attributes:
+        motors: ``(4,)`` motor thrust commands (N) until the next tick.
+        control: ``(4,)`` the controls behind them [u1 thrust N, u2..u4 torques N·m].
+        reference: ``(12,)`` the state being tracked.
+        done: the motors are off and the mission is over.
+        events: what the autopilot did in the tick (dicts with ``kind``: ``take_off``,
+            ``detected``, ``plan_changed``, ``hop_started``, ``flower_done``, …).
+    """
+
+    motors: np.ndarray
+    control: np.ndarray
+    reference: np.ndarray
+    done: bool
+    events: List[Dict[str, Any]]
+
+
+class Autopilot:
+    """The onboard autopilot alone — detection map, receding-horizon planner, flight MPC and
+    tracker — for a loop of your own, e.g. around :class:`World` with a disturbance or a
+    sensor model of yours. Built from the same ``config`` and overrides as :class:`World`,
+    so that the two describe one mission.
+
+    >>> import aps
+    >>> w = aps.World(flowers=2, seed=1)
+    >>> a = aps.Autopilot(flowers=2, seed=1)
+    >>> a.command("start")
+    >>> for _ in range(400):                  # 2 s
+    ...     out = a.tick(w.time, w.estimate(), w.detections())
+    ...     w.step(out.motors)
+    >>> bool(w.truth()[2] > 0.5)              # climbing to its survey height
+    True
+    """
+
+    def __init__(
+        self,
+        config: Union[None, str, PathLike, Dict[str, Any]] = None,
+        *,
+        flowers: Optional[int] = None,
+        seed: Optional[int] = None,
+        wind: Optional[float] = None,
+        perception: Optional[bool] = None,
+        vehicle: Optional[str] = None,
+    ) -> None:
+        text, origin = _config_text(config)
+        self._a = _aps.Autopilot(text, origin, flowers, seed, wind, perception, vehicle)
+
+    def command(self, command: str) -> None:
+        """An operator's command: ``"start"`` (take off, or resume), ``"pause"``,
+        ``"return_home"``, ``"land"``.
+
+        Raises:
+            InvalidInputError: an unknown command.
+            MissionError: the command makes no sense now (e.g. ``pause`` before take-off).
+        """
+        self._a.command(str(command))
+
+    def tick(self, time: float, estimate: Any, detections: Any = None) -> TickResult:
+        """One tick at mission time ``time`` (s) on the state ``estimate`` ``(12,)`` and, if
+        the camera took a frame now, its ``detections`` ``(K, 4)`` (id, offset x, y, z from
+        the camera, m; :meth:`World.detections`).
+        """
+        x = np.asarray(estimate, dtype=np.float64)
+        if x.shape != (12,):
+            raise InvalidInputError(f"estimate must have shape (12,), got {x.shape}")
+        d = None
+        if detections is not None:
+            a = np.asarray(detections, dtype=np.float64)
+            if a.ndim != 2 or a.shape[1] != 4:
+                raise InvalidInputError(f"detections must have shape (K, 4), got {a.shape}")
+            d = [float(v) for v in a.ravel()]
+        m, u, r, done, events = self._a.tick(float(time), [float(v) for v in x], d)
+        return TickResult(motors=m, control=u, reference=r, done=done, events=json.loads(events))
+
+    def plan(self) -> np.ndarray:
+        """The plan ahead ``(K, 3)``: the poses still to visit, in order."""
+        return self._a.plan()
+
+    def candidates(self) -> np.ndarray:
+        """The flower candidates confirmed so far, ``(K, 4)`` rows (id, x, y, z)."""
+        return self._a.candidates()
+
+    def checkpoint(self) -> Dict[str, Any]:
+        """The progress as a checkpoint (what ``aps node autopilot --checkpoint`` writes)."""
+        out: Dict[str, Any] = json.loads(self._a.checkpoint_json())
+        return out
 
 
 def _toml(d: Dict[str, Any], prefix: str = "") -> str:

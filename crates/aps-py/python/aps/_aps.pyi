@@ -15,6 +15,8 @@ __all__ = [
     "run_mission_json",
     "solve_hop",
     "World",
+    "Mission",
+    "Autopilot",
     "_panic_for_tests",
     "__version__",
 ]
@@ -91,3 +93,64 @@ class World:
     def detections(self) -> Optional[npt.NDArray[np.float64]]: ...
     def motor_forces(self) -> npt.NDArray[np.float64]: ...
     def step(self, motors: List[float]) -> None: ...
+
+@final
+class Mission:
+    def __new__(
+        cls,
+        config: Optional[str],
+        origin: str,
+        flowers: Optional[int],
+        seed: Optional[int],
+        wind: Optional[float],
+        perception: Optional[bool],
+        vehicle: Optional[str],
+        repeatable: bool,
+    ) -> Mission: ...
+    def advance(self, steps: int, motors: Optional[List[float]] = None) -> Optional[str]: ...
+    @property
+    def time(self) -> float: ...
+    @property
+    def period(self) -> float: ...
+    @property
+    def done(self) -> bool: ...
+    def truth(self) -> npt.NDArray[np.float64]: ...
+    def plan(self) -> npt.NDArray[np.float64]: ...
+    def summary_json(self) -> Optional[str]: ...
+    def events_json(self) -> str: ...
+    def samples(
+        self,
+    ) -> Tuple[
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+    ]: ...
+
+@final
+class Autopilot:
+    def __new__(
+        cls,
+        config: Optional[str],
+        origin: str,
+        flowers: Optional[int],
+        seed: Optional[int],
+        wind: Optional[float],
+        perception: Optional[bool],
+        vehicle: Optional[str],
+    ) -> Autopilot: ...
+    def command(self, command: str) -> None: ...
+    def tick(
+        self, time: float, estimate: List[float], detections: Optional[List[float]] = None
+    ) -> Tuple[
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        bool,
+        str,
+    ]: ...
+    def plan(self) -> npt.NDArray[np.float64]: ...
+    def candidates(self) -> npt.NDArray[np.float64]: ...
+    def checkpoint_json(self) -> str: ...

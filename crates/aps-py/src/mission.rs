@@ -1,0 +1,571 @@
+//! Missions stepped from Python: `aps.Mission` (the autopilot flying in the judged world, one
+//! period at a time, optionally with the user's motor commands) and `aps.Autopilot` (the
+//! onboard side alone, for a loop of the user's around `aps.World`).
+
+use std::sync::Mutex;
+
+use nalgebra::{Point3, Vector4};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::prelude::*;
+
+use aps::core::camera::{CameraFrame, Detection};
+use aps::core::clock::MonotonicClock;
+use aps::core::model::State;
+use aps::sim::mission::{Event, MissionEnd, MissionObserver, MissionSummary, Sample};
+
+use crate::{Failure, Kind, Overrides, guarded, mission_config, mission_parts};
+
+/// The observer of a Python mission: every sample (at the configuration's log rate) and every
+/// judged event, kept for the arrays and the event list.
+#[derive(Default)]
+struct Collect {
+    samples: Vec<Sample>,
+    events: Vec<(f64, Event)>,
+}
+
+impl MissionObserver for Collect {
+    fn sample(&mut self, s: &Sample) {
+        self.samples.push(*s);
+    }
+    fn event(&mut self, time: f64, e: &Event) {
+        self.events.push((time, e.clone()));
+    }
+}
+
+struct Flying {
+    /// `None` once the mission has ended (its summary is then in `summary`).
+    mission: Option<aps::sim::mission::Mission>,
+    summary: Option<MissionSummary>,
+    log: Collect,
+    clock: MonotonicClock,
+    /// Wall time spent stepping (s).
+    wall: f64,
+    period: f64,
+}
+
+impl Flying {
+    fn flying(&mut self) -> Result<&mut aps::sim::mission::Mission, Failure> {
+        self.mission.as_mut().ok_or_else(|| {
+            Failure::new(
+                Kind::Mission,
+                "the mission has ended: read its summary, or make a new Mission to fly again",
+            )
+        })
+    }
+
+    /// Steps up to `steps` periods (the `motors`, if given, replacing the autopilot's);
+    /// returns the end once the mission ended (and finishes it).
+    fn advance(
+        &mut self,
+        steps: usize,
+        motors: Option<Vector4<f64>>,
+    ) -> Result<Option<MissionEnd>, Failure> {
+        use aps::core::clock::Clock;
+        let t0 = self.clock.now();
+        let mut end = None;
+        {
+            let clock = self.clock;
+            let mut log = std::mem::take(&mut self.log);
+            let m = match self.flying() {
+                Ok(m) => m,
+                Err(e) => {
+                    self.log = log;
+                    return Err(e);
+                }
+            };
+            let mut outcome = Ok(());
+            for _ in 0..steps {
+                let r = match &motors {
+                    Some(f) => m.step_with_motors(&clock, false, &mut log, f),
+                    None => m.step(&clock, false, &mut log),
+                };
+                match r {
+                    Ok(Some(e)) => {
+                        end = Some(e);
+                        break;
+                    }
+                    Ok(None) => {}
+                    Err(e) => {
+                        outcome = Err(e);
+                        break;
+                    }
+                }
+            }
+            self.log = log;
+            outcome?;
+        }
+        self.wall += (self.clock.now() - t0).as_secs_f64();
+        if let Some(e) = &end
+            && let Some(m) = self.mission.take()
+        {
+            let wall = m.timed(self.wall);
+            self.summary = Some(m.finish(e.clone(), wall, &mut self.log));
+        }
+        Ok(end)
+    }
+}
+
+fn end_json(e: &MissionEnd) -> Result<String, Failure> {
+    Ok(serde_json::to_string(e)?)
+}
+
+/// A mission flown in this process, one pilot period at a time (see `aps.Mission`).
+#[pyclass(module = "aps._aps")]
+pub(crate) struct Mission {
+    inner: Mutex<Flying>,
+}
+
+impl Mission {
+    fn with<T: Send>(
+        &self,
+        py: Python<'_>,
+        f: impl FnOnce(&mut Flying) -> Result<T, Failure> + Send,
+    ) -> PyResult<T> {
+        guarded(py, || {
+            let mut m = self
+                .inner
+                .lock()
+                .map_err(|_| Failure::new(Kind::Internal, "the mission was poisoned by a panic"))?;
+            f(&mut m)
+        })
+    }
+}
+
+fn motors_of(motors: &[f64]) -> Result<Vector4<f64>, Failure> {
+    match *motors {
+        [a, b, c, d] if motors.iter().all(|f| f.is_finite()) => Ok(Vector4::new(a, b, c, d)),
+        [_, _, _, _] => Err(Failure::invalid(format!(
+            "motor forces must be finite numbers (N), got {motors:?}"
+        ))),
+        _ => Err(Failure::invalid(format!(
+            "motors must be 4 forces (N), got {}",
+            motors.len()
+        ))),
+    }
+}
+
+fn rows<'py>(
+    py: Python<'py>,
+    n: usize,
+    width: usize,
+    v: Vec<f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    Array2::from_shape_vec((n, width), v)
+        .map(|a| a.into_pyarray(py))
+        .map_err(|e| Failure::new(Kind::Internal, e.to_string()).into_py(py))
+}
+
+/// The per-sample arrays of a mission: time, state, reference, control, motor forces, wind.
+type Samples<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+
+#[pymethods]
+impl Mission {
+    #[new]
+    #[pyo3(signature = (config, origin, flowers, seed, wind, perception, vehicle, repeatable))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        config: Option<String>,
+        origin: String,
+        flowers: Option<usize>,
+        seed: Option<u64>,
+        wind: Option<f64>,
+        perception: Option<bool>,
+        vehicle: Option<String>,
+        repeatable: bool,
+    ) -> PyResult<Self> {
+        guarded(py, move || {
+            let cfg = mission_config(
+                config,
+                &origin,
+                Overrides {
+                    flowers,
+                    seed,
+                    wind,
+                    perception,
+                    vehicle,
+                    repeatable,
+                },
+            )?;
+            let (params, map, settings) = mission_parts(&cfg)?;
+            let mut log = Collect::default();
+            let mut mission = aps::sim::mission::Mission::new(&params, &map, &settings)?;
+            mission.start(&mut log)?;
+            Ok(Mission {
+                inner: Mutex::new(Flying {
+                    mission: Some(mission),
+                    summary: None,
+                    log,
+                    clock: MonotonicClock::new(),
+                    wall: 0.0,
+                    period: settings.autopilot.pilot.tracker.period(),
+                }),
+            })
+        })
+    }
+
+    /// Steps up to `steps` periods with the autopilot's motor commands, or with `motors` (4
+    /// forces in N) in their place; returns the end (JSON) once the mission ended.
+    #[pyo3(signature = (steps, motors=None))]
+    fn advance(
+        &self,
+        py: Python<'_>,
+        steps: usize,
+        motors: Option<Vec<f64>>,
+    ) -> PyResult<Option<String>> {
+        let motors = motors
+            .as_deref()
+            .map(motors_of)
+            .transpose()
+            .map_err(|e| e.into_py(py))?;
+        self.with(py, move |m| {
+            m.advance(steps, motors)?.as_ref().map(end_json).transpose()
+        })
+    }
+
+    /// Mission time (s).
+    #[getter]
+    fn time(&self, py: Python<'_>) -> PyResult<f64> {
+        self.with(py, |m| {
+            Ok(match &m.mission {
+                Some(x) => x.world().time(),
+                None => m.summary.as_ref().map_or(0.0, |s| s.mission_time),
+            })
+        })
+    }
+
+    /// One step's duration (s).
+    #[getter]
+    fn period(&self, py: Python<'_>) -> PyResult<f64> {
+        self.with(py, |m| Ok(m.period))
+    }
+
+    /// Whether the mission has ended.
+    #[getter]
+    fn done(&self, py: Python<'_>) -> PyResult<bool> {
+        self.with(py, |m| Ok(m.mission.is_none()))
+    }
+
+    /// The true state `(12,)` now.
+    fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = self.with(py, |m| Ok(m.flying()?.world().truth()))?;
+        Ok(x.as_slice().to_vec().into_pyarray(py))
+    }
+
+    /// The autopilot's current plan: the points ahead, `(K, 3)`.
+    fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let v = self.with(py, |m| {
+            Ok(m.flying()?
+                .autopilot()
+                .plan()
+                .iter()
+                .flat_map(|p| [p.x, p.y, p.z])
+                .collect::<Vec<f64>>())
+        })?;
+        rows(py, v.len() / 3, 3, v)
+    }
+
+    /// The summary (JSON), once the mission has ended.
+    fn summary_json(&self, py: Python<'_>) -> PyResult<Option<String>> {
+        self.with(py, |m| {
+            m.summary
+                .as_ref()
+                .map(|s| serde_json::to_string(s).map_err(Failure::from))
+                .transpose()
+        })
+    }
+
+    /// The judged events so far (JSON list of `{"time": …, "kind": …, …}`).
+    fn events_json(&self, py: Python<'_>) -> PyResult<String> {
+        self.with(py, |m| {
+            let list: Vec<serde_json::Value> = m
+                .log
+                .events
+                .iter()
+                .map(|(t, e)| {
+                    let mut v = serde_json::to_value(e)?;
+                    if let Some(o) = v.as_object_mut() {
+                        o.insert("time".into(), (*t).into());
+                    }
+                    Ok(v)
+                })
+                .collect::<Result<_, serde_json::Error>>()?;
+            Ok(serde_json::to_string(&list)?)
+        })
+    }
+
+    /// The samples so far (at the log rate): time `(T,)`, state `(T, 12)`, reference
+    /// `(T, 12)`, control `(T, 4)`, motor forces `(T, 4)`, wind `(T, 3)`.
+    fn samples<'py>(&self, py: Python<'py>) -> PyResult<Samples<'py>> {
+        let (t, x, r, u, f, w) = self.with(py, |m| {
+            let s = &m.log.samples;
+            let flat = |g: &dyn Fn(&Sample) -> Vec<f64>| s.iter().flat_map(g).collect::<Vec<f64>>();
+            Ok((
+                s.iter().map(|s| s.time).collect::<Vec<f64>>(),
+                flat(&|s| s.state.as_slice().to_vec()),
+                flat(&|s| s.reference.as_slice().to_vec()),
+                flat(&|s| s.control.as_slice().to_vec()),
+                flat(&|s| s.motor_forces.as_slice().to_vec()),
+                flat(&|s| s.wind.as_slice().to_vec()),
+            ))
+        })?;
+        let n = t.len();
+        Ok((
+            t.into_pyarray(py),
+            rows(py, n, 12, x)?,
+            rows(py, n, 12, r)?,
+            rows(py, n, 4, u)?,
+            rows(py, n, 4, f)?,
+            rows(py, n, 3, w)?,
+        ))
+    }
+}
+
+/// The onboard autopilot alone (see `aps.Autopilot`): fed state estimates and camera frames,
+/// it answers motor commands.
+#[pyclass(module = "aps._aps")]
+pub(crate) struct Autopilot {
+    inner: Mutex<aps::autopilot::Autopilot>,
+    clock: MonotonicClock,
+}
+
+/// One tick's answer: motors `(4,)`, controls `(4,)`, reference `(12,)`, done, events (JSON).
+type Tick<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    bool,
+    String,
+);
+
+fn event_json(e: &aps::autopilot::Event) -> serde_json::Value {
+    use aps::autopilot::Event as E;
+    use serde_json::json;
+    let p = |p: &Point3<f64>| json!([p.x, p.y, p.z]);
+    match e {
+        E::TakeOff => json!({"kind": "take_off"}),
+        E::Detected {
+            candidate,
+            first_detection,
+        } => {
+            json!({"kind": "detected", "candidate": candidate, "first_detection": first_detection})
+        }
+        E::PlanChanged { seconds } => json!({"kind": "plan_changed", "seconds": seconds}),
+        E::Progress {
+            handled,
+            known,
+            frontier,
+        } => json!({"kind": "progress", "handled": handled, "known": known,
+                    "frontier": if frontier.is_finite() { json!(frontier) } else { json!(null) }}),
+        E::Survey { x } => json!({"kind": "survey", "x": x}),
+        E::HopStarted { target, duration } => {
+            json!({"kind": "hop_started", "target": p(target), "duration": duration})
+        }
+        E::Arrived { target, settled } => {
+            json!({"kind": "arrived", "target": p(target), "settled": settled})
+        }
+        E::Pollinating { candidate } => json!({"kind": "pollinating", "candidate": candidate}),
+        E::FlowerDone { candidate, settled } => {
+            json!({"kind": "flower_done", "candidate": candidate, "settled": settled})
+        }
+        E::Paused => json!({"kind": "paused"}),
+        E::ReturningHome => json!({"kind": "returning_home"}),
+        E::Landing => json!({"kind": "landing"}),
+        E::MissionDone => json!({"kind": "mission_done"}),
+    }
+}
+
+#[pymethods]
+impl Autopilot {
+    #[new]
+    #[pyo3(signature = (config, origin, flowers, seed, wind, perception, vehicle))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        config: Option<String>,
+        origin: String,
+        flowers: Option<usize>,
+        seed: Option<u64>,
+        wind: Option<f64>,
+        perception: Option<bool>,
+        vehicle: Option<String>,
+    ) -> PyResult<Self> {
+        guarded(py, move || {
+            let cfg = mission_config(
+                config,
+                &origin,
+                Overrides {
+                    flowers,
+                    seed,
+                    wind,
+                    perception,
+                    vehicle,
+                    repeatable: true,
+                },
+            )?;
+            let (params, map, settings) = mission_parts(&cfg)?;
+            let vehicle = aps::core::vehicle::Vehicle::new(params)?;
+            let (area, x0) = aps::sim::mission::take_off(&map, &settings)?;
+            let known = if settings.autopilot.perception {
+                Vec::new()
+            } else {
+                map.flowers().to_vec()
+            };
+            let autopilot = aps::autopilot::Autopilot::new(
+                &vehicle,
+                settings.autopilot.clone(),
+                &settings.detector,
+                area,
+                &known,
+                &x0,
+            )
+            .map_err(|e| Failure::invalid(e.to_string()))?;
+            Ok(Autopilot {
+                inner: Mutex::new(autopilot),
+                clock: MonotonicClock::new(),
+            })
+        })
+    }
+
+    /// Gives the autopilot an operator's command: `start`, `pause`, `return_home`, `land`.
+    fn command(&self, py: Python<'_>, command: String) -> PyResult<()> {
+        use aps::autopilot::Command;
+        let c = match command.as_str() {
+            "start" => Command::Start,
+            "pause" => Command::Pause,
+            "return_home" => Command::ReturnHome,
+            "land" => Command::Land,
+            other => {
+                return Err(Failure::invalid(format!(
+                    "unknown command `{other}`: use start, pause, return_home or land"
+                ))
+                .into_py(py));
+            }
+        };
+        self.with(py, move |a| {
+            a.command(c)
+                .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
+        })
+    }
+
+    /// One tick at mission time `time` on the state estimate `(12,)` and, if the camera took a
+    /// frame, its detections as `(K, 4)` rows (id, offset x, y, z from the camera, m), flat.
+    #[pyo3(signature = (time, estimate, detections=None))]
+    fn tick<'py>(
+        &self,
+        py: Python<'py>,
+        time: f64,
+        estimate: Vec<f64>,
+        detections: Option<Vec<f64>>,
+    ) -> PyResult<Tick<'py>> {
+        let clock = self.clock;
+        let (m, u, r, done, events) = self.with(py, move |a| {
+            if !time.is_finite() {
+                return Err(Failure::invalid(format!("time must be finite, got {time}")));
+            }
+            if estimate.len() != 12 || estimate.iter().any(|v| !v.is_finite()) {
+                return Err(Failure::invalid(format!(
+                    "the estimate must be 12 finite numbers (x, y, z, φ, θ, ψ, vx, vy, vz, p, q, r), got {} values",
+                    estimate.len()
+                )));
+            }
+            let x = State::from_column_slice(&estimate);
+            let found: Option<Vec<Detection>> = match &detections {
+                None => None,
+                Some(d) if d.len() % 4 == 0 => Some(
+                    d.chunks_exact(4)
+                        .map(|c| {
+                            if c.iter().any(|v| !v.is_finite()) || c[0] < 0.0 {
+                                return Err(Failure::invalid(
+                                    "detections must be finite rows (id ≥ 0, offset x, y, z)",
+                                ));
+                            }
+                            Ok(Detection {
+                                id: c[0] as u64,
+                                offset: nalgebra::Vector3::new(c[1], c[2], c[3]),
+                            })
+                        })
+                        .collect::<Result<_, _>>()?,
+                ),
+                Some(d) => {
+                    return Err(Failure::invalid(format!(
+                        "detections must be (K, 4) rows, got {} values",
+                        d.len()
+                    )));
+                }
+            };
+            let frame = found.as_deref().map(|detections| CameraFrame {
+                camera: Point3::new(x[0], x[1], x[2]),
+                detections,
+            });
+            let out = a
+                .tick(time, &x, frame.as_ref(), &clock)
+                .map_err(|e| Failure::new(Kind::Mission, e.to_string()))?;
+            let events: Vec<serde_json::Value> = a.events().iter().map(event_json).collect();
+            Ok((
+                out.motors.as_slice().to_vec(),
+                out.control.as_slice().to_vec(),
+                out.reference.as_slice().to_vec(),
+                out.done,
+                serde_json::to_string(&events)?,
+            ))
+        })?;
+        Ok((
+            m.into_pyarray(py),
+            u.into_pyarray(py),
+            r.into_pyarray(py),
+            done,
+            events,
+        ))
+    }
+
+    /// The current plan: the points ahead, `(K, 3)`.
+    fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let v = self.with(py, |a| {
+            Ok(a.plan()
+                .iter()
+                .flat_map(|p| [p.x, p.y, p.z])
+                .collect::<Vec<f64>>())
+        })?;
+        rows(py, v.len() / 3, 3, v)
+    }
+
+    /// The candidates confirmed so far, `(K, 4)` rows (id, x, y, z).
+    fn candidates<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let v = self.with(py, |a| {
+            Ok(a.map()
+                .confirmed()
+                .flat_map(|(id, p)| [f64::from(id), p.x, p.y, p.z])
+                .collect::<Vec<f64>>())
+        })?;
+        rows(py, v.len() / 4, 4, v)
+    }
+
+    /// The progress as a checkpoint (JSON), for `aps node autopilot --resume`.
+    fn checkpoint_json(&self, py: Python<'_>) -> PyResult<String> {
+        self.with(py, |a| Ok(serde_json::to_string(&a.checkpoint())?))
+    }
+}
+
+impl Autopilot {
+    fn with<T: Send>(
+        &self,
+        py: Python<'_>,
+        f: impl FnOnce(&mut aps::autopilot::Autopilot) -> Result<T, Failure> + Send,
+    ) -> PyResult<T> {
+        guarded(py, || {
+            let mut a = self.inner.lock().map_err(|_| {
+                Failure::new(Kind::Internal, "the autopilot was poisoned by a panic")
+            })?;
+            f(&mut a)
+        })
+    }
+}
