@@ -25,6 +25,7 @@ use aps::core::vehicle::VehicleParams;
 use aps::plan::{Method, PathProblem, PlanError, PlanSettings};
 
 mod mission;
+mod online;
 
 /// Which exception of the package's tree an error becomes.
 #[derive(Debug, Clone, Copy)]
@@ -183,7 +184,10 @@ pub(crate) fn guarded<T: Send>(
 }
 
 /// The rows of an `(N, 2)` or `(N, 3)` float64 array as points (z = 0 for 2 columns).
-fn points_of(a: &PyReadonlyArray2<'_, f64>, what: &str) -> Result<Vec<Point3<f64>>, Failure> {
+pub(crate) fn points_of(
+    a: &PyReadonlyArray2<'_, f64>,
+    what: &str,
+) -> Result<Vec<Point3<f64>>, Failure> {
     let shape = a.shape();
     if shape[1] != 2 && shape[1] != 3 {
         return Err(Failure::invalid(format!(
@@ -221,6 +225,20 @@ type Planned<'py> = (
     u64,
 );
 
+/// A solver time limit given in seconds, checked.
+pub(crate) fn time_limit_of(t: Option<f64>) -> Result<Option<std::time::Duration>, Failure> {
+    match t {
+        None => Ok(None),
+        Some(t) if t.is_finite() && t > 0.0 && t <= aps::core::clock::MAX_SECONDS => {
+            Ok(Some(std::time::Duration::from_secs_f64(t)))
+        }
+        Some(t) => Err(Failure::invalid(format!(
+            "time_limit must be a positive number of seconds up to {:e}, got {t}",
+            aps::core::clock::MAX_SECONDS
+        ))),
+    }
+}
+
 /// Plans the visiting order of `points` (see `aps.plan`).
 #[pyfunction]
 #[pyo3(signature = (points, start, end, method, seed, time_limit))]
@@ -245,18 +263,7 @@ fn plan<'py>(
     let (order, r) = guarded(py, move || {
         let method = Method::from_name(&method)?;
         method.check_available()?;
-        let time_limit = match time_limit {
-            None => None,
-            Some(t) if t.is_finite() && t > 0.0 && t <= aps::core::clock::MAX_SECONDS => {
-                Some(std::time::Duration::from_secs_f64(t))
-            }
-            Some(t) => {
-                return Err(Failure::invalid(format!(
-                    "time_limit must be a positive number of seconds up to {:e}, got {t}",
-                    aps::core::clock::MAX_SECONDS
-                )));
-            }
-        };
+        let time_limit = time_limit_of(time_limit)?;
         let end = end.as_deref().map(|e| point_of(e, "end", z)).transpose()?;
         // Without a start, the first point is the start and the order begins with it.
         let (start, rest, offset) = match start {
@@ -785,6 +792,8 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<World>()?;
     m.add_class::<mission::Mission>()?;
     m.add_class::<mission::Autopilot>()?;
+    m.add_class::<online::RecedingHorizon>()?;
+    m.add_class::<online::Mpc>()?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -255,3 +255,60 @@ def test_motor_commands_of_ones_own_replace_the_autopilots() -> None:
         aps.Autopilot(flowers=2).command("fly")
     with pytest.raises(aps.InvalidInputError, match="estimate"):
         aps.Autopilot(flowers=2).tick(0.0, np.zeros(11))
+
+
+def test_the_receding_horizon_planner_visits_every_waypoint_once_and_plans_like_exact() -> None:
+    pts = aps.generate_map(12, seed=5)
+    start = np.array([0.0, 5.0, 0.2])
+    h = aps.RecedingHorizon(row_end=100.0, distance_horizon=float("inf"), method="exact")
+    h.add(pts)
+    first = h.next(start, time=0.0)
+    # With the whole row in the horizon the first plan is the exact planner's free-end path.
+    ref = aps.plan(pts, start=start, method="exact")
+    assert first.replanned and first.kind == "waypoint"
+    assert list(h.plan()) == list(ref.order) and first.id == ref.order[0]
+    # Flying it: every waypoint once, then along the row to its end, then done.
+    seen, pos, t, n = [], start, 0.0, first
+    for _ in range(40):
+        if n.kind == "done":
+            break
+        assert n.target is not None
+        if n.kind == "waypoint":
+            assert n.id is not None and h.mark_visited(n.id)
+            seen.append(n.id)
+        pos, t = n.target, t + 1.0
+        n = h.next(pos, time=t)
+    assert n.kind == "done" and sorted(seen) == list(range(12)) and h.counts == (12, 12)
+    assert pos[0] == 100.0 and h.stats["replans"] >= 12
+    # A short horizon plans only what is near, and transits towards the rest.
+    near = aps.RecedingHorizon(row_end=100.0, distance_horizon=5.0, method="exact")
+    near.add(np.array([[50.0, 5.0, 0.2]]), ids=[7])
+    n = near.next(start, time=0.0)
+    assert n.kind == "transit" and n.target is not None and 0.0 < n.target[0] < 50.0
+    with pytest.raises(aps.InvalidInputError, match="ids"):
+        near.add(np.zeros((2, 3)), ids=[1])
+    with pytest.raises(aps.InvalidInputError, match="method"):
+        aps.RecedingHorizon(method="magic")
+
+
+def test_the_mpc_first_solve_is_the_whole_hop_and_it_re_solves_on_its_nodes() -> None:
+    a, b = [0.0, 0.0, 1.0], [0.3, 0.4, 1.5]
+    hop = aps.solve_hop(a, b, duration=2.0, nodes=11)
+    mpc = aps.Mpc(nodes=11, duration=2.0, steps_per_solve=2)
+    mpc.start_hop(b)
+    rest = np.array(a + [0.0] * 9)
+    s = mpc.step(0.0, rest)
+    assert s.action == "solved"
+    np.testing.assert_allclose(s.control, hop.controls[0], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(s.reference, hop.states[0], atol=1e-9)
+    actions = [mpc.step(t, hop.states[min(10, int(round(t / 0.2)))]).action
+               for t in np.arange(0.1, 2.0, 0.1)]
+    # Re-solves at 0.4, 0.8, 1.2, 1.6 s (every 2 nodes of 0.2 s), nothing in between.
+    solved_at = [round(t, 1) for t, x in zip(np.arange(0.1, 2.0, 0.1), actions) if x]
+    assert solved_at == [0.4, 0.8, 1.2, 1.6] and len(mpc.solve_times()) == 5
+    # Following the plan, the reference ends at the target.
+    np.testing.assert_allclose(mpc.step(2.0, hop.states[-1]).reference[:3], b, atol=1e-6)
+    with pytest.raises(aps.InvalidInputError, match="shape"):
+        mpc.step(0.0, np.zeros(3))
+    with pytest.raises(aps.InvalidInputError, match="steps_per_solve"):
+        aps.Mpc(nodes=11, steps_per_solve=11)
