@@ -24,6 +24,7 @@ use aps::core::flowers::{FieldBounds, Flower, FlowerMap};
 use aps::core::vehicle::VehicleParams;
 use aps::plan::{Method, PathProblem, PlanError, PlanSettings};
 
+mod logs;
 mod mission;
 mod online;
 
@@ -794,6 +795,7 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<mission::Autopilot>()?;
     m.add_class::<online::RecedingHorizon>()?;
     m.add_class::<online::Mpc>()?;
+    m.add_function(wrap_pyfunction!(logs::read_log_raw, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -312,3 +312,43 @@ def test_the_mpc_first_solve_is_the_whole_hop_and_it_re_solves_on_its_nodes() ->
         mpc.step(0.0, np.zeros(3))
     with pytest.raises(aps.InvalidInputError, match="steps_per_solve"):
         aps.Mpc(nodes=11, steps_per_solve=11)
+
+
+def test_a_log_reads_into_the_arrays_the_mission_recorded(tmp_path: Path) -> None:
+    cli("mission", "--flowers", "4", "--seed", "3", "--repeatable", "--quiet",
+        "--out", str(tmp_path / "run"))
+    log = aps.read_log(tmp_path / "run" / "mission.mcap")
+    assert log.truncated is None
+    assert log.summary == json.loads((tmp_path / "run" / "summary.json").read_text())
+    # The state channel is the flight at the log rate: the samples a Mission collects.
+    steps = aps.Mission(flowers=4, seed=3, repeatable=True).run(progress=False).steps
+    st = log["/aps/state"]
+    assert st["position"].shape == (len(steps["time"]), 3) and st["reference"].shape[1] == 12
+    np.testing.assert_allclose(st.time, steps["time"], atol=1e-6)
+    np.testing.assert_allclose(st["position"], steps["state"][:, 0:3], atol=2e-6)
+    np.testing.assert_allclose(st["velocity"], steps["state"][:, 6:9], atol=2e-6)
+    np.testing.assert_allclose(log["/aps/control"]["motor_forces"], steps["motor_forces"],
+                               atol=2e-6)
+    kinds = log["/aps/events"]["kind"]
+    assert kinds[0] == "take_off" and kinds.count("pollinated") == log.summary["pollinated"]
+    assert log["/drone/pose"].encoding == "protobuf" and log["/drone/pose"].columns == {}
+    assert b"[field]" in log.attachments["mission.toml"]
+    # An independent reader (the mcap package) sees as many messages on every channel.
+    from mcap.reader import make_reader
+
+    counts: dict = {}
+    with open(tmp_path / "run" / "mission.mcap", "rb") as f:
+        for _, channel, _ in make_reader(f).iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    assert counts == {t: len(c.time) for t, c in log.channels.items()}
+    # A file cut short keeps what its complete chunks hold, and says so.
+    data = (tmp_path / "run" / "mission.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    part = aps.read_log(cut)
+    assert part.truncated and 0 < len(part["/aps/state"].time) < len(st.time)
+    with pytest.raises(aps.InvalidInputError, match="not an MCAP"):
+        (tmp_path / "bad.mcap").write_text("hello")
+        aps.read_log(tmp_path / "bad.mcap")
+    with pytest.raises(aps.ApsIOError):
+        aps.read_log(tmp_path / "missing.mcap")

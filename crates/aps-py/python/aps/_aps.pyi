@@ -1,6 +1,6 @@
 """Stubs of the native module (checked against the compiled module with mypy.stubtest)."""
 
-from typing import List, Optional, Tuple, final
+from typing import Dict, List, Optional, Tuple, final
 
 import numpy as np
 import numpy.typing as npt
@@ -19,6 +19,7 @@ __all__ = [
     "Autopilot",
     "RecedingHorizon",
     "Mpc",
+    "read_log_raw",
     "_panic_for_tests",
     "__version__",
 ]
@@ -200,3 +201,12 @@ class Mpc:
         self, t: float, state: List[float]
     ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], Optional[str]]: ...
     def solve_times(self) -> List[float]: ...
+
+def read_log_raw(
+    path: str,
+) -> Tuple[
+    Dict[str, Dict[str, str]],
+    List[Tuple[str, str, bytes]],
+    List[Tuple[str, str, str, List[int], str]],
+    Optional[str],
+]: ...
