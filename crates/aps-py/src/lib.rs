@@ -606,7 +606,7 @@ fn solve_hop<'py>(
 /// The simulated world of a mission, stepped from Python (see `aps.World`): the vehicle's
 /// physics, wind, ground, detector and estimate noise, driven by motor forces.
 #[pyclass(module = "aps._aps")]
-struct World {
+pub(crate) struct World {
     inner: std::sync::Mutex<aps::sim::world::World>,
     period: f64,
     f_max: f64,
@@ -614,6 +614,15 @@ struct World {
 }
 
 impl World {
+    /// The world, locked (for the referee's methods, which judge it).
+    pub(crate) fn lock(
+        &self,
+    ) -> Result<std::sync::MutexGuard<'_, aps::sim::world::World>, Failure> {
+        self.inner
+            .lock()
+            .map_err(|_| Failure::new(Kind::Internal, "the world was poisoned by a panic"))
+    }
+
     fn with<T>(
         &self,
         py: Python<'_>,
@@ -750,6 +759,20 @@ impl World {
         })
     }
 
+    /// Lets the vehicle come to rest with the motors off for `seconds` (after landing).
+    fn rest(&self, py: Python<'_>, seconds: f64) -> PyResult<()> {
+        if !(seconds.is_finite() && (0.0..=60.0).contains(&seconds)) {
+            return Err(
+                Failure::invalid(format!("seconds must be from 0 to 60, got {seconds}"))
+                    .into_py(py),
+            );
+        }
+        self.with(py, move |w| {
+            w.rest(seconds)
+                .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
+        })
+    }
+
     /// Why the vehicle crashed, or `None`.
     #[getter]
     fn crashed(&self, py: Python<'_>) -> PyResult<Option<String>> {
@@ -793,6 +816,7 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<World>()?;
     m.add_class::<mission::Mission>()?;
     m.add_class::<mission::Autopilot>()?;
+    m.add_class::<mission::Referee>()?;
     m.add_class::<online::RecedingHorizon>()?;
     m.add_class::<online::Mpc>()?;
     m.add_function(wrap_pyfunction!(logs::read_log_raw, m)?)?;

@@ -337,13 +337,15 @@ pub(crate) struct Autopilot {
     clock: MonotonicClock,
 }
 
-/// One tick's answer: motors `(4,)`, controls `(4,)`, reference `(12,)`, done, events (JSON).
+/// One tick's answer: motors `(4,)`, controls `(4,)`, reference `(12,)`, done, events (JSON),
+/// and the flight MPC's re-solve of the tick if it re-solved (what it did, wall seconds).
 type Tick<'py> = (
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyArray1<f64>>,
     bool,
     String,
+    Option<(String, f64)>,
 );
 
 fn event_json(e: &aps::autopilot::Event) -> serde_json::Value {
@@ -467,7 +469,7 @@ impl Autopilot {
         detections: Option<Vec<f64>>,
     ) -> PyResult<Tick<'py>> {
         let clock = self.clock;
-        let (m, u, r, done, events) = self.with(py, move |a| {
+        let (m, u, r, done, events, solve) = self.with(py, move |a| {
             if !time.is_finite() {
                 return Err(Failure::invalid(format!("time must be finite, got {time}")));
             }
@@ -516,6 +518,8 @@ impl Autopilot {
                 out.reference.as_slice().to_vec(),
                 out.done,
                 serde_json::to_string(&events)?,
+                out.solve
+                    .map(|(action, seconds)| (format!("{action:?}"), seconds)),
             ))
         })?;
         Ok((
@@ -524,6 +528,7 @@ impl Autopilot {
             r.into_pyarray(py),
             done,
             events,
+            solve,
         ))
     }
 
@@ -567,5 +572,305 @@ impl Autopilot {
             })?;
             f(&mut a)
         })
+    }
+}
+
+/// An autopilot event given back from Python (the dicts of `Autopilot.tick`'s events).
+fn event_from_json(v: &serde_json::Value) -> Result<aps::autopilot::Event, Failure> {
+    use aps::autopilot::Event as E;
+    let bad = |why: &str| Failure::invalid(format!("event {v}: {why}"));
+    let kind = v
+        .get("kind")
+        .and_then(|k| k.as_str())
+        .ok_or_else(|| bad("no `kind`"))?;
+    let num = |k: &str| {
+        v.get(k)
+            .and_then(serde_json::Value::as_f64)
+            .ok_or_else(|| bad(&format!("no number `{k}`")))
+    };
+    let id = |k: &str| {
+        v.get(k)
+            .and_then(serde_json::Value::as_u64)
+            .and_then(|x| u32::try_from(x).ok())
+            .ok_or_else(|| bad(&format!("no candidate id `{k}`")))
+    };
+    let flag = |k: &str| {
+        v.get(k)
+            .and_then(serde_json::Value::as_bool)
+            .ok_or_else(|| bad(&format!("no true/false `{k}`")))
+    };
+    let point = |k: &str| -> Result<Point3<f64>, Failure> {
+        let a = v
+            .get(k)
+            .and_then(serde_json::Value::as_array)
+            .ok_or_else(|| bad(&format!("no point `{k}`")))?;
+        match a
+            .iter()
+            .map(serde_json::Value::as_f64)
+            .collect::<Option<Vec<f64>>>()
+        {
+            Some(p) if p.len() == 3 => Ok(Point3::new(p[0], p[1], p[2])),
+            _ => Err(bad(&format!("`{k}` must be [x, y, z]"))),
+        }
+    };
+    Ok(match kind {
+        "take_off" => E::TakeOff,
+        "detected" => E::Detected {
+            candidate: id("candidate")?,
+            first_detection: v.get("first_detection").and_then(serde_json::Value::as_u64),
+        },
+        "plan_changed" => E::PlanChanged {
+            seconds: num("seconds")?,
+        },
+        "progress" => E::Progress {
+            handled: num("handled")? as usize,
+            known: num("known")? as usize,
+            frontier: v
+                .get("frontier")
+                .and_then(serde_json::Value::as_f64)
+                .unwrap_or(f64::INFINITY),
+        },
+        "survey" => E::Survey { x: num("x")? },
+        "hop_started" => E::HopStarted {
+            target: point("target")?,
+            duration: num("duration")?,
+        },
+        "arrived" => E::Arrived {
+            target: point("target")?,
+            settled: flag("settled")?,
+        },
+        "pollinating" => E::Pollinating {
+            candidate: id("candidate")?,
+        },
+        "flower_done" => E::FlowerDone {
+            candidate: id("candidate")?,
+            settled: flag("settled")?,
+        },
+        "paused" => E::Paused,
+        "returning_home" => E::ReturningHome,
+        "landing" => E::Landing,
+        "mission_done" => E::MissionDone,
+        other => return Err(bad(&format!("unknown kind `{other}`"))),
+    })
+}
+
+struct Judge {
+    referee: aps::sim::referee::Referee,
+    field: aps::core::flowers::FieldBounds,
+    ceiling: f64,
+    max_time: f64,
+    seed: u64,
+    candidates: usize,
+    flowers: Vec<[f64; 4]>,
+    /// Record no wall-clock times (solve times as 0).
+    repeatable: bool,
+}
+
+impl Judge {
+    fn timed(&self, seconds: f64) -> f64 {
+        if self.repeatable { 0.0 } else { seconds }
+    }
+}
+
+/// The judge of a mission (see `aps.Referee`): it watches a `World` and the autopilot's events
+/// and decides each flower's outcome, as in `aps mission`.
+#[pyclass(module = "aps._aps")]
+pub(crate) struct Referee {
+    inner: Mutex<Judge>,
+    standoff: f64,
+    reach_tolerance: f64,
+    dwell: f64,
+}
+
+impl Referee {
+    fn with<T: Send>(
+        &self,
+        py: Python<'_>,
+        world: &crate::World,
+        f: impl FnOnce(&mut Judge, &mut aps::sim::world::World) -> Result<T, Failure> + Send,
+    ) -> PyResult<T> {
+        guarded(py, || {
+            let mut j = self
+                .inner
+                .lock()
+                .map_err(|_| Failure::new(Kind::Internal, "the referee was poisoned by a panic"))?;
+            let mut w = world.lock()?;
+            f(&mut j, &mut w)
+        })
+    }
+}
+
+#[pymethods]
+impl Referee {
+    #[new]
+    #[pyo3(signature = (config, origin, flowers, seed, wind, perception, vehicle, repeatable))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        config: Option<String>,
+        origin: String,
+        flowers: Option<usize>,
+        seed: Option<u64>,
+        wind: Option<f64>,
+        perception: Option<bool>,
+        vehicle: Option<String>,
+        repeatable: bool,
+    ) -> PyResult<Self> {
+        guarded(py, move || {
+            let cfg = mission_config(
+                config,
+                &origin,
+                Overrides {
+                    flowers,
+                    seed,
+                    wind,
+                    perception,
+                    vehicle,
+                    repeatable,
+                },
+            )?;
+            let (_, map, settings) = mission_parts(&cfg)?;
+            let (area, _) = aps::sim::mission::take_off(&map, &settings)?;
+            let a = &settings.autopilot;
+            let referee =
+                aps::sim::referee::Referee::new(&map, a.standoff, a.reach_tolerance, a.perception);
+            Ok(Referee {
+                inner: Mutex::new(Judge {
+                    referee,
+                    field: area.field,
+                    ceiling: a.survey_height(&settings.detector, &area.field),
+                    max_time: settings.max_time,
+                    seed: settings.seed,
+                    candidates: if a.perception { 0 } else { map.len() },
+                    flowers: map
+                        .flowers()
+                        .iter()
+                        .map(|f| [f64::from(f.id), f.position.x, f.position.y, f.position.z])
+                        .collect(),
+                    repeatable: !settings.record_timings,
+                }),
+                standoff: a.standoff,
+                reach_tolerance: a.reach_tolerance,
+                dwell: a.dwell,
+            })
+        })
+    }
+
+    /// Judges the autopilot's events of a tick at `time` against `world`'s truth; returns the
+    /// mission events they gave (JSON list).
+    fn observe(
+        &self,
+        py: Python<'_>,
+        world: PyRef<'_, crate::World>,
+        time: f64,
+        events: String,
+    ) -> PyResult<String> {
+        self.with(py, &world, move |j, w| {
+            let list: Vec<serde_json::Value> = serde_json::from_str(&events)?;
+            let mut out = Vec::new();
+            for v in &list {
+                let e = event_from_json(v)?;
+                match e {
+                    aps::autopilot::Event::Detected { .. } => j.candidates += 1,
+                    aps::autopilot::Event::PlanChanged { seconds } => {
+                        let s = j.timed(seconds);
+                        j.referee.planner_solve(s);
+                    }
+                    _ => {}
+                }
+                if let Some(judged) = j.referee.observe(time, &e, w) {
+                    let mut v = serde_json::to_value(&judged)?;
+                    if let Some(o) = v.as_object_mut() {
+                        o.insert("time".into(), time.into());
+                    }
+                    out.push(v);
+                }
+            }
+            Ok(serde_json::to_string(&out)?)
+        })
+    }
+
+    /// Watches the true state once per tick against the controller's `reference` (12,), and
+    /// records the tick's flight-MPC re-solve time (s), if it re-solved.
+    #[pyo3(signature = (world, reference, solve_seconds=None))]
+    fn watch(
+        &self,
+        py: Python<'_>,
+        world: PyRef<'_, crate::World>,
+        reference: Vec<f64>,
+        solve_seconds: Option<f64>,
+    ) -> PyResult<()> {
+        self.with(py, &world, move |j, w| {
+            if let Some(s) = solve_seconds {
+                let s = j.timed(s);
+                j.referee.control_solve(s);
+            }
+            if reference.len() != 12 || reference.iter().any(|v| !v.is_finite()) {
+                return Err(Failure::invalid(format!(
+                    "the reference must be 12 finite numbers, got {} values",
+                    reference.len()
+                )));
+            }
+            j.referee
+                .watch(&w.truth(), &State::from_column_slice(&reference));
+            Ok(())
+        })
+    }
+
+    /// How the flight must end now (JSON), if it must: a crash, leaving the field, the time
+    /// limit.
+    fn check(&self, py: Python<'_>, world: PyRef<'_, crate::World>) -> PyResult<Option<String>> {
+        self.with(py, &world, |j, w| {
+            j.referee
+                .check(w, &j.field, j.ceiling, false, j.max_time)
+                .as_ref()
+                .map(end_json)
+                .transpose()
+        })
+    }
+
+    /// The summary (JSON) of the flight that ended with `end` (JSON, as `check` gives, or
+    /// `{"kind": "completed"}`).
+    fn summary(
+        &self,
+        py: Python<'_>,
+        world: PyRef<'_, crate::World>,
+        end: String,
+    ) -> PyResult<String> {
+        self.with(py, &world, move |j, w| {
+            let end: MissionEnd = serde_json::from_str(&end)?;
+            let s = j.referee.summary(end, j.seed, w, j.candidates, 0.0);
+            Ok(serde_json::to_string(&s)?)
+        })
+    }
+
+    /// The true flowers, `(N, 4)` rows (id, x, y, z).
+    fn flowers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let v = guarded(py, || {
+            let j = self
+                .inner
+                .lock()
+                .map_err(|_| Failure::new(Kind::Internal, "the referee was poisoned by a panic"))?;
+            Ok(j.flowers.iter().flatten().copied().collect::<Vec<f64>>())
+        })?;
+        rows(py, v.len() / 4, 4, v)
+    }
+
+    /// Height of a flower's pose above the flower (m).
+    #[getter]
+    fn standoff(&self) -> f64 {
+        self.standoff
+    }
+
+    /// Largest distance from a flower's pose that still pollinates (m).
+    #[getter]
+    fn reach_tolerance(&self) -> f64 {
+        self.reach_tolerance
+    }
+
+    /// How long the vehicle dwells at a flower (s).
+    #[getter]
+    fn dwell(&self) -> f64 {
+        self.dwell
     }
 }

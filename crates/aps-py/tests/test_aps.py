@@ -352,3 +352,36 @@ def test_a_log_reads_into_the_arrays_the_mission_recorded(tmp_path: Path) -> Non
         aps.read_log(tmp_path / "bad.mcap")
     with pytest.raises(aps.ApsIOError):
         aps.read_log(tmp_path / "missing.mcap")
+
+
+def fly_by_hand(kw: dict, motors=None) -> tuple:
+    """World + Autopilot + Referee stepped in Python, as Mission steps them."""
+    w, a = aps.World(**kw), aps.Autopilot(**kw)
+    r = aps.Referee(repeatable=True, **kw)
+    a.command("start")
+    judged, end = [], None
+    while end is None:
+        t = w.time
+        out = a.tick(t, w.estimate(), w.detections())
+        judged += r.observe(w, t, out.events)
+        if out.done:
+            w.rest(0.5)
+            end = {"kind": "completed"}
+            break
+        r.watch(w, out.reference, out.solve_seconds)
+        w.step(out.motors if motors is None else motors(t, out))
+        end = r.check(w)
+    return r.summary(w, end), judged, r
+
+
+def test_world_autopilot_and_referee_composed_in_python_give_the_missions_summary() -> None:
+    kw = dict(flowers=4, seed=3, perception=True)
+    summary, judged, r = fly_by_hand(kw)
+    assert summary == aps.run_mission(repeatable=True, **kw)
+    assert sum(e["kind"] == "pollinated" for e in judged) == summary["pollinated"] > 0
+    assert r.flowers().shape == (4, 4) and 0 < r.reach_tolerance < 1 and r.dwell > 0
+    # A controller that cuts the motors mid-flight: the referee ends it as a crash.
+    cut = fly_by_hand(kw, motors=lambda t, out: out.motors if t < 8.0 else [0.0] * 4)[0]
+    assert cut["end"]["kind"] == "crashed" and "ground" in cut["end"]["reason"]
+    with pytest.raises(aps.InvalidInputError, match="unknown kind"):
+        r.observe(aps.World(**kw), 0.0, [{"kind": "teleported"}])

@@ -54,6 +54,7 @@ __all__ = [
     "MpcStep",
     "Next",
     "RecedingHorizon",
+    "Referee",
     "MissionResult",
     "TickResult",
     "World",
@@ -530,6 +531,10 @@ class World:
         """The motor forces produced now ``(4,)`` (N; they lag the commands)."""
         return self._w.motor_forces()
 
+    def rest(self, seconds: float = 0.5) -> None:
+        """Lets the vehicle come to rest with the motors off for ``seconds`` (after landing)."""
+        self._w.rest(float(seconds))
+
     def step(self, motors: Any) -> None:
         """Applies four motor forces (N) for one period; the motors clamp them to [0, F_max].
 
@@ -699,6 +704,9 @@ class TickResult:
         done: the motors are off and the mission is over.
         events: what the autopilot did in the tick (dicts with ``kind``: ``take_off``,
             ``detected``, ``plan_changed``, ``hop_started``, ``flower_done``, …).
+        mpc_action: when the tick re-solved the flight MPC, what it did (``"Solved"``,
+            ``"SolveFailedKeptPlan"``, …), else ``None``.
+        solve_seconds: the wall time of that control step (s), else ``None``.
     """
 
     motors: np.ndarray
@@ -706,6 +714,8 @@ class TickResult:
     reference: np.ndarray
     done: bool
     events: List[Dict[str, Any]]
+    mpc_action: Optional[str] = None
+    solve_seconds: Optional[float] = None
 
 
 class Autopilot:
@@ -762,8 +772,16 @@ class Autopilot:
             if a.ndim != 2 or a.shape[1] != 4:
                 raise InvalidInputError(f"detections must have shape (K, 4), got {a.shape}")
             d = [float(v) for v in a.ravel()]
-        m, u, r, done, events = self._a.tick(float(time), [float(v) for v in x], d)
-        return TickResult(motors=m, control=u, reference=r, done=done, events=json.loads(events))
+        m, u, r, done, events, solve = self._a.tick(float(time), [float(v) for v in x], d)
+        return TickResult(
+            motors=m,
+            control=u,
+            reference=r,
+            done=done,
+            events=json.loads(events),
+            mpc_action=None if solve is None else solve[0],
+            solve_seconds=None if solve is None else solve[1],
+        )
 
     def plan(self) -> np.ndarray:
         """The plan ahead ``(K, 3)``: the poses still to visit, in order."""
@@ -777,6 +795,98 @@ class Autopilot:
         """The progress as a checkpoint (what ``aps node autopilot --checkpoint`` writes)."""
         out: Dict[str, Any] = json.loads(self._a.checkpoint_json())
         return out
+
+
+class Referee:
+    """The judge of a mission, for a loop of your own around :class:`World`: it traces each
+    flower the autopilot reports done to what was really there, decides its outcome
+    (pollinated when the vehicle settled and stayed within the reach tolerance of the true
+    flower's pose through the dwell; missed, duplicate or false positive otherwise), ends the
+    flight on a crash, on leaving the field or at the time limit, and writes the summary —
+    the same judge as ``aps mission``'s. Built from the same ``config`` and overrides as the
+    :class:`World` it judges.
+
+    Per tick, in this order (what :class:`Mission` does)::
+
+        out = autopilot.tick(world.time, world.estimate(), world.detections())
+        judged = referee.observe(world, world.time, out.events)
+        if out.done:                      # motors off: landed
+            world.rest(0.5)
+            end = {"kind": "completed"}   # (or crashed, if world.crashed)
+        else:
+            referee.watch(world, out.reference, out.solve_seconds)
+            world.step(out.motors)
+            end = referee.check(world)
+        ...
+        summary = referee.summary(world, end)
+    """
+
+    def __init__(
+        self,
+        config: Union[None, str, PathLike, Dict[str, Any]] = None,
+        *,
+        flowers: Optional[int] = None,
+        seed: Optional[int] = None,
+        wind: Optional[float] = None,
+        perception: Optional[bool] = None,
+        vehicle: Optional[str] = None,
+        repeatable: bool = False,
+    ) -> None:
+        text, origin = _config_text(config)
+        self._r = _aps.Referee(
+            text, origin, flowers, seed, wind, perception, vehicle, bool(repeatable)
+        )
+
+    def observe(self, world: World, time: float, events: List[Dict[str, Any]]) -> List[Dict[str, Any]]:
+        """Judges the autopilot's ``events`` of a tick (:attr:`TickResult.events`, or your
+        own: ``{"kind": "pollinating", "candidate": i}`` then ``{"kind": "flower_done",
+        "candidate": i, "settled": True}``) at ``time`` against ``world``; returns the mission
+        events they gave (``pollinated``, ``missed``, ``duplicate``, …)."""
+        out: List[Dict[str, Any]] = json.loads(
+            self._r.observe(world._w, float(time), json.dumps(list(events)))
+        )
+        return out
+
+    def watch(self, world: World, reference: Any, solve_seconds: Optional[float] = None) -> None:
+        """Watches the true state once per tick: tracking error against ``reference`` (12,),
+        and the distance from the pose of the flower being dwelt at; ``solve_seconds`` is the
+        tick's flight-MPC re-solve time, if it re-solved (:attr:`TickResult.solve_seconds`)."""
+        r = np.asarray(reference, dtype=np.float64)
+        if r.shape != (12,):
+            raise InvalidInputError(f"reference must have shape (12,), got {r.shape}")
+        s = None if solve_seconds is None else float(solve_seconds)
+        self._r.watch(world._w, [float(v) for v in r], s)
+
+    def check(self, world: World) -> Optional[Dict[str, Any]]:
+        """How the flight must end now (``{"kind": "crashed", "reason": …}``,
+        ``{"kind": "time_limit"}``), or ``None``."""
+        e = self._r.check(world._w)
+        return None if e is None else json.loads(e)
+
+    def summary(self, world: World, end: Dict[str, Any]) -> Dict[str, Any]:
+        """The summary of the flight that ended with ``end`` (as ``summary.json``)."""
+        out: Dict[str, Any] = json.loads(self._r.summary(world._w, json.dumps(end)))
+        return out
+
+    def flowers(self) -> np.ndarray:
+        """The true flowers ``(N, 4)`` (id, x, y, z) — the judge's knowledge, not the
+        autopilot's."""
+        return self._r.flowers()
+
+    @property
+    def standoff(self) -> float:
+        """Height of a flower's pose above the flower (m)."""
+        return self._r.standoff
+
+    @property
+    def reach_tolerance(self) -> float:
+        """Largest distance from a flower's pose that still pollinates (m)."""
+        return self._r.reach_tolerance
+
+    @property
+    def dwell(self) -> float:
+        """How long the vehicle dwells at a flower (s)."""
+        return self._r.dwell
 
 
 @dataclass(frozen=True)
