@@ -785,6 +785,12 @@ impl World {
         Ok(vec_array(py, f.as_slice()))
     }
 
+    /// The energy so far: (∫u1² dt in N²·s, the motors' ∫Σf dt in N·s).
+    #[getter]
+    fn energy(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
+        self.with(py, |w| Ok(w.energy()))
+    }
+
     /// Distance flown (m).
     #[getter]
     fn path_length(&self, py: Python<'_>) -> PyResult<f64> {
@@ -819,6 +825,7 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<mission::Referee>()?;
     m.add_class::<online::RecedingHorizon>()?;
     m.add_class::<online::Mpc>()?;
+    m.add_class::<online::Pilot>()?;
     m.add_function(wrap_pyfunction!(logs::read_log_raw, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -856,6 +856,31 @@ impl Referee {
         rows(py, v.len() / 4, 4, v)
     }
 
+    /// The field (x_min, x_max, y_min, y_max) in m.
+    #[getter]
+    fn field(&self, py: Python<'_>) -> PyResult<(f64, f64, f64, f64)> {
+        guarded(py, || {
+            let j = self
+                .inner
+                .lock()
+                .map_err(|_| Failure::new(Kind::Internal, "the referee was poisoned by a panic"))?;
+            let f = &j.field;
+            Ok((f.x_min, f.x_max, f.y_min, f.y_max))
+        })
+    }
+
+    /// The survey altitude (m): the referee ends a flight 20 m above it.
+    #[getter]
+    fn ceiling(&self, py: Python<'_>) -> PyResult<f64> {
+        guarded(py, || {
+            let j = self
+                .inner
+                .lock()
+                .map_err(|_| Failure::new(Kind::Internal, "the referee was poisoned by a panic"))?;
+            Ok(j.ceiling)
+        })
+    }
+
     /// Height of a flower's pose above the flower (m).
     #[getter]
     fn standoff(&self) -> f64 {

@@ -345,3 +345,100 @@ impl Mpc {
         locked(py, &self.inner, |s| Ok(s.mpc.solve_times().to_vec()))
     }
 }
+
+struct Flyer {
+    pilot: aps::control::pilot::Pilot,
+    mixer: aps::core::vehicle::Mixer,
+    f_max: f64,
+}
+
+/// Flies hops with the flight MPC and the tracker (see `aps.Pilot`).
+#[pyclass(module = "aps._aps")]
+pub(crate) struct Pilot {
+    inner: Mutex<Flyer>,
+    clock: MonotonicClock,
+    period: f64,
+}
+
+/// One control step: motors `(4,)`, controls `(4,)`, reference `(12,)`.
+type PilotStep<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
+#[pymethods]
+impl Pilot {
+    #[new]
+    #[pyo3(signature = (config, origin, vehicle))]
+    fn new(
+        py: Python<'_>,
+        config: Option<String>,
+        origin: String,
+        vehicle: Option<String>,
+    ) -> PyResult<Self> {
+        guarded(py, move || {
+            let cfg = crate::mission_config(
+                config,
+                &origin,
+                crate::Overrides {
+                    flowers: None,
+                    seed: None,
+                    wind: None,
+                    perception: None,
+                    vehicle,
+                    repeatable: true,
+                },
+            )?;
+            let (params, _map, settings) = crate::mission_parts(&cfg)?;
+            let vehicle = aps::core::vehicle::Vehicle::new(params)?;
+            let pilot =
+                aps::control::pilot::Pilot::new(&vehicle, settings.autopilot.pilot.clone())?;
+            let period = pilot.period();
+            Ok(Self {
+                inner: Mutex::new(Flyer {
+                    pilot,
+                    mixer: *vehicle.mixer(),
+                    f_max: vehicle.f_max,
+                }),
+                clock: MonotonicClock::new(),
+                period,
+            })
+        })
+    }
+
+    /// The control period (s).
+    #[getter]
+    fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// Starts a hop from the measured `state` (12,) to `target` (12,); returns its duration (s).
+    fn start_hop(&self, py: Python<'_>, state: Vec<f64>, target: Vec<f64>) -> PyResult<f64> {
+        locked(py, &self.inner, move |f| {
+            let x = state_of(&state, "state")?;
+            let t = state_of(&target, "target")?;
+            Ok(f.pilot.start_hop(&x, &t)?)
+        })
+    }
+
+    /// The motor forces, controls and reference at hop time `t` for the measured `state`.
+    fn control<'py>(&self, py: Python<'py>, t: f64, state: Vec<f64>) -> PyResult<PilotStep<'py>> {
+        let clock = self.clock;
+        let (m, u, r) = locked(py, &self.inner, move |f| {
+            let x = state_of(&state, "state")?;
+            let out = f.pilot.control(t, &x, &clock)?;
+            let f_max = f.f_max;
+            let motors = f
+                .mixer
+                .forces_from_controls(&out.control)
+                .map(|v| v.clamp(0.0, f_max));
+            Ok((
+                motors.as_slice().to_vec(),
+                out.control.as_slice().to_vec(),
+                out.reference.as_slice().to_vec(),
+            ))
+        })?;
+        Ok((m.into_pyarray(py), u.into_pyarray(py), r.into_pyarray(py)))
+    }
+}

@@ -53,6 +53,7 @@ __all__ = [
     "Mpc",
     "MpcStep",
     "Next",
+    "Pilot",
     "RecedingHorizon",
     "Referee",
     "MissionResult",
@@ -514,6 +515,13 @@ class World:
         """Distance flown (m)."""
         return self._w.path_length
 
+    @property
+    def energy(self) -> Tuple[float, float]:
+        """The energy so far: (∫u1² dt of the thrust produced, N²·s — the summary's
+        ``energy_thrust_squared``; the motors' ∫Σf dt, N·s)."""
+        a, b = self._w.energy
+        return (a, b)
+
     def truth(self) -> np.ndarray:
         """The true state ``(12,)`` float64."""
         return self._w.truth()
@@ -874,6 +882,17 @@ class Referee:
         return self._r.flowers()
 
     @property
+    def field(self) -> Tuple[float, float, float, float]:
+        """The field: (x_min, x_max, y_min, y_max) in m."""
+        a, b, c, d = self._r.field
+        return (a, b, c, d)
+
+    @property
+    def ceiling(self) -> float:
+        """The survey altitude (m); a flight more than 20 m above it has left the field."""
+        return self._r.ceiling
+
+    @property
     def standoff(self) -> float:
         """Height of a flower's pose above the flower (m)."""
         return self._r.standoff
@@ -988,6 +1007,60 @@ class RecedingHorizon:
         """The planner's work: replans, total and largest solve time (s), largest window."""
         r, total, most, window = self._h.stats()
         return {"replans": r, "solve_seconds": total, "max_solve_seconds": most, "max_window": window}
+
+
+class Pilot:
+    """Flies hops the way the autopilot does — the flight MPC plans each hop, the tracker
+    follows the plan — for a vehicle of the mission ``config`` (its ``[autopilot.pilot]``
+    settings). A hop's time starts at :meth:`start_hop`; call :meth:`control` every
+    :attr:`period` with the measured state; after the hop's end it holds the target.
+
+    >>> import aps
+    >>> w, p = aps.World(flowers=1), aps.Pilot()
+    >>> x = w.truth()
+    >>> goal = list(x[:2]) + [1.5] + [0.0] * 9
+    >>> duration = p.start_hop(x, goal)
+    >>> for k in range(int((duration + 1.0) / p.period)):
+    ...     motors, _, _ = p.control(k * p.period, w.estimate())
+    ...     w.step(motors)
+    >>> bool(abs(w.truth()[2] - 1.5) < 0.1)
+    True
+    """
+
+    def __init__(
+        self,
+        config: Union[None, str, PathLike, Dict[str, Any]] = None,
+        *,
+        vehicle: Optional[str] = None,
+    ) -> None:
+        text, origin = _config_text(config)
+        self._p = _aps.Pilot(text, origin, vehicle)
+
+    @property
+    def period(self) -> float:
+        """The control period (s)."""
+        return self._p.period
+
+    def start_hop(self, state: Any, target: Any) -> float:
+        """Starts a hop from the measured ``state`` ``(12,)`` to ``target`` (``(3,)`` a point
+        to stop at, or a ``(12,)`` state); returns the hop's duration (s)."""
+        x = np.asarray(state, dtype=np.float64)
+        t = np.asarray(target, dtype=np.float64)
+        if t.shape == (3,):
+            t = np.concatenate([t, np.zeros(9)])
+        if x.shape != (12,) or t.shape != (12,):
+            raise InvalidInputError(
+                f"state must have shape (12,) and target (3,) or (12,), got {x.shape} and {t.shape}"
+            )
+        return self._p.start_hop([float(v) for v in x], [float(v) for v in t])
+
+    def control(self, t: float, state: Any) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """At hop time ``t`` (s) with the measured ``state`` ``(12,)``: the motor forces
+        ``(4,)`` (N, within [0, F_max]), the controls ``(4,)`` and the reference ``(12,)``."""
+        x = np.asarray(state, dtype=np.float64)
+        if x.shape != (12,):
+            raise InvalidInputError(f"state must have shape (12,), got {x.shape}")
+        return self._p.control(float(t), [float(v) for v in x])
 
 
 @dataclass(frozen=True)
