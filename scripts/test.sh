@@ -70,6 +70,8 @@ APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q crates/aps-py/te
 (cd "$(mktemp -d)" && "$OLDPWD/.venv/bin/python" -m pytest -q --doctest-modules --pyargs aps \
   && "$OLDPWD/.venv/bin/python" -m mypy.stubtest aps._aps)
 .venv/bin/python -m mypy crates/aps-py/python/aps
+# The example script (plan, hop, mission, 20-mission campaign, four figures) as a user runs it.
+.venv/bin/python crates/aps-py/examples/paper_figures.py --out "$(mktemp -d)" --workers 2
 
 echo
 echo "all checks passed"

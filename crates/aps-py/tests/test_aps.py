@@ -385,3 +385,13 @@ def test_world_autopilot_and_referee_composed_in_python_give_the_missions_summar
     assert cut["end"]["kind"] == "crashed" and "ground" in cut["end"]["reason"]
     with pytest.raises(aps.InvalidInputError, match="unknown kind"):
         r.observe(aps.World(**kw), 0.0, [{"kind": "teleported"}])
+
+
+def test_a_campaign_draws_a_progress_bar_when_asked(capsys: pytest.CaptureFixture) -> None:
+    rows = aps.campaign(_jobs()[:2], workers=2, progress=True)
+    err = capsys.readouterr().err
+    assert len(rows) == 2
+    assert "1/2 missions" in err and "2/2 missions" in err and "[" + "#" * 30 + "]" in err
+    assert "left" in err and err.endswith("\n")
+    aps.campaign(_jobs()[:1], workers=1, progress=False)
+    assert capsys.readouterr().err == ""

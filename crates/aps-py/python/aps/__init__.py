@@ -376,8 +376,8 @@ def campaign(
         backend: ``"process"`` (local processes) or ``"ray"`` (a Ray cluster: the local one
             ``ray.init()`` starts, or the one at ``address``). The rows are the same either way.
         address: a Ray cluster's address (``"ray"`` only); default: start or join a local one.
-        progress: print a progress line to stderr; default: when there are more than 4
-            missions and stderr is a terminal.
+        progress: draw a progress bar on stderr (missions done, elapsed and estimated time
+            left); default: when there are more than 4 missions and stderr is a terminal.
 
     Returns:
         One dict per mission with :data:`CAMPAIGN_COLUMNS`: seed, outcome (and reason),
@@ -402,13 +402,27 @@ def campaign(
     if progress is None:
         progress = len(jobs) > 4 and sys.stderr.isatty()
     done = 0
+    import time as _time
+
+    started = _time.monotonic()
 
     def tick() -> None:
         nonlocal done
         done += 1
         if progress:
-            end = "\n" if done == len(jobs) else ""
-            print(f"\rcampaign: {done}/{len(jobs)} missions", end=end, file=sys.stderr, flush=True)
+            n = len(jobs)
+            width = 30
+            filled = int(width * done / n)
+            elapsed = _time.monotonic() - started
+            left = elapsed / done * (n - done)
+            bar = "#" * filled + "." * (width - filled)
+            end = "\n" if done == n else ""
+            print(
+                f"\rcampaign [{bar}] {done}/{n} missions, {elapsed:.0f} s, ~{left:.0f} s left ",
+                end=end,
+                file=sys.stderr,
+                flush=True,
+            )
 
     if backend == "process":
         from concurrent.futures import ProcessPoolExecutor, as_completed
