@@ -61,6 +61,14 @@ APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q tests/python
 # The Python package as a user installs it (`pip install ./crates/aps-py`), its tests, its
 # stubs checked against the compiled module (from outside the source tree, so that the
 # installed package is the one checked) and its Python layer type-checked.
+step "python: a fresh venv, pip install ./crates/aps-py (nothing else), import aps"
+fresh=$(mktemp -d)
+"$PY" -m venv "$fresh/venv"
+"$fresh/venv/bin/python" -m pip install --quiet --disable-pip-version-check ./crates/aps-py
+(cd "$fresh" && "$fresh/venv/bin/python" -c \
+  "import aps; r = aps.plan(aps.generate_map(10, seed=1), start=(0, 5), method='exact'); assert r.status == 'optimal'; print('aps', aps.__version__, 'imports and plans in a fresh venv')")
+rm -rf "$fresh"
+
 step "python: pip install ./crates/aps-py, pytest, stubtest, mypy"
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r crates/aps-py/requirements-test.txt
 # (maturin, the build backend, is the venv's: its bin on PATH.)
