@@ -253,9 +253,17 @@ fn r10_exit_codes_say_how_a_mission_ended_and_outputs_replace_old_ones_whole() {
         .collect();
     assert!(names.iter().all(|n| !n.contains(".tmp-")), "{names:?}");
     assert_eq!(names.len(), 4, "{names:?}");
-    // A crash: exit code 3 and the hint.
+    // A crash: exit code 3 and the hint. (The Crazyflie flies at the node step derived for
+    // it; the paper's 0.2 s, set explicitly, overrides that and crashes it.)
+    std::fs::write(
+        &cfg,
+        "[mission.autopilot.pilot]\ndt = 0.2\nsteps_per_solve = 2\n",
+    )
+    .unwrap();
     let o = run(&[
         "mission",
+        "--config",
+        cfg.to_str().unwrap(),
         "--vehicle",
         "crazyflie",
         "--flowers",
@@ -267,4 +275,5 @@ fn r10_exit_codes_say_how_a_mission_ended_and_outputs_replace_old_ones_whole() {
     ]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(stderr(&o).contains("crashed"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("aps vehicle"), "{}", stderr(&o));
 }

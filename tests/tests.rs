@@ -10,5 +10,6 @@ mod cli_mission;
 mod cli_plan;
 mod cli_qfcp;
 mod cli_vehicle;
+mod fleet;
 mod fuzz;
 mod vehicle_files;

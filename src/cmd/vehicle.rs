@@ -22,6 +22,9 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
     let (v, notes) = VehicleParams::load(&a.vehicle)?;
     let d = v.derived()?;
     let inertia = v.inertia;
+    // The pilot's defaults for this vehicle (a mission configuration may set them).
+    let control = aps::control::pilot::PilotSettings::default()
+        .control_figures(&aps::core::vehicle::Vehicle::new(v.clone())?);
     if a.json {
         let obj = serde_json::json!({
             "name": v.name,
@@ -42,6 +45,12 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
             "hover_throttle": d.hover_throttle,
             "thrust_to_weight": d.thrust_to_weight,
             "max_level_tilt_deg": d.max_level_tilt.map(f64::to_degrees),
+            "angular_acceleration_rad_s2": d.angular_acceleration,
+            "control": control.as_ref().ok().map(|c| serde_json::json!({
+                "dt_s": c.dt, "steps_per_solve": c.steps_per_solve,
+                "resolve_interval_s": c.dt * c.steps_per_solve as f64,
+                "turn_per_node_rad": c.turn_per_node })),
+            "control_error": control.as_ref().err().map(|e| e.to_string()),
             "assumptions": notes,
         });
         println!("{}", serde_json::to_string_pretty(&obj)?);
@@ -108,6 +117,32 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
             out,
             "WARNING            the motors cannot lift this vehicle (thrust-to-weight < 1)"
         )?,
+    }
+    writeln!(
+        out,
+        "attitude authority {:.1} rad/s² (roll/pitch by differential thrust at hover)",
+        d.angular_acceleration
+    )?;
+    writeln!(out, "--- control (defaults for this vehicle) ---")?;
+    match &control {
+        Ok(c) => {
+            let (lo, hi) = aps::control::pilot::DT_RANGE;
+            writeln!(
+                out,
+                "QFCP node step     {:.3} s (the largest in [{lo}, {hi}] s with ½·α·dt² ≤ {} rad: {:.2} rad)",
+                c.dt,
+                aps::control::pilot::MAX_TURN_PER_NODE,
+                c.turn_per_node
+            )?;
+            writeln!(
+                out,
+                "re-solve every     {} node steps ({:.2} s; the paper re-solves every {} s)",
+                c.steps_per_solve,
+                c.dt * c.steps_per_solve as f64,
+                aps::control::pilot::RESOLVE_INTERVAL
+            )?;
+        }
+        Err(e) => writeln!(out, "WARNING            no pilot settings fit: {e}")?,
     }
     for n in &notes {
         writeln!(out, "assumed            {n}")?;

@@ -47,10 +47,15 @@ pub struct PilotSettings {
     /// The QFCP of each hop; `nodes` and `duration` are set per hop (they are not read from a
     /// configuration). Default: Approach 2 with motor bounds (what a real vehicle can produce).
     pub qfcp: QfcpSettings,
-    /// Node step dt (s). Default 0.2 (the paper's).
-    pub dt: f64,
-    /// Intervals between re-solves (m). Default 2 (every 0.4 s, the paper's).
-    pub steps_per_solve: usize,
+    /// Node step dt (s). Default (`None`): from the vehicle's attitude authority
+    /// ([`PilotSettings::control_figures`]) — the paper's 0.2 s for the paper's vehicle, finer
+    /// for a small, quick one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    /// Intervals between re-solves (m). Default (`None`): the paper's re-solve interval of
+    /// 0.4 s over dt (2 for the paper's vehicle).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub steps_per_solve: Option<usize>,
     /// Shortest hop (s). Default 2 (the paper's).
     pub min_hop_time: f64,
     /// Speed that sets the time of long hops (m/s). Default 1.5.
@@ -70,8 +75,8 @@ impl Default for PilotSettings {
                 bounds: Bounds::Motor,
                 ..QfcpSettings::default()
             },
-            dt: 0.2,
-            steps_per_solve: 2,
+            dt: None,
+            steps_per_solve: None,
             min_hop_time: 2.0,
             cruise_speed: 1.5,
             max_hop_time: 30.0,
@@ -81,11 +86,124 @@ impl Default for PilotSettings {
     }
 }
 
+/// The largest attitude change (rad) full differential thrust may make within one node step,
+/// ½·α·dt², for the node step derived from a vehicle. The QFCP applies its torques piecewise
+/// linearly between nodes: a vehicle that can turn much further than this in one step follows
+/// the plan's torques into attitudes the linearisation never saw. Calibrated on the fleet in
+/// `data/vehicles/` (100-flower missions at the default wind): at dt = 0.2 s the paper's
+/// vehicle (0.77 rad) and the Iris (1.21) fly, the Hummingbird (1.71), the 250 racer (3.9)
+/// and the Crazyflie (10.6) crash; at their derived steps (all ≤ 1 rad) all five fly.
+pub const MAX_TURN_PER_NODE: f64 = 1.0;
+
+/// The paper's re-solve interval (s): 2 node steps of 0.2 s. Derived re-solve counts keep it.
+pub const RESOLVE_INTERVAL: f64 = 0.4;
+
+/// Finest and coarsest node steps derived from a vehicle (s).
+pub const DT_RANGE: (f64, f64) = (0.05, 0.2);
+
+/// The control figures a pilot uses for one vehicle, and where each came from.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ControlFigures {
+    /// The vehicle's attitude authority α (rad/s², [`aps_core::vehicle::DerivedFigures`]).
+    pub angular_acceleration: f64,
+    /// The node step (s).
+    pub dt: f64,
+    /// Whether `dt` was derived from the vehicle (false: set in the settings).
+    pub dt_derived: bool,
+    /// Intervals between re-solves.
+    pub steps_per_solve: usize,
+    /// Whether it was derived (false: set).
+    pub steps_derived: bool,
+    /// ½·α·dt²: how far full differential thrust turns the vehicle in one node step (rad).
+    pub turn_per_node: f64,
+}
+
 impl PilotSettings {
-    /// Checks the settings.
+    /// The node step and re-solve count for `vehicle`: as set, or derived. The derived node
+    /// step is the largest in [`DT_RANGE`], on the tracker's period grid, with
+    /// ½·α·dt² ≤ [`MAX_TURN_PER_NODE`]; the derived re-solve count keeps
+    /// [`RESOLVE_INTERVAL`]. Errors when the result does not fit the shortest hop.
+    pub fn control_figures(&self, vehicle: &Vehicle) -> Result<ControlFigures, ControlError> {
+        let alpha = vehicle
+            .derived()
+            .map(|d| d.angular_acceleration)
+            .unwrap_or(0.0);
+        let period = self.tracker.period();
+        let (lo, hi) = DT_RANGE;
+        let dt = match self.dt {
+            Some(dt) => dt,
+            None if alpha > 0.0 => {
+                let raw = (2.0 * MAX_TURN_PER_NODE / alpha).sqrt();
+                let on_grid = if period > 0.0 && period.is_finite() {
+                    (raw / period + 1e-9).floor() * period
+                } else {
+                    raw
+                };
+                on_grid.clamp(lo, hi)
+            }
+            None => hi,
+        };
+        let steps = match self.steps_per_solve {
+            Some(m) => m,
+            None => ((RESOLVE_INTERVAL / dt).round() as usize).max(1),
+        };
+        let figures = ControlFigures {
+            angular_acceleration: alpha,
+            dt,
+            dt_derived: self.dt.is_none(),
+            steps_per_solve: steps,
+            steps_derived: self.steps_per_solve.is_none(),
+            turn_per_node: 0.5 * alpha * dt * dt,
+        };
+        self.check_steps(dt, steps)?;
+        Ok(figures)
+    }
+
+    /// The settings with the node step and re-solve count resolved for `vehicle`.
+    pub fn resolved(&self, vehicle: &Vehicle) -> Result<Self, ControlError> {
+        let f = self.control_figures(vehicle)?;
+        Ok(Self {
+            dt: Some(f.dt),
+            steps_per_solve: Some(f.steps_per_solve),
+            ..self.clone()
+        })
+    }
+
+    fn check_steps(&self, dt: f64, steps: usize) -> Result<(), ControlError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(ControlError::Setting {
+                setting: "dt",
+                message: format!("must be positive and finite, got {dt}"),
+            });
+        }
+        let nodes = (self.min_hop_time / dt).round() as usize + 1;
+        if nodes < 6 {
+            return Err(ControlError::Setting {
+                setting: "dt",
+                message: format!(
+                    "the shortest hop ({} s) must span at least 5 node steps; got dt = {} s",
+                    self.min_hop_time, dt
+                ),
+            });
+        }
+        if steps == 0 || steps >= nodes - 1 {
+            return Err(ControlError::Setting {
+                setting: "steps_per_solve",
+                message: format!(
+                    "must be from 1 to {} (the shortest hop's intervals − 1), got {}",
+                    nodes - 2,
+                    steps
+                ),
+            });
+        }
+        Ok(())
+    }
+
+    /// Checks the settings (a node step or re-solve count left to the vehicle is checked
+    /// when the pilot is built, [`Self::control_figures`]).
     pub fn validate(&self) -> Result<(), ControlError> {
         for (setting, v) in [
-            ("dt", self.dt),
+            ("dt", self.dt.unwrap_or(DT_RANGE.1)),
             ("min_hop_time", self.min_hop_time),
             ("cruise_speed", self.cruise_speed),
             ("max_hop_time", self.max_hop_time),
@@ -106,24 +224,15 @@ impl PilotSettings {
                 ),
             });
         }
-        let nodes = (self.min_hop_time / self.dt).round() as usize + 1;
-        if nodes < 6 {
-            return Err(ControlError::Setting {
-                setting: "dt",
-                message: format!(
-                    "the shortest hop ({} s) must span at least 5 node steps; got dt = {} s",
-                    self.min_hop_time, self.dt
-                ),
-            });
-        }
-        if self.steps_per_solve == 0 || self.steps_per_solve >= nodes - 1 {
+        if let Some(dt) = self.dt {
+            let steps = self
+                .steps_per_solve
+                .unwrap_or(((RESOLVE_INTERVAL / dt).round() as usize).max(1));
+            self.check_steps(dt, steps)?;
+        } else if self.steps_per_solve == Some(0) {
             return Err(ControlError::Setting {
                 setting: "steps_per_solve",
-                message: format!(
-                    "must be from 1 to {} (the shortest hop's intervals − 1), got {}",
-                    nodes - 2,
-                    self.steps_per_solve
-                ),
+                message: "must be at least 1, got 0".into(),
             });
         }
         self.tracker.validate()?;
@@ -153,6 +262,8 @@ struct Hop {
 pub struct Pilot {
     vehicle: Vehicle,
     settings: PilotSettings,
+    /// The node step and re-solve count in use ([`PilotSettings::control_figures`]).
+    figures: ControlFigures,
     mpcs: BTreeMap<usize, FlightMpc>,
     tracker: Tracker,
     hop: Option<Hop>,
@@ -166,9 +277,11 @@ impl Pilot {
         settings.validate()?;
         let vehicle = vehicle.checked()?.into_owned();
         let tracker = Tracker::new(&vehicle, settings.tracker)?;
+        let figures = settings.control_figures(&vehicle)?;
         let mut p = Self {
             vehicle,
             settings,
+            figures,
             mpcs: BTreeMap::new(),
             tracker,
             hop: None,
@@ -182,6 +295,11 @@ impl Pilot {
     /// The settings.
     pub fn settings(&self) -> &PilotSettings {
         &self.settings
+    }
+
+    /// The node step and re-solve count in use, and where they came from.
+    pub fn control_figures(&self) -> &ControlFigures {
+        &self.figures
     }
 
     /// The period at which [`Self::control`] should be called (s): the tracker's.
@@ -201,7 +319,7 @@ impl Pilot {
     }
 
     fn nodes_for(&self, duration: f64) -> usize {
-        (duration / self.settings.dt).ceil() as usize + 1
+        (duration / self.figures.dt).ceil() as usize + 1
     }
 
     fn mpc(&mut self, nodes: usize) -> Result<&mut FlightMpc, ControlError> {
@@ -212,10 +330,10 @@ impl Pilot {
                 let settings = MpcSettings {
                     qfcp: QfcpSettings {
                         nodes,
-                        duration: (nodes - 1) as f64 * self.settings.dt,
+                        duration: (nodes - 1) as f64 * self.figures.dt,
                         ..self.settings.qfcp.clone()
                     },
-                    steps_per_solve: self.settings.steps_per_solve,
+                    steps_per_solve: self.figures.steps_per_solve,
                     min_nodes: 6,
                 };
                 let mpc = FlightMpc::new(&self.vehicle, settings)?;
@@ -238,12 +356,12 @@ impl Pilot {
         let nodes = self.nodes_for(self.hop_time(d));
         self.mpc(nodes)?.start_hop(*target);
         self.hop = Some(Hop { nodes, next_k: 0 });
-        Ok((nodes - 1) as f64 * self.settings.dt)
+        Ok((nodes - 1) as f64 * self.figures.dt)
     }
 
     /// The duration of the current hop (s), if one has started.
     pub fn hop_duration(&self) -> Option<f64> {
-        self.hop.map(|h| (h.nodes - 1) as f64 * self.settings.dt)
+        self.hop.map(|h| (h.nodes - 1) as f64 * self.figures.dt)
     }
 
     /// The control at hop time `t` (s since [`Self::start_hop`]) for the measured state `x`:
@@ -286,8 +404,8 @@ impl Pilot {
         points: &mut Vec<(f64, Control)>,
         clock: &dyn Clock,
     ) -> Result<PilotOutput, ControlError> {
-        let dt = self.settings.dt;
-        let m = self.settings.steps_per_solve;
+        let dt = self.figures.dt;
+        let m = self.figures.steps_per_solve;
         let feedback = self.settings.feedback;
         let mut solve = None;
         let mpc = self.mpc(hop.nodes)?;

@@ -372,9 +372,12 @@ fn vehicle_json(py: Python<'_>, spec: String) -> PyResult<String> {
     guarded(py, move || {
         let (params, notes) = VehicleParams::load(&spec)?;
         let derived = params.derived()?;
+        let control = aps::control::pilot::PilotSettings::default()
+            .control_figures(&aps::core::vehicle::Vehicle::new(params.clone())?)?;
         Ok(serde_json::to_string(&serde_json::json!({
             "params": params,
             "derived": derived,
+            "control": control,
             "notes": notes,
         }))?)
     })

@@ -256,8 +256,8 @@ fn the_crazyflie_flies_a_mission_with_a_finer_node_step() {
     let field = FieldBounds::new(10.0, 6.0);
     let map = FlowerMap::uniform(5, field, 0.2, 2).unwrap();
     let mut s = settings(field, false, 0.5, 2);
-    s.autopilot.pilot.dt = 0.1;
-    s.autopilot.pilot.steps_per_solve = 4;
+    s.autopilot.pilot.dt = Some(0.1);
+    s.autopilot.pilot.steps_per_solve = Some(4);
     let sum = fly_mission(
         &VehicleParams::crazyflie(),
         &map,

@@ -144,9 +144,9 @@ fn exit_code(end: &aps::sim::mission::MissionEnd) -> Result<ExitCode> {
         MissionEnd::Interrupted => Ok(ExitCode::from(130)),
         MissionEnd::Crashed(why) => {
             eprintln!(
-                "error: the vehicle crashed: {why}. A small, fast vehicle (e.g. the Crazyflie) \
-                 needs a finer QFCP node step: try dt = 0.1 with steps_per_solve = 4 in \
-                 [mission.autopilot.pilot]"
+                "error: the vehicle crashed: {why}. `aps vehicle` prints the QFCP node step \
+                 derived for the vehicle; a finer one (dt, with steps_per_solve keeping about \
+                 0.4 s between re-solves, in [mission.autopilot.pilot]) or less wind may fly it"
             );
             Ok(ExitCode::from(3))
         }

@@ -73,6 +73,11 @@ pub struct DerivedFigures {
     /// Largest tilt (rad) at which full thrust still holds altitude: acos(m·g / ΣF_max), or
     /// `None` when the vehicle cannot hover.
     pub max_level_tilt: Option<f64>,
+    /// Attitude authority (rad/s²): the largest roll or pitch angular acceleration the motors
+    /// give at hover without changing the total thrust — each motor moved by up to the smaller
+    /// of its margin to F_max and its hover thrust — the smaller of the two axes; 0 when the
+    /// vehicle cannot hover.
+    pub angular_acceleration: f64,
 }
 
 fn invalid(parameter: &'static str, message: String) -> VehicleError {
@@ -294,12 +299,24 @@ impl VehicleParams {
         let hover_throttle = hover.max() / self.f_max;
         let thrust_to_weight = 4.0 * self.f_max / weight;
         let max_level_tilt = (thrust_to_weight >= 1.0).then(|| (1.0 / thrust_to_weight).acos());
+        let (mut tx, mut ty) = (0.0, 0.0);
+        for (r, &h) in self.rotors.iter().zip(hover.iter()) {
+            let delta = (self.f_max - h).min(h).max(0.0);
+            tx += r.position.y.abs() * delta;
+            ty += r.position.x.abs() * delta;
+        }
+        let angular_acceleration = (tx / self.inertia[(0, 0)]).min(ty / self.inertia[(1, 1)]);
         Ok(DerivedFigures {
             weight,
             hover_thrust_per_motor,
             hover_throttle,
             thrust_to_weight,
             max_level_tilt,
+            angular_acceleration: if angular_acceleration.is_finite() {
+                angular_acceleration
+            } else {
+                0.0
+            },
         })
     }
 }
