@@ -1,9 +1,7 @@
-//! The fleet (`data/vehicles/`): real quadrotors from 27 g to 1.5 kg, thrust-to-weight 1.9 to
-//! 8.3, plus and X layouts, each flying a 10-flower mission with the default settings — the
-//! pilot's node step and re-solve interval derived from the vehicle — with every flower
-//! pollinated and no crash. (The 2 kg frame, `agri2kg`, is not in it yet: its 40 ms motor lag,
-//! which the tracker does not model, makes about half of its 100-flower missions crash at any
-//! node step; see data/vehicles/README.md.)
+//! The fleet (`data/vehicles/`): real quadrotors from 27 g to 2 kg, thrust-to-weight 1.9 to
+//! 8.3, plus and X layouts, motor lags 10 to 40 ms, each flying a 10-flower mission with the
+//! default settings — the pilot's node step and re-solve interval derived from the vehicle, the
+//! tracker designed for its motor lag — with every flower pollinated and no crash.
 
 use crate::harness::{repo_data, run, stderr};
 
@@ -59,6 +57,11 @@ fn r13_the_hummingbird_plus_layout_flies_every_flower() {
 #[test]
 fn r13_the_iris_thrust_to_weight_1_9_flies_every_flower() {
     flies_every_flower("vehicles/iris.toml");
+}
+
+#[test]
+fn r13_a_2_kg_agricultural_frame_with_40_ms_motors_flies_every_flower() {
+    flies_every_flower("vehicles/agri2kg.toml");
 }
 
 #[test]

@@ -90,9 +90,10 @@ impl Default for PilotSettings {
 /// ½·α·dt², for the node step derived from a vehicle. The QFCP applies its torques piecewise
 /// linearly between nodes: a vehicle that can turn much further than this in one step follows
 /// the plan's torques into attitudes the linearisation never saw. Calibrated on the fleet in
-/// `data/vehicles/` (100-flower missions at the default wind): at dt = 0.2 s the paper's
-/// vehicle (0.77 rad) and the Iris (1.21) fly, the Hummingbird (1.71), the 250 racer (3.9)
-/// and the Crazyflie (10.6) crash; at their derived steps (all ≤ 1 rad) all five fly.
+/// `data/vehicles/` (100-flower missions at the default wind, before the tracker modelled the
+/// motor lag): at dt = 0.2 s the paper's vehicle (0.77 rad) and the Iris (1.21) fly, the
+/// Hummingbird (1.71), the 250 racer (3.9) and the Crazyflie (10.6) crash; at their derived
+/// steps (all ≤ 1 rad) they fly.
 pub const MAX_TURN_PER_NODE: f64 = 1.0;
 
 /// The paper's re-solve interval (s): 2 node steps of 0.2 s. Derived re-solve counts keep it.

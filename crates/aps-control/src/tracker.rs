@@ -14,8 +14,17 @@
 //! and `[K K_I]` the infinite-horizon discrete LQR gain of the model linearised at hover and
 //! augmented with the integral of the position error (Bryson-rule weights), computed once in
 //! [`Tracker::new`]. The integral removes the steady offset a constant push (wind, drag, a mass
-//! error) would leave; it is clamped (anti-windup). A call of [`Tracker::control`] is a 4×15
-//! matrix–vector product: no allocation, bounded time.
+//! error) would leave; it is clamped (anti-windup).
+//!
+//! **Motor lag.** Motors follow their commands with a first-order lag τ (the vehicle's motor
+//! time constant). With `motor_lag` on (the default) the design model is augmented with what
+//! the motors produce, U_a⁺ = φ·U_a + (1 − φ)·U_c with φ = exp(−h/τ), and the law gains a term
+//! K_U · (U_ref − Û_a), Û_a predicted from the commands as the motors take them (each force
+//! within [0, F_max]). Without it a 2 kg frame with 40 ms motors oscillates in attitude and
+//! crashes in about half of its 100-flower missions; with it, 99/100 (`data/vehicles/`).
+//!
+//! A call of [`Tracker::control`] is a few small matrix–vector products: no allocation,
+//! bounded time.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -52,6 +61,10 @@ pub struct TrackerSettings {
     pub integral: f64,
     /// Largest magnitude of each integral state (m·s, anti-windup). Default 0.5.
     pub integral_limit: f64,
+    /// Design the gains for the motors' first-order lag (the vehicle's motor time constant)
+    /// and compensate it: the loop then knows that a command takes effect over τ, not at once.
+    /// Default on; off (or τ = 0) designs for instantaneous motors.
+    pub motor_lag: bool,
 }
 
 impl Default for TrackerSettings {
@@ -67,6 +80,7 @@ impl Default for TrackerSettings {
             yaw_moment: 0.3,
             integral: 0.1,
             integral_limit: 0.5,
+            motor_lag: true,
         }
     }
 }
@@ -123,7 +137,74 @@ pub struct Tracker {
     settings: TrackerSettings,
     gain: SMatrix<f64, 4, 12>,
     gain_i: SMatrix<f64, 4, 3>,
+    /// Gain on the motors' lag: U_ref − (the controls the motors produce now, estimated).
+    gain_u: SMatrix<f64, 4, 4>,
+    /// exp(−h/τ) of the motor lag (0: no lag modelled).
+    phi: f64,
+    /// The controls the lagging motors produce now, predicted from the commands as the motors
+    /// take them, within [0, F_max] (`None` until the first call, or after a reset).
+    produced: Option<Control>,
+    /// The vehicle's mixer and motor limit, to saturate the commands as the motors do.
+    mixer: aps_core::vehicle::Mixer,
+    f_max: f64,
     integral: nalgebra::Vector3<f64>,
+}
+
+/// The infinite-horizon discrete LQR gain of (ad, bd, q, r) by Riccati iteration, and the
+/// spectral radius of its closed loop (over the first `active` states).
+#[allow(clippy::type_complexity)]
+fn lqr<const N: usize>(
+    ad: &SMatrix<f64, N, N>,
+    bd: &SMatrix<f64, N, 4>,
+    q: &SMatrix<f64, N, N>,
+    r: &SMatrix<f64, 4, 4>,
+) -> Result<(SMatrix<f64, 4, N>, SMatrix<f64, N, N>), ControlError> {
+    let mut p = *q;
+    let mut gain = SMatrix::<f64, 4, N>::zeros();
+    let mut converged = false;
+    for _ in 0..200_000 {
+        let btp = bd.transpose() * p;
+        let Some(inv) = (r + btp * bd).try_inverse() else {
+            break;
+        };
+        let k = inv * btp * ad;
+        let next = q + ad.transpose() * p * (ad - bd * k);
+        let next = (next + next.transpose()) * 0.5;
+        let change = (next - p).abs().max() / next.abs().max().max(1e-300);
+        p = next;
+        gain = k;
+        if !p.iter().all(|v| v.is_finite()) {
+            break;
+        }
+        if change < 1e-11 {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        return Err(ControlError::Setting {
+            setting: "tracker",
+            message: "the LQR Riccati iteration did not converge for this vehicle and these \
+                      weights; try a lower rate_hz or larger acceptable deviations"
+                .into(),
+        });
+    }
+    Ok((gain, ad - bd * gain))
+}
+
+fn spectral_radius<const N: usize>(m: SMatrix<f64, N, N>) -> f64 {
+    // (Dynamic size: the fixed-size decomposition wants a typenum size.) Bounded iterations:
+    // the unbounded Schur decomposition need not end on extreme inputs.
+    let m = nalgebra::DMatrix::from_iterator(N, N, m.iter().copied());
+    nalgebra::Schur::try_new(m, f64::EPSILON, 10_000)
+        .map(|schur| {
+            schur
+                .complex_eigenvalues()
+                .iter()
+                .map(|z| z.norm())
+                .fold(0.0, f64::max)
+        })
+        .unwrap_or(f64::NAN)
 }
 
 /// exp of the block matrix [[A h, B h], [0, 0]] by scaling and squaring of a Taylor series:
@@ -214,64 +295,67 @@ impl Tracker {
             1.0 / (du2 * du2),
             1.0 / (du4 * du4),
         ));
-        let mut p = q;
-        let mut gain = SMatrix::<f64, 4, 15>::zeros();
-        let mut converged = false;
-        for _ in 0..200_000 {
-            let btp = bd.transpose() * p;
-            let Some(inv) = (r + btp * bd).try_inverse() else {
-                break;
-            };
-            let k = inv * btp * ad;
-            let next = q + ad.transpose() * p * (ad - bd * k);
-            let next = (next + next.transpose()) * 0.5;
-            let change = (next - p).abs().max() / next.abs().max().max(1e-300);
-            p = next;
-            gain = k;
-            if !p.iter().all(|v| v.is_finite()) {
-                break;
-            }
-            if change < 1e-11 {
-                converged = true;
-                break;
-            }
-        }
-        if !converged {
-            return Err(ControlError::Setting {
-                setting: "tracker",
-                message: "the LQR Riccati iteration did not converge for this vehicle and these \
-                          weights; try a lower rate_hz or larger acceptable deviations"
-                    .into(),
-            });
-        }
-        // The closed loop must be stable (spectral radius < 1); without integral action only the
-        // 12 physical states count (the integral states then stay at zero).
-        let closed12 = ad12 - bd12 * gain.fixed_view::<4, 12>(0, 0);
-        let closed = if with_integral {
-            ad - bd * gain
-        } else {
-            let mut c = SMatrix::<f64, 15, 15>::zeros();
-            c.fixed_view_mut::<12, 12>(0, 0).copy_from(&closed12);
-            c
+        let tau = vehicle.motor_time_constant;
+        let lagged = s.motor_lag && tau > 0.0;
+        let unstable = |radius: f64| ControlError::Setting {
+            setting: "tracker",
+            message: format!(
+                "the LQR closed loop is not stable (spectral radius {radius:.4}); change the weights"
+            ),
         };
-        // Bounded iterations: the unbounded Schur decomposition need not end on extreme inputs.
-        let radius = nalgebra::Schur::try_new(closed, f64::EPSILON, 10_000)
-            .map(|schur| {
-                schur
-                    .complex_eigenvalues()
-                    .iter()
-                    .map(|z| z.norm())
-                    .fold(0.0, f64::max)
-            })
-            .unwrap_or(f64::NAN);
-        if radius.is_nan() || radius >= 1.0 {
-            return Err(ControlError::Setting {
-                setting: "tracker",
-                message: format!(
-                    "the LQR closed loop is not stable (spectral radius {radius:.4}); change the weights"
-                ),
-            });
-        }
+        let (gain, gain_u, phi) = if lagged {
+            // Augmented with the controls the motors produce, U_a⁺ = φ·U_a + (1 − φ)·U_c: the
+            // plant is driven by U_a, the loop commands U_c.
+            let phi = (-h / tau).exp();
+            let mut ad19 = SMatrix::<f64, 19, 19>::zeros();
+            ad19.fixed_view_mut::<15, 15>(0, 0).copy_from(&ad);
+            ad19.fixed_view_mut::<15, 4>(0, 15).copy_from(&bd);
+            for i in 0..4 {
+                ad19[(15 + i, 15 + i)] = phi;
+            }
+            let mut bd19 = SMatrix::<f64, 19, 4>::zeros();
+            for i in 0..4 {
+                bd19[(15 + i, i)] = 1.0 - phi;
+            }
+            let mut q19 = SMatrix::<f64, 19, 19>::zeros();
+            q19.fixed_view_mut::<15, 15>(0, 0).copy_from(&q);
+            let (k, closed) = lqr(&ad19, &bd19, &q19, &r)?;
+            let mut active = closed;
+            if !with_integral {
+                for i in 12..15 {
+                    for j in 0..19 {
+                        active[(i, j)] = 0.0;
+                        active[(j, i)] = 0.0;
+                    }
+                }
+            }
+            let radius = spectral_radius(active);
+            if radius.is_nan() || radius >= 1.0 {
+                return Err(unstable(radius));
+            }
+            (
+                k.fixed_view::<4, 15>(0, 0).into_owned(),
+                k.fixed_view::<4, 4>(0, 15).into_owned(),
+                phi,
+            )
+        } else {
+            let (k, _) = lqr(&ad, &bd, &q, &r)?;
+            // The closed loop must be stable (spectral radius < 1); without integral action only
+            // the 12 physical states count (the integral states then stay at zero).
+            let closed12 = ad12 - bd12 * k.fixed_view::<4, 12>(0, 0);
+            let closed = if with_integral {
+                ad - bd * k
+            } else {
+                let mut c = SMatrix::<f64, 15, 15>::zeros();
+                c.fixed_view_mut::<12, 12>(0, 0).copy_from(&closed12);
+                c
+            };
+            let radius = spectral_radius(closed);
+            if radius.is_nan() || radius >= 1.0 {
+                return Err(unstable(radius));
+            }
+            (k, SMatrix::<f64, 4, 4>::zeros(), 0.0)
+        };
         let gain_i = if with_integral {
             gain.fixed_view::<4, 3>(0, 12).into_owned()
         } else {
@@ -281,6 +365,11 @@ impl Tracker {
             settings,
             gain: gain.fixed_view::<4, 12>(0, 0).into_owned(),
             gain_i,
+            gain_u,
+            phi,
+            produced: None,
+            mixer: *aps_core::vehicle::Vehicle::new(vehicle.clone())?.mixer(),
+            f_max: vehicle.f_max,
             integral: nalgebra::Vector3::zeros(),
         })
     }
@@ -305,9 +394,10 @@ impl Tracker {
         &self.integral
     }
 
-    /// Forgets the integral (e.g. on the ground, motors off).
+    /// Forgets the integral and the motors' predicted output (e.g. on the ground, motors off).
     pub fn reset(&mut self) {
         self.integral = nalgebra::Vector3::zeros();
+        self.produced = None;
     }
 
     /// One step of the feedback law (see the module docs), to be called once per period; the
@@ -340,11 +430,28 @@ impl Tracker {
         for i in 0..3 {
             self.integral[i] = (self.integral[i] + h * e[i]).clamp(-lim, lim);
         }
-        let u = u_ref + self.gain * e + self.gain_i * self.integral;
+        let mut u = u_ref + self.gain * e + self.gain_i * self.integral;
+        if self.phi > 0.0 {
+            // The lag: steer what the motors produce (predicted from the commands) to U_ref.
+            let produced = self.produced.unwrap_or(*u_ref);
+            u += self.gain_u * (u_ref - produced);
+        }
         if !u.iter().all(|v| v.is_finite()) {
             return Err(ControlError::NonFinite {
                 what: "the tracker's control",
             });
+        }
+        if self.phi > 0.0 {
+            // What the motors take: each force within [0, F_max].
+            let f_max = self.f_max;
+            let taken = self.mixer.controls_from_forces(
+                &self
+                    .mixer
+                    .forces_from_controls(&u)
+                    .map(|f| f.clamp(0.0, f_max)),
+            );
+            let produced = self.produced.unwrap_or(*u_ref);
+            self.produced = Some(produced * self.phi + taken * (1.0 - self.phi));
         }
         Ok(u)
     }
@@ -393,6 +500,53 @@ mod tests {
             x.fixed_rows::<3>(0)
         );
         assert!(x.fixed_rows::<3>(ATT).norm() < 0.01);
+    }
+
+    /// Flies the RK4 model with first-order motor lag τ (on the controls) from an offset for
+    /// 6 s; returns the final position and attitude error.
+    fn recover_with_lag(tau: f64, motor_lag: bool) -> (f64, f64) {
+        let mut v = VehicleParams::paper();
+        v.motor_time_constant = tau;
+        let s = TrackerSettings {
+            motor_lag,
+            ..TrackerSettings::default()
+        };
+        let mut tracker = Tracker::new(&v, s).unwrap();
+        let model = QuadModel::from_vehicle(&v);
+        let hover = model.hover_control();
+        let mut x = State::zeros();
+        x[0] = 0.5;
+        x[ATT] = 0.3;
+        let h = tracker.settings().period();
+        let phi = (-h / tau).exp();
+        let mut produced = hover;
+        for _ in 0..(6.0 / h) as usize {
+            let u = tracker.control(&x, &State::zeros(), &hover).unwrap();
+            produced = produced * phi + u * (1.0 - phi);
+            x = model.rk4_step(&x, &produced, &produced, h, &nalgebra::Vector3::zeros());
+        }
+        (x.fixed_rows::<3>(0).norm(), x.fixed_rows::<3>(ATT).norm())
+    }
+
+    #[test]
+    fn the_lag_aware_tracker_recovers_with_slow_motors() {
+        for tau in [0.02, 0.05, 0.08] {
+            let (p, a) = recover_with_lag(tau, true);
+            assert!(p < 0.01 && a < 0.01, "τ = {tau}: {p} m, {a} rad");
+        }
+        // Its gains differ from the lag-blind design only when there is a lag to design for.
+        let mut v = VehicleParams::paper();
+        v.motor_time_constant = 0.0;
+        let t = Tracker::new(&v, TrackerSettings::default()).unwrap();
+        let blind = Tracker::new(
+            &v,
+            TrackerSettings {
+                motor_lag: false,
+                ..TrackerSettings::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(t.gain(), blind.gain());
     }
 
     #[test]
