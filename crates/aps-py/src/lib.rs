@@ -383,6 +383,55 @@ fn vehicle_json(py: Python<'_>, spec: String) -> PyResult<String> {
     })
 }
 
+/// A mission as the Python layer describes it (one dict): the TOML text of its configuration
+/// (`None`: the defaults), where that came from, and `aps mission`'s overrides.
+#[derive(FromPyObject)]
+pub(crate) struct Spec {
+    #[pyo3(item)]
+    config: Option<String>,
+    #[pyo3(item)]
+    origin: String,
+    #[pyo3(item)]
+    flowers: Option<usize>,
+    #[pyo3(item)]
+    seed: Option<u64>,
+    #[pyo3(item)]
+    wind: Option<f64>,
+    #[pyo3(item)]
+    perception: Option<bool>,
+    #[pyo3(item)]
+    vehicle: Option<String>,
+    #[pyo3(item)]
+    repeatable: bool,
+}
+
+impl Spec {
+    /// The configuration, checked, with the overrides laid over it.
+    pub(crate) fn config(self) -> Result<aps::config::MissionConfig, Failure> {
+        mission_config(
+            self.config,
+            &self.origin,
+            Overrides {
+                flowers: self.flowers,
+                seed: self.seed,
+                wind: self.wind,
+                perception: self.perception,
+                vehicle: self.vehicle,
+                repeatable: self.repeatable,
+            },
+        )
+    }
+
+    /// [`Self::config`] with no wall-clock timings (the parts stepped from Python).
+    pub(crate) fn config_forcing_repeatable(self) -> Result<aps::config::MissionConfig, Failure> {
+        Self {
+            repeatable: true,
+            ..self
+        }
+        .config()
+    }
+}
+
 /// `aps mission`'s options over a configuration.
 pub(crate) struct Overrides {
     flowers: Option<usize>,
@@ -450,32 +499,9 @@ pub(crate) fn mission_parts(
 
 /// Runs a mission in this process and returns its summary as JSON (see `aps.run_mission`).
 #[pyfunction]
-#[pyo3(signature = (config, origin, flowers, seed, wind, perception, vehicle, repeatable))]
-#[allow(clippy::too_many_arguments)]
-fn run_mission_json(
-    py: Python<'_>,
-    config: Option<String>,
-    origin: String,
-    flowers: Option<usize>,
-    seed: Option<u64>,
-    wind: Option<f64>,
-    perception: Option<bool>,
-    vehicle: Option<String>,
-    repeatable: bool,
-) -> PyResult<String> {
+fn run_mission_json(py: Python<'_>, spec: Spec) -> PyResult<String> {
     guarded(py, move || {
-        let cfg = mission_config(
-            config,
-            &origin,
-            Overrides {
-                flowers,
-                seed,
-                wind,
-                perception,
-                vehicle,
-                repeatable,
-            },
-        )?;
+        let cfg = spec.config()?;
         let (params, map, settings) = mission_parts(&cfg)?;
         let summary = aps::sim::mission::fly_mission(
             &params,
@@ -651,31 +677,9 @@ fn vec_array<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
 #[pymethods]
 impl World {
     #[new]
-    #[pyo3(signature = (config, origin, flowers, seed, wind, perception, vehicle))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        py: Python<'_>,
-        config: Option<String>,
-        origin: String,
-        flowers: Option<usize>,
-        seed: Option<u64>,
-        wind: Option<f64>,
-        perception: Option<bool>,
-        vehicle: Option<String>,
-    ) -> PyResult<Self> {
+    fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
         guarded(py, move || {
-            let cfg = mission_config(
-                config,
-                &origin,
-                Overrides {
-                    flowers,
-                    seed,
-                    wind,
-                    perception,
-                    vehicle,
-                    repeatable: true,
-                },
-            )?;
+            let cfg = spec.config_forcing_repeatable()?;
             let (params, map, settings) = mission_parts(&cfg)?;
             let vehicle = aps::core::vehicle::Vehicle::new(params)?;
             let period = settings.autopilot.pilot.tracker.period();

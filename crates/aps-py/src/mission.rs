@@ -14,7 +14,7 @@ use aps::core::clock::MonotonicClock;
 use aps::core::model::State;
 use aps::sim::mission::{Event, MissionEnd, MissionObserver, MissionSummary, Sample};
 
-use crate::{Failure, Kind, Overrides, guarded, mission_config, mission_parts};
+use crate::{Failure, Kind, Spec, guarded, mission_parts};
 
 /// The observer of a Python mission: every sample (at the configuration's log rate) and every
 /// judged event, kept for the arrays and the event list.
@@ -169,32 +169,9 @@ type Samples<'py> = (
 #[pymethods]
 impl Mission {
     #[new]
-    #[pyo3(signature = (config, origin, flowers, seed, wind, perception, vehicle, repeatable))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        py: Python<'_>,
-        config: Option<String>,
-        origin: String,
-        flowers: Option<usize>,
-        seed: Option<u64>,
-        wind: Option<f64>,
-        perception: Option<bool>,
-        vehicle: Option<String>,
-        repeatable: bool,
-    ) -> PyResult<Self> {
+    fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
         guarded(py, move || {
-            let cfg = mission_config(
-                config,
-                &origin,
-                Overrides {
-                    flowers,
-                    seed,
-                    wind,
-                    perception,
-                    vehicle,
-                    repeatable,
-                },
-            )?;
+            let cfg = spec.config()?;
             let (params, map, settings) = mission_parts(&cfg)?;
             let mut log = Collect::default();
             let mut mission = aps::sim::mission::Mission::new(&params, &map, &settings)?;
@@ -388,31 +365,9 @@ fn event_json(e: &aps::autopilot::Event) -> serde_json::Value {
 #[pymethods]
 impl Autopilot {
     #[new]
-    #[pyo3(signature = (config, origin, flowers, seed, wind, perception, vehicle))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        py: Python<'_>,
-        config: Option<String>,
-        origin: String,
-        flowers: Option<usize>,
-        seed: Option<u64>,
-        wind: Option<f64>,
-        perception: Option<bool>,
-        vehicle: Option<String>,
-    ) -> PyResult<Self> {
+    fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
         guarded(py, move || {
-            let cfg = mission_config(
-                config,
-                &origin,
-                Overrides {
-                    flowers,
-                    seed,
-                    wind,
-                    perception,
-                    vehicle,
-                    repeatable: true,
-                },
-            )?;
+            let cfg = spec.config_forcing_repeatable()?;
             let (params, map, settings) = mission_parts(&cfg)?;
             let vehicle = aps::core::vehicle::Vehicle::new(params)?;
             let (area, x0) = aps::sim::mission::take_off(&map, &settings)?;
@@ -703,32 +658,9 @@ impl Referee {
 #[pymethods]
 impl Referee {
     #[new]
-    #[pyo3(signature = (config, origin, flowers, seed, wind, perception, vehicle, repeatable))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        py: Python<'_>,
-        config: Option<String>,
-        origin: String,
-        flowers: Option<usize>,
-        seed: Option<u64>,
-        wind: Option<f64>,
-        perception: Option<bool>,
-        vehicle: Option<String>,
-        repeatable: bool,
-    ) -> PyResult<Self> {
+    fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
         guarded(py, move || {
-            let cfg = mission_config(
-                config,
-                &origin,
-                Overrides {
-                    flowers,
-                    seed,
-                    wind,
-                    perception,
-                    vehicle,
-                    repeatable,
-                },
-            )?;
+            let cfg = spec.config()?;
             let (_, map, settings) = mission_parts(&cfg)?;
             let (area, _) = aps::sim::mission::take_off(&map, &settings)?;
             let a = &settings.autopilot;

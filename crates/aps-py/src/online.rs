@@ -370,26 +370,9 @@ type PilotStep<'py> = (
 #[pymethods]
 impl Pilot {
     #[new]
-    #[pyo3(signature = (config, origin, vehicle))]
-    fn new(
-        py: Python<'_>,
-        config: Option<String>,
-        origin: String,
-        vehicle: Option<String>,
-    ) -> PyResult<Self> {
+    fn new(py: Python<'_>, spec: crate::Spec) -> PyResult<Self> {
         guarded(py, move || {
-            let cfg = crate::mission_config(
-                config,
-                &origin,
-                crate::Overrides {
-                    flowers: None,
-                    seed: None,
-                    wind: None,
-                    perception: None,
-                    vehicle,
-                    repeatable: true,
-                },
-            )?;
+            let cfg = spec.config_forcing_repeatable()?;
             let (params, _map, settings) = crate::mission_parts(&cfg)?;
             let vehicle = aps::core::vehicle::Vehicle::new(params)?;
             let pilot =

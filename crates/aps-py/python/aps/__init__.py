@@ -311,9 +311,8 @@ def run_mission(
         The summary: ``end``, ``pollinated``, ``path_length``, ``mission_time``, energy, …;
         equal to ``aps mission``'s ``summary.json`` for the same configuration and seed.
     """
-    text, origin = _config_text(config)
     summary = _aps.run_mission_json(
-        text, origin, flowers, seed, wind, perception, vehicle, bool(repeatable)
+        _spec(config, flowers, seed, wind, perception, vehicle, repeatable)
     )
     return json.loads(summary)
 
@@ -456,6 +455,29 @@ def campaign(
     raise InvalidInputError(f"backend must be 'process' or 'ray', got {backend!r}")
 
 
+def _spec(
+    config: Union[None, str, PathLike, Dict[str, Any]],
+    flowers: Optional[int] = None,
+    seed: Optional[int] = None,
+    wind: Optional[float] = None,
+    perception: Optional[bool] = None,
+    vehicle: Optional[str] = None,
+    repeatable: bool = False,
+) -> Dict[str, Any]:
+    """A mission as the native module takes it: the configuration's text and the overrides."""
+    text, origin = _config_text(config)
+    return {
+        "config": text,
+        "origin": origin,
+        "flowers": flowers,
+        "seed": seed,
+        "wind": wind,
+        "perception": perception,
+        "vehicle": vehicle,
+        "repeatable": bool(repeatable),
+    }
+
+
 def _config_text(config: Union[None, str, PathLike, Dict[str, Any]]) -> Tuple[Optional[str], str]:
     """A configuration as TOML text (or ``None`` for the defaults) and where it came from."""
     if config is None:
@@ -495,8 +517,7 @@ class World:
         perception: Optional[bool] = None,
         vehicle: Optional[str] = None,
     ) -> None:
-        text, origin = _config_text(config)
-        self._w = _aps.World(text, origin, flowers, seed, wind, perception, vehicle)
+        self._w = _aps.World(_spec(config, flowers, seed, wind, perception, vehicle))
 
     @property
     def time(self) -> float:
@@ -630,9 +651,8 @@ class Mission:
         vehicle: Optional[str] = None,
         repeatable: bool = False,
     ) -> None:
-        text, origin = _config_text(config)
         self._m = _aps.Mission(
-            text, origin, flowers, seed, wind, perception, vehicle, bool(repeatable)
+            _spec(config, flowers, seed, wind, perception, vehicle, repeatable)
         )
 
     @property
@@ -767,8 +787,7 @@ class Autopilot:
         perception: Optional[bool] = None,
         vehicle: Optional[str] = None,
     ) -> None:
-        text, origin = _config_text(config)
-        self._a = _aps.Autopilot(text, origin, flowers, seed, wind, perception, vehicle)
+        self._a = _aps.Autopilot(_spec(config, flowers, seed, wind, perception, vehicle))
 
     def command(self, command: str) -> None:
         """An operator's command: ``"start"`` (take off, or resume), ``"pause"``,
@@ -854,9 +873,8 @@ class Referee:
         vehicle: Optional[str] = None,
         repeatable: bool = False,
     ) -> None:
-        text, origin = _config_text(config)
         self._r = _aps.Referee(
-            text, origin, flowers, seed, wind, perception, vehicle, bool(repeatable)
+            _spec(config, flowers, seed, wind, perception, vehicle, repeatable)
         )
 
     def observe(self, world: World, time: float, events: List[Dict[str, Any]]) -> List[Dict[str, Any]]:
@@ -1047,8 +1065,7 @@ class Pilot:
         *,
         vehicle: Optional[str] = None,
     ) -> None:
-        text, origin = _config_text(config)
-        self._p = _aps.Pilot(text, origin, vehicle)
+        self._p = _aps.Pilot(_spec(config, vehicle=vehicle))
 
     @property
     def period(self) -> float:

@@ -1,11 +1,15 @@
 """Stubs of the native module (checked against the compiled module with mypy.stubtest)."""
 
-from typing import Dict, List, Optional, Tuple, final
+from typing import Any, Dict, List, Optional, Tuple, final
 
 import numpy as np
 import numpy.typing as npt
 
 __version__: str
+
+#: A mission as the Python layer passes it: config (TOML text or None), origin, flowers, seed,
+#: wind, perception, vehicle, repeatable.
+_Spec = Dict[str, Any]
 __all__ = [
     "plan",
     "generate_map",
@@ -40,16 +44,7 @@ def generate_map(
 def load_map(path: str) -> Tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]: ...
 def save_map(path: str, points: npt.NDArray[np.float64], ids: Optional[List[int]]) -> None: ...
 def vehicle_json(spec: str) -> str: ...
-def run_mission_json(
-    config: Optional[str],
-    origin: str,
-    flowers: Optional[int],
-    seed: Optional[int],
-    wind: Optional[float],
-    perception: Optional[bool],
-    vehicle: Optional[str],
-    repeatable: bool,
-) -> str: ...
+def run_mission_json(spec: _Spec) -> str: ...
 def solve_hop(
     start: List[float],
     goal: List[float],
@@ -71,16 +66,7 @@ def _panic_for_tests() -> None: ...
 
 @final
 class World:
-    def __new__(
-        cls,
-        config: Optional[str],
-        origin: str,
-        flowers: Optional[int],
-        seed: Optional[int],
-        wind: Optional[float],
-        perception: Optional[bool],
-        vehicle: Optional[str],
-    ) -> World: ...
+    def __new__(cls, spec: _Spec) -> World: ...
     @property
     def time(self) -> float: ...
     @property
@@ -104,17 +90,7 @@ class World:
 
 @final
 class Mission:
-    def __new__(
-        cls,
-        config: Optional[str],
-        origin: str,
-        flowers: Optional[int],
-        seed: Optional[int],
-        wind: Optional[float],
-        perception: Optional[bool],
-        vehicle: Optional[str],
-        repeatable: bool,
-    ) -> Mission: ...
+    def __new__(cls, spec: _Spec) -> Mission: ...
     def advance(self, steps: int, motors: Optional[List[float]] = None) -> Optional[str]: ...
     @property
     def time(self) -> float: ...
@@ -139,16 +115,7 @@ class Mission:
 
 @final
 class Autopilot:
-    def __new__(
-        cls,
-        config: Optional[str],
-        origin: str,
-        flowers: Optional[int],
-        seed: Optional[int],
-        wind: Optional[float],
-        perception: Optional[bool],
-        vehicle: Optional[str],
-    ) -> Autopilot: ...
+    def __new__(cls, spec: _Spec) -> Autopilot: ...
     def command(self, command: str) -> None: ...
     def tick(
         self, time: float, estimate: List[float], detections: Optional[List[float]] = None
@@ -219,17 +186,7 @@ def read_log_raw(
 
 @final
 class Referee:
-    def __new__(
-        cls,
-        config: Optional[str],
-        origin: str,
-        flowers: Optional[int],
-        seed: Optional[int],
-        wind: Optional[float],
-        perception: Optional[bool],
-        vehicle: Optional[str],
-        repeatable: bool,
-    ) -> Referee: ...
+    def __new__(cls, spec: _Spec) -> Referee: ...
     def observe(self, world: World, time: float, events: str) -> str: ...
     def watch(
         self, world: World, reference: List[float], solve_seconds: Optional[float] = None
@@ -250,7 +207,7 @@ class Referee:
 
 @final
 class Pilot:
-    def __new__(cls, config: Optional[str], origin: str, vehicle: Optional[str]) -> Pilot: ...
+    def __new__(cls, spec: _Spec) -> Pilot: ...
     @property
     def period(self) -> float: ...
     def start_hop(self, state: List[float], target: List[float]) -> float: ...
