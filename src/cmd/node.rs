@@ -298,13 +298,6 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     let vehicle = Vehicle::new(params)?;
     let (map, field) = cfg.flower_map()?;
     let settings = cfg.settings(field)?;
-    let (area, x0) = aps::sim::mission::take_off(&map, &settings)?;
-    // Without perception the map is known up front; with it, the autopilot knows no flower.
-    let known = if settings.autopilot.perception {
-        Vec::new()
-    } else {
-        map.flowers().to_vec()
-    };
     let bus = Bus::new(a.mission_id, "autopilot", &a.bus())?;
     let mut node = AutopilotNode::new(&bus)?;
     let mut pilot = match (&a.checkpoint, a.resume) {
@@ -332,24 +325,18 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
                 checkpoint.visited.len(),
                 checkpoint.time
             );
+            let (area, _) = aps::sim::mission::take_off(&map, &settings)?;
             Autopilot::resume(
                 &vehicle,
                 settings.autopilot.clone(),
                 &settings.detector,
                 area,
-                &known,
+                aps::sim::mission::known_flowers(&map, &settings),
                 &checkpoint,
                 &estimate,
             )?
         }
-        _ => Autopilot::new(
-            &vehicle,
-            settings.autopilot.clone(),
-            &settings.detector,
-            area,
-            &known,
-            &x0,
-        )?,
+        _ => aps::sim::mission::autopilot_of(&vehicle, &map, &settings)?,
     };
     if let Some(path) = &a.checkpoint {
         node.checkpoint_to(path);

@@ -159,6 +159,21 @@ impl From<serde_json::Error> for Failure {
     }
 }
 
+/// Runs `f` on what `m` guards, as [`guarded`] runs it (GIL released, panics caught); a lock
+/// poisoned by an earlier panic is an internal error.
+pub(crate) fn locked<T: Send, U: Send>(
+    py: Python<'_>,
+    m: &std::sync::Mutex<T>,
+    f: impl FnOnce(&mut T) -> Result<U, Failure> + Send,
+) -> PyResult<U> {
+    guarded(py, || {
+        let mut g = m
+            .lock()
+            .map_err(|_| Failure::new(Kind::Internal, "poisoned by an earlier panic"))?;
+        f(&mut g)
+    })
+}
+
 /// Runs `f` with the GIL released, a panic turned into a [`Failure`], the failure into the
 /// package's exception.
 pub(crate) fn guarded<T: Send>(
@@ -652,21 +667,12 @@ impl World {
             .map_err(|_| Failure::new(Kind::Internal, "the world was poisoned by a panic"))
     }
 
-    fn with<T>(
+    fn with<T: Send>(
         &self,
         py: Python<'_>,
         f: impl FnOnce(&mut aps::sim::world::World) -> Result<T, Failure> + Send,
-    ) -> PyResult<T>
-    where
-        T: Send,
-    {
-        guarded(py, || {
-            let mut w = self
-                .inner
-                .lock()
-                .map_err(|_| Failure::new(Kind::Internal, "the world was poisoned by a panic"))?;
-            f(&mut w)
-        })
+    ) -> PyResult<T> {
+        locked(py, &self.inner, f)
     }
 }
 

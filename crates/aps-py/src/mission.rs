@@ -122,13 +122,7 @@ impl Mission {
         py: Python<'_>,
         f: impl FnOnce(&mut Flying) -> Result<T, Failure> + Send,
     ) -> PyResult<T> {
-        guarded(py, || {
-            let mut m = self
-                .inner
-                .lock()
-                .map_err(|_| Failure::new(Kind::Internal, "the mission was poisoned by a panic"))?;
-            f(&mut m)
-        })
+        crate::locked(py, &self.inner, f)
     }
 }
 
@@ -370,21 +364,7 @@ impl Autopilot {
             let cfg = spec.config_forcing_repeatable()?;
             let (params, map, settings) = mission_parts(&cfg)?;
             let vehicle = aps::core::vehicle::Vehicle::new(params)?;
-            let (area, x0) = aps::sim::mission::take_off(&map, &settings)?;
-            let known = if settings.autopilot.perception {
-                Vec::new()
-            } else {
-                map.flowers().to_vec()
-            };
-            let autopilot = aps::autopilot::Autopilot::new(
-                &vehicle,
-                settings.autopilot.clone(),
-                &settings.detector,
-                area,
-                &known,
-                &x0,
-            )
-            .map_err(|e| Failure::invalid(e.to_string()))?;
+            let autopilot = aps::sim::mission::autopilot_of(&vehicle, &map, &settings)?;
             Ok(Autopilot {
                 inner: Mutex::new(autopilot),
                 clock: MonotonicClock::new(),
@@ -521,12 +501,7 @@ impl Autopilot {
         py: Python<'_>,
         f: impl FnOnce(&mut aps::autopilot::Autopilot) -> Result<T, Failure> + Send,
     ) -> PyResult<T> {
-        guarded(py, || {
-            let mut a = self.inner.lock().map_err(|_| {
-                Failure::new(Kind::Internal, "the autopilot was poisoned by a panic")
-            })?;
-            f(&mut a)
-        })
+        crate::locked(py, &self.inner, f)
     }
 }
 
@@ -778,11 +753,7 @@ impl Referee {
 
     /// The true flowers, `(N, 4)` rows (id, x, y, z).
     fn flowers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let v = guarded(py, || {
-            let j = self
-                .inner
-                .lock()
-                .map_err(|_| Failure::new(Kind::Internal, "the referee was poisoned by a panic"))?;
+        let v = crate::locked(py, &self.inner, |j| {
             Ok(j.flowers.iter().flatten().copied().collect::<Vec<f64>>())
         })?;
         rows(py, v.len() / 4, 4, v)
@@ -791,11 +762,7 @@ impl Referee {
     /// The field (x_min, x_max, y_min, y_max) in m.
     #[getter]
     fn field(&self, py: Python<'_>) -> PyResult<(f64, f64, f64, f64)> {
-        guarded(py, || {
-            let j = self
-                .inner
-                .lock()
-                .map_err(|_| Failure::new(Kind::Internal, "the referee was poisoned by a panic"))?;
+        crate::locked(py, &self.inner, |j| {
             let f = &j.field;
             Ok((f.x_min, f.x_max, f.y_min, f.y_max))
         })
@@ -804,13 +771,7 @@ impl Referee {
     /// The survey altitude (m): the referee ends a flight 20 m above it.
     #[getter]
     fn ceiling(&self, py: Python<'_>) -> PyResult<f64> {
-        guarded(py, || {
-            let j = self
-                .inner
-                .lock()
-                .map_err(|_| Failure::new(Kind::Internal, "the referee was poisoned by a panic"))?;
-            Ok(j.ceiling)
-        })
+        crate::locked(py, &self.inner, |j| Ok(j.ceiling))
     }
 
     /// Height of a flower's pose above the flower (m).

@@ -16,23 +16,7 @@ use aps::core::model::State;
 use aps::plan::horizon::{HorizonSettings, Next};
 use aps::plan::{Method, PlanSettings};
 
-use crate::{Failure, Kind, guarded, points_of, time_limit_of};
-
-fn locked<T, U: Send>(
-    py: Python<'_>,
-    m: &Mutex<T>,
-    f: impl FnOnce(&mut T) -> Result<U, Failure> + Send,
-) -> PyResult<U>
-where
-    T: Send,
-{
-    guarded(py, || {
-        let mut g = m
-            .lock()
-            .map_err(|_| Failure::new(Kind::Internal, "poisoned by an earlier panic"))?;
-        f(&mut g)
-    })
-}
+use crate::{Failure, guarded, locked, points_of, time_limit_of};
 
 fn position_of(p: &[f64], what: &str) -> Result<Point3<f64>, Failure> {
     match *p {

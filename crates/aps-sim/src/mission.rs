@@ -25,7 +25,7 @@ use aps_autopilot::{Autopilot, AutopilotSettings, Command, MissionArea, TickOutp
 use aps_control::qfcp::rest_state;
 use aps_core::camera::DetectorSettings;
 use aps_core::clock::{Clock, MAX_SECONDS};
-use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_core::flowers::{FieldBounds, Flower, FlowerMap};
 use aps_core::model::{Control, GRAVITY, State};
 use aps_core::random::stream_seed;
 use aps_core::vehicle::{Vehicle, VehicleSpec};
@@ -538,6 +538,34 @@ pub fn take_off(
     Ok((area, rest_state([s.x, s.y, s.z.max(0.05)])))
 }
 
+/// What the autopilot knows of the flowers before take-off: the whole map without perception,
+/// nothing with it (it discovers them).
+pub fn known_flowers<'m>(map: &'m FlowerMap, settings: &MissionSettings) -> &'m [Flower] {
+    if settings.autopilot.perception {
+        &[]
+    } else {
+        map.flowers()
+    }
+}
+
+/// The autopilot of a mission over `map`, on the ground at the take-off point, as
+/// [`Mission::new`] builds it: for a caller that runs it alone (the autopilot node, Python).
+pub fn autopilot_of(
+    vehicle: &Vehicle,
+    map: &FlowerMap,
+    settings: &MissionSettings,
+) -> Result<Autopilot, MissionError> {
+    let (area, x0) = take_off(map, settings)?;
+    Ok(Autopilot::new(
+        vehicle,
+        settings.autopilot.clone(),
+        &settings.detector,
+        area,
+        known_flowers(map, settings),
+        &x0,
+    )?)
+}
+
 /// The world of a mission over `map` (its wind, detector and estimate noise drawn from the
 /// mission's seed, stepped every `period`), with the mission area and the state at take-off:
 /// what [`SimSide`] flies, for a caller that steps the world itself.
@@ -865,17 +893,12 @@ impl Mission {
         let vehicle: &Vehicle = &vehicle;
         let period = settings.autopilot.pilot.tracker.period();
         let (sim, area, x0) = SimSide::new(vehicle, map, settings, period)?;
-        let known = if settings.autopilot.perception {
-            &[][..]
-        } else {
-            map.flowers()
-        };
         let autopilot = Autopilot::new(
             vehicle,
             settings.autopilot.clone(),
             &settings.detector,
             area,
-            known,
+            known_flowers(map, settings),
             &x0,
         )?;
         Ok(Self { sim, autopilot })
