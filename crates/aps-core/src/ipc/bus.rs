@@ -290,13 +290,24 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     /// A signal that interrupts the sleep (e.g. `SIGSTOP`/`SIGCONT`) counts as a wake-up with
     /// nothing received: the caller looks again.
     pub fn wait(&self, timeout: Duration) -> Result<bool, BusError> {
-        match self.listener.timed_wait(|_| {}, timeout) {
+        // A zero timeout only looks. A timeout under a microsecond would reach the socket
+        // layer as a zero receive timeout, which means "block forever" (a world that spun to
+        // within a few hundred ns of its deadline hung so): wait at least SHORTEST_WAIT.
+        let outcome = if timeout.is_zero() {
+            self.listener.try_wait(|_| {})
+        } else {
+            self.listener.timed_wait(|_| {}, timeout.max(SHORTEST_WAIT))
+        };
+        match outcome {
             Ok(n) => Ok(n > 0),
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
             Err(e) => Err(bad("cannot wait", e)),
         }
     }
 }
+
+/// The shortest sleep a wait makes (a shorter, non-zero timeout is rounded up to it).
+pub const SHORTEST_WAIT: Duration = Duration::from_micros(10);
 
 /// The runtime's default spin budget before a receiver sleeps on its event ([`spin_until`]):
 /// longer than the other side's usual work on a tick (the world's physics step, about 50 µs;
@@ -457,7 +468,7 @@ impl Waiter {
                     woken = true;
                     CallbackProgression::Continue
                 },
-                timeout,
+                timeout.max(SHORTEST_WAIT),
             )
             .map_err(|e| bad("cannot wait on the WaitSet", e))?;
         drop(guards);
@@ -502,6 +513,44 @@ mod tests {
         );
         assert_eq!(looks, 1);
         assert!(spin_until(Duration::ZERO, || Err(BusError("gone".into()))).is_err());
+    }
+
+    #[test]
+    fn a_wait_of_under_a_microsecond_returns_instead_of_blocking() {
+        // (On its own thread: a wait that blocks for good fails the test instead of hanging it.)
+        let (done, finished) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let root = std::env::temp_dir().join(format!("apsbus-{}", std::process::id()));
+            let cfg = BusConfig {
+                prefix: format!("apsbus_{}_", std::process::id()),
+                root: Some(root.clone()),
+            };
+            let bus = Bus::new(7, "waiter", &cfg).unwrap();
+            let rx = bus
+                .receiver::<super::super::MotorMsg>(super::super::MOTORS)
+                .unwrap();
+            for timeout in [
+                Duration::ZERO,
+                Duration::from_nanos(300),
+                Duration::from_micros(2),
+            ] {
+                assert!(!rx.wait(timeout).unwrap());
+            }
+            drop((rx, bus));
+            if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+                for e in entries.flatten() {
+                    if e.file_name().to_string_lossy().starts_with(&cfg.prefix) {
+                        let _ = std::fs::remove_file(e.path());
+                    }
+                }
+            }
+            let _ = std::fs::remove_dir_all(root);
+            let _ = done.send(());
+        });
+        assert!(
+            finished.recv_timeout(Duration::from_secs(20)).is_ok(),
+            "a wait of under a microsecond blocked"
+        );
     }
 
     #[test]
