@@ -26,7 +26,7 @@ use aps::autopilot::Autopilot;
 use aps::autopilot::node::{AutopilotNode, NodeEnd};
 use aps::core::clock::MonotonicClock;
 use aps::core::flowers::{FieldBounds, FlowerMap};
-use aps::core::ipc::bus::{Bus, BusConfig, spin_until};
+use aps::core::ipc::bus::{Bus, BusConfig};
 use aps::core::ipc::{ESTIMATES, EstimateMsg, Header, MOTORS, MotorMsg};
 use aps::core::model::State;
 use aps::core::vehicle::{Vehicle, VehicleParams};
@@ -205,7 +205,7 @@ fn bare(cfg: &BusConfig, n: usize, spin: Duration) -> Vec<f64> {
                     break 'wait;
                 }
             }
-            if !spin_until(spin, || motors.pending()).unwrap() {
+            if !motors.spin(spin).unwrap() {
                 motors.wait(Duration::from_millis(100)).unwrap();
             }
         }

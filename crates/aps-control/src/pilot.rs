@@ -99,6 +99,11 @@ pub const MAX_TURN_PER_NODE: f64 = 1.0;
 /// The paper's re-solve interval (s): 2 node steps of 0.2 s. Derived re-solve counts keep it.
 pub const RESOLVE_INTERVAL: f64 = 0.4;
 
+/// The re-solve count that keeps [`RESOLVE_INTERVAL`] at node step `dt` (at least 1).
+fn resolve_steps(dt: f64) -> usize {
+    ((RESOLVE_INTERVAL / dt).round() as usize).max(1)
+}
+
 /// Finest and coarsest node steps derived from a vehicle (s).
 pub const DT_RANGE: (f64, f64) = (0.05, 0.2);
 
@@ -146,7 +151,7 @@ impl PilotSettings {
         };
         let steps = match self.steps_per_solve {
             Some(m) => m,
-            None => ((RESOLVE_INTERVAL / dt).round() as usize).max(1),
+            None => resolve_steps(dt),
         };
         let figures = ControlFigures {
             angular_acceleration: alpha,
@@ -226,9 +231,7 @@ impl PilotSettings {
             });
         }
         if let Some(dt) = self.dt {
-            let steps = self
-                .steps_per_solve
-                .unwrap_or(((RESOLVE_INTERVAL / dt).round() as usize).max(1));
+            let steps = self.steps_per_solve.unwrap_or_else(|| resolve_steps(dt));
             self.check_steps(dt, steps)?;
         } else if self.steps_per_solve == Some(0) {
             return Err(ControlError::Setting {

@@ -249,8 +249,9 @@ impl Tracker {
         settings: TrackerSettings,
     ) -> Result<Self, ControlError> {
         settings.validate()?;
-        let vehicle = vehicle.checked()?;
-        let vehicle: &VehicleParams = &vehicle;
+        let checked = vehicle.checked()?;
+        let mixer = *checked.mixer();
+        let vehicle: &VehicleParams = &checked;
         let model = QuadModel::from_vehicle(vehicle);
         let hover = model.hover_control();
         let x0 = State::zeros();
@@ -368,7 +369,7 @@ impl Tracker {
             gain_u,
             phi,
             produced: None,
-            mixer: *aps_core::vehicle::Vehicle::new(vehicle.clone())?.mixer(),
+            mixer,
             f_max: vehicle.f_max,
             integral: nalgebra::Vector3::zeros(),
         })
@@ -431,9 +432,10 @@ impl Tracker {
             self.integral[i] = (self.integral[i] + h * e[i]).clamp(-lim, lim);
         }
         let mut u = u_ref + self.gain * e + self.gain_i * self.integral;
+        // What the lagging motors produce now (predicted from the commands).
+        let produced = self.produced.unwrap_or(*u_ref);
         if self.phi > 0.0 {
-            // The lag: steer what the motors produce (predicted from the commands) to U_ref.
-            let produced = self.produced.unwrap_or(*u_ref);
+            // The lag: steer what the motors produce to U_ref.
             u += self.gain_u * (u_ref - produced);
         }
         if !u.iter().all(|v| v.is_finite()) {
@@ -450,7 +452,6 @@ impl Tracker {
                     .forces_from_controls(&u)
                     .map(|f| f.clamp(0.0, f_max)),
             );
-            let produced = self.produced.unwrap_or(*u_ref);
             self.produced = Some(produced * self.phi + taken * (1.0 - self.phi));
         }
         Ok(u)
