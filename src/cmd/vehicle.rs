@@ -25,6 +25,11 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
     // The pilot's defaults for this vehicle (a mission configuration may set them).
     let control = aps::control::pilot::PilotSettings::default()
         .control_figures(&aps::core::vehicle::Vehicle::new(v.clone())?);
+    // The envelope in the default mission's wind, and the `--wind` steady wind it holds (the
+    // gusts of `aps mission --wind W` are 0.3·W).
+    let wind = aps::sim::mission::MissionSettings::default().sim.wind;
+    let env = v.envelope(wind.steady.norm(), wind.gust_std);
+    let max_cli_wind = env.max_design_wind / (1.0 + aps::core::vehicle::GUST_SIGMAS * 0.3);
     if a.json {
         let obj = serde_json::json!({
             "name": v.name,
@@ -51,6 +56,12 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
                 "resolve_interval_s": c.dt * c.steps_per_solve as f64,
                 "turn_per_node_rad": c.turn_per_node })),
             "control_error": control.as_ref().err().map(|e| e.to_string()),
+            "envelope": {
+                "default_wind": env,
+                "holds_default_wind": env.holds(),
+                "max_design_wind_m_s": env.max_design_wind.is_finite().then_some(env.max_design_wind),
+                "max_mission_wind_m_s": max_cli_wind.is_finite().then_some(max_cli_wind),
+            },
             "assumptions": notes,
         });
         println!("{}", serde_json::to_string_pretty(&obj)?);
@@ -143,6 +154,40 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
             )?;
         }
         Err(e) => writeln!(out, "WARNING            no pilot settings fit: {e}")?,
+    }
+    writeln!(
+        out,
+        "--- flight envelope (design wind = steady + 3σ gusts) ---"
+    )?;
+    writeln!(
+        out,
+        "default wind       {:.1} m/s + 3 × {:.1} m/s = {:.1} m/s: lean {:.1}°, thrust {:.0}% of Σ F_max, gust drift {:.3} m{}",
+        env.steady,
+        env.gust_std,
+        env.design_wind,
+        env.hold_tilt.to_degrees(),
+        100.0 * env.hold_throttle,
+        env.gust_drift,
+        if env.holds() {
+            ""
+        } else {
+            "  (OUTSIDE the envelope)"
+        }
+    )?;
+    match env.limited_by {
+        Some(limit) => {
+            writeln!(
+                out,
+                "holds position up to {:.1} m/s of design wind, limited by {}",
+                env.max_design_wind,
+                limit.describe()
+            )?;
+            writeln!(
+                out,
+                "                   i.e. `aps mission --wind` up to {max_cli_wind:.1} m/s (gusts 0.3× the steady wind)"
+            )?;
+        }
+        None => writeln!(out, "holds position in  any wind (no drag in the model)")?,
     }
     for n in &notes {
         writeln!(out, "assumed            {n}")?;

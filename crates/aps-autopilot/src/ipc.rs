@@ -35,6 +35,8 @@ pub mod kind {
     pub const LANDING: u32 = 12;
     /// [`crate::Event::MissionDone`].
     pub const MISSION_DONE: u32 = 13;
+    /// [`crate::Event::Recovery`].
+    pub const RECOVERY: u32 = 14;
 }
 
 const NO_DETECTION: u64 = u64::MAX;
@@ -91,6 +93,11 @@ pub fn event_item(e: &Event) -> EventItem {
             flag: u32::from(settled),
             ..item(kind::FLOWER_DONE)
         },
+        Event::Recovery { target, reason } => EventItem {
+            flag: reason.code(),
+            values: point(&target, 0.0),
+            ..item(kind::RECOVERY)
+        },
         Event::Paused => item(kind::PAUSED),
         Event::ReturningHome => item(kind::RETURNING_HOME),
         Event::Landing => item(kind::LANDING),
@@ -130,6 +137,10 @@ pub fn event_from_item(i: &EventItem) -> Option<Event> {
         kind::FLOWER_DONE => Event::FlowerDone {
             candidate: i.candidate,
             settled: i.flag != 0,
+        },
+        kind::RECOVERY => Event::Recovery {
+            target: Point3::new(a, b, c),
+            reason: crate::RecoveryReason::from_code(i.flag)?,
         },
         kind::PAUSED => Event::Paused,
         kind::RETURNING_HOME => Event::ReturningHome,
@@ -254,6 +265,10 @@ mod tests {
             Event::FlowerDone {
                 candidate: 7,
                 settled: false,
+            },
+            Event::Recovery {
+                target: Point3::new(1.0, 2.0, 3.0),
+                reason: crate::RecoveryReason::Saturated,
             },
             Event::Paused,
             Event::ReturningHome,

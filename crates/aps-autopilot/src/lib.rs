@@ -25,6 +25,11 @@
 //! whole width. When every known flower is handled and the row is surveyed, it flies to the end
 //! point, lands and turns the motors off.
 //!
+//! **Recovery.** While a hop is flown the autopilot watches it ([`RecoverySettings`]): an
+//! estimate more than 1 m off the plan's reference, a tilt beyond 57° or a motor command
+//! saturated for half a second stops the hop ([`Event::Recovery`]); the vehicle hovers where it
+//! is until settled and flies the hop again twice as slowly, at most three times per hop.
+//!
 //! **Allocation.** Every buffer is reserved in [`Autopilot::new`]: a tick that neither replans
 //! nor starts a hop of a new length allocates nothing of its own (the QP solver Clarabel makes
 //! one or two small allocations per re-solve, see `aps-control`'s allocation tests). Replans
@@ -45,7 +50,7 @@ use aps_control::qfcp::rest_state;
 use aps_core::camera::{CameraFrame, DetectorSettings};
 use aps_core::clock::{Clock, MAX_SECONDS};
 use aps_core::flowers::{DEFAULT_FLOWER_HEIGHT, FieldBounds, Flower};
-use aps_core::model::{Control, State, VEL};
+use aps_core::model::{ATT, Control, State, VEL};
 use aps_core::vehicle::{Mixer, Vehicle, VehicleSpec};
 use aps_plan::PlanError;
 use aps_plan::horizon::{HorizonSettings, Next, RecedingHorizon};
@@ -80,6 +85,8 @@ pub struct AutopilotSettings {
     pub survey_altitude: Option<f64>,
     /// Most candidates the detection map holds (reserved at set-up). Default 4096.
     pub max_candidates: usize,
+    /// In-flight recovery from a diverging or saturating hop.
+    pub recovery: RecoverySettings,
     /// The flight controller.
     pub pilot: PilotSettings,
     /// The path planner (its `row_end` is set from the field).
@@ -99,6 +106,7 @@ impl Default for AutopilotSettings {
             perception: true,
             survey_altitude: None,
             max_candidates: 4096,
+            recovery: RecoverySettings::default(),
             pilot: PilotSettings::default(),
             planner: HorizonSettings::default(),
         }
@@ -151,9 +159,120 @@ impl AutopilotSettings {
                 format!("must be from 1 to 2^20, got {}", self.max_candidates),
             );
         }
+        self.recovery.validate()?;
         self.pilot.validate()?;
         self.planner.validate()?;
         Ok(())
+    }
+}
+
+/// When a hop counts as failing and what the autopilot does then: it stops the hop, hovers
+/// where it is until settled, and flies the hop again [`Self::slow_down`] times slower (each
+/// recovery of the same hop slows it further), at most [`Self::max_per_hop`] times; then a
+/// flower is given up and any other hop goes on as it is. Touch-down hops are not watched.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecoverySettings {
+    /// Watch hops and recover. Default true.
+    pub enabled: bool,
+    /// Distance of the estimate from the plan's reference that counts as diverging (m).
+    /// Default 1.
+    pub max_error: f64,
+    /// Tilt that counts as losing the attitude (rad). Default 1.0 (57°; the simulator's crash
+    /// tilt is 1.2; a vehicle swinging through 46° in gusts usually catches itself, and a
+    /// recovery started there did worse).
+    pub max_tilt: f64,
+    /// Time with a motor command saturated (at 0 or F_max) without a break that counts as
+    /// saturating (s). Default 0.5.
+    pub max_saturation: f64,
+    /// Factor by which a recovered hop is flown slower. Default 2.
+    pub slow_down: f64,
+    /// Recoveries of one hop at most. Default 3.
+    pub max_per_hop: u32,
+}
+
+impl Default for RecoverySettings {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            max_error: 1.0,
+            max_tilt: 1.0,
+            max_saturation: 0.5,
+            slow_down: 2.0,
+            max_per_hop: 3,
+        }
+    }
+}
+
+impl RecoverySettings {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), AutopilotError> {
+        let bad = |setting: &'static str, message: String| {
+            Err(AutopilotError::Setting { setting, message })
+        };
+        for (setting, v) in [
+            ("recovery.max_error", self.max_error),
+            ("recovery.max_saturation", self.max_saturation),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= MAX_SECONDS) {
+                return bad(setting, format!("must be positive and finite, got {v}"));
+            }
+        }
+        if !(self.max_tilt.is_finite() && self.max_tilt > 0.0 && self.max_tilt < 1.5) {
+            return bad(
+                "recovery.max_tilt",
+                format!("must be in (0, 1.5) rad, got {}", self.max_tilt),
+            );
+        }
+        if !(self.slow_down.is_finite() && (1.0..=10.0).contains(&self.slow_down)) {
+            return bad(
+                "recovery.slow_down",
+                format!("must be from 1 to 10, got {}", self.slow_down),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Why a hop was recovered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RecoveryReason {
+    /// The estimate left the plan's reference by more than `max_error`.
+    Diverged,
+    /// The tilt exceeded `max_tilt`.
+    Tilted,
+    /// A motor command stayed saturated for `max_saturation`.
+    Saturated,
+}
+
+impl RecoveryReason {
+    /// A small code for fixed-size messages.
+    pub fn code(self) -> u32 {
+        match self {
+            Self::Diverged => 1,
+            Self::Tilted => 2,
+            Self::Saturated => 3,
+        }
+    }
+
+    /// The reason of a code.
+    pub fn from_code(code: u32) -> Option<Self> {
+        match code {
+            1 => Some(Self::Diverged),
+            2 => Some(Self::Tilted),
+            3 => Some(Self::Saturated),
+            _ => None,
+        }
+    }
+
+    /// Its name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Diverged => "diverged",
+            Self::Tilted => "tilted",
+            Self::Saturated => "saturated",
+        }
     }
 }
 
@@ -252,6 +371,13 @@ pub enum Event {
         /// Whether the vehicle settled at its pose.
         settled: bool,
     },
+    /// A hop was failing: stopped, hovering to fly it again slower.
+    Recovery {
+        /// The hop's target (m).
+        target: Point3<f64>,
+        /// Why.
+        reason: RecoveryReason,
+    },
     /// Paused: hovering in place.
     Paused,
     /// Flying back to the take-off point to land there.
@@ -329,6 +455,8 @@ enum Then {
     Touchdown,
     /// Hold here (paused).
     Hover,
+    /// Hovering after a recovery; then the stopped hop again ([`Autopilot::resume_hop`]).
+    Recover,
 }
 
 /// Why a leg is flown.
@@ -355,6 +483,8 @@ enum Phase {
         hop_ticks: u64,
         settle_ticks: u64,
         then: Then,
+        /// Recoveries of this hop so far.
+        recoveries: u32,
     },
     /// Hovering at a flower for the dwell (tick `k` of `n`, hop time from `t0`).
     Dwell {
@@ -395,6 +525,12 @@ pub struct Autopilot {
     events: Vec<Event>,
     confirmed: Vec<Flower>,
     plan_positions: Vec<Point3<f64>>,
+    /// The reference of the last tick (for the divergence watch; `None` after a hop starts).
+    last_reference: Option<State>,
+    /// Ticks in a row with a motor command saturated.
+    saturated_ticks: u64,
+    /// The hop a recovery stopped: its target, what it was for and its recoveries so far.
+    resume_hop: Option<(Point3<f64>, Then, u32)>,
 }
 
 impl Autopilot {
@@ -469,6 +605,9 @@ impl Autopilot {
             events: Vec::with_capacity(256),
             confirmed: Vec::with_capacity(256),
             plan_positions: Vec::with_capacity(capacity),
+            last_reference: None,
+            saturated_ticks: 0,
+            resume_hop: None,
         })
     }
 
@@ -683,6 +822,9 @@ impl Autopilot {
         if let Some(c) = self.pending.take() {
             self.obey(c)?;
         }
+        if let Some(reason) = self.failing() {
+            self.recover(reason)?;
+        }
         let mut decisions = 0;
         loop {
             decisions += 1;
@@ -700,6 +842,7 @@ impl Autopilot {
                     hop_ticks,
                     settle_ticks,
                     then,
+                    ..
                 } if k >= hop_ticks => {
                     let x = &self.seen;
                     let believed = (Point3::new(x[0], x[1], x[2]) - target).norm();
@@ -736,11 +879,15 @@ impl Autopilot {
             .solve
             .map(|(action, _)| (action, (clock.now() - c0).as_secs_f64()));
         let f_max = self.f_max;
+        let forces = self.mixer.forces_from_controls(&out.control);
+        if forces.iter().any(|&f| f <= 0.0 || f >= f_max) {
+            self.saturated_ticks += 1;
+        } else {
+            self.saturated_ticks = 0;
+        }
+        self.last_reference = Some(out.reference);
         Ok(TickOutput {
-            motors: self
-                .mixer
-                .forces_from_controls(&out.control)
-                .map(|f| f.clamp(0.0, f_max)),
+            motors: forces.map(|f| f.clamp(0.0, f_max)),
             control: out.control,
             reference: out.reference,
             solve,
@@ -922,8 +1069,19 @@ impl Autopilot {
     }
 
     fn start_hop(&mut self, target: Point3<f64>, then: Then) -> Result<(), AutopilotError> {
+        self.start_hop_recovered(target, then, 0)
+    }
+
+    /// A hop after `recoveries` recoveries of it: slowed `slow_down^recoveries` times.
+    fn start_hop_recovered(
+        &mut self,
+        target: Point3<f64>,
+        then: Then,
+        recoveries: u32,
+    ) -> Result<(), AutopilotError> {
         let goal = rest_state([target.x, target.y, target.z]);
-        let duration = self.pilot.start_hop(&self.seen, &goal)?;
+        let slower = self.s.recovery.slow_down.powi(recoveries as i32);
+        let duration = self.pilot.start_hop_slower(&self.seen, &goal, slower)?;
         let h = self.period;
         self.events.push(Event::HopStarted { target, duration });
         self.phase = Phase::Hop {
@@ -932,8 +1090,69 @@ impl Autopilot {
             hop_ticks: (duration / h).round() as u64,
             settle_ticks: ((duration + self.s.settle_time) / h).round() as u64,
             then,
+            recoveries,
         };
+        self.last_reference = None;
+        self.saturated_ticks = 0;
         Ok(())
+    }
+
+    /// Why the hop being flown is failing, if it is (see [`RecoverySettings`]).
+    fn failing(&self) -> Option<RecoveryReason> {
+        let r = &self.s.recovery;
+        let Phase::Hop { then, .. } = self.phase else {
+            return None;
+        };
+        if !r.enabled || matches!(then, Then::Touchdown | Then::Recover) {
+            return None;
+        }
+        let x = &self.seen;
+        let tilt = (x[ATT].cos() * x[ATT + 1].cos()).clamp(-1.0, 1.0).acos();
+        if tilt > r.max_tilt {
+            return Some(RecoveryReason::Tilted);
+        }
+        if let Some(reference) = &self.last_reference {
+            let error = (x.fixed_rows::<3>(0) - reference.fixed_rows::<3>(0)).norm();
+            if error > r.max_error {
+                return Some(RecoveryReason::Diverged);
+            }
+        }
+        if self.saturated_ticks as f64 * self.period >= r.max_saturation {
+            return Some(RecoveryReason::Saturated);
+        }
+        None
+    }
+
+    /// Stops the failing hop and hovers where the vehicle is; the hop is flown again slower
+    /// once settled, or given up after too many recoveries.
+    fn recover(&mut self, reason: RecoveryReason) -> Result<(), AutopilotError> {
+        let Phase::Hop {
+            target,
+            then,
+            recoveries,
+            ..
+        } = self.phase
+        else {
+            return Ok(());
+        };
+        self.events.push(Event::Recovery { target, reason });
+        if recoveries >= self.s.recovery.max_per_hop {
+            // Give the hop up: a flower is missed, any other hop counts as ended.
+            self.resume_hop = None;
+            self.events.push(Event::Arrived {
+                target,
+                settled: false,
+            });
+            return match then {
+                Then::Flower { candidate, .. } => {
+                    self.flower_done(candidate, false);
+                    Ok(())
+                }
+                other => self.after_hop(other, false),
+            };
+        }
+        self.resume_hop = Some((target, then, recoveries + 1));
+        self.start_hop(self.believed_position(), Then::Recover)
     }
 
     fn after_hop(&mut self, then: Then, settled: bool) -> Result<(), AutopilotError> {
@@ -984,6 +1203,12 @@ impl Autopilot {
                 let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
                 self.phase = Phase::Hover { k: 0, t0 };
             }
+            Then::Recover => match self.resume_hop.take() {
+                Some((target, then, recoveries)) => {
+                    self.start_hop_recovered(target, then, recoveries)?;
+                }
+                None => self.phase = Phase::Decide,
+            },
         }
         Ok(())
     }

@@ -12,7 +12,7 @@
 //! real) and calls [`FlightMpc::controls`] at the re-solve instants.
 
 use aps_core::clock::Clock;
-use aps_core::model::{Control, QuadModel, State};
+use aps_core::model::{ATT, Control, QuadModel, State};
 use aps_core::vehicle::{Vehicle, VehicleSpec};
 
 use crate::ControlError;
@@ -103,6 +103,9 @@ pub struct FlightMpc {
     workspaces: Vec<QfcpWorkspace>,
     hover: Control,
     target: State,
+    /// Where the vehicle hovers while the hop has no plan (its first solve failed): at rest
+    /// where that solve found it.
+    hold: Option<State>,
     /// The plan: hop times (s from the hop's start), controls and states.
     plan_t: Vec<f64>,
     plan: Vec<Control>,
@@ -138,6 +141,7 @@ impl FlightMpc {
             workspaces,
             hover,
             target: State::zeros(),
+            hold: None,
             plan_t: Vec::with_capacity(most),
             plan: Vec::with_capacity(most),
             plan_x: Vec::with_capacity(most),
@@ -149,6 +153,7 @@ impl FlightMpc {
     /// Starts a hop to `target` (the plan is made at the first call of [`Self::controls`]).
     pub fn start_hop(&mut self, target: State) {
         self.target = target;
+        self.hold = None;
         self.solve_seconds.clear();
         self.plan.clear();
         self.plan_t.clear();
@@ -233,6 +238,12 @@ impl FlightMpc {
                 action = MpcAction::Solved;
             } else {
                 action = if self.plan.is_empty() {
+                    if self.hold.is_none() {
+                        let mut hold = State::zeros();
+                        hold.fixed_rows_mut::<3>(0).copy_from(&x.fixed_rows::<3>(0));
+                        hold[ATT + 2] = x[ATT + 2];
+                        self.hold = Some(hold);
+                    }
                     MpcAction::Hover
                 } else {
                     MpcAction::SolveFailedKeptPlan
@@ -254,12 +265,17 @@ impl FlightMpc {
     /// The reference (state, control) of the current plan at hop time `t`, for a feedback
     /// layer such as [`crate::tracker::Tracker`]: positions and angles by cubic Hermite
     /// interpolation with their rates, rates and controls linear between plan nodes. Before the
-    /// first plan, and after the plan's end, it is the hop's target at rest with hover controls
-    /// (so a tracker holds the target once the hop is over).
+    /// first plan it is the hop's target at rest with hover controls — unless a solve of this
+    /// hop has failed without a plan: then it is the position where that solve found the
+    /// vehicle, at rest (a hover where it is, not a saturated dash at the target). After the
+    /// plan's end it is the target (so a tracker holds the target once the hop is over).
     pub fn reference(&self, t: f64) -> (State, Control) {
         let (ts, xs) = (&self.plan_t, &self.plan_x);
         let last = ts.len().saturating_sub(1);
-        if ts.is_empty() || t >= ts[last] - 1e-12 {
+        if ts.is_empty() {
+            return (self.hold.unwrap_or(self.target), self.hover);
+        }
+        if t >= ts[last] - 1e-12 {
             return (self.target, self.hover);
         }
         if t <= ts[0] {

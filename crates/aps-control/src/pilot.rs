@@ -351,13 +351,31 @@ impl Pilot {
     /// Starts a hop from the measured state `x` to `target` (a state, normally at rest); returns
     /// its duration (s). Hop time 0 is now.
     pub fn start_hop(&mut self, x: &State, target: &State) -> Result<f64, ControlError> {
+        self.start_hop_slower(x, target, 1.0)
+    }
+
+    /// [`Self::start_hop`] with the hop's time stretched `slower` times (≥ 1; at most the
+    /// longest hop): a hop flown again after a recovery. Returns its duration (s).
+    pub fn start_hop_slower(
+        &mut self,
+        x: &State,
+        target: &State,
+        slower: f64,
+    ) -> Result<f64, ControlError> {
+        if !(slower.is_finite() && slower >= 1.0) {
+            return Err(ControlError::Input(format!(
+                "a hop can be stretched by a factor ≥ 1, got {slower}"
+            )));
+        }
         if !x.iter().chain(target.iter()).all(|v| v.is_finite()) {
             return Err(ControlError::Input(
                 "the state or the hop target has a non-finite entry".into(),
             ));
         }
         let d = (target.fixed_rows::<3>(POS) - x.fixed_rows::<3>(POS)).norm();
-        let nodes = self.nodes_for(self.hop_time(d));
+        let time =
+            (self.hop_time(d) * slower).min(self.settings.max_hop_time.max(self.hop_time(d)));
+        let nodes = self.nodes_for(time);
         self.mpc(nodes)?.start_hop(*target);
         self.hop = Some(Hop { nodes, next_k: 0 });
         Ok((nodes - 1) as f64 * self.figures.dt)

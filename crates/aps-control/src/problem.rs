@@ -103,6 +103,12 @@ pub struct QfcpSettings {
     pub refine_tolerance: f64,
     /// RK4 steps per node interval in the validation. Default 50.
     pub resim_substeps: usize,
+    /// With [`Bounds::Motor`]: the least thrust the plan gives each motor, as a fraction of its
+    /// hover thrust (the 3-DoF problem keeps its vertical thrust above the same fraction of
+    /// the weight). A plan that idles the motors — a steep descent at zero thrust — leaves the
+    /// feedback no torque to hold the attitude with; a floor keeps that authority. Default 0.3;
+    /// 0 gives the plan the motors' whole range. Ignored with [`Bounds::Paper`].
+    pub motor_floor: f64,
 }
 
 impl Default for QfcpSettings {
@@ -124,6 +130,7 @@ impl Default for QfcpSettings {
             refine_iterations: 0,
             refine_tolerance: 1e-6,
             resim_substeps: 50,
+            motor_floor: 0.3,
         }
     }
 }
@@ -188,6 +195,15 @@ impl QfcpSettings {
         }
         if self.resim_substeps == 0 {
             return Err(bad("resim_substeps", "must be at least 1".into()));
+        }
+        if !(self.motor_floor.is_finite() && (0.0..1.0).contains(&self.motor_floor)) {
+            return Err(bad(
+                "motor_floor",
+                format!(
+                    "must be a fraction of the hover thrust in [0, 1), got {}",
+                    self.motor_floor
+                ),
+            ));
         }
         Ok(())
     }

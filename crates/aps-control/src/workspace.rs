@@ -11,7 +11,7 @@ use clarabel::solver::{
     DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus, SupportedConeT,
     ZeroConeT,
 };
-use nalgebra::{Matrix4, SMatrix, Vector3};
+use nalgebra::{Matrix4, SMatrix, Vector3, Vector4};
 
 use aps_core::clock::Clock;
 use aps_core::model::{ATT, Control, QuadModel, RATE, State, VEL};
@@ -153,6 +153,10 @@ pub struct QfcpWorkspace {
     mixer_inv: Matrix4<f64>,
     f_max: f64,
     u_max: f64,
+    /// Least thrust of each motor in the 6-DoF problem (N; [`QfcpSettings::motor_floor`]).
+    f_min: Vector4<f64>,
+    /// Least vertical thrust in the 3-DoF problem (N).
+    uz_min: f64,
     w: Vec<f64>,
     p4: Option<Convex>,
     p6: Option<Convex>,
@@ -185,6 +189,17 @@ impl QfcpWorkspace {
         let n = settings.nodes;
         let dt = settings.duration / (n - 1) as f64;
         let model = QuadModel::from_vehicle(vehicle);
+        let (f_min, uz_min) = match settings.bounds {
+            Bounds::Motor => {
+                let weight = model.mass * model.gravity;
+                let hover = mixer.forces_from_controls(&Control::new(weight, 0.0, 0.0, 0.0));
+                (
+                    hover.map(|h| settings.motor_floor * h.max(0.0)),
+                    settings.motor_floor * weight,
+                )
+            }
+            Bounds::Paper => (Vector4::zeros(), 0.0),
+        };
         let mut ws = Self {
             n,
             dt,
@@ -193,6 +208,8 @@ impl QfcpWorkspace {
             mixer_inv: *mixer.inverse(),
             f_max: vehicle.f_max,
             u_max: thrust_limit(vehicle, settings.bounds),
+            f_min,
+            uz_min,
             w: crate::problem::trapezoid_weights(n, dt),
             p4: None,
             p6: None,
@@ -352,7 +369,7 @@ impl QfcpWorkspace {
             r += 9;
         }
         for _ in 0..n {
-            b[r] = 0.0;
+            b[r] = -self.uz_min;
             r += 1;
         }
         for _ in 0..n {
@@ -497,7 +514,7 @@ impl QfcpWorkspace {
                             A.push(r + 1, ui(k, j), -self.mixer_inv[(i, j)]);
                         }
                         b[r] = self.f_max;
-                        b[r + 1] = 0.0;
+                        b[r + 1] = -self.f_min[i];
                         r += 2;
                     }
                 }

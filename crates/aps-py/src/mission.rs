@@ -349,6 +349,9 @@ fn event_json(e: &aps::autopilot::Event) -> serde_json::Value {
         E::FlowerDone { candidate, settled } => {
             json!({"kind": "flower_done", "candidate": candidate, "settled": settled})
         }
+        E::Recovery { target, reason } => {
+            json!({"kind": "recovery", "target": p(target), "reason": reason.as_str()})
+        }
         E::Paused => json!({"kind": "paused"}),
         E::ReturningHome => json!({"kind": "returning_home"}),
         E::Landing => json!({"kind": "landing"}),
@@ -575,6 +578,19 @@ fn event_from_json(v: &serde_json::Value) -> Result<aps::autopilot::Event, Failu
         "flower_done" => E::FlowerDone {
             candidate: id("candidate")?,
             settled: flag("settled")?,
+        },
+        "recovery" => E::Recovery {
+            target: point("target")?,
+            reason: match v.get("reason").and_then(serde_json::Value::as_str) {
+                Some("diverged") => aps::autopilot::RecoveryReason::Diverged,
+                Some("tilted") => aps::autopilot::RecoveryReason::Tilted,
+                Some("saturated") => aps::autopilot::RecoveryReason::Saturated,
+                _ => {
+                    return Err(bad(
+                        "`reason` of a recovery must be \"diverged\", \"tilted\" or \"saturated\"",
+                    ));
+                }
+            },
         },
         "paused" => E::Paused,
         "returning_home" => E::ReturningHome,

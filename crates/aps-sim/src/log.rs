@@ -622,6 +622,13 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                     format!("candidate {candidate} missed ({error:.3} m off)"),
                 )
             }
+            Event::Recovery { reason } => (
+                Level::Warning,
+                format!(
+                    "recovery: the hop {}; hovering to fly it again slower",
+                    reason.as_str()
+                ),
+            ),
             Event::FalsePositive { candidate } => (
                 Level::Info,
                 format!("candidate {candidate} found empty (false positive)"),

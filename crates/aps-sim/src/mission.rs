@@ -71,6 +71,10 @@ pub struct MissionSettings {
     /// Noise of the state estimate the autopilot sees (standard deviations, seeded); flowers
     /// are still judged on the true state. Default: none.
     pub estimate_noise: EstimateNoise,
+    /// Refuse to fly a vehicle that cannot hold position in the configured wind with margin
+    /// ([`aps_core::vehicle::Envelope`]). Default true; false flies anyway (to study where a
+    /// vehicle fails).
+    pub check_envelope: bool,
     /// Rate of state samples for observers and logs (Hz). Default 50.
     #[serde(skip)]
     pub log_rate_hz: f64,
@@ -128,6 +132,7 @@ impl Default for MissionSettings {
             sim,
             hold: Hold::Zero,
             estimate_noise: EstimateNoise::default(),
+            check_envelope: true,
             log_rate_hz: 50.0,
             record_timings: true,
         }
@@ -265,6 +270,11 @@ pub enum Event {
         /// Candidate id.
         candidate: u32,
     },
+    /// The autopilot stopped a failing hop to hover and fly it again slower.
+    Recovery {
+        /// Why (`diverged`, `tilted` or `saturated`).
+        reason: aps_autopilot::RecoveryReason,
+    },
     /// Landed at the end point.
     Landed,
     /// The mission ended early (why).
@@ -400,6 +410,8 @@ pub struct MissionSummary {
     pub control_seconds: TimeStats,
     /// Hops flown.
     pub hops: usize,
+    /// Failing hops the autopilot stopped, hovered out and flew again slower (or gave up).
+    pub recoveries: usize,
     /// Times the world's failsafe took the vehicle over from a lost autopilot (runtime only;
     /// a mission that completed after one was resumed by a restarted autopilot).
     pub failsafe_takeovers: usize,
@@ -426,6 +438,28 @@ pub enum MissionError {
         thrust: f64,
         /// m·g (N).
         weight: f64,
+    },
+    /// The vehicle cannot hold position in the configured wind with margin.
+    #[error(
+        "the vehicle `{vehicle}` cannot hold position in this wind with margin: the design wind (steady {steady:.1} m/s + 3 × {gust_std:.1} m/s of gusts = {design_wind:.1} m/s) needs a lean of {tilt_deg:.0}° and {throttle_pct:.0}% of its thrust against its drag, beyond {limit}; it holds up to {max_design_wind:.1} m/s of design wind. Fly in less wind or with a vehicle of less drag per kilogram, or set mission.check_envelope = false to fly anyway (`aps vehicle` prints the envelope)"
+    )]
+    Envelope {
+        /// The vehicle's name.
+        vehicle: String,
+        /// Steady wind speed (m/s).
+        steady: f64,
+        /// Gust standard deviation (m/s).
+        gust_std: f64,
+        /// The design wind (m/s).
+        design_wind: f64,
+        /// The lean it needs (°).
+        tilt_deg: f64,
+        /// The thrust it needs (% of Σ F_max).
+        throttle_pct: f64,
+        /// The limit it exceeds, in words.
+        limit: String,
+        /// The largest design wind within the margins (m/s).
+        max_design_wind: f64,
     },
     /// A setting is out of range.
     #[error("invalid mission setting `{setting}`: {message}")]
@@ -691,6 +725,22 @@ impl SimSide {
             return Err(MissionError::CannotLift {
                 thrust: 4.0 * vehicle.f_max,
                 weight,
+            });
+        }
+        let wind = &settings.sim.wind;
+        let envelope = vehicle.envelope(wind.steady.norm(), wind.gust_std);
+        if settings.check_envelope
+            && let Some(limit) = envelope.exceeded()
+        {
+            return Err(MissionError::Envelope {
+                vehicle: vehicle.name.clone(),
+                steady: envelope.steady,
+                gust_std: envelope.gust_std,
+                design_wind: envelope.design_wind,
+                tilt_deg: envelope.hold_tilt.to_degrees(),
+                throttle_pct: 100.0 * envelope.hold_throttle,
+                limit: limit.describe(),
+                max_design_wind: envelope.max_design_wind,
             });
         }
         let (world, area, x0) = world_of(vehicle, map, settings, period)?;

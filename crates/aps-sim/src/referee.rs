@@ -40,6 +40,7 @@ pub struct Referee {
     false_pos: usize,
     dups: usize,
     hops: usize,
+    recoveries: usize,
     takeovers: usize,
     late: u64,
     tracking: Vec<f64>,
@@ -72,6 +73,7 @@ impl Referee {
             false_pos: 0,
             dups: 0,
             hops: 0,
+            recoveries: 0,
             takeovers: 0,
             late: 0,
             tracking: Vec::new(),
@@ -121,6 +123,10 @@ impl Referee {
             }
             Onboard::FlowerDone { candidate, settled } => {
                 Some(self.judge(time, candidate, settled, p))
+            }
+            Onboard::Recovery { reason, .. } => {
+                self.recoveries += 1;
+                Some(Event::Recovery { reason })
             }
             Onboard::PlanChanged { .. }
             | Onboard::Progress { .. }
@@ -315,6 +321,7 @@ impl Referee {
             planner_seconds: TimeStats::of(&self.planner_times),
             control_seconds: TimeStats::of(&self.control_times),
             hops: self.hops,
+            recoveries: self.recoveries,
             failsafe_takeovers: self.takeovers,
             late_commands: self.late,
             physics_steps: world.physics_steps(),

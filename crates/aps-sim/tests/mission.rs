@@ -408,3 +408,89 @@ fn r10_a_vehicle_displaced_during_the_dwell_is_judged_missed() {
     });
     assert_eq!(early.pollinated, 1, "{:?}", early.flowers);
 }
+
+#[test]
+fn r13_a_vehicle_knocked_off_its_hop_recovers_hovers_and_flies_it_again_slower() {
+    use aps_autopilot::{Event as E, RecoveryReason};
+    let field = FieldBounds::new(8.0, 4.0);
+    let map = FlowerMap::from_positions(&[Point3::new(3.0, 2.0, 0.2), Point3::new(6.0, 2.5, 0.2)])
+        .unwrap();
+    let s = settings(field, false, 0.0, 1);
+    // Knocked 1.5 m sideways half a second into the first flower's hop: beyond the 1 m the
+    // watch allows, so the hop is stopped, hovered out and flown again at half the speed.
+    let knock = |s: &MissionSettings| {
+        let mut ticks = None::<u32>;
+        let mut hops = Vec::new();
+        let mut recoveries = Vec::new();
+        let summary = stepped(&map, s, |events, world| {
+            for e in events {
+                match e {
+                    E::HopStarted { duration, .. } => hops.push(*duration),
+                    E::Recovery { reason, .. } => recoveries.push(*reason),
+                    _ => {}
+                }
+            }
+            if hops.len() == 2 && ticks.is_none() {
+                ticks = Some(0); // the take-off hop is done, the first flower's hop started
+            }
+            if let Some(k) = ticks.as_mut() {
+                *k += 1;
+                if *k == 100 {
+                    world.displace(&Vector3::new(0.0, 1.5, 0.0)).unwrap();
+                }
+            }
+        });
+        (summary, hops, recoveries)
+    };
+    let (summary, hops, recoveries) = knock(&s);
+    assert_eq!(summary.end, MissionEnd::Completed);
+    assert_eq!(summary.pollinated, 2, "{:?}", summary.flowers);
+    assert_eq!(recoveries, vec![RecoveryReason::Diverged]);
+    assert_eq!(summary.recoveries, 1);
+    // The hops: take-off, the knocked one, the recovery hover, the knocked one again (slower
+    // than a fresh hop over the same distance would be: at least the 2 s minimum doubled).
+    assert!(hops.len() >= 4, "{hops:?}");
+    assert!(
+        hops[3] >= 4.0 - 1e-9,
+        "the hop flown again is slower: {hops:?}"
+    );
+    // With the watch off the same knock is not recovered (and not counted).
+    let mut off = s.clone();
+    off.autopilot.recovery.enabled = false;
+    let (summary, _, recoveries) = knock(&off);
+    assert!(recoveries.is_empty());
+    assert_eq!(summary.recoveries, 0);
+}
+
+#[test]
+fn r13_a_vehicle_that_cannot_hold_the_wind_is_refused_before_take_off() {
+    use aps_sim::mission::{Mission, MissionError};
+    let field = FieldBounds::new(8.0, 4.0);
+    let map = FlowerMap::from_positions(&[Point3::new(3.0, 2.0, 0.2)]).unwrap();
+    let mut s = settings(field, false, 0.0, 1);
+    // The paper's vehicle (0.1 N·s/m of drag, 5.5 N of weight) holds 23.2 m/s of design wind.
+    s.sim.wind.steady = Vector3::new(0.0, 16.0, 0.0);
+    s.sim.wind.gust_std = 4.8;
+    let v = VehicleParams::paper();
+    match Mission::new(&v, &map, &s) {
+        Err(MissionError::Envelope {
+            design_wind,
+            max_design_wind,
+            ..
+        }) => {
+            assert!((design_wind - 30.4).abs() < 1e-9);
+            assert!((max_design_wind - 23.23).abs() < 0.01, "{max_design_wind}");
+        }
+        other => panic!("expected an envelope refusal, got {other:?}"),
+    }
+    let message = Mission::new(&v, &map, &s).unwrap_err().to_string();
+    assert!(message.contains("cannot hold position") && message.contains("check_envelope"));
+    // Within the envelope it flies; and the check can be turned off.
+    s.sim.wind.steady = Vector3::new(0.0, 8.0, 0.0);
+    s.sim.wind.gust_std = 2.4;
+    assert!(Mission::new(&v, &map, &s).is_ok());
+    s.sim.wind.steady = Vector3::new(0.0, 16.0, 0.0);
+    s.sim.wind.gust_std = 4.8;
+    s.check_envelope = false;
+    assert!(Mission::new(&v, &map, &s).is_ok());
+}

@@ -6,6 +6,7 @@
 //! Then roll torque τx = Σ yᵢFᵢ, pitch torque τy = −Σ xᵢFᵢ, yaw torque τz = Σ sᵢκFᵢ, and the
 //! paper's inputs are u1 = ΣFᵢ, u2 = τx/l, u3 = τy/l, u4 = τz. The [`Mixer`] is that linear map.
 
+mod envelope;
 mod mixer;
 mod urdf;
 
@@ -17,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::VehicleError;
 use crate::model::GRAVITY;
 
+pub use envelope::{Envelope, EnvelopeLimit, GUST_SIGMAS, MAX_HOLD_THROTTLE, MAX_HOLD_TILT};
 pub use mixer::Mixer;
 pub use urdf::{RotorToml, VehicleToml, load_toml, load_urdf_str};
 
