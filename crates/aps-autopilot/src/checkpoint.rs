@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::map::Candidate;
 
 /// Format version written into every checkpoint; a checkpoint of another version is refused.
-pub const CHECKPOINT_VERSION: u32 = 1;
+pub const CHECKPOINT_VERSION: u32 = 2;
 
 /// One candidate of the detection map.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -25,10 +25,25 @@ pub const CHECKPOINT_VERSION: u32 = 1;
 pub struct CandidateState {
     /// Its id in the planner's map.
     pub id: u32,
-    /// Mean of its detections (m).
+    /// Weighted mean of its detections (m).
     pub position: [f64; 3],
+    /// Standard deviation of that mean per axis (m; 0 for a flower known up front).
+    pub sigma: f64,
+    /// Σ 1/σᵢ² over its detections (1/m²; absent for a flower known up front: infinite).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub info: Option<f64>,
+    /// Standard deviation of its most precise detection (m).
+    pub best: f64,
     /// Detections merged into it.
     pub hits: u32,
+    /// Detections the camera's views of it predicted.
+    pub expected: f64,
+    /// Retracted after being confirmed, or absorbed.
+    #[serde(default)]
+    pub retracted: bool,
+    /// The candidate it was absorbed into.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub absorbed_into: Option<u32>,
     /// The detection that started it (absent for a flower known up front).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub first_detection: Option<u64>,
@@ -41,7 +56,13 @@ impl From<&Candidate> for CandidateState {
         Self {
             id: c.id,
             position: [c.position.x, c.position.y, c.position.z],
+            sigma: c.sigma,
+            info: c.info.is_finite().then_some(c.info),
+            best: c.best,
             hits: c.hits,
+            expected: c.expected,
+            retracted: c.retracted,
+            absorbed_into: c.absorbed_into,
             first_detection: c.first_detection,
             confirmed: c.confirmed,
         }
@@ -53,7 +74,13 @@ impl From<&CandidateState> for Candidate {
         Self {
             id: c.id,
             position: Point3::from(c.position),
+            sigma: c.sigma,
+            info: c.info.unwrap_or(f64::INFINITY),
+            best: c.best,
             hits: c.hits,
+            expected: c.expected,
+            retracted: c.retracted,
+            absorbed_into: c.absorbed_into,
             first_detection: c.first_detection,
             confirmed: c.confirmed,
         }

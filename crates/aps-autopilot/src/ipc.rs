@@ -37,6 +37,8 @@ pub mod kind {
     pub const MISSION_DONE: u32 = 13;
     /// [`crate::Event::Recovery`].
     pub const RECOVERY: u32 = 14;
+    /// [`crate::Event::Looking`].
+    pub const LOOKING: u32 = 15;
 }
 
 const NO_DETECTION: u64 = u64::MAX;
@@ -84,6 +86,10 @@ pub fn event_item(e: &Event) -> EventItem {
             values: point(&target, 0.0),
             ..item(kind::ARRIVED)
         },
+        Event::Looking { candidate } => EventItem {
+            candidate,
+            ..item(kind::LOOKING)
+        },
         Event::Pollinating { candidate } => EventItem {
             candidate,
             ..item(kind::POLLINATING)
@@ -130,6 +136,9 @@ pub fn event_from_item(i: &EventItem) -> Option<Event> {
         kind::ARRIVED => Event::Arrived {
             target: Point3::new(a, b, c),
             settled: i.flag != 0,
+        },
+        kind::LOOKING => Event::Looking {
+            candidate: i.candidate,
         },
         kind::POLLINATING => Event::Pollinating {
             candidate: i.candidate,
@@ -261,6 +270,7 @@ mod tests {
                 target: p,
                 settled: true,
             },
+            Event::Looking { candidate: 6 },
             Event::Pollinating { candidate: 7 },
             Event::FlowerDone {
                 candidate: 7,

@@ -85,8 +85,14 @@ pub struct AutopilotSettings {
     pub survey_altitude: Option<f64>,
     /// Most candidates the detection map holds (reserved at set-up). Default 4096.
     pub max_candidates: usize,
+    /// A candidate this close (horizontally, m) to one already visited is taken for the same
+    /// flower seen again and not flown to (perception only; 0 flies to every candidate).
+    /// Default 0.04.
+    pub revisit_radius: f64,
     /// In-flight recovery from a diverging or saturating hop.
     pub recovery: RecoverySettings,
+    /// A closer look at candidates placed too imprecisely to pollinate.
+    pub closer_look: LookSettings,
     /// The flight controller.
     pub pilot: PilotSettings,
     /// The path planner (its `row_end` is set from the field).
@@ -106,7 +112,9 @@ impl Default for AutopilotSettings {
             perception: true,
             survey_altitude: None,
             max_candidates: 4096,
+            revisit_radius: 0.04,
             recovery: RecoverySettings::default(),
+            closer_look: LookSettings::default(),
             pilot: PilotSettings::default(),
             planner: HorizonSettings::default(),
         }
@@ -145,6 +153,12 @@ impl AutopilotSettings {
                 return bad(setting, format!("must be positive and finite, got {v}"));
             }
         }
+        if !(self.revisit_radius.is_finite() && (0.0..=10.0).contains(&self.revisit_radius)) {
+            return bad(
+                "revisit_radius",
+                format!("must be in [0, 10] m, got {}", self.revisit_radius),
+            );
+        }
         if !(self.dwell.is_finite() && self.dwell >= 0.0) {
             return bad("dwell", format!("must be ≥ 0 s, got {}", self.dwell));
         }
@@ -160,6 +174,7 @@ impl AutopilotSettings {
             );
         }
         self.recovery.validate()?;
+        self.closer_look.validate()?;
         self.pilot.validate()?;
         self.planner.validate()?;
         Ok(())
@@ -229,6 +244,66 @@ impl RecoverySettings {
                 "recovery.slow_down",
                 format!("must be from 1 to 10, got {}", self.slow_down),
             );
+        }
+        Ok(())
+    }
+}
+
+/// The closer look: before flying to the pollination pose of a candidate whose position is
+/// less certain than [`Self::max_sigma`] (seen only from afar, where two flowers a few
+/// centimetres apart are one candidate) and that has a neighbour within
+/// [`Self::crowd_radius`], the vehicle hovers [`Self::height`] above it for
+/// [`Self::time`]; from there the camera places it and its neighbours precisely, the map splits
+/// what it had merged, and the planner decides again with what it now knows. Once per candidate.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LookSettings {
+    /// Take closer looks. Default true.
+    pub enabled: bool,
+    /// A candidate whose standard deviation exceeds this gets a look (m). Default 0.02.
+    pub max_sigma: f64,
+    /// Height of the look above the candidate (m). Default 1.
+    pub height: f64,
+    /// Hover time of the look (s). Default 0.5 (5 frames at 10 Hz).
+    pub time: f64,
+    /// Only a candidate with another within this distance (m) gets a look: in a sparse field
+    /// a lone candidate is flown to directly (its pollination pose sees it from close by
+    /// anyway). 0: every imprecise candidate. Default 0.6.
+    pub crowd_radius: f64,
+}
+
+impl Default for LookSettings {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            max_sigma: 0.02,
+            height: 1.0,
+            time: 0.5,
+            crowd_radius: 0.6,
+        }
+    }
+}
+
+impl LookSettings {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), AutopilotError> {
+        for (setting, v) in [
+            ("closer_look.max_sigma", self.max_sigma),
+            ("closer_look.height", self.height),
+            ("closer_look.time", self.time),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 1000.0) {
+                return Err(AutopilotError::Setting {
+                    setting,
+                    message: format!("must be positive and at most 1000, got {v}"),
+                });
+            }
+        }
+        if !(self.crowd_radius.is_finite() && (0.0..=100.0).contains(&self.crowd_radius)) {
+            return Err(AutopilotError::Setting {
+                setting: "closer_look.crowd_radius",
+                message: format!("must be in [0, 100] m, got {}", self.crowd_radius),
+            });
         }
         Ok(())
     }
@@ -359,6 +434,11 @@ pub enum Event {
         /// Whether the vehicle settled there.
         settled: bool,
     },
+    /// Hovering above a candidate for a closer look.
+    Looking {
+        /// Candidate id.
+        candidate: u32,
+    },
     /// Hovering at a flower's pose for the dwell time.
     Pollinating {
         /// Candidate id.
@@ -455,8 +535,10 @@ enum Then {
     Touchdown,
     /// Hold here (paused).
     Hover,
-    /// Hovering after a recovery; then the stopped hop again ([`Autopilot::resume_hop`]).
+    /// Hovering after a recovery; then the stopped hop again (`resume_hop`).
     Recover,
+    /// Above a candidate for a closer look.
+    Look { candidate: u32 },
 }
 
 /// Why a leg is flown.
@@ -495,6 +577,8 @@ enum Phase {
     },
     /// Holding the last hop's target (tick `k`, hop time from `t0`).
     Hover { k: u64, t0: f64 },
+    /// Looking at a candidate from above (tick `k` of `n`, hop time from `t0`).
+    Look { k: u64, n: u64, t0: f64 },
     /// Motors off.
     Off,
 }
@@ -531,6 +615,10 @@ pub struct Autopilot {
     saturated_ticks: u64,
     /// The hop a recovery stopped: its target, what it was for and its recoveries so far.
     resume_hop: Option<(Point3<f64>, Then, u32)>,
+    /// Per candidate id: had its closer look (reserved at set-up).
+    looked: Vec<bool>,
+    /// Candidates the map retracted in this frame (and what they were absorbed into).
+    retracted: Vec<(u32, Option<u32>)>,
 }
 
 impl Autopilot {
@@ -608,6 +696,8 @@ impl Autopilot {
             last_reference: None,
             saturated_ticks: 0,
             resume_hop: None,
+            looked: vec![false; capacity],
+            retracted: Vec::with_capacity(64),
         })
     }
 
@@ -858,7 +948,11 @@ impl Autopilot {
                 Phase::Dwell {
                     candidate, k, n, ..
                 } if k >= n => self.flower_done(candidate, true),
-                Phase::Hop { .. } | Phase::Dwell { .. } | Phase::Hover { .. } => break,
+                Phase::Look { k, n, .. } if k >= n => self.phase = Phase::Decide,
+                Phase::Hop { .. }
+                | Phase::Dwell { .. }
+                | Phase::Hover { .. }
+                | Phase::Look { .. } => break,
             }
         }
         let h = self.period;
@@ -867,7 +961,7 @@ impl Autopilot {
                 *k += 1;
                 (*k - 1) as f64 * h
             }
-            Phase::Dwell { k, t0, .. } | Phase::Hover { k, t0 } => {
+            Phase::Dwell { k, t0, .. } | Phase::Hover { k, t0 } | Phase::Look { k, t0, .. } => {
                 *k += 1;
                 *t0 + (*k - 1) as f64 * h
             }
@@ -923,6 +1017,25 @@ impl Autopilot {
                     first_detection,
                 });
             }
+        }
+        self.retracted.clear();
+        self.map.take_retracted(&mut self.retracted);
+        if !self.retracted.is_empty() {
+            // Seen no more where it should be, or one flower with a better candidate: off the
+            // plan. A visited one stays visited and makes the candidate it was absorbed into
+            // visited too (the same flower).
+            let visited: Vec<u32> = self.planner.visited().collect();
+            let mut remove = Vec::new();
+            for &(id, into) in &self.retracted {
+                if visited.contains(&id) {
+                    if let Some(into) = into {
+                        self.planner.mark_visited(into);
+                    }
+                } else {
+                    remove.push(id);
+                }
+            }
+            self.planner.remove(&remove);
         }
         // The frontier moves when the footprint spans the field's width without a gap behind.
         let cam = frame.camera;
@@ -989,7 +1102,7 @@ impl Autopilot {
         let survey_due = self.s.perception && self.frontier < field.x_max - 1e-6;
         match next {
             Next::Waypoint { id, .. } => {
-                if self.map.get(id).is_none() {
+                if self.map.get(id).is_none() || self.already_visited_there(id) {
                     self.planner.mark_visited(id);
                     return Ok(());
                 }
@@ -1026,18 +1139,59 @@ impl Autopilot {
         Ok(())
     }
 
+    /// Whether candidate `id` lies within `revisit_radius` of a candidate already visited
+    /// (both at their latest estimates): then it is most likely the flower pollinated there,
+    /// seen again, and is not flown to. Perception only.
+    fn already_visited_there(&self, id: u32) -> bool {
+        let r = self.s.revisit_radius;
+        if !self.s.perception || r <= 0.0 {
+            return false;
+        }
+        let Some(c) = self.map.get(id) else {
+            return false;
+        };
+        self.planner.visited().any(|v| {
+            v != id
+                && self.map.get(v).is_some_and(|o| {
+                    (o.position.x - c.position.x).hypot(o.position.y - c.position.y) <= r
+                })
+        })
+    }
+
     /// A hop to the pose of candidate `id` at its latest estimate.
     fn fly_to_flower(&mut self, candidate: u32, attempt: u32) -> Result<(), AutopilotError> {
         let Some(c) = self.map.get(candidate) else {
             self.flower_done(candidate, false);
             return Ok(());
         };
+        let look = &self.s.closer_look;
+        let slot = candidate as usize;
+        if self.s.perception
+            && look.enabled
+            && c.sigma > look.max_sigma
+            && self.looked.get(slot) == Some(&false)
+            && (look.crowd_radius <= 0.0
+                || self.map.candidates().iter().any(|o| {
+                    o.id != candidate
+                        && !o.retracted
+                        && (o.position.x - c.position.x).hypot(o.position.y - c.position.y)
+                            <= look.crowd_radius
+                }))
+        {
+            self.looked[slot] = true;
+            let above = c.position + Vector3::new(0.0, 0.0, look.height.max(self.s.standoff));
+            return self.start_hop(above, Then::Look { candidate });
+        }
         let pose = c.position + Vector3::new(0.0, 0.0, self.s.standoff);
         self.start_hop(pose, Then::Flower { candidate, attempt })
     }
 
     fn flower_done(&mut self, candidate: u32, settled: bool) {
         self.planner.mark_visited(candidate);
+        // Absorbed while flown to: the candidate it became is the same flower.
+        if let Some(into) = self.map.get(candidate).and_then(|c| c.absorbed_into) {
+            self.planner.mark_visited(into);
+        }
         self.events.push(Event::FlowerDone { candidate, settled });
         self.phase = Phase::Decide;
     }
@@ -1202,6 +1356,12 @@ impl Autopilot {
             Then::Hover => {
                 let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
                 self.phase = Phase::Hover { k: 0, t0 };
+            }
+            Then::Look { candidate } => {
+                self.events.push(Event::Looking { candidate });
+                let n = (self.s.closer_look.time / self.period).round() as u64;
+                let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
+                self.phase = Phase::Look { k: 0, n, t0 };
             }
             Then::Recover => match self.resume_hop.take() {
                 Some((target, then, recoveries)) => {

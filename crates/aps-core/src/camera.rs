@@ -59,8 +59,17 @@ pub struct DetectorSettings {
     pub recall: f64,
     /// Share of true detections among all detections; sets the clutter. Default 0.92 (formulation §1.1).
     pub precision: f64,
-    /// Standard deviation of a detection's position error on each axis (m). Default 0.05.
+    /// Standard deviation of a detection's position error on each axis at zero range (m): the
+    /// floor of [`Self::noise_at`]. Default 0.005.
     pub position_noise: f64,
+    /// Growth of that standard deviation with the range from the camera (m per m): an angular
+    /// error of the detector, so a flower 6 m below is placed six times less precisely than one
+    /// 1 m below. Default 0.01 (σ = 6 cm from the paper row's survey altitude, 1.5 cm from 1 m).
+    pub noise_growth: f64,
+    /// Recall at the very edge of the frame, as a share of `recall`: detection falls off
+    /// linearly from 80% of the half-width outwards (vignetting, objects cut by the frame's
+    /// edge). Default 0.5; 1 detects the same everywhere.
+    pub edge_recall: f64,
     /// Nothing closer than this below the camera is in focus (m). Default 0.2.
     pub min_range: f64,
     /// Largest horizontal distance at which a detection merges into a candidate (m). Default 0.3.
@@ -69,6 +78,12 @@ pub struct DetectorSettings {
     pub merge_sigmas: f64,
     /// Detections needed to confirm a candidate. Default 2.
     pub confirmations: u32,
+    /// Share of the detections the camera's views of a candidate predict (from the recall at
+    /// each view) that it must have had to be confirmed: a real flower is seen in most frames
+    /// that show it, a phantom of scattered far-away detections in few. A confirmed candidate
+    /// whose share falls below half of this over at least 10 predicted detections is retracted.
+    /// Default 0.5; 0 confirms on `confirmations` alone.
+    pub confirm_ratio: f64,
 }
 
 impl Default for DetectorSettings {
@@ -78,11 +93,14 @@ impl Default for DetectorSettings {
             rate_hz: 10.0,
             recall: 0.965,
             precision: 0.92,
-            position_noise: 0.05,
+            position_noise: 0.005,
+            noise_growth: 0.01,
+            edge_recall: 0.5,
             min_range: 0.2,
             merge_radius: 0.3,
             merge_sigmas: 4.0,
             confirmations: 2,
+            confirm_ratio: 0.5,
         }
     }
 }
@@ -115,8 +133,15 @@ impl DetectorSettings {
                 format!("must be in (0, 1], got {}", self.precision),
             );
         }
+        if !(0.0..=1.0).contains(&self.edge_recall) {
+            return bad(
+                "detector.edge_recall",
+                format!("must be a share in [0, 1], got {}", self.edge_recall),
+            );
+        }
         for (setting, v) in [
             ("detector.position_noise", self.position_noise),
+            ("detector.noise_growth", self.noise_growth),
             ("detector.min_range", self.min_range),
         ] {
             if !(v.is_finite() && v >= 0.0) {
@@ -135,10 +160,29 @@ impl DetectorSettings {
                 format!("must be positive, got {}", self.merge_sigmas),
             );
         }
+        if !(0.0..=1.0).contains(&self.confirm_ratio) {
+            return bad(
+                "detector.confirm_ratio",
+                format!("must be a share in [0, 1], got {}", self.confirm_ratio),
+            );
+        }
         if self.confirmations == 0 {
             return bad("detector.confirmations", "must be at least 1".into());
         }
         Ok(())
+    }
+
+    /// Standard deviation of a detection's position error on each axis at `range` metres from
+    /// the camera (m): `position_noise + noise_growth · range`.
+    pub fn noise_at(&self, range: f64) -> f64 {
+        self.position_noise + self.noise_growth * range.abs()
+    }
+
+    /// Probability that an object in view is detected in one frame, at `edge` = max(|dx|, |dy|)
+    /// over the footprint's half side (0 under the camera, 1 at the frame's edge).
+    pub fn recall_at(&self, edge: f64) -> f64 {
+        let fall = ((edge - 0.8) / 0.2).clamp(0.0, 1.0);
+        self.recall * (1.0 - fall * (1.0 - self.edge_recall))
     }
 
     /// Half the side of the footprint at `height` above the ground plane of the objects (m).

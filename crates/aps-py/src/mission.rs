@@ -345,6 +345,7 @@ fn event_json(e: &aps::autopilot::Event) -> serde_json::Value {
         E::Arrived { target, settled } => {
             json!({"kind": "arrived", "target": p(target), "settled": settled})
         }
+        E::Looking { candidate } => json!({"kind": "looking", "candidate": candidate}),
         E::Pollinating { candidate } => json!({"kind": "pollinating", "candidate": candidate}),
         E::FlowerDone { candidate, settled } => {
             json!({"kind": "flower_done", "candidate": candidate, "settled": settled})
@@ -571,6 +572,9 @@ fn event_from_json(v: &serde_json::Value) -> Result<aps::autopilot::Event, Failu
         "arrived" => E::Arrived {
             target: point("target")?,
             settled: flag("settled")?,
+        },
+        "looking" => E::Looking {
+            candidate: id("candidate")?,
         },
         "pollinating" => E::Pollinating {
             candidate: id("candidate")?,

@@ -10,8 +10,10 @@
 //! **A frame.** A downward camera with a square field of view at the drone's position (the
 //! footprint ignores the body's tilt, a gimbal is assumed): an object at height z is in view when
 //! the drone is at least `min_range` above it and |dx|, |dy| ≤ (z_drone − z)·tan(fov / 2). Each
-//! object in view is detected with probability `recall` (independently per frame), at its true
-//! position plus Gaussian noise of standard deviation `position_noise` on each axis.
+//! object in view is detected independently per frame with probability `recall`, falling off
+//! towards the frame's edge to `edge_recall · recall` ([`DetectorSettings::recall_at`]), at its
+//! true position plus Gaussian noise on each axis whose standard deviation grows with the range
+//! from the camera ([`DetectorSettings::noise_at`]: 6 cm from 5.5 m, 0.8 cm from 0.3 m).
 //!
 //! Each detection gets an id (0, 1, 2, … in order of capture) that is all the onboard side
 //! learns besides the position; [`TrueDetection`] keeps what it really was, for the referee.
@@ -123,13 +125,16 @@ impl Detector {
                 continue;
             }
             let half = h * t;
-            if (camera.x - p.x).abs() > half || (camera.y - p.y).abs() > half {
+            let edge = (camera.x - p.x).abs().max((camera.y - p.y).abs());
+            if edge > half {
                 continue;
             }
-            if self.rng.random::<f64>() >= s.recall {
+            let edge = if half > 0.0 { edge / half } else { 0.0 };
+            if self.rng.random::<f64>() >= s.recall_at(edge) {
                 continue;
             }
-            let noise = |rng: &mut ChaCha8Rng| s.position_noise * standard_normal(rng);
+            let sigma = s.noise_at((camera - p).norm());
+            let noise = |rng: &mut ChaCha8Rng| sigma * standard_normal(rng);
             let position = Point3::new(
                 p.x + noise(&mut self.rng),
                 p.y + noise(&mut self.rng),
@@ -201,6 +206,45 @@ mod tests {
         // Too low: nothing.
         d.frame(Point3::new(10.0, 5.0, 0.3), &mut out);
         assert!(out.is_empty());
+    }
+
+    #[test]
+    fn noise_grows_with_range_and_recall_falls_at_the_frame_edge() {
+        let s = DetectorSettings {
+            precision: 1.0,
+            ..DetectorSettings::default()
+        };
+        let one = [Flower {
+            id: 0,
+            position: Point3::new(5.0, 5.0, 0.2),
+        }];
+        let mut d = Detector::new(s, &one, FieldBounds::new(10.0, 10.0), 4).unwrap();
+        let mut out = Vec::new();
+        // Standard deviation of x from 1 m and from 6 m above (σ = 0.005 + 0.01·range).
+        let mut spread = |z: f64, d: &mut Detector| {
+            let xs: Vec<f64> = (0..4000)
+                .filter_map(|_| {
+                    d.frame(Point3::new(5.0, 5.0, 0.2 + z), &mut out);
+                    out.first().map(|t| t.position.x - 5.0)
+                })
+                .collect();
+            (xs.iter().map(|x| x * x).sum::<f64>() / xs.len() as f64).sqrt()
+        };
+        let (near, far) = (spread(1.0, &mut d), spread(6.0, &mut d));
+        assert!((near - 0.015).abs() < 0.0015, "σ from 1 m: {near}");
+        assert!((far - 0.065).abs() < 0.0065, "σ from 6 m: {far}");
+        // At 95% of the half-width the recall is 0.965 · (1 − 0.75 · 0.5) ≈ 0.60.
+        let half = 2.0; // 2 m above: the footprint's half side is 2 m
+        let mut seen = 0;
+        for _ in 0..4000 {
+            d.frame(Point3::new(5.0 + 0.95 * half, 5.0, 2.2), &mut out);
+            seen += out.len();
+        }
+        let recall = seen as f64 / 4000.0;
+        assert!(
+            (recall - 0.965 * 0.625).abs() < 0.03,
+            "edge recall {recall}"
+        );
     }
 
     #[test]

@@ -1,13 +1,20 @@
 //! The judge of a mission: it watches the autopilot's events and the world's truth, decides
 //! each flower's outcome and builds the summary. Nothing it knows flows back to the autopilot.
 //!
-//! **A flower's outcome.** When the autopilot reports a flower done, the candidate it visited is
-//! traced to what its first detection really was ([`World::source`]): clutter is a *false
-//! positive visited*; a flower already pollinated is a *duplicate*; otherwise the flower is
-//! *pollinated* when the vehicle settled and its true position stayed within the reach
-//! tolerance of the true flower's pose (flower + standoff) at every tick of the dwell and at
-//! its end, and *missed* when not. A vehicle pushed off the pose during the dwell (a gust, a
-//! knock) has not pollinated the flower, even if it is back at the end.
+//! **A flower's outcome.** When the autopilot visits a candidate, the referee traces the visit
+//! to what is really there: the true object (flower or clutter) nearest, horizontally, to the
+//! point the autopilot aimed at (its hop target less the standoff), within the reach
+//! tolerance. (A candidate's estimate moves as detections refine it, so the object that started
+//! it need not be the one the vehicle flies to; the visit is judged by where it went.) Clutter,
+//! or nothing within the tolerance, is a *false positive visited*; a flower already pollinated
+//! is a *duplicate*; otherwise the flower is *pollinated* when the vehicle settled and its true
+//! position stayed within the reach tolerance of the true flower's pose (flower + standoff) at
+//! every tick of the dwell and at its end, and *missed* when not. A vehicle pushed off the pose
+//! during the dwell (a gust, a knock) has not pollinated the flower, even if it is back at the
+//! end. Without perception the candidates are the flowers themselves (same ids).
+//!
+//! A flower counts as *detected* when a candidate's first detection was it, or a visit was
+//! traced to it.
 
 use std::collections::BTreeMap;
 
@@ -33,6 +40,10 @@ pub struct Referee {
     perception: bool,
     /// Candidate → what its first detection was.
     sources: BTreeMap<u32, Source>,
+    /// Candidate → what its visit was traced to (`None`: nothing there); perception only.
+    visits: BTreeMap<u32, Option<Source>>,
+    /// The target of the latest hop.
+    last_target: Option<Point3<f64>>,
     judged: BTreeMap<u32, (FlowerOutcome, f64, f64)>,
     /// The candidate being dwelt at and the largest distance from its true pose so far.
     dwell: Option<(u32, f64)>,
@@ -67,6 +78,8 @@ impl Referee {
             reach_tolerance,
             perception,
             sources,
+            visits: BTreeMap::new(),
+            last_target: None,
             judged: BTreeMap::new(),
             dwell: None,
             visit_order: Vec::new(),
@@ -83,11 +96,41 @@ impl Referee {
         }
     }
 
+    /// What candidate `candidate`'s visit is judged as.
+    fn source_of(&self, candidate: u32) -> Option<Source> {
+        if self.perception {
+            self.visits.get(&candidate).copied().flatten()
+        } else {
+            self.sources.get(&candidate).copied()
+        }
+    }
+
+    /// Traces the visit of `candidate` to the true object nearest to the latest hop's aim.
+    fn trace(&mut self, candidate: u32, world: &World) {
+        if !self.perception || self.visits.contains_key(&candidate) {
+            return;
+        }
+        let Some(target) = self.last_target else {
+            self.visits.insert(candidate, None);
+            return;
+        };
+        let nearest = world
+            .detector()
+            .objects()
+            .iter()
+            .map(|(p, s)| ((p.x - target.x).hypot(p.y - target.y), *s))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        let source = nearest
+            .filter(|(d, _)| *d <= self.reach_tolerance)
+            .map(|(_, s)| s);
+        self.visits.insert(candidate, source);
+    }
+
     fn true_pose(&self, candidate: u32) -> Option<Point3<f64>> {
-        match self.sources.get(&candidate)? {
+        match self.source_of(candidate)? {
             Source::Flower(id) => self
                 .map
-                .get(*id)
+                .get(id)
                 .map(|f| f.position + Vector3::new(0.0, 0.0, self.standoff)),
             Source::Clutter(_) => None,
         }
@@ -109,8 +152,9 @@ impl Referee {
                 }
                 Some(Event::Detected { candidate })
             }
-            Onboard::HopStarted { .. } => {
+            Onboard::HopStarted { target, .. } => {
                 self.hops += 1;
+                self.last_target = Some(target);
                 None
             }
             Onboard::Arrived { target, .. } => {
@@ -118,10 +162,12 @@ impl Referee {
                 None
             }
             Onboard::Pollinating { candidate } => {
+                self.trace(candidate, world);
                 self.dwell = Some((candidate, 0.0));
                 None
             }
             Onboard::FlowerDone { candidate, settled } => {
+                self.trace(candidate, world);
                 Some(self.judge(time, candidate, settled, p))
             }
             Onboard::Recovery { reason, .. } => {
@@ -129,6 +175,7 @@ impl Referee {
                 Some(Event::Recovery { reason })
             }
             Onboard::PlanChanged { .. }
+            | Onboard::Looking { .. }
             | Onboard::Progress { .. }
             | Onboard::Paused
             | Onboard::ReturningHome
@@ -177,7 +224,7 @@ impl Referee {
             _ => 0.0,
         };
         self.visit_order.push(candidate);
-        match self.sources.get(&candidate).copied() {
+        match self.source_of(candidate) {
             Some(Source::Clutter(_)) => {
                 self.false_pos += 1;
                 Event::FalsePositive { candidate }
@@ -209,6 +256,12 @@ impl Referee {
                         error,
                     }
                 }
+            }
+            // Nothing there (perception: a phantom of noise), or a candidate the referee was
+            // never told of (whole map: cannot happen).
+            None if self.perception => {
+                self.false_pos += 1;
+                Event::FalsePositive { candidate }
             }
             None => Event::Missed {
                 flower: None,
@@ -271,6 +324,7 @@ impl Referee {
         let detected: std::collections::BTreeSet<u32> = self
             .sources
             .values()
+            .chain(self.visits.values().flatten())
             .filter_map(|s| match s {
                 Source::Flower(id) => Some(*id),
                 Source::Clutter(_) => None,

@@ -494,3 +494,55 @@ fn r13_a_vehicle_that_cannot_hold_the_wind_is_refused_before_take_off() {
     s.check_envelope = false;
     assert!(Mission::new(&v, &map, &s).is_ok());
 }
+
+/// A dense strawberry patch: 60 flowers in 3 beds over 12 m × 6 m (plants 1.5 m apart, flowers
+/// scattered 15 cm about them, so many lie within 10 cm of another), with perception.
+fn dense_patch(look: bool, seed: u64) -> MissionSummary {
+    use aps_core::flowers::BedsSpec;
+    let bounds = FieldBounds::new(12.0, 6.0);
+    let spec = BedsSpec {
+        bounds,
+        beds: 3,
+        ..BedsSpec::default()
+    };
+    let map = FlowerMap::beds(60, &spec, seed).unwrap();
+    let mut s = settings(bounds, true, 1.0, seed);
+    s.autopilot.closer_look.enabled = look;
+    fly(&map, &s)
+}
+
+#[test]
+fn r13_a_dense_patch_is_pollinated_with_closer_looks_and_few_duplicates() {
+    let with = dense_patch(true, 3);
+    let without = dense_patch(false, 3);
+    for (label, s) in [("with", &with), ("without", &without)] {
+        eprintln!(
+            "{label} closer looks: {} of 60 pollinated, {} detected, {} duplicates, {} false positives, {:.0} s",
+            s.pollinated,
+            s.detected,
+            s.duplicates_visited,
+            s.false_positives_visited,
+            s.mission_time
+        );
+    }
+    assert_eq!(with.end, MissionEnd::Completed);
+    assert!(
+        with.pollinated >= 57,
+        "with closer looks ≥ 95% of 60: {} pollinated, {} undetected",
+        with.pollinated,
+        with.flowers_in_field - with.detected
+    );
+    assert!(
+        with.duplicates_visited <= 2 && with.duplicates_visited < without.duplicates_visited,
+        "{} duplicates with closer looks, {} without",
+        with.duplicates_visited,
+        without.duplicates_visited
+    );
+    assert_eq!(without.end, MissionEnd::Completed);
+    assert!(
+        with.pollinated > without.pollinated,
+        "the closer look helps: {} with, {} without",
+        with.pollinated,
+        without.pollinated
+    );
+}

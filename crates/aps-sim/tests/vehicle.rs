@@ -37,9 +37,12 @@ fn simulator_agrees_with_the_rk4_model_on_the_reference_hop() {
     let model = QuadModel::from_vehicle(&v);
     // Motor-realisable bounds: with the paper's bounds some motor forces go negative and the
     // simulator (rightly) saturates them.
+    // No motor floor: the reference hop as the paper plans it (the floor changes the plan, not
+    // what this test checks).
     let s = QfcpSettings {
         nodes: 41,
         bounds: aps_control::qfcp::Bounds::Motor,
+        motor_floor: 0.0,
         ..QfcpSettings::default()
     };
     let sol = solve(

@@ -82,19 +82,20 @@ pub struct Envelope {
 }
 
 impl Envelope {
-    /// Whether the design wind is within the envelope.
+    /// Whether holding position in the design wind stays within both margins.
     pub fn holds(&self) -> bool {
-        self.design_wind <= self.max_design_wind
+        self.exceeded().is_none()
     }
 
-    /// What the design wind exceeds, if anything: the limit that binds first.
+    /// The margin that holding position in the design wind exceeds, if any (the thrust first:
+    /// a vehicle that cannot hover with margin exceeds it even in calm air).
     pub fn exceeded(&self) -> Option<EnvelopeLimit> {
-        if self.holds() {
-            None
-        } else if self.hold_tilt > MAX_HOLD_TILT {
+        if self.hold_throttle.is_nan() || self.hold_throttle > MAX_HOLD_THROTTLE {
+            Some(EnvelopeLimit::Thrust)
+        } else if self.hold_tilt.is_nan() || self.hold_tilt > MAX_HOLD_TILT {
             Some(EnvelopeLimit::Tilt)
         } else {
-            Some(EnvelopeLimit::Thrust)
+            None
         }
     }
 }
@@ -103,7 +104,12 @@ impl VehicleParams {
     /// The horizontal drag (N) at air speed `w` (m/s): the larger of the two horizontal body
     /// axes.
     pub fn horizontal_drag(&self, w: f64) -> f64 {
-        let axis = |i: usize| self.drag_linear[i] * w + self.drag_quadratic[i] * w * w;
+        // A zero coefficient contributes nothing even at an infinite speed (0·∞ is NaN).
+        let term = |c: f64, v: f64| if c == 0.0 { 0.0 } else { c * v };
+        let axis = |i: usize| {
+            let f = term(self.drag_linear[i], w) + term(self.drag_quadratic[i], w * w);
+            if f.is_nan() { f64::INFINITY } else { f }
+        };
         axis(0).max(axis(1)).max(0.0)
     }
 
@@ -128,9 +134,13 @@ impl VehicleParams {
         } else {
             (by_thrust, EnvelopeLimit::Thrust)
         };
-        let (max_design_wind, limited_by) = match self.wind_for_drag(allowed) {
-            Some(w) => (w, Some(limit)),
-            None => (f64::INFINITY, None),
+        let (max_design_wind, limited_by) = if weight > MAX_HOLD_THROTTLE * total {
+            (0.0, Some(EnvelopeLimit::Thrust))
+        } else {
+            match self.wind_for_drag(allowed) {
+                Some(w) => (w, Some(limit)),
+                None => (f64::INFINITY, None),
+            }
         };
         let delta_f = self.horizontal_drag(design_wind) - self.horizontal_drag(steady);
         let delta_theta = (hold_tilt - self.horizontal_drag(steady).atan2(weight)).max(0.0);
