@@ -26,8 +26,8 @@
 //! point, lands and turns the motors off.
 //!
 //! **Recovery.** While a hop is flown the autopilot watches it ([`RecoverySettings`]): an
-//! estimate more than 1 m off the plan's reference, a tilt beyond 57° or a motor command
-//! saturated for half a second stops the hop ([`Event::Recovery`]); the vehicle hovers where it
+//! estimate more than 1 m off the plan's reference or a motor command saturated for half a
+//! second (or a tilt beyond a set limit, off by default) stops the hop ([`Event::Recovery`]); the vehicle hovers where it
 //! is until settled and flies the hop again twice as slowly, at most three times per hop.
 //!
 //! **Allocation.** Every buffer is reserved in [`Autopilot::new`]: a tick that neither replans
@@ -193,10 +193,12 @@ pub struct RecoverySettings {
     /// Distance of the estimate from the plan's reference that counts as diverging (m).
     /// Default 1.
     pub max_error: f64,
-    /// Tilt that counts as losing the attitude (rad). Default 1.0 (57°; the simulator's crash
-    /// tilt is 1.2; a vehicle swinging through 46° in gusts usually catches itself, and a
-    /// recovery started there did worse).
-    pub max_tilt: f64,
+    /// Tilt that counts as losing the attitude (rad), if set. Default `None`: on the fleet's
+    /// missions a recovery started at a steep tilt (a new hop solved from there) did worse than
+    /// the feedback alone, which usually catches the vehicle (the Crazyflie, seed 1: a crash at
+    /// 118 s with a tilt trigger of 1 rad, all flowers but two without one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_tilt: Option<f64>,
     /// Time with a motor command saturated (at 0 or F_max) without a break that counts as
     /// saturating (s). Default 0.5.
     pub max_saturation: f64,
@@ -211,7 +213,7 @@ impl Default for RecoverySettings {
         Self {
             enabled: true,
             max_error: 1.0,
-            max_tilt: 1.0,
+            max_tilt: None,
             max_saturation: 0.5,
             slow_down: 2.0,
             max_per_hop: 3,
@@ -233,10 +235,12 @@ impl RecoverySettings {
                 return bad(setting, format!("must be positive and finite, got {v}"));
             }
         }
-        if !(self.max_tilt.is_finite() && self.max_tilt > 0.0 && self.max_tilt < 1.5) {
+        if let Some(t) = self.max_tilt
+            && !(t.is_finite() && t > 0.0 && t < 1.5)
+        {
             return bad(
                 "recovery.max_tilt",
-                format!("must be in (0, 1.5) rad, got {}", self.max_tilt),
+                format!("must be in (0, 1.5) rad, got {t}"),
             );
         }
         if !(self.slow_down.is_finite() && (1.0..=10.0).contains(&self.slow_down)) {
@@ -315,7 +319,7 @@ impl LookSettings {
 pub enum RecoveryReason {
     /// The estimate left the plan's reference by more than `max_error`.
     Diverged,
-    /// The tilt exceeded `max_tilt`.
+    /// The tilt exceeded `max_tilt` (when set).
     Tilted,
     /// A motor command stayed saturated for `max_saturation`.
     Saturated,
@@ -1262,7 +1266,7 @@ impl Autopilot {
         }
         let x = &self.seen;
         let tilt = (x[ATT].cos() * x[ATT + 1].cos()).clamp(-1.0, 1.0).acos();
-        if tilt > r.max_tilt {
+        if r.max_tilt.is_some_and(|max| tilt > max) {
             return Some(RecoveryReason::Tilted);
         }
         if let Some(reference) = &self.last_reference {
