@@ -50,7 +50,7 @@ use aps_control::qfcp::rest_state;
 use aps_core::camera::{CameraFrame, DetectorSettings};
 use aps_core::clock::{Clock, MAX_SECONDS};
 use aps_core::flowers::{DEFAULT_FLOWER_HEIGHT, FieldBounds, Flower};
-use aps_core::model::{ATT, Control, State, VEL};
+use aps_core::model::{Control, State, VEL};
 use aps_core::vehicle::{Mixer, Vehicle, VehicleSpec};
 use aps_plan::PlanError;
 use aps_plan::horizon::{HorizonSettings, Next, RecedingHorizon};
@@ -1265,8 +1265,7 @@ impl Autopilot {
             return None;
         }
         let x = &self.seen;
-        let tilt = (x[ATT].cos() * x[ATT + 1].cos()).clamp(-1.0, 1.0).acos();
-        if r.max_tilt.is_some_and(|max| tilt > max) {
+        if r.max_tilt.is_some_and(|max| aps_core::model::tilt(x) > max) {
             return Some(RecoveryReason::Tilted);
         }
         if let Some(reference) = &self.last_reference {

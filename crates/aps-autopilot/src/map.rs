@@ -123,19 +123,9 @@ impl DetectionMap {
     /// Merges a frame's detections; pushes the candidates confirmed by it onto `confirmed`.
     pub fn merge(&mut self, frame: &CameraFrame<'_>, confirmed: &mut Vec<Flower>) {
         // The detections this frame predicts for the candidates it shows.
-        let cam = frame.camera;
-        let tan = (0.5 * self.camera.fov).tan();
         for c in &mut self.candidates {
-            let h = cam.z - c.position.z;
-            if h < self.camera.min_range {
-                continue;
-            }
-            let half = h * tan;
-            let edge = (cam.x - c.position.x)
-                .abs()
-                .max((cam.y - c.position.y).abs());
-            if edge <= half && half > 0.0 {
-                c.expected += self.camera.recall_at(edge / half);
+            if let Some(edge) = self.camera.in_view(&frame.camera, &c.position) {
+                c.expected += self.camera.recall_at(edge);
             }
         }
         let ratio = self.camera.confirm_ratio;

@@ -185,6 +185,22 @@ impl DetectorSettings {
         self.recall * (1.0 - fall * (1.0 - self.edge_recall))
     }
 
+    /// Where an object at `object` lies in the frame of a camera at `camera`: max(|dx|, |dy|)
+    /// over the footprint's half side at the object's depth (0 under the camera, 1 at the
+    /// edge), or `None` when it is out of view or closer than `min_range` below the camera.
+    pub fn in_view(&self, camera: &Point3<f64>, object: &Point3<f64>) -> Option<f64> {
+        let h = camera.z - object.z;
+        if h < self.min_range {
+            return None;
+        }
+        let half = h * (0.5 * self.fov).tan();
+        let edge = (camera.x - object.x).abs().max((camera.y - object.y).abs());
+        if edge > half {
+            return None;
+        }
+        Some(if half > 0.0 { edge / half } else { 0.0 })
+    }
+
     /// Half the side of the footprint at `height` above the ground plane of the objects (m).
     pub fn half_footprint(&self, height: f64) -> f64 {
         height.max(0.0) * (0.5 * self.fov).tan()

@@ -52,6 +52,11 @@ pub struct QuadModel {
     pub gravity: f64,
 }
 
+/// The tilt of the body z axis from the vertical (rad) for state `x`: acos(cos φ · cos θ).
+pub fn tilt(x: &State) -> f64 {
+    (x[ATT].cos() * x[ATT + 1].cos()).clamp(-1.0, 1.0).acos()
+}
+
 /// The thrust direction d(φ, θ, ψ): the body z axis in the world frame, R·e_z for the Z-Y-X
 /// (yaw–pitch–roll) rotation R = Rz(ψ)·Ry(θ)·Rx(φ) that the paper's equations use.
 #[inline]

@@ -118,18 +118,10 @@ impl Detector {
         use rand::RngExt;
         out.clear();
         let s = self.settings;
-        let t = (0.5 * s.fov).tan();
         for (p, source) in &self.objects {
-            let h = camera.z - p.z;
-            if h < s.min_range {
+            let Some(edge) = s.in_view(&camera, p) else {
                 continue;
-            }
-            let half = h * t;
-            let edge = (camera.x - p.x).abs().max((camera.y - p.y).abs());
-            if edge > half {
-                continue;
-            }
-            let edge = if half > 0.0 { edge / half } else { 0.0 };
+            };
             if self.rng.random::<f64>() >= s.recall_at(edge) {
                 continue;
             }

@@ -314,8 +314,7 @@ impl QuadSim {
         if x.iter().any(|v| !v.is_finite()) {
             return Some(Crash::NonFinite);
         }
-        let tilt = x[ATT].cos() * x[ATT + 1].cos();
-        let tilt = tilt.clamp(-1.0, 1.0).acos();
+        let tilt = aps_core::model::tilt(&x);
         if tilt > self.settings.max_tilt {
             return Some(Crash::Tilt(tilt));
         }
