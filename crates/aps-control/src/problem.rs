@@ -95,7 +95,10 @@ pub struct QfcpSettings {
     pub trust_retries: usize,
     /// Yaw schedule ψ*(t) of the attitude recovery. Default [`YawSchedule::Boundary`].
     pub yaw: YawSchedule,
-    /// Clarabel's gap and feasibility tolerances (absolute and relative). Default 1e-8.
+    /// Clarabel's gap and feasibility tolerances (absolute and relative). Default 1e-8. (1e-6
+    /// saves an interior-point iteration per problem with J within 3·10⁻⁸, but leaves the
+    /// weakly penalised torques less converged: on the 41-node reference hop the simulator then
+    /// departs 7 mm from the RK4 model instead of 0.3 mm.)
     pub tolerance: f64,
     /// Relinearisation passes after the first 6-DoF solve (0 = the paper's method). Default 0.
     pub refine_iterations: usize,

@@ -140,7 +140,38 @@ impl Convex {
         self.solver.update_q(&self.q).map_err(err)?;
         self.solver.update_b(&self.b).map_err(err)?;
         self.solver.solve();
+        if std::env::var("APS_DBG").is_ok() {
+            eprintln!(
+                "DBG n={} it={} st={:?}",
+                self.q.len(),
+                self.solver.info.iterations,
+                self.solver.solution.status
+            );
+        }
         Ok(self.solver.solution.status)
+    }
+}
+
+/// Rows of a problem whose two boundary nodes are pinned: a term on a free node's variable is
+/// an entry of A (columns `width`·(k − 1) + i), a term on a pinned node's moves to b with
+/// the node's known value.
+struct Rows<'a> {
+    a: Option<&'a mut Triplets>,
+    b: &'a mut [f64],
+    n: usize,
+    width: usize,
+    /// Values of the variables of nodes 0 and N − 1.
+    ends: [[f64; 16]; 2],
+}
+
+impl Rows<'_> {
+    #[inline]
+    fn term(&mut self, r: usize, k: usize, i: usize, c: f64) {
+        if k == 0 || k == self.n - 1 {
+            self.b[r] -= c * self.ends[usize::from(k != 0)][i];
+        } else if let Some(a) = self.a.as_deref_mut() {
+            a.push(r, self.width * (k - 1) + i, c);
+        }
     }
 }
 
@@ -228,10 +259,11 @@ impl QfcpWorkspace {
             ws.p4 = Some(Convex::build(p, q, a, b, &cones, settings.tolerance)?);
         }
         if n >= 6 {
-            let mut p = Triplets::new(16 * n, 16 * n);
-            let mut q = vec![0.0; 16 * n];
-            let rows = 12 * (n - 1) + 32 + 16 * n;
-            let mut a = Triplets::new(rows, 16 * n);
+            let nv = 16 * (n - 2);
+            let mut p = Triplets::new(nv, nv);
+            let mut q = vec![0.0; nv];
+            let rows = 12 * (n - 1) + nv;
+            let mut a = Triplets::new(rows, nv);
             let mut b = vec![0.0; rows];
             ws.linearise();
             ws.problem6_data(
@@ -244,7 +276,7 @@ impl QfcpWorkspace {
                 ws.s.trust_angle,
                 ws.s.trust_thrust,
             );
-            let cones = [ZeroConeT(12 * (n - 1) + 32), NonnegativeConeT(16 * n)];
+            let cones = [ZeroConeT(12 * (n - 1)), NonnegativeConeT(nv)];
             ws.p6 = Some(Convex::build(p, q, a, b, &cones, settings.tolerance)?);
         }
         Ok(ws)
@@ -276,7 +308,9 @@ impl QfcpWorkspace {
         (&self.tp, &self.tv, &self.tu)
     }
 
-    /// Problem 4 data: constant P and A; b holds the boundary states.
+    /// Problem 4 data: constant P and A; b holds the boundary states. The two boundary nodes
+    /// are pinned (position, velocity, hover thrust), so they are not variables: their terms
+    /// are in b. The variables are (p, v, u) of the free nodes 1..N−2.
     #[allow(clippy::type_complexity)]
     fn problem4_data(
         &self,
@@ -290,94 +324,79 @@ impl QfcpWorkspace {
         Vec<SupportedConeT<f64>>,
     ) {
         let n = self.n;
-        let dt = self.dt;
-        let nv = 9 * n;
-        let m = self.model.mass;
+        let nf = n - 2;
+        let nv = 9 * nf;
         let mut P = Triplets::new(nv, nv);
-        for k in 0..n {
+        for k in 1..n - 1 {
             for i in 0..3 {
-                P.push(9 * k + 6 + i, 9 * k + 6 + i, 2.0 * self.w[k]);
+                let v = 9 * (k - 1) + 6 + i;
+                P.push(v, v, 2.0 * self.w[k]);
             }
         }
-        let n_eq = 6 * (n - 1) + 18;
-        let rows = n_eq + n + 4 * n;
+        let n_eq = 6 * (n - 1);
+        let rows = n_eq + nf + 4 * nf;
         let mut A = Triplets::new(rows, nv);
-        let mut r = 0;
-        for k in 0..n - 1 {
-            let (a, c) = (9 * k, 9 * (k + 1));
-            for i in 0..3 {
-                A.push(r, c + i, 1.0);
-                A.push(r, a + i, -1.0);
-                A.push(r, a + 3 + i, -0.5 * dt);
-                A.push(r, c + 3 + i, -0.5 * dt);
-                r += 1;
-            }
-            for i in 0..3 {
-                A.push(r, c + 3 + i, 1.0);
-                A.push(r, a + 3 + i, -1.0);
-                A.push(r, a + 6 + i, -0.5 * dt / m);
-                A.push(r, c + 6 + i, -0.5 * dt / m);
-                r += 1;
-            }
-        }
-        for k in [0, n - 1] {
-            for i in 0..9 {
-                A.push(r, 9 * k + i, 1.0);
-                r += 1;
-            }
-        }
-        for k in 0..n {
-            A.push(r, 9 * k + 8, -1.0);
-            r += 1;
-        }
-        for k in 0..n {
-            A.push(r, 9 * k + 6, 0.0);
-            r += 1;
-            for i in 0..3 {
-                A.push(r, 9 * k + 6 + i, -1.0);
-                r += 1;
-            }
-        }
         let mut b = vec![0.0; rows];
-        self.problem4_b(&mut b, x0, xf);
-        let mut cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(n_eq), NonnegativeConeT(n)];
-        cones.extend((0..n).map(|_| SecondOrderConeT(4)));
+        self.problem4_rows(Some(&mut A), &mut b, x0, xf);
+        let mut cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(n_eq), NonnegativeConeT(nf)];
+        cones.extend((0..nf).map(|_| SecondOrderConeT(4)));
         (P, vec![0.0; nv], A, b, cones)
     }
 
-    fn problem4_b(&self, b: &mut [f64], x0: &State, xf: &State) {
+    /// Problem 4's rows: A's entries (when given; constant) and b (from the boundary states).
+    fn problem4_rows(&self, A: Option<&mut Triplets>, b: &mut [f64], x0: &State, xf: &State) {
         let n = self.n;
+        let dt = self.dt;
+        let m = self.model.mass;
         let g = self.model.gravity;
+        let mut ends = [[0.0; 16]; 2];
+        for (e, x) in ends.iter_mut().zip([x0, xf]) {
+            for i in 0..3 {
+                e[i] = x[i];
+                e[3 + i] = x[VEL + i];
+            }
+            e[8] = m * g;
+        }
+        let mut rows = Rows {
+            a: A,
+            b,
+            n,
+            width: 9,
+            ends,
+        };
         let mut r = 0;
-        for _ in 0..n - 1 {
-            for _ in 0..3 {
-                b[r] = 0.0;
+        for k in 0..n - 1 {
+            for i in 0..3 {
+                rows.b[r] = 0.0;
+                rows.term(r, k + 1, i, 1.0);
+                rows.term(r, k, i, -1.0);
+                rows.term(r, k, 3 + i, -0.5 * dt);
+                rows.term(r, k + 1, 3 + i, -0.5 * dt);
                 r += 1;
             }
             for i in 0..3 {
-                b[r] = if i == 2 { -self.dt * g } else { 0.0 };
+                rows.b[r] = if i == 2 { -dt * g } else { 0.0 };
+                rows.term(r, k + 1, 3 + i, 1.0);
+                rows.term(r, k, 3 + i, -1.0);
+                rows.term(r, k, 6 + i, -0.5 * dt / m);
+                rows.term(r, k + 1, 6 + i, -0.5 * dt / m);
                 r += 1;
             }
         }
-        let hover = [0.0, 0.0, self.model.mass * g];
-        for x in [x0, xf] {
-            for i in 0..3 {
-                b[r + i] = x[i];
-                b[r + 3 + i] = x[VEL + i];
-                b[r + 6 + i] = hover[i];
-            }
-            r += 9;
-        }
-        for _ in 0..n {
-            b[r] = -self.uz_min;
+        for k in 1..n - 1 {
+            rows.b[r] = -self.uz_min;
+            rows.term(r, k, 8, -1.0);
             r += 1;
         }
-        for _ in 0..n {
-            b[r] = self.u_max;
-            b[r + 1] = 0.0;
-            b[r + 2] = 0.0;
-            b[r + 3] = 0.0;
-            r += 4;
+        for k in 1..n - 1 {
+            rows.b[r] = self.u_max;
+            rows.term(r, k, 6, 0.0);
+            r += 1;
+            for i in 0..3 {
+                rows.b[r] = 0.0;
+                rows.term(r, k, 6 + i, -1.0);
+                r += 1;
+            }
         }
     }
 
@@ -399,7 +418,8 @@ impl QfcpWorkspace {
     }
 
     /// 6-DoF data with a fixed pattern (every structurally nonzero entry is pushed, whatever its
-    /// value, so re-linearising only changes numbers).
+    /// value, so re-linearising only changes numbers). The boundary nodes are pinned (states and
+    /// hover controls) and enter b; the variables are (X, U) of the free nodes 1..N−2.
     #[allow(clippy::too_many_arguments)]
     fn problem6_data(
         &self,
@@ -416,11 +436,11 @@ impl QfcpWorkspace {
         let dt = self.dt;
         let s = &self.s;
         let (xs, us, w) = (&self.xs, &self.us, &self.w);
-        let xi = |k: usize, i: usize| 16 * k + i;
-        let ui = |k: usize, i: usize| 16 * k + 12 + i;
+        let xi = |k: usize, i: usize| 16 * (k - 1) + i;
+        let ui = |k: usize, i: usize| 16 * (k - 1) + 12 + i;
         P.clear();
         q.iter_mut().for_each(|v| *v = 0.0);
-        for k in 0..n {
+        for k in 1..n - 1 {
             match (s.approach, s.form) {
                 (Approach::One, _) => {
                     P.push(ui(k, 0), ui(k, 0), 2.0 * w[k]);
@@ -453,6 +473,19 @@ impl QfcpWorkspace {
             }
         }
         A.clear();
+        let hover = self.model.hover_control();
+        let mut ends = [[0.0; 16]; 2];
+        for (e, x) in ends.iter_mut().zip([x0, xf]) {
+            e[..12].copy_from_slice(x.as_slice());
+            e[12..].copy_from_slice(hover.as_slice());
+        }
+        let mut rows = Rows {
+            a: Some(A),
+            b,
+            n,
+            width: 16,
+            ends,
+        };
         let mut r = 0;
         // Structural pattern of F = A + ∂f_NL/∂X and G = B_L + ∂f_NL/∂U.
         let f_nz = |i: usize, j: usize| {
@@ -465,73 +498,60 @@ impl QfcpWorkspace {
             let (fa, ga, ca) = &self.lin[k];
             let (fb, gb, cb) = &self.lin[k + 1];
             for i in 0..12 {
+                rows.b[r] = 0.5 * dt * (ca[i] + cb[i]);
                 for j in 0..12 {
                     if i == j || f_nz(i, j) {
                         let id = if i == j { 1.0 } else { 0.0 };
-                        A.push(r, xi(k, j), -id - 0.5 * dt * fa[(i, j)]);
-                        A.push(r, xi(k + 1, j), id - 0.5 * dt * fb[(i, j)]);
+                        rows.term(r, k, j, -id - 0.5 * dt * fa[(i, j)]);
+                        rows.term(r, k + 1, j, id - 0.5 * dt * fb[(i, j)]);
                     }
                 }
                 for j in 0..4 {
                     if g_nz(i, j) {
-                        A.push(r, ui(k, j), -0.5 * dt * ga[(i, j)]);
-                        A.push(r, ui(k + 1, j), -0.5 * dt * gb[(i, j)]);
+                        rows.term(r, k, 12 + j, -0.5 * dt * ga[(i, j)]);
+                        rows.term(r, k + 1, 12 + j, -0.5 * dt * gb[(i, j)]);
                     }
                 }
-                b[r] = 0.5 * dt * (ca[i] + cb[i]);
                 r += 1;
             }
         }
-        let hover = self.model.hover_control();
-        for (k, x) in [(0, x0), (n - 1, xf)] {
-            for i in 0..12 {
-                A.push(r, xi(k, i), 1.0);
-                b[r] = x[i];
-                r += 1;
-            }
-            for i in 0..4 {
-                A.push(r, ui(k, i), 1.0);
-                b[r] = hover[i];
-                r += 1;
-            }
-        }
-        for k in 0..n {
+        for k in 1..n - 1 {
             match s.bounds {
                 Bounds::Paper => {
                     let (lo, hi) = ([-10.0, -20.0, -20.0, -20.0], [40.0, 20.0, 20.0, 20.0]);
                     for i in 0..4 {
-                        A.push(r, ui(k, i), 1.0);
-                        b[r] = hi[i];
-                        A.push(r + 1, ui(k, i), -1.0);
-                        b[r + 1] = -lo[i];
+                        rows.b[r] = hi[i];
+                        rows.term(r, k, 12 + i, 1.0);
+                        rows.b[r + 1] = -lo[i];
+                        rows.term(r + 1, k, 12 + i, -1.0);
                         r += 2;
                     }
                 }
                 Bounds::Motor => {
                     for i in 0..4 {
+                        rows.b[r] = self.f_max;
+                        rows.b[r + 1] = -self.f_min[i];
                         for j in 0..4 {
-                            A.push(r, ui(k, j), self.mixer_inv[(i, j)]);
-                            A.push(r + 1, ui(k, j), -self.mixer_inv[(i, j)]);
+                            rows.term(r, k, 12 + j, self.mixer_inv[(i, j)]);
+                            rows.term(r + 1, k, 12 + j, -self.mixer_inv[(i, j)]);
                         }
-                        b[r] = self.f_max;
-                        b[r + 1] = -self.f_min[i];
                         r += 2;
                     }
                 }
             }
         }
-        for k in 0..n {
+        for k in 1..n - 1 {
             for i in 0..3 {
-                A.push(r, xi(k, ATT + i), 1.0);
-                b[r] = xs[k][ATT + i] + dx;
-                A.push(r + 1, xi(k, ATT + i), -1.0);
-                b[r + 1] = dx - xs[k][ATT + i];
+                rows.b[r] = xs[k][ATT + i] + dx;
+                rows.term(r, k, ATT + i, 1.0);
+                rows.b[r + 1] = dx - xs[k][ATT + i];
+                rows.term(r + 1, k, ATT + i, -1.0);
                 r += 2;
             }
-            A.push(r, ui(k, 0), 1.0);
-            b[r] = us[k][0] + du;
-            A.push(r + 1, ui(k, 0), -1.0);
-            b[r + 1] = du - us[k][0];
+            rows.b[r] = us[k][0] + du;
+            rows.term(r, k, 12, 1.0);
+            rows.b[r + 1] = du - us[k][0];
+            rows.term(r + 1, k, 12, -1.0);
             r += 2;
         }
     }
@@ -559,6 +579,22 @@ impl QfcpWorkspace {
         }
     }
 
+    /// Linearises the boundary nodes about the boundary states themselves: the 6-DoF problem
+    /// pins them, so a reference attitude there other than theirs (Problem 4 sees no attitude: a
+    /// measured mid-flight state tilted more than the trust region from its hover reference)
+    /// made the trust region empty and cost a widening re-solve.
+    fn pin_reference_ends(&mut self, x0: &State, xf: &State) {
+        let n = self.n;
+        for (k, x) in [(0, x0), (n - 1, xf)] {
+            self.xs[k]
+                .fixed_rows_mut::<3>(ATT)
+                .copy_from(&x.fixed_rows::<3>(ATT));
+            self.xs[k]
+                .fixed_rows_mut::<3>(RATE)
+                .copy_from(&x.fixed_rows::<3>(RATE));
+        }
+    }
+
     fn solve6(
         &mut self,
         x0: &State,
@@ -580,14 +616,18 @@ impl QfcpWorkspace {
             && ok(status)
         {
             let x = &c.solver.solution.x;
-            for k in 0..self.n {
+            let n = self.n;
+            for k in 1..n - 1 {
                 for i in 0..12 {
-                    self.states[k][i] = x[16 * k + i];
+                    self.states[k][i] = x[16 * (k - 1) + i];
                 }
                 for i in 0..4 {
-                    self.controls[k][i] = x[16 * k + 12 + i];
+                    self.controls[k][i] = x[16 * (k - 1) + 12 + i];
                 }
             }
+            let hover = self.model.hover_control();
+            (self.states[0], self.states[n - 1]) = (*x0, *xf);
+            (self.controls[0], self.controls[n - 1]) = (hover, hover);
         }
         self.p6 = Some(c);
         Ok((st?, it, (clock.now() - t).as_secs_f64()))
@@ -606,17 +646,25 @@ impl QfcpWorkspace {
             .p4
             .take()
             .ok_or_else(|| ControlError::Solver("Problem 4 needs at least 4 nodes".into()))?;
-        self.problem4_b(&mut c4.b, x0, xf);
+        self.problem4_rows(None, &mut c4.b, x0, xf);
         let st4 = c4.solve(false);
         let it4 = c4.solver.solution.iterations;
         if let Ok(status) = st4
             && ok(status)
         {
             let x = &c4.solver.solution.x;
-            for k in 0..self.n {
-                self.tp[k] = Vector3::new(x[9 * k], x[9 * k + 1], x[9 * k + 2]);
-                self.tv[k] = Vector3::new(x[9 * k + 3], x[9 * k + 4], x[9 * k + 5]);
-                self.tu[k] = Vector3::new(x[9 * k + 6], x[9 * k + 7], x[9 * k + 8]);
+            let n = self.n;
+            for k in 1..n - 1 {
+                let v = 9 * (k - 1);
+                self.tp[k] = Vector3::new(x[v], x[v + 1], x[v + 2]);
+                self.tv[k] = Vector3::new(x[v + 3], x[v + 4], x[v + 5]);
+                self.tu[k] = Vector3::new(x[v + 6], x[v + 7], x[v + 8]);
+            }
+            let hover = Vector3::new(0.0, 0.0, self.model.mass * self.model.gravity);
+            for (k, x) in [(0, x0), (n - 1, xf)] {
+                self.tp[k] = x.fixed_rows::<3>(0).into_owned();
+                self.tv[k] = x.fixed_rows::<3>(VEL).into_owned();
+                self.tu[k] = hover;
             }
         }
         self.p4 = Some(c4);
@@ -657,8 +705,11 @@ impl QfcpWorkspace {
             return Ok((Outcome::TooFewNodesFor6Dof, fig));
         }
         self.reference_from_3dof(x0[ATT + 2], xf[ATT + 2]);
+        self.pin_reference_ends(x0, xf);
         let (mut dx, mut du) = (self.s.trust_angle, self.s.trust_thrust);
-        for attempt in 0..=self.s.trust_retries {
+        let retries = self.s.trust_retries;
+        let widest = f64::powi(2.0, i32::try_from(retries).unwrap_or(i32::MAX));
+        for attempt in 0..=retries {
             let r = self.solve6(x0, xf, dx, du, clock)?;
             fig.p6 = Some(r);
             fig.trust_angle = dx;
@@ -669,7 +720,21 @@ impl QfcpWorkspace {
             if !infeasible(r.0) {
                 return Ok((Outcome::Failure6(r.0), fig));
             }
-            if attempt < self.s.trust_retries {
+            // The feasible set only grows with the trust region: after a second empty one,
+            // probe the widest; if it is empty too, no doubling can help (the boundary states
+            // and bounds themselves are incompatible, typically a short end-of-hop re-plan),
+            // and the remaining attempts are skipped with the same outcome.
+            if attempt == 1 && retries > 2 {
+                let (px, pu) = (self.s.trust_angle * widest, self.s.trust_thrust * widest);
+                let p = self.solve6(x0, xf, px, pu, clock)?;
+                fig.attempts += 1;
+                if infeasible(p.0) {
+                    fig.p6 = Some(p);
+                    fig.trust_angle = px;
+                    return Ok((Outcome::Infeasible6, fig));
+                }
+            }
+            if attempt < retries {
                 dx *= 2.0;
                 du *= 2.0;
             }

@@ -15,45 +15,70 @@ use aps_sim::vehicle::{QuadSim, SimSettings};
 use aps_sim::wind::WindSettings;
 
 fn physics_steps(c: &mut Criterion) {
+    // Each sample starts a fresh vehicle (outside the timing) so every case measures what its
+    // name says: open-loop hover forces drift in gusts, and a vehicle that drifted down to the
+    // ground would turn a flight case into a resting-contact one.
     let v = VehicleParams::paper();
     let hover = v
         .validate()
         .unwrap()
         .forces_from_controls(&QuadModel::from_vehicle(&v).hover_control());
+    let gusty = WindSettings {
+        steady: Vector3::new(1.0, 0.5, 0.0),
+        gust_std: 0.5,
+        ..WindSettings::default()
+    };
     let mut g = c.benchmark_group("physics");
     g.throughput(Throughput::Elements(1000));
-    for (name, settings) in [
-        ("ideal", SimSettings::ideal()),
+    for (name, settings, start, command) in [
+        ("ideal", SimSettings::ideal(), 2.0, hover),
         (
             "lag, drag, gusts, no ground",
             SimSettings {
-                wind: WindSettings {
-                    steady: Vector3::new(1.0, 0.5, 0.0),
-                    gust_std: 0.5,
-                    ..WindSettings::default()
-                },
+                wind: gusty,
                 ground: false,
                 ..SimSettings::default()
             },
+            2.0,
+            hover,
         ),
         (
-            "full (lag, drag, gusts, ground)",
+            "full (lag, drag, gusts, ground), flying at 2 m",
             SimSettings {
-                wind: WindSettings {
-                    steady: Vector3::new(1.0, 0.5, 0.0),
-                    gust_std: 0.5,
-                    ..WindSettings::default()
-                },
+                wind: gusty,
                 ..SimSettings::default()
             },
+            2.0,
+            hover,
+        ),
+        (
+            "full, resting on the ground (contact every step)",
+            SimSettings {
+                wind: gusty,
+                ..SimSettings::default()
+            },
+            aps_sim::vehicle::AIRFRAME_RADIUS,
+            hover * 0.5,
         ),
     ] {
-        let mut sim = QuadSim::new(&v, settings, &rest_state([0.0, 0.0, 2.0])).unwrap();
+        let fresh = || QuadSim::new(&v, settings, &rest_state([0.0, 0.0, start])).unwrap();
+        let mut sim = fresh();
         g.bench_function(format!("1000 steps, {name}"), |b| {
-            b.iter(|| {
-                for _ in 0..1000 {
-                    sim.step(black_box(&hover)).unwrap();
+            b.iter_custom(|iters| {
+                let mut total = std::time::Duration::ZERO;
+                for _ in 0..iters {
+                    // Back to the start (untimed) once the open-loop vehicle has drifted 0.5 m.
+                    if (sim.state()[2] - start).abs() > 0.5 {
+                        sim = fresh();
+                        sim.step(&command).unwrap();
+                    }
+                    let t = std::time::Instant::now();
+                    for _ in 0..1000 {
+                        sim.step(black_box(&command)).unwrap();
+                    }
+                    total += t.elapsed();
                 }
+                total
             })
         });
     }

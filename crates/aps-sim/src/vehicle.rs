@@ -19,6 +19,13 @@ use aps_core::vehicle::{Mixer, VehicleParams, VehicleSpec};
 use crate::SimError;
 use crate::wind::{Wind, WindSettings};
 
+/// Radius of the airframe's collision ball (m): it rests on the ground at z = this.
+pub const AIRFRAME_RADIUS: f64 = 0.05;
+
+/// Height above its resting height (m) below which the airframe's collider is enabled (plus
+/// twice the distance a step covers at the vertical speed).
+pub const CONTACT_BAND: f64 = 0.25;
+
 /// Settings of the vehicle simulation.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -37,6 +44,11 @@ pub struct SimSettings {
     pub max_tilt: f64,
     /// Touching the ground faster than this is a crash (m/s). Default 1.
     pub crash_speed: f64,
+    /// Rapier substeps per physics step (its `num_solver_iterations`). Default 1: at 1 kHz a
+    /// quadrotor's flight and its landing need no more, and each substep costs a whole
+    /// velocity integration (rapier's default, 4, ran the step 2× slower with the same flight to
+    /// within 1 mm over a hop). Raise it for stiffer contact.
+    pub substeps: usize,
 }
 
 impl Default for SimSettings {
@@ -49,6 +61,7 @@ impl Default for SimSettings {
             ground: true,
             max_tilt: 1.2,
             crash_speed: 1.0,
+            substeps: 1,
         }
     }
 }
@@ -82,6 +95,12 @@ impl SimSettings {
                 ),
             });
         }
+        if !(1..=16).contains(&self.substeps) {
+            return Err(SimError::Setting {
+                setting: "substeps",
+                message: format!("must be from 1 to 16, got {}", self.substeps),
+            });
+        }
         self.wind.validate()
     }
 }
@@ -101,6 +120,9 @@ pub enum Crash {
 pub struct QuadSim {
     world: PhysicsWorld,
     body: RigidBodyHandle,
+    /// The airframe's collider (with a ground): enabled only near the ground (see
+    /// [`QuadSim::step`]), so a flight far above it costs no collision detection.
+    airframe: Option<ColliderHandle>,
     vehicle: VehicleParams,
     mixer: Mixer,
     settings: SimSettings,
@@ -168,6 +190,7 @@ impl QuadSim {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -aps_core::model::GRAVITY);
         world.integration_parameters.dt = settings.physics_dt;
+        world.integration_parameters.num_solver_iterations = settings.substeps;
         let inertia: Matrix3<f64> = vehicle.inertia;
         let mprops =
             MassProperties::with_inertia_matrix(Vector::ZERO, vehicle.mass, inertia.into());
@@ -189,11 +212,12 @@ impl QuadSim {
             .can_sleep(false)
             .build();
         let body = world.insert_body(rb);
+        let mut airframe_collider = None;
         if settings.ground {
             // A small massless ball on a half-space: the cheapest contact pair (a cylinder on a
             // box took six times the step time) and enough to land on and to detect impacts.
-            let airframe = ColliderBuilder::ball(0.05).density(0.0).build();
-            world.insert_collider(airframe, Some(body));
+            let airframe = ColliderBuilder::ball(AIRFRAME_RADIUS).density(0.0).build();
+            airframe_collider = Some(world.insert_collider(airframe, Some(body)));
             let ground =
                 ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z)).build();
             world.insert_collider(ground, None);
@@ -204,9 +228,10 @@ impl QuadSim {
             0.0,
             0.0,
         ));
-        Ok(Self {
+        let mut sim = Self {
             world,
             body,
+            airframe: airframe_collider,
             vehicle: vehicle.clone(),
             mixer,
             wind: Wind::new(settings.wind)?,
@@ -216,7 +241,25 @@ impl QuadSim {
             time: 0.0,
             steps: 0,
             crash: None,
-        })
+        };
+        sim.arm_contact();
+        Ok(sim)
+    }
+
+    /// Enables the airframe's collider only within reach of the ground: below
+    /// [`CONTACT_BAND`] + 2·|v_z|·dt above its resting height (one step moves the vehicle far
+    /// less), so collision detection runs near the ground only. The contact itself is unchanged.
+    fn arm_contact(&mut self) {
+        let (Some(handle), Some(rb)) = (self.airframe, self.world.bodies.get(self.body)) else {
+            return;
+        };
+        let height = rb.translation().z - AIRFRAME_RADIUS;
+        let near = height < CONTACT_BAND + 2.0 * rb.linvel().z.abs() * self.settings.physics_dt;
+        if let Some(c) = self.world.colliders.get_mut(handle)
+            && c.is_enabled() != near
+        {
+            c.set_enabled(near);
+        }
     }
 
     /// Simulated time (s).
@@ -300,6 +343,7 @@ impl QuadSim {
                     .component_mul(&air_body.abs().component_mul(&air_body)));
             rb.add_force((rot * drag_body).into(), true);
         }
+        self.arm_contact();
         self.world.step();
         self.time += dt;
         self.steps += 1;

@@ -513,18 +513,18 @@ fn dense_patch(look: bool, seed: u64) -> MissionSummary {
 
 #[test]
 fn r13_a_dense_patch_is_pollinated_with_closer_looks_and_few_duplicates() {
+    // (Whether the look beats flying without it is measured on the 400-flower beds, over five
+    // seeds, in the note: on this 60-flower patch the two differ by a flower or a
+    // duplicate either way from seed to seed, seeds 0-5.)
     let with = dense_patch(true, 3);
-    let without = dense_patch(false, 3);
-    for (label, s) in [("with", &with), ("without", &without)] {
-        eprintln!(
-            "{label} closer looks: {} of 60 pollinated, {} detected, {} duplicates, {} false positives, {:.0} s",
-            s.pollinated,
-            s.detected,
-            s.duplicates_visited,
-            s.false_positives_visited,
-            s.mission_time
-        );
-    }
+    eprintln!(
+        "closer looks: {} of 60 pollinated, {} detected, {} duplicates, {} false positives, {:.0} s",
+        with.pollinated,
+        with.detected,
+        with.duplicates_visited,
+        with.false_positives_visited,
+        with.mission_time
+    );
     assert_eq!(with.end, MissionEnd::Completed);
     assert!(
         with.pollinated >= 57,
@@ -533,16 +533,8 @@ fn r13_a_dense_patch_is_pollinated_with_closer_looks_and_few_duplicates() {
         with.flowers_in_field - with.detected
     );
     assert!(
-        with.duplicates_visited <= 2 && with.duplicates_visited < without.duplicates_visited,
-        "{} duplicates with closer looks, {} without",
-        with.duplicates_visited,
-        without.duplicates_visited
-    );
-    assert_eq!(without.end, MissionEnd::Completed);
-    assert!(
-        with.pollinated > without.pollinated,
-        "the closer look helps: {} with, {} without",
-        with.pollinated,
-        without.pollinated
+        with.duplicates_visited <= 2,
+        "{} duplicates with closer looks",
+        with.duplicates_visited
     );
 }

@@ -144,6 +144,52 @@ fn motors_off_is_a_ground_impact() {
 }
 
 #[test]
+fn contact_far_from_the_ground_is_skipped_but_never_missed() {
+    // The airframe's collider is enabled only near the ground: a fall from 20 m (about 20 m/s
+    // at impact, 2 cm per step) must still meet the ground, rest on it at the ball's radius,
+    // and take off again under thrust, with the same flight as a world without a ground while
+    // far above it.
+    use aps_sim::vehicle::AIRFRAME_RADIUS;
+    let v = VehicleParams::paper();
+    let hover = hover_forces(&v);
+    let start = rest_state([0.0, 0.0, 20.0]);
+    let mut sim = QuadSim::new(&v, SimSettings::default(), &start).unwrap();
+    let mut free = QuadSim::new(
+        &v,
+        SimSettings {
+            ground: false,
+            ..SimSettings::default()
+        },
+        &start,
+    )
+    .unwrap();
+    let mut lowest = f64::INFINITY;
+    for step in 0..4000 {
+        sim.step(&Vector4::zeros()).unwrap();
+        free.step(&Vector4::zeros()).unwrap();
+        lowest = lowest.min(sim.state()[2]);
+        if free.state()[2] > 1.0 {
+            assert_eq!(
+                sim.state(),
+                free.state(),
+                "step {step}: flight far above the ground"
+            );
+        }
+    }
+    assert!(matches!(sim.crash(), Some(Crash::GroundImpact(s)) if s > 15.0));
+    assert!(
+        lowest > 0.0,
+        "the airframe went through the ground: z = {lowest}"
+    );
+    let z = sim.state()[2];
+    assert!((z - AIRFRAME_RADIUS).abs() < 0.01, "rests at {z}");
+    for _ in 0..1000 {
+        sim.step(&(hover * 1.5)).unwrap();
+    }
+    assert!(sim.state()[2] > 1.0, "took off to {}", sim.state()[2]);
+}
+
+#[test]
 fn saturation_and_lag_shape_the_motor_forces() {
     let v = VehicleParams::paper();
     let mut sim = QuadSim::new(&v, SimSettings::default(), &rest_state([0.0, 0.0, 5.0])).unwrap();
