@@ -112,6 +112,12 @@ pub struct QfcpSettings {
     /// feedback no torque to hold the attitude with; a floor keeps that authority. Default 0.3;
     /// 0 gives the plan the motors' whole range. Ignored with [`Bounds::Paper`].
     pub motor_floor: f64,
+    /// Solve each problem's equality relaxation (its bounds and trust regions dropped: one
+    /// linear solve) first, and accept its optimum when it satisfies every dropped constraint —
+    /// then it is the problem's optimum; otherwise solve the whole problem. Default true; false
+    /// always runs the interior-point solve (the same answers, several times slower when no
+    /// bound is active).
+    pub relaxation_first: bool,
 }
 
 impl Default for QfcpSettings {
@@ -133,6 +139,7 @@ impl Default for QfcpSettings {
             refine_iterations: 0,
             refine_tolerance: 1e-6,
             resim_substeps: 50,
+            relaxation_first: true,
             motor_floor: 0.3,
         }
     }

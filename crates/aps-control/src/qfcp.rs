@@ -144,7 +144,7 @@ pub fn solve_with(
     s.validate()?;
     check_state(x0, "initial")?;
     check_state(xf, "final")?;
-    let mut ws = QfcpWorkspace::new(vehicle, s)?;
+    let mut ws = QfcpWorkspace::new_on_demand(vehicle, s)?;
     let (outcome, fig) = ws.solve(x0, xf, clock)?;
     let model = QuadModel::from_vehicle(vehicle);
     let n = s.nodes;

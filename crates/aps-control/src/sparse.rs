@@ -27,20 +27,30 @@ impl Triplets {
 
     /// The CSC matrix and, for each triplet in order, the index of its nonzero.
     pub(crate) fn to_csc(&self) -> (CscMatrix<f64>, Vec<usize>) {
+        self.to_csc_top(self.rows)
+    }
+
+    /// The CSC matrix of the first `top` rows and, for each triplet in order, the index of its
+    /// nonzero (`usize::MAX` for a triplet below those rows).
+    pub(crate) fn to_csc_top(&self, top: usize) -> (CscMatrix<f64>, Vec<usize>) {
         // Counting sort by column (O(nnz): a comparison sort of the entries was 3% of building
         // the N = 400 reference hop), then by row within each column (a few entries each).
         let mut start = vec![0usize; self.cols + 1];
-        for &(_, c, _) in &self.entries {
-            start[c + 1] += 1;
+        for &(r, c, _) in &self.entries {
+            if r < top {
+                start[c + 1] += 1;
+            }
         }
         for c in 0..self.cols {
             start[c + 1] += start[c];
         }
         let mut next = start.clone();
-        let mut order = vec![0usize; self.entries.len()];
-        for (k, &(_, c, _)) in self.entries.iter().enumerate() {
-            order[next[c]] = k;
-            next[c] += 1;
+        let mut order = vec![0usize; start[self.cols]];
+        for (k, &(r, c, _)) in self.entries.iter().enumerate() {
+            if r < top {
+                order[next[c]] = k;
+                next[c] += 1;
+            }
         }
         for c in 0..self.cols {
             order[start[c]..start[c + 1]].sort_unstable_by_key(|&k| (self.entries[k].0, k));
@@ -48,7 +58,7 @@ impl Triplets {
         let mut colptr = vec![0usize; self.cols + 1];
         let mut rowval = Vec::with_capacity(self.entries.len());
         let mut nzval = Vec::with_capacity(self.entries.len());
-        let mut map = vec![0usize; self.entries.len()];
+        let mut map = vec![usize::MAX; self.entries.len()];
         let mut last: Option<(usize, usize)> = None;
         for &k in &order {
             let (r, c, v) = self.entries[k];
@@ -68,7 +78,7 @@ impl Triplets {
             colptr[c + 1] += colptr[c];
         }
         (
-            CscMatrix::new(self.rows, self.cols, colptr, rowval, nzval),
+            CscMatrix::new(top.min(self.rows), self.cols, colptr, rowval, nzval),
             map,
         )
     }
@@ -82,8 +92,19 @@ impl Triplets {
     /// from triplets pushed in the same order.
     pub(crate) fn refill(&self, map: &[usize], nz: &mut [f64]) {
         nz.iter_mut().for_each(|v| *v = 0.0);
-        for (k, &(_, _, v)) in self.entries.iter().enumerate() {
-            nz[map[k]] += v;
+        for (&i, &(_, _, v)) in map.iter().zip(&self.entries) {
+            if let Some(z) = nz.get_mut(i) {
+                *z += v;
+            }
+        }
+    }
+
+    /// `out[r] −= (A·x)[r]` for the rows r ≥ `from` (`out` has one entry per row).
+    pub(crate) fn subtract_product(&self, x: &[f64], from: usize, out: &mut [f64]) {
+        for &(r, c, v) in &self.entries {
+            if r >= from {
+                out[r] -= v * x[c];
+            }
         }
     }
 }

@@ -4,6 +4,15 @@
 //! depend on the numbers (structural zeros are kept), and re-solves by overwriting P, q, A and b
 //! in place (`update_*`): the caller owns the state; the workspace owns only scratch memory. This
 //! is what the flight MPC runs onboard.
+//!
+//! Both problems' boundary nodes are pinned (the boundary states and hover controls), so they
+//! are constants in the right-hand side rather than variables. Each problem is first solved
+//! without its inequality rows (bounds, thrust cone, trust regions): that equality relaxation
+//! is one linear (KKT) solve, and when its optimum satisfies every dropped row it is the
+//! problem's optimum, since the dropped rows' multipliers are then zero and the optimality
+//! conditions of the whole problem hold. Otherwise the interior-point solve runs
+//! ([`QfcpSettings::relaxation_first`]). On the reference hop this is 1 iteration instead of
+//! 5-7 per problem, with the same J to 10 digits.
 #![allow(non_snake_case)] // P, q, A, b keep the solver's notation.
 #![allow(clippy::needless_range_loop)] // node loops index several arrays by k
 
@@ -55,6 +64,10 @@ pub struct SolveFigures {
     pub trust_angle: f64,
     /// 6-DoF attempts (1 + trust-region widenings + refinements).
     pub attempts: u32,
+    /// Whether Problem 4 was settled by its equality relaxation (no bound active).
+    pub p4_relaxed: bool,
+    /// Whether the last 6-DoF attempt was settled by its equality relaxation.
+    pub p6_relaxed: bool,
 }
 
 fn ok(status: SolverStatus) -> bool {
@@ -88,8 +101,24 @@ pub fn linearisation(
 }
 
 /// One convex problem with a fixed pattern: its solver and the buffers to refill it.
+///
+/// It also holds the problem's *equality relaxation* (the same objective and equality rows, the
+/// inequality rows dropped), whose optimum is one KKT solve. When that optimum satisfies every
+/// dropped row, it is the problem's optimum — the dropped rows' multipliers are zero and the
+/// problem's optimality conditions hold — and the interior-point solve is skipped. On the
+/// reference hop and the MPC's re-solves no bound or trust region is active at the optimum,
+/// and in the default mission about half of the 6-DoF solves have none active.
 struct Convex {
-    solver: DefaultSolver<f64>,
+    /// The whole problem's solver: built up front, or at its first need (see
+    /// [`QfcpWorkspace::new_on_demand`]).
+    solver: Option<DefaultSolver<f64>>,
+    relaxed: DefaultSolver<f64>,
+    /// Equality rows (the first rows of A).
+    n_eq: usize,
+    /// The inequality cones, in row order after the equalities.
+    cones: Vec<SupportedConeT<f64>>,
+    tolerance: f64,
+    relaxation_first: bool,
     p: Triplets,
     p_map: Vec<usize>,
     p_nz: Vec<f64>,
@@ -97,7 +126,19 @@ struct Convex {
     a: Triplets,
     a_map: Vec<usize>,
     a_nz: Vec<f64>,
+    /// For each triplet of A, its nonzero in the equality block (`usize::MAX`: an inequality).
+    eq_map: Vec<usize>,
+    eq_nz: Vec<f64>,
     b: Vec<f64>,
+    /// The equality rows of b (the relaxation's b).
+    b_eq: Vec<f64>,
+    /// The inequality slacks b − A·x of a relaxed solution (scratch).
+    slack: Vec<f64>,
+    /// The solution of the last solve, whichever solver gave it.
+    x: Vec<f64>,
+    iterations: u32,
+    /// Whether the last solve was settled by the relaxation.
+    relaxed_hit: bool,
 }
 
 impl Convex {
@@ -107,48 +148,167 @@ impl Convex {
         a: Triplets,
         b: Vec<f64>,
         cones: &[SupportedConeT<f64>],
-        tolerance: f64,
+        settings: &QfcpSettings,
+        on_demand: bool,
     ) -> Result<Self, ControlError> {
+        let (tolerance, relaxation_first) = (settings.tolerance, settings.relaxation_first);
+        // Without the relaxation, an on-demand solver would be built at the first solve anyway.
+        let on_demand = on_demand && relaxation_first;
+        let n_eq = match cones.first() {
+            Some(ZeroConeT(n)) => *n,
+            _ => 0,
+        };
         let (pm, p_map) = p.to_csc();
         let (am, a_map) = a.to_csc();
-        let solver = DefaultSolver::new(&pm, &q, &am, &b, cones, solver_settings(tolerance))
-            .map_err(|e| ControlError::Solver(format!("{e:?}")))?;
+        let (em, eq_map) = a.to_csc_top(n_eq);
+        let err = |e| ControlError::Solver(format!("{e:?}"));
+        let solver = if on_demand {
+            None
+        } else {
+            Some(
+                DefaultSolver::new(&pm, &q, &am, &b, cones, solver_settings(tolerance))
+                    .map_err(err)?,
+            )
+        };
+        let relaxed = DefaultSolver::new(
+            &pm,
+            &q,
+            &em,
+            &b[..n_eq],
+            &[ZeroConeT(n_eq)],
+            solver_settings(tolerance),
+        )
+        .map_err(err)?;
+        let rows = b.len();
         Ok(Self {
             solver,
+            relaxed,
+            n_eq,
+            cones: cones.iter().skip(1).cloned().collect(),
+            tolerance,
+            relaxation_first,
             p_nz: pm.nzval.clone(),
             p,
             p_map,
+            x: vec![0.0; q.len()],
             q,
             a_nz: am.nzval.clone(),
             a,
             a_map,
+            eq_nz: em.nzval.clone(),
+            eq_map,
+            b_eq: b[..n_eq].to_vec(),
             b,
+            slack: vec![0.0; rows],
+            iterations: 0,
+            relaxed_hit: false,
         })
     }
 
-    /// Pushes the current triplet values, q and b into the solver and solves.
-    fn solve(&mut self, update_matrices: bool) -> Result<SolverStatus, ControlError> {
+    /// Pushes the current triplet values, q and b into the solvers and solves: first the
+    /// equality relaxation (unless `reuse_relaxed`: its data are unchanged since the last
+    /// solve, only inequality rows moved), then, when its optimum violates a dropped row, the
+    /// whole problem.
+    fn solve(
+        &mut self,
+        update_matrices: bool,
+        reuse_relaxed: bool,
+    ) -> Result<SolverStatus, ControlError> {
         let err = |e: clarabel::solver::DataUpdateError| {
             ControlError::Solver(format!("data update: {e:?}"))
         };
         if update_matrices {
             self.p.refill(&self.p_map, &mut self.p_nz);
             self.a.refill(&self.a_map, &mut self.a_nz);
-            self.solver.update_P(&self.p_nz).map_err(err)?;
-            self.solver.update_A(&self.a_nz).map_err(err)?;
         }
-        self.solver.update_q(&self.q).map_err(err)?;
-        self.solver.update_b(&self.b).map_err(err)?;
-        self.solver.solve();
-        if std::env::var("APS_DBG").is_ok() {
-            eprintln!(
-                "DBG n={} it={} st={:?}",
-                self.q.len(),
-                self.solver.info.iterations,
-                self.solver.solution.status
-            );
+        if self.relaxation_first && !reuse_relaxed {
+            if update_matrices {
+                self.a.refill(&self.eq_map, &mut self.eq_nz);
+                self.relaxed.update_P(&self.p_nz).map_err(err)?;
+                self.relaxed.update_A(&self.eq_nz).map_err(err)?;
+            }
+            self.relaxed.update_q(&self.q).map_err(err)?;
+            self.b_eq.copy_from_slice(&self.b[..self.n_eq]);
+            self.relaxed.update_b(&self.b_eq).map_err(err)?;
+            self.relaxed.solve();
         }
-        Ok(self.solver.solution.status)
+        if self.relaxation_first
+            && self.relaxed.solution.status == SolverStatus::Solved
+            && self.relaxed_feasible()
+        {
+            self.x.copy_from_slice(&self.relaxed.solution.x);
+            self.iterations = self.relaxed.solution.iterations;
+            self.relaxed_hit = true;
+            return Ok(SolverStatus::Solved);
+        }
+        self.relaxed_hit = false;
+        let solver = match self.solver.as_mut() {
+            Some(solver) => {
+                if update_matrices {
+                    solver.update_P(&self.p_nz).map_err(err)?;
+                    solver.update_A(&self.a_nz).map_err(err)?;
+                }
+                solver.update_q(&self.q).map_err(err)?;
+                solver.update_b(&self.b).map_err(err)?;
+                solver
+            }
+            None => {
+                // First need of an on-demand solver: built from the current data (allocates).
+                let (pm, _) = self.p.to_csc();
+                let (am, _) = self.a.to_csc();
+                let mut cones = Vec::with_capacity(self.cones.len() + 1);
+                cones.push(ZeroConeT(self.n_eq));
+                cones.extend(self.cones.iter().cloned());
+                let solver = DefaultSolver::new(
+                    &pm,
+                    &self.q,
+                    &am,
+                    &self.b,
+                    &cones,
+                    solver_settings(self.tolerance),
+                )
+                .map_err(|e| ControlError::Solver(format!("{e:?}")))?;
+                self.solver.insert(solver)
+            }
+        };
+        solver.solve();
+        self.x.copy_from_slice(&solver.solution.x);
+        self.iterations = solver.solution.iterations;
+        Ok(solver.solution.status)
+    }
+
+    /// Whether the relaxation's optimum satisfies every inequality row to the solver's
+    /// feasibility tolerance (relative to the row's bound).
+    fn relaxed_feasible(&mut self) -> bool {
+        let x = &self.relaxed.solution.x;
+        if x.iter().any(|v| !v.is_finite()) {
+            return false;
+        }
+        self.slack.copy_from_slice(&self.b);
+        self.a.subtract_product(x, self.n_eq, &mut self.slack);
+        let tol = |r: usize| self.tolerance * (1.0 + self.b[r].abs());
+        let mut r = self.n_eq;
+        for cone in &self.cones {
+            match cone {
+                NonnegativeConeT(len) => {
+                    if (r..r + len).any(|i| self.slack[i] < -tol(i)) {
+                        return false;
+                    }
+                    r += len;
+                }
+                SecondOrderConeT(len) => {
+                    let head = self.slack[r];
+                    let tail: f64 = self.slack[r + 1..r + len].iter().map(|v| v * v).sum();
+                    if head < tail.sqrt() - tol(r) {
+                        return false;
+                    }
+                    r += len;
+                }
+                // The QFCP has no other cones; any other is left to the full solve.
+                _ => return false,
+            }
+        }
+        true
     }
 }
 
@@ -211,8 +371,28 @@ impl std::fmt::Debug for QfcpWorkspace {
 }
 
 impl QfcpWorkspace {
-    /// Builds the solvers for `settings.nodes` nodes over `settings.duration`.
+    /// Builds the solvers for `settings.nodes` nodes over `settings.duration`: every solver a
+    /// solve may need, so that solving allocates nothing (the onboard path).
     pub fn new(vehicle: &impl VehicleSpec, settings: &QfcpSettings) -> Result<Self, ControlError> {
+        Self::build(vehicle, settings, false)
+    }
+
+    /// Like [`Self::new`], but each problem's interior-point solver is built only when its
+    /// equality relaxation does not settle it (see the module docs), so a one-off solve whose
+    /// bounds are all inactive builds half the solvers. Solving may then allocate: not for a
+    /// control loop.
+    pub fn new_on_demand(
+        vehicle: &impl VehicleSpec,
+        settings: &QfcpSettings,
+    ) -> Result<Self, ControlError> {
+        Self::build(vehicle, settings, true)
+    }
+
+    fn build(
+        vehicle: &impl VehicleSpec,
+        settings: &QfcpSettings,
+        on_demand: bool,
+    ) -> Result<Self, ControlError> {
         settings.validate()?;
         let vehicle = vehicle.checked()?;
         let mixer = *vehicle.mixer();
@@ -256,7 +436,7 @@ impl QfcpWorkspace {
         let zero = State::zeros();
         if n >= 4 {
             let (p, q, a, b, cones) = ws.problem4_data(&zero, &zero);
-            ws.p4 = Some(Convex::build(p, q, a, b, &cones, settings.tolerance)?);
+            ws.p4 = Some(Convex::build(p, q, a, b, &cones, settings, on_demand)?);
         }
         if n >= 6 {
             let nv = 16 * (n - 2);
@@ -277,7 +457,7 @@ impl QfcpWorkspace {
                 ws.s.trust_thrust,
             );
             let cones = [ZeroConeT(12 * (n - 1)), NonnegativeConeT(nv)];
-            ws.p6 = Some(Convex::build(p, q, a, b, &cones, settings.tolerance)?);
+            ws.p6 = Some(Convex::build(p, q, a, b, &cones, settings, on_demand)?);
         }
         Ok(ws)
     }
@@ -595,12 +775,16 @@ impl QfcpWorkspace {
         }
     }
 
+    /// The 6-DoF solve with trust regions (dx, du) about (xs, us). `reuse_relaxed`: only the
+    /// trust region changed since the last call (its equality relaxation is still solved).
+    #[allow(clippy::too_many_arguments)]
     fn solve6(
         &mut self,
         x0: &State,
         xf: &State,
         dx: f64,
         du: f64,
+        reuse_relaxed: bool,
         clock: &dyn Clock,
     ) -> Result<(SolverStatus, u32, f64), ControlError> {
         let t = clock.now();
@@ -610,12 +794,12 @@ impl QfcpWorkspace {
             .take()
             .ok_or_else(|| ControlError::Solver("no 6-DoF solver for this node count".into()))?;
         self.problem6_data(&mut c.p, &mut c.q, &mut c.a, &mut c.b, x0, xf, dx, du);
-        let st = c.solve(true);
-        let it = c.solver.solution.iterations;
+        let st = c.solve(true, reuse_relaxed);
+        let it = c.iterations;
         if let Ok(status) = st
             && ok(status)
         {
-            let x = &c.solver.solution.x;
+            let x = &c.x;
             let n = self.n;
             for k in 1..n - 1 {
                 for i in 0..12 {
@@ -647,12 +831,12 @@ impl QfcpWorkspace {
             .take()
             .ok_or_else(|| ControlError::Solver("Problem 4 needs at least 4 nodes".into()))?;
         self.problem4_rows(None, &mut c4.b, x0, xf);
-        let st4 = c4.solve(false);
-        let it4 = c4.solver.solution.iterations;
+        let st4 = c4.solve(false, false);
+        let it4 = c4.iterations;
         if let Ok(status) = st4
             && ok(status)
         {
-            let x = &c4.solver.solution.x;
+            let x = &c4.x;
             let n = self.n;
             for k in 1..n - 1 {
                 let v = 9 * (k - 1);
@@ -691,6 +875,7 @@ impl QfcpWorkspace {
         }
         let (st4, it4, sec4) = self.solve_problem4(x0, xf, clock)?;
         fig.p4 = Some((st4, it4, sec4));
+        fig.p4_relaxed = self.p4.as_ref().is_some_and(|c| c.relaxed_hit);
         if !ok(st4) {
             return Ok((
                 if infeasible(st4) {
@@ -710,8 +895,9 @@ impl QfcpWorkspace {
         let retries = self.s.trust_retries;
         let widest = f64::powi(2.0, i32::try_from(retries).unwrap_or(i32::MAX));
         for attempt in 0..=retries {
-            let r = self.solve6(x0, xf, dx, du, clock)?;
+            let r = self.solve6(x0, xf, dx, du, attempt > 0, clock)?;
             fig.p6 = Some(r);
+            fig.p6_relaxed = self.p6.as_ref().is_some_and(|c| c.relaxed_hit);
             fig.trust_angle = dx;
             fig.attempts += 1;
             if ok(r.0) {
@@ -726,7 +912,7 @@ impl QfcpWorkspace {
             // and the remaining attempts are skipped with the same outcome.
             if attempt == 1 && retries > 2 {
                 let (px, pu) = (self.s.trust_angle * widest, self.s.trust_thrust * widest);
-                let p = self.solve6(x0, xf, px, pu, clock)?;
+                let p = self.solve6(x0, xf, px, pu, true, clock)?;
                 fig.attempts += 1;
                 if infeasible(p.0) {
                     fig.p6 = Some(p);
@@ -756,7 +942,7 @@ impl QfcpWorkspace {
         let (prev_s, prev_c) = (self.states.clone(), self.controls.clone());
         self.xs.copy_from_slice(&prev_s);
         self.us.copy_from_slice(&prev_c);
-        let (st, _, _) = self.solve6(x0, xf, dx, du, clock)?;
+        let (st, _, _) = self.solve6(x0, xf, dx, du, false, clock)?;
         if !ok(st) {
             self.xs = old_x;
             self.us = old_u;

@@ -464,3 +464,85 @@ fn r9_mpc_solve_times_restart_with_every_hop() {
         x = target;
     }
 }
+
+#[test]
+fn relaxation_first_gives_the_interior_point_answer_on_both_paths() {
+    // Rest-to-rest and mid-flight hops, short (bounds and trust regions active: the full solve
+    // runs) and long (none active: the equality relaxation settles the problem), with paper and
+    // motor bounds: the two paths must give the same plan, and both must be taken.
+    let v = paper();
+    let clock = MonotonicClock::new();
+    let mut seed = 99u64;
+    let mut next = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (mut settled, mut full) = ([0usize; 2], [0usize; 2]);
+    for hop in 0..40 {
+        let d = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * 8.0;
+        let duration = 0.8 + 3.0 * next();
+        let mut x0 = rest_state([0.0, 0.0, 5.0]);
+        if hop % 2 == 1 {
+            // Mid-flight: moving and tilted.
+            x0[3] = 0.3 * (next() - 0.5);
+            x0[4] = 0.3 * (next() - 0.5);
+            x0[6] = 2.0 * (next() - 0.5);
+            x0[8] = 2.0 * (next() - 0.5);
+        }
+        let xf = rest_state([d.x, d.y, 5.0 + d.z]);
+        let bounds = if hop % 4 < 2 {
+            aps_control::qfcp::Bounds::Paper
+        } else {
+            aps_control::qfcp::Bounds::Motor
+        };
+        let base = QfcpSettings {
+            nodes: 6 + hop % 9,
+            duration,
+            bounds,
+            ..QfcpSettings::default()
+        };
+        let mut fast = QfcpWorkspace::new(&v, &base).unwrap();
+        let mut slow = QfcpWorkspace::new(
+            &v,
+            &QfcpSettings {
+                relaxation_first: false,
+                ..base.clone()
+            },
+        )
+        .unwrap();
+        let (a, fa) = fast.solve(&x0, &xf, &clock).unwrap();
+        let (b, fb) = slow.solve(&x0, &xf, &clock).unwrap();
+        assert_eq!(a, b, "hop {hop}: outcomes differ");
+        assert!(!fb.p4_relaxed && !fb.p6_relaxed);
+        if fa.p4.is_some() {
+            if fa.p4_relaxed {
+                settled[0] += 1;
+            } else {
+                full[0] += 1;
+            }
+        }
+        if a != Outcome::Solved {
+            continue;
+        }
+        if fa.p6_relaxed {
+            settled[1] += 1;
+        } else {
+            full[1] += 1;
+        }
+        // The interior-point answer is accurate to its tolerance (1e-8 on the gap): in the
+        // weakly penalised torques that leaves differences of up to ~1e-4 from the exact
+        // optimum the relaxation gives.
+        for (k, (xa, xb)) in fast.states().iter().zip(slow.states()).enumerate() {
+            let e = (xa - xb).amax();
+            assert!(e < 2e-4, "hop {hop}, node {k}: states differ by {e}");
+        }
+        for (k, (ua, ub)) in fast.controls().iter().zip(slow.controls()).enumerate() {
+            let e = (ua - ub).amax();
+            assert!(e < 2e-4, "hop {hop}, node {k}: controls differ by {e}");
+        }
+    }
+    eprintln!("settled by the relaxation (P4, 6-DoF): {settled:?}; full solves: {full:?}");
+    assert!(settled.iter().all(|&c| c >= 3) && full.iter().all(|&c| c >= 3));
+}
