@@ -46,8 +46,9 @@ pub struct SimSettings {
     pub crash_speed: f64,
     /// Rapier substeps per physics step (its `num_solver_iterations`). Default 1: at 1 kHz a
     /// quadrotor's flight and its landing need no more, and each substep costs a whole
-    /// velocity integration (rapier's default, 4, ran the step 2× slower with the same flight to
-    /// within 1 mm over a hop). Raise it for stiffer contact.
+    /// velocity integration (rapier's default, 4, made a flying step 1.3× and a step resting on
+    /// the ground 1.5× slower; the reference hop's flight agrees with the RK4 model to 0.4 mm
+    /// either way). Raise it for stiffer contact.
     pub substeps: usize,
 }
 
