@@ -16,6 +16,16 @@ fn paper() -> VehicleParams {
     VehicleParams::paper()
 }
 
+/// A seeded stream of uniform numbers in [0, 1) (a 64-bit LCG: reproducible hop sweeps).
+fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 fn reference(nodes: usize) -> QfcpSolution {
     let s = QfcpSettings {
         nodes,
@@ -398,13 +408,7 @@ fn linearisation_matches_the_nonlinear_model_to_first_order() {
 fn random_rest_to_rest_hops_solve_at_every_node_count() {
     // Hops up to 5 m long lasting 1–5 s, at node counts from 6 to 400.
     let v = paper();
-    let mut seed = 12345u64;
-    let mut next = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = uniform(12345u64);
     let counts = [
         6, 7, 8, 9, 10, 11, 12, 13, 16, 20, 25, 30, 40, 60, 100, 200, 400,
     ];
@@ -472,13 +476,7 @@ fn relaxation_first_gives_the_interior_point_answer_on_both_paths() {
     // motor bounds: the two paths must give the same plan, and both must be taken.
     let v = paper();
     let clock = MonotonicClock::new();
-    let mut seed = 99u64;
-    let mut next = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = uniform(99u64);
     let (mut settled, mut full) = ([0usize; 2], [0usize; 2]);
     for hop in 0..40 {
         let d = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * 8.0;
