@@ -219,7 +219,6 @@ impl Convex {
         };
         if update_matrices {
             self.p.refill(&self.p_map, &mut self.p_nz);
-            self.a.refill(&self.a_map, &mut self.a_nz);
         }
         if self.relaxation_first && !reuse_relaxed {
             if update_matrices {
@@ -245,6 +244,7 @@ impl Convex {
         let solver = match self.solver.as_mut() {
             Some(solver) => {
                 if update_matrices {
+                    self.a.refill(&self.a_map, &mut self.a_nz);
                     solver.update_P(&self.p_nz).map_err(err)?;
                     solver.update_A(&self.a_nz).map_err(err)?;
                 }
@@ -788,7 +788,10 @@ impl QfcpWorkspace {
         clock: &dyn Clock,
     ) -> Result<(SolverStatus, u32, f64), ControlError> {
         let t = clock.now();
-        self.linearise();
+        if !reuse_relaxed {
+            // A retry with a wider trust region keeps the reference: the same linearisation.
+            self.linearise();
+        }
         let mut c = self
             .p6
             .take()
