@@ -152,6 +152,23 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
                 c.dt * c.steps_per_solve as f64,
                 aps::control::pilot::RESOLVE_INTERVAL
             )?;
+            writeln!(
+                out,
+                "trust regions      δX = {:.3} rad (the linearisation's accuracy: any vehicle), δU = {:.4} N ({})",
+                c.trust_angle,
+                c.trust_thrust,
+                if c.trust_thrust_derived {
+                    "the paper's 1 N per 0.56 kg, scaled by the weight"
+                } else {
+                    "as set"
+                }
+            )?;
+            if let Some([r, p]) = c.reference_authority {
+                writeln!(
+                    out,
+                    "reference reach    roll {r:.1}, pitch {p:.1} rad/s² (half of what the plan's bounds allow at hover): the 6-DoF reference attitude is kept where this turns the vehicle from the pinned hop ends"
+                )?;
+            }
         }
         Err(e) => writeln!(out, "WARNING            no pilot settings fit: {e}")?,
     }

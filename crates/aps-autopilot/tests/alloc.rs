@@ -3,9 +3,9 @@
 //! The autopilot reserves its buffers in `Autopilot::new`. A tick that only flies (tracks the
 //! plan, merges a camera frame into known candidates, checks an arrival) allocates nothing. A
 //! tick that re-solves the flight MPC allocates only inside Clarabel (one or two small
-//! allocations per solve, 404 B each, pinned in `aps-control`'s allocation tests). Decision ticks — a replan
-//! of the path planner, or the first hop of a new length, which builds that length's MPC — are
-//! counted and reported but not bounded here.
+//! allocations per solve, 404 B each, pinned in `aps-control`'s allocation tests). Decision
+//! ticks — a replan of the path planner, or the first hop of a new length, which builds the MPC
+//! workspaces that length still lacks — are counted and reported but not bounded here.
 #![allow(clippy::unwrap_used, unsafe_code, missing_docs)]
 
 mod common;

@@ -96,11 +96,19 @@ pub enum MpcAction {
 }
 
 /// The shrinking-horizon controller of one hop. Every solver it will need is built in
-/// [`FlightMpc::new`]; a re-solve only overwrites numbers (see [`QfcpWorkspace`]).
+/// [`FlightMpc::new`] (or [`FlightMpc::set_nodes`]); a re-solve only overwrites numbers (see
+/// [`QfcpWorkspace`]).
+///
+/// The re-solve with r nodes left is the same problem whatever the hop's length (r nodes, or
+/// `min_nodes` when fewer, over (r − 1)·dt), so its workspace is kept by r: hops of another
+/// length at the same node step reuse every workspace already built and build only the
+/// missing ones.
 #[derive(Debug)]
 pub struct FlightMpc {
     settings: MpcSettings,
-    workspaces: Vec<QfcpWorkspace>,
+    vehicle: Vehicle,
+    /// The workspace for r nodes left at index r (built on first need; never dropped).
+    workspaces: Vec<Option<QfcpWorkspace>>,
     hover: Control,
     target: State,
     /// Where the vehicle hovers while the hop has no plan (its first solve failed): at rest
@@ -118,36 +126,81 @@ impl FlightMpc {
     /// A controller for `vehicle` (checked once here, not per re-solve workspace).
     pub fn new(vehicle: &impl VehicleSpec, settings: MpcSettings) -> Result<Self, ControlError> {
         settings.validate()?;
-        let vehicle = vehicle.checked()?;
-        let vehicle: &Vehicle = &vehicle;
-        let hover = QuadModel::from_vehicle(vehicle).hover_control();
-        let (n, m, dt) = (settings.qfcp.nodes, settings.steps_per_solve, settings.dt());
-        // One workspace per re-solve instant k = 0, m, 2m, … (node count and duration differ).
-        let mut workspaces = Vec::new();
-        let mut k = 0;
-        while k + 2 <= n {
-            let remaining = n - k;
-            let s = QfcpSettings {
-                nodes: remaining.max(settings.min_nodes),
-                duration: (remaining - 1) as f64 * dt,
-                ..settings.qfcp.clone()
-            };
-            workspaces.push(QfcpWorkspace::new(vehicle, &s)?);
-            k += m;
-        }
-        let most = n.max(settings.min_nodes);
-        Ok(Self {
+        let vehicle = vehicle.checked()?.into_owned();
+        let hover = QuadModel::from_vehicle(&vehicle).hover_control();
+        let mut mpc = Self {
             settings,
-            workspaces,
+            vehicle,
+            workspaces: Vec::new(),
             hover,
             target: State::zeros(),
             hold: None,
-            plan_t: Vec::with_capacity(most),
-            plan: Vec::with_capacity(most),
-            plan_x: Vec::with_capacity(most),
-            solve_seconds: Vec::with_capacity(n / m + 1),
+            plan_t: Vec::new(),
+            plan: Vec::new(),
+            plan_x: Vec::new(),
+            solve_seconds: Vec::new(),
             non_finite: 0,
-        })
+        };
+        mpc.build_workspaces()?;
+        Ok(mpc)
+    }
+
+    /// Re-targets the controller to hops of `nodes` nodes at the same node step (the hop's
+    /// duration becomes (nodes − 1)·dt). Workspaces built for other hop lengths are reused;
+    /// only the missing ones are built, so after every hop length has been seen this
+    /// allocates nothing. The current hop, if any, is abandoned: call [`Self::start_hop`].
+    pub fn set_nodes(&mut self, nodes: usize) -> Result<(), ControlError> {
+        if nodes == self.settings.qfcp.nodes {
+            return Ok(());
+        }
+        let dt = self.settings.dt();
+        let settings = MpcSettings {
+            qfcp: QfcpSettings {
+                nodes,
+                duration: nodes.saturating_sub(1) as f64 * dt,
+                ..self.settings.qfcp.clone()
+            },
+            ..self.settings.clone()
+        };
+        settings.validate()?;
+        self.settings = settings;
+        self.build_workspaces()?;
+        self.start_hop(self.target);
+        Ok(())
+    }
+
+    /// Builds the missing workspaces of the re-solve instants k = 0, m, 2m, … of the current
+    /// node count, and reserves the plan buffers.
+    fn build_workspaces(&mut self) -> Result<(), ControlError> {
+        let (n, m, dt) = (
+            self.settings.qfcp.nodes,
+            self.settings.steps_per_solve,
+            self.settings.dt(),
+        );
+        if self.workspaces.len() <= n {
+            self.workspaces.resize_with(n + 1, || None);
+        }
+        let mut k = 0;
+        while k + 2 <= n {
+            let remaining = n - k;
+            if self.workspaces[remaining].is_none() {
+                let s = QfcpSettings {
+                    nodes: remaining.max(self.settings.min_nodes),
+                    duration: (remaining - 1) as f64 * dt,
+                    ..self.settings.qfcp.clone()
+                };
+                self.workspaces[remaining] = Some(QfcpWorkspace::new(&self.vehicle, &s)?);
+            }
+            k += m;
+        }
+        let most = n.max(self.settings.min_nodes);
+        self.plan_t.reserve(most.saturating_sub(self.plan_t.len()));
+        self.plan.reserve(most.saturating_sub(self.plan.len()));
+        self.plan_x.reserve(most.saturating_sub(self.plan_x.len()));
+        let solves = n / m + 1;
+        self.solve_seconds
+            .reserve(solves.saturating_sub(self.solve_seconds.len()));
+        Ok(())
     }
 
     /// Starts a hop to `target` (the plan is made at the first call of [`Self::controls`]).
@@ -208,9 +261,13 @@ impl FlightMpc {
             ));
         }
         let mut action = MpcAction::KeptPlan;
-        if k.is_multiple_of(m) && k / m < self.workspaces.len() {
+        let ws = if k.is_multiple_of(m) && k + 2 <= n {
+            self.workspaces.get_mut(n - k).and_then(Option::as_mut)
+        } else {
+            None
+        };
+        if let Some(ws) = ws {
             let t = clock.now();
-            let ws = &mut self.workspaces[k / m];
             let (outcome, _) = ws.solve(x, &self.target, clock)?;
             if self.solve_seconds.len() < self.solve_seconds.capacity() {
                 self.solve_seconds.push((clock.now() - t).as_secs_f64());

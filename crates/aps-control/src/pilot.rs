@@ -29,8 +29,6 @@
 //! assert!((x.fixed_rows::<3>(0) - Vector3::new(1.0, 0.5, 1.2)).norm() < 0.02);
 //! ```
 
-use std::collections::BTreeMap;
-
 use aps_core::clock::Clock;
 use aps_core::model::{Control, POS, State};
 use aps_core::vehicle::{Vehicle, VehicleSpec};
@@ -73,6 +71,7 @@ impl Default for PilotSettings {
         Self {
             qfcp: QfcpSettings {
                 bounds: Bounds::Motor,
+                fit_reference: true,
                 ..QfcpSettings::default()
             },
             dt: None,
@@ -122,6 +121,17 @@ pub struct ControlFigures {
     pub steps_derived: bool,
     /// ½·α·dt²: how far full differential thrust turns the vehicle in one node step (rad).
     pub turn_per_node: f64,
+    /// The angle trust region δX (rad; the same for every vehicle, see
+    /// [`QfcpSettings::trust_angle`]).
+    pub trust_angle: f64,
+    /// The thrust trust region δU (N).
+    pub trust_thrust: f64,
+    /// Whether δU was derived from the vehicle's weight (false: set).
+    pub trust_thrust_derived: bool,
+    /// Roll and pitch angular accelerations (rad/s²) the fitted reference attitude may call on
+    /// ([`QfcpSettings::fit_reference`]): [`crate::workspace::REACH_SHARE`] of what the plan's
+    /// bounds allow at hover; `None` when the fit is off.
+    pub reference_authority: Option<[f64; 2]>,
 }
 
 impl PilotSettings {
@@ -160,6 +170,18 @@ impl PilotSettings {
             steps_per_solve: steps,
             steps_derived: self.steps_per_solve.is_none(),
             turn_per_node: 0.5 * alpha * dt * dt,
+            trust_angle: self.qfcp.trust_angle,
+            trust_thrust: self
+                .qfcp
+                .trust_thrust
+                .unwrap_or_else(|| crate::problem::trust_thrust_for(vehicle.mass)),
+            trust_thrust_derived: self.qfcp.trust_thrust.is_none(),
+            reference_authority: if self.qfcp.fit_reference {
+                let a = crate::workspace::plan_torque_authority(vehicle, &self.qfcp)?;
+                Some(a.map(|v| crate::workspace::REACH_SHARE * v))
+            } else {
+                None
+            },
         };
         self.check_steps(dt, steps)?;
         Ok(figures)
@@ -264,35 +286,46 @@ struct Hop {
 /// Flies hops with the MPC and the tracker (see the module docs).
 #[derive(Debug)]
 pub struct Pilot {
-    vehicle: Vehicle,
     settings: PilotSettings,
     /// The node step and re-solve count in use ([`PilotSettings::control_figures`]).
     figures: ControlFigures,
-    mpcs: BTreeMap<usize, FlightMpc>,
+    /// One MPC for every hop length: its re-solve workspaces are kept by nodes left.
+    mpc: FlightMpc,
     tracker: Tracker,
     hop: Option<Hop>,
     points: Vec<(f64, Control)>,
 }
 
 impl Pilot {
-    /// A pilot for `vehicle`. The MPC for the shortest hop is built here; longer hops build
-    /// theirs when first flown.
+    /// A pilot for `vehicle`. The MPC's workspaces for the shortest hop are built here; longer
+    /// hops build the missing ones when first flown.
     pub fn new(vehicle: &impl VehicleSpec, settings: PilotSettings) -> Result<Self, ControlError> {
         settings.validate()?;
         let vehicle = vehicle.checked()?.into_owned();
         let tracker = Tracker::new(&vehicle, settings.tracker)?;
         let figures = settings.control_figures(&vehicle)?;
+        let nodes = (settings.min_hop_time / figures.dt).ceil() as usize + 1;
+        let mpc = FlightMpc::new(
+            &vehicle,
+            MpcSettings {
+                qfcp: QfcpSettings {
+                    nodes,
+                    duration: (nodes - 1) as f64 * figures.dt,
+                    ..settings.qfcp.clone()
+                },
+                steps_per_solve: figures.steps_per_solve,
+                min_nodes: 6,
+            },
+        )?;
         let mut p = Self {
-            vehicle,
             settings,
             figures,
-            mpcs: BTreeMap::new(),
+            mpc,
             tracker,
             hop: None,
             points: Vec::new(),
         };
-        let n = p.nodes_for(p.settings.min_hop_time);
-        p.mpc(n)?;
+        p.set_nodes(nodes)?;
         Ok(p)
     }
 
@@ -326,26 +359,13 @@ impl Pilot {
         (duration / self.figures.dt).ceil() as usize + 1
     }
 
-    fn mpc(&mut self, nodes: usize) -> Result<&mut FlightMpc, ControlError> {
-        use std::collections::btree_map::Entry;
-        match self.mpcs.entry(nodes) {
-            Entry::Occupied(e) => Ok(e.into_mut()),
-            Entry::Vacant(e) => {
-                let settings = MpcSettings {
-                    qfcp: QfcpSettings {
-                        nodes,
-                        duration: (nodes - 1) as f64 * self.figures.dt,
-                        ..self.settings.qfcp.clone()
-                    },
-                    steps_per_solve: self.figures.steps_per_solve,
-                    min_nodes: 6,
-                };
-                let mpc = FlightMpc::new(&self.vehicle, settings)?;
-                self.points
-                    .reserve((nodes + 2).saturating_sub(self.points.capacity()));
-                Ok(e.insert(mpc))
-            }
-        }
+    /// Sets the MPC to hops of `nodes` nodes (its workspaces are shared between hop lengths)
+    /// and reserves the control-point buffer for them.
+    fn set_nodes(&mut self, nodes: usize) -> Result<(), ControlError> {
+        self.mpc.set_nodes(nodes)?;
+        self.points
+            .reserve((nodes + 2).saturating_sub(self.points.len()));
+        Ok(())
     }
 
     /// Starts a hop from the measured state `x` to `target` (a state, normally at rest); returns
@@ -376,7 +396,8 @@ impl Pilot {
         let time =
             (self.hop_time(d) * slower).min(self.settings.max_hop_time.max(self.hop_time(d)));
         let nodes = self.nodes_for(time);
-        self.mpc(nodes)?.start_hop(*target);
+        self.set_nodes(nodes)?;
+        self.mpc.start_hop(*target);
         self.hop = Some(Hop { nodes, next_k: 0 });
         Ok((nodes - 1) as f64 * self.figures.dt)
     }
@@ -430,7 +451,7 @@ impl Pilot {
         let m = self.figures.steps_per_solve;
         let feedback = self.settings.feedback;
         let mut solve = None;
-        let mpc = self.mpc(hop.nodes)?;
+        let mpc = &mut self.mpc;
         if hop.next_k + 1 < hop.nodes && t >= hop.next_k as f64 * dt - 1e-9 {
             let before = mpc.solve_times().len();
             let action = mpc.controls_into(hop.next_k, x, points, clock)?;

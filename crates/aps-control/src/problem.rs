@@ -66,6 +66,17 @@ impl YawSchedule {
     }
 }
 
+/// The paper's vehicle's weight (N): δU = 1 N was set for it.
+const PAPER_WEIGHT: f64 = 0.56 * aps_core::model::GRAVITY;
+
+/// The default thrust trust region δU (N) of a vehicle of `mass` (kg): the paper's 1 N scaled
+/// by the weight — 1 N for the paper's 0.56 kg vehicle, 0.048 N for a 27 g Crazyflie, 3.6 N
+/// for a 2 kg frame. A fixed 1 N is four times a Crazyflie's weight (no trust region at all)
+/// and 5% of a 2 kg frame's hover thrust (a needlessly tight one).
+pub fn trust_thrust_for(mass: f64) -> f64 {
+    mass * aps_core::model::GRAVITY / PAPER_WEIGHT
+}
+
 /// Settings of a QFCP solve. Defaults are the paper's reference set-up.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -87,10 +98,13 @@ pub struct QfcpSettings {
     /// Penalty on u2..u4, which removes node-to-node oscillation of the attitude correction.
     /// Default 1e-4.
     pub regularisation: f64,
-    /// Angle trust region δX (rad). Default 0.1.
+    /// Angle trust region δX (rad). Default 0.1 for every vehicle: it bounds the error of the
+    /// linearised thrust direction (1 − cos δX = 0.5%), which does not depend on the vehicle.
     pub trust_angle: f64,
-    /// Thrust trust region δU (N). Default 1.
-    pub trust_thrust: f64,
+    /// Thrust trust region δU (N). Default `None`: from the vehicle's weight,
+    /// [`trust_thrust_for`] (the paper's 1 N on its 0.56 kg vehicle, an acceleration of
+    /// 1.79 m/s² along the thrust for every vehicle).
+    pub trust_thrust: Option<f64>,
     /// Times the trust region may be doubled when the 6-DoF set is empty. Default 5.
     pub trust_retries: usize,
     /// Yaw schedule ψ*(t) of the attitude recovery. Default [`YawSchedule::Boundary`].
@@ -112,6 +126,13 @@ pub struct QfcpSettings {
     /// feedback no torque to hold the attitude with; a floor keeps that authority. Default 0.3;
     /// 0 gives the plan the motors' whole range. Ignored with [`Bounds::Paper`].
     pub motor_floor: f64,
+    /// Move Problem 5's reference attitude, where it is out of the vehicle's reach from the
+    /// pinned boundary states, to the nearest reachable attitude (with the plan's own torque
+    /// authority, [`QfcpWorkspace::torque_authority`](crate::workspace::QfcpWorkspace::torque_authority)).
+    /// A reference the vehicle cannot turn to in time empties the trust region about it and
+    /// costs widening re-solves. Default false (the paper's method: Problem 4's attitudes as
+    /// they are); the pilot's missions default to true.
+    pub fit_reference: bool,
     /// Solve each problem's equality relaxation (its bounds and trust regions dropped: one
     /// linear solve) first, and accept its optimum when it satisfies every dropped constraint —
     /// then it is the problem's optimum; otherwise solve the whole problem. Default true; false
@@ -132,7 +153,7 @@ impl Default for QfcpSettings {
             w2: 1.0,
             regularisation: 1e-4,
             trust_angle: 0.1,
-            trust_thrust: 1.0,
+            trust_thrust: None,
             trust_retries: 5,
             yaw: YawSchedule::Boundary,
             tolerance: 1e-8,
@@ -140,6 +161,7 @@ impl Default for QfcpSettings {
             refine_tolerance: 1e-6,
             resim_substeps: 50,
             relaxation_first: true,
+            fit_reference: false,
             motor_floor: 0.3,
         }
     }
@@ -177,11 +199,11 @@ impl QfcpSettings {
             }
         }
         let positive = |v: f64| v.is_finite() && v > 0.0;
-        if !positive(self.trust_angle) || !positive(self.trust_thrust) {
+        if !positive(self.trust_angle) || !self.trust_thrust.is_none_or(positive) {
             return Err(bad(
                 "trust region",
                 format!(
-                    "δX and δU must be positive, got {} and {}",
+                    "δX and δU must be positive, got {} and {:?}",
                     self.trust_angle, self.trust_thrust
                 ),
             ));

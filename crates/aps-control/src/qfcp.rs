@@ -29,7 +29,8 @@ use crate::problem::thrust_limit;
 use crate::workspace::{Outcome, QfcpWorkspace};
 
 pub use crate::problem::{
-    Approach, Bounds, DeviationForm, QfcpSettings, YawSchedule, recover_attitude, trapezoid_weights,
+    Approach, Bounds, DeviationForm, QfcpSettings, YawSchedule, recover_attitude,
+    trapezoid_weights, trust_thrust_for,
 };
 
 /// How a QFCP solve ended.
@@ -208,7 +209,7 @@ pub fn solve_with(
             ControlError::Solver(format!("the solver returned an invalid trajectory: {e}"))
         })
     };
-    let du = s.trust_thrust * fig.trust_angle / s.trust_angle;
+    let du = ws.trust_thrust() * fig.trust_angle / s.trust_angle;
     for _ in 0..s.refine_iterations {
         match ws.refine(x0, xf, fig.trust_angle, du, clock)? {
             Some(change) => {

@@ -359,6 +359,85 @@ pub struct QfcpWorkspace {
     states: Vec<State>,
     controls: Vec<Control>,
     lin: Vec<(SMatrix<f64, 12, 12>, SMatrix<f64, 12, 4>, State)>,
+    /// δU in use (N): the setting, or derived from the weight.
+    trust_thrust: f64,
+    /// Roll and pitch angular acceleration the plan's bounds allow at hover (rad/s²).
+    authority: [f64; 2],
+}
+
+/// The share of the torque authority the fitted reference may call on
+/// ([`QfcpSettings::fit_reference`]); the rest is left to the feedback and the wind. With the
+/// whole authority the 2 kg frame of `data/vehicles/` crashed in a 100-flower mission (seed
+/// 0, 61 flowers); with half, every vehicle there pollinates 98–100.
+pub const REACH_SHARE: f64 = 0.5;
+
+/// The roll and pitch angular accelerations (rad/s²) a plan for `vehicle` under `settings`'
+/// bounds can command at hover (see [`QfcpWorkspace::torque_authority`]).
+pub fn plan_torque_authority(
+    vehicle: &impl VehicleSpec,
+    settings: &QfcpSettings,
+) -> Result<[f64; 2], ControlError> {
+    let vehicle = vehicle.checked()?;
+    let mixer = *vehicle.mixer();
+    let vehicle: &VehicleParams = &vehicle;
+    let model = QuadModel::from_vehicle(vehicle);
+    let (f_min, _) = plan_floors(&model, &mixer, settings);
+    Ok(torque_authority(
+        &model,
+        &mixer,
+        vehicle.f_max,
+        &f_min,
+        settings.bounds,
+    ))
+}
+
+/// The least motor thrusts of the 6-DoF plan and the least vertical thrust of Problem 4.
+fn plan_floors(
+    model: &QuadModel,
+    mixer: &aps_core::vehicle::Mixer,
+    settings: &QfcpSettings,
+) -> (Vector4<f64>, f64) {
+    match settings.bounds {
+        Bounds::Motor => {
+            let weight = model.mass * model.gravity;
+            let hover = mixer.forces_from_controls(&Control::new(weight, 0.0, 0.0, 0.0));
+            (
+                hover.map(|h| settings.motor_floor * h.max(0.0)),
+                settings.motor_floor * weight,
+            )
+        }
+        Bounds::Paper => (Vector4::zeros(), 0.0),
+    }
+}
+
+/// Roll and pitch angular accelerations (rad/s²) available at hover within the plan's bounds,
+/// total thrust unchanged: with motor bounds each motor moves by up to the smaller of its
+/// margins to F_max and to its floor, and u2 (u3) gains Σ|M₂ᵢ|·δᵢ (Σ|M₃ᵢ|·δᵢ) of the mixer
+/// rows; with the paper's bounds |u2|, |u3| ≤ 20 N. φ̈ = l·u2/Ix, θ̈ = l·u3/Iy.
+fn torque_authority(
+    model: &QuadModel,
+    mixer: &aps_core::vehicle::Mixer,
+    f_max: f64,
+    f_min: &Vector4<f64>,
+    bounds: Bounds,
+) -> [f64; 2] {
+    let (u2, u3) = match bounds {
+        Bounds::Paper => (20.0, 20.0),
+        Bounds::Motor => {
+            let weight = model.mass * model.gravity;
+            let hover = mixer.forces_from_controls(&Control::new(weight, 0.0, 0.0, 0.0));
+            let m = mixer.matrix();
+            let (mut u2, mut u3) = (0.0, 0.0);
+            for i in 0..4 {
+                let d = (f_max - hover[i]).min(hover[i] - f_min[i]).max(0.0);
+                u2 += m[(1, i)].abs() * d;
+                u3 += m[(2, i)].abs() * d;
+            }
+            (u2, u3)
+        }
+    };
+    let l = model.arm_length;
+    [l * u2 / model.ix, l * u3 / model.iy]
 }
 
 impl std::fmt::Debug for QfcpWorkspace {
@@ -400,17 +479,8 @@ impl QfcpWorkspace {
         let n = settings.nodes;
         let dt = settings.duration / (n - 1) as f64;
         let model = QuadModel::from_vehicle(vehicle);
-        let (f_min, uz_min) = match settings.bounds {
-            Bounds::Motor => {
-                let weight = model.mass * model.gravity;
-                let hover = mixer.forces_from_controls(&Control::new(weight, 0.0, 0.0, 0.0));
-                (
-                    hover.map(|h| settings.motor_floor * h.max(0.0)),
-                    settings.motor_floor * weight,
-                )
-            }
-            Bounds::Paper => (Vector4::zeros(), 0.0),
-        };
+        let (f_min, uz_min) = plan_floors(&model, &mixer, settings);
+        let authority = torque_authority(&model, &mixer, vehicle.f_max, &f_min, settings.bounds);
         let mut ws = Self {
             n,
             dt,
@@ -432,6 +502,10 @@ impl QfcpWorkspace {
             states: vec![State::zeros(); n],
             controls: vec![Control::zeros(); n],
             lin: vec![(SMatrix::zeros(), SMatrix::zeros(), State::zeros()); n],
+            trust_thrust: settings
+                .trust_thrust
+                .unwrap_or_else(|| crate::problem::trust_thrust_for(model.mass)),
+            authority,
         };
         let zero = State::zeros();
         if n >= 4 {
@@ -454,7 +528,7 @@ impl QfcpWorkspace {
                 &zero,
                 &zero,
                 ws.s.trust_angle,
-                ws.s.trust_thrust,
+                ws.trust_thrust,
             );
             let cones = [ZeroConeT(12 * (n - 1)), NonnegativeConeT(nv)];
             ws.p6 = Some(Convex::build(p, q, a, b, &cones, settings, on_demand)?);
@@ -775,6 +849,65 @@ impl QfcpWorkspace {
         }
     }
 
+    /// Moves the interior nodes' reference roll and pitch into the set the vehicle can reach
+    /// from both pinned ends ([`QfcpSettings::fit_reference`]). From the start, at time t, the
+    /// attitude is within R(t) of its drift φ₀ + ω₀·t, where R is the turn under full torque
+    /// authority α with the torque ramping up from the pinned hover torque over the first
+    /// interval: R(t) = α·(t²/2 − t·dt/2 + dt²/6) for t ≥ dt; likewise backwards from the end.
+    /// A reference outside the intersection is clamped into it (to its middle when the two do
+    /// not meet), and the interior reference rates are then differenced again. A reference
+    /// already inside is left exactly as it was.
+    fn fit_reference_to_reach(&mut self, x0: &State, xf: &State) {
+        let (n, dt) = (self.n, self.dt);
+        let reach = |t: f64, a: f64| {
+            if t >= dt {
+                a * (0.5 * t * t - 0.5 * t * dt + dt * dt / 6.0)
+            } else {
+                a * t.max(0.0).powi(3) / (6.0 * dt)
+            }
+        };
+        let end = (n - 1) as f64 * dt;
+        let mut moved = false;
+        for k in 1..n - 1 {
+            let (t, s) = (k as f64 * dt, end - k as f64 * dt);
+            for (i, &full) in self.authority.iter().enumerate() {
+                let a = REACH_SHARE * full;
+                let (c0, r0) = (x0[ATT + i] + x0[RATE + i] * t, reach(t, a));
+                let (cf, rf) = (xf[ATT + i] - xf[RATE + i] * s, reach(s, a));
+                let (lo, hi) = ((c0 - r0).max(cf - rf), (c0 + r0).min(cf + rf));
+                let v = self.xs[k][ATT + i];
+                let fitted = if lo <= hi {
+                    v.clamp(lo, hi)
+                } else {
+                    0.5 * (lo + hi)
+                };
+                if fitted != v && fitted.is_finite() {
+                    self.xs[k][ATT + i] = fitted;
+                    moved = true;
+                }
+            }
+        }
+        if moved {
+            for k in 1..n - 1 {
+                for i in 0..2 {
+                    self.xs[k][RATE + i] =
+                        (self.xs[k + 1][ATT + i] - self.xs[k - 1][ATT + i]) / (2.0 * dt);
+                }
+            }
+        }
+    }
+
+    /// The thrust trust region δU in use (N): the setting, or [`crate::problem::trust_thrust_for`].
+    pub fn trust_thrust(&self) -> f64 {
+        self.trust_thrust
+    }
+
+    /// The roll and pitch angular accelerations (rad/s²) the plan's bounds allow at hover: the
+    /// torque authority [`Self::fit_reference_to_reach`] uses.
+    pub fn torque_authority(&self) -> [f64; 2] {
+        self.authority
+    }
+
     /// The 6-DoF solve with trust regions (dx, du) about (xs, us). `reuse_relaxed`: only the
     /// trust region changed since the last call (its equality relaxation is still solved).
     #[allow(clippy::too_many_arguments)]
@@ -894,7 +1027,10 @@ impl QfcpWorkspace {
         }
         self.reference_from_3dof(x0[ATT + 2], xf[ATT + 2]);
         self.pin_reference_ends(x0, xf);
-        let (mut dx, mut du) = (self.s.trust_angle, self.s.trust_thrust);
+        if self.s.fit_reference {
+            self.fit_reference_to_reach(x0, xf);
+        }
+        let (mut dx, mut du) = (self.s.trust_angle, self.trust_thrust);
         let retries = self.s.trust_retries;
         let widest = f64::powi(2.0, i32::try_from(retries).unwrap_or(i32::MAX));
         for attempt in 0..=retries {
@@ -914,7 +1050,7 @@ impl QfcpWorkspace {
             // and bounds themselves are incompatible, typically a short end-of-hop re-plan),
             // and the remaining attempts are skipped with the same outcome.
             if attempt == 1 && retries > 2 {
-                let (px, pu) = (self.s.trust_angle * widest, self.s.trust_thrust * widest);
+                let (px, pu) = (self.s.trust_angle * widest, self.trust_thrust * widest);
                 let p = self.solve6(x0, xf, px, pu, true, clock)?;
                 fig.attempts += 1;
                 if infeasible(p.0) {

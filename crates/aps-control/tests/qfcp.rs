@@ -544,3 +544,103 @@ fn relaxation_first_gives_the_interior_point_answer_on_both_paths() {
     eprintln!("settled by the relaxation (P4, 6-DoF): {settled:?}; full solves: {full:?}");
     assert!(settled.iter().all(|&c| c >= 3) && full.iter().all(|&c| c >= 3));
 }
+
+#[test]
+fn the_reference_fit_is_a_mission_setting_and_leaves_the_coarse_reference_hop_alone() {
+    // The library's defaults are the paper's method; missions fit the reference.
+    assert!(!QfcpSettings::default().fit_reference);
+    assert!(PilotSettings::default().qfcp.fit_reference);
+    // With the paper's bounds (282 rad/s² of authority) the 10-node reference is within reach
+    // everywhere: the same J to the last bit. At 41 nodes the first node step is 0.05 s and the
+    // fit trims the first tilt, changing J by less than 0.01%.
+    for (nodes, change) in [(10, 0.0), (41, 1e-4)] {
+        let off = reference(nodes);
+        let on = solve(
+            &paper(),
+            &rest_state([0.3, 0.4, 1.5]),
+            &rest_state([0.0; 3]),
+            &QfcpSettings {
+                nodes,
+                fit_reference: true,
+                ..QfcpSettings::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(on.status, QfcpStatus::Solved);
+        let rel = (on.objective - off.objective).abs() / off.objective;
+        assert!(
+            rel <= change,
+            "N = {nodes}: J {} vs {}",
+            on.objective,
+            off.objective
+        );
+    }
+}
+
+#[test]
+fn a_reachable_reference_cuts_the_widening_re_solves() {
+    // Hops as a mission flies them with motor bounds: 2 s over 0.5–3 m at dt = 0.2 s, from rest
+    // or mid-flight (moving, tilted, turning). Problem 4's attitudes next to the pinned ends
+    // often step faster than the vehicle can turn; fitting them into reach must cut the 6-DoF
+    // attempts. The fit also moves the linearisation point, so a single hop can go either way
+    // (here one 7-node hop solves only unfitted, at δX = 0.8): the solved count may differ by one.
+    let v = paper();
+    let clock = MonotonicClock::new();
+    let mut next = uniform(7u64);
+    let (mut solved, mut attempts) = ([0usize; 2], [0u32; 2]);
+    for hop in 0..40 {
+        let (r, a) = (0.5 + 2.5 * next(), std::f64::consts::TAU * next());
+        let mut x0 = rest_state([0.0, 0.0, 2.0]);
+        if hop % 2 == 1 {
+            x0[3] = 0.6 * (next() - 0.5);
+            x0[4] = 0.6 * (next() - 0.5);
+            x0[6] = 0.2 * (next() - 0.5);
+            x0[7] = 0.2 * (next() - 0.5);
+            x0[9] = 1.0 * (next() - 0.5);
+            x0[10] = 1.0 * (next() - 0.5);
+        }
+        let xf = rest_state([r * a.cos(), r * a.sin(), 2.0]);
+        let nodes = 7 + 2 * (hop % 3);
+        for (i, fit) in [true, false].into_iter().enumerate() {
+            let s = QfcpSettings {
+                nodes,
+                duration: 0.2 * (nodes - 1) as f64,
+                bounds: aps_control::qfcp::Bounds::Motor,
+                fit_reference: fit,
+                ..QfcpSettings::default()
+            };
+            let mut ws = QfcpWorkspace::new(&v, &s).unwrap();
+            let (outcome, fig) = ws.solve(&x0, &xf, &clock).unwrap();
+            attempts[i] += fig.attempts;
+            if outcome == Outcome::Solved {
+                solved[i] += 1;
+            }
+        }
+    }
+    eprintln!("solved (fit, no fit): {solved:?}; 6-DoF attempts: {attempts:?}");
+    assert!(solved[0] + 1 >= solved[1] && solved[0] >= 25, "{solved:?}");
+    assert!(10 * attempts[0] <= 9 * attempts[1], "{attempts:?}");
+}
+
+#[test]
+fn the_thrust_trust_region_scales_with_the_weight_unless_set() {
+    use aps_control::qfcp::trust_thrust_for;
+    assert_eq!(trust_thrust_for(0.56), 1.0);
+    let cf = VehicleParams::crazyflie();
+    let derived = QfcpWorkspace::new(&cf, &QfcpSettings::default()).unwrap();
+    assert!((derived.trust_thrust() - 0.027 / 0.56).abs() < 1e-12);
+    let set = QfcpWorkspace::new(
+        &cf,
+        &QfcpSettings {
+            trust_thrust: Some(0.2),
+            ..QfcpSettings::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(set.trust_thrust(), 0.2);
+    let bad = QfcpSettings {
+        trust_thrust: Some(-1.0),
+        ..QfcpSettings::default()
+    };
+    assert!(bad.validate().unwrap_err().to_string().contains("δU"));
+}
