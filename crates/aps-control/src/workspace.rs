@@ -903,7 +903,7 @@ impl QfcpWorkspace {
     }
 
     /// The roll and pitch angular accelerations (rad/s²) the plan's bounds allow at hover: the
-    /// torque authority [`Self::fit_reference_to_reach`] uses.
+    /// torque authority the reference fit ([`QfcpSettings::fit_reference`]) uses.
     pub fn torque_authority(&self) -> [f64; 2] {
         self.authority
     }
