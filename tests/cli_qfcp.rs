@@ -13,7 +13,12 @@ fn qfcp_json_reports_the_documented_fields() {
     // J sits just above the closed-form bound m²(g²T + 12‖d‖²/T³) = 61.535 N²·s.
     assert!((61.5..62.5).contains(&j), "{j}");
     assert!(v["seconds"]["total"].as_f64().unwrap() > 0.0);
-    assert!(v["seconds"]["problem4"]["iterations"].as_u64().unwrap() > 0);
+    // No bound is active on the reference hop: both problems are settled by the direct solve of
+    // their equality relaxation (no interior-point iteration).
+    for p in ["problem4", "problem6"] {
+        assert_eq!(v["seconds"][p]["direct"], true, "{p}");
+        assert_eq!(v["seconds"][p]["iterations"], 0, "{p}");
+    }
     assert!(v["resim_final_position_error_m"].as_f64().unwrap() < 0.01);
     assert!(v["resim_max_deviation_m"].as_f64().unwrap() < 0.01);
 }

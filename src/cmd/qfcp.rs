@@ -89,7 +89,7 @@ pub fn run(a: QfcpArgs) -> Result<ExitCode> {
     let v = sol.validation;
     if a.json {
         let stage = |r: &Option<aps::control::qfcp::StageReport>| {
-            r.as_ref().map(|r| serde_json::json!({"seconds": r.seconds, "iterations": r.iterations, "solver_status": r.solver_status}))
+            r.as_ref().map(|r| serde_json::json!({"seconds": r.seconds, "iterations": r.iterations, "direct": r.direct, "solver_status": r.solver_status}))
         };
         let obj = serde_json::json!({
             "status": match sol.status { QfcpStatus::Solved => "solved", QfcpStatus::Infeasible => "infeasible", QfcpStatus::SolverFailure => "solver_failure" },
@@ -120,22 +120,29 @@ pub fn run(a: QfcpArgs) -> Result<ExitCode> {
         if sol.objective.is_finite() {
             writeln!(out, "J          {:.4} N²·s", sol.objective)?;
         }
+        let how = |r: &aps::control::qfcp::StageReport| {
+            if r.direct {
+                "no bound active: one KKT solve".to_string()
+            } else {
+                format!("{} interior-point iterations", r.iterations)
+            }
+        };
         if let Some(r) = &sol.problem4 {
             writeln!(
                 out,
-                "problem 4  {} in {:.2} ms ({} iterations)",
+                "problem 4  {} in {:.2} ms ({})",
                 r.solver_status,
                 r.seconds * 1e3,
-                r.iterations
+                how(r)
             )?;
         }
         if let Some(r) = &sol.problem6 {
             writeln!(
                 out,
-                "6-DoF      {} in {:.2} ms ({} iterations), δX = {:.3} rad",
+                "6-DoF      {} in {:.2} ms ({}), δX = {:.3} rad",
                 r.solver_status,
                 r.seconds * 1e3,
-                r.iterations,
+                how(r),
                 sol.trust_angle_used
             )?;
         }

@@ -18,6 +18,7 @@
 //! ```
 #![warn(missing_docs)]
 
+mod kkt;
 pub mod mpc;
 pub mod pilot;
 mod problem;

@@ -50,8 +50,11 @@ pub enum QfcpStatus {
 pub struct StageReport {
     /// Clarabel's status, as text.
     pub solver_status: String,
-    /// Interior-point iterations.
+    /// Interior-point iterations (0 when `direct`).
     pub iterations: u32,
+    /// Settled by the equality relaxation's direct KKT solve, no interior-point run
+    /// ([`QfcpSettings::relaxation_first`]).
+    pub direct: bool,
     /// Time including data updates (s).
     pub seconds: f64,
 }
@@ -149,10 +152,11 @@ pub fn solve_with(
     let (outcome, fig) = ws.solve(x0, xf, clock)?;
     let model = QuadModel::from_vehicle(vehicle);
     let n = s.nodes;
-    let stage = |f: Option<(SolverStatus, u32, f64)>| {
+    let stage = |f: Option<(SolverStatus, u32, f64)>, direct: bool| {
         f.map(|(st, it, sec)| StageReport {
             solver_status: format!("{st:?}"),
             iterations: it,
+            direct,
             seconds: sec,
         })
     };
@@ -161,8 +165,8 @@ pub fn solve_with(
         reason: None,
         trajectory: None,
         objective: f64::NAN,
-        problem4: stage(fig.p4),
-        problem6: stage(fig.p6),
+        problem4: stage(fig.p4, fig.p4_relaxed),
+        problem6: stage(fig.p6, fig.p6_relaxed),
         trust_angle_used: fig.trust_angle,
         refinements: Vec::new(),
         validation: None,

@@ -83,6 +83,11 @@ impl Triplets {
         )
     }
 
+    /// The entries (row, column, value) in insertion order.
+    pub(crate) fn entries(&self) -> &[(usize, usize, f64)] {
+        &self.entries
+    }
+
     /// Removes the entries but keeps the capacity (refilling allocates nothing).
     pub(crate) fn clear(&mut self) {
         self.entries.clear();

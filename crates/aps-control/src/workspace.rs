@@ -27,6 +27,7 @@ use aps_core::model::{ATT, Control, QuadModel, RATE, State, VEL};
 use aps_core::vehicle::{VehicleParams, VehicleSpec};
 
 use crate::ControlError;
+use crate::kkt::EqualityQp;
 use crate::problem::{
     Approach, Bounds, DeviationForm, QfcpSettings, recover_attitude, solver_settings, thrust_limit,
 };
@@ -112,7 +113,7 @@ struct Convex {
     /// The whole problem's solver: built up front, or at its first need (see
     /// [`QfcpWorkspace::new_on_demand`]).
     solver: Option<DefaultSolver<f64>>,
-    relaxed: DefaultSolver<f64>,
+    relaxed: EqualityQp,
     /// Equality rows (the first rows of A).
     n_eq: usize,
     /// The inequality cones, in row order after the equalities.
@@ -126,12 +127,7 @@ struct Convex {
     a: Triplets,
     a_map: Vec<usize>,
     a_nz: Vec<f64>,
-    /// For each triplet of A, its nonzero in the equality block (`usize::MAX`: an inequality).
-    eq_map: Vec<usize>,
-    eq_nz: Vec<f64>,
     b: Vec<f64>,
-    /// The equality rows of b (the relaxation's b).
-    b_eq: Vec<f64>,
     /// The inequality slacks b − A·x of a relaxed solution (scratch).
     slack: Vec<f64>,
     /// The solution of the last solve, whichever solver gave it.
@@ -160,7 +156,6 @@ impl Convex {
         };
         let (pm, p_map) = p.to_csc();
         let (am, a_map) = a.to_csc();
-        let (em, eq_map) = a.to_csc_top(n_eq);
         let err = |e| ControlError::Solver(format!("{e:?}"));
         let solver = if on_demand {
             None
@@ -170,15 +165,7 @@ impl Convex {
                     .map_err(err)?,
             )
         };
-        let relaxed = DefaultSolver::new(
-            &pm,
-            &q,
-            &em,
-            &b[..n_eq],
-            &[ZeroConeT(n_eq)],
-            solver_settings(tolerance),
-        )
-        .map_err(err)?;
+        let relaxed = EqualityQp::new(&p, &a, n_eq)?;
         let rows = b.len();
         Ok(Self {
             solver,
@@ -195,9 +182,6 @@ impl Convex {
             a_nz: am.nzval.clone(),
             a,
             a_map,
-            eq_nz: em.nzval.clone(),
-            eq_map,
-            b_eq: b[..n_eq].to_vec(),
             b,
             slack: vec![0.0; rows],
             iterations: 0,
@@ -222,21 +206,14 @@ impl Convex {
         }
         if self.relaxation_first && !reuse_relaxed {
             if update_matrices {
-                self.a.refill(&self.eq_map, &mut self.eq_nz);
-                self.relaxed.update_P(&self.p_nz).map_err(err)?;
-                self.relaxed.update_A(&self.eq_nz).map_err(err)?;
+                self.relaxed.refill(&self.p, &self.a)?;
             }
-            self.relaxed.update_q(&self.q).map_err(err)?;
-            self.b_eq.copy_from_slice(&self.b[..self.n_eq]);
-            self.relaxed.update_b(&self.b_eq).map_err(err)?;
-            self.relaxed.solve();
+            self.relaxed.solve(&self.p, &self.a, &self.q, &self.b);
         }
-        if self.relaxation_first
-            && self.relaxed.solution.status == SolverStatus::Solved
-            && self.relaxed_feasible()
-        {
-            self.x.copy_from_slice(&self.relaxed.solution.x);
-            self.iterations = self.relaxed.solution.iterations;
+        if self.relaxation_first && self.relaxed.ok && self.relaxed_feasible() {
+            self.x.copy_from_slice(self.relaxed.x());
+            // A direct solve: no interior-point iteration.
+            self.iterations = 0;
             self.relaxed_hit = true;
             return Ok(SolverStatus::Solved);
         }
@@ -280,7 +257,7 @@ impl Convex {
     /// Whether the relaxation's optimum satisfies every inequality row to the solver's
     /// feasibility tolerance (relative to the row's bound).
     fn relaxed_feasible(&mut self) -> bool {
-        let x = &self.relaxed.solution.x;
+        let x = self.relaxed.x();
         if x.iter().any(|v| !v.is_finite()) {
             return false;
         }
