@@ -85,3 +85,23 @@ fn unknown_vehicle_and_bad_files_fail_clearly() {
         stderr(&o)
     );
 }
+
+#[test]
+fn control_figures_are_derived_from_the_vehicle() {
+    // The paper's vehicle keeps the paper's δU = 1 N; a 27 g Crazyflie gets the same
+    // acceleration (0.048 N), and its plan bounds, reference reach and tracker gains are its own.
+    let paper = json(&["vehicle", "paper", "--json"]);
+    let cf = json(&["vehicle", "data/vehicles/crazyflie.toml", "--json"]);
+    assert_eq!(paper["control"]["trust_thrust_n"], 1.0);
+    assert_eq!(paper["control"]["trust_thrust_derived"], true);
+    let du = cf["control"]["trust_thrust_n"].as_f64().unwrap();
+    assert!((du - 0.027 / 0.56).abs() < 1e-9, "{du}");
+    assert_eq!(cf["control"]["trust_angle_rad"], 0.1);
+    let bounds = |v: &serde_json::Value| v["control"]["motor_bounds_n"].clone();
+    assert_eq!(bounds(&cf)[1], cf["f_max_n"]);
+    assert!(bounds(&cf)[0].as_f64().unwrap() < bounds(&paper)[0].as_f64().unwrap());
+    let reach = |v: &serde_json::Value| v["control"]["reference_authority_rad_s2"][0].as_f64();
+    assert!(reach(&cf).unwrap() > 5.0 * reach(&paper).unwrap());
+    let z = |v: &serde_json::Value| v["tracker"]["z_gain_n_per_m"].as_f64().unwrap();
+    assert!(z(&paper) > 10.0 * z(&cf), "{} vs {}", z(&paper), z(&cf));
+}

@@ -23,8 +23,15 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
     let d = v.derived()?;
     let inertia = v.inertia;
     // The pilot's defaults for this vehicle (a mission configuration may set them).
-    let control = aps::control::pilot::PilotSettings::default()
-        .control_figures(&aps::core::vehicle::Vehicle::new(v.clone())?);
+    let pilot = aps::control::pilot::PilotSettings::default();
+    let control = pilot.control_figures(&aps::core::vehicle::Vehicle::new(v.clone())?);
+    // The motor floor of the plan's motor bounds, and the tracker designed for this vehicle.
+    let floor: Vec<f64> = d
+        .hover_thrust_per_motor
+        .iter()
+        .map(|h| pilot.qfcp.motor_floor * h.max(0.0))
+        .collect();
+    let tracker = aps::control::tracker::Tracker::new(&v, pilot.tracker);
     // The envelope in the default mission's wind, and the `--wind` steady wind it holds (the
     // gusts of `aps mission --wind W` are 0.3·W).
     let wind = aps::sim::mission::MissionSettings::default().sim.wind;
@@ -54,7 +61,16 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
             "control": control.as_ref().ok().map(|c| serde_json::json!({
                 "dt_s": c.dt, "steps_per_solve": c.steps_per_solve,
                 "resolve_interval_s": c.dt * c.steps_per_solve as f64,
-                "turn_per_node_rad": c.turn_per_node })),
+                "turn_per_node_rad": c.turn_per_node,
+                "trust_angle_rad": c.trust_angle, "trust_thrust_n": c.trust_thrust,
+                "trust_thrust_derived": c.trust_thrust_derived,
+                "reference_authority_rad_s2": c.reference_authority,
+                "motor_bounds_n": [floor.iter().cloned().fold(f64::INFINITY, f64::min), v.f_max] })),
+            "tracker": tracker.as_ref().ok().map(|t| serde_json::json!({
+                "rate_hz": pilot.tracker.rate_hz,
+                "z_gain_n_per_m": t.gain()[(0, 2)],
+                "roll_gain_n_per_rad": t.gain()[(1, aps::core::model::ATT)],
+                "y_gain_n_per_m": t.gain()[(1, 1)] })),
             "control_error": control.as_ref().err().map(|e| e.to_string()),
             "envelope": {
                 "default_wind": env,
@@ -163,6 +179,13 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
                     "as set"
                 }
             )?;
+            writeln!(
+                out,
+                "plan bounds        each motor in [{:.3}, {:.3}] N: what the motors give, above {} × hover thrust (keeps attitude authority)",
+                floor.iter().cloned().fold(f64::INFINITY, f64::min),
+                v.f_max,
+                pilot.qfcp.motor_floor
+            )?;
             if let Some([r, p]) = c.reference_authority {
                 writeln!(
                     out,
@@ -171,6 +194,34 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
             }
         }
         Err(e) => writeln!(out, "WARNING            no pilot settings fit: {e}")?,
+    }
+    match &tracker {
+        Ok(t) => {
+            let k = t.gain();
+            let ts = &pilot.tracker;
+            writeln!(
+                out,
+                "tracker (LQR)      {} Hz on this vehicle's model{}; Bryson weights in its units (thrust {:.3} N = {}·m·g, roll/pitch moment {:.4} N = {}·F_max)",
+                ts.rate_hz,
+                if ts.motor_lag {
+                    format!(" with its {:.3} s motor lag", v.motor_time_constant)
+                } else {
+                    String::new()
+                },
+                ts.thrust * d.weight,
+                ts.thrust,
+                ts.moment * v.f_max,
+                ts.moment
+            )?;
+            writeln!(
+                out,
+                "                   gains: {:.3} N of thrust per m of height, {:.4} N of u2 per rad of roll, {:.4} N per m sideways",
+                k[(0, 2)],
+                k[(1, aps::core::model::ATT)],
+                k[(1, 1)]
+            )?;
+        }
+        Err(e) => writeln!(out, "WARNING            no tracker fits: {e}")?,
     }
     writeln!(
         out,
