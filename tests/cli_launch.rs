@@ -277,6 +277,38 @@ fn node_of(
     }
 }
 
+/// A `ready` condition for [`node_of`]: the autopilot of `launch` has checkpointed a handled
+/// flower and the mission is not over (mid-flight, whatever the machine's speed: a 12-flower
+/// mission in lock step now takes less than the 1.5 s these tests once waited).
+fn after_first_flower(launch: &std::process::Child) -> impl Fn() -> bool {
+    let parent = launch.id();
+    move || {
+        let Some(pid) = child_with(parent, "node autopilot") else {
+            return false;
+        };
+        let Ok(cmd) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
+            return false;
+        };
+        let args: Vec<String> = cmd
+            .split(|&b| b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        let Some(path) = args
+            .iter()
+            .position(|a| a == "--checkpoint")
+            .and_then(|i| args.get(i + 1))
+        else {
+            return false;
+        };
+        std::fs::read(path)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .is_some_and(|c| {
+                c["done"] == false && c["visited"].as_array().is_some_and(|v| !v.is_empty())
+            })
+    }
+}
+
 /// A `ready` condition for [`node_of`]: `t` has passed (mid-flight).
 fn after(t: std::time::Duration) -> impl Fn() -> bool {
     let t0 = std::time::Instant::now();
@@ -307,12 +339,8 @@ fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
     let mut args = opts.to_vec();
     args.extend(["--failsafe-hold", "30"]);
     let launch = launch_into(&args, &out);
-    // Mid-flight: after the first flowers (the checkpoint has some progress to keep).
-    let pilot = node_of(
-        &launch,
-        "node autopilot",
-        after(std::time::Duration::from_millis(1500)),
-    );
+    // Mid-flight: after the first flower (the checkpoint has some progress to keep).
+    let pilot = node_of(&launch, "node autopilot", after_first_flower(&launch));
     kill(pilot, Signal::SIGKILL).unwrap();
     let (code, err) = finished(launch);
     assert_eq!(code, Some(0), "{err}");
@@ -488,11 +516,7 @@ fn r11_a_stopped_autopilot_is_noticed_by_its_heartbeat_and_takes_over_again_when
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("stopped");
     let launch = launch_into(&["--flowers", "12", "--seed", "6"], &out);
-    let pilot = node_of(
-        &launch,
-        "node autopilot",
-        after(std::time::Duration::from_millis(1500)),
-    );
+    let pilot = node_of(&launch, "node autopilot", after_first_flower(&launch));
     // Hung (as far as the world can tell) for half a second: alive, but silent.
     kill(pilot, Signal::SIGSTOP).unwrap();
     std::thread::sleep(std::time::Duration::from_millis(500));

@@ -1,5 +1,5 @@
 //! The equality-constrained QP min ½·xᵀPx + qᵀx subject to A·x = b, solved directly: one LDLᵀ
-//! factorisation of its KKT matrix (Clarabel's QDLDL, with AMD ordering) and iterative
+//! factorisation of its KKT matrix (Clarabel's QDLDL, in a banded node-by-node order) and iterative
 //! refinement. This is the *equality relaxation* of a QFCP problem (formulation §3.5a); a
 //! direct solve replaces an interior-point run on it, whose set-up (equilibration, a second
 //! factorisation for the initial point) cost more than the solve.
@@ -35,6 +35,9 @@ pub(crate) struct EqualityQp {
     rhs: Vec<f64>,
     z: Vec<f64>,
     r: Vec<f64>,
+    /// Whether the factorisation holds numbers (construction is symbolic only: the first
+    /// solve refactors with the values then given).
+    factored: bool,
     /// Whether the last solve gave finite numbers.
     pub ok: bool,
 }
@@ -79,8 +82,26 @@ impl EqualityQp {
             .map(|i| (map[k + i], if i < n { EPS } else { -EPS }))
             .collect();
         let signs: Vec<i8> = (0..n + m).map(|i| if i < n { 1 } else { -1 }).collect();
+        // Symbolic only: the numbers come with the first solve (a 6-DoF problem is refilled
+        // before every solve anyway; its numeric factorisation here was a quarter of a one-off
+        // 400-node solve).
+        // Elimination order: the variables in their own order (node by node), each equality row
+        // right after the last variable it touches. For these node-by-node problems that is a
+        // banded order, found in O(nnz), where AMD's search cost a fifth of a one-off solve.
+        let mut last = vec![0usize; m];
+        for &(r, c, _) in a.entries() {
+            if r < m {
+                last[r] = last[r].max(c);
+            }
+        }
+        let mut order: Vec<(usize, usize, usize)> = (0..n).map(|j| (j, 0, j)).collect();
+        order.extend((0..m).map(|r| (last[r], 1, n + r)));
+        order.sort_unstable();
+        let perm: Vec<usize> = order.into_iter().map(|(_, _, i)| i).collect();
         let settings = QDLDLSettingsBuilder::default()
             .Dsigns(signs)
+            .perm(perm)
+            .logical(true)
             .build()
             .map_err(|e| ControlError::Solver(format!("LDL settings: {e}")))?;
         let kkt_nz = csc.nzval.clone();
@@ -99,6 +120,7 @@ impl EqualityQp {
             rhs: vec![0.0; n + m],
             z: vec![0.0; n + m],
             r: vec![0.0; n + m],
+            factored: false,
             ok: false,
         })
     }
@@ -118,15 +140,27 @@ impl EqualityQp {
             self.kkt[i] += s;
         }
         self.ldl.update_values(&self.all, &self.kkt);
+        self.factored = false;
         self.ldl
             .refactor()
-            .map_err(|e| ControlError::Solver(format!("KKT refactorisation: {e:?}")))
+            .map_err(|e| ControlError::Solver(format!("KKT refactorisation: {e:?}")))?;
+        self.factored = true;
+        Ok(())
     }
 
     /// Solves for q and b (the first `m` rows of A's right-hand side): the optimum is then in
     /// [`Self::x`] and [`Self::ok`] tells whether it is finite. `p` and `a` must hold the
-    /// values last given to [`Self::refill`] (or to [`Self::new`]).
-    pub(crate) fn solve(&mut self, p: &Triplets, a: &Triplets, q: &[f64], b: &[f64]) {
+    /// values last given to [`Self::refill`] (the first solve refills with them itself).
+    pub(crate) fn solve(
+        &mut self,
+        p: &Triplets,
+        a: &Triplets,
+        q: &[f64],
+        b: &[f64],
+    ) -> Result<(), ControlError> {
+        if !self.factored {
+            self.refill(p, a)?;
+        }
         let (n, m) = (self.n, self.m);
         for (t, &v) in self.rhs[..n].iter_mut().zip(q) {
             *t = -v;
@@ -160,10 +194,93 @@ impl EqualityQp {
             }
         }
         self.ok = self.z.iter().all(|v| v.is_finite());
+        Ok(())
     }
 
     /// The primal part of the last solution.
     pub(crate) fn x(&self) -> &[f64] {
         &self.z[..self.n]
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::EqualityQp;
+    use crate::sparse::Triplets;
+    use nalgebra::{DMatrix, DVector};
+
+    #[test]
+    fn matches_a_dense_kkt_solve_with_a_singular_objective() {
+        // A banded problem like the QFCP's: P weighs only every other variable (singular, as the
+        // QFCP leaves positions free), A couples neighbouring variables; the KKT matrix is
+        // nonsingular because A fixes what P leaves free (null spaces of dimension 6 and 5 in
+        // 12 meet only at 0).
+        let (n, m) = (12, 7);
+        let mut seed = 5u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut p = Triplets::new(n, n);
+        for j in (0..n).step_by(2) {
+            // Diagonally dominant among the weighted variables: P is positive semidefinite.
+            p.push(j, j, 1.0 + next());
+            if j + 2 < n {
+                p.push(j, j + 2, 0.1 * next());
+            }
+        }
+        let mut a = Triplets::new(m + 2, n);
+        for r in 0..m {
+            for c in r..(r + 6).min(n) {
+                a.push(r, c, next());
+            }
+        }
+        // Rows below the equalities (inequalities of the full problem) are ignored.
+        a.push(m, 0, 100.0);
+        a.push(m + 1, 3, -7.0);
+        let q: Vec<f64> = (0..n).map(|_| next()).collect();
+        let b: Vec<f64> = (0..m + 2).map(|_| next()).collect();
+        let mut qp = EqualityQp::new(&p, &a, m).unwrap();
+        qp.solve(&p, &a, &q, &b).unwrap();
+        assert!(qp.ok);
+        let mut k = DMatrix::<f64>::zeros(n + m, n + m);
+        for &(i, j, v) in p.entries() {
+            k[(i, j)] += v;
+            if i != j {
+                k[(j, i)] += v;
+            }
+        }
+        for &(r, c, v) in a.entries() {
+            if r < m {
+                k[(n + r, c)] += v;
+                k[(c, n + r)] += v;
+            }
+        }
+        let rhs = DVector::from_iterator(n + m, q.iter().map(|v| -v).chain(b[..m].iter().copied()));
+        let exact = k.clone().lu().solve(&rhs).unwrap();
+        for (j, &x) in qp.x().iter().enumerate() {
+            assert!((x - exact[j]).abs() < 1e-10, "x[{j}] = {x} vs {}", exact[j]);
+        }
+        // New values in the same pattern: refill, solve again, still exact.
+        let mut p2 = Triplets::new(n, n);
+        for &(i, j, v) in p.entries() {
+            p2.push(i, j, 2.0 * v);
+        }
+        qp.refill(&p2, &a).unwrap();
+        qp.solve(&p2, &a, &q, &b).unwrap();
+        let mut k2 = k;
+        for &(i, j, v) in p.entries() {
+            k2[(i, j)] += v;
+            if i != j {
+                k2[(j, i)] += v;
+            }
+        }
+        let exact2 = k2.lu().solve(&rhs).unwrap();
+        for (j, &x) in qp.x().iter().enumerate() {
+            assert!((x - exact2[j]).abs() < 1e-10, "refilled x[{j}]");
+        }
     }
 }

@@ -118,7 +118,8 @@ pub struct QfcpSettings {
     pub refine_iterations: usize,
     /// Refinement stops when no state changes by more than this. Default 1e-6.
     pub refine_tolerance: f64,
-    /// RK4 steps per node interval in the validation. Default 50.
+    /// RK4 steps per node interval in the validation, at most: no step is shorter than
+    /// [`crate::qfcp::MIN_RESIM_STEP`]. Default 50.
     pub resim_substeps: usize,
     /// With [`Bounds::Motor`]: the least thrust the plan gives each motor, as a fraction of its
     /// hover thrust (the 3-DoF problem keeps its vertical thrust above the same fraction of

@@ -117,7 +117,23 @@ fn check_state(x: &State, what: &'static str) -> Result<(), ControlError> {
     }
 }
 
+/// The shortest RK4 step of the validation (s): finer steps change no reported figure (on the
+/// reference hop at N = 400, 0.1 ms and 1 ms steps agree to 4e-11 m), so a fine node step
+/// takes fewer than `resim_substeps` steps per interval.
+pub const MIN_RESIM_STEP: f64 = 1e-3;
+
 fn validation(model: &QuadModel, traj: &Trajectory, xf: &State, substeps: usize) -> Validation {
+    let dt = match traj.times() {
+        [a, b, ..] => b - a,
+        _ => 0.0,
+    };
+    let fine = (dt / MIN_RESIM_STEP).ceil();
+    let substeps = if fine.is_finite() && fine >= 1.0 {
+        substeps.min(fine as usize)
+    } else {
+        substeps
+    }
+    .max(1);
     let r = model.resimulate(traj, substeps);
     Validation {
         final_position_error: (r.final_state.fixed_rows::<3>(0) - xf.fixed_rows::<3>(0)).norm(),

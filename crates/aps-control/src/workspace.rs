@@ -208,7 +208,7 @@ impl Convex {
             if update_matrices {
                 self.relaxed.refill(&self.p, &self.a)?;
             }
-            self.relaxed.solve(&self.p, &self.a, &self.q, &self.b);
+            self.relaxed.solve(&self.p, &self.a, &self.q, &self.b)?;
         }
         if self.relaxation_first && self.relaxed.ok && self.relaxed_feasible() {
             self.x.copy_from_slice(self.relaxed.x());
