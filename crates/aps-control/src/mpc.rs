@@ -30,6 +30,12 @@ pub struct MpcSettings {
     /// Fewest nodes of a re-solve: with fewer left, the remaining time is re-planned on this
     /// many finer nodes. Default 6.
     pub min_nodes: usize,
+    /// Re-plan also when no more than one re-solve interval (m steps) is left. Default true.
+    /// Such a plan must meet the target exactly, at rest, from wherever the vehicle is within
+    /// m·dt; it rarely can (in the default mission 121 of 130 were infeasible, each after
+    /// three 6-DoF attempts), and the last plan is kept anyway. A pilot, whose tracker holds
+    /// the last plan to the target, sets it false.
+    pub replan_last_interval: bool,
 }
 
 impl Default for MpcSettings {
@@ -42,6 +48,7 @@ impl Default for MpcSettings {
             },
             steps_per_solve: 2,
             min_nodes: 6,
+            replan_last_interval: true,
         }
     }
 }
@@ -181,7 +188,7 @@ impl FlightMpc {
             self.workspaces.resize_with(n + 1, || None);
         }
         let mut k = 0;
-        while k + 2 <= n {
+        while self.resolves_at(k) {
             let remaining = n - k;
             if self.workspaces[remaining].is_none() {
                 let s = QfcpSettings {
@@ -201,6 +208,13 @@ impl FlightMpc {
         self.solve_seconds
             .reserve(solves.saturating_sub(self.solve_seconds.len()));
         Ok(())
+    }
+
+    /// Whether node k (a multiple of m) is a re-solve instant: at least 2 nodes left, and more
+    /// than one re-solve interval unless [`MpcSettings::replan_last_interval`].
+    fn resolves_at(&self, k: usize) -> bool {
+        let (n, m) = (self.settings.qfcp.nodes, self.settings.steps_per_solve);
+        k + 2 <= n && (self.settings.replan_last_interval || k == 0 || n - 1 - k > m)
     }
 
     /// Starts a hop to `target` (the plan is made at the first call of [`Self::controls`]).
@@ -261,7 +275,7 @@ impl FlightMpc {
             ));
         }
         let mut action = MpcAction::KeptPlan;
-        let ws = if k.is_multiple_of(m) && k + 2 <= n {
+        let ws = if k.is_multiple_of(m) && self.resolves_at(k) {
             self.workspaces.get_mut(n - k).and_then(Option::as_mut)
         } else {
             None

@@ -315,6 +315,8 @@ impl Pilot {
                 },
                 steps_per_solve: figures.steps_per_solve,
                 min_nodes: 6,
+                // The tracker flies the last plan to the target.
+                replan_last_interval: false,
             },
         )?;
         let mut p = Self {

@@ -644,3 +644,43 @@ fn the_thrust_trust_region_scales_with_the_weight_unless_set() {
     };
     assert!(bad.validate().unwrap_err().to_string().contains("δU"));
 }
+
+#[test]
+fn the_last_re_solve_interval_is_flown_on_the_last_plan_unless_asked() {
+    // N = 11, m = 2: re-solve instants k = 0, 2, 4, 6, 8. With `replan_last_interval` off the
+    // one at k = 8 (two intervals, 0.4 s, left) keeps the plan; the hop still ends at the target
+    // on the plan made at k = 6, and the workspace for 3 nodes left is never built or used.
+    let v = paper();
+    let clock = MonotonicClock::new();
+    for (replan, expected) in [(true, 5), (false, 4)] {
+        let settings = MpcSettings {
+            replan_last_interval: replan,
+            ..MpcSettings::default()
+        };
+        let (n, m) = (settings.qfcp.nodes, settings.steps_per_solve);
+        let mut mpc = FlightMpc::new(&v, settings).unwrap();
+        let target = rest_state([0.0; 3]);
+        mpc.start_hop(target);
+        let mut k = 0;
+        let mut actions = Vec::new();
+        while k < n - 1 {
+            let (x, _) = mpc.reference(k as f64 * mpc.settings().dt());
+            let x = if k == 0 {
+                rest_state([0.3, 0.4, 1.5])
+            } else {
+                x
+            };
+            let (action, _) = mpc.controls(k, &x, &clock).unwrap();
+            actions.push(action);
+            k += m;
+        }
+        assert_eq!(mpc.solve_times().len(), expected, "{actions:?}");
+        if !replan {
+            assert_eq!(actions.last(), Some(&MpcAction::KeptPlan), "{actions:?}");
+        }
+        // The plan in force at the end still ends at the target.
+        let (end, _) = mpc.reference(mpc.duration() - 1e-3);
+        let miss = (end.fixed_rows::<3>(0) - target.fixed_rows::<3>(0)).norm();
+        assert!(miss < 0.01, "{miss}");
+    }
+}
