@@ -27,30 +27,20 @@ impl Triplets {
 
     /// The CSC matrix and, for each triplet in order, the index of its nonzero.
     pub(crate) fn to_csc(&self) -> (CscMatrix<f64>, Vec<usize>) {
-        self.to_csc_top(self.rows)
-    }
-
-    /// The CSC matrix of the first `top` rows and, for each triplet in order, the index of its
-    /// nonzero (`usize::MAX` for a triplet below those rows).
-    pub(crate) fn to_csc_top(&self, top: usize) -> (CscMatrix<f64>, Vec<usize>) {
         // Counting sort by column (O(nnz): a comparison sort of the entries was 3% of building
         // the N = 400 reference hop), then by row within each column (a few entries each).
         let mut start = vec![0usize; self.cols + 1];
-        for &(r, c, _) in &self.entries {
-            if r < top {
-                start[c + 1] += 1;
-            }
+        for &(_, c, _) in &self.entries {
+            start[c + 1] += 1;
         }
         for c in 0..self.cols {
             start[c + 1] += start[c];
         }
         let mut next = start.clone();
         let mut order = vec![0usize; start[self.cols]];
-        for (k, &(r, c, _)) in self.entries.iter().enumerate() {
-            if r < top {
-                order[next[c]] = k;
-                next[c] += 1;
-            }
+        for (k, &(_, c, _)) in self.entries.iter().enumerate() {
+            order[next[c]] = k;
+            next[c] += 1;
         }
         for c in 0..self.cols {
             order[start[c]..start[c + 1]].sort_unstable_by_key(|&k| (self.entries[k].0, k));
@@ -78,7 +68,7 @@ impl Triplets {
             colptr[c + 1] += colptr[c];
         }
         (
-            CscMatrix::new(top.min(self.rows), self.cols, colptr, rowval, nzval),
+            CscMatrix::new(self.rows, self.cols, colptr, rowval, nzval),
             map,
         )
     }
