@@ -25,12 +25,7 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
     // The pilot's defaults for this vehicle (a mission configuration may set them).
     let pilot = aps::control::pilot::PilotSettings::default();
     let control = pilot.control_figures(&aps::core::vehicle::Vehicle::new(v.clone())?);
-    // The motor floor of the plan's motor bounds, and the tracker designed for this vehicle.
-    let floor: Vec<f64> = d
-        .hover_thrust_per_motor
-        .iter()
-        .map(|h| pilot.qfcp.motor_floor * h.max(0.0))
-        .collect();
+    // The tracker designed for this vehicle.
     let tracker = aps::control::tracker::Tracker::new(&v, pilot.tracker);
     // The envelope in the default mission's wind, and the `--wind` steady wind it holds (the
     // gusts of `aps mission --wind W` are 0.3·W).
@@ -65,7 +60,7 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
                 "trust_angle_rad": c.trust_angle, "trust_thrust_n": c.trust_thrust,
                 "trust_thrust_derived": c.trust_thrust_derived,
                 "reference_authority_rad_s2": c.reference_authority,
-                "motor_bounds_n": [floor.iter().cloned().fold(f64::INFINITY, f64::min), v.f_max] })),
+                "motor_bounds_n": c.motor_floor.map(|f| [f, v.f_max]) })),
             "tracker": tracker.as_ref().ok().map(|t| serde_json::json!({
                 "rate_hz": pilot.tracker.rate_hz,
                 "z_gain_n_per_m": t.gain()[(0, 2)],
@@ -179,17 +174,18 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
                     "as set"
                 }
             )?;
-            writeln!(
-                out,
-                "plan bounds        each motor in [{:.3}, {:.3}] N: what the motors give, above {} × hover thrust (keeps attitude authority)",
-                floor.iter().cloned().fold(f64::INFINITY, f64::min),
-                v.f_max,
-                pilot.qfcp.motor_floor
-            )?;
+            if let Some(floor) = c.motor_floor {
+                writeln!(
+                    out,
+                    "plan bounds        each motor in [{floor:.3}, {:.3}] N: what the motors give, above {} × hover thrust (keeps attitude authority)",
+                    v.f_max, pilot.qfcp.motor_floor
+                )?;
+            }
             if let Some([r, p]) = c.reference_authority {
                 writeln!(
                     out,
-                    "reference reach    roll {r:.1}, pitch {p:.1} rad/s² (half of what the plan's bounds allow at hover): the 6-DoF reference attitude is kept where this turns the vehicle from the pinned hop ends"
+                    "reference reach    roll {r:.1}, pitch {p:.1} rad/s² ({} of what the plan's bounds allow at hover): the 6-DoF reference attitude is kept where this turns the vehicle from the pinned hop ends",
+                    aps::control::workspace::REACH_SHARE
                 )?;
             }
         }

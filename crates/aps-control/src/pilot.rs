@@ -132,6 +132,9 @@ pub struct ControlFigures {
     /// ([`QfcpSettings::fit_reference`]): [`crate::workspace::REACH_SHARE`] of what the plan's
     /// bounds allow at hover; `None` when the fit is off.
     pub reference_authority: Option<[f64; 2]>,
+    /// The least thrust the plan gives a motor (N; [`QfcpSettings::motor_floor`] of the hover
+    /// thrust, the smallest over the motors); `None` with the paper's bounds.
+    pub motor_floor: Option<f64>,
 }
 
 impl PilotSettings {
@@ -182,6 +185,7 @@ impl PilotSettings {
             } else {
                 None
             },
+            motor_floor: crate::workspace::plan_motor_floor(vehicle, &self.qfcp)?,
         };
         self.check_steps(dt, steps)?;
         Ok(figures)
@@ -304,7 +308,7 @@ impl Pilot {
         let vehicle = vehicle.checked()?.into_owned();
         let tracker = Tracker::new(&vehicle, settings.tracker)?;
         let figures = settings.control_figures(&vehicle)?;
-        let nodes = (settings.min_hop_time / figures.dt).ceil() as usize + 1;
+        let nodes = Self::nodes_for(settings.min_hop_time, figures.dt);
         let mpc = FlightMpc::new(
             &vehicle,
             MpcSettings {
@@ -357,8 +361,9 @@ impl Pilot {
         (distance / s.cruise_speed).clamp(s.min_hop_time, s.max_hop_time)
     }
 
-    fn nodes_for(&self, duration: f64) -> usize {
-        (duration / self.figures.dt).ceil() as usize + 1
+    /// Nodes of a hop of `duration` at node step `dt`.
+    fn nodes_for(duration: f64, dt: f64) -> usize {
+        (duration / dt).ceil() as usize + 1
     }
 
     /// Sets the MPC to hops of `nodes` nodes (its workspaces are shared between hop lengths)
@@ -397,7 +402,7 @@ impl Pilot {
         let d = (target.fixed_rows::<3>(POS) - x.fixed_rows::<3>(POS)).norm();
         let time =
             (self.hop_time(d) * slower).min(self.settings.max_hop_time.max(self.hop_time(d)));
-        let nodes = self.nodes_for(time);
+        let nodes = Self::nodes_for(time, self.figures.dt);
         self.set_nodes(nodes)?;
         self.mpc.start_hop(*target);
         self.hop = Some(Hop { nodes, next_k: 0 });

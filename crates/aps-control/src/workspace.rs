@@ -368,6 +368,24 @@ pub fn plan_torque_authority(
     ))
 }
 
+/// The least thrust (N) a plan for `vehicle` under `settings` gives any motor: the smallest of
+/// the motor floors with [`Bounds::Motor`], `None` with [`Bounds::Paper`].
+pub fn plan_motor_floor(
+    vehicle: &impl VehicleSpec,
+    settings: &QfcpSettings,
+) -> Result<Option<f64>, ControlError> {
+    let vehicle = vehicle.checked()?;
+    let mixer = *vehicle.mixer();
+    let model = QuadModel::from_vehicle(&vehicle);
+    let (f_min, _) = plan_floors(&model, &mixer, settings);
+    Ok((settings.bounds == Bounds::Motor).then(|| f_min.min()))
+}
+
+/// Each motor's thrust at hover (N), from the inverse mixer.
+fn hover_forces(model: &QuadModel, mixer: &aps_core::vehicle::Mixer) -> Vector4<f64> {
+    mixer.forces_from_controls(&Control::new(model.mass * model.gravity, 0.0, 0.0, 0.0))
+}
+
 /// The least motor thrusts of the 6-DoF plan and the least vertical thrust of Problem 4.
 fn plan_floors(
     model: &QuadModel,
@@ -375,14 +393,10 @@ fn plan_floors(
     settings: &QfcpSettings,
 ) -> (Vector4<f64>, f64) {
     match settings.bounds {
-        Bounds::Motor => {
-            let weight = model.mass * model.gravity;
-            let hover = mixer.forces_from_controls(&Control::new(weight, 0.0, 0.0, 0.0));
-            (
-                hover.map(|h| settings.motor_floor * h.max(0.0)),
-                settings.motor_floor * weight,
-            )
-        }
+        Bounds::Motor => (
+            hover_forces(model, mixer).map(|h| settings.motor_floor * h.max(0.0)),
+            settings.motor_floor * model.mass * model.gravity,
+        ),
         Bounds::Paper => (Vector4::zeros(), 0.0),
     }
 }
@@ -401,8 +415,7 @@ fn torque_authority(
     let (u2, u3) = match bounds {
         Bounds::Paper => (20.0, 20.0),
         Bounds::Motor => {
-            let weight = model.mass * model.gravity;
-            let hover = mixer.forces_from_controls(&Control::new(weight, 0.0, 0.0, 0.0));
+            let hover = hover_forces(model, mixer);
             let m = mixer.matrix();
             let (mut u2, mut u3) = (0.0, 0.0);
             for i in 0..4 {
