@@ -89,7 +89,7 @@ pub fn run(a: QfcpArgs) -> Result<ExitCode> {
     let v = sol.validation;
     if a.json {
         let stage = |r: &Option<aps::control::qfcp::StageReport>| {
-            r.as_ref().map(|r| serde_json::json!({"seconds": r.seconds, "iterations": r.iterations, "direct": r.direct, "solver_status": r.solver_status}))
+            r.as_ref().map(|r| serde_json::json!({"seconds": r.seconds, "iterations": r.iterations, "direct": r.direct, "held_rows": r.held_rows, "solver_status": r.solver_status}))
         };
         let obj = serde_json::json!({
             "status": match sol.status { QfcpStatus::Solved => "solved", QfcpStatus::Infeasible => "infeasible", QfcpStatus::SolverFailure => "solver_failure" },
@@ -121,8 +121,10 @@ pub fn run(a: QfcpArgs) -> Result<ExitCode> {
             writeln!(out, "J          {:.4} N²·s", sol.objective)?;
         }
         let how = |r: &aps::control::qfcp::StageReport| {
-            if r.direct {
+            if r.direct && r.held_rows == 0 {
                 "no bound active: one KKT solve".to_string()
+            } else if r.direct {
+                format!("{} bounds active: active-set KKT solve", r.held_rows)
             } else {
                 format!("{} interior-point iterations", r.iterations)
             }

@@ -136,9 +136,10 @@ pub struct QfcpSettings {
     pub fit_reference: bool,
     /// Solve each problem's equality relaxation (its bounds and trust regions dropped: one
     /// linear solve) first, and accept its optimum when it satisfies every dropped constraint —
-    /// then it is the problem's optimum; otherwise solve the whole problem. Default true; false
-    /// always runs the interior-point solve (the same answers, several times slower when no
-    /// bound is active).
+    /// then it is the problem's optimum; when it violates linear rows only, continue with the
+    /// active-set solve on the same factorisation, whose answers are taken only once checked
+    /// (formulation §3.5a); otherwise solve the whole problem. Default true; false always runs
+    /// the interior-point solve (the same answers, several times slower).
     pub relaxation_first: bool,
 }
 

@@ -52,9 +52,12 @@ pub struct StageReport {
     pub solver_status: String,
     /// Interior-point iterations (0 when `direct`).
     pub iterations: u32,
-    /// Settled by the equality relaxation's direct KKT solve, no interior-point run
-    /// ([`QfcpSettings::relaxation_first`]).
+    /// Settled directly, with no interior-point run ([`QfcpSettings::relaxation_first`]): by
+    /// the equality relaxation's KKT solve, or by the active-set solve from it.
     pub direct: bool,
+    /// The inequality rows (bounds, trust regions) the direct solve held as equalities: 0 when
+    /// none is active at the optimum.
+    pub held_rows: usize,
     /// Time including data updates (s).
     pub seconds: f64,
 }
@@ -168,11 +171,12 @@ pub fn solve_with(
     let (outcome, fig) = ws.solve(x0, xf, clock)?;
     let model = QuadModel::from_vehicle(vehicle);
     let n = s.nodes;
-    let stage = |f: Option<(SolverStatus, u32, f64)>, direct: bool| {
+    let stage = |f: Option<(SolverStatus, u32, f64)>, direct: bool, held_rows: usize| {
         f.map(|(st, it, sec)| StageReport {
             solver_status: format!("{st:?}"),
             iterations: it,
             direct,
+            held_rows,
             seconds: sec,
         })
     };
@@ -181,8 +185,8 @@ pub fn solve_with(
         reason: None,
         trajectory: None,
         objective: f64::NAN,
-        problem4: stage(fig.p4, fig.p4_relaxed),
-        problem6: stage(fig.p6, fig.p6_relaxed),
+        problem4: stage(fig.p4, fig.p4_relaxed, fig.p4_held),
+        problem6: stage(fig.p6, fig.p6_relaxed, fig.p6_held),
         trust_angle_used: fig.trust_angle,
         refinements: Vec::new(),
         validation: None,

@@ -10,9 +10,12 @@
 //! without its inequality rows (bounds, thrust cone, trust regions): that equality relaxation
 //! is one linear (KKT) solve, and when its optimum satisfies every dropped row it is the
 //! problem's optimum, since the dropped rows' multipliers are then zero and the optimality
-//! conditions of the whole problem hold. Otherwise the interior-point solve runs
-//! ([`QfcpSettings::relaxation_first`]). On the reference hop this is 1 iteration instead of
-//! 5-7 per problem, with the same J to 10 digits.
+//! conditions of the whole problem hold. Otherwise, when only linear rows are violated, a dual
+//! active-set method continues on the same factorisation, and its solution (or infeasibility
+//! certificate) is taken only once checked; what it cannot settle goes to the interior-point
+//! solve ([`QfcpSettings::relaxation_first`]; formulation §3.5a). On the reference hop this is
+//! one KKT solve instead of 5-7 interior-point iterations per problem, with the same J to 10
+//! digits.
 #![allow(non_snake_case)] // P, q, A, b keep the solver's notation.
 #![allow(clippy::needless_range_loop)] // node loops index several arrays by k
 
@@ -27,7 +30,7 @@ use aps_core::model::{ATT, Control, QuadModel, RATE, State, VEL};
 use aps_core::vehicle::{VehicleParams, VehicleSpec};
 
 use crate::ControlError;
-use crate::kkt::EqualityQp;
+use crate::kkt::{Active, EqualityQp};
 use crate::problem::{
     Approach, Bounds, DeviationForm, QfcpSettings, recover_attitude, solver_settings, thrust_limit,
 };
@@ -65,10 +68,16 @@ pub struct SolveFigures {
     pub trust_angle: f64,
     /// 6-DoF attempts (1 + trust-region widenings + refinements).
     pub attempts: u32,
-    /// Whether Problem 4 was settled by its equality relaxation (no bound active).
+    /// Whether Problem 4 was settled directly (its equality relaxation, or the active-set solve
+    /// from it), with no interior-point run.
     pub p4_relaxed: bool,
-    /// Whether the last 6-DoF attempt was settled by its equality relaxation.
+    /// Whether the last 6-DoF attempt was settled directly.
     pub p6_relaxed: bool,
+    /// The inequality rows (bounds, trust regions) held as equalities by those direct solves
+    /// (0: none active).
+    pub p4_held: usize,
+    /// See `p4_held`.
+    pub p6_held: usize,
 }
 
 fn ok(status: SolverStatus) -> bool {
@@ -106,9 +115,11 @@ pub fn linearisation(
 /// It also holds the problem's *equality relaxation* (the same objective and equality rows, the
 /// inequality rows dropped), whose optimum is one KKT solve. When that optimum satisfies every
 /// dropped row, it is the problem's optimum — the dropped rows' multipliers are zero and the
-/// problem's optimality conditions hold — and the interior-point solve is skipped. On the
-/// reference hop and the MPC's re-solves no bound or trust region is active at the optimum,
-/// and in the default mission about half of the 6-DoF solves have none active.
+/// problem's optimality conditions hold — and the interior-point solve is skipped. When it
+/// violates linear rows only, the active-set solve from it usually settles the problem (see
+/// [`Convex::direct`]). On the reference hop and the MPC's re-solves no bound or trust region
+/// is active at the optimum; in the default mission about half of the 6-DoF solves have one
+/// active, and all but the infeasible ones are settled directly.
 struct Convex {
     /// The whole problem's solver: built up front, or at its first need (see
     /// [`QfcpWorkspace::new_on_demand`]).
@@ -135,6 +146,21 @@ struct Convex {
     iterations: u32,
     /// Whether the last solve was settled by the relaxation.
     relaxed_hit: bool,
+    /// The inequality rows held as equalities by the last direct solve (0: none was needed).
+    active_rows: usize,
+    /// For each row of A, whether it is a linear inequality (the rows the active set handles).
+    linear: Vec<bool>,
+}
+
+/// What the inequality rows say about a candidate solution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Check {
+    /// Every row holds (to the tolerance).
+    Feasible,
+    /// Some linear rows are violated, every cone row holds.
+    Linear,
+    /// A second-order-cone row is violated, or the numbers are not finite: no active set.
+    Conic,
 }
 
 impl Convex {
@@ -167,6 +193,20 @@ impl Convex {
         };
         let relaxed = EqualityQp::new(&p, &a, n_eq)?;
         let rows = b.len();
+        let mut linear = vec![false; rows];
+        let mut r = 0;
+        for cone in cones {
+            let len = match cone {
+                ZeroConeT(len) | SecondOrderConeT(len) | NonnegativeConeT(len) => *len,
+                _ => 0,
+            };
+            if matches!(cone, NonnegativeConeT(_)) {
+                linear[r..(r + len).min(rows)]
+                    .iter_mut()
+                    .for_each(|l| *l = true);
+            }
+            r += len;
+        }
         Ok(Self {
             solver,
             relaxed,
@@ -186,6 +226,8 @@ impl Convex {
             slack: vec![0.0; rows],
             iterations: 0,
             relaxed_hit: false,
+            active_rows: 0,
+            linear,
         })
     }
 
@@ -210,12 +252,14 @@ impl Convex {
             }
             self.relaxed.solve(&self.p, &self.a, &self.q, &self.b)?;
         }
-        if self.relaxation_first && self.relaxed.ok && self.relaxed_feasible() {
-            self.x.copy_from_slice(self.relaxed.x());
+        if self.relaxation_first
+            && self.relaxed.ok
+            && let Some(status) = self.direct()?
+        {
             // A direct solve: no interior-point iteration.
             self.iterations = 0;
             self.relaxed_hit = true;
-            return Ok(SolverStatus::Solved);
+            return Ok(status);
         }
         self.relaxed_hit = false;
         let solver = match self.solver.as_mut() {
@@ -254,38 +298,110 @@ impl Convex {
         Ok(solver.solution.status)
     }
 
-    /// Whether the relaxation's optimum satisfies every inequality row to the solver's
-    /// feasibility tolerance (relative to the row's bound).
-    fn relaxed_feasible(&mut self) -> bool {
-        let x = self.relaxed.x();
-        if x.iter().any(|v| !v.is_finite()) {
-            return false;
-        }
+    /// Tries to settle the problem without the interior-point solver: the equality relaxation's
+    /// optimum if it satisfies every inequality row, else the active-set solve from it (when no
+    /// cone row is violated). A solution (into `self.x`) is taken only with its optimality
+    /// conditions checked: every row holds, and every row held as an equality has a multiplier
+    /// of the right sign (the others have zero), so the KKT conditions of the whole problem
+    /// hold; an infeasibility only with its certificate checked. `None`: not settled.
+    fn direct(&mut self) -> Result<Option<SolverStatus>, ControlError> {
+        self.active_rows = 0;
         self.slack.copy_from_slice(&self.b);
-        self.a.subtract_product(x, self.n_eq, &mut self.slack);
-        let tol = |r: usize| self.tolerance * (1.0 + self.b[r].abs());
-        let mut r = self.n_eq;
-        for cone in &self.cones {
+        let relaxed = self.relaxed.x();
+        match Self::check(
+            relaxed,
+            &self.a,
+            self.n_eq,
+            &self.cones,
+            self.tolerance,
+            &self.b,
+            &mut self.slack,
+        ) {
+            Check::Feasible => {
+                self.x.copy_from_slice(relaxed);
+                return Ok(Some(SolverStatus::Solved));
+            }
+            Check::Conic => return Ok(None),
+            Check::Linear => {}
+        }
+        let outcome = self.relaxed.solve_inequalities(
+            &self.p,
+            &self.a,
+            &self.q,
+            &self.b,
+            &self.linear,
+            self.tolerance,
+        )?;
+        match outcome {
+            Active::Solved => {}
+            Active::Infeasible => return Ok(Some(SolverStatus::PrimalInfeasible)),
+            Active::GaveUp => return Ok(None),
+        }
+        // The certificate: stationarity and the equalities (held rows included) hold to the
+        // refinement's residual (checked by the solve), every row holds at the refined
+        // solution, and every held row's multiplier has the right sign (the others are zero).
+        self.slack.copy_from_slice(&self.b);
+        let x = self.relaxed.active_x();
+        let verdict = Self::check(
+            x,
+            &self.a,
+            self.n_eq,
+            &self.cones,
+            self.tolerance,
+            &self.b,
+            &mut self.slack,
+        );
+        let (held, w) = self.relaxed.active_rows();
+        let floor = -self.tolerance * (1.0 + w.iter().fold(0.0f64, |s, v| s.max(v.abs())));
+        if verdict != Check::Feasible || w.iter().any(|&v| v < floor) {
+            return Ok(None);
+        }
+        self.x.copy_from_slice(x);
+        self.active_rows = held.len();
+        Ok(Some(SolverStatus::Solved))
+    }
+
+    /// Checks the inequality rows at `x` (`slack` must hold b on entry; it holds b − A·x on
+    /// return).
+    fn check(
+        x: &[f64],
+        a: &Triplets,
+        n_eq: usize,
+        cones: &[SupportedConeT<f64>],
+        tolerance: f64,
+        b: &[f64],
+        slack: &mut [f64],
+    ) -> Check {
+        if x.iter().any(|v| !v.is_finite()) {
+            return Check::Conic;
+        }
+        a.subtract_product(x, n_eq, slack);
+        let tol = |r: usize| tolerance * (1.0 + b[r].abs());
+        let mut r = n_eq;
+        let mut linear = false;
+        for cone in cones {
             match cone {
                 NonnegativeConeT(len) => {
-                    if (r..r + len).any(|i| self.slack[i] < -tol(i)) {
-                        return false;
-                    }
+                    linear |= (r..r + len).any(|i| slack[i] < -tol(i));
                     r += len;
                 }
                 SecondOrderConeT(len) => {
-                    let head = self.slack[r];
-                    let tail: f64 = self.slack[r + 1..r + len].iter().map(|v| v * v).sum();
+                    let head = slack[r];
+                    let tail: f64 = slack[r + 1..r + len].iter().map(|v| v * v).sum();
                     if head < tail.sqrt() - tol(r) {
-                        return false;
+                        return Check::Conic;
                     }
                     r += len;
                 }
                 // The QFCP has no other cones; any other is left to the full solve.
-                _ => return false,
+                _ => return Check::Conic,
             }
         }
-        true
+        if linear {
+            Check::Linear
+        } else {
+            Check::Feasible
+        }
     }
 }
 
@@ -1002,6 +1118,7 @@ impl QfcpWorkspace {
         let (st4, it4, sec4) = self.solve_problem4(x0, xf, clock)?;
         fig.p4 = Some((st4, it4, sec4));
         fig.p4_relaxed = self.p4.as_ref().is_some_and(|c| c.relaxed_hit);
+        fig.p4_held = self.p4.as_ref().map_or(0, |c| c.active_rows);
         if !ok(st4) {
             return Ok((
                 if infeasible(st4) {
@@ -1027,6 +1144,7 @@ impl QfcpWorkspace {
             let r = self.solve6(x0, xf, dx, du, attempt > 0, clock)?;
             fig.p6 = Some(r);
             fig.p6_relaxed = self.p6.as_ref().is_some_and(|c| c.relaxed_hit);
+            fig.p6_held = self.p6.as_ref().map_or(0, |c| c.active_rows);
             fig.trust_angle = dx;
             fig.attempts += 1;
             if ok(r.0) {

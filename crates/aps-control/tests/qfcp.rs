@@ -471,13 +471,15 @@ fn r9_mpc_solve_times_restart_with_every_hop() {
 
 #[test]
 fn relaxation_first_gives_the_interior_point_answer_on_both_paths() {
-    // Rest-to-rest and mid-flight hops, short (bounds and trust regions active: the full solve
-    // runs) and long (none active: the equality relaxation settles the problem), with paper and
-    // motor bounds: the two paths must give the same plan, and both must be taken.
+    // Rest-to-rest and mid-flight hops, short (bounds and trust regions active: the active-set
+    // solve holds them) and long (none active: the equality relaxation settles the problem),
+    // with paper and motor bounds: the direct path must give the interior-point solver's plan
+    // and outcome (infeasible hops included), and both of its kinds must be taken.
     let v = paper();
     let clock = MonotonicClock::new();
     let mut next = uniform(99u64);
-    let (mut settled, mut full) = ([0usize; 2], [0usize; 2]);
+    // 6-DoF plans settled with no bound held, with some held; interior-point runs.
+    let (mut free, mut held, mut full) = (0usize, 0usize, 0usize);
     for hop in 0..40 {
         let d = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5) * 8.0;
         let duration = 0.8 + 3.0 * next();
@@ -502,10 +504,13 @@ fn relaxation_first_gives_the_interior_point_answer_on_both_paths() {
             ..QfcpSettings::default()
         };
         let mut fast = QfcpWorkspace::new(&v, &base).unwrap();
+        // The interior-point path at a tighter tolerance, so that its answer is close to the
+        // exact optimum the direct solves give.
         let mut slow = QfcpWorkspace::new(
             &v,
             &QfcpSettings {
                 relaxation_first: false,
+                tolerance: 1e-11,
                 ..base.clone()
             },
         )
@@ -514,35 +519,34 @@ fn relaxation_first_gives_the_interior_point_answer_on_both_paths() {
         let (b, fb) = slow.solve(&x0, &xf, &clock).unwrap();
         assert_eq!(a, b, "hop {hop}: outcomes differ");
         assert!(!fb.p4_relaxed && !fb.p6_relaxed);
-        if fa.p4.is_some() {
-            if fa.p4_relaxed {
-                settled[0] += 1;
-            } else {
-                full[0] += 1;
-            }
-        }
+        assert_eq!(
+            fa.attempts, fb.attempts,
+            "hop {hop}: trust-region attempts differ"
+        );
         if a != Outcome::Solved {
             continue;
         }
-        if fa.p6_relaxed {
-            settled[1] += 1;
-        } else {
-            full[1] += 1;
+        match (fa.p6_relaxed, fa.p6_held) {
+            (true, 0) => free += 1,
+            (true, _) => held += 1,
+            (false, _) => full += 1,
         }
-        // The interior-point answer is accurate to its tolerance (1e-8 on the gap): in the
-        // weakly penalised torques that leaves differences of up to ~1e-4 from the exact
-        // optimum the relaxation gives.
+        // The interior-point answer is accurate to its tolerance (1e-11 on the gap): in the
+        // weakly penalised torques that leaves differences of up to ~1e-5 from the exact
+        // optimum the direct solves give (2e-4 at the default 1e-8).
         for (k, (xa, xb)) in fast.states().iter().zip(slow.states()).enumerate() {
             let e = (xa - xb).amax();
-            assert!(e < 2e-4, "hop {hop}, node {k}: states differ by {e}");
+            assert!(e < 5e-5, "hop {hop}, node {k}: states differ by {e}");
         }
         for (k, (ua, ub)) in fast.controls().iter().zip(slow.controls()).enumerate() {
             let e = (ua - ub).amax();
-            assert!(e < 2e-4, "hop {hop}, node {k}: controls differ by {e}");
+            assert!(e < 5e-5, "hop {hop}, node {k}: controls differ by {e}");
         }
     }
-    eprintln!("settled by the relaxation (P4, 6-DoF): {settled:?}; full solves: {full:?}");
-    assert!(settled.iter().all(|&c| c >= 3) && full.iter().all(|&c| c >= 3));
+    eprintln!(
+        "6-DoF plans: {free} with no bound active, {held} with bounds held, {full} by the interior-point solver"
+    );
+    assert!(free >= 3 && held >= 3, "{free} {held} {full}");
 }
 
 #[test]
