@@ -774,6 +774,29 @@ mod tests {
     use crate::sparse::Triplets;
     use nalgebra::{DMatrix, DVector};
 
+    /// Uniform numbers in [−0.5, 0.5) from a linear congruential generator started at `state`.
+    pub(super) fn uniform(mut state: u64) -> impl FnMut() -> f64 {
+        move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        }
+    }
+
+    /// An n × n objective that weighs only every other variable (singular, as the QFCP leaves
+    /// positions free), diagonally dominant among the weighted ones: positive semidefinite.
+    pub(super) fn every_other(n: usize, next: &mut impl FnMut() -> f64) -> Triplets {
+        let mut p = Triplets::new(n, n);
+        for j in (0..n).step_by(2) {
+            p.push(j, j, 1.0 + next());
+            if j + 2 < n {
+                p.push(j, j + 2, 0.1 * next());
+            }
+        }
+        p
+    }
+
     #[test]
     fn matches_a_dense_kkt_solve_with_a_singular_objective() {
         // A banded problem like the QFCP's: P weighs only every other variable (singular, as the
@@ -781,21 +804,8 @@ mod tests {
         // nonsingular because A fixes what P leaves free (null spaces of dimension 6 and 5 in
         // 12 meet only at 0).
         let (n, m) = (12, 7);
-        let mut seed = 5u64;
-        let mut next = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let mut p = Triplets::new(n, n);
-        for j in (0..n).step_by(2) {
-            // Diagonally dominant among the weighted variables: P is positive semidefinite.
-            p.push(j, j, 1.0 + next());
-            if j + 2 < n {
-                p.push(j, j + 2, 0.1 * next());
-            }
-        }
+        let mut next = uniform(5);
+        let p = every_other(n, &mut next);
         let mut a = Triplets::new(m + 2, n);
         for r in 0..m {
             for c in r..(r + 6).min(n) {
@@ -852,6 +862,7 @@ mod tests {
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod active_set_tests {
+    use super::tests::{every_other, uniform};
     use super::{Active, EqualityQp};
     use crate::sparse::Triplets;
     use clarabel::solver::{
@@ -864,20 +875,8 @@ mod active_set_tests {
     /// neighbours.
     fn problem(seed: u64, bound: f64) -> (Triplets, Vec<f64>, Triplets, Vec<f64>, usize) {
         let (n, m) = (12, 7);
-        let mut state = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
-        let mut next = move || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let mut p = Triplets::new(n, n);
-        for j in (0..n).step_by(2) {
-            p.push(j, j, 1.0 + next());
-            if j + 2 < n {
-                p.push(j, j + 2, 0.1 * next());
-            }
-        }
+        let mut next = uniform(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1);
+        let p = every_other(n, &mut next);
         let rows = m + 2 * n + 2;
         let mut a = Triplets::new(rows, n);
         let mut b = vec![0.0; rows];

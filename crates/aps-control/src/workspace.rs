@@ -306,19 +306,9 @@ impl Convex {
     /// hold; an infeasibility only with its certificate checked. `None`: not settled.
     fn direct(&mut self) -> Result<Option<SolverStatus>, ControlError> {
         self.active_rows = 0;
-        self.slack.copy_from_slice(&self.b);
-        let relaxed = self.relaxed.x();
-        match Self::check(
-            relaxed,
-            &self.a,
-            self.n_eq,
-            &self.cones,
-            self.tolerance,
-            &self.b,
-            &mut self.slack,
-        ) {
+        match self.check(false) {
             Check::Feasible => {
-                self.x.copy_from_slice(relaxed);
+                self.x.copy_from_slice(self.relaxed.x());
                 return Ok(Some(SolverStatus::Solved));
             }
             Check::Conic => return Ok(None),
@@ -340,38 +330,28 @@ impl Convex {
         // The certificate: stationarity and the equalities (held rows included) hold to the
         // refinement's residual (checked by the solve), every row holds at the refined
         // solution, and every held row's multiplier has the right sign (the others are zero).
-        self.slack.copy_from_slice(&self.b);
-        let x = self.relaxed.active_x();
-        let verdict = Self::check(
-            x,
-            &self.a,
-            self.n_eq,
-            &self.cones,
-            self.tolerance,
-            &self.b,
-            &mut self.slack,
-        );
+        let verdict = self.check(true);
         let (held, w) = self.relaxed.active_rows();
         let floor = -self.tolerance * (1.0 + w.iter().fold(0.0f64, |s, v| s.max(v.abs())));
         if verdict != Check::Feasible || w.iter().any(|&v| v < floor) {
             return Ok(None);
         }
-        self.x.copy_from_slice(x);
+        self.x.copy_from_slice(self.relaxed.active_x());
         self.active_rows = held.len();
         Ok(Some(SolverStatus::Solved))
     }
 
-    /// Checks the inequality rows at `x` (`slack` must hold b on entry; it holds b − A·x on
-    /// return).
-    fn check(
-        x: &[f64],
-        a: &Triplets,
-        n_eq: usize,
-        cones: &[SupportedConeT<f64>],
-        tolerance: f64,
-        b: &[f64],
-        slack: &mut [f64],
-    ) -> Check {
+    /// Checks the inequality rows at the relaxation's optimum, or (`active`) at the active-set
+    /// solution; the slacks b − A·x are left in `slack`.
+    fn check(&mut self, active: bool) -> Check {
+        let x = if active {
+            self.relaxed.active_x()
+        } else {
+            self.relaxed.x()
+        };
+        let (a, n_eq, b, slack) = (&self.a, self.n_eq, &self.b, &mut self.slack);
+        let (cones, tolerance) = (&self.cones, self.tolerance);
+        slack.copy_from_slice(b);
         if x.iter().any(|v| !v.is_finite()) {
             return Check::Conic;
         }
