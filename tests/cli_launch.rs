@@ -378,26 +378,32 @@ fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
 }
 
 #[test]
-fn r11_an_interrupt_to_launch_reaches_both_nodes_which_stop_cleanly() {
+fn r11_an_interrupt_or_a_termination_request_to_launch_reaches_both_nodes_which_stop_cleanly() {
     let _bus = crate::harness::isolated_bus("sigint");
     use nix::sys::signal::{Signal, kill};
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("stopped");
-    // SIGINT to `aps launch` alone (not to its process group, as a terminal would).
-    let launch = launch_into(&["--flowers", "40", "--seed", "3"], &out);
-    let _ = node_of(
-        &launch,
-        "node world",
-        after(std::time::Duration::from_millis(1500)),
-    );
-    let pid = nix::unistd::Pid::from_raw(i32::try_from(launch.id()).unwrap());
-    kill(pid, Signal::SIGINT).unwrap();
-    let (code, err) = finished(launch);
-    assert_eq!(code, Some(130), "{err}");
-    // The world wrote its outputs, ended as interrupted (not a failsafe, not a restart).
-    let summary = summary_at(&out);
-    assert_eq!(summary["end"]["kind"], "interrupted", "{summary}");
-    assert!(!err.contains("restarting"), "{err}");
+    // SIGINT (Ctrl-C) or SIGTERM (a service manager's stop) to `aps launch` alone, not to its
+    // process group as a terminal would.
+    for signal in [Signal::SIGINT, Signal::SIGTERM] {
+        let out = dir.path().join(format!("stopped-{signal:?}"));
+        let launch = launch_into(&["--flowers", "40", "--seed", "3"], &out);
+        let _ = node_of(
+            &launch,
+            "node world",
+            after(std::time::Duration::from_millis(1500)),
+        );
+        let pid = nix::unistd::Pid::from_raw(i32::try_from(launch.id()).unwrap());
+        kill(pid, signal).unwrap();
+        let (code, err) = finished(launch);
+        assert_eq!(code, Some(130), "{signal:?}: {err}");
+        // The world wrote its outputs, ended as interrupted (not a failsafe, not a restart).
+        let summary = summary_at(&out);
+        assert_eq!(
+            summary["end"]["kind"], "interrupted",
+            "{signal:?}: {summary}"
+        );
+        assert!(!err.contains("restarting"), "{signal:?}: {err}");
+    }
 }
 
 /// The messages of an MCAP file a stream reader recovers (all of a complete file; those of

@@ -277,3 +277,48 @@ fn r10_exit_codes_say_how_a_mission_ended_and_outputs_replace_old_ones_whole() {
     assert!(stderr(&o).contains("crashed"), "{}", stderr(&o));
     assert!(stderr(&o).contains("aps vehicle"), "{}", stderr(&o));
 }
+
+#[test]
+fn a_termination_request_stops_a_mission_and_keeps_its_outputs() {
+    // SIGTERM (what a service manager or `kill` sends) is handled like Ctrl-C: the mission
+    // stops at its next step, and its summary and a complete log are written.
+    use nix::sys::signal::{Signal, kill};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let child = crate::harness::aps()
+        .args(["mission", "--flowers", "300", "--quiet", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The configuration is written before take-off.
+    let t0 = std::time::Instant::now();
+    while !out.join("mission.toml").exists() {
+        assert!(t0.elapsed().as_secs() < 60, "the mission did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(child.id()).unwrap());
+    kill(pid, Signal::SIGTERM).unwrap();
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["end"]["kind"], "interrupted", "{summary}");
+    assert!(summary["pollinated"].as_u64().unwrap() < 300, "{summary}");
+    // The log is complete: the mcap crate's reader (not APS's writer) reads it to the end.
+    let bytes = std::fs::read(out.join("mission.mcap")).unwrap();
+    let messages = mcap::MessageStream::new(&bytes).unwrap();
+    let mut count = 0;
+    for m in messages {
+        m.unwrap();
+        count += 1;
+    }
+    assert!(count > 0);
+    assert!(
+        mcap::Summary::read(&bytes).unwrap().is_some(),
+        "no summary section"
+    );
+}
