@@ -242,31 +242,28 @@ impl EqualityQp {
         self.rhs[n..].copy_from_slice(&b[..m]);
         self.z.copy_from_slice(&self.rhs);
         self.ldl.solve(&mut self.z);
-        let scale = 1.0 + self.rhs.iter().fold(0.0f64, |s, v| s.max(v.abs()));
-        for _ in 0..REFINE_STEPS {
-            // r = rhs − K·z with the unregularised K = [P Aᵀ; A 0].
-            self.r.copy_from_slice(&self.rhs);
-            let (x, y) = self.z.split_at(n);
-            for &(i, j, v) in p.entries() {
-                self.r[i] -= v * x[j];
-                if i != j {
-                    self.r[j] -= v * x[i];
-                }
-            }
-            for &(row, c, v) in a.entries() {
-                if row < m {
-                    self.r[c] -= v * y[row];
-                    self.r[n + row] -= v * x[c];
-                }
-            }
-            if self.r.iter().fold(0.0f64, |s, v| s.max(v.abs())) <= REFINE_TOL * scale {
-                break;
-            }
-            self.ldl.solve(&mut self.r);
-            for (z, d) in self.z.iter_mut().zip(&self.r) {
-                *z += d;
-            }
-        }
+        // Refined against the unregularised K = [P Aᵀ; A 0]: the active-set refinement with no
+        // row held.
+        let rows = Rows {
+            ptr: &self.ineq_ptr,
+            idx: &self.ineq_idx,
+            entries: a.entries(),
+            m,
+        };
+        let mut solver = Schur {
+            ldl: &mut self.ldl,
+            lfac: &self.lfac,
+            t: &mut self.t,
+            rows: &rows,
+            active: &[],
+        };
+        solver.refine(
+            p,
+            a,
+            (&self.rhs, &[]),
+            (&mut self.z, &mut []),
+            (&mut self.r, &mut []),
+        );
         self.ok = self.z.iter().all(|v| v.is_finite());
         Ok(())
     }
@@ -702,6 +699,9 @@ impl Schur<'_, '_> {
         self.ldl.solve(top);
         for (wi, &r) in w.iter_mut().zip(self.active) {
             *wi = self.rows.dot(r, top) - *wi;
+        }
+        if k == 0 {
+            return;
         }
         cholesky_solve(self.lfac, MAX_ACTIVE, k, w);
         self.t.iter_mut().for_each(|v| *v = 0.0);
