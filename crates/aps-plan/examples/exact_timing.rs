@@ -5,6 +5,7 @@
 //! ```sh
 //! cargo run --release --example exact_timing                 # N = 100 and 150, seeds 0..5
 //! cargo run --release --example exact_timing -- 50 100 --seeds 10 --limit 60
+//! cargo run --release --example exact_timing -- 150 --first-seed 1 --seeds 1 --end fixed
 //! ```
 //!
 //! Every `optimal` is re-checked here against the default planner from three more seeds: none
@@ -23,11 +24,26 @@ fn main() {
     let mut sizes = Vec::new();
     let mut seeds = 5u64;
     let mut limit = 60.0f64;
+    let mut first = 0u64;
+    let mut cuts = true;
+    let mut ends = vec![None, Some(Point3::new(100.0, 5.0, 0.2))];
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--seeds" => seeds = args.next().and_then(|s| s.parse().ok()).expect("--seeds N"),
             "--limit" => limit = args.next().and_then(|s| s.parse().ok()).expect("--limit S"),
+            "--no-cuts" => cuts = false,
+            "--first-seed" => {
+                first = args
+                    .next()
+                    .and_then(|s| s.parse().ok())
+                    .expect("--first-seed S")
+            }
+            "--end" => match args.next().as_deref() {
+                Some("free") => ends = vec![None],
+                Some("fixed") => ends = vec![Some(Point3::new(100.0, 5.0, 0.2))],
+                _ => panic!("--end free|fixed"),
+            },
             s => sizes.push(s.parse::<usize>().expect("sizes are integers")),
         }
     }
@@ -36,19 +52,20 @@ fn main() {
     }
     let exact = HeldKarp::new(ExactSettings {
         time_limit: Some(Duration::from_secs_f64(limit)),
+        cut_branching: cuts,
         ..ExactSettings::default()
     })
     .unwrap();
     println!("exact (Held–Karp) on the paper's row, time limit {limit} s per instance");
     for n in sizes {
-        for end in [None, Some(Point3::new(100.0, 5.0, 0.2))] {
+        for &end in &ends {
             let label = if end.is_some() {
                 "fixed end"
             } else {
                 "free end"
             };
             let mut times = Vec::new();
-            for seed in 0..seeds {
+            for seed in first..first + seeds {
                 let map = FlowerMap::uniform(n, FieldBounds::PAPER_ROW, 0.2, seed).unwrap();
                 let p = PathProblem::from_map(&map, Point3::new(0.0, 5.0, 0.2), end).unwrap();
                 let r = exact.solve(&p).unwrap();
@@ -68,13 +85,14 @@ fn main() {
                     .fold(f64::INFINITY, f64::min);
                 let lb = r.lower_bound.unwrap_or(f64::NAN);
                 println!(
-                    "N={n} {label} seed={seed}: {} length {:.4} bound {:.4} (gap {:.2e}) in {:.3} s, {} nodes; best ga {:.4}",
+                    "N={n} {label} seed={seed}: {} length {:.4} bound {:.4} (gap {:.2e}) in {:.3} s, {} nodes, {} 1-trees; best ga {:.4}",
                     r.status.as_str(),
                     r.length,
                     lb,
                     (r.length - lb) / r.length,
                     r.stats.seconds,
                     r.stats.nodes,
+                    r.stats.iterations,
                     best_ga,
                 );
                 if r.status == Status::Optimal {

@@ -32,6 +32,8 @@ const FORCED: u8 = 1;
 const EXCLUDED: u8 = 2;
 /// Runs of the default planner whose best path is the first incumbent.
 const HEURISTIC_RUNS: u64 = 4;
+/// Cut branching takes a prefix set whose average crossing count is within this of 3.
+const CUT_WINDOW: f64 = 0.75;
 
 /// Settings of the exact solver.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,6 +55,10 @@ pub struct ExactSettings {
     /// Search nodes above this depth look for blossoms too (one round each). Default 6; 0: the
     /// root only.
     pub blossom_depth: usize,
+    /// Branch on cuts as well as on edges: where the ascent's 1-trees cross the boundary of a
+    /// prefix of the first path about 3 times on average, split the tours into those that
+    /// cross it twice (one entry) and those that cross it at least 4 times. Default true.
+    pub cut_branching: bool,
 }
 
 impl Default for ExactSettings {
@@ -65,6 +71,7 @@ impl Default for ExactSettings {
             node_iterations: 30,
             blossom_rounds: 8,
             blossom_depth: 6,
+            cut_branching: true,
         }
     }
 }
@@ -138,6 +145,31 @@ struct Search<'c> {
     edge_blossoms: Vec<Vec<u32>>,
     // Primal average of the 1-trees of an ascent (an approximate LP solution), when recording.
     average: Option<(Vec<f64>, u32)>,
+    /// Cut constraints of the current subtree (cut branching), innermost last: their
+    /// multipliers live at pi[n..n + locals.len()], before the blossoms'.
+    locals: Vec<Cut>,
+    local_applied: Vec<f64>,
+    cut_branching: bool,
+    /// Position of every node on the first tour: the prefix sets S_k = {v : pos[v] < k} are
+    /// the cut-branching candidates.
+    pos: Vec<usize>,
+    /// While `profiling`, the sum over the ascent's 1-trees of their crossings of every S_k,
+    /// as differences (prefix-sum to read), and how many 1-trees were summed.
+    profile: Vec<f64>,
+    profile_count: u32,
+    profiling: bool,
+}
+
+/// A constraint coef·x(δ(S)) ≤ rhs valid for the tours of one subtree: (1, 2) for "S is
+/// entered once", (−1, −4) for "S is entered at least twice". Every tour crosses δ(S) an even
+/// number of times, at least 2, so the two split the subtree.
+struct Cut {
+    /// The prefix length k of S = S_k.
+    k: usize,
+    /// Candidate edges (i < j) crossing δ(S).
+    edges: Vec<(usize, usize)>,
+    coef: f64,
+    rhs: f64,
 }
 
 /// A blossom (2-matching) inequality over the symmetric graph: its edges (i < j) and its
@@ -261,12 +293,24 @@ impl<'c> Search<'c> {
         }
     }
 
-    /// Brings `extra` in line with the blossom multipliers in `pi[n..]`.
+    /// Brings `extra` in line with the cut and blossom multipliers in `pi[n..]`.
     fn sync_blossoms(&mut self, pi: &[f64]) {
         let n = self.n;
+        let l = self.locals.len();
+        for k in 0..l {
+            let delta = pi[n + k] - self.local_applied[k];
+            if delta != 0.0 {
+                let d = delta * self.locals[k].coef;
+                for &(i, j) in &self.locals[k].edges {
+                    self.extra[i * n + j] += d;
+                    self.extra[j * n + i] += d;
+                }
+                self.local_applied[k] = pi[n + k];
+            }
+        }
         for c in 0..self.blossoms.len() {
             // A multiplier `pi` does not hold yet (a blossom added in another subtree) is 0.
-            let mu = pi.get(n + c).copied().unwrap_or(0.0);
+            let mu = pi.get(n + l + c).copied().unwrap_or(0.0);
             let delta = mu - self.applied[c];
             if delta != 0.0 {
                 for &(i, j) in &self.blossoms[c].edges {
@@ -278,33 +322,55 @@ impl<'c> Search<'c> {
         }
     }
 
-    /// The constant part of the Lagrangian: −2·Σπ − Σ μ·rhs.
+    /// The constant part of the Lagrangian: −2·Σπ − Σ μ·rhs over the cuts and blossoms.
     fn constant(&self, pi: &[f64]) -> f64 {
         let n = self.n;
+        let l = self.locals.len();
         let nodes: f64 = pi[..n].iter().sum();
+        let cuts: f64 = self
+            .locals
+            .iter()
+            .zip(&pi[n..])
+            .map(|(c, mu)| mu * c.rhs)
+            .sum();
         let blossoms: f64 = self
             .blossoms
             .iter()
-            .zip(&pi[n..])
+            .zip(&pi[n + l..])
             .map(|(b, mu)| mu * b.rhs)
             .sum();
-        -2.0 * nodes - blossoms
+        -2.0 * nodes - cuts - blossoms
     }
 
-    /// Per blossom, x(its edges) − rhs for the current tree (its subgradient), into `out`:
+    /// Per cut, then per blossom, lhs − rhs for the current tree (its subgradient), into `out`:
     /// one pass over the tree's edges and the blossoms each belongs to.
     fn blossom_gaps(&mut self, out: &mut Vec<f64>) {
         let n = self.n;
         out.clear();
+        for c in &self.locals {
+            let crossing = self
+                .tree
+                .iter()
+                .filter(|&&(a, b)| (self.pos[a] < c.k) != (self.pos[b] < c.k))
+                .count();
+            out.push(c.coef * crossing as f64 - c.rhs);
+        }
+        let l = out.len();
         out.extend(self.blossoms.iter().map(|b| -b.rhs));
-        if out.is_empty() {
+        if out.len() == l {
             return;
         }
         for &(a, b) in &self.tree {
             for &c in &self.edge_blossoms[a.min(b) * n + a.max(b)] {
-                out[c as usize] += 1.0;
+                out[l + c as usize] += 1.0;
             }
         }
+    }
+
+    /// Whether the current tree, with `gaps` from [`Self::blossom_gaps`], meets every cut
+    /// constraint of the subtree (a tour that does not is outside it).
+    fn cuts_hold(&self, gaps: &[f64]) -> bool {
+        gaps[..self.locals.len()].iter().all(|&g| g <= 0.0)
     }
 
     /// Σ μ·(rhs − x) over the blossoms, for `gaps` from [`Self::blossom_gaps`]: how far a tour's
@@ -330,7 +396,7 @@ impl<'c> Search<'c> {
             None => false,
         };
         if added {
-            pi.resize(n + self.blossoms.len(), 0.0);
+            pi.resize(n + self.locals.len() + self.blossoms.len(), 0.0);
         }
         (again, added)
     }
@@ -428,6 +494,15 @@ impl<'c> Search<'c> {
                 sum[a.min(b) * self.n + a.max(b)] += 1.0;
             }
             *count += 1;
+        }
+        if self.profiling {
+            // Edge (a, b) crosses S_k for pos[a] < k ≤ pos[b] (a before b).
+            for &(a, b) in &self.tree {
+                let (lo, hi) = (self.pos[a].min(self.pos[b]), self.pos[a].max(self.pos[b]));
+                self.profile[lo + 1] += 1.0;
+                self.profile[hi + 1] -= 1.0;
+            }
+            self.profile_count += 1;
         }
         Some(value + self.constant(pi))
     }
@@ -577,7 +652,7 @@ impl<'c> Search<'c> {
                 }
                 // A tour is optimal for this subproblem when no blossom multiplier is slack
                 // (its Lagrangian value is then its cost); otherwise only `l` is proven.
-                if self.slack(&gaps, pi) <= self.tol() {
+                if self.cuts_hold(&gaps) && self.slack(&gaps, pi) <= self.tol() {
                     pi.copy_from_slice(&best_pi);
                     return Some(cost.max(best));
                 }
@@ -792,8 +867,14 @@ impl<'c> Search<'c> {
         // A bold first step matters: measured on the paper's row at N = 100, λ = 2 needs about
         // a tenth of the search nodes that λ = 0.5 needs.
         let n = self.n;
-        pi.resize(n + self.blossoms.len(), 0.0);
+        pi.resize(n + self.locals.len() + self.blossoms.len(), 0.0);
+        self.profiling = self.cut_branching;
+        if self.profiling {
+            self.profile.iter_mut().for_each(|x| *x = 0.0);
+            self.profile_count = 0;
+        }
         let bound = self.ascent(&mut pi, iters, 2.0, 5);
+        self.profiling = false;
         let Some(mut bound) = bound else {
             // No 1-tree exists under these edge states: no tour either.
             self.pis[depth] = pi;
@@ -816,7 +897,7 @@ impl<'c> Search<'c> {
         let tour = self.one_tree(&pi).is_some() && self.deg.iter().all(|&d| d == 2);
         self.blossom_gaps(&mut gaps);
         let slack = self.slack(&gaps, &pi);
-        if bound >= self.ub - self.tol() || (tour && slack <= self.tol()) {
+        if bound >= self.ub - self.tol() || (tour && self.cuts_hold(&gaps) && slack <= self.tol()) {
             // Pruned by its bound, or its 1-tree is a tour with no slack blossom multiplier
             // (then the tour is this subtree's optimum and `bound` is its cost).
             self.close(bound);
@@ -853,6 +934,12 @@ impl<'c> Search<'c> {
         // Reduced-cost fixing for this subtree (undone on backtrack); leaves the tree in place.
         let fixed = self.trail.len();
         self.eliminate(&pi, true);
+        if let Some(k) = self.pick_cut() {
+            self.cut_children(depth, &pi, bound, k);
+            self.undo_to(fixed);
+            self.pis[depth] = pi;
+            return;
+        }
         // Branch on the node of highest degree and two of its free tree edges.
         let Some(v) = (0..self.n)
             .filter(|&v| self.deg[v] > 2)
@@ -897,6 +984,80 @@ impl<'c> Search<'c> {
         self.children(depth, &pi, bound, v, children);
         self.undo_to(fixed);
         self.pis[depth] = pi;
+    }
+
+    /// The prefix set S_k to branch on: the one whose crossings by the last ascent's 1-trees
+    /// average closest to 3 (within `CUT_WINDOW`), and not already constrained here.
+    fn pick_cut(&mut self) -> Option<usize> {
+        if !self.cut_branching || self.profile_count == 0 {
+            return None;
+        }
+        let count = f64::from(self.profile_count);
+        let mut run = 0.0;
+        let mut best: Option<(f64, usize)> = None;
+        for k in 1..self.n {
+            run += self.profile[k];
+            let off = (run / count - 3.0).abs();
+            if off < CUT_WINDOW
+                && best.is_none_or(|(b, _)| off < b)
+                && !self.locals.iter().any(|c| c.k == k)
+            {
+                best = Some((off, k));
+            }
+        }
+        best.map(|(_, k)| k)
+    }
+
+    /// Searches the two children of a cut branch on S_k: crossed exactly twice, then at least
+    /// four times.
+    fn cut_children(&mut self, depth: usize, pi: &[f64], bound: f64, k: usize) {
+        if self.pis.len() <= depth + 1 {
+            self.pis.push(Vec::new());
+        }
+        let n = self.n;
+        let crosses = |a: u32, b: u32| (self.pos[a as usize] < k) != (self.pos[b as usize] < k);
+        let mut edges: Vec<(usize, usize)> = self
+            .cand
+            .iter()
+            .filter(|&&(a, b)| crosses(a, b))
+            .map(|&(a, b)| (a as usize, b as usize))
+            .collect();
+        edges.extend(
+            self.zero
+                .iter()
+                .filter(|&&b| crosses(0, b))
+                .map(|&b| (0, b as usize)),
+        );
+        let l = self.locals.len();
+        for (coef, rhs) in [(1.0, 2.0), (-1.0, -4.0)] {
+            self.locals.push(Cut {
+                k,
+                edges: edges.clone(),
+                coef,
+                rhs,
+            });
+            self.local_applied.push(0.0);
+            let child = &mut self.pis[depth + 1];
+            child.clear();
+            child.extend_from_slice(&pi[..n + l]);
+            child.push(0.0);
+            child.extend_from_slice(&pi[n + l..]);
+            self.branch(depth + 1, bound);
+            // Take the cut's multiplier out of the edge weights before dropping it.
+            if let (Some(c), Some(mu)) = (self.locals.pop(), self.local_applied.pop()) {
+                let d = mu * c.coef;
+                if d != 0.0 {
+                    for &(i, j) in &c.edges {
+                        self.extra[i * n + j] -= d;
+                        self.extra[j * n + i] -= d;
+                    }
+                }
+            }
+            if self.stopped.is_some() {
+                self.close(bound);
+                break;
+            }
+        }
     }
 
     /// Searches the children of a node with bound `bound` and penalties `pi`: each child forces
@@ -1117,6 +1278,13 @@ impl HeldKarp {
             applied: Vec::new(),
             edge_blossoms: vec![Vec::new(); n * n],
             average: None,
+            locals: Vec::new(),
+            local_applied: Vec::new(),
+            cut_branching: self.settings.cut_branching,
+            pos: first_tour_positions(&start, m, sym),
+            profile: vec![0.0; n + 1],
+            profile_count: 0,
+            profiling: false,
         };
         for (a, b) in forced {
             let ok = s.force(a, b);
@@ -1140,6 +1308,7 @@ impl HeldKarp {
                 s.ub = length + 1e-9 * length.abs().max(1.0);
                 s.best_tour.clear();
                 start = alt;
+                s.pos = first_tour_positions(&start, m, sym);
             }
         }
         for _ in 0..self.settings.blossom_rounds {
@@ -1190,6 +1359,26 @@ impl HeldKarp {
         r.lower_bound = lower.is_finite().then_some(lower);
         r
     }
+}
+
+/// The position of every node of the symmetric graph on the tour of the path `order` (S first,
+/// then the waypoints, E last; in-node before out-node when asymmetric).
+fn first_tour_positions(order: &[usize], m: usize, sym: bool) -> Vec<usize> {
+    let nodes = std::iter::once(0)
+        .chain(order.iter().map(|&o| o + 1))
+        .chain(std::iter::once(m - 1));
+    let n = if sym { m } else { 2 * m };
+    let mut pos = vec![0; n];
+    let mut at = 0;
+    for v in nodes {
+        pos[v] = at;
+        at += 1;
+        if !sym {
+            pos[v + m] = at;
+            at += 1;
+        }
+    }
+    pos
 }
 
 /// The root of `x` in the union–find forest `uf`, halving the path on the way.
