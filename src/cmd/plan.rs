@@ -86,6 +86,7 @@ pub fn run(a: PlanArgs) -> Result<ExitCode> {
             "seconds": r.stats.seconds,
             "iterations": r.stats.iterations,
             "nodes": r.stats.nodes,
+            "cut_branches": r.stats.cuts,
             "flowers": problem.len(),
         });
         println!("{}", serde_json::to_string(&obj)?);
@@ -116,8 +117,15 @@ pub fn run(a: PlanArgs) -> Result<ExitCode> {
     }
     writeln!(
         out,
-        "time       {:.4} s ({} iterations, {} nodes)",
-        r.stats.seconds, r.stats.iterations, r.stats.nodes
+        "time       {:.4} s ({} iterations, {} nodes{})",
+        r.stats.seconds,
+        r.stats.iterations,
+        r.stats.nodes,
+        if r.stats.cuts > 0 {
+            format!(", {} of them split on a cut", r.stats.cuts)
+        } else {
+            String::new()
+        }
     )?;
     let ids: Vec<String> = r.ids.iter().map(u32::to_string).collect();
     writeln!(out, "order      {}", ids.join(" "))?;

@@ -39,11 +39,18 @@ fn main() {
                     .and_then(|s| s.parse().ok())
                     .expect("--first-seed S")
             }
-            "--end" => match args.next().as_deref() {
-                Some("free") => ends = vec![None],
-                Some("fixed") => ends = vec![Some(Point3::new(100.0, 5.0, 0.2))],
-                _ => panic!("--end free|fixed"),
-            },
+            "--end" => {
+                let e = args.next();
+                ends.retain(|end: &Option<Point3<f64>>| match e.as_deref() {
+                    Some("free") => end.is_none(),
+                    Some("fixed") => end.is_some(),
+                    _ => true,
+                });
+                assert!(
+                    matches!(e.as_deref(), Some("free" | "fixed")),
+                    "--end free|fixed"
+                );
+            }
             s => sizes.push(s.parse::<usize>().expect("sizes are integers")),
         }
     }
@@ -85,13 +92,14 @@ fn main() {
                     .fold(f64::INFINITY, f64::min);
                 let lb = r.lower_bound.unwrap_or(f64::NAN);
                 println!(
-                    "N={n} {label} seed={seed}: {} length {:.4} bound {:.4} (gap {:.2e}) in {:.3} s, {} nodes, {} 1-trees; best ga {:.4}",
+                    "N={n} {label} seed={seed}: {} length {:.4} bound {:.4} (gap {:.2e}) in {:.3} s, {} nodes ({} on cuts), {} 1-trees; best ga {:.4}",
                     r.status.as_str(),
                     r.length,
                     lb,
                     (r.length - lb) / r.length,
                     r.stats.seconds,
                     r.stats.nodes,
+                    r.stats.cuts,
                     r.stats.iterations,
                     best_ga,
                 );

@@ -162,6 +162,7 @@ impl PaperGa {
         let stats = Stats {
             iterations: generations,
             nodes: 0,
+            cuts: 0,
             seconds: secs(clock.now().saturating_sub(t0)),
         };
         p.result(order, Status::Feasible, None, stats)
@@ -391,6 +392,7 @@ impl Memetic {
         let stats = Stats {
             iterations: generations + done,
             nodes: 0,
+            cuts: 0,
             seconds: secs(clock.now().saturating_sub(t0)),
         };
         p.result(order, Status::Feasible, None, stats)

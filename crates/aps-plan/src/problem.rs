@@ -111,6 +111,9 @@ pub struct Stats {
     pub iterations: u64,
     /// Branch-and-bound nodes.
     pub nodes: u64,
+    /// Branch-and-bound nodes split on a cut rather than on edges (the exact solver).
+    #[serde(default)]
+    pub cuts: u64,
     /// Time taken (s), as measured by the injected clock.
     pub seconds: f64,
 }

@@ -275,6 +275,87 @@ fn limited_searches_report_real_bounds() {
 }
 
 #[test]
+fn cut_branching_matches_brute_force_from_a_weak_root() {
+    // A root with a short ascent and no blossoms leaves a gap, so the search branches, on cuts
+    // wherever the 1-trees cross a prefix set about 3 times: every proof must still be brute
+    // force's optimum, and cut branches must have happened on every instance family.
+    let hk = HeldKarp::new(ExactSettings {
+        root_iterations: 5,
+        node_iterations: 3,
+        blossom_rounds: 0,
+        ..ExactSettings::default()
+    })
+    .unwrap();
+    for kind in [Kind::Row, Kind::Symmetric, Kind::Asymmetric] {
+        let mut cuts = 0;
+        for n in 8..=10 {
+            for fixed in [false, true] {
+                for seed in 0..3 {
+                    let p = instance(kind, n, fixed, seed, 1.0);
+                    let best = brute_force(&p).unwrap();
+                    let r = hk
+                        .solve_from(&p, &bad_order(&p), &MonotonicClock::new())
+                        .unwrap();
+                    let what = format!("{kind:?} n={n} fixed={fixed} seed={seed}");
+                    assert_certified(&r, &what);
+                    assert!(
+                        (r.length - best.length).abs() <= 1e-9 * best.length,
+                        "{what}: exact {} vs brute force {}",
+                        r.length,
+                        best.length
+                    );
+                    cuts += r.stats.cuts;
+                }
+            }
+        }
+        assert!(cuts > 0, "{kind:?}: no cut branch was taken");
+    }
+}
+
+#[test]
+fn cut_branching_and_edge_branching_prove_the_same_optimum() {
+    // Rows of 30–50 waypoints and random matrices of 25, fixed and free end: the solver with
+    // and without cut branching must prove the same length (two searches that share the bound
+    // but split the space differently).
+    let solver = |cut_branching| {
+        HeldKarp::new(ExactSettings {
+            time_limit: Some(Duration::from_secs(30)),
+            cut_branching,
+            ..ExactSettings::default()
+        })
+        .unwrap()
+    };
+    let (on, off) = (solver(true), solver(false));
+    let mut cuts = 0;
+    for (kind, n) in [
+        (Kind::Row, 30),
+        (Kind::Row, 50),
+        (Kind::Symmetric, 25),
+        (Kind::Asymmetric, 25),
+    ] {
+        for fixed in [false, true] {
+            for seed in 0..2 {
+                let p = instance(kind, n, fixed, seed, 1.0);
+                let what = format!("{kind:?} n={n} fixed={fixed} seed={seed}");
+                let a = on.solve(&p).unwrap();
+                let b = off.solve(&p).unwrap();
+                assert_certified(&a, &format!("{what} with cut branching"));
+                assert_certified(&b, &format!("{what} without"));
+                assert!(
+                    (a.length - b.length).abs() <= 1e-9 * b.length,
+                    "{what}: {} with cut branching, {} without",
+                    a.length,
+                    b.length
+                );
+                assert_eq!(b.stats.cuts, 0);
+                cuts += a.stats.cuts;
+            }
+        }
+    }
+    assert!(cuts > 0, "no instance needed a cut branch");
+}
+
+#[test]
 fn solve_from_rejects_an_order_that_is_not_a_permutation() {
     let p = instance(Kind::Row, 5, false, 1, 1.0);
     for bad in [vec![0, 1, 2, 3], vec![0, 1, 2, 3, 3], vec![0, 1, 2, 3, 5]] {

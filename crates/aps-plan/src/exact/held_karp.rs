@@ -1,7 +1,7 @@
 //! The fast exact solver: Held–Karp 1-tree bounds with subgradient optimisation inside a
-//! depth-first branch and bound (Volgenant–Jonker edge branching), with reduced-cost edge
-//! elimination at the root and at every node, and the best of a few runs of the default planner
-//! as the first incumbent.
+//! depth-first branch and bound (cut branching where it applies, Volgenant–Jonker edge
+//! branching otherwise), with reduced-cost edge elimination at the root and at every node, and
+//! the best of a few runs of the default planner as the first incumbent.
 //!
 //! The open path S → … → E is a Hamiltonian cycle with the edge S–E forced at cost 0 (a free end
 //! is a dummy E at zero cost from every waypoint). Asymmetric costs are solved on the standard
@@ -13,6 +13,14 @@
 //! approximate LP solution) and relaxed into the Lagrangian with multipliers of their own. On
 //! the paper's rows they close about a third of the 1-tree bound's gap (N = 100, fixed end,
 //! seed 1: 237.19 → 239.31 against an optimum of 243.06) and cut the search nodes by 2–5×.
+//!
+//! Cut branching splits a node on a set S (a prefix of the first path's tour) that its ascent's
+//! 1-trees cross about 3 times on average: the tours that cross δ(S) exactly twice (the path
+//! passes the boundary once) and those that cross it at least 4 times. Both are linear
+//! constraints on the subtree's tours, relaxed with multipliers like the blossoms. On the
+//! paper's rows, where the LP's half-integral "ladders" run along the row, it cut the search of
+//! the 150-flower fixed-end rows from 133 k nodes to 804 (seed 1) and proved all five in at most
+//! a few seconds, against three of five in 60 s with edge branching alone.
 //!
 //! `Optimal` is returned only with a certificate (see [`HeldKarp::solve_with`]); the
 //! formulation is in `docs/formulation.md` §2.3.
@@ -150,6 +158,7 @@ struct Search<'c> {
     locals: Vec<Cut>,
     local_applied: Vec<f64>,
     cut_branching: bool,
+    cut_branches: u64,
     /// Position of every node on the first tour: the prefix sets S_k = {v : pos[v] < k} are
     /// the cut-branching candidates.
     pos: Vec<usize>,
@@ -935,6 +944,7 @@ impl<'c> Search<'c> {
         let fixed = self.trail.len();
         self.eliminate(&pi, true);
         if let Some(k) = self.pick_cut() {
+            self.cut_branches += 1;
             self.cut_children(depth, &pi, bound, k);
             self.undo_to(fixed);
             self.pis[depth] = pi;
@@ -1281,6 +1291,7 @@ impl HeldKarp {
             locals: Vec::new(),
             local_applied: Vec::new(),
             cut_branching: self.settings.cut_branching,
+            cut_branches: 0,
             pos: first_tour_positions(&start, m, sym),
             profile: vec![0.0; n + 1],
             profile_count: 0,
@@ -1341,6 +1352,7 @@ impl HeldKarp {
         let stats = Stats {
             iterations: s.iterations,
             nodes: s.nodes,
+            cuts: s.cut_branches,
             seconds: secs(clock.now().saturating_sub(t0)),
         };
         let mut r = p.result(order, Status::Feasible, None, stats);

@@ -173,6 +173,7 @@ impl HighsDfj {
             let stats = |nodes| Stats {
                 iterations: cuts,
                 nodes,
+                cuts: 0,
                 seconds: secs(clock.now().saturating_sub(t0)),
             };
             if status != Status::Optimal {
@@ -269,6 +270,7 @@ impl HighsMtz {
         let stats = Stats {
             iterations: u64::try_from(solved.simplex_iteration_count()).unwrap_or(0),
             nodes: 0,
+            cuts: 0,
             seconds: secs(clock.now().saturating_sub(t0)),
         };
         if !p.is_valid_order(&order) {

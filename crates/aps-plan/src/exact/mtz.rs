@@ -223,6 +223,7 @@ impl Mtz {
         let stats = |t: Duration| Stats {
             iterations: stats_ml.lp_iterations,
             nodes: stats_ml.nodes_solved,
+            cuts: 0,
             seconds: secs(t),
         };
         let Some(sol) = outcome.solution() else {
