@@ -92,7 +92,7 @@ fn fast_exact(c: &mut Criterion) {
     g.measurement_time(Duration::from_secs(10));
     // Seed 0: a typical instance (the spread over seeds is in the crate README).
     for (label, fixed) in [("free", false), ("fixed", true)] {
-        for n in [20, 50, 100] {
+        for n in [20, 50, 100, 150] {
             let p = if fixed {
                 fixed_end_instance(n, 0)
             } else {
