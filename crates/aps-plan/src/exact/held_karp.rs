@@ -14,13 +14,15 @@
 //! the paper's rows they close about a third of the 1-tree bound's gap (N = 100, fixed end,
 //! seed 1: 237.19 → 239.31 against an optimum of 243.06) and cut the search nodes by 2–5×.
 //!
-//! Cut branching splits a node on a set S (a prefix of the first path's tour) that its ascent's
-//! 1-trees cross about 3 times on average: the tours that cross δ(S) exactly twice (the path
-//! passes the boundary once) and those that cross it at least 4 times. Both are linear
-//! constraints on the subtree's tours, relaxed with multipliers like the blossoms. On the
-//! paper's rows, where the LP's half-integral "ladders" run along the row, it cut the search of
-//! the 150-flower fixed-end rows from 133 k nodes to 804 (seed 1) and proved all five in at most
-//! a few seconds, against three of five in 60 s with edge branching alone.
+//! Cut branching splits a node on a set S that its ascent's 1-trees cross about 3 times on
+//! average: the tours that cross δ(S) exactly twice (the path passes the boundary once) and
+//! those that cross it at least 4 times. Both are linear constraints on the subtree's tours,
+//! relaxed with multipliers like the blossoms. The candidate sets are the prefixes of a sweep:
+//! S and the waypoints by increasing cost from S (slices across a row); where none qualifies,
+//! the prefixes of the first path's tour. On the paper's rows, where the LP's half-integral
+//! "ladders" run along the row, it cut the search of the 150-flower fixed-end row of seed 1 from
+//! 133 k nodes to 319 and proved all ten 150-flower rows, fixed and free end, in at most 11 s,
+//! against five of ten in 60 s with edge branching alone.
 //!
 //! `Optimal` is returned only with a certificate (see [`HeldKarp::solve_with`]); the
 //! formulation is in `docs/formulation.md` §2.3.
@@ -64,8 +66,9 @@ pub struct ExactSettings {
     /// root only.
     pub blossom_depth: usize,
     /// Branch on cuts as well as on edges: where the ascent's 1-trees cross the boundary of a
-    /// prefix of the first path about 3 times on average, split the tours into those that
-    /// cross it twice (one entry) and those that cross it at least 4 times. Default true.
+    /// prefix set (S and the waypoints nearest to it; else a prefix of the first path) about 3
+    /// times on average, split the tours into those that cross it twice (one entry) and those
+    /// that cross it at least 4 times. Default true.
     pub cut_branching: bool,
 }
 
@@ -159,11 +162,13 @@ struct Search<'c> {
     local_applied: Vec<f64>,
     cut_branching: bool,
     cut_branches: u64,
-    /// Position of every node on the first tour: the prefix sets S_k = {v : pos[v] < k} are
-    /// the cut-branching candidates.
-    pos: Vec<usize>,
-    /// While `profiling`, the sum over the ascent's 1-trees of their crossings of every S_k,
-    /// as differences (prefix-sum to read), and how many 1-trees were summed.
+    /// Node positions in the orders whose prefix sets S_k = {v : pos[v] < k} are the
+    /// cut-branching candidates: S, the waypoints by their cost from S, then E (a sweep along
+    /// a row); and the first path's tour.
+    orders: Vec<Vec<usize>>,
+    /// While `profiling`, per order (n + 1 entries each), the sum over the ascent's 1-trees of
+    /// their crossings of every S_k, as differences (prefix-sum to read), and how many 1-trees
+    /// were summed.
     profile: Vec<f64>,
     profile_count: u32,
     profiling: bool,
@@ -173,7 +178,8 @@ struct Search<'c> {
 /// entered once", (−1, −4) for "S is entered at least twice". Every tour crosses δ(S) an even
 /// number of times, at least 2, so the two split the subtree.
 struct Cut {
-    /// The prefix length k of S = S_k.
+    /// S = S_k of order `order`.
+    order: usize,
     k: usize,
     /// Candidate edges (i < j) crossing δ(S).
     edges: Vec<(usize, usize)>,
@@ -360,7 +366,10 @@ impl<'c> Search<'c> {
             let crossing = self
                 .tree
                 .iter()
-                .filter(|&&(a, b)| (self.pos[a] < c.k) != (self.pos[b] < c.k))
+                .filter(|&&(a, b)| {
+                    let pos = &self.orders[c.order];
+                    (pos[a] < c.k) != (pos[b] < c.k)
+                })
                 .count();
             out.push(c.coef * crossing as f64 - c.rhs);
         }
@@ -506,10 +515,13 @@ impl<'c> Search<'c> {
         }
         if self.profiling {
             // Edge (a, b) crosses S_k for pos[a] < k ≤ pos[b] (a before b).
-            for &(a, b) in &self.tree {
-                let (lo, hi) = (self.pos[a].min(self.pos[b]), self.pos[a].max(self.pos[b]));
-                self.profile[lo + 1] += 1.0;
-                self.profile[hi + 1] -= 1.0;
+            for (o, pos) in self.orders.iter().enumerate() {
+                let profile = &mut self.profile[o * (self.n + 1)..(o + 1) * (self.n + 1)];
+                for &(a, b) in &self.tree {
+                    let (lo, hi) = (pos[a].min(pos[b]), pos[a].max(pos[b]));
+                    profile[lo + 1] += 1.0;
+                    profile[hi + 1] -= 1.0;
+                }
             }
             self.profile_count += 1;
         }
@@ -943,9 +955,9 @@ impl<'c> Search<'c> {
         // Reduced-cost fixing for this subtree (undone on backtrack); leaves the tree in place.
         let fixed = self.trail.len();
         self.eliminate(&pi, true);
-        if let Some(k) = self.pick_cut() {
+        if let Some(cut) = self.pick_cut() {
             self.cut_branches += 1;
-            self.cut_children(depth, &pi, bound, k);
+            self.cut_children(depth, &pi, bound, cut);
             self.undo_to(fixed);
             self.pis[depth] = pi;
             return;
@@ -996,36 +1008,44 @@ impl<'c> Search<'c> {
         self.pis[depth] = pi;
     }
 
-    /// The prefix set S_k to branch on: the one whose crossings by the last ascent's 1-trees
-    /// average closest to 3 (within `CUT_WINDOW`), and not already constrained here.
-    fn pick_cut(&mut self) -> Option<usize> {
+    /// The prefix set S_k (of which order, and k) to branch on: the one whose crossings by the
+    /// last ascent's 1-trees average closest to 3 (within `CUT_WINDOW`), and not already
+    /// constrained here; from the sweep by cost from S if it has one, else from the first
+    /// path's tour.
+    fn pick_cut(&mut self) -> Option<(usize, usize)> {
         if !self.cut_branching || self.profile_count == 0 {
             return None;
         }
         let count = f64::from(self.profile_count);
-        let mut run = 0.0;
-        let mut best: Option<(f64, usize)> = None;
-        for k in 1..self.n {
-            run += self.profile[k];
-            let off = (run / count - 3.0).abs();
-            if off < CUT_WINDOW
-                && best.is_none_or(|(b, _)| off < b)
-                && !self.locals.iter().any(|c| c.k == k)
-            {
-                best = Some((off, k));
+        let mut best: Option<(f64, usize, usize)> = None;
+        for o in 0..self.orders.len() {
+            if best.is_some() {
+                break; // an earlier order is preferred
+            }
+            let mut run = 0.0;
+            for k in 1..self.n {
+                run += self.profile[o * (self.n + 1) + k];
+                let off = (run / count - 3.0).abs();
+                if off < CUT_WINDOW
+                    && best.is_none_or(|(b, _, _)| off < b)
+                    && !self.locals.iter().any(|c| c.order == o && c.k == k)
+                {
+                    best = Some((off, o, k));
+                }
             }
         }
-        best.map(|(_, k)| k)
+        best.map(|(_, o, k)| (o, k))
     }
 
-    /// Searches the two children of a cut branch on S_k: crossed exactly twice, then at least
-    /// four times.
-    fn cut_children(&mut self, depth: usize, pi: &[f64], bound: f64, k: usize) {
+    /// Searches the two children of a cut branch on S_k of order `order`: crossed exactly
+    /// twice, then at least four times.
+    fn cut_children(&mut self, depth: usize, pi: &[f64], bound: f64, (order, k): (usize, usize)) {
         if self.pis.len() <= depth + 1 {
             self.pis.push(Vec::new());
         }
         let n = self.n;
-        let crosses = |a: u32, b: u32| (self.pos[a as usize] < k) != (self.pos[b as usize] < k);
+        let pos = &self.orders[order];
+        let crosses = |a: u32, b: u32| (pos[a as usize] < k) != (pos[b as usize] < k);
         let mut edges: Vec<(usize, usize)> = self
             .cand
             .iter()
@@ -1041,6 +1061,7 @@ impl<'c> Search<'c> {
         let l = self.locals.len();
         for (coef, rhs) in [(1.0, 2.0), (-1.0, -4.0)] {
             self.locals.push(Cut {
+                order,
                 k,
                 edges: edges.clone(),
                 coef,
@@ -1252,6 +1273,10 @@ impl HeldKarp {
             w[2 * m - 1] = 0.0;
             forced.push((2 * m - 1, 0));
         }
+        // The waypoints by their cost from S: on a row, its prefix sets are slices across it.
+        let mut by_cost: Vec<usize> = (0..p.len()).collect();
+        by_cost.sort_by(|&a, &b| p.cost(0, a + 1).total_cmp(&p.cost(0, b + 1)));
+        let sweep = first_tour_positions(&by_cost, m, sym);
         let mut s = Search {
             n,
             w,
@@ -1292,8 +1317,8 @@ impl HeldKarp {
             local_applied: Vec::new(),
             cut_branching: self.settings.cut_branching,
             cut_branches: 0,
-            pos: first_tour_positions(&start, m, sym),
-            profile: vec![0.0; n + 1],
+            orders: vec![sweep, first_tour_positions(&start, m, sym)],
+            profile: vec![0.0; 2 * (n + 1)],
             profile_count: 0,
             profiling: false,
         };
@@ -1319,7 +1344,7 @@ impl HeldKarp {
                 s.ub = length + 1e-9 * length.abs().max(1.0);
                 s.best_tour.clear();
                 start = alt;
-                s.pos = first_tour_positions(&start, m, sym);
+                s.orders[1] = first_tour_positions(&start, m, sym);
             }
         }
         for _ in 0..self.settings.blossom_rounds {
