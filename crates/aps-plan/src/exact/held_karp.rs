@@ -27,8 +27,9 @@
 //! `Optimal` is returned only with a certificate (see [`HeldKarp::solve_with`]); the
 //! formulation is in `docs/formulation.md` §2.3.
 //!
-//! Memory is O(m²) for the edge states plus O(m) per level of the search; the search depth is
-//! bounded by the number of edges.
+//! Memory is O(m²) for the edge states plus, per level of the search, O(m) and the candidate
+//! edges crossing the level's cut if it has one; the search depth is bounded by the number of
+//! edges plus the 2m candidate sets.
 
 use std::time::Duration;
 
