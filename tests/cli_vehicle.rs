@@ -24,6 +24,28 @@ fn paper_vehicle_by_default() {
 }
 
 #[test]
+fn the_gust_drift_is_printed_in_millimetres_as_the_json_gives_it() {
+    // It used to print "0.000 m" for the paper's vehicle, whose drift is a fraction of a mm.
+    let text = stdout(&run(&["vehicle"]));
+    let v = json(&["vehicle", "--json"]);
+    let metres = v["envelope"]["default_wind"]["gust_drift"]
+        .as_f64()
+        .unwrap();
+    assert!(metres > 0.0, "{v}");
+    let printed: f64 = text
+        .split("gust drift ")
+        .nth(1)
+        .and_then(|rest| rest.split(" mm").next())
+        .and_then(|x| x.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no gust drift in mm in:\n{text}"));
+    assert!(printed > 0.0, "{text}");
+    assert!(
+        (printed - 1000.0 * metres).abs() <= 0.005 + 1e-12,
+        "{printed} mm vs {metres} m"
+    );
+}
+
+#[test]
 fn shipped_crazyflie_urdf_loads_with_its_mass_and_inertia() {
     let path = repo_data("vehicles/crazyflie.urdf");
     let v = json(&["vehicle", path.to_str().unwrap(), "--json"]);

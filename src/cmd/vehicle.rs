@@ -225,13 +225,15 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
     )?;
     writeln!(
         out,
-        "default wind       {:.1} m/s + 3 × {:.1} m/s = {:.1} m/s: lean {:.1}°, thrust {:.0}% of Σ F_max, gust drift {:.3} m{}",
+        "default wind       {:.1} m/s + 3 × {:.1} m/s = {:.1} m/s: lean {:.1}°, thrust {:.0}% of Σ F_max, gust drift {:.2} mm{}",
         env.steady,
         env.gust_std,
         env.design_wind,
         env.hold_tilt.to_degrees(),
         100.0 * env.hold_throttle,
-        env.gust_drift,
+        // Millimetres: in the default wind the paper's vehicle drifts about 0.2 mm, which a
+        // metre figure printed as 0.000.
+        1000.0 * env.gust_drift,
         if env.holds() {
             ""
         } else {
