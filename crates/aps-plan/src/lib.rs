@@ -9,7 +9,7 @@
 //! | [`Method::PaperGa`] | the paper's GA ([`ga::PaperGa`]) | reproducible from its seed |
 //! | [`Method::Ga`] (default) | paper GA + iterated 2-opt/Or-opt ([`ga::Memetic`]) | never worse than the paper GA with the same seed and budget |
 //! | [`Method::Mtz`] | the paper's MTZ MILP on microlp ([`exact::Mtz`]) | proven optimum or a limit status with bound |
-//! | [`Method::Exact`] | Held–Karp branch and bound ([`exact::HeldKarp`]) | proven optimum or a limit status with bound |
+//! | [`Method::Exact`] | Held–Karp branch and bound with cut branching ([`exact::HeldKarp`]) | proven optimum or a limit status with bound |
 //! | [`Method::Dfj`] | DFJ with lazy subtour cuts on HiGHS (feature `highs`) | proven optimum or a limit status with bound |
 //!
 //! [`horizon::RecedingHorizon`] replans over the waypoints ahead of the drone (formulation §2.4).
