@@ -317,10 +317,7 @@ impl<'c> Search<'c> {
             let delta = pi[n + k] - self.local_applied[k];
             if delta != 0.0 {
                 let d = delta * self.locals[k].coef;
-                for &(i, j) in &self.locals[k].edges {
-                    self.extra[i * n + j] += d;
-                    self.extra[j * n + i] += d;
-                }
+                add_to_edges(&mut self.extra, n, &self.locals[k].edges, d);
                 self.local_applied[k] = pi[n + k];
             }
         }
@@ -329,10 +326,7 @@ impl<'c> Search<'c> {
             let mu = pi.get(n + l + c).copied().unwrap_or(0.0);
             let delta = mu - self.applied[c];
             if delta != 0.0 {
-                for &(i, j) in &self.blossoms[c].edges {
-                    self.extra[i * n + j] += delta;
-                    self.extra[j * n + i] += delta;
-                }
+                add_to_edges(&mut self.extra, n, &self.blossoms[c].edges, delta);
                 self.applied[c] = mu;
             }
         }
@@ -1079,10 +1073,7 @@ impl<'c> Search<'c> {
             if let (Some(c), Some(mu)) = (self.locals.pop(), self.local_applied.pop()) {
                 let d = mu * c.coef;
                 if d != 0.0 {
-                    for &(i, j) in &c.edges {
-                        self.extra[i * n + j] -= d;
-                        self.extra[j * n + i] -= d;
-                    }
+                    add_to_edges(&mut self.extra, n, &c.edges, -d);
                 }
             }
             if self.stopped.is_some() {
@@ -1417,6 +1408,15 @@ fn first_tour_positions(order: &[usize], m: usize, sym: bool) -> Vec<usize> {
         }
     }
     pos
+}
+
+/// Adds `d` to both entries (i, j) and (j, i) of the n × n matrix `extra` for every edge of
+/// `edges`: a constraint's multiplier change, on the edges it covers.
+fn add_to_edges(extra: &mut [f64], n: usize, edges: &[(usize, usize)], d: f64) {
+    for &(i, j) in edges {
+        extra[i * n + j] += d;
+        extra[j * n + i] += d;
+    }
 }
 
 /// The root of `x` in the union–find forest `uf`, halving the path on the way.
