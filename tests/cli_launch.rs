@@ -136,7 +136,7 @@ fn r11_two_missions_at_once_never_see_each_other() {
     };
     let (a, b) = (spawn("a", "1"), spawn("b", "2"));
     for (child, name, seed) in [(a, "a", "1"), (b, "b", "2")] {
-        let o = child.wait_with_output().unwrap();
+        let o = crate::harness::finish(child, &format!("aps launch of mission {name}"));
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let reference = dir.path().join(format!("{name}-ref"));
         mission_into(&reference, &["--flowers", "4", "--seed", seed]);
@@ -177,7 +177,10 @@ fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
     );
     // The same mission id again: it starts and completes as if nothing had happened.
     let (w, a) = (node("world", "again", "4"), node("autopilot", "again", "4"));
-    let (wo, ao) = (w.wait_with_output().unwrap(), a.wait_with_output().unwrap());
+    let (wo, ao) = (
+        crate::harness::finish(w, "the world node"),
+        crate::harness::finish(a, "the autopilot node"),
+    );
     assert!(
         wo.status.success(),
         "{}",
@@ -209,7 +212,7 @@ fn r11_a_killed_autopilot_triggers_the_failsafe_which_holds_then_lands() {
     std::thread::sleep(std::time::Duration::from_millis(1500));
     pilot.kill().unwrap();
     let _ = pilot.wait();
-    let o = world.wait_with_output().unwrap();
+    let o = crate::harness::finish(world, "the world node under the failsafe");
     assert_eq!(
         o.status.code(),
         Some(3),
@@ -322,7 +325,7 @@ fn summary_at(out: &std::path::Path) -> serde_json::Value {
 
 /// Waits for `launch`: its exit code and its standard error.
 fn finished(launch: std::process::Child) -> (Option<i32>, String) {
-    let o = launch.wait_with_output().unwrap();
+    let o = crate::harness::finish(launch, "aps launch");
     (
         o.status.code(),
         String::from_utf8_lossy(&o.stderr).into_owned(),
@@ -487,8 +490,11 @@ fn real_time(dir: &std::path::Path, name: &str, speed: &str) -> (serde_json::Val
         .args(["--seed", "1", "--clock", "real-time", "--speed", speed])
         .args(["--repeatable", "--quiet", "--out"])
         .arg(&out)
-        .output()
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
         .unwrap();
+    let o = crate::harness::finish(o, "aps launch in real time");
     let wall = t0.elapsed().as_secs_f64();
     let summary = std::fs::read(out.join("summary.json"))
         .unwrap_or_else(|_| panic!("no summary: {}", String::from_utf8_lossy(&o.stderr)));

@@ -301,7 +301,7 @@ fn a_termination_request_stops_a_mission_and_keeps_its_outputs() {
     std::thread::sleep(std::time::Duration::from_millis(300));
     let pid = nix::unistd::Pid::from_raw(i32::try_from(child.id()).unwrap());
     kill(pid, Signal::SIGTERM).unwrap();
-    let o = child.wait_with_output().unwrap();
+    let o = crate::harness::finish(child, "aps mission after SIGTERM");
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(130), "{err}");
     let summary: serde_json::Value =

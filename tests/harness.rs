@@ -58,9 +58,79 @@ impl Drop for IsolatedBus {
     }
 }
 
-/// Runs `aps` with arguments and returns its output.
+/// The longest any `aps` process of a test may run: far above what every test needs on a
+/// loaded 2-core machine (the slowest, a 40-flower mission, takes a few seconds), so that a
+/// hang fails the test with what it waited for instead of stalling the suite.
+pub const PROCESS_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(300);
+
+/// Runs `aps` with arguments and returns its output (at most [`PROCESS_TIMEOUT`]).
 pub fn run(args: &[&str]) -> Output {
-    aps().args(args).output().expect("the aps binary runs")
+    let child = aps()
+        .args(args)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the aps binary runs");
+    output_within(child, PROCESS_TIMEOUT, &format!("aps {}", args.join(" ")))
+}
+
+/// Waits for `child` (its standard output and error piped, or not) at most `timeout`, and
+/// returns its output; past the timeout it kills it and fails the test, naming `what` and
+/// showing its standard error so far.
+pub fn output_within(
+    mut child: std::process::Child,
+    timeout: std::time::Duration,
+    what: &str,
+) -> Output {
+    use std::io::Read;
+    let reader = |pipe: Option<Box<dyn Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut buf = Vec::new();
+            if let Some(mut p) = pipe {
+                let _ = p.read_to_end(&mut buf);
+            }
+            buf
+        })
+    };
+    let out = reader(
+        child
+            .stdout
+            .take()
+            .map(|p| Box::new(p) as Box<dyn Read + Send>),
+    );
+    let err = reader(
+        child
+            .stderr
+            .take()
+            .map(|p| Box::new(p) as Box<dyn Read + Send>),
+    );
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("waiting for a child process") {
+            break s;
+        }
+        if t0.elapsed() >= timeout {
+            let _ = child.kill();
+            let _ = child.wait();
+            let err = err.join().unwrap_or_default();
+            panic!(
+                "`{what}` did not finish within {timeout:?} (killed); its standard error:\n{}",
+                String::from_utf8_lossy(&err)
+            );
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    Output {
+        status,
+        stdout: out.join().unwrap_or_default(),
+        stderr: err.join().unwrap_or_default(),
+    }
+}
+
+/// [`output_within`] with [`PROCESS_TIMEOUT`].
+pub fn finish(child: std::process::Child, what: &str) -> Output {
+    output_within(child, PROCESS_TIMEOUT, what)
 }
 
 /// Standard output as text.

@@ -10,6 +10,7 @@ mod cli_mission;
 mod cli_plan;
 mod cli_qfcp;
 mod cli_vehicle;
+mod faults;
 mod fleet;
 mod fuzz;
 mod vehicle_files;

@@ -89,6 +89,19 @@ pub struct NodeArgs {
     /// was lost); the vehicle is taken back where the world's failsafe holds it.
     #[arg(long, requires = "checkpoint")]
     pub resume: bool,
+    /// Autopilot, for tests of the restart (fault injection): the node kills itself (SIGKILL)
+    /// at this moment of a hop — `flying`, `settling`, `dwelling`, `flower-done` (the tick
+    /// reporting a flower done, after its checkpoint, before its answer),
+    /// `flower-done-answered` (after that answer) or `after-flower-done` (the next tick) —
+    /// once N flowers were done (`MOMENT:N`, default N = 1). Ignored with `--resume`, so that
+    /// `aps launch` restarts the node once.
+    #[arg(long, value_name = "MOMENT[:N]", conflicts_with = "hang_at")]
+    pub kill_at: Option<aps::autopilot::node::Fault>,
+    /// Autopilot, for tests of the failsafe (fault injection): at this moment (as
+    /// `--kill-at`) the node stops answering but goes on beating, as a solve that never ends
+    /// (the world notices it after `--deadline`). Ignored with `--resume`.
+    #[arg(long, value_name = "MOMENT[:N]")]
+    pub hang_at: Option<aps::autopilot::node::Fault>,
     /// The mission's options and configuration (as `aps mission`).
     #[command(flatten)]
     pub mission: MissionArgs,
@@ -341,6 +354,15 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     if let Some(path) = &a.checkpoint {
         node.checkpoint_to(path);
     }
+    let hang = a.hang_at.map(|f| aps::autopilot::node::Fault {
+        action: aps::autopilot::node::FaultAction::Hang,
+        ..f
+    });
+    if let Some(fault) = a.kill_at.or(hang)
+        && !a.resume
+    {
+        node.inject_fault(fault, die);
+    }
     node.set_spin(Duration::from_micros(a.spin_us));
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -361,6 +383,16 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
             Ok(ExitCode::from(4))
         }
     }
+}
+
+/// Dies as a killed process does (SIGKILL to itself): no unwinding, no clean-up, nothing
+/// flushed.
+fn die() -> ! {
+    #[cfg(unix)]
+    {
+        let _ = nix::sys::signal::raise(nix::sys::signal::Signal::SIGKILL);
+    }
+    std::process::abort()
 }
 
 /// How often `aps launch` restarts an autopilot node that failed while the world flies.

@@ -10,6 +10,15 @@
 //! hop in flight is not saved: the resumed autopilot plans afresh from the vehicle's state
 //! (held in place by the world's failsafe meanwhile). A flower whose dwell was interrupted was
 //! never reported done, so it is flown to again — the one visit that counts.
+//!
+//! **Exactly once.** The node writes the checkpoint *ahead* of the tick's answer: what the
+//! world may judge (a flower done) is on disk before any message of that tick leaves. A kill
+//! after the write and before the answer loses the report, not the progress; so the checkpoint
+//! also keeps the tick's reports ([`Checkpoint::reports`]) and a resumed autopilot repeats them
+//! in its first tick. The receiver (the referee) takes a report of a candidate it has already
+//! judged as a repeat, not as a second visit: at-least-once delivery to an idempotent receiver
+//! is exactly-once progress. (The other choice, rebuilding progress from the world's judged
+//! events, would make the autopilot depend on a referee that a real field does not have.)
 
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
@@ -17,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use crate::map::Candidate;
 
 /// Format version written into every checkpoint; a checkpoint of another version is refused.
-pub const CHECKPOINT_VERSION: u32 = 2;
+pub const CHECKPOINT_VERSION: u32 = 3;
 
 /// One candidate of the detection map.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -109,4 +118,64 @@ pub struct Checkpoint {
     pub dropped: u64,
     /// Candidates handled (pollinated, or given up), in the order they are known.
     pub visited: Vec<u32>,
+    /// What the tick the checkpoint was taken at reported for the world to judge (flowers done,
+    /// candidates confirmed): repeated by a resumed autopilot in its first tick, since the
+    /// answer carrying them may not have left (see the module docs).
+    #[serde(default)]
+    pub reports: Vec<Report>,
+}
+
+/// A report of the autopilot that the world judges, kept in a [`Checkpoint`] to be repeated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "event", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Report {
+    /// [`crate::Event::FlowerDone`].
+    FlowerDone {
+        /// Candidate id.
+        candidate: u32,
+        /// Whether the vehicle settled at its pose.
+        settled: bool,
+    },
+    /// [`crate::Event::Detected`].
+    Detected {
+        /// Candidate id.
+        candidate: u32,
+        /// The detection that started it.
+        first_detection: Option<u64>,
+    },
+}
+
+impl Report {
+    /// The report of `event`, if it is one the world judges.
+    pub fn of(event: &crate::Event) -> Option<Self> {
+        match *event {
+            crate::Event::FlowerDone { candidate, settled } => {
+                Some(Self::FlowerDone { candidate, settled })
+            }
+            crate::Event::Detected {
+                candidate,
+                first_detection,
+            } => Some(Self::Detected {
+                candidate,
+                first_detection,
+            }),
+            _ => None,
+        }
+    }
+
+    /// The event it reports.
+    pub fn event(&self) -> crate::Event {
+        match *self {
+            Self::FlowerDone { candidate, settled } => {
+                crate::Event::FlowerDone { candidate, settled }
+            }
+            Self::Detected {
+                candidate,
+                first_detection,
+            } => crate::Event::Detected {
+                candidate,
+                first_detection,
+            },
+        }
+    }
 }

@@ -56,7 +56,7 @@ use aps_plan::PlanError;
 use aps_plan::horizon::{HorizonSettings, Next, RecedingHorizon};
 use nalgebra::{Point3, Vector3, Vector4};
 
-pub use checkpoint::{CHECKPOINT_VERSION, CandidateState, Checkpoint};
+pub use checkpoint::{CHECKPOINT_VERSION, CandidateState, Checkpoint, Report};
 pub use map::{Candidate, DetectionMap};
 
 /// Settings of the autopilot. [`Default`] is the paper's mission with the defaults of
@@ -472,6 +472,29 @@ pub enum Event {
     MissionDone,
 }
 
+/// What the vehicle is doing ([`Autopilot::activity`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Activity {
+    /// On the ground, before take-off.
+    Idle,
+    /// Between two decisions (not seen after a tick).
+    Deciding,
+    /// Flying a hop to a flower's pollination pose.
+    FlyingToFlower,
+    /// At the end of a hop to a flower: waiting to settle at its pose.
+    Settling,
+    /// Hovering at a flower's pose for the dwell.
+    Dwelling,
+    /// Flying a hop that is not to a flower (survey, transit, landing, recovery).
+    Flying,
+    /// Holding position (paused).
+    Hovering,
+    /// Hovering above a candidate for a closer look.
+    Looking,
+    /// Landed, motors off.
+    Off,
+}
+
 /// What a tick returns besides its events.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TickOutput {
@@ -623,6 +646,8 @@ pub struct Autopilot {
     looked: Vec<bool>,
     /// Candidates the map retracted in this frame (and what they were absorbed into).
     retracted: Vec<(u32, Option<u32>)>,
+    /// Reports of the checkpoint resumed from, repeated in the first tick.
+    repeat: Vec<Event>,
 }
 
 impl Autopilot {
@@ -702,6 +727,7 @@ impl Autopilot {
             resume_hop: None,
             looked: vec![false; capacity],
             retracted: Vec::with_capacity(64),
+            repeat: Vec::new(),
         })
     }
 
@@ -750,6 +776,31 @@ impl Autopilot {
         &self.events
     }
 
+    /// What the vehicle is doing now (after the last tick).
+    pub fn activity(&self) -> Activity {
+        match self.phase {
+            Phase::Idle => Activity::Idle,
+            Phase::Decide => Activity::Deciding,
+            Phase::Hop {
+                k,
+                hop_ticks,
+                then: Then::Flower { .. },
+                ..
+            } => {
+                if k < hop_ticks {
+                    Activity::FlyingToFlower
+                } else {
+                    Activity::Settling
+                }
+            }
+            Phase::Hop { .. } => Activity::Flying,
+            Phase::Dwell { .. } => Activity::Dwelling,
+            Phase::Hover { .. } => Activity::Hovering,
+            Phase::Look { .. } => Activity::Looking,
+            Phase::Off => Activity::Off,
+        }
+    }
+
     /// Whether the mission is over (landed, motors off).
     pub fn is_done(&self) -> bool {
         self.phase == Phase::Off
@@ -767,6 +818,7 @@ impl Autopilot {
             candidates: self.map.candidates().iter().map(Into::into).collect(),
             dropped: self.map.dropped(),
             visited: self.planner.visited().collect(),
+            reports: self.events.iter().filter_map(Report::of).collect(),
         }
     }
 
@@ -836,6 +888,15 @@ impl Autopilot {
             }
             a.frontier = f;
         }
+        for r in &checkpoint.reports {
+            let (Report::FlowerDone { candidate, .. } | Report::Detected { candidate, .. }) = *r;
+            if a.map.get(candidate).is_none() {
+                return Err(bad(format!(
+                    "it reports candidate {candidate}, which it does not know"
+                )));
+            }
+        }
+        a.repeat = checkpoint.reports.iter().map(Report::event).collect();
         a.time = checkpoint.time;
         a.phase = if checkpoint.done {
             Phase::Off
@@ -884,6 +945,8 @@ impl Autopilot {
         clock: &dyn Clock,
     ) -> Result<TickOutput, AutopilotError> {
         self.events.clear();
+        // A resumed autopilot repeats its last checkpointed tick's reports (see `checkpoint`).
+        self.events.append(&mut self.repeat);
         if !time.is_finite() || !estimate.iter().all(|v| v.is_finite()) {
             return Err(AutopilotError::Input(
                 "the time or the state estimate has a non-finite entry".into(),

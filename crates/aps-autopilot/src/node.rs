@@ -5,10 +5,11 @@
 //! lock-step world knows which tick they answer.
 //!
 //! With [`AutopilotNode::checkpoint_to`] it also writes the autopilot's
-//! [`Checkpoint`](crate::Checkpoint) to a file after every tick that changed the progress
-//! (take-off, a survey leg, a detection, a flower done, the end), atomically (a
-//! temporary file renamed over the old one), so that a restarted node resumes from it
-//! ([`crate::Autopilot::resume`]).
+//! [`Checkpoint`](crate::Checkpoint) to a file in every tick that changed the progress
+//! (take-off, a survey leg, a detection, a flower done, the end) — atomically (a
+//! temporary file renamed over the old one) and before that tick's answer leaves (write-ahead:
+//! see [`crate::checkpoint`]), so that a restarted node resumes from it
+//! ([`crate::Autopilot::resume`]) without a flower lost or flown to twice.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -26,7 +27,7 @@ use aps_core::ipc::{
 use nalgebra::Point3;
 
 use crate::ipc::{command_from_msg, event_item, motor_msg};
-use crate::{Autopilot, AutopilotError, Event};
+use crate::{Activity, Autopilot, AutopilotError, Event};
 
 /// Why [`AutopilotNode::run`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,6 +103,10 @@ pub struct AutopilotNode {
     spin: Duration,
     /// The compute time of each tick (estimate received → motor command sent), if asked for.
     tick_times: Option<TickTimes>,
+    /// Flowers this node reported done so far.
+    flowers_done: usize,
+    /// An injected fault ([`Self::inject_fault`]).
+    fault: Option<(Fault, fn() -> !)>,
 }
 
 impl std::fmt::Debug for AutopilotNode {
@@ -130,6 +135,8 @@ impl AutopilotNode {
             bus_config: bus.bus_config().clone(),
             spin: DEFAULT_SPIN,
             tick_times: None,
+            flowers_done: 0,
+            fault: None,
         })
     }
 
@@ -285,6 +292,42 @@ impl AutopilotNode {
             seq,
             time: estimate.header.time,
         };
+        // Write-ahead: the progress of this tick is on disk before any of its messages leaves,
+        // so that nothing the world may judge (a flower done) is lost by a kill in between; the
+        // checkpoint keeps the tick's reports, which a resumed autopilot repeats (see
+        // `crate::checkpoint`). It is written at every decision too (a hop started): the map
+        // the decision was taken on, refined by the frames since the last detection, is what a
+        // resumed autopilot must aim with (without it, it flew to an older, cruder estimate of
+        // the same flower and missed it). The frontier moves on most frames of a survey leg; it
+        // is saved with the next survey, hop, detection or flower (a resumed autopilot
+        // re-surveys at most one leg).
+        let events = autopilot.events();
+        let flowers_done = events
+            .iter()
+            .filter(|e| matches!(e, Event::FlowerDone { .. }))
+            .count();
+        if let Some(path) = &self.checkpoint {
+            let progressed = events.iter().any(|e| {
+                matches!(
+                    e,
+                    Event::TakeOff
+                        | Event::Survey { .. }
+                        | Event::HopStarted { .. }
+                        | Event::Detected { .. }
+                        | Event::FlowerDone { .. }
+                        | Event::MissionDone
+                )
+            });
+            if progressed {
+                write_checkpoint(path, &autopilot.checkpoint()).map_err(|source| {
+                    NodeError::Checkpoint {
+                        path: path.clone(),
+                        source,
+                    }
+                })?;
+            }
+        }
+        self.fault_point(autopilot, flowers_done, false);
         // Events, then the plan, then the motors: a lock-step world has all three once the
         // motor command arrives.
         let mut msg = EventsMsg {
@@ -317,30 +360,137 @@ impl AutopilotNode {
             t.record(seq, started.elapsed());
         }
         self.motors.send(msg)?;
-        // After the answer: the world need not wait for the disk.
-        if let Some(path) = &self.checkpoint {
-            // The frontier moves on most frames of a survey leg; it is saved with the next
-            // survey, detection or flower (a resumed autopilot re-surveys at most one leg).
-            let progressed = autopilot.events().iter().any(|e| {
-                matches!(
-                    e,
-                    Event::TakeOff
-                        | Event::Survey { .. }
-                        | Event::Detected { .. }
-                        | Event::FlowerDone { .. }
-                        | Event::MissionDone
-                )
-            });
-            if progressed {
-                write_checkpoint(path, &autopilot.checkpoint()).map_err(|source| {
-                    NodeError::Checkpoint {
-                        path: path.clone(),
-                        source,
+        self.fault_point(autopilot, flowers_done, true);
+        self.flowers_done += flowers_done;
+        Ok(out.done)
+    }
+}
+
+impl AutopilotNode {
+    /// Makes the node die (`die` must not return; e.g. a SIGKILL to itself) or hang at the
+    /// point `fault` names: fault injection, for tests of what a kill or a hang at a given
+    /// moment leaves.
+    pub fn inject_fault(&mut self, fault: Fault, die: fn() -> !) {
+        self.fault = Some((fault, die));
+    }
+
+    /// Dies here if the injected fault says so (`answered`: after the tick's answer was sent;
+    /// `flowers_done`: the flowers this tick reported done).
+    fn fault_point(&mut self, autopilot: &Autopilot, flowers_done: usize, answered: bool) {
+        let Some((fault, die)) = self.fault else {
+            return;
+        };
+        if self.flowers_done < fault.after_flowers {
+            return;
+        }
+        let now = match fault.moment {
+            FaultMoment::FlyingToFlower => {
+                !answered && autopilot.activity() == Activity::FlyingToFlower
+            }
+            FaultMoment::Settling => !answered && autopilot.activity() == Activity::Settling,
+            FaultMoment::Dwelling => !answered && autopilot.activity() == Activity::Dwelling,
+            FaultMoment::FlowerDone => !answered && flowers_done > 0,
+            FaultMoment::FlowerDoneAnswered => answered && flowers_done > 0,
+            FaultMoment::AfterFlowerDone => {
+                !answered && flowers_done == 0 && self.flowers_done > fault.after_flowers
+            }
+        };
+        if now {
+            match fault.action {
+                FaultAction::Die => {
+                    eprintln!(
+                        "autopilot: injected fault at {:?} after {} flowers: dying now",
+                        fault.moment, self.flowers_done
+                    );
+                    die();
+                }
+                FaultAction::Hang => {
+                    eprintln!(
+                        "autopilot: injected fault at {:?} after {} flowers: hanging (the heartbeat goes on)",
+                        fault.moment, self.flowers_done
+                    );
+                    // A solve that never ends, as the world sees it: alive, beating, silent.
+                    loop {
+                        std::thread::sleep(Duration::from_secs(3600));
                     }
-                })?;
+                }
             }
         }
-        Ok(out.done)
+    }
+}
+
+/// A moment of a hop at which [`AutopilotNode::inject_fault`] makes the node die.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultMoment {
+    /// A tick flying to a flower, before its answer.
+    FlyingToFlower,
+    /// A tick settling at a flower's pose, before its answer.
+    Settling,
+    /// A tick of the dwell, before its answer.
+    Dwelling,
+    /// The tick that reports a flower done: after its checkpoint is written, before its
+    /// answer leaves (the world never hears of it from this node).
+    FlowerDone,
+    /// The tick that reports a flower done, after its answer was sent (before the next).
+    FlowerDoneAnswered,
+    /// The tick after the one that reported a flower done, before its answer.
+    AfterFlowerDone,
+}
+
+impl std::str::FromStr for FaultMoment {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "flying" => Self::FlyingToFlower,
+            "settling" => Self::Settling,
+            "dwelling" => Self::Dwelling,
+            "flower-done" => Self::FlowerDone,
+            "flower-done-answered" => Self::FlowerDoneAnswered,
+            "after-flower-done" => Self::AfterFlowerDone,
+            _ => {
+                return Err(format!(
+                    "unknown moment `{s}`: expected flying, settling, dwelling, flower-done, flower-done-answered or after-flower-done"
+                ));
+            }
+        })
+    }
+}
+
+/// What an injected fault does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultAction {
+    /// The process dies (the `die` function given to [`AutopilotNode::inject_fault`]).
+    Die,
+    /// The tick never ends (a solve that hangs); the heartbeat thread goes on beating.
+    Hang,
+}
+
+/// Where [`AutopilotNode::inject_fault`] strikes: at the first `moment` once
+/// `after_flowers` flowers were reported done (for the flower-done moments: the report of
+/// flower number `after_flowers + 1`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Fault {
+    /// The moment of the hop.
+    pub moment: FaultMoment,
+    /// Flowers reported done before it.
+    pub after_flowers: usize,
+    /// What it does. Parsed: [`FaultAction::Die`].
+    pub action: FaultAction,
+}
+
+impl std::str::FromStr for Fault {
+    type Err = String;
+    /// `MOMENT` or `MOMENT:N` (N flowers done before it; default 1).
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (moment, n) = s.split_once(':').unwrap_or((s, "1"));
+        let after_flowers = n
+            .parse()
+            .map_err(|_| format!("`{n}` in `{s}` is not a number of flowers"))?;
+        Ok(Self {
+            moment: moment.parse()?,
+            after_flowers,
+            action: FaultAction::Die,
+        })
     }
 }
 

@@ -1,6 +1,9 @@
 //! Every `Optimal` of the exact solver checked by independent methods (issue 9: "Held–Karp
-//! proofs that hold"): brute force up to 10 waypoints, the MTZ program on microlp up to 14, and
-//! above that a property test that no path any other planner finds is shorter. Fixed and free
+//! proofs that hold"; issue 24: checks at larger N whose verdict does not depend on the
+//! machine's speed): brute force up to 10 waypoints, the MTZ program on microlp up to 14 (a
+//! node budget, not a time limit), dynamic programming over subsets from 13 to 16 over four
+//! seeds, and up to 60 a property test that the solver proves its optimum within a node budget
+//! and no path any other planner finds is shorter. Fixed and free
 //! end, symmetric and asymmetric costs, points and matrices; with the heuristic's first path and
 //! with a deliberately bad first path (so that the search, not the heuristic, must find the
 //! optimum). Every bound is checked to be a real lower bound.
@@ -19,6 +22,13 @@ use aps_plan::prelude::*;
 
 /// Relative tolerance of the exact solver's proofs.
 const REL: f64 = 1e-9;
+
+/// Search nodes the exact solver may take in the property test (up to 60 waypoints it proves
+/// its optimum in a few hundred at most).
+const EXACT_NODE_BUDGET: u64 = 50_000;
+
+/// Branch-and-bound nodes MTZ on microlp may take in the cross-check.
+const MTZ_NODE_BUDGET: u64 = 200_000;
 
 /// An instance family: Euclidean points in the paper's 100 m × 10 m row, or a random matrix.
 #[derive(Debug, Clone, Copy)]
@@ -84,7 +94,9 @@ fn bad_order(p: &PathProblem) -> Vec<usize> {
     }
 }
 
-/// Asserts that `r` carries a certificate: optimal, its bound a real bound within tolerance.
+/// Asserts that `r` states a certificate consistently: optimal, its bound at most its length
+/// and within the tolerance of it. (This checks the solver's statement, not its truth: the
+/// truth is the comparison with an independent method that every caller makes.)
 fn assert_certified(r: &PathResult, what: &str) {
     assert_eq!(r.status, Status::Optimal, "{what}");
     let lb = r.lower_bound.expect("an optimal result carries its bound");
@@ -139,20 +151,90 @@ fn exact_matches_brute_force_up_to_ten_fixed_and_free_end() {
     }
 }
 
+/// The optimum by dynamic programming over subsets (Bellman–Held–Karp, O(n² 2ⁿ)): an exact
+/// method that shares nothing with the branch and bound it checks, practical to n ≈ 18.
+fn subset_dp(p: &PathProblem) -> f64 {
+    let n = p.len();
+    let full = (1usize << n) - 1;
+    // best[mask * n + j]: the shortest S → … → waypoint j over exactly the waypoints in mask.
+    let mut best = vec![f64::INFINITY; (full + 1) * n];
+    for j in 0..n {
+        best[(1 << j) * n + j] = p.cost(0, j + 1);
+    }
+    for mask in 1..=full {
+        for j in 0..n {
+            let here = best[mask * n + j];
+            if mask & (1 << j) == 0 || !here.is_finite() {
+                continue;
+            }
+            for k in 0..n {
+                if mask & (1 << k) == 0 {
+                    let next = mask | (1 << k);
+                    let v = here + p.cost(j + 1, k + 1);
+                    if v < best[next * n + k] {
+                        best[next * n + k] = v;
+                    }
+                }
+            }
+        }
+    }
+    (0..n)
+        .map(|j| best[full * n + j] + p.cost(j + 1, p.nodes() - 1))
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn exact_matches_dynamic_programming_from_thirteen_to_sixteen_over_many_seeds() {
+    // Above brute force's reach and without MTZ's wall-clock dependence: every instance is
+    // solved by both methods, whatever the machine's speed, and every proof must equal the DP.
+    let mut checked = 0;
+    for n in 13..=16 {
+        for seed in 0..4 {
+            for kind in [Kind::Row, Kind::Symmetric, Kind::Asymmetric] {
+                for fixed in [false, true] {
+                    let p = instance(kind, n, fixed, 100 + seed, 1.0);
+                    let dp = subset_dp(&p);
+                    let what = format!("{kind:?} n={n} fixed={fixed} seed={}", 100 + seed);
+                    for r in both_starts(&p) {
+                        assert_certified(&r, &what);
+                        assert!(
+                            (r.length - dp).abs() <= 1e-9 * dp,
+                            "{what}: exact {} vs DP {dp}",
+                            r.length
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(checked, 4 * 4 * 3 * 2 * 2);
+}
+
 #[test]
 fn exact_matches_mtz_on_microlp_from_eleven_to_fourteen() {
+    // A node budget, not a time limit: the verdict is the same on any machine (microlp is
+    // deterministic). The budget is 3× what these instances need (the most, 61 123 nodes,
+    // measured 2026-12-19); running out of it fails the test.
     let mtz = Mtz::new(MtzSettings {
-        time_limit: Some(Duration::from_secs(60)),
+        time_limit: None,
+        node_limit: Some(MTZ_NODE_BUDGET),
         ..MtzSettings::default()
     })
     .unwrap();
+    let mut most_nodes = 0;
     for (n, seed) in [(11, 1), (12, 2), (14, 3)] {
         for kind in [Kind::Row, Kind::Symmetric, Kind::Asymmetric] {
             for fixed in [false, true] {
                 let p = instance(kind, n, fixed, seed, 1.0);
                 let m = mtz.solve(&p).unwrap();
                 let what = format!("{kind:?} n={n} fixed={fixed} seed={seed}");
-                assert_eq!(m.status, Status::Optimal, "MTZ did not finish: {what}");
+                assert_eq!(
+                    m.status,
+                    Status::Optimal,
+                    "MTZ did not prove {what} within {MTZ_NODE_BUDGET} nodes"
+                );
+                most_nodes = most_nodes.max(m.stats.nodes);
                 for r in both_starts(&p) {
                     assert_certified(&r, &what);
                     assert!(
@@ -165,6 +247,7 @@ fn exact_matches_mtz_on_microlp_from_eleven_to_fourteen() {
             }
         }
     }
+    eprintln!("MTZ: at most {most_nodes} nodes of the budget {MTZ_NODE_BUDGET}");
 }
 
 #[test]
@@ -397,7 +480,9 @@ fn two_opt_from_random(p: &PathProblem, seed: u64) -> f64 {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
 
-    /// No path from any planner is shorter than one `exact` calls optimal, N from 4 to 60.
+    /// No path from any planner is shorter than one `exact` calls optimal, N from 4 to 60; and
+    /// at these sizes the solver must prove its optimum within a node budget (not a time
+    /// limit: the same verdict on any machine).
     #[test]
     fn no_planner_beats_an_optimal_path(
         n in 4usize..=60,
@@ -408,7 +493,8 @@ proptest! {
     ) {
         let p = instance(kind, n, fixed, seed, 1.0);
         let hk = HeldKarp::new(ExactSettings {
-            time_limit: Some(Duration::from_secs(20)),
+            time_limit: None,
+            node_limit: Some(EXACT_NODE_BUDGET),
             ..ExactSettings::default()
         })
         .unwrap();
@@ -436,8 +522,7 @@ proptest! {
                 );
             }
         }
-        if r.status == Status::Optimal {
-            prop_assert!(lb >= r.length * (1.0 - REL));
-        }
+        prop_assert_eq!(r.status, Status::Optimal, "not proven within {} nodes", EXACT_NODE_BUDGET);
+        prop_assert!(lb >= r.length * (1.0 - REL));
     }
 }

@@ -637,6 +637,29 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                 Level::Info,
                 format!("candidate {candidate} was a flower already pollinated"),
             ),
+            Event::Repeated { candidate } => (
+                Level::Debug,
+                format!("candidate {candidate}: a repeated report, taken once"),
+            ),
+            Event::Failsafe {
+                reason,
+                reaction,
+                hold,
+            } => (
+                Level::Error,
+                format!(
+                    "failsafe: {reason}; noticed {:.1} ms after; holding ({:.2}, {:.2}, {:.2})",
+                    reaction * 1e3,
+                    hold[0],
+                    hold[1],
+                    hold[2]
+                ),
+            ),
+            Event::FailsafeLanding => (Level::Warning, "failsafe: hold over, landing".into()),
+            Event::FailsafeReleased => (
+                Level::Warning,
+                "failsafe: an autopilot answered; it has the vehicle again".into(),
+            ),
             Event::Landed => (Level::Info, "landed".to_string()),
             Event::Ended { end } => (Level::Error, format!("mission ended: {end:?}")),
         };

@@ -275,6 +275,26 @@ pub enum Event {
         /// Why (`diverged`, `tilted` or `saturated`).
         reason: aps_autopilot::RecoveryReason,
     },
+    /// A resumed autopilot repeated a report already taken (a flower done, a candidate
+    /// confirmed: the answer carrying it may have been lost with the autopilot); ignored.
+    Repeated {
+        /// Candidate id.
+        candidate: u32,
+    },
+    /// The world's failsafe took the vehicle over from a lost autopilot.
+    Failsafe {
+        /// Why (how the loss was noticed).
+        reason: String,
+        /// Wall time from the unanswered estimate (a dead or silent autopilot) or from the
+        /// last heartbeat (a hung one) to the takeover (s).
+        reaction: f64,
+        /// Where it brakes to and holds the vehicle (m).
+        hold: [f64; 3],
+    },
+    /// The failsafe's hold is over: it descends to land.
+    FailsafeLanding,
+    /// An autopilot answered again and has the vehicle back from the failsafe.
+    FailsafeReleased,
     /// Landed at the end point.
     Landed,
     /// The mission ended early (why).
@@ -415,6 +435,14 @@ pub struct MissionSummary {
     /// Times the world's failsafe took the vehicle over from a lost autopilot (runtime only;
     /// a mission that completed after one was resumed by a restarted autopilot).
     pub failsafe_takeovers: usize,
+    /// Reports a resumed autopilot repeated from its checkpoint and the referee took once
+    /// (runtime only; see [`Event::Repeated`]).
+    #[serde(default)]
+    pub repeated_reports: usize,
+    /// Flowers reported done after a settled dwell the referee never saw start (no
+    /// `Pollinating` report): judged missed. Always 0 with APS's own autopilot.
+    #[serde(default)]
+    pub unwatched_dwells: usize,
     /// Motor commands that missed their tick in real time (the previous one was held for it);
     /// always 0 in lock step.
     pub late_commands: u64,
@@ -831,7 +859,9 @@ impl SimSide {
                     known,
                     frontier,
                 } => observer.progress(t, *handled, *known, *frontier),
-                aps_autopilot::Event::Detected { .. } => self.candidates += 1,
+                aps_autopilot::Event::Detected { .. } if !self.referee.is_repeat(e) => {
+                    self.candidates += 1
+                }
                 _ => {}
             }
             if let Some(judged) = self.referee.observe(t, e, &self.world) {
@@ -904,9 +934,24 @@ impl SimSide {
         self.referee.late_command();
     }
 
-    /// Records that the world's failsafe took the vehicle over (counted in the summary).
-    pub fn failsafe_took_over(&mut self) {
-        self.referee.failsafe_took_over();
+    /// Records that the world's failsafe took the vehicle over (counted in the summary, told
+    /// to the observer as [`Event::Failsafe`]).
+    pub fn failsafe_took_over(
+        &mut self,
+        reason: &str,
+        reaction: std::time::Duration,
+        hold: Point3<f64>,
+        observer: &mut dyn MissionObserver,
+    ) {
+        self.referee.failsafe_took_over(&self.world);
+        observer.event(
+            self.world.time(),
+            &Event::Failsafe {
+                reason: reason.to_string(),
+                reaction: reaction.as_secs_f64(),
+                hold: [hold.x, hold.y, hold.z],
+            },
+        );
     }
 
     /// The simulated world (truth included).

@@ -47,6 +47,22 @@ pub struct Referee {
     judged: BTreeMap<u32, (FlowerOutcome, f64, f64)>,
     /// The candidate being dwelt at and the largest distance from its true pose so far.
     dwell: Option<(u32, f64)>,
+    /// A dwell the world's failsafe cut off: the candidate, the largest distance so far and
+    /// the true position when the autopilot was lost. A resumed autopilot that had finished
+    /// that dwell reports the flower done again; it is judged on this, the flight the lost
+    /// autopilot flew, not on where the failsafe held the vehicle meanwhile.
+    cut_dwell: Option<(u32, f64, Point3<f64>)>,
+    /// Candidates whose visit was judged: a second report of one is a repeat.
+    judged_candidates: std::collections::BTreeSet<u32>,
+    /// Candidates whose confirmation was told (perception).
+    confirmed: std::collections::BTreeSet<u32>,
+    /// Reports repeated by a resumed autopilot (taken once).
+    repeats: usize,
+    /// Since the failsafe last took over, no hop has started: a report of a candidate already
+    /// judged is a resumed autopilot's repeat. After a hop it is a second visit.
+    resuming: bool,
+    /// Flowers reported done after a settled dwell that the referee never watched.
+    unwatched: usize,
     visit_order: Vec<u32>,
     false_pos: usize,
     dups: usize,
@@ -82,6 +98,12 @@ impl Referee {
             last_target: None,
             judged: BTreeMap::new(),
             dwell: None,
+            cut_dwell: None,
+            judged_candidates: std::collections::BTreeSet::new(),
+            confirmed: std::collections::BTreeSet::new(),
+            repeats: 0,
+            resuming: false,
+            unwatched: 0,
             visit_order: Vec::new(),
             false_pos: 0,
             dups: 0,
@@ -136,9 +158,36 @@ impl Referee {
         }
     }
 
+    /// Whether `e` repeats a report already taken: a flower done (or a candidate confirmed)
+    /// that a resumed autopilot reports again from its checkpoint (see
+    /// `aps_autopilot::checkpoint`), before it starts its first hop. A repeat is counted and
+    /// otherwise ignored; a flower reported done again after a hop was flown to again, and is
+    /// a duplicate visit.
+    pub fn is_repeat(&self, e: &Onboard) -> bool {
+        match *e {
+            Onboard::FlowerDone { candidate, .. } => {
+                self.resuming && self.judged_candidates.contains(&candidate)
+            }
+            Onboard::Detected { candidate, .. } => {
+                self.perception && self.confirmed.contains(&candidate)
+            }
+            _ => false,
+        }
+    }
+
     /// Observes one autopilot event at `time` against the world's truth; returns the judged
     /// mission event to publish, if the event calls for one.
     pub fn observe(&mut self, time: f64, e: &Onboard, world: &World) -> Option<Event> {
+        if self.is_repeat(e) {
+            self.repeats += 1;
+            let candidate = match *e {
+                Onboard::FlowerDone { candidate, .. } | Onboard::Detected { candidate, .. } => {
+                    candidate
+                }
+                _ => u32::MAX,
+            };
+            return Some(Event::Repeated { candidate });
+        }
         let p = world.position();
         match *e {
             Onboard::TakeOff => Some(Event::TakeOff),
@@ -150,9 +199,11 @@ impl Referee {
                 if let Some(s) = first_detection.and_then(|d| world.source(d)) {
                     self.sources.insert(candidate, s);
                 }
+                self.confirmed.insert(candidate);
                 Some(Event::Detected { candidate })
             }
             Onboard::HopStarted { target, .. } => {
+                self.resuming = false;
                 self.hops += 1;
                 self.last_target = Some(target);
                 None
@@ -164,6 +215,7 @@ impl Referee {
             Onboard::Pollinating { candidate } => {
                 self.trace(candidate, world);
                 self.dwell = Some((candidate, 0.0));
+                self.cut_dwell = None;
                 None
             }
             Onboard::FlowerDone { candidate, settled } => {
@@ -189,9 +241,14 @@ impl Referee {
         self.late += 1;
     }
 
-    /// Records that the world's failsafe took the vehicle over.
-    pub fn failsafe_took_over(&mut self) {
+    /// Records that the world's failsafe took the vehicle over: a dwell in progress is cut off
+    /// where the vehicle truly is now (`world`).
+    pub fn failsafe_took_over(&mut self, world: &World) {
         self.takeovers += 1;
+        self.resuming = true;
+        if let Some((candidate, worst)) = self.dwell.take() {
+            self.cut_dwell = Some((candidate, worst, world.position()));
+        }
     }
 
     /// Watches the true state once per tick: the deviation from the controller's `reference`,
@@ -218,28 +275,54 @@ impl Referee {
     }
 
     fn judge(&mut self, time: f64, candidate: u32, settled: bool, p: Point3<f64>) -> Event {
-        // The largest distance from the pose during the dwell, if it was this candidate's.
-        let dwell = match self.dwell.take() {
-            Some((c, worst)) if c == candidate => worst,
-            _ => 0.0,
+        // The largest distance from the pose during the dwell, if it was this candidate's; a
+        // dwell the failsafe cut off is judged where it was cut off.
+        let (dwell, p) = match (self.dwell.take(), self.cut_dwell) {
+            (Some((c, worst)), _) if c == candidate => (Some(worst), p),
+            (None, Some((c, worst, at))) if c == candidate => {
+                self.cut_dwell = None;
+                (Some(worst), at)
+            }
+            _ => (None, p),
         };
+        let again = !self.judged_candidates.insert(candidate);
         self.visit_order.push(candidate);
+        if again {
+            // The same candidate flown to a second time (not a repeated report).
+            self.dups += 1;
+            return Event::Duplicate { candidate };
+        }
         match self.source_of(candidate) {
             Some(Source::Clutter(_)) => {
                 self.false_pos += 1;
                 Event::FalsePositive { candidate }
             }
             Some(Source::Flower(fid)) => {
-                let true_pose = self.true_pose(candidate).unwrap_or(p);
-                let error = (p - true_pose).norm().max(dwell);
+                // (A flower source comes from the map, so it has a pose; should it not, the
+                // visit cannot be judged and is missed, never pollinated.)
+                let Some(true_pose) = self.true_pose(candidate) else {
+                    return Event::Missed {
+                        flower: Some(fid),
+                        candidate,
+                        error: f64::NAN,
+                    };
+                };
+                let error = (p - true_pose).norm();
                 let already = self
                     .judged
                     .get(&fid)
                     .is_some_and(|j| j.0 == FlowerOutcome::Pollinated);
+                // A settled visit whose dwell was never watched (no `Pollinating` before it)
+                // cannot be judged pollinated: it is missed and counted.
+                let watched = dwell.is_some() || !settled;
+                if settled && !watched {
+                    self.unwatched += 1;
+                }
+                let error = error.max(dwell.unwrap_or(0.0));
                 if already {
                     self.dups += 1;
                     Event::Duplicate { candidate }
-                } else if settled && error <= self.reach_tolerance {
+                } else if settled && watched && error <= self.reach_tolerance {
                     self.judged
                         .insert(fid, (FlowerOutcome::Pollinated, error, time));
                     Event::Pollinated {
@@ -377,6 +460,8 @@ impl Referee {
             hops: self.hops,
             recoveries: self.recoveries,
             failsafe_takeovers: self.takeovers,
+            repeated_reports: self.repeats,
+            unwatched_dwells: self.unwatched,
             late_commands: self.late,
             physics_steps: world.physics_steps(),
             wall_seconds: wall,

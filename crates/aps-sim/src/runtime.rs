@@ -67,7 +67,24 @@ pub enum RuntimeError {
         time: f64,
         /// The deadline.
         deadline: Duration,
+        /// How long it was waited for: from the unanswered estimate (lock step) or from the
+        /// last answer (real time).
+        waited: Duration,
     },
+}
+
+impl RuntimeError {
+    /// For a lost autopilot: how long after the unanswered estimate (dead, silent) or the
+    /// last heartbeat (hung) the loss was noticed.
+    pub fn reaction(&self) -> Option<Duration> {
+        match *self {
+            Self::AutopilotDead { waited, .. } | Self::AutopilotSilent { waited, .. } => {
+                Some(waited)
+            }
+            Self::AutopilotHung { quiet, .. } => Some(quiet),
+            _ => None,
+        }
+    }
 }
 
 /// What the world does when the autopilot is lost (a flight controller's failsafe).
@@ -303,6 +320,7 @@ impl WorldNode {
                                     tick: seq,
                                     time: input.time,
                                     deadline,
+                                    waited: silent,
                                 }
                             } else {
                                 RuntimeError::AutopilotDead {
@@ -311,14 +329,7 @@ impl WorldNode {
                                     waited: silent,
                                 }
                             };
-                            match self.fail_safe(
-                                sim,
-                                &input,
-                                &why.to_string(),
-                                seq,
-                                stop,
-                                observer,
-                            )? {
+                            match self.fail_safe(sim, &input, &why, seq, stop, observer)? {
                                 Lost::Ended(end) => return Ok(end),
                                 Lost::Back {
                                     seq: answered,
@@ -353,7 +364,7 @@ impl WorldNode {
                         e @ (RuntimeError::AutopilotDead { .. }
                         | RuntimeError::AutopilotHung { .. }
                         | RuntimeError::AutopilotSilent { .. }),
-                    ) => match self.fail_safe(sim, &input, &e.to_string(), seq, stop, observer)? {
+                    ) => match self.fail_safe(sim, &input, &e, seq, stop, observer)? {
                         Lost::Ended(end) => return Ok(end),
                         Lost::Back { seq: answered, .. } => {
                             seq = answered + 1;
@@ -420,6 +431,7 @@ impl WorldNode {
                         tick: seq,
                         time: input.time,
                         deadline: connect,
+                        waited,
                     });
                 }
                 Err(e) => return Err(e),
@@ -494,6 +506,7 @@ impl WorldNode {
                     tick: seq,
                     time,
                     deadline,
+                    waited,
                 });
             }
             let mut timeout = (deadline - waited).min(Duration::from_millis(10));
@@ -524,17 +537,17 @@ impl WorldNode {
         &mut self,
         sim: &mut SimSide,
         lost: &crate::mission::Sensed,
-        why: &str,
+        loss: &RuntimeError,
         lost_seq: u64,
         stop: &AtomicBool,
         observer: &mut dyn MissionObserver,
     ) -> Result<Lost, RuntimeError> {
         use aps_control::tracker::{Tracker, TrackerSettings};
         use aps_core::model::{Control, GRAVITY};
-        eprintln!("failsafe: {why}; holding position");
+        let why = loss.to_string();
+        let reaction = loss.reaction().unwrap_or_default();
         // The autopilot that comes back is judged by its own beats.
         self.beat.set(None);
-        sim.failsafe_took_over();
         let fs = self.failsafe;
         let vehicle = sim.vehicle().clone();
         let mut tracker =
@@ -546,15 +559,28 @@ impl WorldNode {
         let brake_time = (v0.norm() / fs.brake).max(0.5);
         let stop_at = lost.camera + v0 * (0.5 * brake_time);
         let p0 = stop_at;
+        eprintln!(
+            "failsafe: {why}; noticed {:.1} ms after; holding ({:.2}, {:.2}, {:.2})",
+            reaction.as_secs_f64() * 1e3,
+            p0.x,
+            p0.y,
+            p0.z
+        );
+        sim.failsafe_took_over(&why, reaction, p0, observer);
         let floor = sim.ground() + 0.06;
         let grounded = lost.estimate[2] <= floor + 0.04 && v0.norm() < 0.2;
         let mut input = *lost;
         let mut seq = lost_seq;
         let wall0 = std::time::Instant::now();
+        let mut told_landing = false;
         loop {
             let since = input.time - lost.time;
             let hold_end = brake_time + fs.hold.as_secs_f64();
             let descending = since > hold_end;
+            if descending && !told_landing && !grounded {
+                told_landing = true;
+                observer.event(input.time, &crate::mission::Event::FailsafeLanding);
+            }
             let mut reference = if since < brake_time {
                 let p = lost.camera + v0 * (since - since * since / (2.0 * brake_time));
                 let v = v0 * (1.0 - since / brake_time);
@@ -603,6 +629,7 @@ impl WorldNode {
                     "failsafe: an autopilot answered tick {seq} (t = {:.3} s); it has the vehicle again",
                     input.time
                 );
+                observer.event(input.time, &crate::mission::Event::FailsafeReleased);
                 let end = sim.apply(
                     input.time,
                     &tick_output(&m),

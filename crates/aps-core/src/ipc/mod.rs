@@ -475,8 +475,10 @@ pub struct HeartbeatMsg {
 
 /// How often a node beats (the autopilot's heartbeat thread).
 pub const HEARTBEAT_PERIOD: std::time::Duration = std::time::Duration::from_millis(10);
-/// A node silent this long is lost (hung, stopped or dead): five beats missed.
-pub const HEARTBEAT_DEADLINE: std::time::Duration = std::time::Duration::from_millis(50);
+/// A node silent this long is lost (hung, stopped or dead): four beats missed. With the world's
+/// wake-up on the next beat due (at most a beat period later), a lost node is noticed within
+/// 50 ms of its last beat (formulation §7's deadline).
+pub const HEARTBEAT_DEADLINE: std::time::Duration = std::time::Duration::from_millis(40);
 
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
