@@ -153,15 +153,28 @@ fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
     let bus = crate::harness::isolated_bus("killed_run");
     let dir = tempfile::tempdir().unwrap();
     let id = format!("{}", 0x7e57_0000_u64 + u64::from(std::process::id()));
-    let node = |which: &str, out: &str, flowers: &str| {
-        node(which, &id, flowers, "5", &dir.path().join(out), &[])
+    let node = |which: &str, out: &str, flowers: &str, extra: &[&str]| {
+        node(which, &id, flowers, "5", &dir.path().join(out), extra)
     };
-    // A run killed with SIGKILL mid-flight leaves its shared memory and node records behind.
+    // A run killed with SIGKILL mid-flight (once its checkpoint has a handled flower) leaves
+    // its shared memory and node records behind.
+    let checkpoint = dir.path().join("killed.json");
+    let cp = checkpoint.to_str().unwrap();
     let (mut w, mut a) = (
-        node("world", "killed", "60"),
-        node("autopilot", "killed", "60"),
+        node("world", "killed", "60", &[]),
+        node("autopilot", "killed", "60", &["--checkpoint", cp]),
     );
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let t0 = std::time::Instant::now();
+    let handled = || {
+        std::fs::read(&checkpoint)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .is_some_and(|c| c["visited"].as_array().is_some_and(|v| !v.is_empty()))
+    };
+    while !handled() {
+        assert!(t0.elapsed().as_secs() < 120, "no flower handled");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
     w.kill().unwrap();
     a.kill().unwrap();
     let _ = (w.wait(), a.wait());
@@ -176,7 +189,10 @@ fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
         bus.root().display()
     );
     // The same mission id again: it starts and completes as if nothing had happened.
-    let (w, a) = (node("world", "again", "4"), node("autopilot", "again", "4"));
+    let (w, a) = (
+        node("world", "again", "4", &[]),
+        node("autopilot", "again", "4", &[]),
+    );
     let (wo, ao) = (
         crate::harness::finish(w, "the world node"),
         crate::harness::finish(a, "the autopilot node"),
@@ -190,6 +206,16 @@ fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
         ao.status.success(),
         "{}",
         String::from_utf8_lossy(&ao.stderr)
+    );
+    // The clean-up this relies on happened, and was told (not swallowed).
+    let told = format!(
+        "{}{}",
+        String::from_utf8_lossy(&wo.stderr),
+        String::from_utf8_lossy(&ao.stderr)
+    );
+    assert!(
+        told.contains("removed the records of") && told.contains("dead nodes"),
+        "no node said it cleaned up the killed run: {told}"
     );
     let reference = dir.path().join("ref");
     mission_into(&reference, &["--flowers", "4", "--seed", "5"]);
@@ -205,14 +231,21 @@ fn r11_a_killed_autopilot_triggers_the_failsafe_which_holds_then_lands() {
     let dir = tempfile::tempdir().unwrap();
     let id = format!("{}", 0xfa11_0000_u64 + u64::from(std::process::id()));
     let out = dir.path().join("w");
+    // Killed (it kills itself with SIGKILL) while flying to its second flower.
     let (mut pilot, world) = (
-        node("autopilot", &id, "40", "6", &out, &[]),
+        node(
+            "autopilot",
+            &id,
+            "40",
+            "6",
+            &out,
+            &["--kill-at", "flying:1"],
+        ),
         node("world", &id, "40", "6", &out, &["--failsafe-hold", "2"]),
     );
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    pilot.kill().unwrap();
-    let _ = pilot.wait();
     let o = crate::harness::finish(world, "the world node under the failsafe");
+    let _ = pilot.kill();
+    let _ = crate::harness::finish(pilot, "the killed autopilot node");
     assert_eq!(
         o.status.code(),
         Some(3),
@@ -312,12 +345,6 @@ fn after_first_flower(launch: &std::process::Child) -> impl Fn() -> bool {
     }
 }
 
-/// A `ready` condition for [`node_of`]: `t` has passed (mid-flight).
-fn after(t: std::time::Duration) -> impl Fn() -> bool {
-    let t0 = std::time::Instant::now();
-    move || t0.elapsed() >= t
-}
-
 /// The summary a mission wrote into `out`.
 fn summary_at(out: &std::path::Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap()
@@ -390,11 +417,8 @@ fn r11_an_interrupt_or_a_termination_request_to_launch_reaches_both_nodes_which_
     for signal in [Signal::SIGINT, Signal::SIGTERM] {
         let out = dir.path().join(format!("stopped-{signal:?}"));
         let launch = launch_into(&["--flowers", "40", "--seed", "3"], &out);
-        let _ = node_of(
-            &launch,
-            "node world",
-            after(std::time::Duration::from_millis(1500)),
-        );
+        // Mid-flight: once a flower is handled.
+        let _ = node_of(&launch, "node autopilot", after_first_flower(&launch));
         let pid = nix::unistd::Pid::from_raw(i32::try_from(launch.id()).unwrap());
         kill(pid, signal).unwrap();
         let (code, err) = finished(launch);
@@ -467,6 +491,13 @@ fn r11_launch_writes_the_log_through_a_recorder_node_which_may_die_and_restart()
         .min()
         .unwrap();
     assert!(first_pose_b > last_a, "{first_pose_b} ≤ {last_a}");
+    // The gap between the two files is at most the killed recorder's unfinished chunk (chunks
+    // close every 10 s of mission time): the world paused for the new recorder and sent it
+    // its recent records again, so nothing else is missing.
+    let gap = (first_pose_b - last_a) as f64 * 1e-9;
+    eprintln!("log gap between mission.mcap and mission.1.mcap: {gap:.3} s of mission time");
+    assert!(gap <= 10.0 + 0.05, "a gap of {gap:.3} s between the files");
+    assert_eq!(summary["log_records_lost"], 0, "{summary}");
     // The mission's end (landing) is in the second file.
     let end = (summary["mission_time"].as_f64().unwrap() * 1e9) as u64;
     assert!(b.iter().any(|m| m.1 + 1_000_000_000 >= end));

@@ -322,3 +322,63 @@ fn a_termination_request_stops_a_mission_and_keeps_its_outputs() {
         "no summary section"
     );
 }
+
+/// The README's dense-beds figures: `aps mission` over 400 flowers in 8 beds on 40 m × 20 m,
+/// with and without the closer look (`[mission.autopilot.closer_look]`); (pollinated,
+/// duplicates) per seed.
+fn beds_400(dir: &std::path::Path, look: bool, seed: u64) -> (u64, u64) {
+    let config = dir.join(format!("beds-{look}.toml"));
+    std::fs::write(
+        &config,
+        format!(
+            "[field]\ngenerator = \"beds\"\nflowers = 400\nlength = 40.0\nwidth = 20.0\nbeds = 8\n\n[mission.autopilot.closer_look]\nenabled = {look}\n"
+        ),
+    )
+    .unwrap();
+    let out = dir.join(format!("beds-{look}-{seed}"));
+    let o = run(&[
+        "mission",
+        "--config",
+        config.to_str().unwrap(),
+        "--seed",
+        &seed.to_string(),
+        "--repeatable",
+        "--quiet",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(s["end"]["kind"], "completed", "{s}");
+    (
+        s["pollinated"].as_u64().unwrap(),
+        s["duplicates_visited"].as_u64().unwrap(),
+    )
+}
+
+#[test]
+fn r24_dense_beds_are_pollinated_as_the_readme_says_and_the_closer_look_is_why() {
+    // README: "On dense strawberry beds (400 flowers in 8 beds over 40 m × 20 m, seeds 0–4)
+    // 96.5–98.8% are pollinated with at most 1% duplicate visits." Seeds 0 and 1 here (two of
+    // the five, for the suite's time); without the closer look fewer are pollinated and more
+    // are visited twice (measured 2026-12-19: 391 / 393 pollinated and 2 / 2 duplicates with
+    // it, 342 / 339 and 8 / 9 without).
+    let dir = tempfile::tempdir().unwrap();
+    for seed in [0, 1] {
+        let (with, dups_with) = beds_400(dir.path(), true, seed);
+        let (without, dups_without) = beds_400(dir.path(), false, seed);
+        eprintln!(
+            "beds seed {seed}: closer look {with} pollinated, {dups_with} duplicates; without {without}, {dups_without}"
+        );
+        assert!(
+            with >= 386,
+            "seed {seed}: {with} of 400 pollinated (< 96.5%)"
+        );
+        assert!(dups_with <= 4, "seed {seed}: {dups_with} duplicates (> 1%)");
+        assert!(
+            with > without && dups_with < dups_without,
+            "seed {seed}: the closer look did not help: {with} / {dups_with} with, {without} / {dups_without} without"
+        );
+    }
+}

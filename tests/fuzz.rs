@@ -1,7 +1,8 @@
 //! Fuzzing of every parser a user's file reaches: flower CSV, GeoJSON, URDF, vehicle TOML and
 //! mission TOML. Each target takes arbitrary bytes and structured mutations of a valid document
 //! (bit flips, deletions, duplicated slices, inserted format tokens such as quotes, brackets,
-//! `nan`, `1e309`, XML comments) and must return `Ok` or a typed error: never panic, never hang.
+//! `nan`, `1e309`, XML comments) and must return `Ok` or a typed error: never panic, never hang
+//! (a case slower than 2 s fails; one that hangs for 20 s ends the test process, printing it).
 //!
 //! `APS_FUZZ_CASES` sets the cases per target (default 10 000, a few seconds in all); the
 //! longer runs quoted in the notes used `APS_FUZZ_CASES=1000000 cargo test --release --test
@@ -163,9 +164,40 @@ fn input(seeds: Vec<Vec<u8>>) -> impl Strategy<Value = Vec<u8>> {
     ]
 }
 
-/// Runs `target` on `cases()` inputs (it says whether the input was accepted); a panic fails
-/// the test with the (shrunk) input. Prints the counts and the slowest case.
+/// The longest one case may take: 100 × the slowest seen in 10⁶ cases per target (20 ms,
+/// GeoJSON, 2026-12-18). A slower case fails the test with its input; one that does not return
+/// within [`HANG`] (a hang) ends the test process, printing the input.
+const SLOW_CASE: Duration = Duration::from_secs(2);
+/// See [`SLOW_CASE`].
+const HANG: Duration = Duration::from_secs(20);
+
+/// The case running now (when it started, its input), for the watchdog.
+type Running = Option<(Instant, Vec<u8>)>;
+
+/// Runs `target` on `cases()` inputs (it says whether the input was accepted); a panic, or a
+/// case slower than [`SLOW_CASE`], fails the test with the (shrunk) input, and a case that
+/// hangs ends the process (a watchdog, [`HANG`]). Prints the counts and the slowest case.
 fn fuzz(name: &str, seeds: Vec<Vec<u8>>, target: impl Fn(&str) -> bool) {
+    // The case running now, for the watchdog.
+    let running: std::sync::Arc<std::sync::Mutex<Running>> = std::sync::Arc::default();
+    let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let watchdog = {
+        let (running, done, name) = (running.clone(), done.clone(), name.to_string());
+        std::thread::spawn(move || {
+            while !done.load(std::sync::atomic::Ordering::SeqCst) {
+                if let Some((t0, input)) = &*running.lock().unwrap_or_else(|e| e.into_inner())
+                    && t0.elapsed() > HANG
+                {
+                    eprintln!(
+                        "fuzz {name}: a case has run for more than {HANG:?} (a hang); its input: {:?}",
+                        String::from_utf8_lossy(input)
+                    );
+                    std::process::exit(101);
+                }
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        })
+    };
     let mut runner = TestRunner::new(Config {
         cases: cases(),
         failure_persistence: None,
@@ -183,13 +215,23 @@ fn fuzz(name: &str, seeds: Vec<Vec<u8>>, target: impl Fn(&str) -> bool) {
                 .expect("APS_FUZZ_DUMP is writable");
         }
         let t = Instant::now();
+        *running.lock().unwrap_or_else(|e| e.into_inner()) = Some((t, bytes.clone()));
         if target(&text) {
             accepted.set(accepted.get() + 1);
         }
-        slowest.set(slowest.get().max(t.elapsed()));
+        let took = t.elapsed();
+        *running.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        slowest.set(slowest.get().max(took));
         count.set(count.get() + 1);
+        if took > SLOW_CASE {
+            return Err(proptest::test_runner::TestCaseError::fail(format!(
+                "a case took {took:?} (> {SLOW_CASE:?})"
+            )));
+        }
         Ok(())
     });
+    done.store(true, std::sync::atomic::Ordering::SeqCst);
+    let _ = watchdog.join();
     eprintln!(
         "fuzz {name}: {} executions ({} accepted), slowest {:?}",
         count.get(),

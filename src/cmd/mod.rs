@@ -115,3 +115,27 @@ pub fn write_atomically(path: &Path, text: &str, force: bool) -> Result<()> {
     })?;
     Ok(())
 }
+
+/// Installs `handler` for Ctrl-C and SIGTERM (ctrlc's `termination` feature). A failure is an
+/// error, not ignored: without the handler an interrupt would kill the process without
+/// finishing its outputs, which the commands promise.
+pub fn on_interrupt(handler: impl FnMut() + Send + 'static) -> anyhow::Result<()> {
+    ctrlc::set_handler(handler).context(
+        "cannot install the Ctrl-C / SIGTERM handler (an interrupt would then kill the process without finishing its outputs)",
+    )
+}
+
+/// Tells what a new node of the bus cleaned up of an earlier run killed (`kill -9` leaves its
+/// node records and shared memory behind; a new node removes them), so that the clean-up the
+/// runtime relies on is seen, and a failed one is not silent.
+pub fn report_clean_up(bus: &aps::core::ipc::bus::Bus, node: &str) {
+    let (removed, failed) = bus.cleaned_up();
+    if removed > 0 {
+        eprintln!("{node}: removed the records of {removed} dead nodes (an earlier run killed)");
+    }
+    if failed > 0 {
+        eprintln!(
+            "warning: {node}: could not remove the records of {failed} dead nodes (another user's, or files this user cannot remove); they do not block this mission"
+        );
+    }
+}

@@ -205,6 +205,7 @@ fn recorder(a: NodeArgs) -> Result<ExitCode> {
     }
     let effective = cfg.to_toml()?;
     let bus = Bus::new(a.mission_id, "recorder", &a.bus())?;
+    super::report_clean_up(&bus, "recorder");
     // Subscribe first: the world waits for a recorder before take-off.
     let mut stream = RecordReceiver::new(&bus)?;
     let (params, _notes) = VehicleParams::load(&cfg.vehicle.spec)?;
@@ -223,7 +224,7 @@ fn recorder(a: NodeArgs) -> Result<ExitCode> {
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+        crate::cmd::on_interrupt(move || stop.store(true, Ordering::SeqCst))?;
     }
     let idle = a.deadline().max(Duration::from_secs(30));
     let mut logger: Option<McapLogger<std::io::BufWriter<std::fs::File>>> = None;
@@ -279,20 +280,39 @@ fn recorder(a: NodeArgs) -> Result<ExitCode> {
             break;
         }
     }
-    let lost = stream.lost_parts();
-    let Some(log) = logger else {
+    let (lost, skipped) = (stream.lost_parts(), stream.skipped_parts());
+    let Some(mut log) = logger else {
         bail!(
             "no record arrived in {idle:?}: is `aps node world --recorder --mission-id {}` running?",
             a.mission_id
         );
     };
+    if lost > 0 || skipped > 0 {
+        // In the file too: a reader of this log alone learns that it is not whole.
+        log.metadata(
+            "aps.log_loss",
+            &[
+                ("lost_parts", lost.to_string()),
+                ("skipped_parts", skipped.to_string()),
+                ("records", records.to_string()),
+            ],
+        );
+    }
     let w = log.finish()?;
     w.into_inner()
         .map_err(|e| anyhow::anyhow!("cannot finish {}: {}", path.display(), e))?;
+    if skipped > 0 {
+        eprintln!(
+            "recorder: joined mid-record: {skipped} parts of a record begun before it were skipped (the world sends its recent records again to a new recorder)"
+        );
+    }
     if lost > 0 {
         eprintln!(
-            "warning: the recorder fell behind and lost {lost} parts of the log stream ({records} records written)"
+            "error: the recorder fell behind and lost {lost} parts of the log stream ({records} records written); {} says so (metadata aps.log_loss)",
+            path.display()
         );
+        // A log with a hole is not a success (exit status 5: the log is incomplete).
+        return Ok(ExitCode::from(5));
     }
     if finished {
         Ok(ExitCode::SUCCESS)
@@ -312,6 +332,7 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     let (map, field) = cfg.flower_map()?;
     let settings = cfg.settings(field)?;
     let bus = Bus::new(a.mission_id, "autopilot", &a.bus())?;
+    super::report_clean_up(&bus, "autopilot");
     let mut node = AutopilotNode::new(&bus)?;
     let mut pilot = match (&a.checkpoint, a.resume) {
         (Some(path), true) => {
@@ -367,7 +388,7 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+        crate::cmd::on_interrupt(move || stop.store(true, Ordering::SeqCst))?;
     }
     let idle = a.deadline().max(Duration::from_secs(30));
     match node.run(
@@ -448,7 +469,7 @@ pub fn launch(args: &[String]) -> Result<ExitCode> {
     let interrupted = Arc::new(AtomicBool::new(false));
     {
         let interrupted = interrupted.clone();
-        let _ = ctrlc::set_handler(move || interrupted.store(true, Ordering::SeqCst));
+        crate::cmd::on_interrupt(move || interrupted.store(true, Ordering::SeqCst))?;
     }
     let mut nodes: Vec<std::process::Child> = Vec::new();
     let started = (|| -> Result<()> {
@@ -486,8 +507,9 @@ pub fn launch(args: &[String]) -> Result<ExitCode> {
         if let Some(s) = world.try_wait().context("waiting for the world node")? {
             break s;
         }
-        // Exit code 4: the node found the world gone; no point in a restart.
-        let lost = |s: &std::process::ExitStatus| !s.success() && s.code() != Some(4);
+        // Exit code 4: the node found the world gone; 5: the recorder finished a log with a
+        // hole (the loss is reported at the end). No point in a restart.
+        let lost = |s: &std::process::ExitStatus| !s.success() && !matches!(s.code(), Some(4 | 5));
         if autopilot_status.is_none()
             && let Some(s) = autopilot
                 .try_wait()
@@ -564,6 +586,10 @@ pub fn launch(args: &[String]) -> Result<ExitCode> {
     match world_status.code() {
         Some(0) if !autopilot_status.success() => {
             bail!("the autopilot node failed ({autopilot_status})")
+        }
+        Some(0) if recorder_status.code() == Some(5) => {
+            eprintln!("error: the recorder lost records of the log stream: the log is incomplete");
+            Ok(ExitCode::from(5))
         }
         Some(0) if !recorder_status.success() => {
             bail!("the recorder node failed ({recorder_status}); the log may be incomplete")

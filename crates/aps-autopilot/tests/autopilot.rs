@@ -290,7 +290,10 @@ mod properties {
 
 /// Flies `rig` until the first flower is done, then replaces its autopilot by one resumed from
 /// a checkpoint that went through JSON; returns the events before the switch.
-fn restart_after_first_flower(rig: &mut Rig, perception: bool) -> Vec<Event> {
+/// Flies `rig` to its first flower done, then restarts its autopilot from the checkpoint of
+/// that tick; returns the events before and the reports the checkpoint holds (which the
+/// resumed autopilot repeats in its first tick).
+fn restart_after_first_flower(rig: &mut Rig, perception: bool) -> (Vec<Event>, Vec<Event>) {
     for _ in 0..200 * 200 {
         rig.step().unwrap();
         if rig
@@ -308,6 +311,14 @@ fn restart_after_first_flower(rig: &mut Rig, perception: bool) -> Vec<Event> {
     let checkpoint: Checkpoint = serde_json::from_str(&json).unwrap();
     assert!(checkpoint.started && !checkpoint.done);
     assert_eq!(checkpoint.visited.len(), 1);
+    // Written ahead of the answer, the checkpoint keeps that tick's flower done to repeat it.
+    let reports: Vec<Event> = checkpoint.reports.iter().map(|r| r.event()).collect();
+    assert!(
+        reports
+            .iter()
+            .any(|e| matches!(e, Event::FlowerDone { .. })),
+        "{reports:?}"
+    );
     let known = known_flowers(perception);
     rig.autopilot = Autopilot::resume(
         &VehicleParams::paper(),
@@ -323,7 +334,7 @@ fn restart_after_first_flower(rig: &mut Rig, perception: bool) -> Vec<Event> {
     )
     .unwrap();
     rig.log.clear();
-    before
+    (before, reports)
 }
 
 fn known_flowers(perception: bool) -> Vec<aps_core::flowers::Flower> {
@@ -354,10 +365,14 @@ fn a_resumed_autopilot_finishes_without_revisiting_a_flower() {
     for perception in [true, false] {
         let mut rig = Rig::new(perception);
         rig.autopilot.command(Command::Start).unwrap();
-        let before = restart_after_first_flower(&mut rig, perception);
+        let (before, reports) = restart_after_first_flower(&mut rig, perception);
         // No Start command: a checkpoint of a flying mission resumes flying.
         rig.fly(200 * 200);
-        let after = rig.events();
+        let all = rig.events();
+        // It first repeats the checkpoint's reports (the answer carrying them may not have
+        // left), then goes on with what is new.
+        assert_eq!(&all[..reports.len()], reports.as_slice(), "{all:?}");
+        let after = all[reports.len()..].to_vec();
         assert!(!after.contains(&Event::TakeOff), "{after:?}");
         assert_eq!(after.last(), Some(&Event::MissionDone));
         let mut ids = done_ids(&before);
@@ -393,7 +408,7 @@ fn a_resumed_autopilot_finishes_without_revisiting_a_flower() {
 fn checkpoints_that_do_not_fit_the_mission_are_refused() {
     let mut rig = Rig::new(true);
     rig.autopilot.command(Command::Start).unwrap();
-    let _ = restart_after_first_flower(&mut rig, true);
+    let _ = restart_after_first_flower(&mut rig, true).0;
     let good = rig.autopilot.checkpoint();
     let resume = |c: &Checkpoint, perception: bool| {
         Autopilot::resume(
@@ -438,7 +453,7 @@ fn checkpoints_that_do_not_fit_the_mission_are_refused() {
     // A whole-map checkpoint of another field.
     let mut rig = Rig::new(false);
     rig.autopilot.command(Command::Start).unwrap();
-    let _ = restart_after_first_flower(&mut rig, false);
+    let _ = restart_after_first_flower(&mut rig, false).0;
     let mut c = rig.autopilot.checkpoint();
     c.candidates[1].position[1] += 1.0;
     let e = resume(&c, false).unwrap_err();

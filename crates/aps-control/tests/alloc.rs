@@ -20,13 +20,15 @@ use counting_alloc::count;
 #[global_allocator]
 static A: counting_alloc::Counting = counting_alloc::Counting;
 
-#[test]
-fn workspace_re_solve_allocates_only_inside_clarabel() {
+/// The worst (allocations, bytes) of five 11-node workspace re-solves after a first one;
+/// `relaxation_first: false` sends every solve through Clarabel's interior point.
+fn workspace_re_solves(relaxation_first: bool) -> (u64, u64) {
     let v = VehicleParams::paper();
     let mut ws = QfcpWorkspace::new(
         &v,
         &QfcpSettings {
             nodes: 11,
+            relaxation_first,
             ..QfcpSettings::default()
         },
     )
@@ -42,24 +44,42 @@ fn workspace_re_solve_allocates_only_inside_clarabel() {
         assert_eq!(outcome, Outcome::Solved);
         worst = (worst.0.max(allocs), worst.1.max(bytes));
     }
-    eprintln!(
-        "QFCP re-solve (N = 11): at most {} allocations, {} bytes",
-        worst.0, worst.1
-    );
-    assert!(
-        worst.0 <= 2 && worst.1 <= 1024,
-        "a re-solve allocated {} times ({} bytes)",
-        worst.0,
-        worst.1
-    );
+    worst
 }
 
 #[test]
-fn mpc_re_solves_allocate_within_the_measured_bound() {
+fn workspace_re_solve_allocates_nothing_and_clarabel_only_what_the_readme_says() {
+    // The default path (the relaxation and the active set on one factorisation) allocates
+    // nothing at all.
+    let direct = workspace_re_solves(true);
+    eprintln!(
+        "QFCP re-solve (N = 11): at most {} allocations, {} bytes",
+        direct.0, direct.1
+    );
+    assert_eq!(direct, (0, 0), "a re-solve allocated");
+    // Through Clarabel's interior point (README: "an 11-node re-solve: 2 allocations, 808 B"):
+    // Clarabel's own, at most 2 allocations and 808 bytes.
+    let ip = workspace_re_solves(false);
+    eprintln!(
+        "QFCP re-solve (N = 11) through Clarabel: at most {} allocations, {} bytes",
+        ip.0, ip.1
+    );
+    assert!(
+        ip.0 <= 2 && ip.1 <= 808,
+        "a re-solve through Clarabel allocated {} times ({} bytes)",
+        ip.0,
+        ip.1
+    );
+}
+
+/// The worst (allocations, bytes) of the MPC's re-solves over three hops (after the first);
+/// `relaxation_first: false` sends every solve through Clarabel's interior point.
+fn mpc_re_solves(relaxation_first: bool) -> (u64, u64) {
     use aps_core::model::QuadModel;
     let v = VehicleParams::paper();
     let model = QuadModel::from_vehicle(&v);
-    let settings = MpcSettings::default();
+    let mut settings = MpcSettings::default();
+    settings.qfcp.relaxation_first = relaxation_first;
     let (n, m) = (settings.qfcp.nodes, settings.steps_per_solve);
     let mut mpc = FlightMpc::new(&v, settings).unwrap();
     let clock = MonotonicClock::new();
@@ -83,12 +103,25 @@ fn mpc_re_solves_allocate_within_the_measured_bound() {
         }
         assert!(x.fixed_rows::<3>(0).norm() < 0.2);
     }
+    worst
+}
+
+#[test]
+fn mpc_re_solves_allocate_nothing_and_clarabel_only_what_the_readme_says() {
+    let direct = mpc_re_solves(true);
     eprintln!(
         "MPC re-solve: at most {} allocations, {} bytes",
-        worst.0, worst.1
+        direct.0, direct.1
     );
-    // Two Clarabel solves per re-solve, more when the trust region has to be widened.
-    assert!(worst.0 <= 8 && worst.1 <= 4096, "{worst:?}");
+    assert_eq!(direct, (0, 0), "an MPC re-solve allocated");
+    // README: through Clarabel, "at most 5 allocations, 2.0 kB" (two solves per re-solve,
+    // more when the trust region has to be widened).
+    let ip = mpc_re_solves(false);
+    eprintln!(
+        "MPC re-solve through Clarabel: at most {} allocations, {} bytes",
+        ip.0, ip.1
+    );
+    assert!(ip.0 <= 5 && ip.1 <= 2048, "{ip:?}");
 }
 
 #[test]
@@ -149,10 +182,8 @@ fn pilot_control_steps_allocate_only_inside_clarabel_re_solves() {
     eprintln!(
         "pilot: tracking steps {tracking_allocs} allocations; re-solves at most {worst_solve:?}"
     );
-    // The 200 Hz tracking steps allocate nothing at all; a re-solve only Clarabel's ~400 B.
+    // The 200 Hz tracking steps allocate nothing, nor do re-solves settled by the direct KKT
+    // solve (all of these: no infeasible trust region to hand to Clarabel).
     assert_eq!(tracking_allocs, 0);
-    assert!(
-        worst_solve.0 <= 8 && worst_solve.1 <= 4096,
-        "{worst_solve:?}"
-    );
+    assert_eq!(worst_solve, (0, 0), "a pilot re-solve allocated");
 }

@@ -31,6 +31,21 @@ struct Channel {
     json: String,
 }
 
+/// Why a log's records stopped: a file that ends early (a recorder killed mid-mission: the
+/// complete chunks before it are all read) is `Ok(why)`; a damaged one (a CRC that does not
+/// match, a malformed record) is an error, never reported as merely truncated.
+fn ended_early(path: &std::path::Path, e: mcap::McapError) -> Result<String, Failure> {
+    match e {
+        mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc => {
+            Ok(format!("the file ends early ({e})"))
+        }
+        other => Err(Failure::invalid(format!(
+            "{} is damaged: {other} (a corrupt record, not a file cut short; the data up to it may be read with an MCAP stream reader)",
+            path.display()
+        ))),
+    }
+}
+
 /// Reads the MCAP file at `path` (see `aps.read_log`).
 #[pyfunction]
 pub(crate) fn read_log_raw(py: Python<'_>, path: std::path::PathBuf) -> PyResult<LogData<'_>> {
@@ -64,7 +79,7 @@ pub(crate) fn read_log_raw(py: Python<'_>, path: std::path::PathBuf) -> PyResult
                 }
                 Ok(_) => {}
                 Err(e) => {
-                    stopped = Some(format!("the file ends early ({e})"));
+                    stopped = Some(ended_early(&path, e)?);
                     break;
                 }
             }
@@ -75,7 +90,8 @@ pub(crate) fn read_log_raw(py: Python<'_>, path: std::path::PathBuf) -> PyResult
             let m = match m {
                 Ok(m) => m,
                 Err(e) => {
-                    stopped.get_or_insert_with(|| format!("the file ends early ({e})"));
+                    let why = ended_early(&path, e)?;
+                    stopped.get_or_insert(why);
                     break;
                 }
             };

@@ -347,6 +347,17 @@ def test_a_log_reads_into_the_arrays_the_mission_recorded(tmp_path: Path) -> Non
     cut.write_bytes(data[: len(data) // 2])
     part = aps.read_log(cut)
     assert part.truncated and 0 < len(part["/aps/state"].time) < len(st.time)
+    # A damaged file (a byte flipped inside a chunk's records: its CRC or its compression no
+    # longer checks) is an error, never reported as merely truncated.
+    i = 8
+    while data[i] != 0x06:  # walk the records to the first chunk
+        i += 9 + int.from_bytes(data[i + 1 : i + 9], "little")
+    chunk_len = int.from_bytes(data[i + 1 : i + 9], "little")
+    flipped = bytearray(data)
+    flipped[i + 9 + chunk_len // 2] ^= 0xFF
+    (tmp_path / "damaged.mcap").write_bytes(bytes(flipped))
+    with pytest.raises(aps.InvalidInputError, match="damaged"):
+        aps.read_log(tmp_path / "damaged.mcap")
     with pytest.raises(aps.InvalidInputError, match="not an MCAP"):
         (tmp_path / "bad.mcap").write_text("hello")
         aps.read_log(tmp_path / "bad.mcap")

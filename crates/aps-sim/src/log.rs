@@ -259,6 +259,21 @@ impl<W: Write + Seek> McapLogger<W> {
         }
     }
 
+    /// Writes a metadata record `name` with `entries` (e.g. `aps.log_loss`, what a recorder
+    /// lost of the stream).
+    pub fn metadata(&mut self, name: &str, entries: &[(&str, String)]) {
+        let metadata = entries
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.clone()))
+            .collect();
+        if let Err(e) = self.writer.write_metadata(&mcap::records::Metadata {
+            name: name.into(),
+            metadata,
+        }) {
+            self.keep(e.into());
+        }
+    }
+
     /// Messages written so far.
     pub fn messages(&self) -> u64 {
         self.messages

@@ -443,6 +443,10 @@ pub struct MissionSummary {
     /// `Pollinating` report): judged missed. Always 0 with APS's own autopilot.
     #[serde(default)]
     pub unwatched_dwells: usize,
+    /// Records of the log that no recorder took (runtime with a recorder node: none alive and
+    /// none came back in time, or a failed stream); a mission with a loss exits with status 5.
+    #[serde(default)]
+    pub log_records_lost: u64,
     /// Motor commands that missed their tick in real time (the previous one was held for it);
     /// always 0 in lock step.
     pub late_commands: u64,

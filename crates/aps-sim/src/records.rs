@@ -129,12 +129,38 @@ impl Record {
 /// The world's side: an observer that sends every call as a record. A failure to send is kept
 /// and returned by [`Self::error`] (the flight goes on: losing the log must not lose the
 /// vehicle).
+///
+/// With [`Self::watch_recorder`] it also watches that a recorder is alive (every
+/// [`WATCH_PERIOD`] of wall time). A recorder found dead (a `kill -9`) is waited for — the
+/// mission pauses in lock step, up to a deadline — and the records of the last two watch
+/// periods, which may have gone to the dead one, are sent again to the new one: so a restarted
+/// recorder's file goes on from where the killed one's last complete chunk ended (the gap is at
+/// most the killed recorder's unfinished chunk). Records no recorder could take (none came back
+/// in time, or in real time while it was gone) are counted ([`Self::lost_records`]) and
+/// written into the summary (`log_records_lost`).
 pub struct RecordSender {
     sender: Sender<RecordMsg>,
     mission: u64,
     seq: u64,
     buf: Vec<u8>,
     error: Option<String>,
+    watch: Option<Watch>,
+    lost: u64,
+}
+
+/// How often [`RecordSender`] checks that its recorder is alive (wall time).
+pub const WATCH_PERIOD: std::time::Duration = std::time::Duration::from_millis(10);
+
+/// The recorder watch of a [`RecordSender`].
+struct Watch {
+    bus: Bus,
+    /// How long to wait for a new recorder (`None`: do not wait, real time).
+    wait: Option<std::time::Duration>,
+    checked: std::time::Instant,
+    /// No recorder alive: records are counted lost until one is.
+    down: bool,
+    /// The encoded records sent in the last two watch periods, with when they were sent.
+    recent: std::collections::VecDeque<(std::time::Instant, f64, Vec<u8>)>,
 }
 
 impl std::fmt::Debug for RecordSender {
@@ -154,7 +180,113 @@ impl RecordSender {
             seq: 0,
             buf: Vec::with_capacity(RECORD_BYTES),
             error: None,
+            watch: None,
+            lost: 0,
         })
+    }
+
+    /// Watches, through `bus` (a node of its own), that a recorder node of the mission is
+    /// alive; a dead one is waited for up to `wait` (lock step: the mission pauses), or not at
+    /// all (`None`: real time). See the type's docs.
+    pub fn watch_recorder(&mut self, bus: Bus, wait: Option<std::time::Duration>) {
+        self.watch = Some(Watch {
+            bus,
+            wait,
+            checked: std::time::Instant::now(),
+            down: false,
+            recent: std::collections::VecDeque::new(),
+        });
+    }
+
+    /// Records no recorder took (see the type's docs).
+    pub fn lost_records(&self) -> u64 {
+        self.lost
+    }
+
+    /// Whether a recorder is there to take records now; checks the watch when due (always for
+    /// the last record), waits for a new recorder if one died, and sends the recent records
+    /// again to a new one.
+    fn recorder_ready(&mut self, last: bool) -> bool {
+        let Some(w) = &mut self.watch else {
+            return true;
+        };
+        let now = std::time::Instant::now();
+        if !last && now.duration_since(w.checked) < WATCH_PERIOD && !w.down {
+            return true;
+        }
+        w.checked = now;
+        let alive = |w: &Watch| w.bus.alive("recorder").unwrap_or(false);
+        if alive(w) {
+            if !w.down {
+                return true;
+            }
+        } else {
+            if !w.down {
+                // Its subscriber stays until its node's records are cleaned up: clean them,
+                // so that the count of receivers says when a new one has subscribed.
+                let cleaned = w.bus.clean_up_dead_nodes();
+                eprintln!(
+                    "world: the recorder node is gone ({} dead node records removed){}",
+                    cleaned.0,
+                    match w.wait {
+                        Some(d) => format!("; the mission pauses up to {d:?} for a new one"),
+                        None => "; records are lost until a new one comes".into(),
+                    }
+                );
+                w.down = true;
+            }
+            let Some(wait) = w.wait else {
+                return false;
+            };
+            let t0 = std::time::Instant::now();
+            while !(alive(w) && self.sender.receivers() > 0) {
+                if t0.elapsed() >= wait {
+                    eprintln!(
+                        "world: no recorder came back in {wait:?}: the rest of the log is lost"
+                    );
+                    w.wait = None;
+                    return false;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(2));
+            }
+        }
+        if self.sender.receivers() == 0 {
+            return false;
+        }
+        // A new recorder: the recent records again (the dead one may not have written them).
+        w.down = false;
+        let recent: Vec<(f64, Vec<u8>)> = w.recent.drain(..).map(|(_, t, b)| (t, b)).collect();
+        for (time, bytes) in recent {
+            self.send_encoded(&bytes, time);
+        }
+        true
+    }
+
+    /// Sends one encoded record as parts.
+    fn send_encoded(&mut self, bytes: &[u8], time: f64) {
+        let parts = bytes.len().div_ceil(RECORD_BYTES).max(1);
+        let Ok(n) = u32::try_from(parts) else {
+            self.error
+                .get_or_insert("a record too large to send".into());
+            return;
+        };
+        let mut msg = RecordMsg::default();
+        for (k, chunk) in bytes.chunks(RECORD_BYTES).enumerate() {
+            msg.header = Header {
+                mission: self.mission,
+                seq: self.seq,
+                time,
+            };
+            msg.part = k as u32;
+            msg.parts = n;
+            msg.len = chunk.len() as u32;
+            msg.bytes[..chunk.len()].copy_from_slice(chunk);
+            self.seq += 1;
+            if let Err(e) = self.sender.send(msg) {
+                self.error.get_or_insert(e.to_string());
+                return;
+            }
+        }
     }
 
     /// How many recorders are connected.
@@ -173,31 +305,28 @@ impl RecordSender {
         if let Err(e) = ciborium::into_writer(record, &mut self.buf) {
             self.error
                 .get_or_insert(format!("cannot encode a record: {e}"));
+            self.lost += 1;
             return;
         }
-        let parts = self.buf.len().div_ceil(RECORD_BYTES).max(1);
-        let Ok(n) = u32::try_from(parts) else {
-            self.error
-                .get_or_insert("a record too large to send".into());
+        let last = matches!(record, Record::Finish(_));
+        if !self.recorder_ready(last) {
+            self.lost += 1;
             return;
-        };
-        let mut msg = RecordMsg::default();
-        for (k, chunk) in self.buf.chunks(RECORD_BYTES).enumerate() {
-            msg.header = Header {
-                mission: self.mission,
-                seq: self.seq,
-                time: record.time(),
-            };
-            msg.part = k as u32;
-            msg.parts = n;
-            msg.len = chunk.len() as u32;
-            msg.bytes[..chunk.len()].copy_from_slice(chunk);
-            self.seq += 1;
-            if let Err(e) = self.sender.send(msg) {
-                self.error.get_or_insert(e.to_string());
-                return;
+        }
+        let bytes = std::mem::take(&mut self.buf);
+        self.send_encoded(&bytes, record.time());
+        if let Some(w) = &mut self.watch {
+            let now = std::time::Instant::now();
+            while w
+                .recent
+                .front()
+                .is_some_and(|(t, _, _)| now.duration_since(*t) > 2 * WATCH_PERIOD)
+            {
+                w.recent.pop_front();
             }
+            w.recent.push_back((now, record.time(), bytes.clone()));
         }
+        self.buf = bytes;
     }
 }
 
@@ -244,7 +373,9 @@ impl MissionObserver for RecordSender {
         });
     }
     fn finish(&mut self, summary: &MissionSummary) {
-        self.send(&Record::Finish(Box::new(summary.clone())));
+        let mut summary = summary.clone();
+        summary.log_records_lost += self.lost;
+        self.send(&Record::Finish(Box::new(summary)));
     }
 }
 

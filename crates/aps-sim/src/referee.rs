@@ -462,6 +462,7 @@ impl Referee {
             failsafe_takeovers: self.takeovers,
             repeated_reports: self.repeats,
             unwatched_dwells: self.unwatched,
+            log_records_lost: 0,
             late_commands: self.late,
             physics_steps: world.physics_steps(),
             wall_seconds: wall,

@@ -513,9 +513,10 @@ fn dense_patch(look: bool, seed: u64) -> MissionSummary {
 
 #[test]
 fn r13_a_dense_patch_is_pollinated_with_closer_looks_and_few_duplicates() {
-    // (Whether the look beats flying without it is measured on the 400-flower beds, over five
-    // seeds, in the note: on this 60-flower patch the two differ by a flower or a
-    // duplicate either way from seed to seed, seeds 0-5.)
+    // (Whether the look beats flying without it is held on the README's 400-flower beds by the
+    // system test `r24_dense_beds_are_pollinated_as_the_readme_says_and_the_closer_look_is_why`:
+    // on this 60-flower patch the two differ by a flower or a duplicate either way from seed to
+    // seed, seeds 0-5.)
     let with = dense_patch(true, 3);
     eprintln!(
         "closer looks: {} of 60 pollinated, {} detected, {} duplicates, {} false positives, {:.0} s",

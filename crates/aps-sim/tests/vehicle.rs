@@ -80,9 +80,10 @@ fn simulator_agrees_with_the_rk4_model_on_the_reference_hop() {
         worst = worst.max(d);
     }
     // The paper's rotational model drops the gyroscopic term and equates Euler-angle rates with
-    // body rates; at the hop's small angles the two agree to a few millimetres.
+    // body rates; at the hop's small angles the two agree to 0.39 mm (measured 2026-12-19;
+    // the README states it with this test's bound, 0.5 mm: the bound was 5 mm before issue 24).
     eprintln!("simulator vs RK4 model: largest position difference {worst:.3e} m");
-    assert!(worst < 5e-3, "simulator and RK4 model differ by {worst} m");
+    assert!(worst < 5e-4, "simulator and RK4 model differ by {worst} m");
 }
 
 #[test]

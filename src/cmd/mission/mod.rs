@@ -86,6 +86,10 @@ pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
     let Some(summary) = summary else {
         return Ok(ExitCode::SUCCESS);
     };
+    if summary.end == aps::sim::mission::MissionEnd::Completed && summary.log_records_lost > 0 {
+        // Completed, but its log is not whole: not a success.
+        return Ok(ExitCode::from(5));
+    }
     exit_code(&summary.end)
 }
 

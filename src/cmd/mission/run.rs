@@ -202,6 +202,7 @@ fn fly(
             let period = settings.autopilot.pilot.tracker.period();
             let (mut sim, _, _) = aps::sim::mission::SimSide::new(&vehicle, map, settings, period)?;
             let bus = aps::core::ipc::bus::Bus::new(*mission, "world", bus)?;
+            crate::cmd::report_clean_up(&bus, "world");
             let mut node = aps::sim::runtime::WorldNode::new(bus, *failsafe)?;
             node.set_clock(*mode)?;
             node.set_spin(*spin);
@@ -280,11 +281,11 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
         // The first Ctrl-C stops the mission at its next step and the outputs are finished
         // (exit code 130). A second one, while a long solve holds the step up, ends the process
         // at once: the one exit that cannot return through `main`, from a signal handler.
-        let _ = ctrlc::set_handler(move || {
+        crate::cmd::on_interrupt(move || {
             if stop.swap(true, Ordering::SeqCst) {
                 std::process::exit(130);
             }
-        });
+        })?;
     }
     let progress = if r.quiet || !std::io::stderr().is_terminal() {
         None
@@ -322,8 +323,18 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     };
     let summary = if let Some((mission, bus, connect)) = recorder.clone() {
         // The recorder node writes mission.mcap from the log stream.
+        let watch = aps::core::ipc::bus::Bus::new(mission, "world-records-watch", &bus)?;
         let bus = aps::core::ipc::bus::Bus::new(mission, "world-records", &bus)?;
         let mut sender = aps::sim::records::RecordSender::new(&bus)?;
+        // In lock step the mission pauses for a restarted recorder; in real time it cannot.
+        let lock_step = matches!(
+            &r.flight,
+            Flight::World {
+                clock: aps::sim::runtime::ClockMode::LockStep,
+                ..
+            }
+        );
+        sender.watch_recorder(watch, lock_step.then_some(connect));
         let t0 = std::time::Instant::now();
         while sender.recorders() == 0 {
             if t0.elapsed() > connect {
@@ -333,14 +344,21 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
             }
             std::thread::sleep(std::time::Duration::from_millis(5));
         }
-        let summary = {
+        let mut summary = {
             let mut tee = Tee(&mut sender, &mut rec);
             fly(
                 &r.flight, &vehicle, &map, &settings, &clock, &stop, &mut tee,
             )?
         };
+        summary.log_records_lost += sender.lost_records();
         if let Some(e) = sender.error() {
-            eprintln!("warning: the log stream to the recorder failed: {e}");
+            eprintln!("error: the log stream to the recorder failed: {e}");
+        }
+        if summary.log_records_lost > 0 {
+            eprintln!(
+                "error: {} records of the log were lost (no recorder took them); summary.json counts them (log_records_lost)",
+                summary.log_records_lost
+            );
         }
         // The recorder reads the last records, writes the file and leaves: wait for it (the
         // records live in this process's shared memory).

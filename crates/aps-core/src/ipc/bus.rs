@@ -63,6 +63,9 @@ impl BusConfig {
                 .map_err(|e| bad(format!("the root path {}", root.display()), e))?;
             c.global.set_root_path(&p);
         }
+        // The clean-up of dead nodes is done by `Bus::new` itself, so that what it removed
+        // (or failed to) is counted and told, not done out of sight in the node's creation.
+        c.global.node.cleanup_dead_nodes_on_creation = false;
         Ok(c)
     }
 }
@@ -73,6 +76,8 @@ pub struct Bus {
     mission: u64,
     config: Config,
     bus_config: BusConfig,
+    /// Dead nodes' records removed at creation, and those that could not be.
+    cleaned: (usize, usize),
 }
 
 impl Debug for Bus {
@@ -110,13 +115,28 @@ impl Bus {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| bad("cannot create the node", e))?;
-        let _ = node.try_cleanup_dead_nodes();
+        let cleaned = node.try_cleanup_dead_nodes();
         Ok(Self {
             node,
             mission,
             config: c,
             bus_config: config.clone(),
+            cleaned: (cleaned.cleanups as usize, cleaned.failed_cleanups as usize),
         })
+    }
+
+    /// The records of dead nodes (an earlier run killed) this node removed when it was
+    /// created, and those it failed to remove: (removed, failed). A failed one is someone
+    /// else's to remove (another user's, or a live process's files): it never blocks a start,
+    /// but a node prints it.
+    pub fn cleaned_up(&self) -> (usize, usize) {
+        self.cleaned
+    }
+
+    /// Removes the records of dead nodes now (e.g. of a node found dead): (removed, failed).
+    pub fn clean_up_dead_nodes(&self) -> (usize, usize) {
+        let c = self.node.try_cleanup_dead_nodes();
+        (c.cleanups as usize, c.failed_cleanups as usize)
     }
 
     fn node_name(mission: u64, name: &str) -> String {

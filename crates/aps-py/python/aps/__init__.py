@@ -1262,7 +1262,8 @@ def read_log(path: Union[str, PathLike]) -> Log:
 
     Raises:
         ApsIOError: the file cannot be read.
-        InvalidInputError: it is not an MCAP file.
+        InvalidInputError: it is not an MCAP file, or it is damaged (a record whose CRC or
+            compression does not check: not a file cut short, which ``truncated`` reports).
     """
     metadata, attachments, channels, stopped = _aps.read_log_raw(os.fspath(path))
     out: Dict[str, Channel] = {}
