@@ -577,3 +577,81 @@ fn r11_a_stopped_autopilot_is_noticed_by_its_heartbeat_and_takes_over_again_when
     assert_eq!(summary["failsafe_takeovers"], 1, "{summary}");
     assert_eq!(summary["duplicates_visited"], 0, "{summary}");
 }
+
+#[test]
+fn r24_a_recorder_that_falls_behind_makes_the_mission_exit_5_and_the_summary_count_it() {
+    let _bus = crate::harness::isolated_bus("lossy");
+    use nix::sys::signal::{Signal, kill};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("lossy");
+    let launch = launch_into(&["--flowers", "40", "--seed", "4"], &out);
+    // Stopped (SIGSTOP) for 2 s once it has written a little: alive, so the world goes on, and
+    // its buffer of 1024 parts overflows.
+    let first = out.join("mission.mcap");
+    let written = || std::fs::metadata(&first).map(|m| m.len()).unwrap_or(0) > 10_000;
+    let recorder = node_of(&launch, "node recorder", written);
+    kill(recorder, Signal::SIGSTOP).unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    kill(recorder, Signal::SIGCONT).unwrap();
+    let (code, err) = finished(launch);
+    assert_eq!(code, Some(5), "{err}");
+    assert!(err.contains("lost"), "{err}");
+    let summary = summary_at(&out);
+    assert_eq!(summary["end"]["kind"], "completed", "{summary}");
+    let lost = summary["log_records_lost"].as_u64().unwrap();
+    assert!(lost > 0, "{summary}");
+    // The file says so too: its summary and a metadata record of the loss.
+    let bytes = std::fs::read(&first).unwrap();
+    let index = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(
+        index
+            .metadata_indexes
+            .iter()
+            .any(|m| m.name == "aps.log_loss"),
+        "no aps.log_loss in the file"
+    );
+    assert!(!out.join("mission.mcap.loss.json").exists());
+}
+
+#[test]
+fn r24_in_real_time_records_sent_while_no_recorder_lives_are_counted_lost() {
+    let _bus = crate::harness::isolated_bus("rt_lossy");
+    use nix::sys::signal::{Signal, kill};
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("small.toml");
+    std::fs::write(
+        &config,
+        "[field]\nflowers = 3\nlength = 12.0\nwidth = 4.0\n",
+    )
+    .unwrap();
+    let out = dir.path().join("rt");
+    let cfg = config.to_str().unwrap();
+    let launch = launch_into(
+        &[
+            "--config",
+            cfg,
+            "--seed",
+            "1",
+            "--clock",
+            "real-time",
+            "--speed",
+            "2",
+        ],
+        &out,
+    );
+    let first = out.join("mission.mcap");
+    // Mid-flight: once the file holds its first complete chunk (10 s of mission time), so
+    // that the world is sending records when the recorder dies (not in the take-off
+    // hand-shake, when none are sent).
+    let written = || std::fs::metadata(&first).map(|m| m.len()).unwrap_or(0) > 20_000;
+    let recorder = node_of(&launch, "node recorder", written);
+    kill(recorder, Signal::SIGKILL).unwrap();
+    let (code, err) = finished(launch);
+    // Real time cannot pause for the restarted recorder: what was sent meanwhile is lost, and
+    // counted.
+    assert!(err.contains("restarting it into mission.1.mcap"), "{err}");
+    let summary = summary_at(&out);
+    let lost = summary["log_records_lost"].as_u64().unwrap();
+    assert!(lost > 0, "{summary}");
+    assert_eq!(code, Some(5), "{err}");
+}

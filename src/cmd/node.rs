@@ -274,6 +274,14 @@ fn recorder(a: NodeArgs) -> Result<ExitCode> {
                 logger.insert(l)
             }
         };
+        let record = match record {
+            // The summary in the file counts what this recorder lost of the stream too.
+            Record::Finish(mut s) => {
+                s.log_records_lost += stream.lost_parts();
+                Record::Finish(s)
+            }
+            other => other,
+        };
         record.replay(log, (scene.world().detector(), &settings, &field));
         if matches!(record, Record::Finish(_)) {
             finished = true;
@@ -311,6 +319,10 @@ fn recorder(a: NodeArgs) -> Result<ExitCode> {
             "error: the recorder fell behind and lost {lost} parts of the log stream ({records} records written); {} says so (metadata aps.log_loss)",
             path.display()
         );
+        // For the world, which writes summary.json once this recorder has left.
+        let report = out.join(format!("{name}.loss.json"));
+        std::fs::write(&report, format!("{{\"lost_parts\": {lost}}}\n"))
+            .with_context(|| format!("cannot write {}", report.display()))?;
         // A log with a hole is not a success (exit status 5: the log is incomplete).
         return Ok(ExitCode::from(5));
     }

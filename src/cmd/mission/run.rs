@@ -366,6 +366,27 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
         while bus.alive("recorder")? && t0.elapsed() < std::time::Duration::from_secs(30) {
             std::thread::sleep(std::time::Duration::from_millis(10));
         }
+        // What a recorder lost when it fell behind, as it reported it (`<file>.loss.json`).
+        for entry in std::fs::read_dir(&out)
+            .with_context(|| format!("cannot read {}", out.display()))?
+            .flatten()
+        {
+            let p = entry.path();
+            if !p.to_string_lossy().ends_with(".loss.json") {
+                continue;
+            }
+            let lost = std::fs::read(&p)
+                .ok()
+                .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+                .and_then(|v| v["lost_parts"].as_u64())
+                .with_context(|| format!("{} is not a recorder's loss report", p.display()))?;
+            summary.log_records_lost += lost;
+            eprintln!(
+                "error: the recorder lost {lost} parts of the log stream ({})",
+                p.display()
+            );
+            let _ = std::fs::remove_file(&p);
+        }
         summary
     } else if cfg.log.mcap {
         // Written to a temporary file and moved into place once finished: an earlier
