@@ -442,6 +442,12 @@ fn checkpoints_that_do_not_fit_the_mission_are_refused() {
     let mut c = good.clone();
     c.time = f64::INFINITY;
     cases.push((c, true, "mission time"));
+    let mut c = good.clone();
+    c.reports.push(aps_autopilot::Report::FlowerDone {
+        candidate: 88,
+        settled: true,
+    });
+    cases.push((c, true, "reports candidate 88"));
     for (c, perception, needle) in cases {
         match resume(&c, perception) {
             Err(e @ AutopilotError::Checkpoint(_)) => {

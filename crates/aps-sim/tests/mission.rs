@@ -539,3 +539,102 @@ fn r13_a_dense_patch_is_pollinated_with_closer_looks_and_few_duplicates() {
         with.duplicates_visited
     );
 }
+
+#[test]
+fn r24_the_referee_judges_only_watched_dwells_and_takes_a_repeated_report_once() {
+    use aps_autopilot::Event as Onboard;
+    use aps_core::flowers::Flower;
+    use aps_sim::mission::{Event, SimSide};
+    use aps_sim::referee::Referee;
+    // One flower under the vehicle on the ground, a reach tolerance of 1 m and no standoff:
+    // every visit is within reach, so only the referee's rules decide.
+    let bounds = FieldBounds::new(12.0, 4.0);
+    let s = settings(bounds, false, 0.0, 1);
+    let v = aps_core::vehicle::Vehicle::new(VehicleParams::paper()).unwrap();
+    let probe = FlowerMap::new(vec![Flower {
+        id: 0,
+        position: Point3::new(1.0, 2.0, 0.2),
+    }])
+    .unwrap();
+    let (side, _, _) = SimSide::new(&v, &probe, &s, 0.005).unwrap();
+    let world = side.world();
+    let p = world.position();
+    let map = FlowerMap::new(vec![
+        Flower {
+            id: 0,
+            position: Point3::new(p.x, p.y, p.z),
+        },
+        Flower {
+            id: 1,
+            position: Point3::new(p.x + 0.1, p.y, p.z),
+        },
+    ])
+    .unwrap();
+    let mut r = Referee::new(&map, 0.0, 1.0, false);
+    // Flower 0 reported done after a settled dwell that was never watched (no `Pollinating`):
+    // not pollinated (it was, when an unwatched dwell scored 0).
+    let e = r.observe(
+        1.0,
+        &Onboard::FlowerDone {
+            candidate: 0,
+            settled: true,
+        },
+        world,
+    );
+    assert!(matches!(e, Some(Event::Missed { .. })), "{e:?}");
+    // Flower 1 watched over its dwell: pollinated.
+    assert_eq!(
+        r.observe(2.0, &Onboard::Pollinating { candidate: 1 }, world),
+        None
+    );
+    r.watch(&world.truth(), &world.truth());
+    let e = r.observe(
+        2.5,
+        &Onboard::FlowerDone {
+            candidate: 1,
+            settled: true,
+        },
+        world,
+    );
+    assert!(
+        matches!(e, Some(Event::Pollinated { flower: 1, .. })),
+        "{e:?}"
+    );
+    // A resumed autopilot repeats its last report after a takeover: taken once, not a visit.
+    r.failsafe_took_over(world);
+    let done = Onboard::FlowerDone {
+        candidate: 1,
+        settled: true,
+    };
+    assert!(r.is_repeat(&done));
+    assert_eq!(
+        r.observe(3.0, &done, world),
+        Some(Event::Repeated { candidate: 1 })
+    );
+    // After a hop, the same report is a second visit: a duplicate.
+    let _ = r.observe(
+        4.0,
+        &Onboard::HopStarted {
+            target: p,
+            duration: 2.0,
+        },
+        world,
+    );
+    assert!(!r.is_repeat(&done));
+    assert_eq!(
+        r.observe(5.0, &done, world),
+        Some(Event::Duplicate { candidate: 1 })
+    );
+    let summary = r.summary(MissionEnd::Completed, 1, world, 2, 0.0);
+    assert_eq!(
+        (
+            summary.pollinated,
+            summary.missed,
+            summary.unwatched_dwells,
+            summary.repeated_reports,
+            summary.duplicates_visited
+        ),
+        (1, 1, 1, 1, 1),
+        "{summary:?}"
+    );
+}
