@@ -76,7 +76,8 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
 [ -x target/release/aps ] || cargo build --release --locked
-APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q tests/python
+# Every Python test has a timeout (pytest-timeout): a hang fails it with its traceback.
+APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q --timeout=600 tests/python
 
 # The Python package as a user installs it (`pip install ./crates/aps-py`), its tests, its
 # stubs checked against the compiled module (from outside the source tree, so that the
@@ -94,8 +95,8 @@ step "python: pip install ./crates/aps-py, pytest, stubtest, mypy"
 # (maturin, the build backend, is the venv's: its bin on PATH.)
 PATH="$PWD/.venv/bin:$PATH" .venv/bin/python -m pip install --quiet --disable-pip-version-check \
   --no-build-isolation ./crates/aps-py
-APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q crates/aps-py/tests
-(cd "$(mktemp -d)" && "$OLDPWD/.venv/bin/python" -m pytest -q --doctest-modules --pyargs aps \
+APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q --timeout=600 crates/aps-py/tests
+(cd "$(mktemp -d)" && "$OLDPWD/.venv/bin/python" -m pytest -q --timeout=600 --doctest-modules --pyargs aps \
   && "$OLDPWD/.venv/bin/python" -m mypy.stubtest aps._aps)
 .venv/bin/python -m mypy crates/aps-py/python/aps
 # The example script (plan, hop, mission, 20-mission campaign, four figures) as a user runs it.

@@ -41,7 +41,8 @@ def fly(out: Path, *extra: str) -> dict:
     cfg.write_text("[field]\nlength = 15.0\nwidth = 6.0\n")
     cmd = [APS, "mission", "--flowers", "8", "--seed", "3", "--quiet", "--json",
            "--config", str(cfg), "--out", str(out), *extra]
-    done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    # (Bounded: a mission that hangs fails the test instead of stalling the suite.)
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=300)
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout)
 

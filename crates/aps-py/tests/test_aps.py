@@ -18,7 +18,9 @@ APS_BIN = os.environ.get("APS_BIN", str(ROOT / "target" / "release" / "aps"))
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([APS_BIN, *args], check=True, capture_output=True, text=True)
+    # (Bounded: a command that hangs fails the test instead of stalling the suite.)
+    return subprocess.run([APS_BIN, *args], check=True, capture_output=True, text=True,
+                          timeout=300)
 
 
 @pytest.mark.parametrize("method,end", [("exact", None), ("exact", "100,5"), ("ga", None)])
