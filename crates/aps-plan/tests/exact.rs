@@ -2,7 +2,7 @@
 //! proofs that hold"; issue 24: checks at larger N whose verdict does not depend on the
 //! machine's speed): brute force up to 10 waypoints, the MTZ program on microlp up to 14 (a
 //! node budget, not a time limit), dynamic programming over subsets from 13 to 16 over four
-//! seeds, and up to 60 a property test that the solver proves its optimum within a node budget
+//! seeds and on rows of 20, and up to 60 a property test that the solver proves its optimum within a node budget
 //! and no path any other planner finds is shorter. Fixed and free
 //! end, symmetric and asymmetric costs, points and matrices; with the heuristic's first path and
 //! with a deliberately bad first path (so that the search, not the heuristic, must find the
@@ -209,6 +209,26 @@ fn exact_matches_dynamic_programming_from_thirteen_to_sixteen_over_many_seeds() 
         }
     }
     assert_eq!(checked, 4 * 4 * 3 * 2 * 2);
+}
+
+#[test]
+fn exact_matches_dynamic_programming_on_rows_of_twenty() {
+    // The paper's row at n = 20 (the DP: 2²⁰ × 20 states, 168 MB, about a second each).
+    for seed in [200, 201] {
+        for fixed in [false, true] {
+            let p = instance(Kind::Row, 20, fixed, seed, 1.0);
+            let dp = subset_dp(&p);
+            let what = format!("Row n=20 fixed={fixed} seed={seed}");
+            for r in both_starts(&p) {
+                assert_certified(&r, &what);
+                assert!(
+                    (r.length - dp).abs() <= 1e-9 * dp,
+                    "{what}: exact {} vs DP {dp}",
+                    r.length
+                );
+            }
+        }
+    }
 }
 
 #[test]
