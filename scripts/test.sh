@@ -44,7 +44,7 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 # The onboard crates must build for a companion computer: no physics engine, log writer, IPC or
 # Python in their dependency trees (ARCHITECTURE.md).
 step "onboard crates: no simulator, log, IPC or Python dependency"
-for crate in aps-core aps-plan aps-control aps-autopilot; do
+for crate in aps-core aps-plan aps-control aps-autopilot aps-vision; do
   bad=$(cargo tree --locked -p "$crate" -e normal --prefix none \
     | grep -E '^(aps-sim|rapier3d|rapier3d-f64|parry3d|mcap|foxglove|iceoryx2|pyo3|numpy) ' || true)
   if [ -n "$bad" ]; then

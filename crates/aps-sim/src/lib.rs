@@ -13,6 +13,7 @@
 pub mod detector;
 pub mod log;
 pub mod mission;
+pub mod ortho;
 #[cfg(feature = "ipc")]
 pub mod records;
 pub mod referee;

@@ -1,0 +1,120 @@
+//! # aps-vision — flower perception from pixels
+//!
+//! The paper's first module: an orthoimage (or a camera frame) of the field in, flowers out
+//! (formulation §1.2). A [`Detector`] takes an RGB [`Tile`] — 8-bit pixels and the ground
+//! sampling distance (GSD, metres per pixel) that sets every physical scale — and returns
+//! [`Detection`]s: pixel centre, size and score. [`ClassicalDetector`] finds strawberry
+//! flowers by colour and shape: a yellow centre of a flower's size with pale petals around it.
+//! [`eval`] matches detections to the truth one to one within a radius and gives precision,
+//! recall, F1 and the position error.
+//!
+//! Onboard-capable: no simulator, log, IPC or Python dependency; a detector is built once and
+//! reuses its scratch buffers from tile to tile.
+
+#![warn(missing_docs)]
+
+pub mod classical;
+pub mod eval;
+
+pub use classical::{ClassicalDetector, ClassicalSettings};
+
+/// A borrowed 8-bit RGB image, row-major, 3 bytes a pixel, no padding between rows.
+#[derive(Debug, Clone, Copy)]
+pub struct RgbView<'a> {
+    /// Width (px).
+    pub width: usize,
+    /// Height (px).
+    pub height: usize,
+    /// `width × height × 3` bytes.
+    pub data: &'a [u8],
+}
+
+impl<'a> RgbView<'a> {
+    /// A view of `data` as a `width × height` RGB image; the length must match.
+    pub fn new(width: usize, height: usize, data: &'a [u8]) -> Result<Self, VisionError> {
+        let want = width
+            .checked_mul(height)
+            .and_then(|n| n.checked_mul(3))
+            .ok_or(VisionError::Size { width, height })?;
+        if data.len() != want {
+            return Err(VisionError::Buffer {
+                width,
+                height,
+                len: data.len(),
+            });
+        }
+        Ok(Self {
+            width,
+            height,
+            data,
+        })
+    }
+
+    /// The pixel at column `x`, row `y` (unchecked beyond the slice's own bounds check).
+    #[inline]
+    pub fn pixel(&self, x: usize, y: usize) -> [u8; 3] {
+        let i = 3 * (y * self.width + x);
+        [self.data[i], self.data[i + 1], self.data[i + 2]]
+    }
+}
+
+/// An RGB tile and its ground sampling distance.
+#[derive(Debug, Clone, Copy)]
+pub struct Tile<'a> {
+    /// The pixels.
+    pub image: RgbView<'a>,
+    /// Ground sampling distance (m per pixel, > 0).
+    pub gsd: f64,
+}
+
+/// One detected flower.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Detection {
+    /// Centre, column (px, sub-pixel; 0.5 is the middle of the first column).
+    pub x: f64,
+    /// Centre, row (px, sub-pixel).
+    pub y: f64,
+    /// Diameter of the flower (px).
+    pub diameter: f64,
+    /// Confidence in [0, 1].
+    pub score: f64,
+}
+
+/// A flower detector over RGB tiles (see the crate docs).
+pub trait Detector {
+    /// Appends the flowers found in `tile` to `out` (which it does not clear).
+    fn detect(&mut self, tile: &Tile<'_>, out: &mut Vec<Detection>) -> Result<(), VisionError>;
+}
+
+/// Errors of the vision crate.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum VisionError {
+    /// An image too large to address.
+    #[error("an image of {width} × {height} px is too large to address")]
+    Size {
+        /// Width (px).
+        width: usize,
+        /// Height (px).
+        height: usize,
+    },
+    /// A buffer whose length is not width × height × 3.
+    #[error(
+        "an RGB buffer of {len} bytes is not a {width} × {height} image (which needs width × height × 3 bytes)"
+    )]
+    Buffer {
+        /// Width (px).
+        width: usize,
+        /// Height (px).
+        height: usize,
+        /// Its length (bytes).
+        len: usize,
+    },
+    /// A setting or an input out of range.
+    #[error("invalid {what}: {message}")]
+    Invalid {
+        /// What.
+        what: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+}
