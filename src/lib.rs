@@ -8,6 +8,7 @@
 //! - [`control`] (`aps-control`): flight control.
 //! - [`autopilot`] (`aps-autopilot`): the onboard mission state machine.
 //! - [`sim`] (`aps-sim`): the simulated world, the referee and the mission loop.
+//! - [`vision`] (`aps-vision`): flower perception from pixels.
 #![warn(missing_docs)]
 
 pub mod config;
@@ -18,3 +19,4 @@ pub use aps_control as control;
 pub use aps_core as core;
 pub use aps_plan as plan;
 pub use aps_sim as sim;
+pub use aps_vision as vision;

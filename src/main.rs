@@ -13,6 +13,7 @@ use clap::{Parser, Subcommand};
 mod cmd;
 
 use cmd::field::FieldArgs;
+use cmd::map::MapArgs;
 use cmd::mission::MissionArgs;
 use cmd::plan::PlanArgs;
 use cmd::qfcp::QfcpArgs;
@@ -46,7 +47,15 @@ enum Command {
     /// Examples:
     ///   aps field --count 100 --seed 1 --out field.csv
     ///   aps field --kind beds --count 400 --beds 8 --out beds.geojson --origin 51.98,5.66
+    ///   aps field --kind beds --count 80 --beds 2 --length 4 --width 1.6 --ortho beds.tif
     Field(FieldArgs),
+    /// Map the flowers of an orthoimage (GeoTIFF) with a detector: the paper's first module.
+    ///
+    /// Examples:
+    ///   aps map --ortho beds.tif --out flowers.csv
+    ///   aps map --ortho beds.tif --eval beds.truth.csv
+    ///   aps mission --map flowers.csv --no-perception
+    Map(MapArgs),
     /// Load a vehicle (preset, URDF or TOML) and print its parameters and derived figures.
     ///
     /// Examples:
@@ -93,6 +102,7 @@ fn main() -> ExitCode {
         None => cmd::mission::run(MissionArgs::default()),
         Some(Command::Mission(a)) => cmd::mission::run(a),
         Some(Command::Field(a)) => cmd::field::run(a),
+        Some(Command::Map(a)) => cmd::map::run(a),
         Some(Command::Vehicle(a)) => cmd::vehicle::run(a),
         Some(Command::Plan(a)) => cmd::plan::run(a),
         Some(Command::Qfcp(a)) => cmd::qfcp::run(a),

@@ -340,3 +340,20 @@ fn fuzz_mission_toml() {
         true
     });
 }
+
+#[test]
+fn fuzz_world_file() {
+    let seeds = vec![
+        b"0.0025\n0\n0\n-0.0025\n412345.00125\n3278901.24875\n".to_vec(),
+        b"  0.004 0.0 0.0 -0.004 1.002 1.998 ".to_vec(),
+    ];
+    fuzz("world file", seeds, |text| {
+        let Ok(t) = aps::vision::ortho_io::parse_world_file(text, std::path::Path::new("fuzz.tfw"))
+        else {
+            return false;
+        };
+        // What was accepted is a usable north-up georeference.
+        assert!(t.dx > 0.0 && t.dy != 0.0 && t.x0.is_finite() && t.y0.is_finite());
+        true
+    });
+}

@@ -51,6 +51,33 @@ pub struct FieldArgs {
     /// Overwrite an existing output file.
     #[arg(long)]
     pub force: bool,
+    /// Also render the field as a georeferenced orthoimage (GeoTIFF, in the field's local
+    /// metres), with its truth beside it (`<name>.truth.csv`: id, x, y, visible).
+    #[arg(long, value_name = "FILE.tif")]
+    pub ortho: Option<PathBuf>,
+    /// Orthoimage: ground sampling distance (m per pixel; 0.0025 ≈ 2 m height, 0.004 ≈ 3 m).
+    #[arg(long, default_value_t = 0.0025)]
+    pub gsd: f64,
+    /// Orthoimage: the mulch over the beds.
+    #[arg(long, value_enum, default_value_t = MulchArg::Black)]
+    pub mulch: MulchArg,
+    /// Orthoimage: sunlight, 0 (overcast) to 1 (full sun).
+    #[arg(long, default_value_t = 0.8)]
+    pub sun: f64,
+    /// Orthoimage: blur the image (a 3 × 3 binomial kernel).
+    #[arg(long)]
+    pub blur: bool,
+}
+
+/// The mulch of a rendered orthoimage.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum MulchArg {
+    /// Black plastic.
+    Black,
+    /// White plastic.
+    White,
+    /// Silver plastic.
+    Silver,
 }
 
 pub fn run(a: FieldArgs) -> Result<ExitCode> {
@@ -80,5 +107,70 @@ pub fn run(a: FieldArgs) -> Result<ExitCode> {
             );
         }
     }
+    if let Some(path) = &a.ortho {
+        ortho(&a, &map, &bounds, path)?;
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Renders `map` over `bounds` into the GeoTIFF `path` and its truth CSV.
+fn ortho(
+    a: &FieldArgs,
+    map: &aps::core::flowers::FlowerMap,
+    bounds: &FieldBounds,
+    path: &Path,
+) -> Result<()> {
+    use aps::sim::ortho::{Mulch, OrthoSettings, render};
+    use aps::vision::ortho_io::{GeoTransform, write_geotiff};
+    if path.exists() && !a.force {
+        anyhow::bail!(
+            "{} already exists; pass --force to overwrite it",
+            path.display()
+        );
+    }
+    let s = OrthoSettings {
+        gsd: a.gsd,
+        mulch: match a.mulch {
+            MulchArg::Black => Mulch::Black,
+            MulchArg::White => Mulch::White,
+            MulchArg::Silver => Mulch::Silver,
+        },
+        sun: a.sun,
+        blur: a.blur,
+        seed: a.seed,
+        ..OrthoSettings::default()
+    };
+    let o = render(map, bounds, &s)?;
+    let tmp = path.with_extension("tif.tmp");
+    write_geotiff(
+        &tmp,
+        o.width,
+        o.height,
+        &o.pixels,
+        &GeoTransform::north_up(o.x0, o.y1, o.gsd),
+        None,
+    )?;
+    std::fs::rename(&tmp, path)?;
+    let mut truth = String::from("id,x,y,visible\n");
+    for f in &o.truth {
+        truth.push_str(&format!("{},{:.6},{:.6},{}\n", f.id, f.x, f.y, f.visible));
+    }
+    let truth_path = truth_path(path);
+    write_atomically(&truth_path, &truth, true)?;
+    eprintln!(
+        "wrote {} ({} × {} px at {} m/px, {} flowers, {} visible) and its truth {}",
+        path.display(),
+        o.width,
+        o.height,
+        o.gsd,
+        o.truth.len(),
+        o.truth.iter().filter(|f| f.visible).count(),
+        truth_path.display()
+    );
+    Ok(())
+}
+
+/// `field.tif` → `field.truth.csv`.
+pub fn truth_path(ortho: &Path) -> PathBuf {
+    ortho.with_extension("truth.csv")
 }

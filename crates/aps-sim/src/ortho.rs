@@ -82,6 +82,9 @@ impl Default for OrthoSettings {
     }
 }
 
+/// The largest image rendered (pixels): its 2 × 2 supersampled canvas takes 48 bytes a pixel.
+pub const MAX_PIXELS: usize = 16_000_000;
+
 /// A true flower of an orthoimage.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct OrthoFlower {
@@ -143,7 +146,7 @@ pub enum OrthoError {
     },
     /// The image would be too large.
     #[error(
-        "the orthoimage would be {width} × {height} px ({:.0} Mpx); render a smaller field or a coarser GSD (at most 400 Mpx)",
+        "the orthoimage would be {width} × {height} px ({:.0} Mpx); render a smaller field or a coarser GSD (at most 16 Mpx, e.g. 10 m × 1.6 m at 2.5 mm/px: the renderer draws the whole image 2 × 2 supersampled in memory)",
         (*width as f64) * (*height as f64) / 1e6
     )]
     TooLarge {
@@ -307,7 +310,7 @@ pub fn render(
     s.validate()?;
     let width = (field.length() / s.gsd).ceil() as usize;
     let height = (field.width() / s.gsd).ceil() as usize;
-    if width.saturating_mul(height) > 400_000_000 || width == 0 || height == 0 {
+    if width.saturating_mul(height) > MAX_PIXELS || width == 0 || height == 0 {
         return Err(OrthoError::TooLarge { width, height });
     }
     let mut rng = ChaCha8Rng::seed_from_u64(s.seed ^ 0x0e74_01a6);

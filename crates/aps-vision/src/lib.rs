@@ -15,6 +15,7 @@
 
 pub mod classical;
 pub mod eval;
+pub mod ortho_io;
 
 pub use classical::{ClassicalDetector, ClassicalSettings};
 
