@@ -486,6 +486,31 @@ mod tests {
     }
 
     #[test]
+    fn a_bigtiff_with_a_model_transformation_reads_too() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("big.tif");
+        let (w, h, px) = image();
+        {
+            let f = std::fs::File::create(&p).unwrap();
+            let mut enc = TiffEncoder::new_big(f).unwrap();
+            let mut img = enc
+                .new_image::<colortype::RGB8>(w as u32, h as u32)
+                .unwrap();
+            let m = [
+                0.004, 0.0, 0.0, 10.0, 0.0, -0.004, 0.0, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                1.0,
+            ];
+            img.encoder()
+                .write_tag(Tag::ModelTransformationTag, &m[..])
+                .unwrap();
+            img.write_data(&px).unwrap();
+        }
+        let o = read_geotiff(&p, None).unwrap();
+        assert_eq!(o.pixels, px);
+        assert_eq!(o.transform, GeoTransform::north_up(10.0, 20.0, 0.004));
+    }
+
+    #[test]
     fn a_tiff_without_georeference_needs_a_world_file_or_a_fallback() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("plain.tif");
