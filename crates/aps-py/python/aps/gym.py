@@ -101,7 +101,7 @@ class PollinationEnv(gymnasium.Env):  # type: ignore[misc,unused-ignore]
         )
 
     def _build(self, seed: int) -> None:
-        kw = dict(self._kw, seed=seed)
+        kw: Dict[str, Any] = dict(self._kw, seed=seed)
         self._world = World(perception=True, **kw)
         # The judge knows the true flowers: candidate ids are flower ids.
         self._referee = Referee(perception=False, repeatable=True, **kw)
