@@ -227,6 +227,35 @@ impl Canvas {
         alpha: f32,
         shade: f32,
     ) {
+        self.fill(x, y, a, b, angle, |p, q| {
+            let k = 1.0 - shade * (q as f32);
+            for ch in 0..3 {
+                p[ch] = p[ch] * (1.0 - alpha) + colour[ch] * k * alpha;
+            }
+        });
+    }
+
+    /// Darkens the ellipse by `by` (a shadow).
+    fn shadow(&mut self, x: f64, y: f64, a: f64, b: f64, angle: f64, by: f32) {
+        self.fill(x, y, a, b, angle, |p, _| {
+            for ch in p.iter_mut() {
+                *ch *= 1.0 - by;
+            }
+        });
+    }
+
+    /// Calls `paint` on every canvas pixel whose centre lies in the ellipse centred at (x, y)
+    /// (m) with half-axes `a`, `b` (m) turned by `angle`, with its squared elliptic radius q ≤ 1.
+    #[allow(clippy::too_many_arguments)]
+    fn fill(
+        &mut self,
+        x: f64,
+        y: f64,
+        a: f64,
+        b: f64,
+        angle: f64,
+        mut paint: impl FnMut(&mut [f32; 3], f64),
+    ) {
         let (cx, cy) = self.px(x, y);
         let (ap, bp) = (a / self.step, b / self.step);
         let r = ap.max(bp) + 1.0;
@@ -247,40 +276,7 @@ impl Canvas {
                 let v = dx * s + dy * c;
                 let q = (u / ap).powi(2) + (v / bp).powi(2);
                 if q <= 1.0 {
-                    let k = 1.0 - shade * (q as f32);
-                    let p = &mut self.rgb[j * self.w + i];
-                    for ch in 0..3 {
-                        p[ch] = p[ch] * (1.0 - alpha) + colour[ch] * k * alpha;
-                    }
-                }
-            }
-        }
-    }
-
-    /// Darkens the ellipse by `by` (a shadow).
-    fn shadow(&mut self, x: f64, y: f64, a: f64, b: f64, angle: f64, by: f32) {
-        let (cx, cy) = self.px(x, y);
-        let (ap, bp) = (a / self.step, b / self.step);
-        let r = ap.max(bp) + 1.0;
-        let (c, s) = (angle.cos(), angle.sin());
-        let (i0, i1) = (
-            (cx - r).floor().max(0.0) as usize,
-            ((cx + r).ceil() as usize).min(self.w),
-        );
-        let (j0, j1) = (
-            (cy - r).floor().max(0.0) as usize,
-            ((cy + r).ceil() as usize).min(self.h),
-        );
-        for j in j0..j1 {
-            for i in i0..i1 {
-                let (dx, dy) = (i as f64 + 0.5 - cx, j as f64 + 0.5 - cy);
-                let u = dx * c - dy * s;
-                let v = dx * s + dy * c;
-                if (u / ap).powi(2) + (v / bp).powi(2) <= 1.0 {
-                    let p = &mut self.rgb[j * self.w + i];
-                    for ch in p.iter_mut() {
-                        *ch *= 1.0 - by;
-                    }
+                    paint(&mut self.rgb[j * self.w + i], q);
                 }
             }
         }
