@@ -433,6 +433,43 @@ fn r11_an_interrupt_or_a_termination_request_to_launch_reaches_both_nodes_which_
     }
 }
 
+#[test]
+fn r24_a_killed_launcher_takes_its_nodes_with_it_and_the_world_keeps_its_outputs() {
+    let _bus = crate::harness::isolated_bus("orphans");
+    use nix::sys::signal::{Signal, kill};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("orphaned");
+    let launch = launch_into(&["--flowers", "40", "--seed", "3"], &out);
+    let pilot = node_of(&launch, "node autopilot", after_first_flower(&launch));
+    let nodes: Vec<i32> = ["node world", "node recorder"]
+        .iter()
+        .filter_map(|n| child_with(launch.id(), n))
+        .chain([pilot.as_raw()])
+        .collect();
+    assert_eq!(nodes.len(), 3, "the three nodes");
+    // SIGKILL: `aps launch` forwards nothing. Its nodes are told by the kernel
+    // (PR_SET_PDEATHSIG) and stop as on a termination request.
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(launch.id()).unwrap());
+    kill(pid, Signal::SIGKILL).unwrap();
+    // `finished` returns once every holder of launch's standard error, the nodes, is gone.
+    let (code, err) = finished(launch);
+    assert_eq!(code, None, "killed by a signal: {err}");
+    let gone = |pid: i32| {
+        std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .map(|s| {
+                s.rsplit(')')
+                    .next()
+                    .is_some_and(|r| r.trim_start().starts_with('Z'))
+            })
+            .unwrap_or(true)
+    };
+    for n in nodes {
+        assert!(gone(n), "node {n} outlived its launcher: {err}");
+    }
+    let summary = summary_at(&out);
+    assert_eq!(summary["end"]["kind"], "interrupted", "{summary}");
+}
+
 /// The messages of an MCAP file a stream reader recovers (all of a complete file; those of
 /// the complete chunks of a file whose writer was killed), as (channel topic, log time).
 fn recovered(path: &std::path::Path) -> Vec<(String, u64)> {
@@ -645,7 +682,15 @@ fn r24_in_real_time_records_sent_while_no_recorder_lives_are_counted_lost() {
     // hand-shake, when none are sent).
     let written = || std::fs::metadata(&first).map(|m| m.len()).unwrap_or(0) > 20_000;
     let recorder = node_of(&launch, "node recorder", written);
+    // `aps launch` restarts a dead recorder within tens of milliseconds, which may be before
+    // the world sends another record (then nothing is lost, rightly counted 0: a fresh-clone
+    // CI run saw it). Held (SIGSTOP) for 300 ms, it cannot: the world flies on meanwhile, and
+    // what it sends reaches no recorder.
+    let supervisor = nix::unistd::Pid::from_raw(launch.id() as i32);
+    kill(supervisor, Signal::SIGSTOP).unwrap();
     kill(recorder, Signal::SIGKILL).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    kill(supervisor, Signal::SIGCONT).unwrap();
     let (code, err) = finished(launch);
     // Real time cannot pause for the restarted recorder: what was sent meanwhile is lost, and
     // counted.

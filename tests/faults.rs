@@ -444,3 +444,46 @@ fn r24_a_kill_at_any_moment_of_a_hop_never_visits_a_flower_twice_nor_loses_one()
     }
     assert_eq!(runs, 18);
 }
+
+#[test]
+fn r24_with_the_whole_map_a_kill_in_the_take_off_tick_or_later_resumes_and_completes() {
+    let _bus = crate::harness::isolated_bus("once_map");
+    let dir = tempfile::tempdir().unwrap();
+    let base = ["--flowers", "8", "--seed", "6", "--no-perception"];
+    let (code, err, expected) = launch(&dir.path().join("ref"), &base);
+    assert_eq!(code, Some(0), "{err}");
+    // `flying:0` strikes in the take-off tick itself (with the whole map known, the first hop
+    // starts in it): after its checkpoint, before its answer — the world, still offering the
+    // take-off, never heard of it, and the resumed autopilot must repeat it (it once waited
+    // there for good).
+    for at in [
+        "flying:0",
+        "settling:1",
+        "flower-done:1",
+        "flower-done-answered:1",
+    ] {
+        let out = dir.path().join(at.replace(':', "-"));
+        let mut opts = base.to_vec();
+        opts.extend(["--failsafe-hold", "30", "--kill-at", at]);
+        let (code, err, summary) = launch(&out, &opts);
+        let what = format!("killed at {at}");
+        assert_eq!(code, Some(0), "{what}: {err}");
+        assert!(
+            err.contains("injected fault") && err.contains("restarting it from its checkpoint"),
+            "{what}: the fault did not strike:\n{err}"
+        );
+        assert_eq!(summary["end"]["kind"], "completed", "{what}: {summary}");
+        assert_eq!(
+            summary["pollinated"], expected["pollinated"],
+            "{what}: {summary}"
+        );
+        assert_eq!(summary["duplicates_visited"], 0, "{what}: {summary}");
+        assert_eq!(summary["missed"], 0, "{what}: {summary}");
+        // In the take-off tick the vehicle is still on the ground: no failsafe to take over.
+        let takeovers = if at == "flying:0" { 0 } else { 1 };
+        assert_eq!(
+            summary["failsafe_takeovers"], takeovers,
+            "{what}: {summary}"
+        );
+    }
+}

@@ -3,9 +3,13 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
-/// The `aps` binary under test (with the calling test's isolated bus, if it made one).
+/// The `aps` binary under test (with the calling test's isolated bus, if it made one), in a
+/// process group of its own: a timeout ([`output_within`]) kills it with every process it
+/// started (`aps launch`'s nodes).
 pub fn aps() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_aps"));
+    #[cfg(unix)]
+    std::os::unix::process::CommandExt::process_group(&mut c, 0);
     BUS.with(|b| {
         if let Some((prefix, root)) = &*b.borrow() {
             c.env("APS_BUS_PREFIX", prefix)
@@ -111,9 +115,27 @@ pub fn output_within(
             break s;
         }
         if t0.elapsed() >= timeout {
+            // The whole group (a process of `aps()` leads its own): no node left orphaned,
+            // holding the pipes open.
+            #[cfg(unix)]
+            if let Ok(pid) = i32::try_from(child.id()) {
+                let _ = nix::sys::signal::killpg(
+                    nix::unistd::Pid::from_raw(pid),
+                    nix::sys::signal::Signal::SIGKILL,
+                );
+            }
             let _ = child.kill();
             let _ = child.wait();
-            let err = err.join().unwrap_or_default();
+            // A grandchild outside the group may still hold the pipe: wait a little, no more.
+            let t1 = std::time::Instant::now();
+            while !err.is_finished() && t1.elapsed() < std::time::Duration::from_secs(5) {
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+            let err = if err.is_finished() {
+                err.join().unwrap_or_default()
+            } else {
+                b"(its standard error is still held open by another process)".to_vec()
+            };
             panic!(
                 "`{what}` did not finish within {timeout:?} (killed); its standard error:\n{}",
                 String::from_utf8_lossy(&err)
@@ -121,6 +143,15 @@ pub fn output_within(
         }
         std::thread::sleep(std::time::Duration::from_millis(5));
     };
+    // Its pipes close when every process holding them is gone: one it left running (an
+    // orphaned node) would hold them for good.
+    while !(out.is_finished() && err.is_finished()) {
+        assert!(
+            t0.elapsed() < timeout,
+            "`{what}` exited ({status}) but a process it left running still holds its output open"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
     Output {
         status,
         stdout: out.join().unwrap_or_default(),

@@ -147,8 +147,32 @@ pub enum NodeCommand {
     Recorder(NodeArgs),
 }
 
+/// The environment variable `aps launch` gives its nodes: its process id.
+const LAUNCHER_PID: &str = "APS_LAUNCHER_PID";
+
+/// A node started by `aps launch` goes with it: if the launcher dies (even by SIGKILL, with no
+/// chance to forward anything), the node gets a termination request and stops cleanly, instead
+/// of flying on, orphaned, holding the bus and the terminal. Linux only (`PR_SET_PDEATHSIG`).
+fn follow_launcher() -> Result<()> {
+    #[cfg(any(target_os = "linux", target_os = "android"))]
+    if let Some(pid) = std::env::var_os(LAUNCHER_PID) {
+        let pid: i32 = pid
+            .to_str()
+            .and_then(|p| p.parse().ok())
+            .with_context(|| format!("{LAUNCHER_PID}={pid:?} is not a process id"))?;
+        nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)
+            .context("cannot ask to be told of the launcher's death")?;
+        // It may have died before the request took effect.
+        if nix::unistd::getppid().as_raw() != pid {
+            bail!("`aps launch` (process {pid}) that started this node is gone");
+        }
+    }
+    Ok(())
+}
+
 /// Runs a node.
 pub fn run(c: NodeCommand) -> Result<ExitCode> {
+    follow_launcher()?;
     match c {
         NodeCommand::World(a) => {
             let deadline = a.deadline();
@@ -458,6 +482,7 @@ pub fn launch(args: &[String]) -> Result<ExitCode> {
     }
     let spawn = |node: &str, extra: &[&std::ffi::OsStr]| {
         std::process::Command::new(&exe)
+            .env(LAUNCHER_PID, std::process::id().to_string())
             .arg("node")
             .arg(node)
             .arg("--mission-id")

@@ -118,8 +118,8 @@ pub struct Checkpoint {
     pub dropped: u64,
     /// Candidates handled (pollinated, or given up), in the order they are known.
     pub visited: Vec<u32>,
-    /// What the tick the checkpoint was taken at reported for the world to judge (flowers done,
-    /// candidates confirmed): repeated by a resumed autopilot in its first tick, since the
+    /// What the tick the checkpoint was taken at reported for the world to judge (take-off,
+    /// flowers done, candidates confirmed): repeated by a resumed autopilot in its first tick, since the
     /// answer carrying them may not have left (see the module docs).
     #[serde(default)]
     pub reports: Vec<Report>,
@@ -129,6 +129,9 @@ pub struct Checkpoint {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(tag = "event", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Report {
+    /// [`crate::Event::TakeOff`]: a kill in the take-off tick, after its checkpoint, leaves a
+    /// world that never heard of the take-off (and goes on offering it).
+    TakeOff,
     /// [`crate::Event::FlowerDone`].
     FlowerDone {
         /// Candidate id.
@@ -149,6 +152,7 @@ impl Report {
     /// The report of `event`, if it is one the world judges.
     pub fn of(event: &crate::Event) -> Option<Self> {
         match *event {
+            crate::Event::TakeOff => Some(Self::TakeOff),
             crate::Event::FlowerDone { candidate, settled } => {
                 Some(Self::FlowerDone { candidate, settled })
             }
@@ -166,6 +170,7 @@ impl Report {
     /// The event it reports.
     pub fn event(&self) -> crate::Event {
         match *self {
+            Self::TakeOff => crate::Event::TakeOff,
             Self::FlowerDone { candidate, settled } => {
                 crate::Event::FlowerDone { candidate, settled }
             }

@@ -889,7 +889,17 @@ impl Autopilot {
             a.frontier = f;
         }
         for r in &checkpoint.reports {
-            let (Report::FlowerDone { candidate, .. } | Report::Detected { candidate, .. }) = *r;
+            let candidate = match *r {
+                Report::TakeOff if !checkpoint.started => {
+                    return Err(bad(
+                        "it reports a take-off but says the vehicle has not taken off".into(),
+                    ));
+                }
+                Report::TakeOff => continue,
+                Report::FlowerDone { candidate, .. } | Report::Detected { candidate, .. } => {
+                    candidate
+                }
+            };
             if a.map.get(candidate).is_none() {
                 return Err(bad(format!(
                     "it reports candidate {candidate}, which it does not know"

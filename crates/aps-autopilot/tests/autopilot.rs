@@ -288,8 +288,6 @@ mod properties {
     }
 }
 
-/// Flies `rig` until the first flower is done, then replaces its autopilot by one resumed from
-/// a checkpoint that went through JSON; returns the events before the switch.
 /// Flies `rig` to its first flower done, then restarts its autopilot from the checkpoint of
 /// that tick; returns the events before and the reports the checkpoint holds (which the
 /// resumed autopilot repeats in its first tick).
@@ -448,6 +446,10 @@ fn checkpoints_that_do_not_fit_the_mission_are_refused() {
         settled: true,
     });
     cases.push((c, true, "reports candidate 88"));
+    let mut c = good.clone();
+    c.started = false;
+    c.reports.push(aps_autopilot::Report::TakeOff);
+    cases.push((c, true, "reports a take-off"));
     for (c, perception, needle) in cases {
         match resume(&c, perception) {
             Err(e @ AutopilotError::Checkpoint(_)) => {
@@ -464,4 +466,45 @@ fn checkpoints_that_do_not_fit_the_mission_are_refused() {
     c.candidates[1].position[1] += 1.0;
     let e = resume(&c, false).unwrap_err();
     assert!(e.to_string().contains("not this mission's"), "{e}");
+}
+
+#[test]
+fn a_checkpoint_of_the_take_off_tick_makes_the_resumed_autopilot_repeat_the_take_off() {
+    // With the whole map, the take-off tick also starts the first hop (a checkpoint is
+    // written); a kill before its answer leaves a world that never heard of the take-off.
+    let mut rig = Rig::new(false);
+    rig.autopilot.command(Command::Start).unwrap();
+    rig.step().unwrap();
+    assert!(rig.autopilot.events().contains(&Event::TakeOff));
+    let json = serde_json::to_string(&rig.autopilot.checkpoint()).unwrap();
+    let checkpoint: Checkpoint = serde_json::from_str(&json).unwrap();
+    assert!(checkpoint.started);
+    assert!(
+        checkpoint.reports.contains(&aps_autopilot::Report::TakeOff),
+        "{:?}",
+        checkpoint.reports
+    );
+    rig.autopilot = Autopilot::resume(
+        &VehicleParams::paper(),
+        AutopilotSettings {
+            perception: false,
+            ..AutopilotSettings::default()
+        },
+        &DetectorSettings::default(),
+        MissionArea::new(field(), None, None),
+        &known_flowers(false),
+        &checkpoint,
+        &rig.x,
+    )
+    .unwrap();
+    // A second start is refused (it is flying), and the first tick repeats the take-off.
+    assert!(rig.autopilot.command(Command::Start).is_err());
+    rig.step().unwrap();
+    assert!(
+        rig.autopilot.events().contains(&Event::TakeOff),
+        "{:?}",
+        rig.autopilot.events()
+    );
+    rig.step().unwrap();
+    assert!(!rig.autopilot.events().contains(&Event::TakeOff));
 }

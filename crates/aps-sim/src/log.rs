@@ -654,7 +654,10 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
             ),
             Event::Repeated { candidate } => (
                 Level::Debug,
-                format!("candidate {candidate}: a repeated report, taken once"),
+                match candidate {
+                    Some(c) => format!("candidate {c}: a repeated report, taken once"),
+                    None => "a repeated take-off report, taken once".to_string(),
+                },
             ),
             Event::Failsafe {
                 reason,

@@ -275,11 +275,12 @@ pub enum Event {
         /// Why (`diverged`, `tilted` or `saturated`).
         reason: aps_autopilot::RecoveryReason,
     },
-    /// A resumed autopilot repeated a report already taken (a flower done, a candidate
-    /// confirmed: the answer carrying it may have been lost with the autopilot); ignored.
+    /// A resumed autopilot repeated a report already taken (the take-off, a flower done, a
+    /// candidate confirmed: the answer carrying it may have been lost with the autopilot);
+    /// ignored.
     Repeated {
-        /// Candidate id.
-        candidate: u32,
+        /// Candidate id (`None`: the take-off).
+        candidate: Option<u32>,
     },
     /// The world's failsafe took the vehicle over from a lost autopilot.
     Failsafe {

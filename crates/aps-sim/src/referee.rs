@@ -58,6 +58,8 @@ pub struct Referee {
     confirmed: std::collections::BTreeSet<u32>,
     /// Reports repeated by a resumed autopilot (taken once).
     repeats: usize,
+    /// The take-off was reported: another report of it is a resumed autopilot's repeat.
+    took_off: bool,
     /// Since the failsafe last took over, no hop has started: a report of a candidate already
     /// judged is a resumed autopilot's repeat. After a hop it is a second visit.
     resuming: bool,
@@ -102,6 +104,7 @@ impl Referee {
             judged_candidates: std::collections::BTreeSet::new(),
             confirmed: std::collections::BTreeSet::new(),
             repeats: 0,
+            took_off: false,
             resuming: false,
             unwatched: 0,
             visit_order: Vec::new(),
@@ -158,13 +161,14 @@ impl Referee {
         }
     }
 
-    /// Whether `e` repeats a report already taken: a flower done (or a candidate confirmed)
-    /// that a resumed autopilot reports again from its checkpoint (see
+    /// Whether `e` repeats a report already taken: a take-off, a flower done (or a candidate
+    /// confirmed) that a resumed autopilot reports again from its checkpoint (see
     /// `aps_autopilot::checkpoint`), before it starts its first hop. A repeat is counted and
     /// otherwise ignored; a flower reported done again after a hop was flown to again, and is
     /// a duplicate visit.
     pub fn is_repeat(&self, e: &Onboard) -> bool {
         match *e {
+            Onboard::TakeOff => self.took_off,
             Onboard::FlowerDone { candidate, .. } => {
                 self.resuming && self.judged_candidates.contains(&candidate)
             }
@@ -182,15 +186,18 @@ impl Referee {
             self.repeats += 1;
             let candidate = match *e {
                 Onboard::FlowerDone { candidate, .. } | Onboard::Detected { candidate, .. } => {
-                    candidate
+                    Some(candidate)
                 }
-                _ => u32::MAX,
+                _ => None,
             };
             return Some(Event::Repeated { candidate });
         }
         let p = world.position();
         match *e {
-            Onboard::TakeOff => Some(Event::TakeOff),
+            Onboard::TakeOff => {
+                self.took_off = true;
+                Some(Event::TakeOff)
+            }
             Onboard::Survey { x } => Some(Event::Survey { x }),
             Onboard::Detected {
                 candidate,

@@ -23,6 +23,11 @@ use aps_core::ipc::{
 
 use crate::mission::{MissionEnd, MissionError, MissionObserver, SimSide};
 
+/// How many take-off offers an autopilot may answer without taking off before the world gives
+/// up on it ([`RuntimeError::NoTakeOff`]): an idle tick answers only the few offers that
+/// overtook the take-off command while it connected.
+pub const MAX_IDLE_OFFERS: u64 = 1000;
+
 /// A failure of the world node.
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
@@ -70,6 +75,14 @@ pub enum RuntimeError {
         /// How long it was waited for: from the unanswered estimate (lock step) or from the
         /// last answer (real time).
         waited: Duration,
+    },
+    /// The autopilot answered the take-off offer again and again without taking off.
+    #[error(
+        "the autopilot answered {answers} take-off offers without taking off: is it an autopilot of this mission (a resumed one must repeat its take-off)?"
+    )]
+    NoTakeOff {
+        /// Answers without a take-off.
+        answers: u64,
     },
 }
 
@@ -422,6 +435,11 @@ impl WorldNode {
                     self.collect(seq)?;
                     if self.onboard.contains(&Onboard::TakeOff) {
                         return Ok((m, seq));
+                    }
+                    // An idle tick answers at most a few offers (the ones that overtook the
+                    // command); one that never takes off would keep the world here for good.
+                    if seq >= MAX_IDLE_OFFERS {
+                        return Err(RuntimeError::NoTakeOff { answers: seq + 1 });
                     }
                     seq += 1;
                 }

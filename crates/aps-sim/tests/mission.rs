@@ -571,6 +571,17 @@ fn r24_the_referee_judges_only_watched_dwells_and_takes_a_repeated_report_once()
     ])
     .unwrap();
     let mut r = Referee::new(&map, 0.0, 1.0, false);
+    // The take-off, once; again (a resumed autopilot's repeat of its take-off tick): taken once.
+    assert!(!r.is_repeat(&Onboard::TakeOff));
+    assert_eq!(
+        r.observe(0.0, &Onboard::TakeOff, world),
+        Some(Event::TakeOff)
+    );
+    assert!(r.is_repeat(&Onboard::TakeOff));
+    assert_eq!(
+        r.observe(0.1, &Onboard::TakeOff, world),
+        Some(Event::Repeated { candidate: None })
+    );
     // Flower 0 reported done after a settled dwell that was never watched (no `Pollinating`):
     // not pollinated (it was, when an unwatched dwell scored 0).
     let e = r.observe(
@@ -609,7 +620,7 @@ fn r24_the_referee_judges_only_watched_dwells_and_takes_a_repeated_report_once()
     assert!(r.is_repeat(&done));
     assert_eq!(
         r.observe(3.0, &done, world),
-        Some(Event::Repeated { candidate: 1 })
+        Some(Event::Repeated { candidate: Some(1) })
     );
     // After a hop, the same report is a second visit: a duplicate.
     let _ = r.observe(
@@ -634,7 +645,7 @@ fn r24_the_referee_judges_only_watched_dwells_and_takes_a_repeated_report_once()
             summary.repeated_reports,
             summary.duplicates_visited
         ),
-        (1, 1, 1, 1, 1),
+        (1, 1, 1, 2, 1),
         "{summary:?}"
     );
 }
