@@ -136,7 +136,7 @@ pub fn report_clean_up(bus: &aps::core::ipc::bus::Bus, node: &str) {
     }
     if failed > 0 {
         eprintln!(
-            "warning: {node}: could not remove the records of {failed} dead nodes (another user's, or files this user cannot remove); they do not block this mission"
+            "warning: {node}: could not remove the records of {failed} dead nodes (another node starting at the same time may have removed them first, or they are another user's); they do not block this mission"
         );
     }
 }
