@@ -447,8 +447,8 @@ fn r24_a_killed_launcher_takes_its_nodes_with_it_and_the_world_keeps_its_outputs
         .chain([pilot.as_raw()])
         .collect();
     assert_eq!(nodes.len(), 3, "the three nodes");
-    // SIGKILL: `aps launch` forwards nothing. Its nodes are told by the kernel
-    // (PR_SET_PDEATHSIG) and stop as on a termination request.
+    // SIGKILL: `aps launch` forwards nothing. Its nodes see their parent gone and stop as on
+    // a termination request (once: the world then finishes its outputs, as interrupted).
     let pid = nix::unistd::Pid::from_raw(i32::try_from(launch.id()).unwrap());
     kill(pid, Signal::SIGKILL).unwrap();
     // `finished` returns once every holder of launch's standard error, the nodes, is gone.

@@ -151,24 +151,37 @@ pub enum NodeCommand {
 const LAUNCHER_PID: &str = "APS_LAUNCHER_PID";
 
 /// A node started by `aps launch` goes with it: if the launcher dies (even by SIGKILL, with no
-/// chance to forward anything), the node gets a termination request and stops cleanly, instead
-/// of flying on, orphaned, holding the bus and the terminal. Linux only (`PR_SET_PDEATHSIG`).
+/// chance to forward anything), the node sends itself a termination request within
+/// [`LAUNCHER_POLL`] and stops cleanly, instead of flying on, orphaned, holding the bus and the
+/// terminal. (A thread watches the parent process id; the kernel's PR_SET_PDEATHSIG was
+/// tried and delivers the signal once per thread of the node, which the second Ctrl-C rule
+/// takes for "stop now, outputs lost".)
 fn follow_launcher() -> Result<()> {
-    #[cfg(any(target_os = "linux", target_os = "android"))]
+    #[cfg(unix)]
     if let Some(pid) = std::env::var_os(LAUNCHER_PID) {
         let pid: i32 = pid
             .to_str()
             .and_then(|p| p.parse().ok())
             .with_context(|| format!("{LAUNCHER_PID}={pid:?} is not a process id"))?;
-        nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)
-            .context("cannot ask to be told of the launcher's death")?;
-        // It may have died before the request took effect.
         if nix::unistd::getppid().as_raw() != pid {
             bail!("`aps launch` (process {pid}) that started this node is gone");
         }
+        std::thread::Builder::new()
+            .name("launcher-watch".into())
+            .spawn(move || {
+                while nix::unistd::getppid().as_raw() == pid {
+                    std::thread::sleep(LAUNCHER_POLL);
+                }
+                eprintln!("node: `aps launch` (process {pid}) is gone: stopping");
+                let _ = nix::sys::signal::raise(nix::sys::signal::Signal::SIGTERM);
+            })
+            .context("cannot start the thread that watches `aps launch`")?;
     }
     Ok(())
 }
+
+/// How often a node started by `aps launch` checks that its launcher lives.
+const LAUNCHER_POLL: Duration = Duration::from_millis(50);
 
 /// Runs a node.
 pub fn run(c: NodeCommand) -> Result<ExitCode> {
