@@ -122,3 +122,243 @@ fn r26_a_tiff_without_georeference_is_refused_unless_gsd_and_origin_are_given() 
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("junk.tif"), "{}", stderr(&o));
 }
+
+/// `aps field --ortho` of a small scene (one bed, 2 m × 1 m, 2.5 mm/px) into `dir`: the
+/// image read back.
+fn small_scene(dir: &std::path::Path, seed: &str) -> aps::vision::ortho_io::Orthoimage {
+    let d = |f: &str| dir.join(f).display().to_string();
+    let o = run(&[
+        "field",
+        "--kind",
+        "beds",
+        "--count",
+        "24",
+        "--beds",
+        "1",
+        "--length",
+        "2",
+        "--width",
+        "1",
+        "--seed",
+        seed,
+        "--out",
+        &d("map.csv"),
+        "--ortho",
+        &d("scene.tif"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    aps::vision::ortho_io::read_geotiff(std::path::Path::new(&d("scene.tif")), None).unwrap()
+}
+
+/// The truth CSV's visible flowers, shifted by `offset`.
+fn truth(path: &std::path::Path, offset: [f64; 2]) -> Vec<[f64; 2]> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let h = r.headers().unwrap().clone();
+    let col = |n: &str| h.iter().position(|c| c == n).unwrap();
+    let (x, y, v) = (col("x"), col("y"), col("visible"));
+    r.records()
+        .map(|r| r.unwrap())
+        .filter(|r| &r[v] == "true")
+        .map(|r| {
+            [
+                r[x].parse::<f64>().unwrap() + offset[0],
+                r[y].parse::<f64>().unwrap() + offset[1],
+            ]
+        })
+        .collect()
+}
+
+#[test]
+fn r26_a_utm_orthoimage_gives_a_geojson_and_a_csv_that_agree_and_the_geojson_is_flown() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |f: &str| dir.path().join(f).display().to_string();
+    let img = small_scene(dir.path(), "5");
+    // The same pixels placed in UTM zone 33N (EPSG 32633), 120 km east of its meridian.
+    let offset = [620_000.0, 5_800_000.0];
+    let t = aps::vision::ortho_io::GeoTransform {
+        x0: img.transform.x0 + offset[0],
+        y0: img.transform.y0 + offset[1],
+        ..img.transform
+    };
+    aps::vision::ortho_io::write_geotiff(
+        std::path::Path::new(&d("utm.tif")),
+        img.width,
+        img.height,
+        &img.pixels,
+        &t,
+        Some(32633),
+    )
+    .unwrap();
+    for out in ["flowers.geojson", "flowers.csv"] {
+        let o = run(&["map", "--ortho", &d("utm.tif"), "--out", &d(out), "--quiet"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(stderr(&o).contains("UTM zone 33N"), "{}", stderr(&o));
+    }
+    let geo =
+        aps::core::flowers::FlowerMap::read(std::path::Path::new(&d("flowers.geojson"))).unwrap();
+    let csv = aps::core::flowers::FlowerMap::read(std::path::Path::new(&d("flowers.csv"))).unwrap();
+    assert_eq!(geo.len(), csv.len());
+    for (g, c) in geo.flowers().iter().zip(csv.flowers()) {
+        assert!((g.position - c.position).norm() < 1e-3, "{g:?} vs {c:?}");
+    }
+    // Each flower's longitude/latitude is a true flower's, placed by the UTM georeference:
+    // every flower found lies within 2 cm of one (the detector's error is about 1 mm), and
+    // most true flowers are found.
+    let text = std::fs::read_to_string(d("flowers.geojson")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let zone = aps::core::flowers::UtmZone::from_epsg(32633).unwrap();
+    let found: Vec<(f64, f64)> = v["features"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            let c = &f["geometry"]["coordinates"];
+            assert!(f["properties"]["score"].as_f64().is_some(), "{f}");
+            assert!(f["properties"]["diameter"].as_f64().unwrap() > 0.01, "{f}");
+            (c[0].as_f64().unwrap(), c[1].as_f64().unwrap())
+        })
+        .collect();
+    let truth = truth(&dir.path().join("scene.truth.csv"), offset);
+    let origin = aps::core::flowers::GeoOrigin {
+        lat: found[0].1,
+        lon: found[0].0,
+    };
+    let true_local: Vec<(f64, f64)> = truth
+        .iter()
+        .map(|p| {
+            let (lon, lat) = zone.to_geographic(p[0], p[1]);
+            origin.to_local(lon, lat)
+        })
+        .collect();
+    for f in &found {
+        let (e, n) = origin.to_local(f.0, f.1);
+        let nearest = true_local
+            .iter()
+            .map(|t| (t.0 - e).hypot(t.1 - n))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            nearest < 0.02,
+            "a flower at {f:?} is {nearest} m from every true one"
+        );
+    }
+    assert!(
+        found.len() as f64 >= 0.85 * truth.len() as f64,
+        "{} of {} true flowers found",
+        found.len(),
+        truth.len()
+    );
+    let o = run(&[
+        "mission",
+        "--map",
+        &d("flowers.geojson"),
+        "--no-perception",
+        "--repeatable",
+        "--quiet",
+        "--json",
+        "--out",
+        &d("run"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(s["end"]["kind"], "completed", "{s}");
+    assert_eq!(
+        s["pollinated"].as_u64().unwrap() as usize,
+        found.len(),
+        "{s}"
+    );
+}
+
+#[test]
+fn r26_png_and_jpeg_with_world_files_are_mapped_and_a_preview_is_drawn() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |f: &str| dir.path().join(f).display().to_string();
+    let img = small_scene(dir.path(), "9");
+    let t = img.transform;
+    // World file: pixel sizes, then the centre of the top-left pixel.
+    let world = format!(
+        "{}\n0\n0\n{}\n{}\n{}\n",
+        t.dx,
+        t.dy,
+        t.x0 + 0.5 * t.dx,
+        t.y0 + 0.5 * t.dy
+    );
+    let buf =
+        image::RgbImage::from_raw(img.width as u32, img.height as u32, img.pixels.clone()).unwrap();
+    buf.save(d("scene.png")).unwrap();
+    std::fs::write(d("scene.pgw"), &world).unwrap();
+    {
+        let f = std::fs::File::create(d("scene.jpg")).unwrap();
+        let mut enc =
+            image::codecs::jpeg::JpegEncoder::new_with_quality(std::io::BufWriter::new(f), 92);
+        enc.encode_image(&buf).unwrap();
+    }
+    std::fs::write(d("scene.jgw"), &world).unwrap();
+    for (file, least) in [("scene.png", 0.95), ("scene.jpg", 0.9)] {
+        let o = run(&[
+            "map",
+            "--ortho",
+            &d(file),
+            "--eval",
+            &d("scene.truth.csv"),
+            "--json",
+            "--preview",
+            &d(&format!("{file}.preview.png")),
+        ]);
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        let f1 = v["eval"]["f1"].as_f64().unwrap();
+        assert!(f1 >= least, "{file}: F1 {f1}: {v}");
+        let p = image::open(d(&format!("{file}.preview.png"))).unwrap();
+        assert!(p.width() <= 2000 && p.width() > 100, "{}", p.width());
+    }
+    // Without the world file: refused, naming the way out.
+    std::fs::remove_file(d("scene.pgw")).unwrap();
+    let o = run(&["map", "--ortho", &d("scene.png")]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--gsd and --origin"), "{}", stderr(&o));
+}
+
+#[test]
+fn r26_a_geojson_of_an_image_in_local_metres_needs_its_geographic_origin() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |f: &str| dir.path().join(f).display().to_string();
+    small_scene(dir.path(), "4");
+    let o = run(&["map", "--ortho", &d("scene.tif"), "--out", &d("f.geojson")]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--geo-origin"), "{}", stderr(&o));
+    assert!(!dir.path().join("f.geojson").exists());
+    let o = run(&[
+        "map",
+        "--ortho",
+        &d("scene.tif"),
+        "--out",
+        &d("f.geojson"),
+        "--geo-origin",
+        "52.1,5.2",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Read back about its recorded origin: the local metres of the CSV route.
+    let o2 = run(&[
+        "map",
+        "--ortho",
+        &d("scene.tif"),
+        "--out",
+        &d("f.csv"),
+        "--quiet",
+    ]);
+    assert!(o2.status.success(), "{}", stderr(&o2));
+    let g = aps::core::flowers::FlowerMap::read(std::path::Path::new(&d("f.geojson"))).unwrap();
+    let c = aps::core::flowers::FlowerMap::read(std::path::Path::new(&d("f.csv"))).unwrap();
+    assert_eq!(g.len(), c.len());
+    for (a, b) in g.flowers().iter().zip(c.flowers()) {
+        assert!((a.position - b.position).norm() < 1e-3, "{a:?} vs {b:?}");
+    }
+    // An existing output is kept without --force; a bad extension is refused before work.
+    let o = run(&["map", "--ortho", &d("scene.tif"), "--out", &d("f.csv")]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+    let o = run(&["map", "--ortho", &d("scene.tif"), "--out", &d("f.txt")]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains(".geojson"), "{}", stderr(&o));
+}

@@ -27,6 +27,7 @@ use aps::plan::{Method, PathProblem, PlanError, PlanSettings};
 mod logs;
 mod mission;
 mod online;
+mod vision;
 
 /// Which exception of the package's tree an error becomes.
 #[derive(Debug, Clone, Copy)]
@@ -840,6 +841,9 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<online::Mpc>()?;
     m.add_class::<online::Pilot>()?;
     m.add_function(wrap_pyfunction!(logs::read_log_raw, m)?)?;
+    m.add_function(wrap_pyfunction!(vision::read_ortho, m)?)?;
+    m.add_function(wrap_pyfunction!(vision::detect_flowers, m)?)?;
+    m.add_function(wrap_pyfunction!(vision::render_ortho, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -408,3 +408,54 @@ def test_a_campaign_draws_a_progress_bar_when_asked(capsys: pytest.CaptureFixtur
     assert "left" in err and err.endswith("\n")
     aps.campaign(_jobs()[:1], workers=1, progress=False)
     assert capsys.readouterr().err == ""
+
+
+def test_an_orthoimage_renders_reads_back_and_its_flowers_are_found(tmp_path: Path) -> None:
+    # The CLI renders a scene (GeoTIFF + truth); Python reads it, detects, and scores it.
+    tif = tmp_path / "scene.tif"
+    cli("field", "--kind", "beds", "--count", "24", "--beds", "1", "--length", "2", "--width", "1",
+        "--seed", "5", "--out", str(tmp_path / "map.csv"), "--ortho", str(tif))
+    image, t = aps.read_ortho(tif)
+    assert image.dtype == np.uint8 and image.ndim == 3 and image.shape[2] == 3
+    assert t["dx"] == pytest.approx(0.0025) and t["dy"] == pytest.approx(-0.0025)
+    found = aps.detect_flowers(image, gsd=t["dx"])
+    assert found.ndim == 2 and found.shape[1] == 4 and found.dtype == np.float64
+    xy = np.column_stack([t["x0"] + found[:, 0] * t["dx"], t["y0"] + found[:, 1] * t["dy"]])
+    import csv
+    with open(tmp_path / "scene.truth.csv", newline="") as f:
+        visible = np.array([[float(r["x"]), float(r["y"])] for r in csv.DictReader(f)
+                            if r["visible"] == "true"])
+    assert len(visible) > 10
+    near = [np.min(np.hypot(*(xy - p).T)) < 0.02 for p in visible]
+    assert np.mean(near) >= 0.9
+    # The same as `aps map` finds.
+    want = json.loads(cli("map", "--ortho", str(tif), "--json", "--quiet").stdout)
+    assert len(found) == want["flowers"]
+    # Tiles of 256 px find the same flowers.
+    assert len(aps.detect_flowers(image, gsd=t["dx"], tile=256)) == len(found)
+
+
+def test_render_ortho_gives_an_image_and_its_truth() -> None:
+    pts = aps.generate_map(20, seed=3, length=2.0, width=1.0, beds=1)
+    image, t, truth = aps.render_ortho(pts, length=2.0, width=1.0, gsd=0.004, seed=3)
+    assert image.shape == (250, 500, 3) and image.dtype == np.uint8
+    assert truth.shape == (20, 4) and set(np.unique(truth[:, 3])) <= {0.0, 1.0}
+    assert t["epsg"] is None and t["dx"] == pytest.approx(0.004)
+    # Repeatable by seed.
+    again, _, _ = aps.render_ortho(pts, length=2.0, width=1.0, gsd=0.004, seed=3)
+    assert (again == image).all()
+    with pytest.raises(aps.InvalidInputError, match="mulch"):
+        aps.render_ortho(pts, length=2.0, width=1.0, mulch="tartan")
+
+
+def test_vision_errors_are_clear(tmp_path: Path) -> None:
+    with pytest.raises(aps.InvalidInputError, match=r"\(H, W, 3\) uint8"):
+        aps.detect_flowers(np.zeros((4, 4)), gsd=0.0025)
+    with pytest.raises(aps.InvalidInputError, match="ground sampling distance"):
+        aps.detect_flowers(np.zeros((8, 8, 3), dtype=np.uint8), gsd=-1.0)
+    junk = tmp_path / "junk.tif"
+    junk.write_bytes(b"not an image")
+    with pytest.raises(aps.InvalidInputError, match="junk.tif"):
+        aps.read_ortho(junk)
+    with pytest.raises(aps.ApsIOError):
+        aps.read_ortho(tmp_path / "missing.tif")

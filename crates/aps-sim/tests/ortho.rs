@@ -139,3 +139,50 @@ fn bad_settings_are_refused() {
     );
     assert!(RgbView::new(2, 2, &[0; 11]).is_err());
 }
+
+#[test]
+fn tile_by_tile_finds_what_the_whole_image_gives() {
+    // Tiles of 256 px (a 1600 × 640 px image at 2.5 mm/px: 7 × 3 tiles) against one pass.
+    let (map, bounds) = field(11);
+    let o = render(&map, &bounds, &OrthoSettings::default()).unwrap();
+    let mut d = ClassicalDetector::new(ClassicalSettings::default()).unwrap();
+    let mut whole = Vec::new();
+    d.detect(
+        &Tile {
+            image: RgbView::new(o.width, o.height, &o.pixels).unwrap(),
+            gsd: o.gsd,
+        },
+        &mut whole,
+    )
+    .unwrap();
+    let mut tiles_seen = 0;
+    let tiled = aps_vision::tiled::detect_tiled(
+        o.width,
+        o.height,
+        o.gsd,
+        &mut d,
+        &aps_vision::tiled::TileSettings {
+            size: 256,
+            overlap: None,
+        },
+        |y0, rows, out: &mut Vec<u8>| {
+            out.clear();
+            out.extend_from_slice(&o.pixels[y0 * o.width * 3..(y0 + rows) * o.width * 3]);
+            Ok::<(), std::io::Error>(())
+        },
+        |p| tiles_seen = p.total,
+    )
+    .unwrap();
+    assert!(tiles_seen >= 21, "{tiles_seen} tiles");
+    assert!(whole.len() > 50, "{} flowers", whole.len());
+    assert_eq!(tiled.len(), whole.len(), "tiled {tiled:?}\nwhole {whole:?}");
+    // The same flowers at the same sub-pixel centres.
+    for w in &whole {
+        assert!(
+            tiled
+                .iter()
+                .any(|t| (t.x - w.x).abs() < 1e-9 && (t.y - w.y).abs() < 1e-9),
+            "{w:?} not found tile by tile"
+        );
+    }
+}

@@ -170,6 +170,11 @@ impl ClassicalDetector {
 }
 
 impl Detector for ClassicalDetector {
+    /// The petals' extent is followed out to six centre radii.
+    fn context(&self) -> f64 {
+        3.0 * self.s.max_centre
+    }
+
     fn detect(&mut self, tile: &Tile<'_>, out: &mut Vec<Detection>) -> Result<(), VisionError> {
         if !(tile.gsd.is_finite() && tile.gsd > 0.0) {
             return Err(VisionError::Invalid {

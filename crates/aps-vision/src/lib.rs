@@ -16,6 +16,8 @@
 pub mod classical;
 pub mod eval;
 pub mod ortho_io;
+pub mod preview;
+pub mod tiled;
 
 pub use classical::{ClassicalDetector, ClassicalSettings};
 
@@ -85,6 +87,10 @@ pub struct Detection {
 pub trait Detector {
     /// Appends the flowers found in `tile` to `out` (which it does not clear).
     fn detect(&mut self, tile: &Tile<'_>, out: &mut Vec<Detection>) -> Result<(), VisionError>;
+
+    /// How far from a flower's centre the detector looks (m): tiles of a large image overlap
+    /// by more than twice this ([`tiled`]), so that every flower is whole in one of them.
+    fn context(&self) -> f64;
 }
 
 /// Errors of the vision crate.

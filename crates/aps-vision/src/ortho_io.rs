@@ -1,7 +1,9 @@
 //! Orthoimages in and out: GeoTIFF (8-bit RGB or RGBA, striped or tiled, TIFF or BigTIFF,
 //! uncompressed, LZW, Deflate or JPEG) with its georeference — ModelPixelScale + ModelTiepoint,
-//! or ModelTransformation; the projected CRS's EPSG code from the GeoKeys — and a TIFF with a
-//! world file (`.tfw`) beside it. Written: an RGB GeoTIFF (LZW) of a north-up image.
+//! or ModelTransformation; the projected CRS's EPSG code from the GeoKeys — and a TIFF, PNG or
+//! JPEG with a world file (`.tfw`, `.pgw`, `.jgw`, `.wld`) beside it. A TIFF is read band by
+//! band ([`OrthoReader`]), decoding only the strips or tiles a band crosses. Written: an RGB
+//! GeoTIFF (LZW) of a north-up image.
 //!
 //! [`GeoTransform`] maps image positions to world metres: column c, row r (sub-pixel, (0, 0)
 //! the top-left corner of the first pixel) is at (x0 + c·dx, y0 + r·dy); north-up images have
@@ -102,6 +104,14 @@ pub enum OrthoIoError {
         /// What the decoder said.
         message: String,
     },
+    /// Not a readable PNG or JPEG.
+    #[error("{} is not a readable PNG or JPEG: {message}", path.display())]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// What the decoder said.
+        message: String,
+    },
     /// A TIFF whose pixels are not 8-bit RGB or RGBA.
     #[error(
         "{} holds {what} pixels; APS reads 8-bit RGB or RGBA orthoimages (convert it, e.g. `gdal_translate -ot Byte -b 1 -b 2 -b 3`)",
@@ -132,7 +142,7 @@ pub enum OrthoIoError {
     },
     /// Too large to decode whole.
     #[error(
-        "{} is {width} × {height} px, more than APS decodes at once (400 Mpx); crop it into parts",
+        "{} is {width} × {height} px, more than APS decodes at once (400 Mpx): `aps map` reads a TIFF of any size band by band, a PNG or JPEG must be cut into parts (or converted to a tiled GeoTIFF)",
         path.display()
     )]
     TooLarge {
@@ -154,115 +164,448 @@ const GT_RASTER_TYPE: u16 = 1025;
 const PROJECTED_CS_TYPE: u16 = 3072;
 const PROJ_LINEAR_UNITS: u16 = 3076;
 
-/// Reads an orthoimage: a GeoTIFF, or a TIFF with a world file (`.tfw`) beside it; `fallback`
-/// is the georeference to use when the file has none (e.g. from `--gsd` and `--origin`).
+/// Reads an orthoimage whole: a GeoTIFF, or a TIFF with a world file (`.tfw`) beside it;
+/// `fallback` is the georeference to use when the file has none (e.g. from `--gsd` and
+/// `--origin`). For an image larger than memory, use [`OrthoReader`] band by band.
 pub fn read_geotiff(
     path: &Path,
     fallback: Option<GeoTransform>,
 ) -> Result<Orthoimage, OrthoIoError> {
-    let tiff_err = |e: tiff::TiffError| OrthoIoError::Tiff {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    };
-    let file = std::fs::File::open(path).map_err(|source| OrthoIoError::Io {
-        action: "read",
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let mut limits = Limits::default();
-    limits.decoding_buffer_size = (MAX_PIXELS * 4) as usize;
-    let mut d = Decoder::new(std::io::BufReader::new(file))
-        .map_err(tiff_err)?
-        .with_limits(limits);
-    let (width, height) = d.dimensions().map_err(tiff_err)?;
-    if u64::from(width) * u64::from(height) > MAX_PIXELS {
+    let mut r = OrthoReader::open(path, fallback)?;
+    if (r.width as u64) * (r.height as u64) > MAX_PIXELS {
         return Err(OrthoIoError::TooLarge {
             path: path.to_path_buf(),
-            width,
-            height,
+            width: r.width as u32,
+            height: r.height as u32,
         });
     }
-    let channels = match d.colortype().map_err(tiff_err)? {
-        ColorType::RGB(8) => 3,
-        ColorType::RGBA(8) => 4,
-        ColorType::RGB(b) | ColorType::RGBA(b) => {
-            return Err(OrthoIoError::Pixels {
+    let mut pixels = Vec::new();
+    r.read_rows(0, r.height, &mut pixels)?;
+    Ok(Orthoimage {
+        width: r.width,
+        height: r.height,
+        pixels,
+        transform: r.transform,
+        epsg: r.epsg,
+    })
+}
+
+/// How a TIFF's pixels are cut into chunks.
+#[derive(Debug, Clone, Copy)]
+enum Chunks {
+    /// Full-width strips of `rows` rows.
+    Strips { rows: u32 },
+    /// Tiles of `width × height` px, `across` to a row of tiles.
+    Tiles {
+        width: u32,
+        height: u32,
+        across: u32,
+    },
+}
+
+/// An orthoimage file opened for reading band by band: its size and georeference are known at
+/// once, and [`Self::read_rows`] decodes only the strips or tiles that a band of rows crosses —
+/// so an image larger than memory is processed in bounded memory (a band, plus one chunk).
+pub struct OrthoReader {
+    path: PathBuf,
+    source: Source,
+    /// Width (px).
+    pub width: usize,
+    /// Height (px).
+    pub height: usize,
+    /// The georeference.
+    pub transform: GeoTransform,
+    /// The projected CRS (EPSG code), if the file names one.
+    pub epsg: Option<u16>,
+}
+
+/// Where an [`OrthoReader`]'s pixels come from.
+enum Source {
+    /// A TIFF, decoded chunk by chunk.
+    Tiff {
+        decoder: Box<Decoder<std::io::BufReader<std::fs::File>>>,
+        channels: usize,
+        chunks: Chunks,
+    },
+    /// A PNG or JPEG, decoded whole (RGB).
+    Decoded(Vec<u8>),
+}
+
+impl std::fmt::Debug for OrthoReader {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OrthoReader")
+            .field("path", &self.path)
+            .field("width", &self.width)
+            .field("height", &self.height)
+            .field(
+                "chunks",
+                &match &self.source {
+                    Source::Tiff { chunks, .. } => Some(*chunks),
+                    Source::Decoded(_) => None,
+                },
+            )
+            .finish()
+    }
+}
+
+/// The largest strip or tile decoded at once (bytes): a TIFF stored as one strip of a huge
+/// image cannot be read in bounded memory.
+pub const MAX_CHUNK_BYTES: usize = 1 << 30;
+
+impl OrthoReader {
+    /// Opens `path` — a (Geo)TIFF, or a PNG or JPEG with a world file beside it (`.pgw`,
+    /// `.jgw`, `.wld`, …) — reading its header and georeference; a TIFF's pixels are decoded
+    /// later, band by band, a PNG's or JPEG's now (those formats cannot be read in parts).
+    /// `fallback` is the georeference of an image that has none.
+    pub fn open(path: &Path, fallback: Option<GeoTransform>) -> Result<Self, OrthoIoError> {
+        let mut magic = [0u8; 4];
+        {
+            use std::io::Read;
+            let mut f = std::fs::File::open(path).map_err(|source| OrthoIoError::Io {
+                action: "read",
                 path: path.to_path_buf(),
-                what: format!("{b}-bit RGB"),
+                source,
+            })?;
+            let mut n = 0;
+            while n < 4 {
+                match f.read(&mut magic[n..]) {
+                    Ok(0) => break,
+                    Ok(k) => n += k,
+                    Err(source) => {
+                        return Err(OrthoIoError::Io {
+                            action: "read",
+                            path: path.to_path_buf(),
+                            source,
+                        });
+                    }
+                }
+            }
+        }
+        match magic {
+            [0x89, b'P', b'N', b'G'] | [0xFF, 0xD8, 0xFF, _] => Self::open_decoded(path, fallback),
+            _ => Self::open_tiff(path, fallback),
+        }
+    }
+
+    /// A PNG or JPEG, decoded whole, georeferenced by its world file (or `fallback`).
+    fn open_decoded(path: &Path, fallback: Option<GeoTransform>) -> Result<Self, OrthoIoError> {
+        let bad = |message: String| OrthoIoError::Image {
+            path: path.to_path_buf(),
+            message,
+        };
+        let reader = image::ImageReader::open(path)
+            .map_err(|source| OrthoIoError::Io {
+                action: "read",
+                path: path.to_path_buf(),
+                source,
+            })?
+            .with_guessed_format()
+            .map_err(|source| OrthoIoError::Io {
+                action: "read",
+                path: path.to_path_buf(),
+                source,
+            })?;
+        let (w, h) = reader.into_dimensions().map_err(|e| bad(e.to_string()))?;
+        if u64::from(w) * u64::from(h) > MAX_PIXELS {
+            return Err(OrthoIoError::TooLarge {
+                path: path.to_path_buf(),
+                width: w,
+                height: h,
             });
         }
-        ColorType::Gray(b) | ColorType::GrayA(b) => {
-            return Err(OrthoIoError::Pixels {
+        let mut reader = image::ImageReader::open(path)
+            .and_then(|r| r.with_guessed_format())
+            .map_err(|source| OrthoIoError::Io {
+                action: "read",
                 path: path.to_path_buf(),
-                what: format!("single-band (grey, {b}-bit)"),
-            });
+                source,
+            })?;
+        let mut limits = image::Limits::default();
+        limits.max_alloc = Some(MAX_PIXELS * 4);
+        reader.limits(limits);
+        let img = reader.decode().map_err(|e| bad(e.to_string()))?;
+        use image::ColorType as C;
+        match img.color() {
+            C::Rgb8 | C::Rgba8 => {}
+            C::L8 | C::La8 | C::L16 | C::La16 => {
+                return Err(OrthoIoError::Pixels {
+                    path: path.to_path_buf(),
+                    what: "single-band (grey)".into(),
+                });
+            }
+            other => {
+                return Err(OrthoIoError::Pixels {
+                    path: path.to_path_buf(),
+                    what: format!("{other:?}"),
+                });
+            }
         }
-        ColorType::Palette(_) => {
-            return Err(OrthoIoError::Pixels {
-                path: path.to_path_buf(),
-                what: "palette (indexed colour)".into(),
-            });
-        }
-        other => {
-            return Err(OrthoIoError::Pixels {
-                path: path.to_path_buf(),
-                what: format!("{other:?}"),
-            });
-        }
-    };
-    let transform = match georeference(&mut d, path)? {
-        Some(t) => t,
-        None => match world_file_of(path)? {
+        let rgb = img.into_rgb8();
+        let transform = match world_file_of(path)? {
             Some(t) => t,
             None => fallback.ok_or_else(|| OrthoIoError::NoGeoreference {
                 path: path.to_path_buf(),
             })?,
-        },
-    };
-    transform.check(path)?;
-    let epsg = d
-        .find_tag_unsigned_vec::<u16>(Tag::GeoKeyDirectoryTag)
-        .ok()
-        .flatten()
-        .and_then(|keys| {
-            keys.get(4..)?
-                .chunks_exact(4)
-                .find(|k| k[0] == PROJECTED_CS_TYPE && k[1] == 0 && k[3] != 32767)
-                .map(|k| k[3])
-        });
-    let data = match d.read_image().map_err(tiff_err)? {
-        DecodingResult::U8(v) => v,
-        _ => {
-            return Err(OrthoIoError::Pixels {
+        };
+        transform.check(path)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            width: rgb.width() as usize,
+            height: rgb.height() as usize,
+            source: Source::Decoded(rgb.into_raw()),
+            transform,
+            epsg: None,
+        })
+    }
+
+    /// A (Geo)TIFF: its header now, its pixels chunk by chunk.
+    fn open_tiff(path: &Path, fallback: Option<GeoTransform>) -> Result<Self, OrthoIoError> {
+        let tiff_err = |e: tiff::TiffError| OrthoIoError::Tiff {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        };
+        let file = std::fs::File::open(path).map_err(|source| OrthoIoError::Io {
+            action: "read",
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut limits = Limits::default();
+        limits.decoding_buffer_size = MAX_CHUNK_BYTES;
+        let mut d = Decoder::new(std::io::BufReader::new(file))
+            .map_err(tiff_err)?
+            .with_limits(limits);
+        let (width, height) = d.dimensions().map_err(tiff_err)?;
+        let pixels = |what: String| OrthoIoError::Pixels {
+            path: path.to_path_buf(),
+            what,
+        };
+        let channels = match d.colortype().map_err(tiff_err)? {
+            ColorType::RGB(8) => 3,
+            ColorType::RGBA(8) => 4,
+            ColorType::RGB(b) | ColorType::RGBA(b) => return Err(pixels(format!("{b}-bit RGB"))),
+            ColorType::Gray(b) | ColorType::GrayA(b) => {
+                return Err(pixels(format!("single-band (grey, {b}-bit)")));
+            }
+            ColorType::Palette(_) => return Err(pixels("palette (indexed colour)".into())),
+            other => return Err(pixels(format!("{other:?}"))),
+        };
+        let planar = d
+            .find_tag_unsigned::<u16>(Tag::PlanarConfiguration)
+            .ok()
+            .flatten()
+            .unwrap_or(1);
+        if planar != 1 {
+            return Err(pixels(
+                "band-separate (planar) RGB; rewrite it pixel-interleaved, e.g. `gdal_translate -co INTERLEAVE=PIXEL`".into(),
+            ));
+        }
+        let tag = |d: &mut Decoder<_>, t| d.find_tag_unsigned::<u32>(t).ok().flatten();
+        let chunks = match d.get_chunk_type() {
+            tiff::decoder::ChunkType::Strip => Chunks::Strips {
+                rows: tag(&mut d, Tag::RowsPerStrip)
+                    .unwrap_or(height)
+                    .clamp(1, height.max(1)),
+            },
+            tiff::decoder::ChunkType::Tile => {
+                let (Some(tw), Some(th)) =
+                    (tag(&mut d, Tag::TileWidth), tag(&mut d, Tag::TileLength))
+                else {
+                    return Err(OrthoIoError::Tiff {
+                        path: path.to_path_buf(),
+                        message: "a tiled TIFF without TileWidth and TileLength".into(),
+                    });
+                };
+                if tw == 0 || th == 0 {
+                    return Err(OrthoIoError::Tiff {
+                        path: path.to_path_buf(),
+                        message: format!("tiles of {tw} × {th} px"),
+                    });
+                }
+                Chunks::Tiles {
+                    width: tw,
+                    height: th,
+                    across: width.div_ceil(tw),
+                }
+            }
+        };
+        let transform = match georeference(&mut d, path)? {
+            Some(t) => t,
+            None => match world_file_of(path)? {
+                Some(t) => t,
+                None => fallback.ok_or_else(|| OrthoIoError::NoGeoreference {
+                    path: path.to_path_buf(),
+                })?,
+            },
+        };
+        transform.check(path)?;
+        let epsg = d
+            .find_tag_unsigned_vec::<u16>(Tag::GeoKeyDirectoryTag)
+            .ok()
+            .flatten()
+            .and_then(|keys| {
+                keys.get(4..)?
+                    .chunks_exact(4)
+                    .find(|k| k[0] == PROJECTED_CS_TYPE && k[1] == 0 && k[3] != 32767)
+                    .map(|k| k[3])
+            });
+        Ok(Self {
+            path: path.to_path_buf(),
+            source: Source::Tiff {
+                decoder: Box::new(d),
+                channels,
+                chunks,
+            },
+            width: width as usize,
+            height: height as usize,
+            transform,
+            epsg,
+        })
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Rows `y0 .. y0 + rows` as RGB (`width × rows × 3` bytes into `out`, which is resized),
+    /// decoding only the chunks they cross.
+    pub fn read_rows(
+        &mut self,
+        y0: usize,
+        rows: usize,
+        out: &mut Vec<u8>,
+    ) -> Result<(), OrthoIoError> {
+        let y1 = y0
+            .checked_add(rows)
+            .filter(|&y1| y1 <= self.height)
+            .ok_or_else(|| OrthoIoError::Tiff {
+                path: self.path.clone(),
+                message: format!(
+                    "rows {y0}..{} asked of an image of {} rows",
+                    y0.saturating_add(rows),
+                    self.height
+                ),
+            })?;
+        let w = self.width;
+        let len =
+            w.checked_mul(rows)
+                .and_then(|n| n.checked_mul(3))
+                .ok_or(OrthoIoError::TooLarge {
+                    path: self.path.clone(),
+                    width: w as u32,
+                    height: rows as u32,
+                })?;
+        out.clear();
+        out.resize(len, 0);
+        if rows == 0 {
+            return Ok(());
+        }
+        let (decoder, channels, chunks) = match &mut self.source {
+            Source::Decoded(rgb) => {
+                out.copy_from_slice(&rgb[y0 * w * 3..y1 * w * 3]);
+                return Ok(());
+            }
+            Source::Tiff {
+                decoder,
+                channels,
+                chunks,
+            } => (decoder, *channels, *chunks),
+        };
+        let height = self.height;
+        let path = &self.path;
+        match chunks {
+            Chunks::Strips { rows: per } => {
+                let per = per as usize;
+                for strip in y0 / per..=(y1 - 1) / per {
+                    let top = strip * per;
+                    let n = per.min(height - top);
+                    let data = chunk(decoder, path, strip, w, n, channels)?;
+                    // Rows of the strip inside the band.
+                    let (a, b) = (top.max(y0), (top + n).min(y1));
+                    for y in a..b {
+                        let src = &data[(y - top) * w * channels..][..w * channels];
+                        let dst = &mut out[(y - y0) * w * 3..][..w * 3];
+                        copy_rgb(src, dst, channels);
+                    }
+                }
+            }
+            Chunks::Tiles {
+                width: tw,
+                height: th,
+                across,
+            } => {
+                let (tw, th) = (tw as usize, th as usize);
+                for ty in y0 / th..=(y1 - 1) / th {
+                    for tx in 0..across as usize {
+                        let (left, top) = (tx * tw, ty * th);
+                        let (cw, ch) = (tw.min(w - left), th.min(height - top));
+                        let index = ty * across as usize + tx;
+                        let data = chunk(decoder, path, index, cw, ch, channels)?;
+                        let (a, b) = (top.max(y0), (top + ch).min(y1));
+                        for y in a..b {
+                            let src = &data[(y - top) * cw * channels..][..cw * channels];
+                            let dst = &mut out[((y - y0) * w + left) * 3..][..cw * 3];
+                            copy_rgb(src, dst, channels);
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Chunk `index` of a TIFF, which holds `cols × rows` pixels of `channels` bytes, decoded.
+fn chunk(
+    decoder: &mut Decoder<std::io::BufReader<std::fs::File>>,
+    path: &Path,
+    index: usize,
+    cols: usize,
+    rows: usize,
+    channels: usize,
+) -> Result<Vec<u8>, OrthoIoError> {
+    {
+        let index = u32::try_from(index).map_err(|_| OrthoIoError::Tiff {
+            path: path.to_path_buf(),
+            message: format!("chunk {index} is beyond the TIFF's range"),
+        })?;
+        let data = match decoder.read_chunk(index) {
+            Ok(DecodingResult::U8(v)) => v,
+            Ok(_) => {
+                return Err(OrthoIoError::Pixels {
+                    path: path.to_path_buf(),
+                    what: "non-8-bit".into(),
+                });
+            }
+            Err(e) => {
+                return Err(OrthoIoError::Tiff {
+                    path: path.to_path_buf(),
+                    message: format!("chunk {index}: {e}"),
+                });
+            }
+        };
+        if data.len() < cols * rows * channels {
+            return Err(OrthoIoError::Tiff {
                 path: path.to_path_buf(),
-                what: "non-8-bit".into(),
+                message: format!(
+                    "chunk {index} holds {} bytes, not the {cols} × {rows} × {channels} its layout says",
+                    data.len(),
+                ),
             });
         }
-    };
-    let n = width as usize * height as usize;
-    if data.len() != n * channels {
-        return Err(OrthoIoError::Tiff {
-            path: path.to_path_buf(),
-            message: format!(
-                "{} bytes of pixels for {width} × {height} × {channels}",
-                data.len()
-            ),
-        });
+        Ok(data)
     }
-    let pixels = if channels == 3 {
-        data
+}
+
+/// RGB or RGBA pixels `src` into RGB `dst`.
+fn copy_rgb(src: &[u8], dst: &mut [u8], channels: usize) {
+    if channels == 3 {
+        dst.copy_from_slice(src);
     } else {
-        data.chunks_exact(4)
-            .flat_map(|p| [p[0], p[1], p[2]])
-            .collect()
-    };
-    Ok(Orthoimage {
-        width: width as usize,
-        height: height as usize,
-        pixels,
-        transform,
-        epsg,
-    })
+        for (d, s) in dst.chunks_exact_mut(3).zip(src.chunks_exact(channels)) {
+            d.copy_from_slice(&s[..3]);
+        }
+    }
 }
 
 /// The GeoTIFF tags' georeference, if any.
@@ -318,12 +661,28 @@ fn georeference<R: std::io::Read + std::io::Seek>(
     }))
 }
 
-/// The world file beside `image` (`.tfw`, `.tifw` or `.wld`), if one exists.
+/// The world file beside `image`, if one exists: by the usual rule, the image's extension's
+/// first and last letters and a `w` (`.tfw` for `.tif`, `.pgw` for `.png`, `.jgw` for `.jpg`),
+/// or its whole extension and a `w` (`.tifw`, `.pngw`, `.jpegw`), or `.wld` — in lower or upper
+/// case.
 fn world_file_of(image: &Path) -> Result<Option<GeoTransform>, OrthoIoError> {
-    for ext in ["tfw", "tifw", "wld", "TFW"] {
-        let p = image.with_extension(ext);
-        if p.exists() {
-            return read_world_file(&p).map(Some);
+    let ext = image
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let mut names = Vec::new();
+    if let (Some(a), Some(b)) = (ext.chars().next(), ext.chars().last()) {
+        names.push(format!("{a}{b}w"));
+        names.push(format!("{ext}w"));
+    }
+    names.push("wld".into());
+    for name in names {
+        for n in [name.clone(), name.to_ascii_uppercase()] {
+            let p = image.with_extension(n);
+            if p.is_file() {
+                return read_world_file(&p).map(Some);
+            }
         }
     }
     Ok(None)
@@ -590,5 +949,175 @@ mod tests {
             read_geotiff(&dir.path().join("missing.tif"), None).unwrap_err(),
             OrthoIoError::Io { .. }
         ));
+    }
+
+    /// A tiled, uncompressed, little-endian RGB(A) GeoTIFF written by hand (the `tiff` crate
+    /// writes strips only): an independent writer for the tiled reading path.
+    fn write_tiled(
+        path: &Path,
+        w: usize,
+        h: usize,
+        px: &[u8],
+        tile: (usize, usize),
+        channels: usize,
+        t: &GeoTransform,
+    ) {
+        let (tw, th) = tile;
+        let (across, down) = (w.div_ceil(tw), h.div_ceil(th));
+        let mut data = Vec::new();
+        let mut offsets = Vec::new();
+        for ty in 0..down {
+            for tx in 0..across {
+                offsets.push(data.len());
+                for y in 0..th {
+                    for x in 0..tw {
+                        let (gx, gy) = (tx * tw + x, ty * th + y);
+                        // Padding beyond the image: a colour the reader must not show.
+                        let rgb = if gx < w && gy < h {
+                            let i = 3 * (gy * w + gx);
+                            [px[i], px[i + 1], px[i + 2]]
+                        } else {
+                            [255, 0, 255]
+                        };
+                        data.extend_from_slice(&rgb);
+                        if channels == 4 {
+                            data.push(200);
+                        }
+                    }
+                }
+            }
+        }
+        let tile_bytes = tw * th * channels;
+        // Layout: header (8), pixel data, then the IFD and its out-of-line values.
+        let mut out = vec![b'I', b'I', 42, 0, 0, 0, 0, 0];
+        let base = out.len();
+        out.extend_from_slice(&data);
+        let mut extra: Vec<u8> = Vec::new();
+        let ifd_at = out.len();
+        let n_entries = 14usize;
+        let extra_at = ifd_at + 2 + 12 * n_entries + 4;
+        let mut entries: Vec<(u16, u16, u32, Vec<u8>)> = Vec::new();
+        let short = |v: &[u16]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let long = |v: &[u32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let double = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let bits = vec![8u16; channels];
+        entries.push((256, 4, 1, long(&[w as u32])));
+        entries.push((257, 4, 1, long(&[h as u32])));
+        entries.push((258, 3, channels as u32, short(&bits)));
+        entries.push((259, 3, 1, short(&[1])));
+        entries.push((262, 3, 1, short(&[2])));
+        entries.push((277, 3, 1, short(&[channels as u16])));
+        entries.push((284, 3, 1, short(&[1])));
+        entries.push((322, 4, 1, long(&[tw as u32])));
+        entries.push((323, 4, 1, long(&[th as u32])));
+        let offs: Vec<u32> = offsets.iter().map(|o| (base + o) as u32).collect();
+        entries.push((324, 4, offs.len() as u32, long(&offs)));
+        entries.push((
+            325,
+            4,
+            offs.len() as u32,
+            long(&vec![tile_bytes as u32; offs.len()]),
+        ));
+        entries.push((338, 3, 1, short(&[if channels == 4 { 2 } else { 0 }])));
+        entries.push((33550, 12, 3, double(&[t.dx, -t.dy, 0.0])));
+        entries.push((33922, 12, 6, double(&[0.0, 0.0, 0.0, t.x0, t.y0, 0.0])));
+        if channels == 3 {
+            // No ExtraSamples for RGB: replace it by a harmless duplicate-free tag (Software).
+            entries.retain(|e| e.0 != 338);
+            entries.push((305, 2, 4, b"aps\0".to_vec()));
+        }
+        entries.sort_by_key(|e| e.0);
+        assert_eq!(entries.len(), n_entries);
+        out.extend_from_slice(&(n_entries as u16).to_le_bytes());
+        for (tag, ty, count, bytes) in &entries {
+            out.extend_from_slice(&tag.to_le_bytes());
+            out.extend_from_slice(&ty.to_le_bytes());
+            out.extend_from_slice(&count.to_le_bytes());
+            if bytes.len() <= 4 {
+                let mut b = bytes.clone();
+                b.resize(4, 0);
+                out.extend_from_slice(&b);
+            } else {
+                let at = extra_at + extra.len();
+                out.extend_from_slice(&(at as u32).to_le_bytes());
+                extra.extend_from_slice(bytes);
+                if extra.len() % 2 == 1 {
+                    extra.push(0);
+                }
+            }
+        }
+        out.extend_from_slice(&0u32.to_le_bytes());
+        out.extend_from_slice(&extra);
+        out[4..8].copy_from_slice(&(ifd_at as u32).to_le_bytes());
+        std::fs::write(path, out).unwrap();
+    }
+
+    #[test]
+    fn a_tiled_geotiff_reads_band_by_band_as_a_whole_image() {
+        let dir = tempfile::tempdir().unwrap();
+        let (w, h) = (101, 67);
+        let px: Vec<u8> = (0..w * h * 3).map(|i| (i * 13 % 253) as u8).collect();
+        let t = GeoTransform::north_up(5.0, 7.0, 0.003);
+        for (channels, tile) in [(3, (16, 16)), (4, (32, 16)), (3, (128, 128))] {
+            let p = dir.path().join(format!("tiled-{channels}-{}.tif", tile.0));
+            write_tiled(&p, w, h, &px, tile, channels, &t);
+            let o = read_geotiff(&p, None).unwrap();
+            assert_eq!((o.width, o.height), (w, h));
+            assert!(o.pixels == px, "{channels} channels, tiles {tile:?}");
+            assert_eq!(o.transform, t);
+            // Bands of odd heights, crossing tile rows anywhere.
+            let mut r = OrthoReader::open(&p, None).unwrap();
+            let mut band = Vec::new();
+            for (y0, rows) in [(0, 1), (5, 13), (15, 2), (31, 36), (66, 1), (10, 0)] {
+                r.read_rows(y0, rows, &mut band).unwrap();
+                assert!(
+                    band[..] == px[y0 * w * 3..(y0 + rows) * w * 3],
+                    "rows {y0}+{rows}"
+                );
+            }
+            let e = r.read_rows(60, 10, &mut band).unwrap_err();
+            assert!(e.to_string().contains("60..70"), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_striped_tiff_reads_band_by_band_decoding_only_its_strips() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("strips.tif");
+        let (w, h, px) = image();
+        {
+            let f = std::fs::File::create(&p).unwrap();
+            let mut enc = TiffEncoder::new(f).unwrap();
+            let mut img = enc
+                .new_image::<colortype::RGB8>(w as u32, h as u32)
+                .unwrap();
+            img.rows_per_strip(4).unwrap();
+            img.encoder()
+                .write_tag(Tag::ModelPixelScaleTag, &[0.01, 0.01, 0.0][..])
+                .unwrap();
+            img.encoder()
+                .write_tag(Tag::ModelTiepointTag, &[0.0, 0.0, 0.0, 1.0, 2.0, 0.0][..])
+                .unwrap();
+            img.write_data(&px).unwrap();
+        }
+        let mut r = OrthoReader::open(&p, None).unwrap();
+        assert!(
+            matches!(
+                r.source,
+                Source::Tiff {
+                    chunks: Chunks::Strips { rows: 4 },
+                    ..
+                }
+            ),
+            "{r:?}"
+        );
+        let mut band = Vec::new();
+        for (y0, rows) in [(0, 23), (3, 2), (4, 4), (22, 1), (7, 9)] {
+            r.read_rows(y0, rows, &mut band).unwrap();
+            assert!(
+                band[..] == px[y0 * w * 3..(y0 + rows) * w * 3],
+                "rows {y0}+{rows}"
+            );
+        }
     }
 }

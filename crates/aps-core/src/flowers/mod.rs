@@ -9,6 +9,7 @@
 mod csv_io;
 mod generate;
 mod geojson;
+pub mod utm;
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -20,6 +21,7 @@ use crate::error::{Location, MapError};
 
 pub use generate::BedsSpec;
 pub use geojson::GeoOrigin;
+pub use utm::UtmZone;
 
 /// Default flower height above ground (m) when a file gives none (formulation §1.1).
 pub const DEFAULT_FLOWER_HEIGHT: f64 = 0.2;

@@ -26,6 +26,9 @@ __all__ = [
     "Referee",
     "Pilot",
     "read_log_raw",
+    "read_ortho",
+    "detect_flowers",
+    "render_ortho",
     "_panic_for_tests",
     "__version__",
 ]
@@ -43,6 +46,24 @@ def generate_map(
 ) -> npt.NDArray[np.float64]: ...
 def load_map(path: str) -> Tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]: ...
 def save_map(path: str, points: npt.NDArray[np.float64], ids: Optional[List[int]]) -> None: ...
+def read_ortho(
+    path: str, gsd: Optional[float], origin: Optional[Tuple[float, float]]
+) -> Tuple[npt.NDArray[np.uint8], Tuple[float, float, float, float, int]]: ...
+def detect_flowers(
+    image: npt.NDArray[np.uint8], gsd: float, detector: str, tile: int
+) -> npt.NDArray[np.float64]: ...
+def render_ortho(
+    points: npt.NDArray[np.float64],
+    length: float,
+    width: float,
+    gsd: float,
+    seed: int,
+    mulch: str,
+    sun: float,
+    blur: bool,
+) -> Tuple[
+    npt.NDArray[np.uint8], Tuple[float, float, float, float], npt.NDArray[np.float64]
+]: ...
 def vehicle_json(spec: str) -> str: ...
 def run_mission_json(spec: _Spec) -> str: ...
 def solve_hop(
