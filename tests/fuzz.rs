@@ -1,5 +1,5 @@
-//! Fuzzing of every parser a user's file reaches: flower CSV, GeoJSON, URDF, vehicle TOML and
-//! mission TOML. Each target takes arbitrary bytes and structured mutations of a valid document
+//! Fuzzing of every parser a user's file reaches: flower CSV, GeoJSON, URDF, vehicle TOML,
+//! mission TOML, world files and orthoimages (TIFF, BigTIFF, PNG). Each target takes arbitrary bytes and structured mutations of a valid document
 //! (bit flips, deletions, duplicated slices, inserted format tokens such as quotes, brackets,
 //! `nan`, `1e309`, XML comments) and must return `Ok` or a typed error: never panic, never hang
 //! (a case slower than 2 s fails; one that hangs for 20 s ends the test process, printing it).
@@ -178,6 +178,11 @@ type Running = Option<(Instant, Vec<u8>)>;
 /// case slower than [`SLOW_CASE`], fails the test with the (shrunk) input, and a case that
 /// hangs ends the process (a watchdog, [`HANG`]). Prints the counts and the slowest case.
 fn fuzz(name: &str, seeds: Vec<Vec<u8>>, target: impl Fn(&str) -> bool) {
+    fuzz_bytes(name, seeds, |bytes| target(&String::from_utf8_lossy(bytes)))
+}
+
+/// [`fuzz`] of a target that takes bytes (a binary format).
+fn fuzz_bytes(name: &str, seeds: Vec<Vec<u8>>, target: impl Fn(&[u8]) -> bool) {
     // The case running now, for the watchdog.
     let running: std::sync::Arc<std::sync::Mutex<Running>> = std::sync::Arc::default();
     let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -208,7 +213,6 @@ fn fuzz(name: &str, seeds: Vec<Vec<u8>>, target: impl Fn(&str) -> bool) {
     let accepted = std::cell::Cell::new(0u64);
     let dump = std::env::var_os("APS_FUZZ_DUMP").map(std::path::PathBuf::from);
     let result = runner.run(&input(seeds), |bytes| {
-        let text = String::from_utf8_lossy(&bytes);
         if let Some(dir) = &dump {
             // The input under test, so that a hang leaves it behind.
             std::fs::write(dir.join(name.replace(' ', "_")), &bytes)
@@ -216,7 +220,7 @@ fn fuzz(name: &str, seeds: Vec<Vec<u8>>, target: impl Fn(&str) -> bool) {
         }
         let t = Instant::now();
         *running.lock().unwrap_or_else(|e| e.into_inner()) = Some((t, bytes.clone()));
-        if target(&text) {
+        if target(&bytes) {
             accepted.set(accepted.get() + 1);
         }
         let took = t.elapsed();
@@ -354,6 +358,70 @@ fn fuzz_world_file() {
         };
         // What was accepted is a usable north-up georeference.
         assert!(t.dx > 0.0 && t.dy != 0.0 && t.x0.is_finite() && t.y0.is_finite());
+        true
+    });
+}
+
+#[test]
+fn fuzz_orthoimage() {
+    use aps::vision::ortho_io::{GeoTransform, OrthoReader, write_geotiff};
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (24usize, 17usize);
+    let px: Vec<u8> = (0..w * h * 3).map(|i| (i * 37 % 251) as u8).collect();
+    let t = GeoTransform::north_up(10.0, 20.0, 0.0025);
+    let mut seeds = Vec::new();
+    let p = dir.path().join("seed.tif");
+    write_geotiff(&p, w, h, &px, &t, Some(32633)).unwrap();
+    seeds.push(std::fs::read(&p).unwrap());
+    {
+        use tiff::encoder::{TiffEncoder, colortype};
+        let mut big = std::io::Cursor::new(Vec::new());
+        let mut enc = TiffEncoder::new_big(&mut big).unwrap();
+        let mut img = enc.new_image::<colortype::RGBA8>(8, 5).unwrap();
+        img.rows_per_strip(2).unwrap();
+        img.encoder()
+            .write_tag(tiff::tags::Tag::ModelPixelScaleTag, &[0.01, 0.01, 0.0][..])
+            .unwrap();
+        img.encoder()
+            .write_tag(
+                tiff::tags::Tag::ModelTiepointTag,
+                &[0.0, 0.0, 0.0, 1.0, 2.0, 0.0][..],
+            )
+            .unwrap();
+        img.write_data(&[7u8; 8 * 5 * 4]).unwrap();
+        seeds.push(big.into_inner());
+    }
+    {
+        let mut png = std::io::Cursor::new(Vec::new());
+        image::RgbImage::from_raw(w as u32, h as u32, px.clone())
+            .unwrap()
+            .write_to(&mut png, image::ImageFormat::Png)
+            .unwrap();
+        seeds.push(png.into_inner());
+    }
+    let file = dir.path().join("case.img");
+    let fallback = Some(GeoTransform::north_up(0.0, 0.0, 0.01));
+    fuzz_bytes("orthoimage", seeds, |bytes| {
+        std::fs::write(&file, bytes).unwrap();
+        let Ok(mut r) = OrthoReader::open(&file, fallback) else {
+            return false;
+        };
+        // What opened has a usable georeference, and its pixels read (or fail) band by band;
+        // an absurd size claimed by a damaged header is not read (it would only allocate).
+        assert!(r.transform.dx > 0.0 && r.transform.x0.is_finite());
+        if r.width.saturating_mul(r.height) > 4_000_000 {
+            return true;
+        }
+        let mut band = Vec::new();
+        let mut y = 0;
+        while y < r.height {
+            let rows = 7.min(r.height - y);
+            if r.read_rows(y, rows, &mut band).is_err() {
+                return false;
+            }
+            assert_eq!(band.len(), r.width * rows * 3);
+            y += rows;
+        }
         true
     });
 }

@@ -1,5 +1,6 @@
-//! Orthoimage benchmarks (issue 26): rendering a 4 m × 1.6 m bed scene at 2.5 mm/px (1 Mpx)
-//! and the classical detector's throughput over it (Mpx/s, one core).
+//! Orthoimage benchmarks (issue 26): rendering a 4 m × 1.6 m bed scene at 2.5 mm/px (1 Mpx),
+//! the classical detector's throughput over it (Mpx/s, one core) whole and in 256 px tiles,
+//! and reading it back from an LZW GeoTIFF band by band.
 //! `cargo bench --workspace --bench ortho`.
 #![allow(missing_docs, clippy::unwrap_used)]
 
@@ -41,6 +42,52 @@ fn ortho(c: &mut Criterion) {
             };
             d.detect(black_box(&tile), &mut out).unwrap();
             out.len()
+        })
+    });
+    g.bench_function("classical detector, 1 Mpx in 256 px tiles", |b| {
+        b.iter(|| {
+            aps_vision::tiled::detect_tiled(
+                o.width,
+                o.height,
+                o.gsd,
+                &mut d,
+                &aps_vision::tiled::TileSettings {
+                    size: 256,
+                    overlap: None,
+                },
+                |y0, rows, buf: &mut Vec<u8>| {
+                    buf.clear();
+                    buf.extend_from_slice(&o.pixels[y0 * o.width * 3..(y0 + rows) * o.width * 3]);
+                    Ok::<(), std::io::Error>(())
+                },
+                |_| {},
+            )
+            .unwrap()
+            .len()
+        })
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("scene.tif");
+    aps_vision::ortho_io::write_geotiff(
+        &path,
+        o.width,
+        o.height,
+        &o.pixels,
+        &aps_vision::ortho_io::GeoTransform::north_up(0.0, 1.6, o.gsd),
+        None,
+    )
+    .unwrap();
+    g.bench_function("read an LZW GeoTIFF, 1 Mpx, in bands of 256 rows", |b| {
+        b.iter(|| {
+            let mut r = aps_vision::ortho_io::OrthoReader::open(&path, None).unwrap();
+            let mut band = Vec::new();
+            let mut y = 0;
+            while y < r.height {
+                let rows = 256.min(r.height - y);
+                r.read_rows(y, rows, &mut band).unwrap();
+                y += rows;
+            }
+            band.len()
         })
     });
     g.finish();
