@@ -362,3 +362,53 @@ fn r26_a_geojson_of_an_image_in_local_metres_needs_its_geographic_origin() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains(".geojson"), "{}", stderr(&o));
 }
+
+#[test]
+fn r26_aps_field_leaves_jpeg_artefacts_when_asked_and_refuses_a_bad_quality() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |f: &str| dir.path().join(f).display().to_string();
+    let render = |name: &str, extra: &[&str]| {
+        let mut args = vec![
+            "field", "--kind", "beds", "--count", "24", "--beds", "1", "--length", "2", "--width",
+            "1", "--seed", "8", "--force", "--out",
+        ];
+        let map = d(&format!("{name}.csv"));
+        let tif = d(&format!("{name}.tif"));
+        args.extend([map.as_str(), "--ortho", tif.as_str()]);
+        args.extend(extra);
+        run(&args)
+    };
+    let o = render("plain", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = render("jpeg", &["--jpeg-quality", "85"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |f: &str| {
+        aps::vision::ortho_io::read_geotiff(std::path::Path::new(&d(f)), None)
+            .unwrap()
+            .pixels
+    };
+    let (a, b) = (read("plain.tif"), read("jpeg.tif"));
+    assert_eq!(a.len(), b.len());
+    let changed = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+    assert!(
+        changed > a.len() / 10,
+        "{changed} of {} bytes changed",
+        a.len()
+    );
+    // The same scene, compressed: its flowers are still found.
+    let o = run(&[
+        "map",
+        "--ortho",
+        &d("jpeg.tif"),
+        "--eval",
+        &d("jpeg.truth.csv"),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v["eval"]["f1"].as_f64().unwrap() >= 0.85, "{v}");
+    for bad in ["0", "101", "x"] {
+        let o = render("bad", &["--jpeg-quality", bad]);
+        assert_eq!(o.status.code(), Some(2), "quality {bad}: {}", stderr(&o));
+    }
+}

@@ -67,6 +67,10 @@ pub struct FieldArgs {
     /// Orthoimage: blur the image (a 3 × 3 binomial kernel).
     #[arg(long)]
     pub blur: bool,
+    /// Orthoimage: JPEG compression artefacts at this quality (1–100), as a camera or an
+    /// orthomosaic export leaves them (the GeoTIFF itself stays lossless).
+    #[arg(long, value_name = "QUALITY", value_parser = clap::value_parser!(u8).range(1..=100))]
+    pub jpeg_quality: Option<u8>,
 }
 
 /// The mulch of a rendered orthoimage.
@@ -137,6 +141,7 @@ fn ortho(
         },
         sun: a.sun,
         blur: a.blur,
+        jpeg_quality: a.jpeg_quality,
         seed: a.seed,
         ..OrthoSettings::default()
     };

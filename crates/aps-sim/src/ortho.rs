@@ -8,7 +8,7 @@
 //! entirely: not in the image, so not in the visible truth; others in part); distractors —
 //! unripe white fruit, white debris, specular highlights on the mulch, pale dead leaves; then
 //! the camera: sun (hard leaf shadows) or cloud, white balance, vignetting per photo footprint,
-//! blur and sensor noise. Everything random comes from the seed. It is drawn 2 × 2
+//! blur, sensor noise and, if asked, JPEG compression. Everything random comes from the seed. It is drawn 2 × 2
 //! supersampled and averaged (flower centres are 1–3 px across at 4 mm/px).
 //!
 //! Pixel (column c, row r) covers x ∈ [x₀ + c·gsd, x₀ + (c + 1)·gsd] and
@@ -59,6 +59,9 @@ pub struct OrthoSettings {
     pub footprint: (f64, f64),
     /// Largest white-balance error per channel (relative). Default 0.06.
     pub white_balance: f64,
+    /// JPEG compression at this quality (1–100), as a camera or an orthomosaic export applies
+    /// it: its 8 × 8 blocks and chroma subsampling. Default none.
+    pub jpeg_quality: Option<u8>,
     /// Seed of everything random.
     pub seed: u64,
 }
@@ -77,6 +80,7 @@ impl Default for OrthoSettings {
             vignetting: 0.15,
             footprint: (1.6, 1.1),
             white_balance: 0.06,
+            jpeg_quality: None,
             seed: 0,
         }
     }
@@ -187,6 +191,11 @@ impl OrthoSettings {
         if !(self.noise.is_finite() && (0.0..=64.0).contains(&self.noise)) {
             return bad("noise", format!("must be 0–64 levels, got {}", self.noise));
         }
+        if let Some(q) = self.jpeg_quality
+            && !(1..=100).contains(&q)
+        {
+            return bad("jpeg_quality", format!("must be 1–100, got {q}"));
+        }
         if !(self.footprint.0 > 0.0 && self.footprint.1 > 0.0) {
             return bad(
                 "footprint",
@@ -195,6 +204,33 @@ impl OrthoSettings {
         }
         Ok(())
     }
+}
+
+/// `pixels` through a JPEG encoder at quality `q` and back: its artefacts.
+fn jpeg_round_trip(
+    pixels: Vec<u8>,
+    width: usize,
+    height: usize,
+    q: u8,
+) -> Result<Vec<u8>, OrthoError> {
+    let failed = |e: image::ImageError| OrthoError::Setting {
+        setting: "jpeg_quality",
+        message: format!("the JPEG round trip failed: {e}"),
+    };
+    let img = image::RgbImage::from_raw(width as u32, height as u32, pixels).ok_or_else(|| {
+        OrthoError::Setting {
+            setting: "jpeg_quality",
+            message: "the image does not fit a JPEG".into(),
+        }
+    })?;
+    let mut buf = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, q)
+        .encode_image(&img)
+        .map_err(failed)?;
+    let back = image::load_from_memory_with_format(&buf, image::ImageFormat::Jpeg)
+        .map_err(failed)?
+        .into_rgb8();
+    Ok(back.into_raw())
 }
 
 /// The supersampled canvas: linear RGB in [0, 1].
@@ -657,6 +693,9 @@ pub fn render(
             let n = (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos() * s.noise;
             pixels.push((f64::from(v) * 255.0 + n).round().clamp(0.0, 255.0) as u8);
         }
+    }
+    if let Some(q) = s.jpeg_quality {
+        pixels = jpeg_round_trip(pixels, width, height, q)?;
     }
     Ok(Ortho {
         width,

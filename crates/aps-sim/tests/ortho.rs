@@ -44,16 +44,21 @@ fn scored(s: &OrthoSettings, seed: u64) -> Scores {
 #[test]
 fn the_classical_detector_finds_rendered_flowers_at_2_5_and_4_mm_per_pixel() {
     // Issue 26's targets: F1 ≥ 0.95 and RMSE ≤ 1 cm at 2.5 mm/px, F1 ≥ 0.90 at 4 mm/px. Held
-    // here on three scenes (black mulch in sun, white mulch under cloud, silver mulch blurred)
-    // except the blurred scene at 4 mm/px, where the classical detector falls short (F1 0.67
-    // measured 2026-12-19: a centre 1–2 px across blurred into its petals is too pale for its
-    // colour test); that figure is printed, not asserted, and is what the learned detector is
-    // for (issue 26 stays open on it).
+    // here where the classical detector meets them; where it falls short the figure is printed,
+    // not asserted, and is what the learned detector is for (issue 26 stays open on it):
+    // the blurred scene at 4 mm/px (F1 0.67 measured 2026-12-19: a centre 1–2 px across blurred
+    // into its petals is too pale for its colour test), JPEG at quality 90 at 4 mm/px (0.899,
+    // 2026-12-20: chroma subsampling dilutes the small centres) and at quality 70 (0.948 at
+    // 2.5 mm/px, 0.765 at 4 mm/px). Seed 6 uncompressed is the JPEG scenes' control.
     let mut worst = (f64::INFINITY, f64::INFINITY, 0.0f64);
-    for (seed, mulch, sun, blur) in [
-        (1, Mulch::Black, 0.9, false),
-        (2, Mulch::White, 0.2, false),
-        (3, Mulch::Silver, 0.6, true),
+    // (seed, mulch, sun, blur, JPEG quality, held at 2.5 mm/px, held at 4 mm/px)
+    for (seed, mulch, sun, blur, jpeg_quality, hold_fine, hold_coarse) in [
+        (1, Mulch::Black, 0.9, false, None, true, true),
+        (2, Mulch::White, 0.2, false, None, true, true),
+        (3, Mulch::Silver, 0.6, true, None, true, false),
+        (6, Mulch::Black, 0.7, false, None, true, true),
+        (6, Mulch::Black, 0.7, false, Some(90), true, false),
+        (6, Mulch::Black, 0.7, false, Some(70), false, false),
     ] {
         for gsd in [0.0025, 0.004] {
             let s = OrthoSettings {
@@ -62,11 +67,12 @@ fn the_classical_detector_finds_rendered_flowers_at_2_5_and_4_mm_per_pixel() {
                 sun,
                 seed,
                 blur,
+                jpeg_quality,
                 ..OrthoSettings::default()
             };
             let r = scored(&s, seed);
             eprintln!(
-                "seed {seed} {mulch:?} sun {sun} blur {blur} gsd {gsd}: F1 {:.3} (P {:.3}, R {:.3}, {} of {} visible), RMSE {:.1} mm",
+                "seed {seed} {mulch:?} sun {sun} blur {blur} JPEG {jpeg_quality:?} gsd {gsd}: F1 {:.3} (P {:.3}, R {:.3}, {} of {} visible), RMSE {:.1} mm",
                 r.f1,
                 r.precision,
                 r.recall,
@@ -74,10 +80,10 @@ fn the_classical_detector_finds_rendered_flowers_at_2_5_and_4_mm_per_pixel() {
                 r.truth,
                 r.rmse * 1e3
             );
-            if gsd == 0.0025 {
+            if gsd == 0.0025 && hold_fine {
                 worst.0 = worst.0.min(r.f1);
                 worst.2 = worst.2.max(r.rmse);
-            } else if !blur {
+            } else if gsd == 0.004 && hold_coarse {
                 worst.1 = worst.1.min(r.f1);
             }
         }
