@@ -648,6 +648,9 @@ pub struct Autopilot {
     retracted: Vec<(u32, Option<u32>)>,
     /// Reports of the checkpoint resumed from, repeated in the first tick.
     repeat: Vec<Event>,
+    /// Bumped by every change of the map that no event reports (a candidate retracted or
+    /// absorbed, a visited mark passed on): see [`Self::revision`].
+    revision: u64,
 }
 
 impl Autopilot {
@@ -728,6 +731,7 @@ impl Autopilot {
             looked: vec![false; capacity],
             retracted: Vec::with_capacity(64),
             repeat: Vec::new(),
+            revision: 0,
         })
     }
 
@@ -774,6 +778,15 @@ impl Autopilot {
     /// What happened in the last tick (and the commands before it), in order.
     pub fn events(&self) -> &[Event] {
         &self.events
+    }
+
+    /// A counter of the changes of the detection map and the visited set that no event reports
+    /// (a candidate retracted, or absorbed into a better placed one, which then inherits its
+    /// visited mark). A checkpoint writer saves on every event of progress *and* whenever this
+    /// moved: a resumed autopilot that missed an absorption would fly to the flower again
+    /// under its other candidate.
+    pub fn revision(&self) -> u64 {
+        self.revision
     }
 
     /// What the vehicle is doing now (after the last tick).
@@ -1098,6 +1111,7 @@ impl Autopilot {
         self.retracted.clear();
         self.map.take_retracted(&mut self.retracted);
         if !self.retracted.is_empty() {
+            self.revision += 1;
             // Seen no more where it should be, or one flower with a better candidate: off the
             // plan. A visited one stays visited and makes the candidate it was absorbed into
             // visited too (the same flower).

@@ -6,7 +6,8 @@
 //!
 //! With [`AutopilotNode::checkpoint_to`] it also writes the autopilot's
 //! [`Checkpoint`](crate::Checkpoint) to a file in every tick that changed the progress
-//! (take-off, a survey leg, a detection, a flower done, the end) — atomically (a
+//! (take-off, a survey leg, a detection, a flower done, the end, a candidate retracted or
+//! absorbed: [`Autopilot::revision`]) — atomically (a
 //! temporary file renamed over the old one) and before that tick's answer leaves (write-ahead:
 //! see [`crate::checkpoint`]), so that a restarted node resumes from it
 //! ([`crate::Autopilot::resume`]) without a flower lost or flown to twice.
@@ -107,6 +108,8 @@ pub struct AutopilotNode {
     flowers_done: usize,
     /// An injected fault ([`Self::inject_fault`]).
     fault: Option<(Fault, fn() -> !)>,
+    /// The autopilot's [`Autopilot::revision`] at the last checkpoint written.
+    saved_revision: Option<u64>,
 }
 
 impl std::fmt::Debug for AutopilotNode {
@@ -137,6 +140,7 @@ impl AutopilotNode {
             tick_times: None,
             flowers_done: 0,
             fault: None,
+            saved_revision: None,
         })
     }
 
@@ -318,7 +322,10 @@ impl AutopilotNode {
                         | Event::MissionDone
                 )
             });
-            if progressed {
+            // A change of the map that no event reports (an absorption) is progress too.
+            let revised = self.saved_revision != Some(autopilot.revision());
+            if progressed || revised {
+                self.saved_revision = Some(autopilot.revision());
                 write_checkpoint(path, &autopilot.checkpoint()).map_err(|source| {
                     NodeError::Checkpoint {
                         path: path.clone(),

@@ -508,3 +508,61 @@ fn a_checkpoint_of_the_take_off_tick_makes_the_resumed_autopilot_repeat_the_take
     rig.step().unwrap();
     assert!(!rig.autopilot.events().contains(&Event::TakeOff));
 }
+
+#[test]
+fn a_retraction_no_event_reports_moves_the_revision_a_checkpoint_writer_watches() {
+    // A flower seen and confirmed, then gone (a ghost: the camera keeps predicting it and no
+    // longer sees it): the map retracts its candidate without an event of progress. The
+    // revision must move in that very tick, so that the node writes a checkpoint (a resumed
+    // autopilot that missed a retraction or an absorption would fly there again).
+    let mut rig = Rig::new(true);
+    rig.autopilot.command(Command::Start).unwrap();
+    let mut ghost = None;
+    let mut retractions = 0;
+    for _ in 0..200 * 120 {
+        let (before, retracted_before) = (
+            rig.autopilot.revision(),
+            rig.autopilot
+                .map()
+                .candidates()
+                .iter()
+                .filter(|c| c.retracted)
+                .count(),
+        );
+        let out = rig.step().unwrap();
+        let retracted = rig
+            .autopilot
+            .map()
+            .candidates()
+            .iter()
+            .filter(|c| c.retracted)
+            .count();
+        if retracted > retracted_before {
+            retractions += 1;
+            assert!(
+                rig.autopilot.revision() > before,
+                "a candidate was retracted and the revision stayed at {before}"
+            );
+        } else {
+            assert_eq!(rig.autopilot.revision(), before, "moved with no retraction");
+        }
+        if ghost.is_none()
+            && let Some(Event::Detected { candidate, .. }) = rig
+                .autopilot
+                .events()
+                .iter()
+                .find(|e| matches!(e, Event::Detected { .. }))
+        {
+            // The first flower confirmed vanishes from the world.
+            let c = *candidate;
+            let p = rig.autopilot.map().get(c).unwrap().position;
+            rig.flowers.retain(|f| (f.x - p.x).hypot(f.y - p.y) > 0.05);
+            ghost = Some(c);
+        }
+        if out.done {
+            break;
+        }
+    }
+    assert!(ghost.is_some(), "no flower was confirmed");
+    assert!(retractions >= 1, "the ghost {ghost:?} was never retracted");
+}
