@@ -41,6 +41,7 @@ enum Command {
     ///   aps mission --flowers 20 --seed 3 --no-perception --wind 0
     ///   aps mission --config my.toml --out runs/a --force
     ///   aps mission --print-config > my.toml  (every setting, documented)
+    #[command(verbatim_doc_comment)]
     Mission(MissionArgs),
     /// Generate a flower map (CSV or GeoJSON) with a seeded generator.
     ///
@@ -48,13 +49,16 @@ enum Command {
     ///   aps field --count 100 --seed 1 --out field.csv
     ///   aps field --kind beds --count 400 --beds 8 --out beds.geojson --origin 51.98,5.66
     ///   aps field --kind beds --count 80 --beds 2 --length 4 --width 1.6 --ortho beds.tif
+    #[command(verbatim_doc_comment)]
     Field(FieldArgs),
-    /// Map the flowers of an orthoimage (GeoTIFF) with a detector: the paper's first module.
+    /// Map the flowers of an orthoimage (GeoTIFF; TIFF, PNG or JPEG with a world file) with a
+    /// detector, tile by tile in bounded memory: the paper's first module.
     ///
     /// Examples:
-    ///   aps map --ortho beds.tif --out flowers.csv
-    ///   aps map --ortho beds.tif --eval beds.truth.csv
-    ///   aps mission --map flowers.csv --no-perception
+    ///   aps map --ortho field.tif --out flowers.geojson --preview found.png
+    ///   aps map --ortho beds.tif --out flowers.csv --eval beds.truth.csv
+    ///   aps mission --map flowers.geojson --no-perception
+    #[command(verbatim_doc_comment)]
     Map(MapArgs),
     /// Load a vehicle (preset, URDF or TOML) and print its parameters and derived figures.
     ///
@@ -62,6 +66,7 @@ enum Command {
     ///   aps vehicle                 (the paper's vehicle)
     ///   aps vehicle crazyflie
     ///   aps vehicle cf2x.urdf --json
+    #[command(verbatim_doc_comment)]
     Vehicle(VehicleArgs),
     /// Plan the order in which to visit the flowers of a map (open path, fixed start).
     ///
@@ -71,6 +76,7 @@ enum Command {
     /// Examples:
     ///   aps plan --map field.csv
     ///   aps plan --map field.csv --start 0,5 --end 100,5 --method exact --json
+    #[command(verbatim_doc_comment)]
     Plan(PlanArgs),
     /// Solve the quadrotor flight-control problem for one hop (3-DoF SOCP, then 6-DoF QP) and
     /// validate it by re-simulating the controls through the nonlinear model.
@@ -79,6 +85,7 @@ enum Command {
     ///   aps qfcp                                   (the paper's reference hop, 10 nodes)
     ///   aps qfcp --from 0.3,0.4,1.5 --to 0,0,0 --duration 2 --nodes 400 --json
     ///   aps qfcp --nodes 40 --refine --csv hop.csv --plot hop.svg
+    #[command(verbatim_doc_comment)]
     Qfcp(QfcpArgs),
     /// Run one node of a mission flown as processes over shared memory (iceoryx2): `world` or
     /// `autopilot`, with a shared --mission-id and `aps mission`'s options.
@@ -89,6 +96,7 @@ enum Command {
     ///
     /// Example:
     ///   aps launch --flowers 20 --seed 3 --out runs/ipc
+    #[command(verbatim_doc_comment)]
     Launch {
         /// `aps mission`'s options.
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
