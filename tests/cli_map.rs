@@ -412,3 +412,88 @@ fn r26_aps_field_leaves_jpeg_artefacts_when_asked_and_refuses_a_bad_quality() {
         assert_eq!(o.status.code(), Some(2), "quality {bad}: {}", stderr(&o));
     }
 }
+
+#[test]
+fn r26_aps_map_with_the_learned_detector_or_a_model_file_maps_a_blurred_compressed_image() {
+    // At the paper's 3 m height (4 mm/px), blurred and JPEG-compressed: where the classical
+    // detector's colour test fails (F1 0.20 on such a scene, crates/aps-sim/tests/ortho.rs),
+    // the learned one holds issue 26's target.
+    let dir = tempfile::tempdir().unwrap();
+    let d = |f: &str| dir.path().join(f).display().to_string();
+    let o = run(&[
+        "field",
+        "--kind",
+        "beds",
+        "--count",
+        "80",
+        "--beds",
+        "2",
+        "--length",
+        "4",
+        "--width",
+        "1.6",
+        "--seed",
+        "9",
+        "--gsd",
+        "0.004",
+        "--blur",
+        "--jpeg-quality",
+        "80",
+        "--out",
+        &d("map.csv"),
+        "--ortho",
+        &d("beds.tif"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let f1 = |detector: &str| {
+        let o = run(&[
+            "map",
+            "--ortho",
+            &d("beds.tif"),
+            "--detector",
+            detector,
+            "--out",
+            &d("flowers.geojson"),
+            "--geo-origin",
+            "51.98,5.66",
+            "--eval",
+            &d("beds.truth.csv"),
+            "--json",
+            "--quiet",
+            "--force",
+        ]);
+        assert!(o.status.success(), "{detector}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        eprintln!("{detector}: {}", v["eval"]);
+        v["eval"]["f1"].as_f64().unwrap()
+    };
+    let learned = f1("model");
+    assert!(learned >= 0.90, "learned F1 {learned} at 4 mm/px");
+    // A model file with its settings beside it (a YOLOv8 layout, fixed input).
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/models/flowernet-yolov8.onnx"
+    );
+    let from_file = f1(file);
+    assert!(
+        (from_file - learned).abs() <= 0.02,
+        "{from_file} vs {learned}"
+    );
+    // Bad names and files are refused with what to give.
+    let o = run(&["map", "--ortho", &d("beds.tif"), "--detector", "magic"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("expected `classical`, `model`"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(&[
+        "map",
+        "--ortho",
+        &d("beds.tif"),
+        "--detector",
+        &d("none.onnx"),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("none.onnx"), "{}", stderr(&o));
+}

@@ -14,20 +14,13 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 
 use aps::core::flowers::{Flower, FlowerMap, GeoOrigin, UtmZone};
+use aps::vision::Detection;
 use aps::vision::eval::evaluate;
 use aps::vision::ortho_io::{GeoTransform, OrthoReader};
 use aps::vision::preview::Preview;
 use aps::vision::tiled::{TileSettings, detect_tiled};
-use aps::vision::{ClassicalDetector, ClassicalSettings, Detection, Detector};
 
 use super::write_atomically;
-
-/// Which detector.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum DetectorArg {
-    /// Colour and shape (no model file).
-    Classical,
-}
 
 #[derive(clap::Args, Debug)]
 #[command(allow_negative_numbers = true)]
@@ -53,9 +46,15 @@ pub struct MapArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
-    /// The detector.
-    #[arg(long, value_enum, default_value_t = DetectorArg::Classical)]
-    pub detector: DetectorArg,
+    /// The detector: `classical` (colour and shape, no model file), `model` (the shipped
+    /// learned detector, flowernet) or an ONNX model file (its settings — input size,
+    /// normalisation, output decoding — from the .toml beside it; see aps_vision::model).
+    #[arg(
+        long,
+        value_name = "classical|model|FILE.onnx",
+        default_value = "classical"
+    )]
+    pub detector: String,
     /// For an image without georeference: metres per pixel (with --origin).
     #[arg(long, requires = "origin")]
     pub gsd: Option<f64>,
@@ -276,9 +275,7 @@ pub fn run(a: MapArgs) -> Result<ExitCode> {
             frame.describe()
         );
     }
-    let mut detector: Box<dyn Detector> = match a.detector {
-        DetectorArg::Classical => Box::new(ClassicalDetector::new(ClassicalSettings::default())?),
-    };
+    let mut detector = aps::vision::detector_by_name(&a.detector)?;
     let bar = if a.quiet {
         indicatif::ProgressBar::hidden()
     } else {

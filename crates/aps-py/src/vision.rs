@@ -8,9 +8,9 @@ use numpy::{
 use pyo3::prelude::*;
 
 use aps::core::flowers::{FieldBounds, FlowerMap};
+use aps::vision::VisionError;
 use aps::vision::ortho_io::{GeoTransform, OrthoIoError, OrthoReader};
 use aps::vision::tiled::{TileSettings, detect_tiled};
-use aps::vision::{ClassicalDetector, ClassicalSettings, Detector, VisionError};
 
 use crate::{Failure, Kind, guarded, points_of};
 
@@ -107,14 +107,7 @@ pub(crate) fn detect_flowers<'py>(
     };
     let detector = detector.to_string();
     let found = guarded(py, move || {
-        let mut d: Box<dyn Detector> = match detector.as_str() {
-            "classical" => Box::new(ClassicalDetector::new(ClassicalSettings::default())?),
-            other => {
-                return Err(Failure::invalid(format!(
-                    "unknown detector `{other}`: expected \"classical\""
-                )));
-            }
-        };
+        let mut d = aps::vision::detector_by_name(&detector)?;
         Ok(detect_tiled(
             w,
             h,

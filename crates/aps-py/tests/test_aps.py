@@ -433,6 +433,11 @@ def test_an_orthoimage_renders_reads_back_and_its_flowers_are_found(tmp_path: Pa
     assert len(found) == want["flowers"]
     # Tiles of 256 px find the same flowers.
     assert len(aps.detect_flowers(image, gsd=t["dx"], tile=256)) == len(found)
+    # The learned detector (the shipped flowernet) finds them too.
+    learned = aps.detect_flowers(image, gsd=t["dx"], detector="model")
+    xy = np.column_stack([t["x0"] + learned[:, 0] * t["dx"], t["y0"] + learned[:, 1] * t["dy"]])
+    assert np.mean([np.min(np.hypot(*(xy - p).T)) < 0.02 for p in visible]) >= 0.9
+    assert ((learned[:, 3] > 0) & (learned[:, 3] <= 1)).all() and (learned[:, 2] > 0).all()
 
 
 def test_render_ortho_gives_an_image_and_its_truth() -> None:
@@ -453,6 +458,11 @@ def test_vision_errors_are_clear(tmp_path: Path) -> None:
         aps.detect_flowers(np.zeros((4, 4)), gsd=0.0025)
     with pytest.raises(aps.InvalidInputError, match="ground sampling distance"):
         aps.detect_flowers(np.zeros((8, 8, 3), dtype=np.uint8), gsd=-1.0)
+    with pytest.raises(aps.InvalidInputError, match="expected `classical`, `model`"):
+        aps.detect_flowers(np.zeros((8, 8, 3), dtype=np.uint8), gsd=0.0025, detector="magic")
+    with pytest.raises(aps.InvalidInputError, match="missing.onnx"):
+        aps.detect_flowers(np.zeros((8, 8, 3), dtype=np.uint8), gsd=0.0025,
+                           detector=str(tmp_path / "missing.onnx"))
     junk = tmp_path / "junk.tif"
     junk.write_bytes(b"not an image")
     with pytest.raises(aps.InvalidInputError, match="junk.tif"):

@@ -1,6 +1,7 @@
 //! Orthoimage benchmarks (issue 26): rendering a 4 m × 1.6 m bed scene at 2.5 mm/px (1 Mpx),
 //! the classical detector's throughput over it (Mpx/s, one core) whole and in 256 px tiles,
-//! and reading it back from an LZW GeoTIFF band by band.
+//! the learned detector's (flowernet through tract, one core) at 2.5 and 4 mm/px, and reading
+//! it back from an LZW GeoTIFF band by band.
 //! `cargo bench --workspace --bench ortho`.
 #![allow(missing_docs, clippy::unwrap_used)]
 
@@ -66,6 +67,42 @@ fn ortho(c: &mut Criterion) {
             .len()
         })
     });
+    // The learned detector (flowernet through tract), one core: at 2.5 mm/px (this 1 Mpx
+    // scene) and at 4 mm/px (the paper's 3 m height; 0.4 Mpx).
+    let mut m = aps_vision::ModelDetector::flowernet().unwrap();
+    g.bench_function("learned detector, 1 Mpx", |b| {
+        b.iter(|| {
+            out.clear();
+            let tile = Tile {
+                image: RgbView::new(o.width, o.height, &o.pixels).unwrap(),
+                gsd: o.gsd,
+            };
+            m.detect(black_box(&tile), &mut out).unwrap();
+            out.len()
+        })
+    });
+    let coarse = render(
+        &map,
+        &bounds,
+        &OrthoSettings {
+            gsd: 0.004,
+            ..s.clone()
+        },
+    )
+    .unwrap();
+    g.throughput(Throughput::Elements((coarse.width * coarse.height) as u64));
+    g.bench_function("learned detector, 4 mm/px scene", |b| {
+        b.iter(|| {
+            out.clear();
+            let tile = Tile {
+                image: RgbView::new(coarse.width, coarse.height, &coarse.pixels).unwrap(),
+                gsd: coarse.gsd,
+            };
+            m.detect(black_box(&tile), &mut out).unwrap();
+            out.len()
+        })
+    });
+    g.throughput(Throughput::Elements((o.width * o.height) as u64));
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("scene.tif");
     aps_vision::ortho_io::write_geotiff(

@@ -100,6 +100,8 @@ pub struct OrthoFlower {
     pub y: f64,
     /// Whether any of it shows (false: hidden under leaves, not in the image at all).
     pub visible: bool,
+    /// Outer diameter of its petals (m).
+    pub diameter: f64,
 }
 
 /// A rendered orthoimage and its truth.
@@ -559,6 +561,8 @@ pub fn render(
             x,
             y,
             visible,
+            // Petals centred 0.5 r out, 0.55 r long.
+            diameter: 2.1 * r,
         });
     }
     // Distractors.

@@ -21,6 +21,11 @@ fn field(seed: u64) -> (FlowerMap, FieldBounds) {
 /// The classical detector's detections in world metres.
 fn detect(o: &Ortho) -> Vec<[f64; 2]> {
     let mut d = ClassicalDetector::new(ClassicalSettings::default()).unwrap();
+    detect_with(&mut d, o)
+}
+
+/// A detector's detections in world metres.
+fn detect_with(d: &mut dyn Detector, o: &Ortho) -> Vec<[f64; 2]> {
     let tile = Tile {
         image: RgbView::new(o.width, o.height, &o.pixels).unwrap(),
         gsd: o.gsd,
@@ -191,4 +196,246 @@ fn tile_by_tile_finds_what_the_whole_image_gives() {
             "{w:?} not found tile by tile"
         );
     }
+}
+
+/// The held-out scenes of the detector figures (the learned detector is trained on seeds from
+/// 1000): (seed, mulch, sun, blur, JPEG quality).
+const SCENES: [(u64, Mulch, f64, bool, Option<u8>); 7] = [
+    (1, Mulch::Black, 0.9, false, None),
+    (2, Mulch::White, 0.2, false, None),
+    (3, Mulch::Silver, 0.6, true, None),
+    (6, Mulch::Black, 0.7, false, None),
+    (6, Mulch::Black, 0.7, false, Some(90)),
+    (6, Mulch::Black, 0.7, false, Some(70)),
+    (7, Mulch::White, 0.5, true, Some(80)),
+];
+
+#[test]
+fn the_learned_detector_meets_the_targets_on_every_scene_and_beats_the_classical_one() {
+    // Issue 26's targets, on every held-out scene, for the shipped flowernet: F1 ≥ 0.95 and
+    // RMSE ≤ 1 cm at 2.5 mm/px, F1 ≥ 0.90 at 4 mm/px; and its F1 summed over the scenes above
+    // the classical detector's.
+    let mut model = aps_vision::ModelDetector::flowernet().unwrap();
+    let mut classical = ClassicalDetector::new(ClassicalSettings::default()).unwrap();
+    let (mut sum_model, mut sum_classical) = (0.0, 0.0);
+    let mut failures = Vec::new();
+    for (seed, mulch, sun, blur, jpeg_quality) in SCENES {
+        for gsd in [0.0025, 0.004] {
+            let s = OrthoSettings {
+                gsd,
+                mulch,
+                sun,
+                seed,
+                blur,
+                jpeg_quality,
+                ..OrthoSettings::default()
+            };
+            let (map, bounds) = field(seed);
+            let o = render(&map, &bounds, &s).unwrap();
+            let m = evaluate(&o.visible(), &detect_with(&mut model, &o), 0.02);
+            let c = evaluate(&o.visible(), &detect_with(&mut classical, &o), 0.02);
+            eprintln!(
+                "seed {seed} {mulch:?} sun {sun} blur {blur} JPEG {jpeg_quality:?} gsd {gsd}: learned F1 {:.3} (P {:.3}, R {:.3}), RMSE {:.1} mm; classical F1 {:.3}",
+                m.f1,
+                m.precision,
+                m.recall,
+                m.rmse * 1e3,
+                c.f1
+            );
+            sum_model += m.f1;
+            sum_classical += c.f1;
+            let (want, rmse_ok) = if gsd == 0.0025 {
+                (0.95, m.rmse <= 0.01)
+            } else {
+                (0.90, true)
+            };
+            if m.f1 < want || !rmse_ok {
+                failures.push(format!(
+                    "seed {seed} JPEG {jpeg_quality:?} blur {blur} at {gsd} m/px: F1 {:.3}, RMSE {:.4} m",
+                    m.f1, m.rmse
+                ));
+            }
+        }
+    }
+    eprintln!("F1 summed over the scenes: learned {sum_model:.3}, classical {sum_classical:.3}");
+    assert!(failures.is_empty(), "below the targets: {failures:#?}");
+    assert!(
+        sum_model > sum_classical,
+        "learned {sum_model:.3} ≤ classical {sum_classical:.3}"
+    );
+}
+
+#[test]
+fn the_learned_detectors_false_positives_on_distractor_scenes_are_bounded() {
+    // Issue 26's target is ≤ 1 false positive per 10 m² (the classical detector holds it, 0 on
+    // every scene, above). The shipped flowernet meets it on silver mulch only: measured
+    // 2026-12-22, 5 on 6.4 m² of white mulch (white debris and fruit read as petals), 1 on
+    // black, 0 on silver — 6 on 19.2 m², 3.1 per 10 m². Held here at what it does (a model
+    // that does worse fails), printed scene by scene; issue 26 stays open on it.
+    let mut model = aps_vision::ModelDetector::flowernet().unwrap();
+    let (mut fp_all, mut area_all) = (0usize, 0.0);
+    for (seed, mulch) in [(4, Mulch::White), (5, Mulch::Black), (8, Mulch::Silver)] {
+        let (map, bounds) = field(seed);
+        let s = OrthoSettings {
+            hidden: 1.0,
+            distractors: 30.0,
+            mulch,
+            seed,
+            ..OrthoSettings::default()
+        };
+        let o = render(&map, &bounds, &s).unwrap();
+        assert!(o.visible().is_empty());
+        let fp = detect_with(&mut model, &o).len();
+        let area = bounds.length() * bounds.width();
+        eprintln!("learned, {mulch:?}: {fp} false positives on {area} m²");
+        fp_all += fp;
+        area_all += area;
+    }
+    assert!(
+        fp_all <= 6,
+        "{fp_all} false positives on {area_all} m² of distractors (6 measured)"
+    );
+}
+
+#[test]
+fn the_learned_detector_tile_by_tile_finds_what_it_finds_whole() {
+    // Windows inside the detector (its max_window) and tiles outside it: the same flowers.
+    let (map, bounds) = field(11);
+    let o = render(&map, &bounds, &OrthoSettings::default()).unwrap();
+    let mut d = aps_vision::ModelDetector::flowernet().unwrap();
+    let mut whole = Vec::new();
+    d.detect(
+        &Tile {
+            image: RgbView::new(o.width, o.height, &o.pixels).unwrap(),
+            gsd: o.gsd,
+        },
+        &mut whole,
+    )
+    .unwrap();
+    let tiled = aps_vision::tiled::detect_tiled(
+        o.width,
+        o.height,
+        o.gsd,
+        &mut d,
+        &aps_vision::tiled::TileSettings {
+            size: 512,
+            overlap: None,
+        },
+        |y0, rows, out: &mut Vec<u8>| {
+            out.clear();
+            out.extend_from_slice(&o.pixels[y0 * o.width * 3..(y0 + rows) * o.width * 3]);
+            Ok::<(), std::io::Error>(())
+        },
+        |_| {},
+    )
+    .unwrap();
+    assert!(whole.len() > 50, "{} flowers", whole.len());
+    // A convolution sees zero padding at a tile's edge where the whole image has pixels: the
+    // centres move by a fraction of a pixel at most, and a flower's score near the threshold
+    // may cross it.
+    let near = |a: &aps_vision::Detection, v: &[aps_vision::Detection]| {
+        v.iter().any(|b| (a.x - b.x).hypot(a.y - b.y) < 0.5)
+    };
+    let missing = whole.iter().filter(|w| !near(w, &tiled)).count();
+    let extra = tiled.iter().filter(|t| !near(t, &whole)).count();
+    assert!(
+        missing + extra <= 1,
+        "{missing} missing and {extra} extra of {} tile by tile",
+        whole.len()
+    );
+}
+
+#[test]
+fn a_user_model_in_the_yolov8_layout_with_a_fixed_input_finds_what_flowernet_finds() {
+    // data/models/flowernet-yolov8.onnx is flowernet behind a YOLOv8 detection head's output
+    // ([1, 5, N]: box centre, size, one class score) with a fixed 640 × 640 input, as a
+    // YOLO-family export has (scripts/train_detector.py --yolov8-test-model); its settings
+    // are in the .toml beside it. Read through the other decoding and other windows, it must
+    // find the flowers the centre maps give, at the same centres.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../data/models/flowernet-yolov8.onnx");
+    let mut yolo = aps_vision::ModelDetector::from_path(&path).unwrap();
+    assert_eq!(yolo.settings().input_size, Some([640, 640]));
+    assert_eq!(
+        yolo.settings().decoding,
+        aps_vision::model::Decoding::Yolov8
+    );
+    let mut native = aps_vision::ModelDetector::flowernet().unwrap();
+    for (seed, gsd) in [(12, 0.0025), (13, 0.004)] {
+        let (map, bounds) = field(seed);
+        let o = render(
+            &map,
+            &bounds,
+            &OrthoSettings {
+                gsd,
+                seed,
+                ..OrthoSettings::default()
+            },
+        )
+        .unwrap();
+        let tile = Tile {
+            image: RgbView::new(o.width, o.height, &o.pixels).unwrap(),
+            gsd: o.gsd,
+        };
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        native.detect(&tile, &mut a).unwrap();
+        yolo.detect(&tile, &mut b).unwrap();
+        let near = |p: &aps_vision::Detection, v: &[aps_vision::Detection]| {
+            v.iter()
+                .any(|q| (p.x - q.x).hypot(p.y - q.y) < 0.5 && (p.score - q.score).abs() < 0.05)
+        };
+        let differ =
+            a.iter().filter(|p| !near(p, &b)).count() + b.iter().filter(|p| !near(p, &a)).count();
+        eprintln!(
+            "seed {seed} at {gsd} m/px: {} flowers from the centre maps, {} from the YOLO layout, {differ} differ",
+            a.len(),
+            b.len()
+        );
+        assert!(a.len() > 40, "{} flowers", a.len());
+        // Windows of 640 px against one window: a flower scored near the threshold by
+        // zero padding at a window's edge may cross it.
+        assert!(differ <= 2, "{differ} of {} differ", a.len());
+    }
+}
+
+#[test]
+fn a_model_that_is_not_one_or_does_not_fit_its_decoding_is_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let junk = dir.path().join("junk.onnx");
+    std::fs::write(&junk, b"not a model").unwrap();
+    let e = aps_vision::ModelDetector::from_path(&junk)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("junk.onnx"), "{e}");
+    // flowernet read as a YOLOv8 head: its output is centre maps, and the error says so.
+    let m = dir.path().join("m.onnx");
+    std::fs::write(&m, aps_vision::model::FLOWERNET).unwrap();
+    std::fs::write(dir.path().join("m.toml"), "decoding = \"yolov8\"\n").unwrap();
+    let e = aps_vision::ModelDetector::from_path(&m)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("decoding") && e.contains("[1, 4, 64, 64]"),
+        "{e}"
+    );
+    // A misspelt key is named.
+    std::fs::write(dir.path().join("m.toml"), "treshold = 0.3\n").unwrap();
+    let e = aps_vision::ModelDetector::from_path(&m)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("treshold"), "{e}");
+    // A tile outside the model's GSD range.
+    let mut d = aps_vision::ModelDetector::flowernet().unwrap();
+    let px = vec![0u8; 64 * 64 * 3];
+    let e = d
+        .detect(
+            &Tile {
+                image: RgbView::new(64, 64, &px).unwrap(),
+                gsd: 0.02,
+            },
+            &mut Vec::new(),
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("gsd_range"), "{e}");
 }

@@ -15,11 +15,13 @@
 
 pub mod classical;
 pub mod eval;
+pub mod model;
 pub mod ortho_io;
 pub mod preview;
 pub mod tiled;
 
 pub use classical::{ClassicalDetector, ClassicalSettings};
+pub use model::{ModelDetector, ModelSettings};
 
 /// A borrowed 8-bit RGB image, row-major, 3 bytes a pixel, no padding between rows.
 #[derive(Debug, Clone, Copy)]
@@ -91,6 +93,27 @@ pub trait Detector {
     /// How far from a flower's centre the detector looks (m): tiles of a large image overlap
     /// by more than twice this ([`tiled`]), so that every flower is whole in one of them.
     fn context(&self) -> f64;
+}
+
+/// A detector by name: `classical` ([`ClassicalDetector`]), `model` (the shipped flowernet,
+/// [`ModelDetector::flowernet`]) or the path of an ONNX file (with its settings from the
+/// `.toml` beside it, [`ModelDetector::from_path`]).
+pub fn detector_by_name(spec: &str) -> Result<Box<dyn Detector + Send>, VisionError> {
+    match spec {
+        "classical" => Ok(Box::new(ClassicalDetector::new(
+            ClassicalSettings::default(),
+        )?)),
+        "model" => Ok(Box::new(ModelDetector::flowernet()?)),
+        path if path.ends_with(".onnx") => Ok(Box::new(ModelDetector::from_path(
+            std::path::Path::new(path),
+        )?)),
+        other => Err(VisionError::Invalid {
+            what: "detector",
+            message: format!(
+                "`{other}`: expected `classical`, `model` (the shipped flowernet) or the path of an ONNX model (ending .onnx)"
+            ),
+        }),
+    }
 }
 
 /// Errors of the vision crate.

@@ -315,7 +315,9 @@ def detect_flowers(
     Args:
         image: ``(H, W, 3)`` uint8 pixels (e.g. from :func:`read_ortho`).
         gsd: ground sampling distance (metres per pixel), which sets every physical scale.
-        detector: ``"classical"`` (colour and shape, no model file).
+        detector: ``"classical"`` (colour and shape, no model file), ``"model"`` (the shipped
+            learned detector, flowernet) or the path of an ONNX model (settings from the
+            ``.toml`` beside it: see ``aps_vision::model``).
         tile: the side (px) of the overlapping tiles the image is detected in.
 
     Returns:

@@ -1,0 +1,176 @@
+//! Scores the flower detectors on held-out rendered scenes, scene by scene — the figures of
+//! issue 26 — and, for a learned model, over a range of score thresholds (to choose one for a
+//! model of your own):
+//!
+//! ```text
+//! cargo run --release --example detector_scores
+//! cargo run --release --example detector_scores -- --model my.onnx --thresholds 0.2,0.3,0.4 --nms 0.4
+//! ```
+//!
+//! The scenes are those of `crates/aps-sim/tests/ortho.rs` (4 m × 1.6 m, two beds, 80
+//! flowers; seeds below 100, never used in training) at 2.5 and 4 mm/px, and three scenes of
+//! distractors with every flower hidden (false positives per 10 m²). Matching radius 2 cm.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use aps::core::flowers::{BedsSpec, FieldBounds, FlowerMap};
+use aps::sim::ortho::{Mulch, Ortho, OrthoSettings, render};
+use aps::vision::eval::evaluate;
+use aps::vision::{
+    ClassicalDetector, ClassicalSettings, Detector, ModelDetector, ModelSettings, RgbView, Tile,
+};
+
+fn field(seed: u64) -> (FlowerMap, FieldBounds) {
+    let bounds = FieldBounds::new(4.0, 1.6);
+    let spec = BedsSpec {
+        bounds,
+        beds: 2,
+        ..BedsSpec::default()
+    };
+    (FlowerMap::beds(80, &spec, seed).unwrap(), bounds)
+}
+
+fn found(d: &mut dyn Detector, o: &Ortho) -> Vec<[f64; 2]> {
+    let tile = Tile {
+        image: RgbView::new(o.width, o.height, &o.pixels).unwrap(),
+        gsd: o.gsd,
+    };
+    let mut out = Vec::new();
+    d.detect(&tile, &mut out).unwrap();
+    out.iter()
+        .map(|p| {
+            let w = o.world(p.x, p.y);
+            [w.x, w.y]
+        })
+        .collect()
+}
+
+fn main() {
+    let mut model_path: Option<String> = None;
+    let mut thresholds: Vec<f64> = Vec::new();
+    let mut nms: Option<f64> = None;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--model" => model_path = args.next(),
+            "--nms" => nms = Some(args.next().expect("--nms D").parse().expect("a distance")),
+            "--thresholds" => {
+                thresholds = args
+                    .next()
+                    .expect("--thresholds T1,T2,…")
+                    .split(',')
+                    .map(|t| t.parse().expect("a threshold"))
+                    .collect()
+            }
+            other => {
+                eprintln!(
+                    "unknown argument {other}: expected --model FILE.onnx, --thresholds T1,T2, --nms D"
+                );
+                std::process::exit(2);
+            }
+        }
+    }
+    let load = |t: Option<f64>| -> ModelDetector {
+        match &model_path {
+            Some(p) => {
+                let mut d = ModelDetector::from_path(std::path::Path::new(p)).unwrap();
+                if let Some(t) = t {
+                    let s = ModelSettings {
+                        score_threshold: t,
+                        nms_distance: nms.unwrap_or(d.settings().nms_distance),
+                        ..d.settings().clone()
+                    };
+                    d = ModelDetector::from_bytes(&std::fs::read(p).unwrap(), s, p).unwrap();
+                }
+                d
+            }
+            None => {
+                let s = ModelSettings {
+                    score_threshold: t.unwrap_or(ModelSettings::default().score_threshold),
+                    nms_distance: nms.unwrap_or(ModelSettings::default().nms_distance),
+                    ..ModelSettings::default()
+                };
+                ModelDetector::from_bytes(aps::vision::model::FLOWERNET, s, "flowernet").unwrap()
+            }
+        }
+    };
+    let mut models: Vec<(String, ModelDetector)> = if thresholds.is_empty() {
+        vec![("learned".to_string(), load(None))]
+    } else {
+        thresholds
+            .iter()
+            .map(|&t| (format!("learned@{t}"), load(Some(t))))
+            .collect()
+    };
+    let mut classical = ClassicalDetector::new(ClassicalSettings::default()).unwrap();
+    let scenes: [(u64, Mulch, f64, bool, Option<u8>); 7] = [
+        (1, Mulch::Black, 0.9, false, None),
+        (2, Mulch::White, 0.2, false, None),
+        (3, Mulch::Silver, 0.6, true, None),
+        (6, Mulch::Black, 0.7, false, None),
+        (6, Mulch::Black, 0.7, false, Some(90)),
+        (6, Mulch::Black, 0.7, false, Some(70)),
+        (7, Mulch::White, 0.5, true, Some(80)),
+    ];
+    let mut header = String::from("| scene | mm/px | classical F1 (RMSE mm) |");
+    for (name, _) in &models {
+        header.push_str(&format!(" {name} F1 (RMSE mm) |"));
+    }
+    println!("{header}");
+    let mut sums = vec![0.0; models.len() + 1];
+    for (seed, mulch, sun, blur, jpeg_quality) in scenes {
+        for gsd in [0.0025, 0.004] {
+            let s = OrthoSettings {
+                gsd,
+                mulch,
+                sun,
+                seed,
+                blur,
+                jpeg_quality,
+                ..OrthoSettings::default()
+            };
+            let (map, bounds) = field(seed);
+            let o = render(&map, &bounds, &s).unwrap();
+            let c = evaluate(&o.visible(), &found(&mut classical, &o), 0.02);
+            sums[0] += c.f1;
+            let mut row = format!(
+                "| seed {seed}, {mulch:?}, sun {sun}{}{} | {} | {:.3} ({:.1}) |",
+                if blur { ", blurred" } else { "" },
+                jpeg_quality.map_or(String::new(), |q| format!(", JPEG {q}")),
+                gsd * 1e3,
+                c.f1,
+                c.rmse * 1e3
+            );
+            for (k, (_, m)) in models.iter_mut().enumerate() {
+                let r = evaluate(&o.visible(), &found(m, &o), 0.02);
+                sums[k + 1] += r.f1;
+                row.push_str(&format!(" {:.3} ({:.1}) |", r.f1, r.rmse * 1e3));
+            }
+            println!("{row}");
+        }
+    }
+    let mut row = String::from("| F1 summed | | ");
+    for s in &sums {
+        row.push_str(&format!("{s:.3} | "));
+    }
+    println!("{}", row.trim_end());
+    for (seed, mulch) in [(4, Mulch::White), (5, Mulch::Black), (8, Mulch::Silver)] {
+        let (map, bounds) = field(seed);
+        let s = OrthoSettings {
+            hidden: 1.0,
+            distractors: 30.0,
+            mulch,
+            seed,
+            ..OrthoSettings::default()
+        };
+        let o = render(&map, &bounds, &s).unwrap();
+        let area = bounds.length() * bounds.width();
+        let mut row = format!(
+            "| distractors only, seed {seed}, {mulch:?} ({area} m²): false positives | | {} |",
+            found(&mut classical, &o).len()
+        );
+        for (_, m) in models.iter_mut() {
+            row.push_str(&format!(" {} |", found(m, &o).len()));
+        }
+        println!("{row}");
+    }
+}
