@@ -21,11 +21,13 @@ scenes of the tests and benchmarks, seeds below 100, are never seen). Loss: the 
 loss on the centre map (Gaussian targets), L1 on the offsets and the log-diameter at centres.
 
 Usage (a Python with torch, onnx and pillow; the shipped model, as it was made — about
-15 minutes on 2 cores):
+25 minutes on 2 cores; the second run fine-tunes the first on scenes richer in distractors):
 
     cargo run --release --example detector_dataset -- /tmp/a 500 1000 0.15
     cargo run --release --example detector_dataset -- /tmp/b 600 3000 0.35
-    python scripts/train_detector.py /tmp/a /tmp/b --steps 7000 \
+    cargo run --release --example detector_dataset -- /tmp/c 600 5000 0.6
+    python scripts/train_detector.py /tmp/a /tmp/b --steps 7000 --out /tmp/first.onnx
+    python scripts/train_detector.py /tmp/b /tmp/c --init /tmp/first.pt --lr 1e-3 --steps 2000 \
         --out crates/aps-vision/models/flowernet.onnx \
         --yolov8-test-model data/models/flowernet-yolov8.onnx
 
@@ -196,6 +198,7 @@ def main() -> None:
                     help="start from these weights (a .pt the script wrote beside its ONNX)")
     ap.add_argument("--steps", type=int, default=2500)
     ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (one cycle)")
     ap.add_argument("--crop", type=int, default=192)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--threads", type=int, default=2)
@@ -213,8 +216,8 @@ def main() -> None:
     model = FlowerNet()
     if a.init is not None:
         model.load_state_dict(torch.load(a.init))
-    opt = torch.optim.AdamW(model.parameters(), lr=3e-3, weight_decay=1e-4)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=3e-3, total_steps=a.steps, pct_start=0.1)
+    opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=1e-4)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=a.lr, total_steps=a.steps, pct_start=0.1)
     vrng = random.Random(12345)
     vbatch = [batch(val, a.batch, a.crop, vrng) for _ in range(4)]
     t0 = time.time()

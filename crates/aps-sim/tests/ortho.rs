@@ -268,10 +268,10 @@ fn the_learned_detector_meets_the_targets_on_every_scene_and_beats_the_classical
 #[test]
 fn the_learned_detectors_false_positives_on_distractor_scenes_are_bounded() {
     // Issue 26's target is ≤ 1 false positive per 10 m² (the classical detector holds it, 0 on
-    // every scene, above). The shipped flowernet meets it on silver mulch only: measured
-    // 2026-12-22, 5 on 6.4 m² of white mulch (white debris and fruit read as petals), 1 on
-    // black, 0 on silver — 6 on 19.2 m², 3.1 per 10 m². Held here at what it does (a model
-    // that does worse fails), printed scene by scene; issue 26 stays open on it.
+    // every scene, above). The shipped flowernet, measured 2026-12-22: 1 on 6.4 m² of white
+    // mulch, 1 on black, 0 on silver — 2 on 19.2 m², 1.04 per 10 m², just above the target
+    // over the three (and 1.6 per 10 m² on each of the first two). Held here at what it does
+    // (a model that does worse fails), printed scene by scene; issue 26 stays open on it.
     let mut model = aps_vision::ModelDetector::flowernet().unwrap();
     let (mut fp_all, mut area_all) = (0usize, 0.0);
     for (seed, mulch) in [(4, Mulch::White), (5, Mulch::Black), (8, Mulch::Silver)] {
@@ -292,8 +292,8 @@ fn the_learned_detectors_false_positives_on_distractor_scenes_are_bounded() {
         area_all += area;
     }
     assert!(
-        fp_all <= 6,
-        "{fp_all} false positives on {area_all} m² of distractors (6 measured)"
+        fp_all <= 2,
+        "{fp_all} false positives on {area_all} m² of distractors (2 measured)"
     );
 }
 

@@ -76,7 +76,8 @@ pub struct ModelSettings {
     pub stride: usize,
     /// YOLO: the index of the flower class. Default 0.
     pub class: usize,
-    /// Least score of a detection (0–1). Default 0.4.
+    /// Least score of a detection (0–1). Default 0.5 (flowernet's, chosen on the false
+    /// positives of distractor scenes: `cargo run --release --example detector_scores`).
     pub score_threshold: f64,
     /// Two detections closer than this × the larger diameter are one flower. Default 0.35
     /// (touching flowers, whose centres are about one diameter apart, stay two).
@@ -101,7 +102,7 @@ impl Default for ModelSettings {
             decoding: Decoding::CentreMap,
             stride: 4,
             class: 0,
-            score_threshold: 0.4,
+            score_threshold: 0.5,
             nms_distance: 0.35,
             context_px: 24,
             gsd_range: [0.0018, 0.0055],
@@ -442,7 +443,9 @@ fn decode(
     };
     match s.decoding {
         Decoding::CentreMap => {
-            let (rows, cols) = (shape[2], shape[3]);
+            let &[_, _, rows, cols] = shape else {
+                return;
+            };
             let plane = rows * cols;
             if data.len() < 4 * plane {
                 return;
@@ -473,8 +476,10 @@ fn decode(
             }
         }
         Decoding::Yolov8 => {
-            let (ch, n) = (shape[1], shape[2]);
-            if data.len() < ch * n {
+            let &[_, ch, n] = shape else {
+                return;
+            };
+            if data.len() < ch * n || ch <= 4 + s.class {
                 return;
             }
             let at = |c: usize, b: usize| data[c * n + b];
@@ -486,8 +491,10 @@ fn decode(
             }
         }
         Decoding::Yolov5 => {
-            let (n, ch) = (shape[1], shape[2]);
-            if data.len() < ch * n {
+            let &[_, n, ch] = shape else {
+                return;
+            };
+            if data.len() < ch * n || ch <= 5 + s.class {
                 return;
             }
             for b in 0..n {
