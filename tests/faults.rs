@@ -415,17 +415,15 @@ fn r24_a_kill_at_any_moment_of_a_hop_never_visits_a_flower_twice_nor_loses_one()
                 order.len(),
                 "{what}: visited twice: {order:?}"
             );
-            // A second *candidate* of a pollinated flower is a perception outcome, not lost or
-            // repeated progress: the camera frames of the outage are lost to the onboard map
-            // (the failsafe holds the vehicle in wall-clock time, so how long depends on the
-            // machine), and the resumed map can then hold a second candidate of a flower (seen
-            // once in a fresh-clone run: seed 8 killed flying to its first flower, 1 duplicate
-            // candidate). So at most one more than without the kill; the same candidate is
-            // never visited twice (above). (Loosened from 0 in the commit that says so.)
+            // No more duplicate candidates visited than without the kill. (Restored from
+            // `dups_ref + 1`: the extra duplicate seen once in a fresh-clone run came from a
+            // candidate absorbed into its twin after the last checkpoint, left unvisited in the
+            // resumed map; the node now checkpoints on every map revision (1988545). 54 kill
+            // runs of these 18 cases on 2026-12-22: 0 extra duplicates.)
             let dups = summary["duplicates_visited"].as_u64().unwrap();
             let dups_ref = expected["duplicates_visited"].as_u64().unwrap();
             assert!(
-                dups <= dups_ref + 1,
+                dups <= dups_ref,
                 "{what}: {dups} duplicates ({dups_ref} without the kill): {summary}"
             );
             assert_eq!(
