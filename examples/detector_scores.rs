@@ -12,22 +12,11 @@
 //! distractors with every flower hidden (false positives per 10 m²). Matching radius 2 cm.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use aps::core::flowers::{BedsSpec, FieldBounds, FlowerMap};
-use aps::sim::ortho::{Mulch, Ortho, OrthoSettings, render};
+use aps::sim::ortho::{HELD_OUT_SCENES, Mulch, Ortho, OrthoSettings, reference_field, render};
 use aps::vision::eval::evaluate;
 use aps::vision::{
     ClassicalDetector, ClassicalSettings, Detector, ModelDetector, ModelSettings, RgbView, Tile,
 };
-
-fn field(seed: u64) -> (FlowerMap, FieldBounds) {
-    let bounds = FieldBounds::new(4.0, 1.6);
-    let spec = BedsSpec {
-        bounds,
-        beds: 2,
-        ..BedsSpec::default()
-    };
-    (FlowerMap::beds(80, &spec, seed).unwrap(), bounds)
-}
 
 fn found(d: &mut dyn Detector, o: &Ortho) -> Vec<[f64; 2]> {
     let tile = Tile {
@@ -102,22 +91,13 @@ fn main() {
             .collect()
     };
     let mut classical = ClassicalDetector::new(ClassicalSettings::default()).unwrap();
-    let scenes: [(u64, Mulch, f64, bool, Option<u8>); 7] = [
-        (1, Mulch::Black, 0.9, false, None),
-        (2, Mulch::White, 0.2, false, None),
-        (3, Mulch::Silver, 0.6, true, None),
-        (6, Mulch::Black, 0.7, false, None),
-        (6, Mulch::Black, 0.7, false, Some(90)),
-        (6, Mulch::Black, 0.7, false, Some(70)),
-        (7, Mulch::White, 0.5, true, Some(80)),
-    ];
     let mut header = String::from("| scene | mm/px | classical F1 (RMSE mm) |");
     for (name, _) in &models {
         header.push_str(&format!(" {name} F1 (RMSE mm) |"));
     }
     println!("{header}");
     let mut sums = vec![0.0; models.len() + 1];
-    for (seed, mulch, sun, blur, jpeg_quality) in scenes {
+    for (seed, mulch, sun, blur, jpeg_quality) in HELD_OUT_SCENES {
         for gsd in [0.0025, 0.004] {
             let s = OrthoSettings {
                 gsd,
@@ -128,7 +108,7 @@ fn main() {
                 jpeg_quality,
                 ..OrthoSettings::default()
             };
-            let (map, bounds) = field(seed);
+            let (map, bounds) = reference_field(seed).unwrap();
             let o = render(&map, &bounds, &s).unwrap();
             let c = evaluate(&o.visible(), &found(&mut classical, &o), 0.02);
             sums[0] += c.f1;
@@ -154,7 +134,7 @@ fn main() {
     }
     println!("{}", row.trim_end());
     for (seed, mulch) in [(4, Mulch::White), (5, Mulch::Black), (8, Mulch::Silver)] {
-        let (map, bounds) = field(seed);
+        let (map, bounds) = reference_field(seed).unwrap();
         let s = OrthoSettings {
             hidden: 1.0,
             distractors: 30.0,

@@ -18,7 +18,7 @@ use nalgebra::Point2;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_core::flowers::{BedsSpec, FieldBounds, FlowerMap};
 
 /// The mulch over the beds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -333,6 +333,31 @@ fn mix(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
 fn jitter(rng: &mut ChaCha8Rng, c: [f32; 3], by: f32) -> [f32; 3] {
     let mut j = |v: f32| (v * (1.0 + rng.random_range(-by..=by))).clamp(0.0, 1.0);
     [j(c[0]), j(c[1]), j(c[2])]
+}
+
+/// The held-out scenes of the detector figures (issue 26; the learned detector is trained on
+/// seeds from 1000): (seed, mulch, sun, blur, JPEG quality), each rendered at 2.5 and 4 mm/px
+/// over [`reference_field`]. `crates/aps-sim/tests/ortho.rs` holds them,
+/// `examples/detector_scores.rs` prints them.
+pub const HELD_OUT_SCENES: [(u64, Mulch, f64, bool, Option<u8>); 7] = [
+    (1, Mulch::Black, 0.9, false, None),
+    (2, Mulch::White, 0.2, false, None),
+    (3, Mulch::Silver, 0.6, true, None),
+    (6, Mulch::Black, 0.7, false, None),
+    (6, Mulch::Black, 0.7, false, Some(90)),
+    (6, Mulch::Black, 0.7, false, Some(70)),
+    (7, Mulch::White, 0.5, true, Some(80)),
+];
+
+/// The field of the reference scenes: two beds of 80 flowers over 4 m × 1.6 m, by seed.
+pub fn reference_field(seed: u64) -> Result<(FlowerMap, FieldBounds), aps_core::MapError> {
+    let bounds = FieldBounds::new(4.0, 1.6);
+    let spec = BedsSpec {
+        bounds,
+        beds: 2,
+        ..BedsSpec::default()
+    };
+    Ok((FlowerMap::beds(80, &spec, seed)?, bounds))
 }
 
 /// Renders `map` over `field` as an orthoimage (see the module docs).

@@ -2,20 +2,14 @@
 //! error at the paper's two heights, and false positives on a scene of distractors only.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
-use aps_core::flowers::{BedsSpec, FieldBounds, FlowerMap};
+use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_sim::ortho::{Mulch, Ortho, OrthoSettings, render};
 use aps_vision::eval::{Scores, evaluate};
 use aps_vision::{ClassicalDetector, ClassicalSettings, Detector, RgbView, Tile};
 
 /// Two beds of flowers over 4 m × 1.6 m.
 fn field(seed: u64) -> (FlowerMap, FieldBounds) {
-    let bounds = FieldBounds::new(4.0, 1.6);
-    let spec = BedsSpec {
-        bounds,
-        beds: 2,
-        ..BedsSpec::default()
-    };
-    (FlowerMap::beds(80, &spec, seed).unwrap(), bounds)
+    aps_sim::ortho::reference_field(seed).unwrap()
 }
 
 /// The classical detector's detections in world metres.
@@ -38,6 +32,34 @@ fn detect_with(d: &mut dyn Detector, o: &Ortho) -> Vec<[f64; 2]> {
             [w.x, w.y]
         })
         .collect()
+}
+
+/// A detector's detections over `o` in tiles of `size` px (`aps_vision::tiled`), and the
+/// number of tiles.
+fn detect_in_tiles(
+    d: &mut dyn Detector,
+    o: &Ortho,
+    size: usize,
+) -> (Vec<aps_vision::Detection>, usize) {
+    let mut tiles = 0;
+    let found = aps_vision::tiled::detect_tiled(
+        o.width,
+        o.height,
+        o.gsd,
+        d,
+        &aps_vision::tiled::TileSettings {
+            size,
+            overlap: None,
+        },
+        |y0, rows, out: &mut Vec<u8>| {
+            out.clear();
+            out.extend_from_slice(&o.pixels[y0 * o.width * 3..(y0 + rows) * o.width * 3]);
+            Ok::<(), std::io::Error>(())
+        },
+        |p| tiles = p.total,
+    )
+    .unwrap();
+    (found, tiles)
 }
 
 fn scored(s: &OrthoSettings, seed: u64) -> Scores {
@@ -166,24 +188,7 @@ fn tile_by_tile_finds_what_the_whole_image_gives() {
         &mut whole,
     )
     .unwrap();
-    let mut tiles_seen = 0;
-    let tiled = aps_vision::tiled::detect_tiled(
-        o.width,
-        o.height,
-        o.gsd,
-        &mut d,
-        &aps_vision::tiled::TileSettings {
-            size: 256,
-            overlap: None,
-        },
-        |y0, rows, out: &mut Vec<u8>| {
-            out.clear();
-            out.extend_from_slice(&o.pixels[y0 * o.width * 3..(y0 + rows) * o.width * 3]);
-            Ok::<(), std::io::Error>(())
-        },
-        |p| tiles_seen = p.total,
-    )
-    .unwrap();
+    let (tiled, tiles_seen) = detect_in_tiles(&mut d, &o, 256);
     assert!(tiles_seen >= 21, "{tiles_seen} tiles");
     assert!(whole.len() > 50, "{} flowers", whole.len());
     assert_eq!(tiled.len(), whole.len(), "tiled {tiled:?}\nwhole {whole:?}");
@@ -198,18 +203,6 @@ fn tile_by_tile_finds_what_the_whole_image_gives() {
     }
 }
 
-/// The held-out scenes of the detector figures (the learned detector is trained on seeds from
-/// 1000): (seed, mulch, sun, blur, JPEG quality).
-const SCENES: [(u64, Mulch, f64, bool, Option<u8>); 7] = [
-    (1, Mulch::Black, 0.9, false, None),
-    (2, Mulch::White, 0.2, false, None),
-    (3, Mulch::Silver, 0.6, true, None),
-    (6, Mulch::Black, 0.7, false, None),
-    (6, Mulch::Black, 0.7, false, Some(90)),
-    (6, Mulch::Black, 0.7, false, Some(70)),
-    (7, Mulch::White, 0.5, true, Some(80)),
-];
-
 #[test]
 fn the_learned_detector_meets_the_targets_on_every_scene_and_beats_the_classical_one() {
     // Issue 26's targets, on every held-out scene, for the shipped flowernet: F1 ≥ 0.95 and
@@ -219,7 +212,7 @@ fn the_learned_detector_meets_the_targets_on_every_scene_and_beats_the_classical
     let mut classical = ClassicalDetector::new(ClassicalSettings::default()).unwrap();
     let (mut sum_model, mut sum_classical) = (0.0, 0.0);
     let mut failures = Vec::new();
-    for (seed, mulch, sun, blur, jpeg_quality) in SCENES {
+    for (seed, mulch, sun, blur, jpeg_quality) in aps_sim::ortho::HELD_OUT_SCENES {
         for gsd in [0.0025, 0.004] {
             let s = OrthoSettings {
                 gsd,
@@ -312,23 +305,7 @@ fn the_learned_detector_tile_by_tile_finds_what_it_finds_whole() {
         &mut whole,
     )
     .unwrap();
-    let tiled = aps_vision::tiled::detect_tiled(
-        o.width,
-        o.height,
-        o.gsd,
-        &mut d,
-        &aps_vision::tiled::TileSettings {
-            size: 512,
-            overlap: None,
-        },
-        |y0, rows, out: &mut Vec<u8>| {
-            out.clear();
-            out.extend_from_slice(&o.pixels[y0 * o.width * 3..(y0 + rows) * o.width * 3]);
-            Ok::<(), std::io::Error>(())
-        },
-        |_| {},
-    )
-    .unwrap();
+    let (tiled, _) = detect_in_tiles(&mut d, &o, 512);
     assert!(whole.len() > 50, "{} flowers", whole.len());
     // A convolution sees zero padding at a tile's edge where the whole image has pixels: the
     // centres move by a fraction of a pixel at most, and a flower's score near the threshold

@@ -561,21 +561,6 @@ fn windows(
     (v, size)
 }
 
-/// The owned interval of window `k` along an axis (windows of `size` at `starts`).
-fn owned(starts: &[usize], k: usize, size: usize) -> (f64, f64) {
-    let lo = if k == 0 {
-        f64::NEG_INFINITY
-    } else {
-        0.5 * ((starts[k - 1] + size) as f64 + starts[k] as f64)
-    };
-    let hi = if k + 1 == starts.len() {
-        f64::INFINITY
-    } else {
-        0.5 * ((starts[k] + size) as f64 + starts[k + 1] as f64)
-    };
-    (lo, hi)
-}
-
 impl Detector for ModelDetector {
     fn detect(&mut self, tile: &Tile<'_>, out: &mut Vec<Detection>) -> Result<(), VisionError> {
         let [lo, hi] = self.settings.gsd_range;
@@ -613,15 +598,15 @@ impl Detector for ModelDetector {
             for (kx, &x0) in xs.iter().enumerate() {
                 self.found.clear();
                 self.run_window(tile, x0, y0, hs, ws)?;
-                let (xl, xh) = owned(&xs, kx, ws);
-                let (yl, yh) = owned(&ys, ky, hs);
-                // A margin of a few px: a flower on a core's edge is kept by both, then merged.
-                let m = 4.0;
+                // Each window's core as tiled runs own them, with a margin of a few px: a
+                // flower on a core's edge is kept by both windows, then merged.
+                let (xl, xh) = crate::tiled::core(&xs, kx, ws, w, 4.0);
+                let (yl, yh) = crate::tiled::core(&ys, ky, hs, h, 4.0);
                 all.extend(self.found.iter().filter(|d| {
-                    d.x >= xl - m
-                        && d.x < xh + m
-                        && d.y >= yl - m
-                        && d.y < yh + m
+                    d.x >= xl
+                        && d.x < xh
+                        && d.y >= yl
+                        && d.y < yh
                         && d.x >= 0.0
                         && d.y >= 0.0
                         && d.x <= w as f64

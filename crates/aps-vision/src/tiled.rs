@@ -70,7 +70,7 @@ fn starts(len: usize, size: usize, overlap: usize) -> Vec<usize> {
 
 /// The owned interval `[lo, hi)` of window `k` of `starts` (each of `size`), widened by
 /// `margin` where it meets a neighbour.
-fn core(starts: &[usize], k: usize, size: usize, len: usize, margin: f64) -> (f64, f64) {
+pub(crate) fn core(starts: &[usize], k: usize, size: usize, len: usize, margin: f64) -> (f64, f64) {
     let lo = if k == 0 {
         f64::NEG_INFINITY
     } else {
