@@ -648,9 +648,12 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                 Level::Info,
                 format!("candidate {candidate} found empty (false positive)"),
             ),
-            Event::Duplicate { candidate } => (
+            Event::Duplicate { flower, candidate } => (
                 Level::Info,
-                format!("candidate {candidate} was a flower already pollinated"),
+                match flower {
+                    Some(f) => format!("candidate {candidate} was flower {f}, already pollinated"),
+                    None => format!("candidate {candidate} was flown to again"),
+                },
             ),
             Event::Repeated { candidate } => (
                 Level::Debug,

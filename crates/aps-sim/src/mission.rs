@@ -265,8 +265,11 @@ pub enum Event {
         /// Candidate id.
         candidate: u32,
     },
-    /// A second candidate of an already pollinated flower.
+    /// A second visit of an already pollinated flower (under another candidate), or of a
+    /// candidate already judged.
     Duplicate {
+        /// True flower id, when the candidate was a flower.
+        flower: Option<u32>,
         /// Candidate id.
         candidate: u32,
     },

@@ -297,7 +297,11 @@ impl Referee {
         if again {
             // The same candidate flown to a second time (not a repeated report).
             self.dups += 1;
-            return Event::Duplicate { candidate };
+            let flower = match self.source_of(candidate) {
+                Some(Source::Flower(fid)) => Some(fid),
+                _ => None,
+            };
+            return Event::Duplicate { flower, candidate };
         }
         match self.source_of(candidate) {
             Some(Source::Clutter(_)) => {
@@ -328,7 +332,10 @@ impl Referee {
                 let error = error.max(dwell.unwrap_or(0.0));
                 if already {
                     self.dups += 1;
-                    Event::Duplicate { candidate }
+                    Event::Duplicate {
+                        flower: Some(fid),
+                        candidate,
+                    }
                 } else if settled && watched && error <= self.reach_tolerance {
                     self.judged
                         .insert(fid, (FlowerOutcome::Pollinated, error, time));

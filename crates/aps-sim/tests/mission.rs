@@ -634,7 +634,10 @@ fn r24_the_referee_judges_only_watched_dwells_and_takes_a_repeated_report_once()
     assert!(!r.is_repeat(&done));
     assert_eq!(
         r.observe(5.0, &done, world),
-        Some(Event::Duplicate { candidate: 1 })
+        Some(Event::Duplicate {
+            flower: Some(1),
+            candidate: 1
+        })
     );
     let summary = r.summary(MissionEnd::Completed, 1, world, 2, 0.0);
     assert_eq!(
