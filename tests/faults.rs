@@ -346,6 +346,63 @@ fn measure_small(out: &Path, hold: f64, what: &str, bound: f64) -> Measured {
     m
 }
 
+/// Checks the failsafe's takeovers in a log's `events` against the `summary`: the first
+/// `kills` are the kills, noticed as a death or as a hang (the heartbeat's 40 ms can run out
+/// before the next 10 ms look at the process). A further takeover can only be a heartbeat
+/// later than 40 ms under the suite's load (seen once in CI): from the world, a hang; the live
+/// autopilot answers at once and has the vehicle again; it is printed, and must be under
+/// 250 ms of silence.
+fn assert_takeovers(
+    events: &[(f64, serde_json::Value)],
+    summary: &serde_json::Value,
+    kills: usize,
+    what: &str,
+) {
+    let takeovers: Vec<&str> = events
+        .iter()
+        .filter(|(_, e)| e["kind"] == "failsafe")
+        .map(|(_, e)| e["reason"].as_str().unwrap_or(""))
+        .collect();
+    assert_eq!(
+        summary["failsafe_takeovers"],
+        takeovers.len(),
+        "{what}: {takeovers:?}"
+    );
+    assert!(takeovers.len() >= kills, "{what}: takeovers {takeovers:?}");
+    let (killed, more) = takeovers.split_at(kills);
+    assert!(
+        killed
+            .iter()
+            .all(|r| r.contains("died") || r.contains("stopped beating")),
+        "{what}: takeovers {takeovers:?}"
+    );
+    // A late beat is late by little; a beat missing for long (e.g. a stale one of the dead
+    // autopilot, as a restarted one was once judged by) is a fault of the world's.
+    assert!(
+        more.iter()
+            .all(|r| r.contains("stopped beating") && quiet(r).is_some_and(|q| q < 0.25)),
+        "{what}: takeovers {takeovers:?}"
+    );
+    if !more.is_empty() {
+        eprintln!("{what}: a late heartbeat was taken for a hang: {more:?}");
+    }
+}
+
+/// How long a "stopped beating" takeover's `reason` says the autopilot was silent (s).
+fn quiet(reason: &str) -> Option<f64> {
+    let rest = &reason[reason.find("no heartbeat for ")? + "no heartbeat for ".len()..];
+    let d = &rest[..rest.find(')')?];
+    let (number, unit) = d.split_at(d.find(|c: char| c.is_alphabetic() || c == 'µ')?);
+    let scale = match unit {
+        "s" => 1.0,
+        "ms" => 1e-3,
+        "µs" | "us" => 1e-6,
+        "ns" => 1e-9,
+        _ => return None,
+    };
+    number.parse::<f64>().ok().map(|v| v * scale)
+}
+
 /// The duplicate visits among a log's `events` either of whose candidates (the one flown to
 /// again, the one its flower was pollinated under) was confirmed before `t` (s), or never was.
 fn kill_suspects(events: &[(f64, serde_json::Value)], t: f64) -> usize {
@@ -423,34 +480,8 @@ fn r24_a_kill_at_any_moment_of_a_hop_never_visits_a_flower_twice_nor_loses_one()
                 "{what}: the fault did not strike:\n{err}"
             );
             assert_eq!(summary["end"]["kind"], "completed", "{what}: {summary}");
-            // The kill is noticed as a death, or as a hang when the heartbeat's 40 ms ran out
-            // before the next 10 ms look at the process. A second takeover can only be a
-            // heartbeat late under the suite's load (seen once in CI): from the world, a hang;
-            // the live autopilot answers at once and has the vehicle again.
             let events = json_messages(&out.join("mission.mcap"), "/aps/events");
-            let takeovers: Vec<&str> = events
-                .iter()
-                .filter(|(_, e)| e["kind"] == "failsafe")
-                .map(|(_, e)| e["reason"].as_str().unwrap_or(""))
-                .collect();
-            assert_eq!(
-                summary["failsafe_takeovers"],
-                takeovers.len(),
-                "{what}: {takeovers:?}"
-            );
-            assert!(
-                takeovers
-                    .first()
-                    .is_some_and(|r| r.contains("died") || r.contains("stopped beating")),
-                "{what}: takeovers {takeovers:?}"
-            );
-            assert!(
-                takeovers[1..].iter().all(|r| r.contains("stopped beating")),
-                "{what}: takeovers {takeovers:?}"
-            );
-            if takeovers.len() > 1 {
-                eprintln!("{what}: a late heartbeat was taken for a hang: {takeovers:?}");
-            }
+            assert_takeovers(&events, &summary, 1, &what);
             let order: Vec<u64> = summary["visit_order"]
                 .as_array()
                 .unwrap()
@@ -540,10 +571,20 @@ fn r24_with_the_whole_map_a_kill_in_the_take_off_tick_or_later_resumes_and_compl
         assert_eq!(summary["duplicates_visited"], 0, "{what}: {summary}");
         assert_eq!(summary["missed"], 0, "{what}: {summary}");
         // In the take-off tick the vehicle is still on the ground: no failsafe to take over.
-        let takeovers = if at == "flying:0" { 0 } else { 1 };
-        assert_eq!(
-            summary["failsafe_takeovers"], takeovers,
-            "{what}: {summary}"
-        );
+        let kills = if at == "flying:0" { 0 } else { 1 };
+        let events = json_messages(&out.join("mission.mcap"), "/aps/events");
+        assert_takeovers(&events, &summary, kills, &what);
     }
+}
+
+#[test]
+fn a_takeovers_silence_is_read_from_its_reason() {
+    let r = "the autopilot stopped beating (tick 7099, t = 35.495 s, no heartbeat for 41.735239ms): hung or stopped";
+    assert!((quiet(r).unwrap() - 0.041735239).abs() < 1e-12);
+    let r = "the autopilot stopped beating (tick 2, t = 0.010 s, no heartbeat for 1.25s): hung or stopped";
+    assert_eq!(quiet(r), Some(1.25));
+    assert_eq!(
+        quiet("the autopilot node died (tick 1000, t = 5.000 s)"),
+        None
+    );
 }

@@ -5,7 +5,7 @@ use aps_control::mpc::MpcAction;
 use aps_core::ipc::{self, CommandMsg, EventItem, Header, MotorMsg};
 use nalgebra::Point3;
 
-use crate::{Command, Event, TickOutput};
+use crate::{Command, Event, Tick};
 
 /// Event kinds of [`EventItem::kind`].
 pub mod kind {
@@ -206,8 +206,8 @@ pub fn solve_action(code: u32) -> Option<MpcAction> {
     }
 }
 
-/// The motor message of a tick's output.
-pub fn motor_msg(header: Header, out: &TickOutput) -> MotorMsg {
+/// The motor message of a tick (its motor part: motors, control, reference, solve, done).
+pub fn motor_msg(header: Header, out: &Tick) -> MotorMsg {
     let mut reference = [0.0; 12];
     reference.copy_from_slice(out.reference.as_slice());
     MotorMsg {
@@ -226,15 +226,14 @@ pub fn motor_msg(header: Header, out: &TickOutput) -> MotorMsg {
     }
 }
 
-/// A tick's output from its motor message.
-pub fn tick_output(m: &MotorMsg) -> TickOutput {
-    TickOutput {
-        motors: m.motors(),
-        control: nalgebra::Vector4::from(m.control),
-        reference: aps_core::model::State::from_column_slice(&m.reference),
-        solve: solve_action(m.solve).map(|a| (a, m.solve_seconds)),
-        done: m.done != 0,
-    }
+/// Sets the motor part of `out` (motors, control, reference, solve, done) from a motor
+/// message; its events and plan are left as they are.
+pub fn read_motor_msg(m: &MotorMsg, out: &mut Tick) {
+    out.motors = m.motors();
+    out.control = nalgebra::Vector4::from(m.control);
+    out.reference = aps_core::model::State::from_column_slice(&m.reference);
+    out.solve = solve_action(m.solve).map(|a| (a, m.solve_seconds));
+    out.done = m.done != 0;
 }
 
 #[cfg(test)]
@@ -325,13 +324,13 @@ mod tests {
         ] {
             assert_eq!(solve_action(solve_code(a)), a);
         }
-        let out = TickOutput {
-            motors: nalgebra::Vector4::new(1.0, 2.0, 3.0, 4.0),
-            control: nalgebra::Vector4::new(5.0, 0.1, -0.1, 0.0),
-            reference: aps_core::model::State::from_fn(|i, _| i as f64),
-            solve: Some((MpcAction::Solved, 0.003)),
-            done: false,
-        };
-        assert_eq!(tick_output(&motor_msg(Header::default(), &out)), out);
+        let mut out = Tick::with_capacity(0, 0);
+        out.motors = nalgebra::Vector4::new(1.0, 2.0, 3.0, 4.0);
+        out.control = nalgebra::Vector4::new(5.0, 0.1, -0.1, 0.0);
+        out.reference = aps_core::model::State::from_fn(|i, _| i as f64);
+        out.solve = Some((MpcAction::Solved, 0.003));
+        let mut back = Tick::with_capacity(0, 0);
+        read_motor_msg(&motor_msg(Header::default(), &out), &mut back);
+        assert_eq!(back, out);
     }
 }

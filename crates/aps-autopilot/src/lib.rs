@@ -4,8 +4,9 @@
 //! receding-horizon planner ([`aps_plan::horizon`]), the [`Pilot`] (flight MPC + tracker), the
 //! [`DetectionMap`] built from the camera, and the survey of the row. Each call of
 //! [`Autopilot::tick`], once per pilot period, takes only what a real drone has — the time, its
-//! state estimate and the camera frame taken since the last tick — and returns the motor
-//! commands for the next period; what happened meanwhile is in [`Autopilot::events`].
+//! state estimate and the camera frame taken since the last tick — and writes everything it
+//! decided into one [`Tick`]: the motor commands for the next period, what happened meanwhile
+//! (its events) and, when it replanned, the new plan.
 //! [`Autopilot::command`] takes the operator's commands (start, pause, return home, land).
 //! It knows nothing of a simulator, a log or a transport: the simulated world, the referee and
 //! the process adapters live elsewhere (`aps-sim`).
@@ -42,6 +43,7 @@ pub mod ipc;
 pub mod map;
 #[cfg(feature = "ipc")]
 pub mod node;
+pub mod tick;
 
 use aps_control::ControlError;
 use aps_control::mpc::MpcAction;
@@ -58,6 +60,7 @@ use nalgebra::{Point3, Vector3, Vector4};
 
 pub use checkpoint::{CHECKPOINT_VERSION, CandidateState, Checkpoint, Report};
 pub use map::{Candidate, DetectionMap};
+pub use tick::{PlanUpdate, Tick};
 
 /// Settings of the autopilot. [`Default`] is the paper's mission with the defaults of
 /// docs/formulation.md.
@@ -495,20 +498,14 @@ pub enum Activity {
     Off,
 }
 
-/// What a tick returns besides its events.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TickOutput {
-    /// Motor thrust commands (N) until the next tick, saturated to [0, F_max].
-    pub motors: Vector4<f64>,
-    /// The controls [u1..u4] behind them.
-    pub control: Control,
-    /// The reference state being tracked.
-    pub reference: State,
-    /// When this tick re-solved the flight MPC: what it did and the wall time of the control
-    /// step (s, by the clock passed to the tick).
-    pub solve: Option<(MpcAction, f64)>,
-    /// The motors are off and the mission is over.
-    pub done: bool,
+/// The motor part of a tick, before it is written into the caller's [`Tick`].
+#[derive(Debug, Clone, Copy)]
+struct Commanded {
+    motors: Vector4<f64>,
+    control: Control,
+    reference: State,
+    solve: Option<(MpcAction, f64)>,
+    done: bool,
 }
 
 /// Errors of the autopilot.
@@ -775,11 +772,6 @@ impl Autopilot {
         &self.plan_positions
     }
 
-    /// What happened in the last tick (and the commands before it), in order.
-    pub fn events(&self) -> &[Event] {
-        &self.events
-    }
-
     /// A counter of the changes of the detection map and the visited set that no event reports
     /// (a candidate retracted, or absorbed into a better placed one, which then inherits its
     /// visited mark). A checkpoint writer saves on every event of progress *and* whenever this
@@ -956,17 +948,58 @@ impl Autopilot {
         }
     }
 
+    /// A [`Tick`] with room for what this autopilot's ticks can give (events, a plan over its
+    /// candidate capacity): keep one and hand it to every [`Self::tick`].
+    pub fn new_tick(&self) -> Tick {
+        Tick::with_capacity(self.events.capacity(), self.map.capacity())
+    }
+
     /// One pilot period at mission time `time` (s) with the state estimate `estimate` and the
     /// camera frame taken since the last tick (`None`: no frame; a frame without detections
-    /// still tells that its footprint was seen). Returns the motor commands for the next
-    /// period; the events are in [`Self::events`]. `clock` times the solves (wall time).
+    /// still tells that its footprint was seen). Writes into `out` everything it decided: the
+    /// motor commands for the next period, its events and, when it replanned, the new plan
+    /// with the candidates confirmed. `clock` times the solves (wall time). On an error `out`
+    /// holds the events of the tick so far and the motors off.
     pub fn tick(
         &mut self,
         time: f64,
         estimate: &State,
         frame: Option<&CameraFrame<'_>>,
         clock: &dyn Clock,
-    ) -> Result<TickOutput, AutopilotError> {
+        out: &mut Tick,
+    ) -> Result<(), AutopilotError> {
+        out.clear();
+        let r = self.decide_and_fly(time, estimate, frame, clock);
+        let commanded = r
+            .as_ref()
+            .ok()
+            .copied()
+            .unwrap_or_else(|| self.motors_off());
+        out.motors = commanded.motors;
+        out.control = commanded.control;
+        out.reference = commanded.reference;
+        out.solve = commanded.solve;
+        out.done = commanded.done;
+        for e in &self.events {
+            out.push_event(*e);
+        }
+        if self
+            .events
+            .iter()
+            .any(|e| matches!(e, Event::PlanChanged { .. }))
+        {
+            out.set_plan(self.plan_positions.iter().copied(), self.map.confirmed());
+        }
+        r.map(|_| ())
+    }
+
+    fn decide_and_fly(
+        &mut self,
+        time: f64,
+        estimate: &State,
+        frame: Option<&CameraFrame<'_>>,
+        clock: &dyn Clock,
+    ) -> Result<Commanded, AutopilotError> {
         self.events.clear();
         // A resumed autopilot repeats its last checkpointed tick's reports (see `checkpoint`).
         self.events.append(&mut self.repeat);
@@ -1070,7 +1103,7 @@ impl Autopilot {
             self.saturated_ticks = 0;
         }
         self.last_reference = Some(out.reference);
-        Ok(TickOutput {
+        Ok(Commanded {
             motors: forces.map(|f| f.clamp(0.0, f_max)),
             control: out.control,
             reference: out.reference,
@@ -1079,8 +1112,8 @@ impl Autopilot {
         })
     }
 
-    fn motors_off(&self) -> TickOutput {
-        TickOutput {
+    fn motors_off(&self) -> Commanded {
+        Commanded {
             motors: Vector4::zeros(),
             control: Control::zeros(),
             reference: self.seen,

@@ -28,7 +28,7 @@ use aps_core::ipc::{
 use nalgebra::Point3;
 
 use crate::ipc::{command_from_msg, event_item, motor_msg};
-use crate::{Activity, Autopilot, AutopilotError, Event};
+use crate::{Activity, Autopilot, AutopilotError, Event, Tick};
 
 /// Why [`AutopilotNode::run`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -110,6 +110,8 @@ pub struct AutopilotNode {
     fault: Option<(Fault, fn() -> !)>,
     /// The autopilot's [`Autopilot::revision`] at the last checkpoint written.
     saved_revision: Option<u64>,
+    /// The autopilot's answer, reused by every tick.
+    answer: Tick,
 }
 
 impl std::fmt::Debug for AutopilotNode {
@@ -141,6 +143,7 @@ impl AutopilotNode {
             flowers_done: 0,
             fault: None,
             saved_revision: None,
+            answer: Tick::default(),
         })
     }
 
@@ -223,6 +226,7 @@ impl AutopilotNode {
         poll: Duration,
         progress: &AtomicU64,
     ) -> Result<NodeEnd, NodeError> {
+        self.answer = autopilot.new_tick();
         let mut silent = Duration::ZERO;
         loop {
             if stop.load(Ordering::Relaxed) {
@@ -290,11 +294,35 @@ impl AutopilotNode {
         let state = estimate.to_state();
         let camera = Point3::new(state[0], state[1], state[2]);
         let frame = frame_msg.as_ref().map(|d| d.frame(camera, &mut self.buf));
-        let out = autopilot.tick(estimate.header.time, &state, frame.as_ref(), clock)?;
+        // (Taken out of the node for the tick and put back after: no allocation.)
+        let mut out = std::mem::take(&mut self.answer);
+        let r = autopilot.tick(
+            estimate.header.time,
+            &state,
+            frame.as_ref(),
+            clock,
+            &mut out,
+        );
+        let r = r
+            .map_err(NodeError::from)
+            .and_then(|()| self.send_answer(autopilot, &out, estimate.header, started));
+        self.answer = out;
+        r
+    }
+
+    /// Checkpoints the tick `out` on the estimate of `header` if it made progress, then sends
+    /// its answer (events, plan, motors); returns whether the mission is done.
+    fn send_answer(
+        &mut self,
+        autopilot: &Autopilot,
+        out: &Tick,
+        header: Header,
+        started: std::time::Instant,
+    ) -> Result<bool, NodeError> {
+        let seq = header.seq;
         let header = Header {
             mission: self.mission,
-            seq,
-            time: estimate.header.time,
+            ..header
         };
         // Write-ahead: the progress of this tick is on disk before any of its messages leaves,
         // so that nothing the world may judge (a flower done) is lost by a kill in between; the
@@ -305,7 +333,7 @@ impl AutopilotNode {
         // the same flower and missed it). The frontier moves on most frames of a survey leg; it
         // is saved with the next survey, hop, detection or flower (a resumed autopilot
         // re-surveys at most one leg).
-        let events = autopilot.events();
+        let events = out.events();
         let flowers_done = events
             .iter()
             .filter(|e| matches!(e, Event::FlowerDone { .. }))
@@ -341,9 +369,7 @@ impl AutopilotNode {
             header,
             ..EventsMsg::default()
         };
-        let mut replanned = false;
-        for e in autopilot.events() {
-            replanned |= matches!(e, Event::PlanChanged { .. });
+        for e in events {
             if msg.count as usize == MAX_EVENTS {
                 // Full: send it and go on in the next message of the same tick.
                 self.events.send(msg)?;
@@ -357,12 +383,11 @@ impl AutopilotNode {
         if msg.count > 0 {
             self.events.send(msg)?;
         }
-        if replanned {
-            let candidates: Vec<(u32, Point3<f64>)> = autopilot.map().confirmed().collect();
+        if let Some(plan) = out.plan() {
             self.plans
-                .send(PlanMsg::new(header, autopilot.plan(), &candidates))?;
+                .send(PlanMsg::new(header, plan.points, plan.candidates))?;
         }
-        let msg = motor_msg(header, &out);
+        let msg = motor_msg(header, out);
         if let Some(t) = &mut self.tick_times {
             t.record(seq, started.elapsed());
         }

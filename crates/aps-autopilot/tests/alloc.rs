@@ -42,13 +42,13 @@ fn flying_ticks_allocate_nothing_and_re_solves_only_inside_clarabel() {
         // The rig's own bookkeeping (frames, the log) allocates; only the tick is counted.
         let (mut allocs, mut bytes, mut time) = (0, 0, 0.0);
         let out = rig
-            .step_with(|autopilot, t, estimate, frame| {
-                let (out, a, b) = count(|| autopilot.tick(t, estimate, frame, &clock));
+            .step_with(|autopilot, t, estimate, frame, tick| {
+                let (out, a, b) = count(|| autopilot.tick(t, estimate, frame, &clock, tick));
                 (allocs, bytes, time) = (a, b, t);
                 out
             })
             .unwrap();
-        let events = rig.autopilot.events();
+        let events = out.events();
         let decided = events
             .iter()
             .any(|e| matches!(e, Event::PlanChanged { .. } | Event::HopStarted { .. }));

@@ -79,17 +79,24 @@ fn recorded_estimates_and_frames_replay_to_the_same_commands_and_events() {
     rig.fly(200 * 200);
     // A fresh autopilot fed the recorded inputs alone (no model, no camera).
     let mut replay = new_autopilot(true, &[]);
+    let mut out = replay.new_tick();
     replay.command(Command::Start).unwrap();
     for (i, rec) in rig.log.iter().enumerate() {
         let cf = rec.frame.as_ref().map(|(camera, d)| CameraFrame {
             camera: *camera,
             detections: d,
         });
-        let out = replay
-            .tick(rec.time, &rec.estimate, cf.as_ref(), &MonotonicClock::new())
+        replay
+            .tick(
+                rec.time,
+                &rec.estimate,
+                cf.as_ref(),
+                &MonotonicClock::new(),
+                &mut out,
+            )
             .unwrap();
         assert_eq!(out.motors, rec.motors, "tick {i}");
-        let events: Vec<Event> = replay
+        let events: Vec<Event> = out
             .events()
             .iter()
             .map(|e| match e {
@@ -190,17 +197,17 @@ fn return_home_lands_at_the_take_off_point_and_land_lands_below() {
 #[test]
 fn commands_that_make_no_sense_are_refused() {
     let mut a = new_autopilot(true, &[]);
+    let mut out = a.new_tick();
     for c in [Command::Pause, Command::ReturnHome, Command::Land] {
         let e = a.command(c).unwrap_err();
         assert!(e.to_string().contains("has not taken off"), "{e}");
     }
     // Before take-off the motors stay off.
-    let out = a
-        .tick(0.0, &start_state(), None, &MonotonicClock::new())
+    a.tick(0.0, &start_state(), None, &MonotonicClock::new(), &mut out)
         .unwrap();
     assert_eq!(out.motors, Vector4::zeros());
     a.command(Command::Start).unwrap();
-    a.tick(0.0, &start_state(), None, &MonotonicClock::new())
+    a.tick(0.0, &start_state(), None, &MonotonicClock::new(), &mut out)
         .unwrap();
     let e = a.command(Command::Start).unwrap_err();
     assert!(e.to_string().contains("already flying"), "{e}");
@@ -209,15 +216,19 @@ fn commands_that_make_no_sense_are_refused() {
 #[test]
 fn bad_inputs_are_errors_not_panics() {
     let mut a = new_autopilot(true, &[]);
+    let mut out = a.new_tick();
     a.command(Command::Start).unwrap();
     let clock = MonotonicClock::new();
     let mut x = start_state();
     x[4] = f64::NAN;
     assert!(matches!(
-        a.tick(0.0, &x, None, &clock),
+        a.tick(0.0, &x, None, &clock, &mut out),
         Err(AutopilotError::Input(_))
     ));
-    assert!(a.tick(f64::INFINITY, &start_state(), None, &clock).is_err());
+    assert!(
+        a.tick(f64::INFINITY, &start_state(), None, &clock, &mut out)
+            .is_err()
+    );
     let d = [Detection {
         id: 0,
         offset: Vector3::new(f64::NAN, 0.0, -1.0),
@@ -227,7 +238,7 @@ fn bad_inputs_are_errors_not_panics() {
         detections: &d,
     };
     let e = a
-        .tick(0.0, &start_state(), Some(&frame), &clock)
+        .tick(0.0, &start_state(), Some(&frame), &clock, &mut out)
         .unwrap_err();
     assert!(e.to_string().contains("detection 0"), "{e}");
     // Bad settings.
@@ -273,6 +284,7 @@ mod properties {
             )
         ) {
             let mut a = new_autopilot(true, &[]);
+            let mut out = a.new_tick();
             a.command(Command::Start).unwrap();
             let clock = MonotonicClock::new();
             for (i, (x, seen, dx, dy)) in steps.iter().enumerate() {
@@ -280,7 +292,7 @@ mod properties {
                 let d = [Detection { id: i as u64, offset: Vector3::new(*dx, *dy, -x[2].abs() - 0.3) }];
                 let frame = CameraFrame { camera: Point3::new(x[0], x[1], x[2]), detections: &d };
                 let f = seen.then_some(&frame);
-                if let Ok(out) = a.tick(i as f64 * a.period(), &x, f, &clock) {
+                if a.tick(i as f64 * a.period(), &x, f, &clock, &mut out).is_ok() {
                     prop_assert!(out.motors.iter().all(|m| m.is_finite()));
                 }
             }
@@ -295,7 +307,7 @@ fn restart_after_first_flower(rig: &mut Rig, perception: bool) -> (Vec<Event>, V
     for _ in 0..200 * 200 {
         rig.step().unwrap();
         if rig
-            .autopilot
+            .tick
             .events()
             .iter()
             .any(|e| matches!(e, Event::FlowerDone { .. }))
@@ -475,7 +487,7 @@ fn a_checkpoint_of_the_take_off_tick_makes_the_resumed_autopilot_repeat_the_take
     let mut rig = Rig::new(false);
     rig.autopilot.command(Command::Start).unwrap();
     rig.step().unwrap();
-    assert!(rig.autopilot.events().contains(&Event::TakeOff));
+    assert!(rig.tick.events().contains(&Event::TakeOff));
     let json = serde_json::to_string(&rig.autopilot.checkpoint()).unwrap();
     let checkpoint: Checkpoint = serde_json::from_str(&json).unwrap();
     assert!(checkpoint.started);
@@ -501,12 +513,12 @@ fn a_checkpoint_of_the_take_off_tick_makes_the_resumed_autopilot_repeat_the_take
     assert!(rig.autopilot.command(Command::Start).is_err());
     rig.step().unwrap();
     assert!(
-        rig.autopilot.events().contains(&Event::TakeOff),
+        rig.tick.events().contains(&Event::TakeOff),
         "{:?}",
-        rig.autopilot.events()
+        rig.tick.events()
     );
     rig.step().unwrap();
-    assert!(!rig.autopilot.events().contains(&Event::TakeOff));
+    assert!(!rig.tick.events().contains(&Event::TakeOff));
 }
 
 #[test]
@@ -548,7 +560,7 @@ fn a_retraction_no_event_reports_moves_the_revision_a_checkpoint_writer_watches(
         }
         if ghost.is_none()
             && let Some(Event::Detected { candidate, .. }) = rig
-                .autopilot
+                .tick
                 .events()
                 .iter()
                 .find(|e| matches!(e, Event::Detected { .. }))

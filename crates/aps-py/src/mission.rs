@@ -447,10 +447,10 @@ impl Autopilot {
                 camera: Point3::new(x[0], x[1], x[2]),
                 detections,
             });
-            let out = a
-                .tick(time, &x, frame.as_ref(), &clock)
+            let mut out = a.new_tick();
+            a.tick(time, &x, frame.as_ref(), &clock, &mut out)
                 .map_err(|e| Failure::new(Kind::Mission, e.to_string()))?;
-            let events: Vec<serde_json::Value> = a.events().iter().map(event_json).collect();
+            let events: Vec<serde_json::Value> = out.events().iter().map(event_json).collect();
             Ok((
                 out.motors.as_slice().to_vec(),
                 out.control.as_slice().to_vec(),
@@ -606,20 +606,7 @@ fn event_from_json(v: &serde_json::Value) -> Result<aps::autopilot::Event, Failu
 
 struct Judge {
     referee: aps::sim::referee::Referee,
-    field: aps::core::flowers::FieldBounds,
-    ceiling: f64,
-    max_time: f64,
-    seed: u64,
-    candidates: usize,
     flowers: Vec<[f64; 4]>,
-    /// Record no wall-clock times (solve times as 0).
-    repeatable: bool,
-}
-
-impl Judge {
-    fn timed(&self, seconds: f64) -> f64 {
-        if self.repeatable { 0.0 } else { seconds }
-    }
 }
 
 /// The judge of a mission (see `aps.Referee`): it watches a `World` and the autopilot's events
@@ -659,22 +646,15 @@ impl Referee {
             let (_, map, settings) = mission_parts(&cfg)?;
             let (area, _) = aps::sim::mission::take_off(&map, &settings)?;
             let a = &settings.autopilot;
-            let referee =
-                aps::sim::referee::Referee::new(&map, a.standoff, a.reach_tolerance, a.perception);
+            let referee = aps::sim::referee::Referee::new(&map, &settings, area.field);
             Ok(Referee {
                 inner: Mutex::new(Judge {
                     referee,
-                    field: area.field,
-                    ceiling: a.survey_height(&settings.detector, &area.field),
-                    max_time: settings.max_time,
-                    seed: settings.seed,
-                    candidates: if a.perception { 0 } else { map.len() },
                     flowers: map
                         .flowers()
                         .iter()
                         .map(|f| [f64::from(f.id), f.position.x, f.position.y, f.position.z])
                         .collect(),
-                    repeatable: !settings.record_timings,
                 }),
                 standoff: a.standoff,
                 reach_tolerance: a.reach_tolerance,
@@ -697,14 +677,6 @@ impl Referee {
             let mut out = Vec::new();
             for v in &list {
                 let e = event_from_json(v)?;
-                match e {
-                    aps::autopilot::Event::Detected { .. } => j.candidates += 1,
-                    aps::autopilot::Event::PlanChanged { seconds } => {
-                        let s = j.timed(seconds);
-                        j.referee.planner_solve(s);
-                    }
-                    _ => {}
-                }
                 if let Some(judged) = j.referee.observe(time, &e, w) {
                     let mut v = serde_json::to_value(&judged)?;
                     if let Some(o) = v.as_object_mut() {
@@ -729,7 +701,6 @@ impl Referee {
     ) -> PyResult<()> {
         self.with(py, &world, move |j, w| {
             if let Some(s) = solve_seconds {
-                let s = j.timed(s);
                 j.referee.control_solve(s);
             }
             if reference.len() != 12 || reference.iter().any(|v| !v.is_finite()) {
@@ -748,11 +719,7 @@ impl Referee {
     /// limit.
     fn check(&self, py: Python<'_>, world: PyRef<'_, crate::World>) -> PyResult<Option<String>> {
         self.with(py, &world, |j, w| {
-            j.referee
-                .check(w, &j.field, j.ceiling, false, j.max_time)
-                .as_ref()
-                .map(end_json)
-                .transpose()
+            j.referee.check(w, false).as_ref().map(end_json).transpose()
         })
     }
 
@@ -766,7 +733,7 @@ impl Referee {
     ) -> PyResult<String> {
         self.with(py, &world, move |j, w| {
             let end: MissionEnd = serde_json::from_str(&end)?;
-            let s = j.referee.summary(end, j.seed, w, j.candidates, 0.0);
+            let s = j.referee.summary(end, w, 0.0);
             Ok(serde_json::to_string(&s)?)
         })
     }
@@ -783,7 +750,7 @@ impl Referee {
     #[getter]
     fn field(&self, py: Python<'_>) -> PyResult<(f64, f64, f64, f64)> {
         crate::locked(py, &self.inner, |j| {
-            let f = &j.field;
+            let f = j.referee.field();
             Ok((f.x_min, f.x_max, f.y_min, f.y_max))
         })
     }
@@ -791,7 +758,7 @@ impl Referee {
     /// The survey altitude (m): the referee ends a flight 20 m above it.
     #[getter]
     fn ceiling(&self, py: Python<'_>) -> PyResult<f64> {
-        crate::locked(py, &self.inner, |j| Ok(j.ceiling))
+        crate::locked(py, &self.inner, |j| Ok(j.referee.ceiling()))
     }
 
     /// Height of a flower's pose above the flower (m).

@@ -21,9 +21,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use nalgebra::{Point3, Vector3, Vector4};
 use serde::{Deserialize, Serialize};
 
-use aps_autopilot::{Autopilot, AutopilotSettings, Command, MissionArea, TickOutput};
+use aps_autopilot::{Autopilot, AutopilotSettings, Command, MissionArea, Tick};
 use aps_control::qfcp::rest_state;
-use aps_core::camera::DetectorSettings;
+use aps_core::camera::{CameraFrame, DetectorSettings};
 use aps_core::clock::{Clock, MAX_SECONDS};
 use aps_core::flowers::{FieldBounds, Flower, FlowerMap};
 use aps_core::model::{Control, GRAVITY, State};
@@ -717,33 +717,40 @@ pub fn fly_mission(
 pub struct Mission {
     sim: SimSide,
     autopilot: Autopilot,
+    /// The autopilot's answer, reused by every step.
+    tick: Tick,
 }
 
-/// What the world side hands the autopilot for one tick.
+/// What the world side hands the autopilot for one tick (with the camera frame,
+/// [`SimSide::camera_frame`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sensed {
     /// Mission time (s).
     pub time: f64,
     /// The state estimate.
     pub estimate: State,
-    /// Where the estimate places the camera (the frame was taken now).
-    pub camera: Point3<f64>,
 }
 
-/// The simulation side of a mission: the world, the referee that judges it, and what the
+impl Sensed {
+    /// Where the estimate places the vehicle (and its camera) (m).
+    pub fn position(&self) -> Point3<f64> {
+        Point3::new(self.estimate[0], self.estimate[1], self.estimate[2])
+    }
+}
+
+/// The simulation side of a mission: the world and the referee that judges it, and what the
 /// observer is told. Everything but the autopilot.
 #[derive(Debug)]
 pub struct SimSide {
     world: World,
     referee: Referee,
-    field: FieldBounds,
     settings: MissionSettings,
     log_every: u64,
-    ceiling: f64,
-    candidates: usize,
     vehicle: Vehicle,
     ground: f64,
     period: f64,
+    /// The estimate handed out by the last [`Self::sense`] (the camera frame is placed at it).
+    sensed: Point3<f64>,
 }
 
 impl SimSide {
@@ -780,138 +787,109 @@ impl SimSide {
             });
         }
         let (world, area, x0) = world_of(vehicle, map, settings, period)?;
-        let field = area.field;
-        let referee = Referee::new(
-            map,
-            settings.autopilot.standoff,
-            settings.autopilot.reach_tolerance,
-            settings.autopilot.perception,
-        );
+        let referee = Referee::new(map, settings, area.field);
         let log_every = ((1.0 / settings.log_rate_hz) / period).round().max(1.0) as u64;
-        // The autopilot's survey altitude: the referee's ceiling is 20 m above it.
-        let ceiling = settings.autopilot.survey_height(&settings.detector, &field);
-        let candidates = if settings.autopilot.perception {
-            0
-        } else {
-            map.len()
-        };
         let side = Self {
             world,
             referee,
-            field,
             settings: settings.clone(),
             log_every,
-            ceiling,
-            candidates,
             vehicle: vehicle.clone(),
             ground: area.start.z,
             period,
+            sensed: Point3::new(x0[0], x0[1], x0[2]),
         };
         Ok((side, area, x0))
     }
 
     /// Tells the observer what the scene is.
     pub fn start(&mut self, observer: &mut dyn MissionObserver) {
-        observer.start(self.world.detector(), &self.settings, &self.field);
+        observer.start(self.world.detector(), &self.settings, self.referee.field());
     }
 
-    /// The first half of a step: the estimate and the camera for the autopilot (the frame's
-    /// detections are [`World::frame`]); the observer gets the frame's true detections.
+    /// The first half of a step: the time and the state estimate for the autopilot (the
+    /// camera frame taken with them is [`Self::camera_frame`]); the observer gets the frame's
+    /// true detections.
     pub fn sense(&mut self, observer: &mut dyn MissionObserver) -> Sensed {
         let time = self.world.time();
         let estimate = self.world.estimate();
         if self.world.frame().is_some_and(|f| !f.is_empty()) {
             observer.detections(time, self.world.true_frame());
         }
-        Sensed {
-            time,
-            estimate,
-            camera: Point3::new(estimate[0], estimate[1], estimate[2]),
-        }
+        let sensed = Sensed { time, estimate };
+        self.sensed = sensed.position();
+        sensed
+    }
+
+    /// The camera frame of the last [`Self::sense`], if one was taken, placed where that
+    /// estimate puts the camera (the onboard side knows no better).
+    pub fn camera_frame(&self) -> Option<CameraFrame<'_>> {
+        self.world.frame_at(self.sensed)
     }
 
     /// A wall time as recorded: 0 when timings are off.
     pub fn timed(&self, seconds: f64) -> f64 {
-        if self.settings.record_timings {
-            seconds
-        } else {
-            0.0
-        }
+        self.referee.timed(seconds)
     }
 
-    /// The second half of a step, with what the autopilot answered at time `t`: its `events`
-    /// (judged and told), its plan and confirmed candidates (for the observer when it
-    /// replanned), then its motor commands to the world; returns how the mission ended, once it
-    /// has (`stop`: a stop request).
-    #[allow(clippy::too_many_arguments)]
+    /// The second half of a step, with the autopilot's answer `tick` to the last
+    /// [`Self::sense`]: its events are judged and told (its plan too, when it replanned), then
+    /// its motor commands drive the world for one period. Returns how the mission ended, once
+    /// it has (`stop`: a stop request).
     pub fn apply(
         &mut self,
-        t: f64,
-        out: &TickOutput,
-        events: &[aps_autopilot::Event],
-        plan: &[Point3<f64>],
-        candidates: &[(u32, Point3<f64>)],
+        tick: &Tick,
         stop: bool,
         observer: &mut dyn MissionObserver,
     ) -> Result<Option<MissionEnd>, MissionError> {
-        for e in events {
+        let t = self.world.time();
+        for e in tick.events() {
             match e {
                 aps_autopilot::Event::PlanChanged { seconds } => {
-                    let seconds = self.timed(*seconds);
-                    self.referee.planner_solve(seconds);
-                    observer.solve(t, Solver::Planner, seconds, "replanned");
-                    observer.plan(t, candidates, plan);
+                    observer.solve(t, Solver::Planner, self.timed(*seconds), "replanned");
+                    if let Some(plan) = tick.plan() {
+                        observer.plan(t, plan.candidates, plan.points);
+                    }
                 }
                 aps_autopilot::Event::Progress {
                     handled,
                     known,
                     frontier,
                 } => observer.progress(t, *handled, *known, *frontier),
-                aps_autopilot::Event::Detected { .. } if !self.referee.is_repeat(e) => {
-                    self.candidates += 1
-                }
                 _ => {}
             }
             if let Some(judged) = self.referee.observe(t, e, &self.world) {
                 observer.event(t, &judged);
             }
         }
-        let solve = out
-            .solve
-            .map(|(action, seconds)| (action, self.timed(seconds)));
         let world = &mut self.world;
-        if out.done {
+        if tick.done {
             // Motors off: let it come to rest, then judge the landing.
             world.rest(0.5)?;
-            if let Some(c) = world.crash() {
-                return Ok(Some(MissionEnd::Crashed(format!("on landing: {c:?}"))));
+            let end = self.referee.landing(world);
+            if end == MissionEnd::Completed {
+                observer.event(world.time(), &Event::Landed);
             }
-            observer.event(world.time(), &Event::Landed);
-            return Ok(Some(MissionEnd::Completed));
+            return Ok(Some(end));
         }
-        if let Some((action, seconds)) = solve {
+        if let Some((action, seconds)) = tick.solve {
             self.referee.control_solve(seconds);
+            let seconds = self.referee.timed(seconds);
             observer.solve(t, Solver::Control, seconds, &format!("{action:?}"));
         }
-        self.referee.watch(&world.truth(), &out.reference);
-        world.step(&out.motors)?;
+        self.referee.watch(&world.truth(), &tick.reference);
+        world.step(&tick.motors)?;
         if world.ticks().is_multiple_of(self.log_every) {
             observer.sample(&Sample {
                 time: world.time(),
                 state: world.truth(),
-                reference: out.reference,
-                control: out.control,
+                reference: tick.reference,
+                control: tick.control,
                 motor_forces: world.motor_forces(),
                 wind: world.wind(),
             });
         }
-        Ok(self.referee.check(
-            world,
-            &self.field,
-            self.ceiling,
-            stop,
-            self.settings.max_time,
-        ))
+        Ok(self.referee.check(world, stop))
     }
 
     /// Ends the mission that ended with `end`: tells the observer, and returns the summary;
@@ -925,9 +903,7 @@ impl SimSide {
         if end != MissionEnd::Completed {
             observer.event(self.world.time(), &Event::Ended { end: end.clone() });
         }
-        let summary =
-            self.referee
-                .summary(end, self.settings.seed, &self.world, self.candidates, wall);
+        let summary = self.referee.summary(end, &self.world, wall);
         observer.finish(&summary);
         summary
     }
@@ -1004,7 +980,12 @@ impl Mission {
             known_flowers(map, settings),
             &x0,
         )?;
-        Ok(Self { sim, autopilot })
+        let tick = autopilot.new_tick();
+        Ok(Self {
+            sim,
+            autopilot,
+            tick,
+        })
     }
 
     /// Tells the observer what the scene is and commands the take-off.
@@ -1054,31 +1035,22 @@ impl Mission {
         motors: Option<&Vector4<f64>>,
     ) -> Result<Option<MissionEnd>, MissionError> {
         let input = self.sim.sense(observer);
-        let frame = self.sim.world().frame_at(input.camera);
-        let mut out = self
-            .autopilot
-            .tick(input.time, &input.estimate, frame.as_ref(), clock)?;
-        if let Some(m) = motors {
-            out.motors = *m;
-        }
-        let events = self.autopilot.events();
-        let replanned = events
-            .iter()
-            .any(|e| matches!(e, aps_autopilot::Event::PlanChanged { .. }));
-        let candidates: Vec<(u32, Point3<f64>)> = if replanned {
-            self.autopilot.map().confirmed().collect()
-        } else {
-            Vec::new()
-        };
-        self.sim.apply(
+        self.autopilot.tick(
             input.time,
-            &out,
-            events,
-            self.autopilot.plan(),
-            &candidates,
-            stop,
-            observer,
-        )
+            &input.estimate,
+            self.sim.camera_frame().as_ref(),
+            clock,
+            &mut self.tick,
+        )?;
+        if let Some(m) = motors {
+            self.tick.motors = *m;
+        }
+        self.sim.apply(&self.tick, stop, observer)
+    }
+
+    /// The autopilot's answer in the last step.
+    pub fn last_tick(&self) -> &Tick {
+        &self.tick
     }
 
     /// Ends the mission that ended with `end` (from [`Self::step`], or a stop of the caller's):

@@ -26,7 +26,8 @@ use aps_core::model::{POS, State};
 
 use crate::detector::Source;
 use crate::mission::{
-    ErrorStats, Event, FlowerOutcome, FlowerRecord, MissionEnd, MissionSummary, TimeStats,
+    ErrorStats, Event, FlowerOutcome, FlowerRecord, MissionEnd, MissionSettings, MissionSummary,
+    TimeStats,
 };
 use crate::vehicle::Crash;
 use crate::world::World;
@@ -38,6 +39,17 @@ pub struct Referee {
     standoff: f64,
     reach_tolerance: f64,
     perception: bool,
+    /// The field: a vehicle more than 10 m outside it has left it.
+    field: FieldBounds,
+    /// The survey altitude: a vehicle 20 m above it has left the field.
+    ceiling: f64,
+    /// Mission time limit (s).
+    max_time: f64,
+    seed: u64,
+    /// Record wall-clock times (else they are recorded as 0, for repeatable outputs).
+    record_timings: bool,
+    /// Candidates the autopilot confirmed (the whole map's without perception).
+    candidates: usize,
     /// Candidate → what its first detection was.
     sources: BTreeMap<u32, Source>,
     /// Candidate → what its visit was traced to (`None`: nothing there); perception only.
@@ -79,9 +91,13 @@ pub struct Referee {
 }
 
 impl Referee {
-    /// A referee of the true flowers `map`; `perception` says whether the autopilot discovers
-    /// them (false: it was given the map, so candidate ids are flower ids).
-    pub fn new(map: &FlowerMap, standoff: f64, reach_tolerance: f64, perception: bool) -> Self {
+    /// The referee of a mission over the true flowers `map` in `field`, with the rules of
+    /// `settings`: the autopilot's standoff and reach tolerance, whether it discovers the
+    /// flowers (`perception`; without, candidate ids are flower ids), the survey altitude (the
+    /// ceiling is 20 m above it), the time limit, the seed and whether wall times are recorded.
+    pub fn new(map: &FlowerMap, settings: &MissionSettings, field: FieldBounds) -> Self {
+        let a = &settings.autopilot;
+        let perception = a.perception;
         let sources = if perception {
             BTreeMap::new()
         } else {
@@ -92,9 +108,15 @@ impl Referee {
         };
         Self {
             map: map.clone(),
-            standoff,
-            reach_tolerance,
+            standoff: a.standoff,
+            reach_tolerance: a.reach_tolerance,
             perception,
+            field,
+            ceiling: a.survey_height(&settings.detector, &field),
+            max_time: settings.max_time,
+            seed: settings.seed,
+            record_timings: settings.record_timings,
+            candidates: if perception { 0 } else { map.len() },
             sources,
             visits: BTreeMap::new(),
             last_target: None,
@@ -207,7 +229,13 @@ impl Referee {
                     self.sources.insert(candidate, s);
                 }
                 self.confirmed.insert(candidate);
+                self.candidates += 1;
                 Some(Event::Detected { candidate })
+            }
+            Onboard::PlanChanged { seconds } => {
+                let seconds = self.timed(seconds);
+                self.planner_times.push(seconds);
+                None
             }
             Onboard::HopStarted { target, .. } => {
                 self.resuming = false;
@@ -233,8 +261,7 @@ impl Referee {
                 self.recoveries += 1;
                 Some(Event::Recovery { reason })
             }
-            Onboard::PlanChanged { .. }
-            | Onboard::Looking { .. }
+            Onboard::Looking { .. }
             | Onboard::Progress { .. }
             | Onboard::Paused
             | Onboard::ReturningHome
@@ -271,14 +298,30 @@ impl Referee {
         }
     }
 
-    /// Records the wall time of a planner solve (s).
-    pub fn planner_solve(&mut self, seconds: f64) {
-        self.planner_times.push(seconds);
+    /// A wall time as recorded: 0 when timings are off (repeatable outputs).
+    pub fn timed(&self, seconds: f64) -> f64 {
+        if self.record_timings { seconds } else { 0.0 }
     }
 
-    /// Records the wall time of a control step that re-solved the MPC (s).
+    /// Records the wall time of a control step that re-solved the MPC (s; as [`Self::timed`]).
     pub fn control_solve(&mut self, seconds: f64) {
+        let seconds = self.timed(seconds);
         self.control_times.push(seconds);
+    }
+
+    /// The survey altitude (m): a vehicle 20 m above it has left the field.
+    pub fn ceiling(&self) -> f64 {
+        self.ceiling
+    }
+
+    /// The field judged in.
+    pub fn field(&self) -> &FieldBounds {
+        &self.field
+    }
+
+    /// The true flowers.
+    pub fn flowers(&self) -> &FlowerMap {
+        &self.map
     }
 
     fn judge(&mut self, time: f64, candidate: u32, settled: bool, p: Point3<f64>) -> Event {
@@ -370,14 +413,8 @@ impl Referee {
 
     /// Whether the flight must end now: a crash, leaving the field (by more than 10 m, or 20 m
     /// above the survey altitude), a stop request, the time limit.
-    pub fn check(
-        &self,
-        world: &World,
-        field: &FieldBounds,
-        ceiling: f64,
-        stop: bool,
-        max_time: f64,
-    ) -> Option<MissionEnd> {
+    pub fn check(&self, world: &World, stop: bool) -> Option<MissionEnd> {
+        let (field, ceiling, max_time) = (&self.field, self.ceiling, self.max_time);
         if let Some(c) = world.crash() {
             let why = match c {
                 Crash::GroundImpact(v) => format!("hit the ground at {v:.2} m/s"),
@@ -408,16 +445,18 @@ impl Referee {
         None
     }
 
-    /// The summary of the mission that ended with `end`; `candidates` is the number of
-    /// candidates the autopilot confirmed, `wall` its wall time (s).
-    pub fn summary(
-        &self,
-        end: MissionEnd,
-        seed: u64,
-        world: &World,
-        candidates: usize,
-        wall: f64,
-    ) -> MissionSummary {
+    /// How a flight whose motors went off ends, once the vehicle came to rest: completed, or
+    /// crashed on landing.
+    pub fn landing(&self, world: &World) -> MissionEnd {
+        match world.crash() {
+            Some(c) => MissionEnd::Crashed(format!("on landing: {c:?}")),
+            None => MissionEnd::Completed,
+        }
+    }
+
+    /// The summary of the mission that ended with `end`; `wall` is its wall time (s).
+    pub fn summary(&self, end: MissionEnd, world: &World, wall: f64) -> MissionSummary {
+        let (seed, candidates) = (self.seed, self.candidates);
         let detected: std::collections::BTreeSet<u32> = self
             .sources
             .values()

@@ -10,9 +10,8 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use nalgebra::Point3;
-
-use aps_autopilot::ipc::{command_code, event_from_item, tick_output};
+use aps_autopilot::Tick;
+use aps_autopilot::ipc::{command_code, event_from_item, read_motor_msg};
 use aps_autopilot::{Command, Event as Onboard};
 use aps_core::ipc::bus::{Bus, BusError, DEFAULT_SPIN, Receiver, Sender, TickTimes, Waiter};
 use aps_core::ipc::{
@@ -186,9 +185,8 @@ pub struct WorldNode {
     events: Receiver<EventsMsg>,
     plans: Receiver<PlanMsg>,
     mission: u64,
-    onboard: Vec<Onboard>,
-    plan: Vec<Point3<f64>>,
-    candidates: Vec<(u32, Point3<f64>)>,
+    /// The autopilot's answer of the tick being applied, put together from its messages.
+    reply: Tick,
     clock: ClockMode,
     heartbeats: Receiver<HeartbeatMsg>,
     waiter: Waiter,
@@ -219,9 +217,7 @@ impl WorldNode {
             events: bus.receiver(EVENTS)?,
             plans: bus.receiver(PLAN)?,
             mission: bus.mission(),
-            onboard: Vec::with_capacity(64),
-            plan: Vec::new(),
-            candidates: Vec::new(),
+            reply: Tick::with_capacity(64, 0),
             clock: ClockMode::LockStep,
             heartbeats: bus.receiver(HEARTBEAT)?,
             waiter: Waiter::new()?,
@@ -387,16 +383,8 @@ impl WorldNode {
                     Err(e) => return Err(e),
                 }
             };
-            let out = tick_output(&motor);
-            let end = sim.apply(
-                input.time,
-                &out,
-                &self.onboard,
-                &self.plan,
-                &self.candidates,
-                stop.load(Ordering::Relaxed),
-                observer,
-            )?;
+            read_motor_msg(&motor, &mut self.reply);
+            let end = sim.apply(&self.reply, stop.load(Ordering::Relaxed), observer)?;
             if let Some(end) = end {
                 return Ok(end);
             }
@@ -433,7 +421,12 @@ impl WorldNode {
             match self.answer(seq, input.time, step, false) {
                 Ok(m) => {
                     self.collect(seq)?;
-                    if self.onboard.contains(&Onboard::TakeOff) {
+                    if self.reply.events().contains(&Onboard::TakeOff) {
+                        // The autopilot that took off is judged by its own beats: the last
+                        // beat seen may be of one that died in the hand-shake (killed in its
+                        // take-off tick and restarted), and the new one may answer before its
+                        // first beat — taken for a hang at the next tick, it once was.
+                        self.beat.set(None);
                         return Ok((m, seq));
                     }
                     // An idle tick answers at most a few offers (the ones that overtook the
@@ -575,7 +568,7 @@ impl WorldNode {
         // speed to rest would ask the hover tracker for more than it can give.
         let v0 = nalgebra::Vector3::new(lost.estimate[6], lost.estimate[7], lost.estimate[8]);
         let brake_time = (v0.norm() / fs.brake).max(0.5);
-        let stop_at = lost.camera + v0 * (0.5 * brake_time);
+        let stop_at = lost.position() + v0 * (0.5 * brake_time);
         let p0 = stop_at;
         eprintln!(
             "failsafe: {why}; noticed {:.1} ms after; holding ({:.2}, {:.2}, {:.2})",
@@ -591,6 +584,8 @@ impl WorldNode {
         let mut seq = lost_seq;
         let wall0 = std::time::Instant::now();
         let mut told_landing = false;
+        // The failsafe's own commands: no events, no plan.
+        let mut out = Tick::default();
         loop {
             let since = input.time - lost.time;
             let hold_end = brake_time + fs.hold.as_secs_f64();
@@ -600,7 +595,7 @@ impl WorldNode {
                 observer.event(input.time, &crate::mission::Event::FailsafeLanding);
             }
             let mut reference = if since < brake_time {
-                let p = lost.camera + v0 * (since - since * since / (2.0 * brake_time));
+                let p = lost.position() + v0 * (since - since * since / (2.0 * brake_time));
                 let v = v0 * (1.0 - since / brake_time);
                 let mut r = aps_control::qfcp::rest_state([p.x, p.y, p.z]);
                 r[6] = v.x;
@@ -631,13 +626,10 @@ impl WorldNode {
                     .forces_from_controls(&control)
                     .map(|f| f.clamp(0.0, vehicle.f_max))
             };
-            let out = aps_autopilot::TickOutput {
-                motors,
-                control,
-                reference,
-                solve: None,
-                done: landed,
-            };
+            out.motors = motors;
+            out.control = control;
+            out.reference = reference;
+            out.done = landed;
             // Real time: wait for the wall clock to reach this tick, taking an autopilot's
             // answer to it if one comes meanwhile.
             let due = wall0 + Duration::from_secs_f64((input.time - lost.time).max(0.0));
@@ -648,29 +640,14 @@ impl WorldNode {
                     input.time
                 );
                 observer.event(input.time, &crate::mission::Event::FailsafeReleased);
-                let end = sim.apply(
-                    input.time,
-                    &tick_output(&m),
-                    &self.onboard,
-                    &self.plan,
-                    &self.candidates,
-                    stop.load(Ordering::Relaxed),
-                    observer,
-                )?;
+                read_motor_msg(&m, &mut self.reply);
+                let end = sim.apply(&self.reply, stop.load(Ordering::Relaxed), observer)?;
                 return Ok(match end {
                     Some(end) => Lost::Ended(end),
                     None => Lost::Back { seq, motor: m },
                 });
             }
-            let end = sim.apply(
-                input.time,
-                &out,
-                &[],
-                &[],
-                &[],
-                stop.load(Ordering::Relaxed),
-                observer,
-            )?;
+            let end = sim.apply(&out, stop.load(Ordering::Relaxed), observer)?;
             match end {
                 None => {}
                 Some(MissionEnd::Completed) => {
@@ -732,19 +709,17 @@ impl WorldNode {
     /// The autopilot's events and plan of every tick up to `seq` (sent before its motor
     /// command; in real time a late tick's events come with a later one).
     fn collect(&mut self, seq: u64) -> Result<(), RuntimeError> {
-        self.onboard.clear();
+        self.reply.clear();
         while let Some(m) = self.events.try_recv()? {
             if m.header.seq <= seq {
-                self.onboard
-                    .extend(m.events().iter().filter_map(event_from_item));
+                for e in m.events().iter().filter_map(event_from_item) {
+                    self.reply.push_event(e);
+                }
             }
         }
         while let Some(p) = self.plans.try_recv()? {
             if p.header.seq <= seq {
-                self.plan.clear();
-                self.plan.extend(p.points());
-                self.candidates.clear();
-                self.candidates.extend(p.candidates());
+                self.reply.set_plan(p.points(), p.candidates());
             }
         }
         Ok(())

@@ -355,7 +355,7 @@ fn stepped(
         if let Some(end) = m.step(&clock, false, &mut NoObserver).unwrap() {
             break end;
         }
-        let events = m.autopilot().events().to_vec();
+        let events = m.last_tick().events().to_vec();
         disturb(&events, m.world_mut());
     };
     m.finish(end, 0.0, &mut NoObserver)
@@ -570,7 +570,9 @@ fn r24_the_referee_judges_only_watched_dwells_and_takes_a_repeated_report_once()
         },
     ])
     .unwrap();
-    let mut r = Referee::new(&map, 0.0, 1.0, false);
+    let mut rules = s.clone();
+    (rules.autopilot.standoff, rules.autopilot.reach_tolerance) = (0.0, 1.0);
+    let mut r = Referee::new(&map, &rules, bounds);
     // The take-off, once; again (a resumed autopilot's repeat of its take-off tick): taken once.
     assert!(!r.is_repeat(&Onboard::TakeOff));
     assert_eq!(
@@ -639,7 +641,7 @@ fn r24_the_referee_judges_only_watched_dwells_and_takes_a_repeated_report_once()
             candidate: 1
         })
     );
-    let summary = r.summary(MissionEnd::Completed, 1, world, 2, 0.0);
+    let summary = r.summary(MissionEnd::Completed, world, 0.0);
     assert_eq!(
         (
             summary.pollinated,

@@ -9,7 +9,7 @@
     dead_code
 )]
 
-use aps_autopilot::{Autopilot, AutopilotError, AutopilotSettings, Event, MissionArea, TickOutput};
+use aps_autopilot::{Autopilot, AutopilotError, AutopilotSettings, Event, MissionArea, Tick};
 use aps_control::qfcp::rest_state;
 use aps_core::camera::{CameraFrame, Detection, DetectorSettings};
 use aps_core::clock::MonotonicClock;
@@ -20,7 +20,7 @@ use nalgebra::{Point3, Vector3, Vector4};
 
 /// One recorded tick: the inputs and what came out.
 #[derive(Debug, Clone)]
-pub struct Tick {
+pub struct Logged {
     pub time: f64,
     pub estimate: State,
     pub frame: Option<(Point3<f64>, Vec<Detection>)>,
@@ -38,7 +38,9 @@ pub struct Rig {
     pub x: State,
     pub ticks: u64,
     pub next_id: u64,
-    pub log: Vec<Tick>,
+    pub log: Vec<Logged>,
+    /// The autopilot's answer buffer, handed to every tick.
+    pub tick: Tick,
 }
 
 pub fn field() -> FieldBounds {
@@ -92,9 +94,11 @@ impl Rig {
                 })
                 .collect()
         };
+        let autopilot = new_autopilot(perception, &known);
         Self {
             model: QuadModel::from_vehicle(&vehicle),
-            autopilot: new_autopilot(perception, &known),
+            tick: autopilot.new_tick(),
+            autopilot,
             vehicle,
             flowers,
             camera: DetectorSettings::default(),
@@ -131,14 +135,14 @@ impl Rig {
     }
 
     /// One tick: the autopilot on the true state (a perfect estimate), then the model.
-    pub fn step(&mut self) -> Result<TickOutput, AutopilotError> {
-        self.step_with(|autopilot, time, estimate, frame| {
-            autopilot.tick(time, estimate, frame, &MonotonicClock::new())
+    pub fn step(&mut self) -> Result<Tick, AutopilotError> {
+        self.step_with(|autopilot, time, estimate, frame, out| {
+            autopilot.tick(time, estimate, frame, &MonotonicClock::new(), out)
         })
     }
 
-    /// [`Self::step`] with the tick itself made by `tick(autopilot, time, estimate, frame)`
-    /// (e.g. to count what it allocates).
+    /// [`Self::step`] with the tick itself made by `tick(autopilot, time, estimate, frame,
+    /// out)` (e.g. to count what it allocates). Returns a copy of the tick's answer.
     pub fn step_with(
         &mut self,
         tick: impl FnOnce(
@@ -146,8 +150,9 @@ impl Rig {
             f64,
             &State,
             Option<&CameraFrame<'_>>,
-        ) -> Result<TickOutput, AutopilotError>,
-    ) -> Result<TickOutput, AutopilotError> {
+            &mut Tick,
+        ) -> Result<(), AutopilotError>,
+    ) -> Result<Tick, AutopilotError> {
         let h = self.autopilot.period();
         let time = self.ticks as f64 * h;
         let estimate = self.x;
@@ -156,13 +161,20 @@ impl Rig {
             camera: *camera,
             detections: d,
         });
-        let out = tick(&mut self.autopilot, time, &estimate, cf.as_ref())?;
-        self.log.push(Tick {
+        tick(
+            &mut self.autopilot,
+            time,
+            &estimate,
+            cf.as_ref(),
+            &mut self.tick,
+        )?;
+        let out = self.tick.clone();
+        self.log.push(Logged {
             time,
             estimate,
             frame,
             motors: out.motors,
-            events: self.autopilot.events().to_vec(),
+            events: out.events().to_vec(),
         });
         self.x = self
             .model
