@@ -115,12 +115,19 @@ fn exact() -> HeldKarp {
     HeldKarp::new(ExactSettings::default()).unwrap()
 }
 
-/// Both first incumbents: the heuristic's, and the bad one.
-fn both_starts(p: &PathProblem) -> [PathResult; 2] {
+/// Every first incumbent: the heuristic's, and the bad one as given and polished.
+fn both_starts(p: &PathProblem) -> [PathResult; 3] {
     let hk = exact();
+    let raw = HeldKarp::new(ExactSettings {
+        polish_start: false,
+        ..ExactSettings::default()
+    })
+    .unwrap();
     [
         hk.solve(p).unwrap(),
         hk.solve_from(p, &bad_order(p), &MonotonicClock::new())
+            .unwrap(),
+        raw.solve_from(p, &bad_order(p), &MonotonicClock::new())
             .unwrap(),
     ]
 }
@@ -208,7 +215,7 @@ fn exact_matches_dynamic_programming_from_thirteen_to_sixteen_over_many_seeds() 
             }
         }
     }
-    assert_eq!(checked, 4 * 4 * 3 * 2 * 2);
+    assert_eq!(checked, 4 * 4 * 3 * 2 * 3);
 }
 
 #[test]
@@ -305,10 +312,19 @@ fn r9_fixed_end_row_is_not_proven_from_a_longer_path() {
             .filter(|o| p.length(o) > best.length + 1e-6)
             .min_by(|a, b| p.length(a).total_cmp(&p.length(b)))
             .unwrap();
-        for start in [near, bad_order(&p)] {
-            let r = exact()
-                .solve_from(&p, &start, &MonotonicClock::new())
-                .unwrap();
+        for (start, polish_start) in [
+            (&near, false),
+            (&near, true),
+            (&bad_order(&p), false),
+            (&bad_order(&p), true),
+        ] {
+            let r = HeldKarp::new(ExactSettings {
+                polish_start,
+                ..ExactSettings::default()
+            })
+            .unwrap()
+            .solve_from(&p, start, &MonotonicClock::new())
+            .unwrap();
             assert_certified(&r, &format!("seed {seed}"));
             assert!(
                 (r.length - best.length).abs() < 1e-9,
@@ -356,6 +372,7 @@ fn limited_searches_report_real_bounds() {
                         node_limit: Some(node_limit),
                         root_iterations: 5,
                         node_iterations: 2,
+                        polish_start: false,
                         ..ExactSettings::default()
                     })
                     .unwrap()
@@ -382,10 +399,12 @@ fn cut_branching_matches_brute_force_from_a_weak_root() {
     // A root with a short ascent and no blossoms leaves a gap, so the search branches, on cuts
     // wherever the 1-trees cross a prefix set about 3 times: every proof must still be brute
     // force's optimum, and cut branches must have happened on every instance family.
+    // (From the bad order as it is: polished, the rows are proven without a cut branch.)
     let hk = HeldKarp::new(ExactSettings {
         root_iterations: 5,
         node_iterations: 3,
         blossom_rounds: 0,
+        polish_start: false,
         ..ExactSettings::default()
     })
     .unwrap();
@@ -498,7 +517,14 @@ fn two_opt_from_random(p: &PathProblem, seed: u64) -> f64 {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+    // A fixed seed: the same 40 cases on every run and machine (a fresh seed per run once failed
+    // a CI run on a case no earlier run had met; that case is now a test of its own, above).
+    #![proptest_config(ProptestConfig {
+        cases: 40,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed_0024),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    })]
 
     /// No path from any planner is shorter than one `exact` calls optimal, N from 4 to 60; and
     /// at these sizes the solver must prove its optimum within a node budget (not a time
@@ -545,4 +571,25 @@ proptest! {
         prop_assert_eq!(r.status, Status::Optimal, "not proven within {} nodes", EXACT_NODE_BUDGET);
         prop_assert!(lb >= r.length * (1.0 - REL));
     }
+}
+
+/// The counterexample a fresh-clone CI run's `no_planner_beats_an_optimal_path` found: a row of
+/// 57 flowers solved from its reversed order (8× the optimum) hit the node budget without
+/// improving on it (38 s); the given order is now polished by 2-opt and Or-opt first (0.14 s).
+#[test]
+fn a_row_of_57_from_a_reversed_order_is_proven_within_the_node_budget() {
+    let p = instance(Kind::Row, 57, false, 214_039, 1.0);
+    let hk = HeldKarp::new(ExactSettings {
+        time_limit: None,
+        node_limit: Some(EXACT_NODE_BUDGET),
+        ..ExactSettings::default()
+    })
+    .unwrap();
+    let bad = bad_order(&p);
+    let r = hk.solve_from(&p, &bad, &MonotonicClock::new()).unwrap();
+    assert_eq!(r.status, Status::Optimal);
+    let plain = hk.solve(&p).unwrap();
+    assert_eq!(plain.status, Status::Optimal);
+    assert!((r.length - plain.length).abs() <= REL * plain.length);
+    assert!(r.length < p.length(&bad) / 4.0);
 }

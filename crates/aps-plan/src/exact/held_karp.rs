@@ -36,6 +36,7 @@ use std::time::Duration;
 use aps_core::clock::{Clock, Deadline, MonotonicClock};
 
 use crate::ga::{Memetic, MemeticSettings, PaperGaSettings};
+use crate::local::LocalSearch;
 use crate::problem::{PathProblem, PathResult, PlanError, Stats, Status, secs};
 
 const FREE: u8 = 0;
@@ -71,6 +72,9 @@ pub struct ExactSettings {
     /// times on average, split the tours into those that cross it twice (one entry) and those
     /// that cross it at least 4 times. Default true.
     pub cut_branching: bool,
+    /// Polish the first incumbent given to [`HeldKarp::solve_from`] with 2-opt and Or-opt
+    /// before the search (never longer). Default true; false searches from the order as given.
+    pub polish_start: bool,
 }
 
 impl Default for ExactSettings {
@@ -84,6 +88,7 @@ impl Default for ExactSettings {
             blossom_rounds: 8,
             blossom_depth: 6,
             cut_branching: true,
+            polish_start: true,
         }
     }
 }
@@ -1190,8 +1195,10 @@ impl HeldKarp {
     }
 
     /// Solves from a given first incumbent (a 0-based waypoint order, e.g. the previous plan)
-    /// instead of the heuristic's, on an injected clock. Rejects an order that is not a
-    /// permutation of the waypoints.
+    /// instead of the heuristic's, on an injected clock; the order is first polished by 2-opt
+    /// and Or-opt ([`ExactSettings::polish_start`]; never made longer: a poor first incumbent
+    /// prunes little — from a reversed row of 57 flowers, 8× the optimum, 50 000 nodes did not
+    /// improve on it). Rejects an order that is not a permutation of the waypoints.
     pub fn solve_from(
         &self,
         p: &PathProblem,
@@ -1213,7 +1220,18 @@ impl HeldKarp {
             return Ok(r);
         }
         let deadline = Deadline::after(clock, self.settings.time_limit);
-        Ok(self.search(p, initial.to_vec(), false, clock, t0, deadline))
+        let mut start = initial.to_vec();
+        if self.settings.polish_start {
+            let mut ls = LocalSearch::new(p);
+            ls.load(initial);
+            ls.polish();
+            ls.order_into(&mut start);
+            if p.length(&start) >= p.length(initial) {
+                start.clear();
+                start.extend_from_slice(initial);
+            }
+        }
+        Ok(self.search(p, start, false, clock, t0, deadline))
     }
 
     /// The branch and bound from the incumbent `start`; with `more_heuristics`, more runs of the
