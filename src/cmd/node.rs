@@ -412,7 +412,7 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
             Autopilot::resume(
                 &vehicle,
                 settings.autopilot.clone(),
-                &settings.detector,
+                settings.onboard_camera(),
                 area,
                 aps::sim::mission::known_flowers(&map, &settings),
                 &checkpoint,

@@ -286,6 +286,33 @@ mod tests {
         ];
         for e in all {
             assert_eq!(event_from_item(&event_item(&e)), Some(e));
+            // The JSON spelling (Python, logs) round-trips too.
+            let json = serde_json::to_string(&e).unwrap();
+            assert_eq!(serde_json::from_str::<Event>(&json).unwrap(), e, "{json}");
+        }
+        assert_eq!(
+            serde_json::to_value(all[7]).unwrap(),
+            serde_json::json!({"kind": "arrived", "target": [1.5, -2.0, 0.5], "settled": true})
+        );
+        assert_eq!(
+            serde_json::to_value(all[4]).unwrap(),
+            serde_json::json!({"kind": "progress", "handled": 3, "known": 9, "frontier": null})
+        );
+        let recovery: Event = serde_json::from_value(serde_json::json!(
+            {"kind": "recovery", "target": [1, 2, 3], "reason": "saturated"}
+        ))
+        .unwrap();
+        assert_eq!(recovery, all[11]);
+        for bad in [
+            serde_json::json!({"kind": "landed"}),
+            serde_json::json!({"kind": "flower_done", "candidate": 1}),
+            serde_json::json!({"kind": "looking", "candidate": -1}),
+            serde_json::json!({"kind": "recovery", "target": [1, 2], "reason": "tilted"}),
+        ] {
+            assert!(
+                serde_json::from_value::<Event>(bad.clone()).is_err(),
+                "{bad}"
+            );
         }
         let unknown = EventItem {
             kind: 999,

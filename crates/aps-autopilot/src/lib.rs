@@ -396,8 +396,11 @@ pub enum Command {
     Land,
 }
 
-/// What the autopilot did in a tick.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What the autopilot did in a tick. Its JSON spelling (serde, tagged by `kind` in snake
+/// case, points as `[x, y, z]`, an infinite frontier as `null`) is the one the Python bindings
+/// and the logs use.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Event {
     /// Motors on, the mission starts.
     TakeOff,
@@ -406,6 +409,7 @@ pub enum Event {
         /// Candidate id.
         candidate: u32,
         /// The detection that started it.
+        #[serde(default)]
         first_detection: Option<u64>,
     },
     /// The planner made a new plan ([`Autopilot::plan`]).
@@ -420,6 +424,7 @@ pub enum Event {
         /// Flowers known.
         known: usize,
         /// x up to which the row is surveyed (m; infinite without perception).
+        #[serde(with = "finite_or_null", default = "infinite")]
         frontier: f64,
     },
     /// A survey climb over the block ahead starts.
@@ -1494,5 +1499,26 @@ impl Autopilot {
             },
         }
         Ok(())
+    }
+}
+
+fn infinite() -> f64 {
+    f64::INFINITY
+}
+
+/// A number that may be infinite as JSON: `null` for +∞ (JSON has no infinity).
+mod finite_or_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if v.is_finite() {
+            s.serialize_f64(*v)
+        } else {
+            s.serialize_none()
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
     }
 }

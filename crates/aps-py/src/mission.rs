@@ -319,45 +319,8 @@ type Tick<'py> = (
     Option<(String, f64)>,
 );
 
-fn event_json(e: &aps::autopilot::Event) -> serde_json::Value {
-    use aps::autopilot::Event as E;
-    use serde_json::json;
-    let p = |p: &Point3<f64>| json!([p.x, p.y, p.z]);
-    match e {
-        E::TakeOff => json!({"kind": "take_off"}),
-        E::Detected {
-            candidate,
-            first_detection,
-        } => {
-            json!({"kind": "detected", "candidate": candidate, "first_detection": first_detection})
-        }
-        E::PlanChanged { seconds } => json!({"kind": "plan_changed", "seconds": seconds}),
-        E::Progress {
-            handled,
-            known,
-            frontier,
-        } => json!({"kind": "progress", "handled": handled, "known": known,
-                    "frontier": if frontier.is_finite() { json!(frontier) } else { json!(null) }}),
-        E::Survey { x } => json!({"kind": "survey", "x": x}),
-        E::HopStarted { target, duration } => {
-            json!({"kind": "hop_started", "target": p(target), "duration": duration})
-        }
-        E::Arrived { target, settled } => {
-            json!({"kind": "arrived", "target": p(target), "settled": settled})
-        }
-        E::Looking { candidate } => json!({"kind": "looking", "candidate": candidate}),
-        E::Pollinating { candidate } => json!({"kind": "pollinating", "candidate": candidate}),
-        E::FlowerDone { candidate, settled } => {
-            json!({"kind": "flower_done", "candidate": candidate, "settled": settled})
-        }
-        E::Recovery { target, reason } => {
-            json!({"kind": "recovery", "target": p(target), "reason": reason.as_str()})
-        }
-        E::Paused => json!({"kind": "paused"}),
-        E::ReturningHome => json!({"kind": "returning_home"}),
-        E::Landing => json!({"kind": "landing"}),
-        E::MissionDone => json!({"kind": "mission_done"}),
-    }
+fn event_json(e: &aps::autopilot::Event) -> Result<serde_json::Value, Failure> {
+    Ok(serde_json::to_value(e)?)
 }
 
 #[pymethods]
@@ -450,7 +413,11 @@ impl Autopilot {
             let mut out = a.new_tick();
             a.tick(time, &x, frame.as_ref(), &clock, &mut out)
                 .map_err(|e| Failure::new(Kind::Mission, e.to_string()))?;
-            let events: Vec<serde_json::Value> = out.events().iter().map(event_json).collect();
+            let events = out
+                .events()
+                .iter()
+                .map(event_json)
+                .collect::<Result<Vec<_>, _>>()?;
             Ok((
                 out.motors.as_slice().to_vec(),
                 out.control.as_slice().to_vec(),
@@ -511,96 +478,10 @@ impl Autopilot {
 
 /// An autopilot event given back from Python (the dicts of `Autopilot.tick`'s events).
 fn event_from_json(v: &serde_json::Value) -> Result<aps::autopilot::Event, Failure> {
-    use aps::autopilot::Event as E;
-    let bad = |why: &str| Failure::invalid(format!("event {v}: {why}"));
-    let kind = v
-        .get("kind")
-        .and_then(|k| k.as_str())
-        .ok_or_else(|| bad("no `kind`"))?;
-    let num = |k: &str| {
-        v.get(k)
-            .and_then(serde_json::Value::as_f64)
-            .ok_or_else(|| bad(&format!("no number `{k}`")))
-    };
-    let id = |k: &str| {
-        v.get(k)
-            .and_then(serde_json::Value::as_u64)
-            .and_then(|x| u32::try_from(x).ok())
-            .ok_or_else(|| bad(&format!("no candidate id `{k}`")))
-    };
-    let flag = |k: &str| {
-        v.get(k)
-            .and_then(serde_json::Value::as_bool)
-            .ok_or_else(|| bad(&format!("no true/false `{k}`")))
-    };
-    let point = |k: &str| -> Result<Point3<f64>, Failure> {
-        let a = v
-            .get(k)
-            .and_then(serde_json::Value::as_array)
-            .ok_or_else(|| bad(&format!("no point `{k}`")))?;
-        match a
-            .iter()
-            .map(serde_json::Value::as_f64)
-            .collect::<Option<Vec<f64>>>()
-        {
-            Some(p) if p.len() == 3 => Ok(Point3::new(p[0], p[1], p[2])),
-            _ => Err(bad(&format!("`{k}` must be [x, y, z]"))),
-        }
-    };
-    Ok(match kind {
-        "take_off" => E::TakeOff,
-        "detected" => E::Detected {
-            candidate: id("candidate")?,
-            first_detection: v.get("first_detection").and_then(serde_json::Value::as_u64),
-        },
-        "plan_changed" => E::PlanChanged {
-            seconds: num("seconds")?,
-        },
-        "progress" => E::Progress {
-            handled: num("handled")? as usize,
-            known: num("known")? as usize,
-            frontier: v
-                .get("frontier")
-                .and_then(serde_json::Value::as_f64)
-                .unwrap_or(f64::INFINITY),
-        },
-        "survey" => E::Survey { x: num("x")? },
-        "hop_started" => E::HopStarted {
-            target: point("target")?,
-            duration: num("duration")?,
-        },
-        "arrived" => E::Arrived {
-            target: point("target")?,
-            settled: flag("settled")?,
-        },
-        "looking" => E::Looking {
-            candidate: id("candidate")?,
-        },
-        "pollinating" => E::Pollinating {
-            candidate: id("candidate")?,
-        },
-        "flower_done" => E::FlowerDone {
-            candidate: id("candidate")?,
-            settled: flag("settled")?,
-        },
-        "recovery" => E::Recovery {
-            target: point("target")?,
-            reason: match v.get("reason").and_then(serde_json::Value::as_str) {
-                Some("diverged") => aps::autopilot::RecoveryReason::Diverged,
-                Some("tilted") => aps::autopilot::RecoveryReason::Tilted,
-                Some("saturated") => aps::autopilot::RecoveryReason::Saturated,
-                _ => {
-                    return Err(bad(
-                        "`reason` of a recovery must be \"diverged\", \"tilted\" or \"saturated\"",
-                    ));
-                }
-            },
-        },
-        "paused" => E::Paused,
-        "returning_home" => E::ReturningHome,
-        "landing" => E::Landing,
-        "mission_done" => E::MissionDone,
-        other => return Err(bad(&format!("unknown kind `{other}`"))),
+    // (serde's "unknown variant" is a kind to a Python caller.)
+    serde_json::from_value(v.clone()).map_err(|e| {
+        let why = e.to_string().replace("unknown variant", "unknown kind");
+        Failure::invalid(format!("event {v}: {why}"))
     })
 }
 

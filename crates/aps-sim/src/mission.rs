@@ -62,8 +62,15 @@ pub struct MissionSettings {
     pub max_time: f64,
     /// The onboard side: mission logic, planner, flight controller.
     pub autopilot: AutopilotSettings,
-    /// The camera and the onboard map's merging of its detections.
+    /// The camera as it truly is (the simulator's detector: field of view, rate, recall,
+    /// precision, position noise) and the onboard map's merging of its detections.
     pub detector: DetectorSettings,
+    /// The autopilot's belief about the camera, when it differs from the truth (a camera
+    /// calibrated wrong: noisier, or missing more, than the autopilot thinks): its detection
+    /// map weighs, gates and confirms detections by this, its survey altitude comes from this
+    /// field of view. `None` (the default): the autopilot knows the camera as it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera_belief: Option<DetectorSettings>,
     /// The vehicle simulation (its wind seed is derived from `seed`).
     pub sim: SimSettings,
     /// How the controller's output is held between its updates at the physics rate.
@@ -129,6 +136,7 @@ impl Default for MissionSettings {
             max_time: 3600.0,
             autopilot: AutopilotSettings::default(),
             detector: DetectorSettings::default(),
+            camera_belief: None,
             sim,
             hold: Hold::Zero,
             estimate_noise: EstimateNoise::default(),
@@ -140,6 +148,11 @@ impl Default for MissionSettings {
 }
 
 impl MissionSettings {
+    /// The camera as the autopilot believes it is: [`Self::camera_belief`], or the truth.
+    pub fn onboard_camera(&self) -> &DetectorSettings {
+        self.camera_belief.as_ref().unwrap_or(&self.detector)
+    }
+
     /// Checks every setting (the nested ones included) without flying.
     pub fn validate(&self) -> Result<(), MissionError> {
         if !(self.max_time.is_finite() && self.max_time > 0.0 && self.max_time <= MAX_SECONDS) {
@@ -189,6 +202,12 @@ impl MissionSettings {
         }
         self.autopilot.validate()?;
         self.detector.validate().map_err(SimError::from)?;
+        if let Some(b) = &self.camera_belief {
+            b.validate().map_err(|e| MissionError::Setting {
+                setting: "camera_belief",
+                message: format!("{}: {}", e.setting, e.message),
+            })?;
+        }
         self.sim.validate()?;
         Ok(())
     }
@@ -527,7 +546,7 @@ pub enum MissionError {
 pub struct Sample {
     /// Mission time (s).
     pub time: f64,
-    /// The measured state.
+    /// The true state (the simulator's, not the estimate the autopilot saw).
     pub state: State,
     /// The controller's reference state.
     pub reference: State,
@@ -629,7 +648,7 @@ pub fn autopilot_of(
     Ok(Autopilot::new(
         vehicle,
         settings.autopilot.clone(),
-        &settings.detector,
+        settings.onboard_camera(),
         area,
         known_flowers(map, settings),
         &x0,
@@ -975,7 +994,7 @@ impl Mission {
         let autopilot = Autopilot::new(
             vehicle,
             settings.autopilot.clone(),
-            &settings.detector,
+            settings.onboard_camera(),
             area,
             known_flowers(map, settings),
             &x0,

@@ -112,7 +112,7 @@ impl Referee {
             reach_tolerance: a.reach_tolerance,
             perception,
             field,
-            ceiling: a.survey_height(&settings.detector, &field),
+            ceiling: a.survey_height(settings.onboard_camera(), &field),
             max_time: settings.max_time,
             seed: settings.seed,
             record_timings: settings.record_timings,

@@ -291,6 +291,55 @@ fn noisy_state_estimates_still_pollinate_a_small_field() {
     assert!(noisy.tracking_error.mean > clean.tracking_error.mean);
 }
 
+/// A perception mission whose camera is `noise` times noisier than the default, flown by an
+/// autopilot that believes it is the default (`believed`) or knows it.
+fn miscalibrated(noise: f64, believed: bool) -> MissionSummary {
+    let field = FieldBounds::new(24.0, 6.0);
+    let map = FlowerMap::uniform(12, field, 0.2, 11).unwrap();
+    let mut s = settings(field, true, 1.0, 11);
+    let belief = s.detector;
+    s.detector.position_noise *= noise;
+    s.detector.noise_growth *= noise;
+    if believed {
+        s.camera_belief = Some(belief);
+    }
+    fly(&map, &s)
+}
+
+#[test]
+fn r25_a_camera_noisier_than_the_autopilot_believes_still_completes_the_mission() {
+    let knows = miscalibrated(3.0, false);
+    let believes = miscalibrated(3.0, true);
+    eprintln!(
+        "3x noise, known: {} pollinated, {} missed, {} duplicates, {} false positives, arrival {:.3} m; \
+         believed default: {} pollinated, {} missed, {} duplicates, {} false positives, arrival {:.3} m",
+        knows.pollinated,
+        knows.missed,
+        knows.duplicates_visited,
+        knows.false_positives_visited,
+        knows.arrival_error.mean,
+        believes.pollinated,
+        believes.missed,
+        believes.duplicates_visited,
+        believes.false_positives_visited,
+        believes.arrival_error.mean,
+    );
+    for (what, sum) in [("known", &knows), ("believed", &believes)] {
+        assert_eq!(sum.end, MissionEnd::Completed, "{what}: {:?}", sum.end);
+    }
+    // The degradation (measured: 12 of 12 pollinated either way; duplicates 1 -> 9, false
+    // positives 1 -> 4): the map gates merges by the noise it believes, so detections of one
+    // flower scattered wider than that start candidates of their own, each flown to.
+    assert!(knows.pollinated >= 11, "{:?}", knows.flowers);
+    assert!(believes.pollinated >= 11, "{:?}", believes.flowers);
+    assert!(
+        believes.duplicates_visited >= knows.duplicates_visited + 4,
+        "duplicates {} (believed) vs {} (known)",
+        believes.duplicates_visited,
+        knows.duplicates_visited
+    );
+}
+
 mod properties {
     use super::*;
     use proptest::prelude::*;
