@@ -1,0 +1,393 @@
+//! The mission logic (see the crate docs): what the planner decides next, the hops and what
+//! follows them (settle, dwell, survey, land), the camera's frames into the map, the operator's
+//! commands, and the recovery of a failing hop.
+
+use super::*;
+
+impl Autopilot {
+    pub(super) fn believed_position(&self) -> Point3<f64> {
+        Point3::new(self.seen[0], self.seen[1], self.seen[2])
+    }
+
+    /// A camera frame: merge, hand the confirmed candidates to the planner, move the frontier.
+    pub(super) fn camera_frame(&mut self, frame: &CameraFrame<'_>) -> Result<(), AutopilotError> {
+        self.confirmed.clear();
+        self.map.merge(frame, &mut self.confirmed);
+        if !self.confirmed.is_empty() {
+            // The planner takes them at its next decision.
+            self.planner.add(&self.confirmed)?;
+            for f in &self.confirmed {
+                let first_detection = self.map.get(f.id).and_then(|c| c.first_detection);
+                self.events.push(Event::Detected {
+                    candidate: f.id,
+                    first_detection,
+                });
+            }
+        }
+        self.retracted.clear();
+        self.map.take_retracted(&mut self.retracted);
+        if !self.retracted.is_empty() {
+            self.revision += 1;
+            // Seen no more where it should be, or one flower with a better candidate: off the
+            // plan. A visited one stays visited and makes the candidate it was absorbed into
+            // visited too (the same flower).
+            let visited: Vec<u32> = self.planner.visited().collect();
+            let mut remove = Vec::new();
+            for &(id, into) in &self.retracted {
+                if visited.contains(&id) {
+                    if let Some(into) = into {
+                        self.planner.mark_visited(into);
+                    }
+                } else {
+                    remove.push(id);
+                }
+            }
+            self.planner.remove(&remove);
+        }
+        // The frontier moves when the footprint spans the field's width without a gap behind.
+        let cam = frame.camera;
+        let half = self.camera.half_footprint(cam.z - DEFAULT_FLOWER_HEIGHT);
+        let f = &self.area.field;
+        if half >= (cam.y - f.y_min).max(f.y_max - cam.y) && cam.x - half <= self.frontier + 1e-9 {
+            self.frontier = self.frontier.max(cam.x + half);
+        }
+        Ok(())
+    }
+
+    pub(super) fn obey(&mut self, c: Command) -> Result<(), AutopilotError> {
+        match c {
+            Command::Start => {
+                if self.phase == Phase::Idle {
+                    self.events.push(Event::TakeOff);
+                }
+                self.phase = Phase::Decide;
+            }
+            Command::Pause => {
+                self.events.push(Event::Paused);
+                self.start_hop(self.believed_position(), Then::Hover)?;
+            }
+            Command::ReturnHome => {
+                self.events.push(Event::ReturningHome);
+                let s = self.area.start;
+                let approach = Point3::new(s.x, s.y, s.z + self.s.cruise_altitude);
+                let touchdown = Point3::new(s.x, s.y, s.z + 0.06);
+                self.travel(approach, Purpose::Approach { touchdown })?;
+            }
+            Command::Land => {
+                self.events.push(Event::Landing);
+                let p = self.believed_position();
+                let z = self.area.start.z.min(self.area.end.z);
+                self.start_hop(Point3::new(p.x, p.y, z + 0.06), Then::Touchdown)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Asks the planner what is next and starts it.
+    pub(super) fn decide(&mut self, clock: &dyn Clock) -> Result<(), AutopilotError> {
+        let c0 = clock.now();
+        let (next, replanned) = self
+            .planner
+            .decide(self.believed_position(), self.time, clock)?;
+        if replanned {
+            let seconds = (clock.now() - c0).as_secs_f64();
+            self.plan_positions.clear();
+            for id in self.planner.plan() {
+                if let Some(c) = self.map.get(*id) {
+                    self.plan_positions.push(c.position);
+                }
+            }
+            self.events.push(Event::PlanChanged { seconds });
+        }
+        let (known, handled) = self.planner.counts();
+        self.events.push(Event::Progress {
+            handled,
+            known,
+            frontier: self.frontier,
+        });
+        let field = self.area.field;
+        let survey_due = self.s.perception && self.frontier < field.x_max - 1e-6;
+        match next {
+            Next::Waypoint { id, .. } => {
+                if self.map.get(id).is_none() || self.already_visited_there(id) {
+                    self.planner.mark_visited(id);
+                    return Ok(());
+                }
+                self.fly_to_flower(id, 0)?;
+            }
+            Next::Transit(_) | Next::Done if survey_due => {
+                let half = self
+                    .camera
+                    .half_footprint(self.survey_height - DEFAULT_FLOWER_HEIGHT);
+                let x = (self.frontier + half - 1.0)
+                    .min(field.x_max - 0.5 * half)
+                    .max(field.x_min);
+                let x = x.max(self.frontier - half + 0.5);
+                self.events.push(Event::Survey { x });
+                let y_mid = 0.5 * (field.y_min + field.y_max);
+                let purpose = Purpose::Survey {
+                    x,
+                    half,
+                    before: self.frontier,
+                };
+                self.travel(Point3::new(x, y_mid, self.survey_height), purpose)?;
+            }
+            Next::Transit(p) => {
+                let target = Point3::new(p.x, p.y, self.s.cruise_altitude.max(p.z));
+                self.travel(target, Purpose::Transit)?;
+            }
+            Next::Done => {
+                let e = self.area.end;
+                let approach = Point3::new(e.x, e.y, e.z + self.s.cruise_altitude);
+                let touchdown = Point3::new(e.x, e.y, e.z + 0.06);
+                self.travel(approach, Purpose::Approach { touchdown })?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether candidate `id` lies within `revisit_radius` of a candidate already visited
+    /// (both at their latest estimates): then it is most likely the flower pollinated there,
+    /// seen again, and is not flown to. Perception only.
+    pub(super) fn already_visited_there(&self, id: u32) -> bool {
+        let r = self.s.revisit_radius;
+        if !self.s.perception || r <= 0.0 {
+            return false;
+        }
+        let Some(c) = self.map.get(id) else {
+            return false;
+        };
+        self.planner.visited().any(|v| {
+            v != id
+                && self.map.get(v).is_some_and(|o| {
+                    (o.position.x - c.position.x).hypot(o.position.y - c.position.y) <= r
+                })
+        })
+    }
+
+    /// A hop to the pose of candidate `id` at its latest estimate.
+    pub(super) fn fly_to_flower(
+        &mut self,
+        candidate: u32,
+        attempt: u32,
+    ) -> Result<(), AutopilotError> {
+        let Some(c) = self.map.get(candidate) else {
+            self.flower_done(candidate, false);
+            return Ok(());
+        };
+        let look = &self.s.closer_look;
+        let slot = candidate as usize;
+        if self.s.perception
+            && look.enabled
+            && c.sigma > look.max_sigma
+            && self.looked.get(slot) == Some(&false)
+            && (look.crowd_radius <= 0.0
+                || self.map.candidates().iter().any(|o| {
+                    o.id != candidate
+                        && !o.retracted
+                        && (o.position.x - c.position.x).hypot(o.position.y - c.position.y)
+                            <= look.crowd_radius
+                }))
+        {
+            self.looked[slot] = true;
+            let above = c.position + Vector3::new(0.0, 0.0, look.height.max(self.s.standoff));
+            return self.start_hop(above, Then::Look { candidate });
+        }
+        let pose = c.position + Vector3::new(0.0, 0.0, self.s.standoff);
+        self.start_hop(pose, Then::Flower { candidate, attempt })
+    }
+
+    pub(super) fn flower_done(&mut self, candidate: u32, settled: bool) {
+        self.planner.mark_visited(candidate);
+        // Absorbed while flown to: the candidate it became is the same flower.
+        if let Some(into) = self.map.get(candidate).and_then(|c| c.absorbed_into) {
+            self.planner.mark_visited(into);
+        }
+        self.events.push(Event::FlowerDone { candidate, settled });
+        self.phase = Phase::Decide;
+    }
+
+    /// Flies towards `goal` in legs no longer than the pilot's longest hop allows.
+    pub(super) fn travel(
+        &mut self,
+        goal: Point3<f64>,
+        purpose: Purpose,
+    ) -> Result<(), AutopilotError> {
+        let reach = self.s.pilot.cruise_speed * self.s.pilot.max_hop_time;
+        let p = self.believed_position();
+        let d = goal - p;
+        if d.norm() <= reach {
+            return self.start_hop(
+                goal,
+                Then::Leg {
+                    goal,
+                    last: true,
+                    purpose,
+                },
+            );
+        }
+        let leg = p + d * (reach / d.norm());
+        self.start_hop(
+            leg,
+            Then::Leg {
+                goal,
+                last: false,
+                purpose,
+            },
+        )
+    }
+
+    pub(super) fn start_hop(
+        &mut self,
+        target: Point3<f64>,
+        then: Then,
+    ) -> Result<(), AutopilotError> {
+        self.start_hop_recovered(target, then, 0)
+    }
+
+    /// A hop after `recoveries` recoveries of it: slowed `slow_down^recoveries` times.
+    pub(super) fn start_hop_recovered(
+        &mut self,
+        target: Point3<f64>,
+        then: Then,
+        recoveries: u32,
+    ) -> Result<(), AutopilotError> {
+        let goal = rest_state([target.x, target.y, target.z]);
+        let slower = self.s.recovery.slow_down.powi(recoveries as i32);
+        let duration = self.pilot.start_hop_slower(&self.seen, &goal, slower)?;
+        let h = self.period;
+        self.events.push(Event::HopStarted { target, duration });
+        self.phase = Phase::Hop {
+            target,
+            k: 0,
+            hop_ticks: (duration / h).round() as u64,
+            settle_ticks: ((duration + self.s.settle_time) / h).round() as u64,
+            then,
+            recoveries,
+        };
+        self.last_reference = None;
+        self.saturated_ticks = 0;
+        Ok(())
+    }
+
+    /// Why the hop being flown is failing, if it is (see [`RecoverySettings`]).
+    pub(super) fn failing(&self) -> Option<RecoveryReason> {
+        let r = &self.s.recovery;
+        let Phase::Hop { then, .. } = self.phase else {
+            return None;
+        };
+        if !r.enabled || matches!(then, Then::Touchdown | Then::Recover) {
+            return None;
+        }
+        let x = &self.seen;
+        if r.max_tilt.is_some_and(|max| aps_core::model::tilt(x) > max) {
+            return Some(RecoveryReason::Tilted);
+        }
+        if let Some(reference) = &self.last_reference {
+            let error = (x.fixed_rows::<3>(0) - reference.fixed_rows::<3>(0)).norm();
+            if error > r.max_error {
+                return Some(RecoveryReason::Diverged);
+            }
+        }
+        if self.saturated_ticks as f64 * self.period >= r.max_saturation {
+            return Some(RecoveryReason::Saturated);
+        }
+        None
+    }
+
+    /// Stops the failing hop and hovers where the vehicle is; the hop is flown again slower
+    /// once settled, or given up after too many recoveries.
+    pub(super) fn recover(&mut self, reason: RecoveryReason) -> Result<(), AutopilotError> {
+        let Phase::Hop {
+            target,
+            then,
+            recoveries,
+            ..
+        } = self.phase
+        else {
+            return Ok(());
+        };
+        self.events.push(Event::Recovery { target, reason });
+        if recoveries >= self.s.recovery.max_per_hop {
+            // Give the hop up: a flower is missed, any other hop counts as ended.
+            self.resume_hop = None;
+            self.events.push(Event::Arrived {
+                target,
+                settled: false,
+            });
+            return match then {
+                Then::Flower { candidate, .. } => {
+                    self.flower_done(candidate, false);
+                    Ok(())
+                }
+                other => self.after_hop(other, false),
+            };
+        }
+        self.resume_hop = Some((target, then, recoveries + 1));
+        self.start_hop(self.believed_position(), Then::Recover)
+    }
+
+    pub(super) fn after_hop(&mut self, then: Then, settled: bool) -> Result<(), AutopilotError> {
+        match then {
+            Then::Flower { candidate, attempt } => {
+                if settled {
+                    let n = (self.s.dwell / self.period).round() as u64;
+                    if self.s.dwell > 0.0 {
+                        self.events.push(Event::Pollinating { candidate });
+                        let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
+                        self.phase = Phase::Dwell {
+                            candidate,
+                            k: 0,
+                            n,
+                            t0,
+                        };
+                    } else {
+                        self.flower_done(candidate, true);
+                    }
+                } else if attempt < self.s.retries {
+                    self.fly_to_flower(candidate, attempt + 1)?;
+                } else {
+                    self.flower_done(candidate, false);
+                }
+            }
+            Then::Leg {
+                goal,
+                last: false,
+                purpose,
+            } => self.travel(goal, purpose)?,
+            Then::Leg { purpose, .. } => match purpose {
+                Purpose::Survey { x, half, before } => {
+                    if self.frontier <= before + 1e-9 {
+                        // The survey point could not see further (e.g. a footprint too small):
+                        // take its footprint as seen to avoid looping.
+                        self.frontier = (x + half).max(before + half);
+                    }
+                    self.phase = Phase::Decide;
+                }
+                Purpose::Transit => self.phase = Phase::Decide,
+                Purpose::Approach { touchdown } => self.start_hop(touchdown, Then::Touchdown)?,
+            },
+            Then::Touchdown => {
+                self.events.push(Event::MissionDone);
+                self.phase = Phase::Off;
+            }
+            Then::Hover => {
+                let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
+                self.phase = Phase::Hover { k: 0, t0 };
+            }
+            Then::Look { candidate } => {
+                self.events.push(Event::Looking { candidate });
+                let n = (self.s.closer_look.time / self.period).round() as u64;
+                let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
+                self.phase = Phase::Look { k: 0, n, t0 };
+            }
+            Then::Recover => match self.resume_hop.take() {
+                Some((target, then, recoveries)) => {
+                    self.start_hop_recovered(target, then, recoveries)?;
+                }
+                None => self.phase = Phase::Decide,
+            },
+        }
+        Ok(())
+    }
+}
