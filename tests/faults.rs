@@ -530,6 +530,15 @@ fn r24_a_kill_at_any_moment_of_a_hop_never_visits_a_flower_twice_nor_loses_one()
                     "{what}: {summary}"
                 );
             }
+            eprintln!(
+                "{what}: {} pollinated ({} without the kill), {} duplicate visits \
+                 ({} without), {suspects} the kill's suspects, {} takeovers",
+                summary["pollinated"],
+                expected["pollinated"],
+                summary["duplicates_visited"],
+                expected["duplicates_visited"],
+                summary["failsafe_takeovers"]
+            );
             runs += 1;
         }
     }
