@@ -456,6 +456,7 @@ fn r24_a_kill_at_any_moment_of_a_hop_never_visits_a_flower_twice_nor_loses_one()
         "settling",
         "dwelling",
         "flower-done",
+        "flower-done-events-sent",
         "flower-done-answered",
         "after-flower-done",
     ];
@@ -542,7 +543,7 @@ fn r24_a_kill_at_any_moment_of_a_hop_never_visits_a_flower_twice_nor_loses_one()
             runs += 1;
         }
     }
-    assert_eq!(runs, 18);
+    assert_eq!(runs, 21);
 }
 
 #[test]

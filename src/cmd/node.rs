@@ -92,6 +92,7 @@ pub struct NodeArgs {
     /// Autopilot, for tests of the restart (fault injection): the node kills itself (SIGKILL)
     /// at this moment of a hop — `flying`, `settling`, `dwelling`, `flower-done` (the tick
     /// reporting a flower done, after its checkpoint, before its answer),
+    /// `flower-done-events-sent` (that tick, between its events and its motor message),
     /// `flower-done-answered` (after that answer) or `after-flower-done` (the next tick) —
     /// once N flowers were done (`MOMENT:N`, default N = 1). Ignored with `--resume`, so that
     /// `aps launch` restarts the node once.

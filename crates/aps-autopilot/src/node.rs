@@ -387,6 +387,12 @@ impl AutopilotNode {
             self.plans
                 .send(PlanMsg::new(header, plan.points, plan.candidates))?;
         }
+        if flowers_done > 0
+            && let Some((fault, _)) = self.fault
+            && fault.moment == FaultMoment::FlowerDoneEventsSent
+        {
+            self.strike(fault);
+        }
         let msg = motor_msg(header, out);
         if let Some(t) = &mut self.tick_times {
             t.record(seq, started.elapsed());
@@ -409,7 +415,7 @@ impl AutopilotNode {
     /// Dies here if the injected fault says so (`answered`: after the tick's answer was sent;
     /// `flowers_done`: the flowers this tick reported done).
     fn fault_point(&mut self, autopilot: &Autopilot, flowers_done: usize, answered: bool) {
-        let Some((fault, die)) = self.fault else {
+        let Some((fault, _)) = self.fault else {
             return;
         };
         if self.flowers_done < fault.after_flowers {
@@ -426,8 +432,23 @@ impl AutopilotNode {
             FaultMoment::AfterFlowerDone => {
                 !answered && flowers_done == 0 && self.flowers_done > fault.after_flowers
             }
+            // (Struck between the events and the motor message, in `send_answer`.)
+            FaultMoment::FlowerDoneEventsSent => false,
         };
         if now {
+            self.strike(fault);
+        }
+    }
+
+    /// Carries out the injected `fault` now, if enough flowers are done.
+    fn strike(&self, fault: Fault) {
+        let Some((_, die)) = self.fault else {
+            return;
+        };
+        if self.flowers_done < fault.after_flowers {
+            return;
+        }
+        {
             match fault.action {
                 FaultAction::Die => {
                     eprintln!(
@@ -467,6 +488,9 @@ pub enum FaultMoment {
     FlowerDoneAnswered,
     /// The tick after the one that reported a flower done, before its answer.
     AfterFlowerDone,
+    /// The tick that reports a flower done, after its events (and plan) message and before
+    /// its motor message: the world has the events of a tick that is never answered.
+    FlowerDoneEventsSent,
 }
 
 impl std::str::FromStr for FaultMoment {
@@ -479,9 +503,10 @@ impl std::str::FromStr for FaultMoment {
             "flower-done" => Self::FlowerDone,
             "flower-done-answered" => Self::FlowerDoneAnswered,
             "after-flower-done" => Self::AfterFlowerDone,
+            "flower-done-events-sent" => Self::FlowerDoneEventsSent,
             _ => {
                 return Err(format!(
-                    "unknown moment `{s}`: expected flying, settling, dwelling, flower-done, flower-done-answered or after-flower-done"
+                    "unknown moment `{s}`: expected flying, settling, dwelling, flower-done, flower-done-events-sent, flower-done-answered or after-flower-done"
                 ));
             }
         })

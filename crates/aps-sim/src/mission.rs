@@ -861,8 +861,24 @@ impl SimSide {
         stop: bool,
         observer: &mut dyn MissionObserver,
     ) -> Result<Option<MissionEnd>, MissionError> {
+        self.apply_after(tick, 0, stop, observer)
+    }
+
+    /// [`Self::apply`] of the tick that takes the vehicle back from the failsafe: its first
+    /// `lost` events are those a lost autopilot sent for a tick it never answered, the rest
+    /// the answering autopilot's (which, resumed from a checkpoint, begin with its repeats).
+    pub fn apply_after(
+        &mut self,
+        tick: &Tick,
+        lost: usize,
+        stop: bool,
+        observer: &mut dyn MissionObserver,
+    ) -> Result<Option<MissionEnd>, MissionError> {
         let t = self.world.time();
-        for e in tick.events() {
+        for (i, e) in tick.events().iter().enumerate() {
+            if lost > 0 && i == lost {
+                self.referee.autopilot_back();
+            }
             match e {
                 aps_autopilot::Event::PlanChanged { seconds } => {
                     observer.solve(t, Solver::Planner, self.timed(*seconds), "replanned");

@@ -285,6 +285,13 @@ impl Referee {
         }
     }
 
+    /// The autopilot that took the vehicle back from the failsafe speaks from here on: events
+    /// of a lost autopilot's unanswered tick judged just before (their hop start included) do
+    /// not end the resumed one's repeats of its checkpointed reports.
+    pub fn autopilot_back(&mut self) {
+        self.resuming = true;
+    }
+
     /// Watches the true state once per tick: the deviation from the controller's `reference`,
     /// and the distance from the pose of the flower being dwelt at.
     pub fn watch(&mut self, truth: &State, reference: &State) {

@@ -634,14 +634,19 @@ impl WorldNode {
             // answer to it if one comes meanwhile.
             let due = wall0 + Duration::from_secs_f64((input.time - lost.time).max(0.0));
             if let (Some(m), _) = self.newest_by(seq, due)? {
-                self.collect(seq)?;
+                let lost_events = self.collect_after_loss(lost_seq, seq)?;
                 eprintln!(
                     "failsafe: an autopilot answered tick {seq} (t = {:.3} s); it has the vehicle again",
                     input.time
                 );
                 observer.event(input.time, &crate::mission::Event::FailsafeReleased);
                 read_motor_msg(&m, &mut self.reply);
-                let end = sim.apply(&self.reply, stop.load(Ordering::Relaxed), observer)?;
+                let end = sim.apply_after(
+                    &self.reply,
+                    lost_events,
+                    stop.load(Ordering::Relaxed),
+                    observer,
+                )?;
                 return Ok(match end {
                     Some(end) => Lost::Ended(end),
                     None => Lost::Back { seq, motor: m },
@@ -704,6 +709,37 @@ impl WorldNode {
                 }
             }
         }
+    }
+
+    /// [`Self::collect`] at the tick `seq` that ends a failsafe taken at tick `lost`: the events
+    /// of the lost autopilot's unanswered ticks (up to `lost`: sent before it died, its motor
+    /// command never came) first, then the answering autopilot's; returns how many are the
+    /// former. (A kill between a tick's events and its motor message leaves them queued.)
+    fn collect_after_loss(&mut self, lost: u64, seq: u64) -> Result<usize, RuntimeError> {
+        self.reply.clear();
+        let mut msgs = Vec::new();
+        while let Some(m) = self.events.try_recv()? {
+            if m.header.seq <= seq {
+                msgs.push(m);
+            }
+        }
+        // Two publishers (the lost autopilot and the one back): in tick order.
+        msgs.sort_by_key(|m| m.header.seq);
+        let mut lost_events = 0;
+        for m in &msgs {
+            for e in m.events().iter().filter_map(event_from_item) {
+                self.reply.push_event(e);
+                if m.header.seq <= lost {
+                    lost_events += 1;
+                }
+            }
+        }
+        while let Some(p) = self.plans.try_recv()? {
+            if p.header.seq <= seq {
+                self.reply.set_plan(p.points(), p.candidates());
+            }
+        }
+        Ok(lost_events)
     }
 
     /// The autopilot's events and plan of every tick up to `seq` (sent before its motor
