@@ -358,10 +358,14 @@ fn assert_takeovers(
     kills: usize,
     what: &str,
 ) {
-    let takeovers: Vec<&str> = events
+    let takeovers: Vec<(&str, f64)> = events
         .iter()
         .filter(|(_, e)| e["kind"] == "failsafe")
-        .map(|(_, e)| e["reason"].as_str().unwrap_or(""))
+        .map(|(_, e)| {
+            // (`reaction` of a hang: how long the autopilot had been silent, s.)
+            let reaction = e["reaction"].as_f64().unwrap_or(f64::INFINITY);
+            (e["reason"].as_str().unwrap_or(""), reaction)
+        })
         .collect();
     assert_eq!(
         summary["failsafe_takeovers"],
@@ -373,34 +377,19 @@ fn assert_takeovers(
     assert!(
         killed
             .iter()
-            .all(|r| r.contains("died") || r.contains("stopped beating")),
+            .all(|(r, _)| r.contains("died") || r.contains("stopped beating")),
         "{what}: takeovers {takeovers:?}"
     );
     // A late beat is late by little; a beat missing for long (e.g. a stale one of the dead
     // autopilot, as a restarted one was once judged by) is a fault of the world's.
     assert!(
         more.iter()
-            .all(|r| r.contains("stopped beating") && quiet(r).is_some_and(|q| q < 0.25)),
+            .all(|(r, quiet)| r.contains("stopped beating") && *quiet < 0.25),
         "{what}: takeovers {takeovers:?}"
     );
     if !more.is_empty() {
         eprintln!("{what}: a late heartbeat was taken for a hang: {more:?}");
     }
-}
-
-/// How long a "stopped beating" takeover's `reason` says the autopilot was silent (s).
-fn quiet(reason: &str) -> Option<f64> {
-    let rest = &reason[reason.find("no heartbeat for ")? + "no heartbeat for ".len()..];
-    let d = &rest[..rest.find(')')?];
-    let (number, unit) = d.split_at(d.find(|c: char| c.is_alphabetic() || c == 'µ')?);
-    let scale = match unit {
-        "s" => 1.0,
-        "ms" => 1e-3,
-        "µs" | "us" => 1e-6,
-        "ns" => 1e-9,
-        _ => return None,
-    };
-    number.parse::<f64>().ok().map(|v| v * scale)
 }
 
 /// The duplicate visits among a log's `events` either of whose candidates (the one flown to
@@ -585,16 +574,4 @@ fn r24_with_the_whole_map_a_kill_in_the_take_off_tick_or_later_resumes_and_compl
         let events = json_messages(&out.join("mission.mcap"), "/aps/events");
         assert_takeovers(&events, &summary, kills, &what);
     }
-}
-
-#[test]
-fn a_takeovers_silence_is_read_from_its_reason() {
-    let r = "the autopilot stopped beating (tick 7099, t = 35.495 s, no heartbeat for 41.735239ms): hung or stopped";
-    assert!((quiet(r).unwrap() - 0.041735239).abs() < 1e-12);
-    let r = "the autopilot stopped beating (tick 2, t = 0.010 s, no heartbeat for 1.25s): hung or stopped";
-    assert_eq!(quiet(r), Some(1.25));
-    assert_eq!(
-        quiet("the autopilot node died (tick 1000, t = 5.000 s)"),
-        None
-    );
 }

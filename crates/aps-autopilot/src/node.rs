@@ -362,7 +362,7 @@ impl AutopilotNode {
                 })?;
             }
         }
-        self.fault_point(autopilot, flowers_done, false);
+        self.fault_point(autopilot, flowers_done, Stage::BeforeAnswer);
         // Events, then the plan, then the motors: a lock-step world has all three once the
         // motor command arrives.
         let mut msg = EventsMsg {
@@ -387,18 +387,13 @@ impl AutopilotNode {
             self.plans
                 .send(PlanMsg::new(header, plan.points, plan.candidates))?;
         }
-        if flowers_done > 0
-            && let Some((fault, _)) = self.fault
-            && fault.moment == FaultMoment::FlowerDoneEventsSent
-        {
-            self.strike(fault);
-        }
+        self.fault_point(autopilot, flowers_done, Stage::EventsSent);
         let msg = motor_msg(header, out);
         if let Some(t) = &mut self.tick_times {
             t.record(seq, started.elapsed());
         }
         self.motors.send(msg)?;
-        self.fault_point(autopilot, flowers_done, true);
+        self.fault_point(autopilot, flowers_done, Stage::Answered);
         self.flowers_done += flowers_done;
         Ok(out.done)
     }
@@ -412,64 +407,63 @@ impl AutopilotNode {
         self.fault = Some((fault, die));
     }
 
-    /// Dies here if the injected fault says so (`answered`: after the tick's answer was sent;
-    /// `flowers_done`: the flowers this tick reported done).
-    fn fault_point(&mut self, autopilot: &Autopilot, flowers_done: usize, answered: bool) {
-        let Some((fault, _)) = self.fault else {
+    /// Dies (or hangs) here if the injected fault says so (`stage`: where in the tick's
+    /// answer; `flowers_done`: the flowers this tick reported done).
+    fn fault_point(&mut self, autopilot: &Autopilot, flowers_done: usize, stage: Stage) {
+        let Some((fault, die)) = self.fault else {
             return;
         };
         if self.flowers_done < fault.after_flowers {
             return;
         }
+        let before = stage == Stage::BeforeAnswer;
         let now = match fault.moment {
             FaultMoment::FlyingToFlower => {
-                !answered && autopilot.activity() == Activity::FlyingToFlower
+                before && autopilot.activity() == Activity::FlyingToFlower
             }
-            FaultMoment::Settling => !answered && autopilot.activity() == Activity::Settling,
-            FaultMoment::Dwelling => !answered && autopilot.activity() == Activity::Dwelling,
-            FaultMoment::FlowerDone => !answered && flowers_done > 0,
-            FaultMoment::FlowerDoneAnswered => answered && flowers_done > 0,
+            FaultMoment::Settling => before && autopilot.activity() == Activity::Settling,
+            FaultMoment::Dwelling => before && autopilot.activity() == Activity::Dwelling,
+            FaultMoment::FlowerDone => before && flowers_done > 0,
+            FaultMoment::FlowerDoneEventsSent => stage == Stage::EventsSent && flowers_done > 0,
+            FaultMoment::FlowerDoneAnswered => stage == Stage::Answered && flowers_done > 0,
             FaultMoment::AfterFlowerDone => {
-                !answered && flowers_done == 0 && self.flowers_done > fault.after_flowers
+                before && flowers_done == 0 && self.flowers_done > fault.after_flowers
             }
-            // (Struck between the events and the motor message, in `send_answer`.)
-            FaultMoment::FlowerDoneEventsSent => false,
         };
-        if now {
-            self.strike(fault);
+        if !now {
+            return;
+        }
+        match fault.action {
+            FaultAction::Die => {
+                eprintln!(
+                    "autopilot: injected fault at {:?} after {} flowers: dying now",
+                    fault.moment, self.flowers_done
+                );
+                die();
+            }
+            FaultAction::Hang => {
+                eprintln!(
+                    "autopilot: injected fault at {:?} after {} flowers: hanging (the heartbeat goes on)",
+                    fault.moment, self.flowers_done
+                );
+                // A solve that never ends, as the world sees it: alive, beating, silent.
+                loop {
+                    std::thread::sleep(Duration::from_secs(3600));
+                }
+            }
         }
     }
+}
 
-    /// Carries out the injected `fault` now, if enough flowers are done.
-    fn strike(&self, fault: Fault) {
-        let Some((_, die)) = self.fault else {
-            return;
-        };
-        if self.flowers_done < fault.after_flowers {
-            return;
-        }
-        {
-            match fault.action {
-                FaultAction::Die => {
-                    eprintln!(
-                        "autopilot: injected fault at {:?} after {} flowers: dying now",
-                        fault.moment, self.flowers_done
-                    );
-                    die();
-                }
-                FaultAction::Hang => {
-                    eprintln!(
-                        "autopilot: injected fault at {:?} after {} flowers: hanging (the heartbeat goes on)",
-                        fault.moment, self.flowers_done
-                    );
-                    // A solve that never ends, as the world sees it: alive, beating, silent.
-                    loop {
-                        std::thread::sleep(Duration::from_secs(3600));
-                    }
-                }
-            }
-        }
-    }
+/// Where in a tick's answer a [`AutopilotNode::fault_point`] is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    /// Checkpoint written, nothing sent.
+    BeforeAnswer,
+    /// Events (and plan) sent, motor command not.
+    EventsSent,
+    /// Motor command sent.
+    Answered,
 }
 
 /// A moment of a hop at which [`AutopilotNode::inject_fault`] makes the node die.

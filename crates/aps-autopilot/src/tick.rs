@@ -104,15 +104,6 @@ impl Tick {
         self.candidates.extend(candidates);
         self.replanned = true;
     }
-
-    /// The motor part of `other` (motors, control, reference, solve, done) copied into this one.
-    pub fn set_command_of(&mut self, other: &Tick) {
-        self.motors = other.motors;
-        self.control = other.control;
-        self.reference = other.reference;
-        self.solve = other.solve;
-        self.done = other.done;
-    }
 }
 
 #[cfg(test)]

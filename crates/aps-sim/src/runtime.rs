@@ -711,6 +711,16 @@ impl WorldNode {
         }
     }
 
+    /// The newest plan of the ticks up to `seq`, into the reply.
+    fn take_plans(&mut self, seq: u64) -> Result<(), RuntimeError> {
+        while let Some(p) = self.plans.try_recv()? {
+            if p.header.seq <= seq {
+                self.reply.set_plan(p.points(), p.candidates());
+            }
+        }
+        Ok(())
+    }
+
     /// [`Self::collect`] at the tick `seq` that ends a failsafe taken at tick `lost`: the events
     /// of the lost autopilot's unanswered ticks (up to `lost`: sent before it died, its motor
     /// command never came) first, then the answering autopilot's; returns how many are the
@@ -734,11 +744,7 @@ impl WorldNode {
                 }
             }
         }
-        while let Some(p) = self.plans.try_recv()? {
-            if p.header.seq <= seq {
-                self.reply.set_plan(p.points(), p.candidates());
-            }
-        }
+        self.take_plans(seq)?;
         Ok(lost_events)
     }
 
@@ -753,11 +759,6 @@ impl WorldNode {
                 }
             }
         }
-        while let Some(p) = self.plans.try_recv()? {
-            if p.header.seq <= seq {
-                self.reply.set_plan(p.points(), p.candidates());
-            }
-        }
-        Ok(())
+        self.take_plans(seq)
     }
 }
