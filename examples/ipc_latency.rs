@@ -23,15 +23,15 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use aps::autopilot::Autopilot;
-use aps::autopilot::node::{AutopilotNode, NodeEnd};
 use aps::core::clock::MonotonicClock;
 use aps::core::flowers::{FieldBounds, FlowerMap};
-use aps::core::ipc::bus::{Bus, BusConfig};
-use aps::core::ipc::{ESTIMATES, EstimateMsg, Header, MOTORS, MotorMsg};
 use aps::core::model::State;
 use aps::core::vehicle::{Vehicle, VehicleParams};
+use aps::runtime::autopilot_node::{AutopilotNode, NodeEnd};
+use aps::runtime::bus::{Bus, BusConfig};
+use aps::runtime::msg::{ESTIMATES, EstimateMsg, Header, MOTORS, MotorMsg};
+use aps::runtime::world_node::{Failsafe, WorldNode};
 use aps::sim::mission::{MissionSettings, NoObserver, SimSide};
-use aps::sim::runtime::{Failsafe, WorldNode};
 use clap::Parser;
 
 #[derive(Parser)]

@@ -54,6 +54,22 @@ for crate in aps-core aps-plan aps-control aps-autopilot aps-vision; do
   fi
   echo "$crate: ok"
 done
+# The simulator has no IPC (aps-runtime has); the Python wheel links the libraries, never the
+# CLI package with its clap and iceoryx2 (ARCHITECTURE.md).
+for pair in "aps-sim:iceoryx2|aps-runtime|aps" "aps-py:iceoryx2|aps-runtime|aps|clap"; do
+  crate=${pair%%:*}
+  bad=$(cargo tree --locked -p "$crate" -e normal --prefix none \
+    | grep -E "^(${pair#*:}) " || true)
+  if [ -n "$bad" ]; then
+    echo "$crate depends on what it must not:" >&2
+    echo "$bad" | sort -u >&2
+    exit 1
+  fi
+  echo "$crate: ok"
+done
+
+step "layout: no module circles within a crate, no long file without its reason"
+"${PYTHON:-python3}" scripts/check_layout.py
 
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked

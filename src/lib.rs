@@ -8,15 +8,18 @@
 //! - [`control`] (`aps-control`): flight control.
 //! - [`autopilot`] (`aps-autopilot`): the onboard mission state machine.
 //! - [`sim`] (`aps-sim`): the simulated world, the referee and the mission loop.
+//! - [`runtime`] (`aps-runtime`): the mission as processes over iceoryx2 (bus, nodes, records).
 //! - [`vision`] (`aps-vision`): flower perception from pixels.
 #![warn(missing_docs)]
 
-pub mod config;
 pub mod svg;
+
+pub use aps_sim::config;
 
 pub use aps_autopilot as autopilot;
 pub use aps_control as control;
 pub use aps_core as core;
 pub use aps_plan as plan;
+pub use aps_runtime as runtime;
 pub use aps_sim as sim;
 pub use aps_vision as vision;

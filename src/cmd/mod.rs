@@ -129,7 +129,7 @@ pub fn on_interrupt(handler: impl FnMut() + Send + 'static) -> anyhow::Result<()
 /// Tells what a new node of the bus cleaned up of an earlier run killed (`kill -9` leaves its
 /// node records and shared memory behind; a new node removes them), so that the clean-up the
 /// runtime relies on is seen, and a failed one is not silent.
-pub fn report_clean_up(bus: &aps::core::ipc::bus::Bus, node: &str) {
+pub fn report_clean_up(bus: &aps::runtime::bus::Bus, node: &str) {
     let (removed, failed) = bus.cleaned_up();
     if removed > 0 {
         eprintln!("{node}: removed the records of {removed} dead nodes (an earlier run killed)");

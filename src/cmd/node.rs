@@ -19,10 +19,10 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 
 use aps::autopilot::Autopilot;
-use aps::autopilot::node::{AutopilotNode, NodeEnd, read_checkpoint};
 use aps::core::clock::MonotonicClock;
-use aps::core::ipc::bus::{Bus, BusConfig};
 use aps::core::vehicle::{Vehicle, VehicleParams};
+use aps::runtime::autopilot_node::{AutopilotNode, NodeEnd, read_checkpoint};
+use aps::runtime::bus::{Bus, BusConfig};
 
 use super::mission::{self, MissionArgs, run::Flight};
 
@@ -97,12 +97,12 @@ pub struct NodeArgs {
     /// once N flowers were done (`MOMENT:N`, default N = 1). Ignored with `--resume`, so that
     /// `aps launch` restarts the node once.
     #[arg(long, value_name = "MOMENT[:N]", conflicts_with = "hang_at")]
-    pub kill_at: Option<aps::autopilot::node::Fault>,
+    pub kill_at: Option<aps::runtime::autopilot_node::Fault>,
     /// Autopilot, for tests of the failsafe (fault injection): at this moment (as
     /// `--kill-at`) the node stops answering but goes on beating, as a solve that never ends
     /// (the world notices it after `--deadline`). Ignored with `--resume`.
     #[arg(long, value_name = "MOMENT[:N]")]
-    pub hang_at: Option<aps::autopilot::node::Fault>,
+    pub hang_at: Option<aps::runtime::autopilot_node::Fault>,
     /// The mission's options and configuration (as `aps mission`).
     #[command(flatten)]
     pub mission: MissionArgs,
@@ -197,8 +197,10 @@ pub fn run(c: NodeCommand) -> Result<ExitCode> {
                 );
             }
             let clock = match a.clock {
-                ClockArg::LockStep => aps::sim::runtime::ClockMode::LockStep,
-                ClockArg::RealTime => aps::sim::runtime::ClockMode::RealTime { speed: a.speed },
+                ClockArg::LockStep => aps::runtime::world_node::ClockMode::LockStep,
+                ClockArg::RealTime => {
+                    aps::runtime::world_node::ClockMode::RealTime { speed: a.speed }
+                }
             };
             let bus = a.bus();
             mission::fly(
@@ -209,7 +211,7 @@ pub fn run(c: NodeCommand) -> Result<ExitCode> {
                     deadline,
                     connect: Duration::from_secs_f64(a.connect),
                     clock,
-                    failsafe: aps::sim::runtime::Failsafe {
+                    failsafe: aps::runtime::world_node::Failsafe {
                         hold: Duration::from_secs_f64(a.failsafe_hold),
                         ..Default::default()
                     },
@@ -231,8 +233,8 @@ pub fn run(c: NodeCommand) -> Result<ExitCode> {
 /// recovers the rest); a restarted one (`--part k`) writes the mission from where it joined
 /// into a new file. It ends when the world sends the summary, or when the world is gone.
 fn recorder(a: NodeArgs) -> Result<ExitCode> {
+    use aps::runtime::records::{Record, RecordReceiver};
     use aps::sim::log::McapLogger;
-    use aps::sim::records::{Record, RecordReceiver};
     let Some(out) = a.mission.out.clone() else {
         bail!("the recorder needs the mission's --out folder (the world node's)");
     };
@@ -425,8 +427,8 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     if let Some(path) = &a.checkpoint {
         node.checkpoint_to(path);
     }
-    let hang = a.hang_at.map(|f| aps::autopilot::node::Fault {
-        action: aps::autopilot::node::FaultAction::Hang,
+    let hang = a.hang_at.map(|f| aps::runtime::autopilot_node::Fault {
+        action: aps::runtime::autopilot_node::FaultAction::Hang,
         ..f
     });
     if let Some(fault) = a.kill_at.or(hang)

@@ -28,10 +28,11 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
     // The tracker designed for this vehicle.
     let tracker = aps::control::tracker::Tracker::new(&v, pilot.tracker);
     // The envelope in the default mission's wind, and the `--wind` steady wind it holds (the
-    // gusts of `aps mission --wind W` are 0.3·W).
+    // gusts of `aps mission --wind W` are `GUST_PER_WIND`·W).
     let wind = aps::sim::mission::MissionSettings::default().sim.wind;
     let env = v.envelope(wind.steady.norm(), wind.gust_std);
-    let max_cli_wind = env.max_design_wind / (1.0 + aps::core::vehicle::GUST_SIGMAS * 0.3);
+    let max_cli_wind =
+        env.max_design_wind / (1.0 + aps::core::vehicle::GUST_SIGMAS * aps::config::GUST_PER_WIND);
     if a.json {
         let obj = serde_json::json!({
             "name": v.name,
@@ -250,7 +251,8 @@ pub fn run(a: VehicleArgs) -> Result<ExitCode> {
             )?;
             writeln!(
                 out,
-                "                   i.e. `aps mission --wind` up to {max_cli_wind:.1} m/s (gusts 0.3× the steady wind)"
+                "                   i.e. `aps mission --wind` up to {max_cli_wind:.1} m/s (gusts {}× the steady wind)",
+                aps::config::GUST_PER_WIND
             )?;
         }
         None => writeln!(out, "holds position in  any wind (no drag in the model)")?,

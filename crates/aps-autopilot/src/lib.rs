@@ -40,11 +40,8 @@
 
 pub mod checkpoint;
 mod event;
-pub mod ipc;
 mod logic;
 pub mod map;
-#[cfg(feature = "ipc")]
-pub mod node;
 mod settings;
 pub mod tick;
 

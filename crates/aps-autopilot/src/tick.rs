@@ -14,7 +14,7 @@ use crate::Event;
 /// A caller keeps one and hands it to every tick: its buffers are reserved when it is made
 /// ([`Self::with_capacity`], [`crate::Autopilot::new_tick`]) and reused, so a tick allocates
 /// nothing for its answer. A world that runs the autopilot in another process fills one from
-/// the messages it received ([`crate::ipc::read_motor_msg`], [`Self::push_event`],
+/// the messages it received (`aps_runtime::autopilot_msg::read_motor_msg`, [`Self::push_event`],
 /// [`Self::set_plan`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tick {

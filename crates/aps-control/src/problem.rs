@@ -81,9 +81,12 @@ pub fn trust_thrust_for(mass: f64) -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct QfcpSettings {
-    /// Number of nodes N (≥ 4 for Problem 4, ≥ 6 for the 6-DoF problem). Default 10.
+    /// Number of nodes N (≥ 4 for Problem 4, ≥ 6 for the 6-DoF problem). Default 10. Not a
+    /// configuration key: a hop's own (the pilot sets it per hop from the hop's duration).
+    #[serde(skip)]
     pub nodes: usize,
-    /// Duration t_f − t_0 (s). Default 2.
+    /// Duration t_f − t_0 (s). Default 2. Not a configuration key: a hop's own.
+    #[serde(skip)]
     pub duration: f64,
     /// 6-DoF objective. Default [`Approach::Two`].
     pub approach: Approach,

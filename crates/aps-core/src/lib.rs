@@ -8,10 +8,15 @@
 //!   as a preset, loading from URDF plus a TOML sidecar, and the motor mixer.
 //! - [`model`]: the quadrotor model of the paper (formulation §3.1): dynamics, the linear/nonlinear split,
 //!   analytic Jacobians, hover controls and an RK4 integrator.
+//! - [`state`]: the state and control vectors, their parts, and gravity (re-exported by
+//!   [`model`]).
 //! - [`trajectory`]: time-stamped states and controls, with CSV export.
+//! - [`camera`]: the camera's pose, its detections, and the detector settings.
 //! - [`clock`]: injected time for algorithms with time limits.
+//! - [`random`]: the seeded random streams.
 //!
-//! This crate has no solver, no physics engine and no IPC; it is pure data and pure functions.
+//! This crate has no solver, no physics engine and no IPC (the runtime's messages are
+//! `aps-runtime`'s); it is pure data and pure functions.
 //!
 //! ```
 //! use aps_core::prelude::*;
@@ -29,9 +34,9 @@ pub mod camera;
 pub mod clock;
 pub mod error;
 pub mod flowers;
-pub mod ipc;
 pub mod model;
 pub mod random;
+pub mod state;
 pub mod trajectory;
 pub mod vehicle;
 

@@ -13,27 +13,11 @@
 //! nalgebra types: nothing allocates per call.
 #![allow(non_snake_case)] // A, B_L and f_NL keep the paper's notation.
 
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::{SMatrix, Vector3};
 
+pub use crate::state::{ATT, Control, GRAVITY, POS, RATE, State, VEL};
 use crate::trajectory::Trajectory;
 use crate::vehicle::VehicleParams;
-
-/// Gravitational acceleration (m/s²), along −z.
-pub const GRAVITY: f64 = 9.81;
-
-/// The 12-dimensional state.
-pub type State = SVector<f64, 12>;
-/// The 4-dimensional control [u1, u2, u3, u4].
-pub type Control = SVector<f64, 4>;
-
-/// Index of the first position component (x) in [`State`].
-pub const POS: usize = 0;
-/// Index of the first attitude component (φ) in [`State`].
-pub const ATT: usize = 3;
-/// Index of the first velocity component (ẋ) in [`State`].
-pub const VEL: usize = 6;
-/// Index of the first body-rate component (φ̇) in [`State`].
-pub const RATE: usize = 9;
 
 /// The parameters of the paper's model: mass, principal moments, arm length, gravity.
 #[derive(Debug, Clone, Copy, PartialEq)]

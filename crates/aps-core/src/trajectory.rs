@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 use std::io::Write;
 
 use crate::error::TrajectoryError;
-use crate::model::{Control, State};
+use crate::state::{Control, State};
 
 /// Column names of [`Trajectory::to_csv_string`], in order.
 pub const CSV_COLUMNS: [&str; 17] = [

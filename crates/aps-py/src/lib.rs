@@ -12,7 +12,6 @@
 // pyo3's macros expand to code clippy flags in user crates.
 #![allow(clippy::useless_conversion)]
 
-use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
 
 use nalgebra::Point3;
@@ -20,185 +19,17 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-use aps::core::flowers::{FieldBounds, Flower, FlowerMap};
-use aps::core::vehicle::VehicleParams;
-use aps::plan::{Method, PathProblem, PlanError, PlanSettings};
+use aps_core::flowers::{FieldBounds, Flower, FlowerMap};
+use aps_core::vehicle::VehicleParams;
+use aps_plan::{Method, PathProblem, PlanSettings};
 
+mod failure;
 mod logs;
 mod mission;
 mod online;
 mod vision;
 
-/// Which exception of the package's tree an error becomes.
-#[derive(Debug, Clone, Copy)]
-pub(crate) enum Kind {
-    /// Bad input: values, shapes, settings, files' contents (`aps.InvalidInputError`, also a
-    /// `ValueError`).
-    Invalid,
-    /// A file could not be read or written (`aps.ApsIOError`, also an `OSError`).
-    Io,
-    /// A hop has no solution (`aps.InfeasibleError`).
-    Infeasible,
-    /// A solver failed (`aps.SolverError`).
-    Solver,
-    /// A mission failed in flight (`aps.MissionError`).
-    Mission,
-    /// A bug: a Rust panic (`aps.InternalError`).
-    Internal,
-}
-
-impl Kind {
-    fn class(self) -> &'static str {
-        match self {
-            Kind::Invalid => "InvalidInputError",
-            Kind::Io => "ApsIOError",
-            Kind::Infeasible => "InfeasibleError",
-            Kind::Solver => "SolverError",
-            Kind::Mission => "MissionError",
-            Kind::Internal => "InternalError",
-        }
-    }
-}
-
-/// An error on its way to Python: which exception, and the Rust message intact.
-#[derive(Debug)]
-pub(crate) struct Failure {
-    kind: Kind,
-    message: String,
-}
-
-impl Failure {
-    pub(crate) fn new(kind: Kind, message: impl Into<String>) -> Self {
-        Self {
-            kind,
-            message: message.into(),
-        }
-    }
-
-    pub(crate) fn invalid(message: impl Into<String>) -> Self {
-        Self::new(Kind::Invalid, message)
-    }
-
-    /// The Python exception (a class of `aps._errors`).
-    pub(crate) fn into_py(self, py: Python<'_>) -> PyErr {
-        match py
-            .import("aps._errors")
-            .and_then(|m| m.getattr(self.kind.class()))
-        {
-            Ok(class) => PyErr::from_type(
-                class
-                    .cast_into()
-                    .unwrap_or_else(|e| e.into_inner().get_type()),
-                self.message,
-            ),
-            Err(e) => e,
-        }
-    }
-}
-
-impl From<PlanError> for Failure {
-    fn from(e: PlanError) -> Self {
-        let kind = match e {
-            PlanError::Backend(_) => Kind::Solver,
-            _ => Kind::Invalid,
-        };
-        Self::new(kind, e.to_string())
-    }
-}
-
-impl From<aps::core::MapError> for Failure {
-    fn from(e: aps::core::MapError) -> Self {
-        let kind = match &e {
-            aps::core::MapError::Io { .. } => Kind::Io,
-            _ => Kind::Invalid,
-        };
-        Self::new(kind, e.to_string())
-    }
-}
-
-impl From<aps::core::VehicleError> for Failure {
-    fn from(e: aps::core::VehicleError) -> Self {
-        Self::invalid(e.to_string())
-    }
-}
-
-impl From<aps::config::ConfigError> for Failure {
-    fn from(e: aps::config::ConfigError) -> Self {
-        let kind = match &e {
-            aps::config::ConfigError::Read { .. } => Kind::Io,
-            _ => Kind::Invalid,
-        };
-        Self::new(kind, e.to_string())
-    }
-}
-
-impl From<aps::sim::mission::MissionError> for Failure {
-    fn from(e: aps::sim::mission::MissionError) -> Self {
-        use aps::sim::mission::MissionError as M;
-        let kind = match &e {
-            M::CannotLift { .. } | M::Setting { .. } | M::Map(_) => Kind::Invalid,
-            _ => Kind::Mission,
-        };
-        Self::new(kind, e.to_string())
-    }
-}
-
-impl From<aps::control::ControlError> for Failure {
-    fn from(e: aps::control::ControlError) -> Self {
-        use aps::control::ControlError as C;
-        let kind = match &e {
-            C::Solver(_) => Kind::Solver,
-            _ => Kind::Invalid,
-        };
-        Self::new(kind, e.to_string())
-    }
-}
-
-impl From<serde_json::Error> for Failure {
-    fn from(e: serde_json::Error) -> Self {
-        Self::new(Kind::Internal, format!("encoding a result failed: {e}"))
-    }
-}
-
-/// Runs `f` on what `m` guards, as [`guarded`] runs it (GIL released, panics caught); a lock
-/// poisoned by an earlier panic is an internal error.
-pub(crate) fn locked<T: Send, U: Send>(
-    py: Python<'_>,
-    m: &std::sync::Mutex<T>,
-    f: impl FnOnce(&mut T) -> Result<U, Failure> + Send,
-) -> PyResult<U> {
-    guarded(py, || {
-        let mut g = m
-            .lock()
-            .map_err(|_| Failure::new(Kind::Internal, "poisoned by an earlier panic"))?;
-        f(&mut g)
-    })
-}
-
-/// Runs `f` with the GIL released, a panic turned into a [`Failure`], the failure into the
-/// package's exception.
-pub(crate) fn guarded<T: Send>(
-    py: Python<'_>,
-    f: impl FnOnce() -> Result<T, Failure> + Send,
-) -> PyResult<T> {
-    let out = py.detach(|| catch_unwind(AssertUnwindSafe(f)));
-    match out {
-        Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(e.into_py(py)),
-        Err(panic) => {
-            let what = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "a panic".into());
-            Err(Failure::new(
-                Kind::Internal,
-                format!("internal error (please report it): {what}"),
-            )
-            .into_py(py))
-        }
-    }
-}
+pub(crate) use failure::{Failure, Kind, guarded, locked};
 
 /// The rows of an `(N, 2)` or `(N, 3)` float64 array as points (z = 0 for 2 columns).
 pub(crate) fn points_of(
@@ -246,12 +77,12 @@ type Planned<'py> = (
 pub(crate) fn time_limit_of(t: Option<f64>) -> Result<Option<std::time::Duration>, Failure> {
     match t {
         None => Ok(None),
-        Some(t) if t.is_finite() && t > 0.0 && t <= aps::core::clock::MAX_SECONDS => {
+        Some(t) if t.is_finite() && t > 0.0 && t <= aps_core::clock::MAX_SECONDS => {
             Ok(Some(std::time::Duration::from_secs_f64(t)))
         }
         Some(t) => Err(Failure::invalid(format!(
             "time_limit must be a positive number of seconds up to {:e}, got {t}",
-            aps::core::clock::MAX_SECONDS
+            aps_core::clock::MAX_SECONDS
         ))),
     }
 }
@@ -272,7 +103,7 @@ fn plan<'py>(
     // (x, y) ends over 3-D points are at the flowers' default height, as in `aps plan`; over
     // 2-D points everything is in the plane.
     let z = if points.shape()[1] == 3 {
-        aps::core::flowers::DEFAULT_FLOWER_HEIGHT
+        aps_core::flowers::DEFAULT_FLOWER_HEIGHT
     } else {
         0.0
     };
@@ -296,7 +127,7 @@ fn plan<'py>(
         };
         let ids: Vec<u32> = (0..rest.len() as u32).map(|i| i + offset).collect();
         let problem = PathProblem::from_points(start, rest, end)?.with_ids(ids)?;
-        let r = aps::plan::solve(&problem, method, &PlanSettings { seed, time_limit })?;
+        let r = aps_plan::solve(&problem, method, &PlanSettings { seed, time_limit })?;
         let mut order: Vec<i64> = Vec::with_capacity(r.ids.len() + 1);
         if offset == 1 {
             order.push(0);
@@ -337,7 +168,9 @@ fn generate_map<'py>(
     let map = guarded(py, move || {
         let bounds = FieldBounds::new(length, width);
         bounds.validate()?;
-        Ok(aps::config::generate_map(n, bounds, height, beds, seed)?)
+        Ok(aps_sim::config::generate_map(
+            n, bounds, height, beds, seed,
+        )?)
     })?;
     to_array(py, &map.positions())
 }
@@ -388,8 +221,8 @@ fn vehicle_json(py: Python<'_>, spec: String) -> PyResult<String> {
     guarded(py, move || {
         let (params, notes) = VehicleParams::load(&spec)?;
         let derived = params.derived()?;
-        let control = aps::control::pilot::PilotSettings::default()
-            .control_figures(&aps::core::vehicle::Vehicle::new(params.clone())?)?;
+        let control = aps_control::pilot::PilotSettings::default()
+            .control_figures(&aps_core::vehicle::Vehicle::new(params.clone())?)?;
         Ok(serde_json::to_string(&serde_json::json!({
             "params": params,
             "derived": derived,
@@ -405,6 +238,9 @@ fn vehicle_json(py: Python<'_>, spec: String) -> PyResult<String> {
 pub(crate) struct Spec {
     #[pyo3(item)]
     config: Option<String>,
+    /// The configuration as a dict of sections (instead of `config`'s text).
+    #[pyo3(item, from_py_with = table_of)]
+    table: Option<toml::Table>,
     #[pyo3(item)]
     origin: String,
     #[pyo3(item)]
@@ -422,24 +258,31 @@ pub(crate) struct Spec {
 }
 
 impl Spec {
-    /// The configuration, checked, with the overrides laid over it.
-    pub(crate) fn config(self) -> Result<aps::config::MissionConfig, Failure> {
-        mission_config(
-            self.config,
-            &self.origin,
-            Overrides {
-                flowers: self.flowers,
-                seed: self.seed,
-                wind: self.wind,
-                perception: self.perception,
-                vehicle: self.vehicle,
-                repeatable: self.repeatable,
-            },
-        )
+    /// The configuration, checked, with the overrides laid over it exactly as `aps mission`
+    /// lays its options over its file ([`aps_sim::config::Overrides`]).
+    pub(crate) fn config(mut self) -> Result<aps_sim::config::MissionConfig, Failure> {
+        let mut cfg = match (self.table.take(), &self.config) {
+            (Some(table), _) => aps_sim::config::MissionConfig::from_table(table, &self.origin)?,
+            (None, Some(text)) => aps_sim::config::MissionConfig::parse(text, &self.origin)?,
+            (None, None) => aps_sim::config::MissionConfig::default(),
+        };
+        aps_sim::config::Overrides {
+            flowers: self.flowers,
+            seed: self.seed,
+            wind: self.wind,
+            perception: self.perception,
+            vehicle: self.vehicle,
+            repeatable: self.repeatable,
+            ..aps_sim::config::Overrides::default()
+        }
+        .apply(&mut cfg)?;
+        Ok(cfg)
     }
 
     /// [`Self::config`] with no wall-clock timings (the parts stepped from Python).
-    pub(crate) fn config_forcing_repeatable(self) -> Result<aps::config::MissionConfig, Failure> {
+    pub(crate) fn config_forcing_repeatable(
+        self,
+    ) -> Result<aps_sim::config::MissionConfig, Failure> {
         Self {
             repeatable: true,
             ..self
@@ -448,67 +291,31 @@ impl Spec {
     }
 }
 
-/// `aps mission`'s options over a configuration.
-pub(crate) struct Overrides {
-    flowers: Option<usize>,
-    seed: Option<u64>,
-    wind: Option<f64>,
-    perception: Option<bool>,
-    vehicle: Option<String>,
-    repeatable: bool,
-}
-
-/// A mission configuration: TOML `config` (or the defaults) with the overrides, exactly as
-/// `aps mission` lays its options over its file.
-pub(crate) fn mission_config(
-    config: Option<String>,
-    origin: &str,
-    o: Overrides,
-) -> Result<aps::config::MissionConfig, Failure> {
-    let mut cfg = match config {
-        Some(text) => aps::config::MissionConfig::parse(&text, origin)?,
-        None => aps::config::MissionConfig::default(),
-    };
-    if let Some(n) = o.flowers {
-        if cfg.field.map.is_some() {
-            return Err(Failure::invalid(
-                "flowers sets the generator's count; it cannot be used with a map file",
-            ));
-        }
-        cfg.field.flowers = n;
+/// A configuration dict (`None`: none) as a TOML table, through serde: numbers, strings,
+/// booleans, lists and dicts, as a TOML file has them.
+fn table_of(obj: &Bound<'_, PyAny>) -> PyResult<Option<toml::Table>> {
+    if obj.is_none() {
+        return Ok(None);
     }
-    if let Some(s) = o.seed {
-        cfg.seed = s;
-    }
-    if let Some(w) = o.wind {
-        if !w.is_finite() {
-            return Err(Failure::invalid(format!(
-                "wind must be a finite speed in m/s, got {w}"
-            )));
-        }
-        cfg.mission.sim.wind.steady = nalgebra::Vector3::new(0.0, w, 0.0);
-        cfg.mission.sim.wind.gust_std = 0.3 * w.abs();
-    }
-    if let Some(p) = o.perception {
-        cfg.mission.autopilot.perception = p;
-    }
-    if let Some(v) = o.vehicle {
-        cfg.vehicle.spec = v;
-    }
-    if o.repeatable {
-        cfg.log.timings = false;
-    }
-    Ok(cfg)
+    pythonize::depythonize::<toml::Table>(obj)
+        .map(Some)
+        .map_err(|e| {
+            Failure::invalid(format!(
+                "the configuration dict: {e} (values are numbers, strings, booleans, lists or \
+                 dicts of sections, as in a mission file)"
+            ))
+            .into_py(obj.py())
+        })
 }
 
 /// A configuration's vehicle, flower map and mission settings, checked as `aps mission` checks
 /// them before take-off.
 pub(crate) fn mission_parts(
-    cfg: &aps::config::MissionConfig,
-) -> Result<(VehicleParams, FlowerMap, aps::sim::mission::MissionSettings), Failure> {
+    cfg: &aps_sim::config::MissionConfig,
+) -> Result<(VehicleParams, FlowerMap, aps_sim::mission::MissionSettings), Failure> {
     let (params, _notes) = VehicleParams::load(&cfg.vehicle.spec)?;
     let (map, field) = cfg.flower_map()?;
-    aps::sim::mission::check_map_in_field(&map, &field)?;
+    aps_sim::mission::check_map_in_field(&map, &field)?;
     let settings = cfg.settings(field)?;
     Ok((params, map, settings))
 }
@@ -519,13 +326,13 @@ fn run_mission_json(py: Python<'_>, spec: Spec) -> PyResult<String> {
     guarded(py, move || {
         let cfg = spec.config()?;
         let (params, map, settings) = mission_parts(&cfg)?;
-        let summary = aps::sim::mission::fly_mission(
+        let summary = aps_sim::mission::fly_mission(
             &params,
             &map,
             &settings,
-            &aps::core::clock::MonotonicClock::new(),
+            &aps_core::clock::MonotonicClock::new(),
             None,
-            &mut aps::sim::mission::NoObserver,
+            &mut aps_sim::mission::NoObserver,
         )?;
         Ok(serde_json::to_string(&summary)?)
     })
@@ -557,7 +364,7 @@ fn solve_hop<'py>(
     motor_bounds: bool,
     refine: bool,
 ) -> PyResult<Hop<'py>> {
-    use aps::control::qfcp::{Approach, Bounds, QfcpSettings, QfcpStatus, rest_state};
+    use aps_control::qfcp::{Approach, Bounds, QfcpSettings, QfcpStatus, rest_state};
     let (sol, times, states, controls) = guarded(py, move || {
         let p = |v: &[f64], what: &str| match *v {
             [x, y, z] => Ok([x, y, z]),
@@ -589,7 +396,7 @@ fn solve_hop<'py>(
             refine_iterations: if refine { 20 } else { 0 },
             ..QfcpSettings::default()
         };
-        let sol = aps::control::solve(&params, &rest_state(a), &rest_state(b), &settings)?;
+        let sol = aps_control::solve(&params, &rest_state(a), &rest_state(b), &settings)?;
         match sol.status {
             QfcpStatus::Solved => {}
             QfcpStatus::Infeasible => {
@@ -652,7 +459,7 @@ fn solve_hop<'py>(
 /// physics, wind, ground, detector and estimate noise, driven by motor forces.
 #[pyclass(module = "aps._aps")]
 pub(crate) struct World {
-    inner: std::sync::Mutex<aps::sim::world::World>,
+    inner: std::sync::Mutex<aps_sim::world::World>,
     period: f64,
     f_max: f64,
     start: [f64; 3],
@@ -660,9 +467,7 @@ pub(crate) struct World {
 
 impl World {
     /// The world, locked (for the referee's methods, which judge it).
-    pub(crate) fn lock(
-        &self,
-    ) -> Result<std::sync::MutexGuard<'_, aps::sim::world::World>, Failure> {
+    pub(crate) fn lock(&self) -> Result<std::sync::MutexGuard<'_, aps_sim::world::World>, Failure> {
         self.inner
             .lock()
             .map_err(|_| Failure::new(Kind::Internal, "the world was poisoned by a panic"))
@@ -671,7 +476,7 @@ impl World {
     fn with<T: Send>(
         &self,
         py: Python<'_>,
-        f: impl FnOnce(&mut aps::sim::world::World) -> Result<T, Failure> + Send,
+        f: impl FnOnce(&mut aps_sim::world::World) -> Result<T, Failure> + Send,
     ) -> PyResult<T> {
         locked(py, &self.inner, f)
     }
@@ -688,9 +493,9 @@ impl World {
         guarded(py, move || {
             let cfg = spec.config_forcing_repeatable()?;
             let (params, map, settings) = mission_parts(&cfg)?;
-            let vehicle = aps::core::vehicle::Vehicle::new(params)?;
+            let vehicle = aps_core::vehicle::Vehicle::new(params)?;
             let period = settings.autopilot.pilot.tracker.period();
-            let (world, area, _) = aps::sim::mission::world_of(&vehicle, &map, &settings, period)?;
+            let (world, area, _) = aps_sim::mission::world_of(&vehicle, &map, &settings, period)?;
             Ok(World {
                 inner: std::sync::Mutex::new(world),
                 period,

@@ -9,10 +9,10 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 
-use aps::core::camera::{CameraFrame, Detection};
-use aps::core::clock::MonotonicClock;
-use aps::core::model::State;
-use aps::sim::mission::{Event, MissionEnd, MissionObserver, MissionSummary, Sample};
+use aps_core::camera::{CameraFrame, Detection};
+use aps_core::clock::MonotonicClock;
+use aps_core::model::State;
+use aps_sim::mission::{Event, MissionEnd, MissionObserver, MissionSummary, Sample};
 
 use crate::{Failure, Kind, Spec, guarded, mission_parts};
 
@@ -35,7 +35,7 @@ impl MissionObserver for Collect {
 
 struct Flying {
     /// `None` once the mission has ended (its summary is then in `summary`).
-    mission: Option<aps::sim::mission::Mission>,
+    mission: Option<aps_sim::mission::Mission>,
     summary: Option<MissionSummary>,
     log: Collect,
     clock: MonotonicClock,
@@ -45,7 +45,7 @@ struct Flying {
 }
 
 impl Flying {
-    fn flying(&mut self) -> Result<&mut aps::sim::mission::Mission, Failure> {
+    fn flying(&mut self) -> Result<&mut aps_sim::mission::Mission, Failure> {
         self.mission.as_mut().ok_or_else(|| {
             Failure::new(
                 Kind::Mission,
@@ -61,7 +61,7 @@ impl Flying {
         steps: usize,
         motors: Option<Vector4<f64>>,
     ) -> Result<Option<MissionEnd>, Failure> {
-        use aps::core::clock::Clock;
+        use aps_core::clock::Clock;
         let t0 = self.clock.now();
         let mut end = None;
         {
@@ -168,7 +168,7 @@ impl Mission {
             let cfg = spec.config()?;
             let (params, map, settings) = mission_parts(&cfg)?;
             let mut log = Collect::default();
-            let mut mission = aps::sim::mission::Mission::new(&params, &map, &settings)?;
+            let mut mission = aps_sim::mission::Mission::new(&params, &map, &settings)?;
             mission.start(&mut log)?;
             Ok(Mission {
                 inner: Mutex::new(Flying {
@@ -304,7 +304,7 @@ impl Mission {
 /// it answers motor commands.
 #[pyclass(module = "aps._aps")]
 pub(crate) struct Autopilot {
-    inner: Mutex<aps::autopilot::Autopilot>,
+    inner: Mutex<aps_autopilot::Autopilot>,
     clock: MonotonicClock,
 }
 
@@ -319,7 +319,7 @@ type Tick<'py> = (
     Option<(String, f64)>,
 );
 
-fn event_json(e: &aps::autopilot::Event) -> Result<serde_json::Value, Failure> {
+fn event_json(e: &aps_autopilot::Event) -> Result<serde_json::Value, Failure> {
     Ok(serde_json::to_value(e)?)
 }
 
@@ -330,8 +330,8 @@ impl Autopilot {
         guarded(py, move || {
             let cfg = spec.config_forcing_repeatable()?;
             let (params, map, settings) = mission_parts(&cfg)?;
-            let vehicle = aps::core::vehicle::Vehicle::new(params)?;
-            let autopilot = aps::sim::mission::autopilot_of(&vehicle, &map, &settings)?;
+            let vehicle = aps_core::vehicle::Vehicle::new(params)?;
+            let autopilot = aps_sim::mission::autopilot_of(&vehicle, &map, &settings)?;
             Ok(Autopilot {
                 inner: Mutex::new(autopilot),
                 clock: MonotonicClock::new(),
@@ -341,7 +341,7 @@ impl Autopilot {
 
     /// Gives the autopilot an operator's command: `start`, `pause`, `return_home`, `land`.
     fn command(&self, py: Python<'_>, command: String) -> PyResult<()> {
-        use aps::autopilot::Command;
+        use aps_autopilot::Command;
         let c = match command.as_str() {
             "start" => Command::Start,
             "pause" => Command::Pause,
@@ -470,14 +470,14 @@ impl Autopilot {
     fn with<T: Send>(
         &self,
         py: Python<'_>,
-        f: impl FnOnce(&mut aps::autopilot::Autopilot) -> Result<T, Failure> + Send,
+        f: impl FnOnce(&mut aps_autopilot::Autopilot) -> Result<T, Failure> + Send,
     ) -> PyResult<T> {
         crate::locked(py, &self.inner, f)
     }
 }
 
 /// An autopilot event given back from Python (the dicts of `Autopilot.tick`'s events).
-fn event_from_json(v: &serde_json::Value) -> Result<aps::autopilot::Event, Failure> {
+fn event_from_json(v: &serde_json::Value) -> Result<aps_autopilot::Event, Failure> {
     // (serde's "unknown variant" is a kind to a Python caller.)
     serde_json::from_value(v.clone()).map_err(|e| {
         let why = e.to_string().replace("unknown variant", "unknown kind");
@@ -486,7 +486,7 @@ fn event_from_json(v: &serde_json::Value) -> Result<aps::autopilot::Event, Failu
 }
 
 struct Judge {
-    referee: aps::sim::referee::Referee,
+    referee: aps_sim::referee::Referee,
     flowers: Vec<[f64; 4]>,
 }
 
@@ -505,7 +505,7 @@ impl Referee {
         &self,
         py: Python<'_>,
         world: &crate::World,
-        f: impl FnOnce(&mut Judge, &mut aps::sim::world::World) -> Result<T, Failure> + Send,
+        f: impl FnOnce(&mut Judge, &mut aps_sim::world::World) -> Result<T, Failure> + Send,
     ) -> PyResult<T> {
         guarded(py, || {
             let mut j = self
@@ -525,9 +525,9 @@ impl Referee {
         guarded(py, move || {
             let cfg = spec.config()?;
             let (_, map, settings) = mission_parts(&cfg)?;
-            let (area, _) = aps::sim::mission::take_off(&map, &settings)?;
+            let (area, _) = aps_sim::mission::take_off(&map, &settings)?;
             let a = &settings.autopilot;
-            let referee = aps::sim::referee::Referee::new(&map, &settings, area.field);
+            let referee = aps_sim::referee::Referee::new(&map, &settings, area.field);
             Ok(Referee {
                 inner: Mutex::new(Judge {
                     referee,

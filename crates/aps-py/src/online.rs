@@ -8,13 +8,13 @@ use nalgebra::Point3;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 
-use aps::control::mpc::{FlightMpc, MpcAction, MpcSettings};
-use aps::control::qfcp::{Approach, Bounds, QfcpSettings};
-use aps::core::clock::MonotonicClock;
-use aps::core::flowers::Flower;
-use aps::core::model::State;
-use aps::plan::horizon::{HorizonSettings, Next};
-use aps::plan::{Method, PlanSettings};
+use aps_control::mpc::{FlightMpc, MpcAction, MpcSettings};
+use aps_control::qfcp::{Approach, Bounds, QfcpSettings};
+use aps_core::clock::MonotonicClock;
+use aps_core::flowers::Flower;
+use aps_core::model::State;
+use aps_plan::horizon::{HorizonSettings, Next};
+use aps_plan::{Method, PlanSettings};
 
 use crate::{Failure, guarded, locked, points_of, time_limit_of};
 
@@ -33,7 +33,7 @@ type Decision<'py> = (String, i64, Option<Bound<'py, PyArray1<f64>>>, bool);
 /// The receding-horizon planner (see `aps.RecedingHorizon`).
 #[pyclass(module = "aps._aps")]
 pub(crate) struct RecedingHorizon {
-    inner: Mutex<aps::plan::horizon::RecedingHorizon>,
+    inner: Mutex<aps_plan::horizon::RecedingHorizon>,
     clock: MonotonicClock,
 }
 
@@ -63,7 +63,7 @@ impl RecedingHorizon {
                 },
                 row_end,
             };
-            let inner = aps::plan::horizon::RecedingHorizon::new(settings, &[])?;
+            let inner = aps_plan::horizon::RecedingHorizon::new(settings, &[])?;
             Ok(Self {
                 inner: Mutex::new(inner),
                 clock: MonotonicClock::new(),
@@ -168,7 +168,7 @@ struct MpcState {
     mpc: FlightMpc,
     /// The last node re-solved at in this hop (`None`: none yet).
     solved: Option<usize>,
-    buf: Vec<(f64, aps::core::model::Control)>,
+    buf: Vec<(f64, aps_core::model::Control)>,
 }
 
 /// The shrinking-horizon flight MPC of one hop (see `aps.Mpc`).
@@ -231,7 +231,7 @@ impl Mpc {
                     )));
                 }
             };
-            let (params, _) = aps::core::vehicle::VehicleParams::load(&vehicle)?;
+            let (params, _) = aps_core::vehicle::VehicleParams::load(&vehicle)?;
             let settings = MpcSettings {
                 qfcp: QfcpSettings {
                     nodes,
@@ -331,8 +331,8 @@ impl Mpc {
 }
 
 struct Flyer {
-    pilot: aps::control::pilot::Pilot,
-    mixer: aps::core::vehicle::Mixer,
+    pilot: aps_control::pilot::Pilot,
+    mixer: aps_core::vehicle::Mixer,
     f_max: f64,
 }
 
@@ -358,9 +358,8 @@ impl Pilot {
         guarded(py, move || {
             let cfg = spec.config_forcing_repeatable()?;
             let (params, _map, settings) = crate::mission_parts(&cfg)?;
-            let vehicle = aps::core::vehicle::Vehicle::new(params)?;
-            let pilot =
-                aps::control::pilot::Pilot::new(&vehicle, settings.autopilot.pilot.clone())?;
+            let vehicle = aps_core::vehicle::Vehicle::new(params)?;
+            let pilot = aps_control::pilot::Pilot::new(&vehicle, settings.autopilot.pilot.clone())?;
             let period = pilot.period();
             Ok(Self {
                 inner: Mutex::new(Flyer {

@@ -7,10 +7,10 @@ use numpy::{
 };
 use pyo3::prelude::*;
 
-use aps::core::flowers::{FieldBounds, FlowerMap};
-use aps::vision::VisionError;
-use aps::vision::ortho_io::{GeoTransform, OrthoIoError, OrthoReader};
-use aps::vision::tiled::{TileSettings, detect_tiled};
+use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_vision::VisionError;
+use aps_vision::ortho_io::{GeoTransform, OrthoIoError, OrthoReader};
+use aps_vision::tiled::{TileSettings, detect_tiled};
 
 use crate::{Failure, Kind, guarded, points_of};
 
@@ -30,8 +30,8 @@ impl From<VisionError> for Failure {
     }
 }
 
-impl From<aps::vision::tiled::TiledError<std::convert::Infallible>> for Failure {
-    fn from(e: aps::vision::tiled::TiledError<std::convert::Infallible>) -> Self {
+impl From<aps_vision::tiled::TiledError<std::convert::Infallible>> for Failure {
+    fn from(e: aps_vision::tiled::TiledError<std::convert::Infallible>) -> Self {
         Self::invalid(e.to_string())
     }
 }
@@ -61,7 +61,7 @@ pub(crate) fn read_ortho<'py>(
             }
         };
         let mut r = OrthoReader::open(&path, fallback)?;
-        if (r.width as u64) * (r.height as u64) > aps::vision::ortho_io::MAX_PIXELS {
+        if (r.width as u64) * (r.height as u64) > aps_vision::ortho_io::MAX_PIXELS {
             return Err(Failure::invalid(format!(
                 "{} is {} × {} px, more than is read whole (400 Mpx): map it with `aps map`, which reads it band by band",
                 path.display(),
@@ -107,7 +107,7 @@ pub(crate) fn detect_flowers<'py>(
     };
     let detector = detector.to_string();
     let found = guarded(py, move || {
-        let mut d = aps::vision::detector_by_name(&detector)?;
+        let mut d = aps_vision::detector_by_name(&detector)?;
         Ok(detect_tiled(
             w,
             h,
@@ -161,9 +161,9 @@ pub(crate) fn render_ortho<'py>(
     let mulch = mulch.to_string();
     let o = guarded(py, move || {
         let mulch = match mulch.as_str() {
-            "black" => aps::sim::ortho::Mulch::Black,
-            "white" => aps::sim::ortho::Mulch::White,
-            "silver" => aps::sim::ortho::Mulch::Silver,
+            "black" => aps_sim::ortho::Mulch::Black,
+            "white" => aps_sim::ortho::Mulch::White,
+            "silver" => aps_sim::ortho::Mulch::Silver,
             other => {
                 return Err(Failure::invalid(format!(
                     "unknown mulch `{other}`: expected \"black\", \"white\" or \"silver\""
@@ -173,7 +173,7 @@ pub(crate) fn render_ortho<'py>(
         let bounds = FieldBounds::new(length, width);
         bounds.validate()?;
         let map = FlowerMap::from_positions(&pts)?;
-        let s = aps::sim::ortho::OrthoSettings {
+        let s = aps_sim::ortho::OrthoSettings {
             gsd,
             mulch,
             sun,
@@ -181,7 +181,7 @@ pub(crate) fn render_ortho<'py>(
             seed,
             ..Default::default()
         };
-        aps::sim::ortho::render(&map, &bounds, &s).map_err(|e| Failure::invalid(e.to_string()))
+        aps_sim::ortho::render(&map, &bounds, &s).map_err(|e| Failure::invalid(e.to_string()))
     })?;
     let truth: Vec<f64> = o
         .truth

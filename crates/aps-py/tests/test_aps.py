@@ -54,6 +54,18 @@ def test_a_mission_equals_the_cli(tmp_path: Path) -> None:
     assert aps.run_mission({"seed": 2, "field": {"flowers": 4}, "log": {"timings": False}}) == want
 
 
+def test_a_dict_configuration_takes_numpy_values_and_names_what_is_wrong() -> None:
+    plain = aps.run_mission({"seed": 2, "field": {"flowers": 4}, "log": {"timings": False}})
+    numpy = aps.run_mission(
+        {"seed": np.int64(2), "field": {"flowers": np.int64(4), "length": np.float64(100.0)}, "log": {"timings": False}}
+    )
+    assert numpy == plain
+    with pytest.raises(aps.InvalidInputError, match="max_tme"):
+        aps.run_mission({"mission": {"max_tme": 3.0}})
+    with pytest.raises(aps.InvalidInputError, match="configuration dict"):
+        aps.run_mission({"seed": None})
+
+
 def test_arrays_have_the_documented_shapes_and_dtypes(tmp_path: Path) -> None:
     pts = aps.generate_map(12, seed=1, length=20.0, width=4.0)
     assert pts.shape == (12, 3) and pts.dtype == np.float64

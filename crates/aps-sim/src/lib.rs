@@ -5,20 +5,23 @@
 //! torques, motor saturation and first-order lag, aerodynamic drag against the air velocity,
 //! steady wind with seeded gusts, a ground, crash detection, at a fixed physics step.
 //!
-//! The simulated flower detector and the map its detections build ([`detector`]); the coupled
-//! mission loop of planner, flight controller, vehicle and detector ([`mission`]); and the MCAP
-//! recorder that logs a mission for Foxglove ([`log`]).
+//! The simulated flower detector and the map its detections build ([`detector`]); the world
+//! around the vehicle ([`world`]) and the referee that judges it on the truth ([`referee`]);
+//! the coupled mission loop of autopilot, world and referee ([`mission`]), with its settings
+//! ([`settings`]), what it reports ([`summary`], [`event`]) and its configuration file and
+//! overrides ([`config`]); the MCAP recorder that logs a mission for Foxglove ([`log`]); and the
+//! synthetic orthoimages ([`ortho`]). No IPC: the mission as processes is `aps-runtime`'s.
 #![warn(missing_docs)]
 
+pub mod config;
 pub mod detector;
+pub mod event;
 pub mod log;
 pub mod mission;
 pub mod ortho;
-#[cfg(feature = "ipc")]
-pub mod records;
 pub mod referee;
-#[cfg(feature = "ipc")]
-pub mod runtime;
+pub mod settings;
+pub mod summary;
 pub mod vehicle;
 pub mod wind;
 pub mod world;

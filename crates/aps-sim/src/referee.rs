@@ -25,9 +25,10 @@ use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_core::model::{POS, State};
 
 use crate::detector::Source;
-use crate::mission::{
-    ErrorStats, Event, FlowerOutcome, FlowerRecord, MissionEnd, MissionSettings, MissionSummary,
-    TimeStats,
+use crate::event::Event;
+use crate::settings::MissionSettings;
+use crate::summary::{
+    ErrorStats, FlowerOutcome, FlowerRecord, MissionEnd, MissionSummary, TimeStats,
 };
 use crate::vehicle::Crash;
 use crate::world::World;

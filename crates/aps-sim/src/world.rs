@@ -19,7 +19,7 @@ use aps_core::vehicle::VehicleSpec;
 
 use crate::SimError;
 use crate::detector::{Detector, Source, TrueDetection};
-use crate::mission::{EstimateNoise, Hold};
+use crate::settings::{EstimateNoise, Hold};
 use crate::vehicle::{Crash, QuadSim, SimSettings};
 
 /// Settings of the world.

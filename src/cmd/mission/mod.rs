@@ -6,7 +6,7 @@ pub mod run;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 
 use aps::plan::Method;
 
@@ -99,43 +99,21 @@ pub fn config_of(a: &MissionArgs) -> Result<aps::config::MissionConfig> {
         Some(p) => aps::config::MissionConfig::read(p)?,
         None => aps::config::MissionConfig::default(),
     };
-    if let Some(m) = &a.map {
-        config.field.map = Some(m.clone());
-    }
-    if let Some(n) = a.flowers {
-        if a.map.is_some() || config.field.map.is_some() {
-            bail!("--flowers sets the generator's count; it cannot be used with a map file");
-        }
-        config.field.flowers = n;
-    }
-    if let Some(s) = a.seed {
-        config.seed = s;
-    }
-    if let Some(w) = a.wind {
-        if !w.is_finite() {
-            bail!("--wind must be a finite speed in m/s, got {w}");
-        }
-        config.mission.sim.wind.steady = nalgebra::Vector3::new(0.0, w, 0.0);
-        config.mission.sim.wind.gust_std = 0.3 * w.abs();
-    }
-    if a.no_perception {
-        config.mission.autopilot.perception = false;
-    }
-    if let Some(m) = a.planner {
-        config.mission.autopilot.planner.method = m;
-    }
-    if let Some(ap) = a.approach {
-        config.mission.autopilot.pilot.qfcp.approach = match ap {
+    let overrides = aps::config::Overrides {
+        map: a.map.clone(),
+        flowers: a.flowers,
+        seed: a.seed,
+        wind: a.wind,
+        perception: a.no_perception.then_some(false),
+        planner: a.planner,
+        approach: a.approach.map(|ap| match ap {
             1 => aps::control::qfcp::Approach::One,
             _ => aps::control::qfcp::Approach::Two,
-        };
-    }
-    if let Some(v) = &a.vehicle {
-        config.vehicle.spec = v.clone();
-    }
-    if a.repeatable {
-        config.log.timings = false;
-    }
+        }),
+        vehicle: a.vehicle.clone(),
+        repeatable: a.repeatable,
+    };
+    overrides.apply(&mut config)?;
     Ok(config)
 }
 

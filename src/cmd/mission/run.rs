@@ -151,17 +151,17 @@ pub enum Flight {
         /// The mission id on the bus.
         mission: u64,
         /// The bus configuration.
-        bus: aps::core::ipc::bus::BusConfig,
+        bus: aps::runtime::bus::BusConfig,
         /// Longest wait for the autopilot's answer to a tick.
         deadline: std::time::Duration,
         /// Longest wait for the autopilot to answer the first tick (start-up).
         connect: std::time::Duration,
         /// What the world does when the autopilot is lost.
-        failsafe: aps::sim::runtime::Failsafe,
+        failsafe: aps::runtime::world_node::Failsafe,
         /// A recorder node writes the MCAP log: send it the log stream instead of writing it.
         recorder: bool,
         /// How the world's clock runs.
-        clock: aps::sim::runtime::ClockMode,
+        clock: aps::runtime::world_node::ClockMode,
         /// Longest spin for an answer before sleeping on its event.
         spin: std::time::Duration,
     },
@@ -201,9 +201,9 @@ fn fly(
             let vehicle = aps::core::vehicle::Vehicle::new(vehicle.clone())?;
             let period = settings.autopilot.pilot.tracker.period();
             let (mut sim, _, _) = aps::sim::mission::SimSide::new(&vehicle, map, settings, period)?;
-            let bus = aps::core::ipc::bus::Bus::new(*mission, "world", bus)?;
+            let bus = aps::runtime::bus::Bus::new(*mission, "world", bus)?;
             crate::cmd::report_clean_up(&bus, "world");
-            let mut node = aps::sim::runtime::WorldNode::new(bus, *failsafe)?;
+            let mut node = aps::runtime::world_node::WorldNode::new(bus, *failsafe)?;
             node.set_clock(*mode)?;
             node.set_spin(*spin);
             let end = node.run(&mut sim, stop, *deadline, *connect, observer)?;
@@ -323,14 +323,14 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     };
     let summary = if let Some((mission, bus, connect)) = recorder.clone() {
         // The recorder node writes mission.mcap from the log stream.
-        let watch = aps::core::ipc::bus::Bus::new(mission, "world-records-watch", &bus)?;
-        let bus = aps::core::ipc::bus::Bus::new(mission, "world-records", &bus)?;
-        let mut sender = aps::sim::records::RecordSender::new(&bus)?;
+        let watch = aps::runtime::bus::Bus::new(mission, "world-records-watch", &bus)?;
+        let bus = aps::runtime::bus::Bus::new(mission, "world-records", &bus)?;
+        let mut sender = aps::runtime::records::RecordSender::new(&bus)?;
         // In lock step the mission pauses for a restarted recorder; in real time it cannot.
         let lock_step = matches!(
             &r.flight,
             Flight::World {
-                clock: aps::sim::runtime::ClockMode::LockStep,
+                clock: aps::runtime::world_node::ClockMode::LockStep,
                 ..
             }
         );

@@ -21,7 +21,7 @@
 use serde::Serialize;
 
 use super::VehicleParams;
-use crate::model::GRAVITY;
+use crate::state::GRAVITY;
 
 /// Largest lean (rad) that holding position in the design wind may take: 0.4 rad (23°).
 pub const MAX_HOLD_TILT: f64 = 0.4;

@@ -16,7 +16,7 @@ use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::VehicleError;
-use crate::model::GRAVITY;
+use crate::state::GRAVITY;
 
 pub use envelope::{Envelope, EnvelopeLimit, GUST_SIGMAS, MAX_HOLD_THROTTLE, MAX_HOLD_TILT};
 pub use mixer::Mixer;

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Rotor, VehicleParams};
 use crate::error::VehicleError;
-use crate::model::GRAVITY;
+use crate::state::GRAVITY;
 
 /// Thrust-to-weight ratio assumed when nothing gives F_max.
 pub const ASSUMED_THRUST_TO_WEIGHT: f64 = 2.0;

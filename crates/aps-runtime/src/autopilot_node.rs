@@ -1,34 +1,34 @@
-//! The autopilot as a node of the runtime (feature `ipc`): it sleeps until the world publishes
+//! The autopilot as a node of the runtime: it sleeps until the world publishes
 //! a state estimate, ticks on it (with the camera frame of the same tick, if any, and the
 //! operator's commands received meanwhile), and answers with its events, a new plan when it
 //! replanned, and the motor commands — stamped with the estimate's sequence number, so that a
 //! lock-step world knows which tick they answer.
 //!
 //! With [`AutopilotNode::checkpoint_to`] it also writes the autopilot's
-//! [`Checkpoint`](crate::Checkpoint) to a file in every tick that changed the progress
+//! [`Checkpoint`](aps_autopilot::Checkpoint) to a file in every tick that changed the progress
 //! (take-off, a survey leg, a detection, a flower done, the end, a candidate retracted or
 //! absorbed: [`Autopilot::revision`]) — atomically (a
 //! temporary file renamed over the old one) and before that tick's answer leaves (write-ahead:
-//! see [`crate::checkpoint`]), so that a restarted node resumes from it
-//! ([`crate::Autopilot::resume`]) without a flower lost or flown to twice.
+//! see [`aps_autopilot::checkpoint`]), so that a restarted node resumes from it
+//! ([`aps_autopilot::Autopilot::resume`]) without a flower lost or flown to twice.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
-use aps_core::camera::Detection;
-use aps_core::clock::Clock;
-use aps_core::ipc::bus::{Bus, BusConfig, BusError, DEFAULT_SPIN, Receiver, Sender, TickTimes};
-use aps_core::ipc::{
+use crate::bus::{Bus, BusConfig, BusError, DEFAULT_SPIN, Receiver, Sender, TickTimes};
+use crate::msg::{
     COMMANDS, CommandMsg, DETECTIONS, DetectionsMsg, ESTIMATES, EVENTS, EstimateMsg, EventsMsg,
     HEARTBEAT, HEARTBEAT_PERIOD, Header, HeartbeatMsg, MAX_DETECTIONS, MAX_EVENTS, MOTORS,
     MotorMsg, PLAN, PlanMsg, node_kind, node_state,
 };
+use aps_core::camera::Detection;
+use aps_core::clock::Clock;
 use nalgebra::Point3;
 
-use crate::ipc::{command_from_msg, event_item, motor_msg};
-use crate::{Activity, Autopilot, AutopilotError, Event, Tick};
+use crate::autopilot_msg::{command_from_msg, event_item, motor_msg};
+use aps_autopilot::{Activity, Autopilot, AutopilotError, Event, Tick};
 
 /// Why [`AutopilotNode::run`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -62,7 +62,10 @@ pub enum NodeError {
 
 /// Writes `checkpoint` to `path` atomically: a temporary file beside it, flushed to disk, then
 /// renamed over it (a reader sees the old checkpoint or the new one, never a torn one).
-pub fn write_checkpoint(path: &Path, checkpoint: &crate::Checkpoint) -> std::io::Result<()> {
+pub fn write_checkpoint(
+    path: &Path,
+    checkpoint: &aps_autopilot::Checkpoint,
+) -> std::io::Result<()> {
     let json = serde_json::to_vec_pretty(checkpoint).map_err(std::io::Error::other)?;
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(".tmp");
@@ -76,7 +79,7 @@ pub fn write_checkpoint(path: &Path, checkpoint: &crate::Checkpoint) -> std::io:
 }
 
 /// Reads a checkpoint written by [`write_checkpoint`].
-pub fn read_checkpoint(path: &Path) -> std::io::Result<crate::Checkpoint> {
+pub fn read_checkpoint(path: &Path) -> std::io::Result<aps_autopilot::Checkpoint> {
     let bytes = std::fs::read(path)?;
     serde_json::from_slice(&bytes)
         .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))
@@ -148,7 +151,7 @@ impl AutopilotNode {
     }
 
     /// Spins for up to `spin` for the next estimate before sleeping on its event (default
-    /// [`DEFAULT_SPIN`]; zero: sleep at once). See [`aps_core::ipc::bus::spin_until`].
+    /// [`DEFAULT_SPIN`]; zero: sleep at once). See [`crate::bus::spin_until`].
     pub fn set_spin(&mut self, spin: Duration) {
         self.spin = spin;
     }
@@ -327,7 +330,7 @@ impl AutopilotNode {
         // Write-ahead: the progress of this tick is on disk before any of its messages leaves,
         // so that nothing the world may judge (a flower done) is lost by a kill in between; the
         // checkpoint keeps the tick's reports, which a resumed autopilot repeats (see
-        // `crate::checkpoint`). It is written at every decision too (a hop started): the map
+        // `aps_autopilot::checkpoint`). It is written at every decision too (a hop started): the map
         // the decision was taken on, refined by the frames since the last detection, is what a
         // resumed autopilot must aim with (without it, it flew to an older, cruder estimate of
         // the same flower and missed it). The frontier moves on most frames of a survey leg; it

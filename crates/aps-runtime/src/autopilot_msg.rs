@@ -1,43 +1,43 @@
-//! The autopilot's side of the runtime messages ([`aps_core::ipc`]): its events, commands and
+//! The autopilot's side of the runtime messages ([`crate::msg`]): its events, commands and
 //! tick outputs to and from their fixed-size forms. Plain conversions, no transport.
 
+use crate::msg::{self as ipc, CommandMsg, EventItem, Header, MotorMsg};
 use aps_control::mpc::MpcAction;
-use aps_core::ipc::{self, CommandMsg, EventItem, Header, MotorMsg};
 use nalgebra::Point3;
 
-use crate::{Command, Event, Tick};
+use aps_autopilot::{Command, Event, Tick};
 
 /// Event kinds of [`EventItem::kind`].
 pub mod kind {
-    /// [`crate::Event::TakeOff`].
+    /// [`aps_autopilot::Event::TakeOff`].
     pub const TAKE_OFF: u32 = 1;
-    /// [`crate::Event::Detected`].
+    /// [`aps_autopilot::Event::Detected`].
     pub const DETECTED: u32 = 2;
-    /// [`crate::Event::PlanChanged`].
+    /// [`aps_autopilot::Event::PlanChanged`].
     pub const PLAN_CHANGED: u32 = 3;
-    /// [`crate::Event::Progress`].
+    /// [`aps_autopilot::Event::Progress`].
     pub const PROGRESS: u32 = 4;
-    /// [`crate::Event::Survey`].
+    /// [`aps_autopilot::Event::Survey`].
     pub const SURVEY: u32 = 5;
-    /// [`crate::Event::HopStarted`].
+    /// [`aps_autopilot::Event::HopStarted`].
     pub const HOP_STARTED: u32 = 6;
-    /// [`crate::Event::Arrived`].
+    /// [`aps_autopilot::Event::Arrived`].
     pub const ARRIVED: u32 = 7;
-    /// [`crate::Event::Pollinating`].
+    /// [`aps_autopilot::Event::Pollinating`].
     pub const POLLINATING: u32 = 8;
-    /// [`crate::Event::FlowerDone`].
+    /// [`aps_autopilot::Event::FlowerDone`].
     pub const FLOWER_DONE: u32 = 9;
-    /// [`crate::Event::Paused`].
+    /// [`aps_autopilot::Event::Paused`].
     pub const PAUSED: u32 = 10;
-    /// [`crate::Event::ReturningHome`].
+    /// [`aps_autopilot::Event::ReturningHome`].
     pub const RETURNING_HOME: u32 = 11;
-    /// [`crate::Event::Landing`].
+    /// [`aps_autopilot::Event::Landing`].
     pub const LANDING: u32 = 12;
-    /// [`crate::Event::MissionDone`].
+    /// [`aps_autopilot::Event::MissionDone`].
     pub const MISSION_DONE: u32 = 13;
-    /// [`crate::Event::Recovery`].
+    /// [`aps_autopilot::Event::Recovery`].
     pub const RECOVERY: u32 = 14;
-    /// [`crate::Event::Looking`].
+    /// [`aps_autopilot::Event::Looking`].
     pub const LOOKING: u32 = 15;
 }
 
@@ -149,7 +149,7 @@ pub fn event_from_item(i: &EventItem) -> Option<Event> {
         },
         kind::RECOVERY => Event::Recovery {
             target: Point3::new(a, b, c),
-            reason: crate::RecoveryReason::from_code(i.flag)?,
+            reason: aps_autopilot::RecoveryReason::from_code(i.flag)?,
         },
         kind::PAUSED => Event::Paused,
         kind::RETURNING_HOME => Event::ReturningHome,
@@ -159,7 +159,7 @@ pub fn event_from_item(i: &EventItem) -> Option<Event> {
     })
 }
 
-/// The code of a command ([`aps_core::ipc::command`]).
+/// The code of a command ([`crate::msg::command`]).
 pub fn command_code(c: Command) -> u32 {
     match c {
         Command::Start => ipc::command::START,
@@ -180,9 +180,9 @@ pub fn command_from_msg(m: &CommandMsg) -> Option<Command> {
     })
 }
 
-/// The code of what the flight-control step did ([`aps_core::ipc::solve`]).
+/// The code of what the flight-control step did ([`crate::msg::solve`]).
 pub fn solve_code(a: Option<MpcAction>) -> u32 {
-    use aps_core::ipc::solve;
+    use crate::msg::solve;
     match a {
         None => solve::NONE,
         Some(MpcAction::Solved) => solve::SOLVED,
@@ -195,7 +195,7 @@ pub fn solve_code(a: Option<MpcAction>) -> u32 {
 
 /// What the flight-control step did, from its code (`None`: no re-solve, or an unknown code).
 pub fn solve_action(code: u32) -> Option<MpcAction> {
-    use aps_core::ipc::solve;
+    use crate::msg::solve;
     match code {
         solve::SOLVED => Some(MpcAction::Solved),
         solve::FAILED_KEPT_PLAN => Some(MpcAction::SolveFailedKeptPlan),
@@ -277,7 +277,7 @@ mod tests {
             },
             Event::Recovery {
                 target: Point3::new(1.0, 2.0, 3.0),
-                reason: crate::RecoveryReason::Saturated,
+                reason: aps_autopilot::RecoveryReason::Saturated,
             },
             Event::Paused,
             Event::ReturningHome,

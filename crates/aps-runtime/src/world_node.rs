@@ -1,26 +1,26 @@
-//! The world side of the inter-process runtime (feature `ipc`), lock-step: each pilot period
+//! The world side of the inter-process runtime, lock-step: each pilot period
 //! the world publishes the camera frame (when one was taken) and the state estimate, sleeps
 //! until the autopilot's motor command for that tick arrives, takes the autopilot's events and
 //! plan of the same tick, and steps — [`SimSide::sense`] and [`SimSide::apply`] around a
 //! message exchange instead of a function call, so that a mission gives the same outcome and
-//! summary as the in-process [`crate::mission::Mission`].
+//! summary as the in-process [`aps_sim::mission::Mission`].
 //!
 //! In lock step the world also acts as the operator: it commands the take-off.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use aps_autopilot::Tick;
-use aps_autopilot::ipc::{command_code, event_from_item, read_motor_msg};
-use aps_autopilot::{Command, Event as Onboard};
-use aps_core::ipc::bus::{Bus, BusError, DEFAULT_SPIN, Receiver, Sender, TickTimes, Waiter};
-use aps_core::ipc::{
+use crate::autopilot_msg::{command_code, event_from_item, read_motor_msg};
+use crate::bus::{Bus, BusError, DEFAULT_SPIN, Receiver, Sender, TickTimes, Waiter};
+use crate::msg::{
     COMMANDS, CommandMsg, DETECTIONS, DetectionsMsg, ESTIMATES, EVENTS, EstimateMsg, EventsMsg,
     HEARTBEAT, HEARTBEAT_DEADLINE, Header, HeartbeatMsg, MOTORS, MotorMsg, PLAN, PlanMsg,
     node_kind,
 };
+use aps_autopilot::Tick;
+use aps_autopilot::{Command, Event as Onboard};
 
-use crate::mission::{MissionEnd, MissionError, MissionObserver, SimSide};
+use aps_sim::mission::{MissionEnd, MissionError, MissionObserver, SimSide};
 
 /// How many take-off offers an autopilot may answer without taking off before the world gives
 /// up on it ([`RuntimeError::NoTakeOff`]): an idle tick answers only the few offers that
@@ -129,7 +129,7 @@ pub enum ClockMode {
     /// The world paces itself to the wall clock, `speed` × real time (1 = real time). A motor
     /// command that has not arrived when its period is over is late: the world holds the
     /// previous command for that period (as a motor controller does) and counts it
-    /// ([`crate::mission::MissionSummary::late_commands`]); a late answer that arrives later is
+    /// ([`aps_sim::mission::MissionSummary::late_commands`]); a late answer that arrives later is
     /// dropped. Events are never dropped: those of a late tick are taken with the next one.
     RealTime {
         /// Simulated seconds per wall second (> 0).
@@ -230,7 +230,7 @@ impl WorldNode {
     }
 
     /// Spins for up to `spin` for the autopilot's answer before sleeping on its event
-    /// (default [`DEFAULT_SPIN`]; zero: sleep at once). See [`aps_core::ipc::bus::spin_until`].
+    /// (default [`DEFAULT_SPIN`]; zero: sleep at once). See [`crate::bus::spin_until`].
     pub fn set_spin(&mut self, spin: Duration) {
         self.spin = spin;
     }
@@ -400,7 +400,7 @@ impl WorldNode {
     /// number). Returns the answer and its sequence number.
     fn take_off(
         &mut self,
-        input: &crate::mission::Sensed,
+        input: &aps_sim::mission::Sensed,
         start: &CommandMsg,
         connect: Duration,
     ) -> Result<(MotorMsg, u64), RuntimeError> {
@@ -547,7 +547,7 @@ impl WorldNode {
     fn fail_safe(
         &mut self,
         sim: &mut SimSide,
-        lost: &crate::mission::Sensed,
+        lost: &aps_sim::mission::Sensed,
         loss: &RuntimeError,
         lost_seq: u64,
         stop: &AtomicBool,
@@ -592,7 +592,7 @@ impl WorldNode {
             let descending = since > hold_end;
             if descending && !told_landing && !grounded {
                 told_landing = true;
-                observer.event(input.time, &crate::mission::Event::FailsafeLanding);
+                observer.event(input.time, &aps_sim::mission::Event::FailsafeLanding);
             }
             let mut reference = if since < brake_time {
                 let p = lost.position() + v0 * (since - since * since / (2.0 * brake_time));
@@ -639,7 +639,7 @@ impl WorldNode {
                     "failsafe: an autopilot answered tick {seq} (t = {:.3} s); it has the vehicle again",
                     input.time
                 );
-                observer.event(input.time, &crate::mission::Event::FailsafeReleased);
+                observer.event(input.time, &aps_sim::mission::Event::FailsafeReleased);
                 read_motor_msg(&m, &mut self.reply);
                 let end = sim.apply_after(
                     &self.reply,

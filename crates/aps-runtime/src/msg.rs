@@ -4,27 +4,23 @@
 //! Every message is `#[repr(C)]`, holds no pointer and no heap data, and starts with a
 //! [`Header`]: the mission id, a sequence number and a time stamp. Variable-length contents
 //! (detections, events, plan points) are bounded arrays with a count; what does not fit is
-//! counted in the message (`dropped`), never silently lost. With the `ipc` feature each message
-//! also derives iceoryx2's `ZeroCopySend` with an explicit, versioned type name, so that a
-//! publisher and a subscriber built from different code refuse to connect instead of
-//! misreading each other. Without the feature the types are plain data: the onboard crates use
-//! them without pulling in iceoryx2.
+//! counted in the message (`dropped`), never silently lost. Each message derives iceoryx2's
+//! `ZeroCopySend` with an explicit, versioned type name, so that a publisher and a subscriber
+//! built from different code refuse to connect instead of misreading each other. The onboard
+//! crates never see these types: the conversions from and to the autopilot's own are
+//! [`crate::autopilot_msg`]'s.
 //!
 //! Service names are `aps/<mission id as 16 hex digits>/<topic>` ([`service_name`]): two missions
 //! on one machine never share a service.
 
 // The derive writes `unsafe impl ZeroCopySend`: sound for `#[repr(C)]` types of plain numbers
 // and fixed arrays of them, which is all these are.
-#![cfg_attr(feature = "ipc", allow(unsafe_code))]
+#![allow(unsafe_code)]
 
-#[cfg(feature = "ipc")]
-pub mod bus;
-
-#[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::camera::{CameraFrame, Detection};
-use crate::model::State;
+use aps_core::camera::{CameraFrame, Detection};
+use aps_core::model::State;
 use nalgebra::{Point3, Vector3, Vector4};
 
 /// Most detections in one [`DetectionsMsg`].
@@ -64,8 +60,8 @@ pub fn service_name(mission: u64, topic: &str) -> String {
 }
 
 /// What every message starts with.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("aps::ipc::Header/1"))]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("aps::ipc::Header/1")]
 #[repr(C)]
 pub struct Header {
     /// The mission (all nodes of one mission share it).
@@ -77,12 +73,8 @@ pub struct Header {
 }
 
 /// A state estimate (world → autopilot).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("aps::ipc::EstimateMsg/1")
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("aps::ipc::EstimateMsg/1")]
 #[repr(C)]
 pub struct EstimateMsg {
     /// Header.
@@ -106,12 +98,8 @@ impl EstimateMsg {
 }
 
 /// One detection: its id and its offset from the camera (m).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("aps::ipc::DetectionItem/1")
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("aps::ipc::DetectionItem/1")]
 #[repr(C)]
 pub struct DetectionItem {
     /// The detection's id.
@@ -121,12 +109,8 @@ pub struct DetectionItem {
 }
 
 /// The detections of one camera frame (world → autopilot).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("aps::ipc::DetectionsMsg/1")
-)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("aps::ipc::DetectionsMsg/1")]
 #[repr(C)]
 pub struct DetectionsMsg {
     /// Header (the time the frame was taken).
@@ -206,12 +190,8 @@ pub mod solve {
 }
 
 /// Motor commands and what produced them (autopilot → world).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("aps::ipc::MotorMsg/1")
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("aps::ipc::MotorMsg/1")]
 #[repr(C)]
 pub struct MotorMsg {
     /// Header: in lock step, the sequence number and time of the estimate it answers.
@@ -250,12 +230,8 @@ pub mod command {
 }
 
 /// An operator's command (operator → autopilot).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("aps::ipc::CommandMsg/1")
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("aps::ipc::CommandMsg/1")]
 #[repr(C)]
 pub struct CommandMsg {
     /// Header.
@@ -267,12 +243,8 @@ pub struct CommandMsg {
 }
 
 /// One event, flattened: `kind` says which fields mean what (the autopilot crate converts).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("aps::ipc::EventItem/1")
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("aps::ipc::EventItem/1")]
 #[repr(C)]
 pub struct EventItem {
     /// Which event.
@@ -290,12 +262,8 @@ pub struct EventItem {
 }
 
 /// The events of one tick (autopilot → recorder, referee).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("aps::ipc::EventsMsg/1")
-)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("aps::ipc::EventsMsg/1")]
 #[repr(C)]
 pub struct EventsMsg {
     /// Header.
@@ -338,12 +306,8 @@ impl EventsMsg {
 }
 
 /// A confirmed candidate: its id and position (m).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("aps::ipc::CandidateItem/1")
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("aps::ipc::CandidateItem/1")]
 #[repr(C)]
 pub struct CandidateItem {
     /// The candidate's id.
@@ -356,12 +320,8 @@ pub struct CandidateItem {
 
 /// A new plan: the visiting order as points and the confirmed candidates it was made over
 /// (autopilot → recorder).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("aps::ipc::PlanMsg/1")
-)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("aps::ipc::PlanMsg/1")]
 #[repr(C)]
 pub struct PlanMsg {
     /// Header.
@@ -454,12 +414,8 @@ pub mod node_kind {
 }
 
 /// I am alive (every node, periodically).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("aps::ipc::HeartbeatMsg/2")
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("aps::ipc::HeartbeatMsg/2")]
 #[repr(C)]
 pub struct HeartbeatMsg {
     /// Header (`seq` counts the beats; `time`: the mission time of the node's last tick).
@@ -569,12 +525,8 @@ mod tests {
 /// in-process mission hands its log observer, encoded by the world (`aps-sim`'s recorder
 /// module says how) and cut into parts of at most [`RECORD_BYTES`]. `header.seq` counts the
 /// parts the world sent (from 0, +1 each), so a recorder sees a gap when it fell behind.
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("aps::ipc::RecordMsg/1")
-)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("aps::ipc::RecordMsg/1")]
 #[repr(C)]
 pub struct RecordMsg {
     /// Header (`time`: the mission time of the record).

@@ -1,13 +1,13 @@
-//! The simulated world's log stream (feature `ipc`): what the in-process mission hands its log
+//! The simulated world's log stream: what the in-process mission hands its log
 //! observer, sent over the bus to a recorder node that writes the MCAP file
-//! ([`crate::log::McapLogger`]) — so that the log of a mission run as processes is the file the
+//! ([`aps_sim::log::McapLogger`]) — so that the log of a mission run as processes is the file the
 //! in-process mission writes, and a recorder can die and restart without touching the flight.
 //!
 //! Each observer call is one [`Record`], encoded as CBOR (self-describing: NaN, options and the
 //! tagged event enums survive the trip exactly) and cut into [`RecordMsg`] parts of at most
 //! [`RECORD_BYTES`]. [`RecordSender`] is the world's observer; [`RecordReceiver`] reassembles
 //! the records in order, counting those lost when the recorder fell more than
-//! [`aps_core::ipc::RECORD_BUFFER`] parts behind, and those it joined in the middle of.
+//! [`crate::msg::RECORD_BUFFER`] parts behind, and those it joined in the middle of.
 //!
 //! The scene ([`MissionObserver::start`]) is not sent: a recorder builds it from the mission's
 //! options and seed, as the world does.
@@ -15,12 +15,12 @@
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 
+use crate::bus::{Bus, BusError, Receiver, Sender};
+use crate::msg::{Header, RECORD_BYTES, RECORDS, RecordMsg};
 use aps_core::flowers::FieldBounds;
-use aps_core::ipc::bus::{Bus, BusError, Receiver, Sender};
-use aps_core::ipc::{Header, RECORD_BYTES, RECORDS, RecordMsg};
 
-use crate::detector::{Detector, TrueDetection};
-use crate::mission::{Event, MissionObserver, MissionSettings, MissionSummary, Sample, Solver};
+use aps_sim::detector::{Detector, TrueDetection};
+use aps_sim::mission::{Event, MissionObserver, MissionSettings, MissionSummary, Sample, Solver};
 
 /// One observer call of the mission.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -1,4 +1,4 @@
-//! The runtime in lock step (feature `ipc`): the world and the autopilot on two threads, talking
+//! The runtime in lock step: the world and the autopilot on two threads, talking
 //! only through iceoryx2, give the same mission as the in-process loop. Each test has its own
 //! bus configuration (prefix and root directory), so tests run in parallel and leave nothing
 //! behind.
@@ -8,13 +8,13 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use aps_autopilot::Autopilot;
-use aps_autopilot::node::{AutopilotNode, NodeEnd};
 use aps_core::clock::MonotonicClock;
 use aps_core::flowers::{FieldBounds, FlowerMap};
-use aps_core::ipc::bus::{Bus, BusConfig};
 use aps_core::vehicle::{Vehicle, VehicleParams};
+use aps_runtime::autopilot_node::{AutopilotNode, NodeEnd};
+use aps_runtime::bus::{Bus, BusConfig};
+use aps_runtime::world_node::{Failsafe, WorldNode};
 use aps_sim::mission::{MissionSettings, MissionSummary, NoObserver, SimSide, fly_mission};
-use aps_sim::runtime::{Failsafe, WorldNode};
 
 fn settings(perception: bool, seed: u64) -> MissionSettings {
     let mut s = MissionSettings {
@@ -149,9 +149,9 @@ fn lock_step_over_iceoryx2_equals_the_in_process_mission() {
 
 #[test]
 fn the_log_stream_reassembles_large_records_and_counts_what_a_slow_recorder_lost() {
-    use aps_core::ipc::{RECORD_BUFFER, RECORD_BYTES};
+    use aps_runtime::msg::{RECORD_BUFFER, RECORD_BYTES};
+    use aps_runtime::records::{Record, RecordReceiver, RecordSender};
     use aps_sim::mission::Event;
-    use aps_sim::records::{Record, RecordReceiver, RecordSender};
     let iso = isolated("records");
     let bus = Bus::new(7, "world-records", &iso.cfg).unwrap();
     let mut tx = RecordSender::new(&bus).unwrap();

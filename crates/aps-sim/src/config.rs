@@ -9,10 +9,13 @@
 
 use std::path::{Path, PathBuf};
 
+use aps_control::qfcp::Approach;
+use aps_plan::Method;
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::core::flowers::{BedsSpec, FieldBounds, FlowerMap};
-use crate::sim::mission::{MissionError, MissionSettings};
+use crate::mission::{MissionError, MissionSettings};
+use aps_core::flowers::{BedsSpec, FieldBounds, FlowerMap};
 
 /// A generated flower map of `count` flowers in `bounds` at `height`: uniform (the paper's
 /// test), or strawberry-like with `beds` parallel beds (`aps field`, and `[field]` without a map).
@@ -22,7 +25,7 @@ pub fn generate_map(
     height: f64,
     beds: Option<usize>,
     seed: u64,
-) -> Result<FlowerMap, crate::core::MapError> {
+) -> Result<FlowerMap, aps_core::MapError> {
     match beds {
         None => FlowerMap::uniform(count, bounds, height, seed),
         Some(beds) => {
@@ -39,7 +42,7 @@ pub fn generate_map(
 }
 
 /// The example configuration, every setting with its default (also `aps mission --print-config`).
-pub const EXAMPLE_CONFIG: &str = include_str!("../examples/mission.toml");
+pub const EXAMPLE_CONFIG: &str = include_str!("../../../examples/mission.toml");
 
 /// What can be wrong with a mission configuration.
 #[derive(Debug, thiserror::Error)]
@@ -68,7 +71,7 @@ pub enum ConfigError {
         /// The file.
         path: PathBuf,
         /// Why.
-        source: crate::core::MapError,
+        source: aps_core::MapError,
     },
     /// The flower map file has no flowers.
     #[error("the flower map {0} has no flowers")]
@@ -78,13 +81,98 @@ pub enum ConfigError {
     Field(String),
     /// A generated map could not be made.
     #[error(transparent)]
-    Generate(#[from] crate::core::MapError),
+    Generate(#[from] aps_core::MapError),
     /// The planner method is not available in this build.
     #[error(transparent)]
-    Method(#[from] crate::plan::PlanError),
+    Method(#[from] aps_plan::PlanError),
     /// A mission setting is out of range.
     #[error(transparent)]
     Mission(#[from] MissionError),
+    /// An override ([`Overrides`]) cannot be laid over this configuration.
+    #[error("{option}: {message}")]
+    Override {
+        /// The option (`aps mission --<option>`, the Python keyword of the same name).
+        option: &'static str,
+        /// What is wrong and what to do.
+        message: String,
+    },
+}
+
+/// `aps mission`'s options over a configuration file (the Python `Mission` and `run_mission`
+/// keywords of the same names): each one that is set replaces what the file says. One
+/// definition for the command line and the Python package.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// A flower map file instead of `[field] map` or the generator.
+    pub map: Option<PathBuf>,
+    /// The generator's flower count (not with a map file).
+    pub flowers: Option<usize>,
+    /// The seed of every random draw.
+    pub seed: Option<u64>,
+    /// A steady wind along +y (m/s), with gusts of 0.3 × its speed (one σ per axis).
+    pub wind: Option<f64>,
+    /// Perception on (survey and detect) or off (the whole map known).
+    pub perception: Option<bool>,
+    /// The path planner inside the receding horizon.
+    pub planner: Option<Method>,
+    /// The flight-control approach (1: Problem 2, 2: Problem 5).
+    pub approach: Option<Approach>,
+    /// The vehicle: a preset, a .urdf or a .toml file.
+    pub vehicle: Option<String>,
+    /// No wall-clock timings in the outputs (bit-identical between runs).
+    pub repeatable: bool,
+}
+
+/// The gusts of an overridden steady wind: their σ per axis is this times its speed.
+pub const GUST_PER_WIND: f64 = 0.3;
+
+impl Overrides {
+    /// Lays the overrides that are set over `config`.
+    pub fn apply(&self, config: &mut MissionConfig) -> Result<(), ConfigError> {
+        if let Some(m) = &self.map {
+            config.field.map = Some(m.clone());
+        }
+        if let Some(n) = self.flowers {
+            if config.field.map.is_some() {
+                return Err(ConfigError::Override {
+                    option: "flowers",
+                    message: "sets the generator's count; it cannot be used with a map file \
+                              (`map`, or `[field] map` in the configuration)"
+                        .into(),
+                });
+            }
+            config.field.flowers = n;
+        }
+        if let Some(s) = self.seed {
+            config.seed = s;
+        }
+        if let Some(w) = self.wind {
+            if !w.is_finite() {
+                return Err(ConfigError::Override {
+                    option: "wind",
+                    message: format!("must be a finite speed in m/s, got {w}"),
+                });
+            }
+            config.mission.sim.wind.steady = Vector3::new(0.0, w, 0.0);
+            config.mission.sim.wind.gust_std = GUST_PER_WIND * w.abs();
+        }
+        if let Some(p) = self.perception {
+            config.mission.autopilot.perception = p;
+        }
+        if let Some(m) = self.planner {
+            config.mission.autopilot.planner.method = m;
+        }
+        if let Some(a) = self.approach {
+            config.mission.autopilot.pilot.qfcp.approach = a;
+        }
+        if let Some(v) = &self.vehicle {
+            config.vehicle.spec = v.clone();
+        }
+        if self.repeatable {
+            config.log.timings = false;
+        }
+        Ok(())
+    }
 }
 
 /// A mission configuration file. Every key is optional; unknown keys are errors.
@@ -133,7 +221,7 @@ impl Default for FieldSection {
             flowers: 100,
             length: 100.0,
             width: 10.0,
-            height: crate::core::flowers::DEFAULT_FLOWER_HEIGHT,
+            height: aps_core::flowers::DEFAULT_FLOWER_HEIGHT,
             beds: 5,
         }
     }
@@ -208,9 +296,21 @@ impl MissionConfig {
         };
         // First as it is: syntax errors and unknown keys are reported with their line.
         toml::from_str::<MissionConfig>(text).map_err(|e| bad(e.to_string()))?;
+        let over: toml::Table = toml::from_str(text).map_err(|e| bad(e.to_string()))?;
+        Self::from_table(over, origin)
+    }
+
+    /// Reads a configuration from a table of its sections (the Python `config` dict; `origin`
+    /// names it in errors), laid over the default mission as [`Self::parse`] lays a file.
+    pub fn from_table(over: toml::Table, origin: &str) -> Result<Self, ConfigError> {
+        let bad = |message: String| ConfigError::Parse {
+            origin: origin.to_string(),
+            message,
+        };
+        // As it is first: unknown keys and wrong types are named before the overlay.
+        MissionConfig::deserialize(over.clone()).map_err(|e| bad(e.to_string()))?;
         // Then laid over the default mission, so that a key left out of a given section keeps
         // the mission's default rather than its type's.
-        let over: toml::Table = toml::from_str(text).map_err(|e| bad(e.to_string()))?;
         let mut base = toml::Table::try_from(MissionConfig::default())
             .map_err(|e| bad(format!("cannot serialise the defaults: {e}")))?;
         overlay(&mut base, over);
@@ -335,14 +435,71 @@ mod tests {
         .unwrap();
         let d = MissionConfig::default();
         let q = &c.mission.autopilot.pilot.qfcp;
-        assert_eq!(q.approach, crate::control::qfcp::Approach::One);
+        assert_eq!(q.approach, aps_control::qfcp::Approach::One);
         // The mission's motor bounds, not the bare solver's paper bounds.
         assert_eq!(q.bounds, d.mission.autopilot.pilot.qfcp.bounds);
-        assert_eq!(q.bounds, crate::control::qfcp::Bounds::Motor);
+        assert_eq!(q.bounds, aps_control::qfcp::Bounds::Motor);
         // The mission's breeze, not the bare simulator's calm.
         assert!(!c.mission.sim.drag);
         assert_eq!(c.mission.sim.wind, d.mission.sim.wind);
         assert!(c.mission.sim.wind.steady.y > 0.0);
+    }
+
+    #[test]
+    fn a_table_reads_as_its_toml_text_does() {
+        let text = "seed = 3\n[mission.autopilot.pilot.qfcp]\napproach = \"one\"\n";
+        let table: toml::Table = toml::from_str(text).unwrap();
+        assert_eq!(
+            MissionConfig::from_table(table, "dict").unwrap(),
+            MissionConfig::parse(text, "text").unwrap()
+        );
+        let table: toml::Table = toml::from_str("[mission]\nmax_tme = 3.0\n").unwrap();
+        let e = MissionConfig::from_table(table, "the dict")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("the dict") && e.contains("max_tme"), "{e}");
+    }
+
+    #[test]
+    fn overrides_replace_what_the_file_says_and_refuse_what_cannot_be() {
+        let mut c = MissionConfig::parse("seed = 4\n[field]\nflowers = 7\n", "t").unwrap();
+        Overrides::default().apply(&mut c).unwrap();
+        assert_eq!((c.seed, c.field.flowers), (4, 7));
+        let o = Overrides {
+            flowers: Some(12),
+            seed: Some(9),
+            wind: Some(-2.0),
+            perception: Some(false),
+            planner: Some(Method::Exact),
+            approach: Some(Approach::One),
+            vehicle: Some("crazyflie".into()),
+            repeatable: true,
+            ..Overrides::default()
+        };
+        o.apply(&mut c).unwrap();
+        assert_eq!((c.seed, c.field.flowers), (9, 12));
+        assert_eq!(c.mission.sim.wind.steady, Vector3::new(0.0, -2.0, 0.0));
+        assert!((c.mission.sim.wind.gust_std - 0.6).abs() < 1e-15);
+        assert!(!c.mission.autopilot.perception && !c.log.timings);
+        assert_eq!(c.mission.autopilot.planner.method, Method::Exact);
+        assert_eq!(c.mission.autopilot.pilot.qfcp.approach, Approach::One);
+        assert_eq!(c.vehicle.spec, "crazyflie");
+        let with_map = Overrides {
+            map: Some("f.csv".into()),
+            flowers: Some(3),
+            ..Overrides::default()
+        };
+        let e = with_map.apply(&mut c).unwrap_err().to_string();
+        assert!(e.starts_with("flowers:") && e.contains("map file"), "{e}");
+        let gale = Overrides {
+            wind: Some(f64::NAN),
+            ..Overrides::default()
+        };
+        let e = gale
+            .apply(&mut MissionConfig::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("wind:") && e.contains("finite"), "{e}");
     }
 
     #[test]
@@ -352,6 +509,12 @@ mod tests {
             .to_string();
         assert!(e.contains("my.toml") && e.contains("standof"), "{e}");
         assert!(e.contains("line 2"), "{e}");
+        // A hop's node count and duration are the pilot's, per hop: not keys of the file.
+        for key in ["nodes = 12", "duration = 3.0"] {
+            let text = format!("[mission.autopilot.pilot.qfcp]\n{key}\n");
+            let e = MissionConfig::parse(&text, "t").unwrap_err().to_string();
+            assert!(e.contains("unknown field") && e.contains(&key[..4]), "{e}");
+        }
         let e = MissionConfig::parse("[mission.autopilot.planner.plan]\ntime_limit = -1\n", "t")
             .unwrap_err()
             .to_string();

@@ -1,8 +1,8 @@
-//! The transport of the runtime (feature `ipc`): one iceoryx2 node per process, and for each
+//! The transport of the runtime: one iceoryx2 node per process, and for each
 //! topic a publish–subscribe service paired with an event service, so that a receiver sleeps
 //! until a sender has published (event-driven, never busy polling).
 //!
-//! Service names carry the mission id ([`super::service_name`]); a [`Bus`] built with its own
+//! Service names carry the mission id ([`crate::msg::service_name`]); a [`Bus`] built with its own
 //! [`BusConfig`] (prefix and root path) shares nothing with other configurations, which is how
 //! tests run in parallel and clean up after themselves.
 
@@ -16,7 +16,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
-use super::service_name;
+use crate::msg::service_name;
 
 /// The iceoryx2 service flavour of the runtime (inter-process, one thread per port).
 pub type Ipc = ipc::Service;
@@ -189,8 +189,8 @@ impl Bus {
     {
         // The log stream may fall behind for a while (a recorder writing to disk) and has one
         // subscriber; the control topics hold little and may have several.
-        let (subscribers, buffer) = if topic == super::RECORDS {
-            (2, super::RECORD_BUFFER)
+        let (subscribers, buffer) = if topic == crate::msg::RECORDS {
+            (2, crate::msg::RECORD_BUFFER)
         } else {
             (8, 64)
         };
@@ -547,7 +547,7 @@ mod tests {
             };
             let bus = Bus::new(7, "waiter", &cfg).unwrap();
             let rx = bus
-                .receiver::<super::super::MotorMsg>(super::super::MOTORS)
+                .receiver::<crate::msg::MotorMsg>(crate::msg::MOTORS)
                 .unwrap();
             for timeout in [
                 Duration::ZERO,

@@ -1,0 +1,146 @@
+"""Path planning and single hops: :func:`aps.plan`, :func:`aps.solve_hop`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Optional, Tuple
+
+import numpy as np
+
+from . import _aps
+from ._util import Point, _point, _point3, _points
+
+
+#: The planning methods (``dfj`` needs a build with the ``highs`` feature).
+METHODS: Tuple[str, ...] = ("ga", "paper-ga", "exact", "mtz", "dfj")
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """A planned visiting order.
+
+    Attributes:
+        order: ``(K,)`` int64, indices into the planned ``points`` in visiting order (with no
+            ``start`` given, the first point is the start and ``order[0] == 0``).
+        length: the path's length (m), from the start to the end (or the last point).
+        status: ``"optimal"`` (proven), ``"feasible"``, ``"time_limit"`` or ``"node_limit"``.
+        lower_bound: the proven lower bound on the length (exact methods), else ``None``.
+        seconds: the solver's wall time.
+        iterations: the solver's iterations (generations, subgradient steps).
+        nodes: branch-and-bound nodes (exact methods).
+    """
+
+    order: np.ndarray
+    length: float
+    status: str
+    lower_bound: Optional[float]
+    seconds: float
+    iterations: int
+    nodes: int
+
+
+def plan(
+    points: Any,
+    start: Optional[Point] = None,
+    end: Optional[Point] = None,
+    method: str = "ga",
+    seed: int = 0,
+    time_limit: Optional[float] = None,
+) -> PlanResult:
+    """Plans the order in which to visit ``points`` (an open travelling-salesman path).
+
+    Args:
+        points: ``(N, 2)`` or ``(N, 3)`` positions (m).
+        start: where the path starts; ``None``: at ``points[0]``. An ``(x, y)`` start over
+            3-D points is at the flowers' default height (0.2 m), as in ``aps plan``.
+        end: where it must end; ``None``: wherever the last point is (free end); ``(x, y)``
+            as for ``start``.
+        method: ``"ga"`` (default: the paper's GA + local search), ``"paper-ga"``,
+            ``"exact"`` (Held–Karp branch and bound, proven optimum), ``"mtz"`` (the paper's
+            MILP, small N) or ``"dfj"`` (HiGHS builds only).
+        seed: random seed of the GA methods and of the exact solvers' first path.
+        time_limit: seconds; exact methods then return the best path and the bound proven.
+
+    Returns:
+        PlanResult: the order, its length, status and bound; the same as ``aps plan --json``
+        for the same inputs and seed.
+
+    Raises:
+        InvalidInputError: a wrong shape, a non-finite coordinate, an unknown method.
+
+    >>> import numpy as np, aps
+    >>> aps.plan(np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 0.0]])).order.tolist()
+    [0, 2, 1]
+    """
+    a = _points(points)
+    if time_limit is not None:
+        time_limit = float(time_limit)
+    order, length, status, lb, seconds, iterations, nodes = _aps.plan(
+        a, _point(start, "start"), _point(end, "end"), str(method), int(seed), time_limit
+    )
+    return PlanResult(order, length, status, lb, seconds, iterations, nodes)
+
+
+@dataclass(frozen=True)
+class HopResult:
+    """One hop's solved flight-control problem (3-DoF SOCP, then the 6-DoF QP).
+
+    Attributes:
+        times: ``(N,)`` node times (s), from 0 to the hop's duration.
+        states: ``(N, 12)`` states at the nodes: position (m), roll/pitch/yaw (rad), velocity
+            (m/s), Euler-angle rates (rad/s).
+        controls: ``(N, 4)`` controls at the nodes: u1 (N), u2, u3 (N), u4 (N·m).
+        objective: J = ∫ u1² dt (N²·s), the paper's energy.
+        seconds: the solve's wall time.
+        resim_errors: the controls re-simulated through the nonlinear model: final position
+            error (m), final velocity error (m/s), largest deviation (m); ``None`` if not run.
+    """
+
+    times: np.ndarray
+    states: np.ndarray
+    controls: np.ndarray
+    objective: float
+    seconds: float
+    resim_errors: Optional[Tuple[float, float, float]]
+
+
+def solve_hop(
+    start: Point,
+    goal: Point,
+    duration: float = 2.0,
+    nodes: int = 10,
+    approach: int = 2,
+    vehicle: str = "paper",
+    motor_bounds: bool = False,
+    refine: bool = False,
+) -> HopResult:
+    """Solves one hop from rest at ``start`` to rest at ``goal`` (what ``aps qfcp`` does).
+
+    Args:
+        start, goal: ``(x, y, z)`` (m).
+        duration: the hop's time (s). nodes: QFCP nodes N.
+        approach: 1 (Problem 2, the 3-DoF SOCP only) or 2 (Problem 5, then the 6-DoF QP).
+        vehicle: a preset, URDF or TOML file. motor_bounds: per-motor bounds instead of the
+            paper's. refine: iterate the 6-DoF QP about its own solution.
+
+    Raises:
+        InfeasibleError: no trajectory satisfies the bounds in ``duration``.
+        SolverError: the solver failed. InvalidInputError: bad arguments.
+
+    >>> import aps
+    >>> h = aps.solve_hop((0.3, 0.4, 1.5), (0.0, 0.0, 0.0))
+    >>> h.states.shape, h.controls.shape
+    ((10, 12), (10, 4))
+    """
+    times, states, controls, objective, seconds, resim = _aps.solve_hop(
+        _point3(start, "start"),
+        _point3(goal, "goal"),
+        float(duration),
+        int(nodes),
+        int(approach),
+        str(vehicle),
+        bool(motor_bounds),
+        bool(refine),
+    )
+    errors = None if resim is None else (float(resim[0]), float(resim[1]), float(resim[2]))
+    return HopResult(times, states, controls, objective, seconds, errors)

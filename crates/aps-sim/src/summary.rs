@@ -1,0 +1,189 @@
+//! What a mission's referee reports: each flower's outcome, how the mission ended, and the
+//! summary with its figures ([`MissionSummary`]).
+
+use serde::{Deserialize, Serialize};
+
+/// What happened to a true flower.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlowerOutcome {
+    /// Reached and pollinated.
+    Pollinated,
+    /// Visited but not reached within tolerance.
+    Missed,
+    /// Never detected (perception mode).
+    Undetected,
+    /// Known but not visited (the mission ended early).
+    NotVisited,
+}
+
+/// How a mission ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind", content = "reason")]
+pub enum MissionEnd {
+    /// The row is done and the vehicle landed at the end point.
+    Completed,
+    /// The vehicle crashed (why).
+    Crashed(String),
+    /// The simulated-time limit was reached.
+    TimeLimit,
+    /// Stopped on request (Ctrl-C).
+    Interrupted,
+    /// The autopilot was lost (its process died or stopped answering): the world's own hover
+    /// stabiliser held the vehicle, then landed it (what happened).
+    Failsafe(String),
+}
+
+/// Median, 99th percentile, largest and total of a set of times (s).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TimeStats {
+    /// Number of samples.
+    pub count: usize,
+    /// Median (s).
+    pub p50: f64,
+    /// 99th percentile (s).
+    pub p99: f64,
+    /// Largest (s).
+    pub max: f64,
+    /// Sum (s).
+    pub total: f64,
+}
+
+impl TimeStats {
+    /// The statistics of `samples` (nearest-rank percentiles).
+    pub fn of(samples: &[f64]) -> Self {
+        if samples.is_empty() {
+            return Self::default();
+        }
+        let mut v = samples.to_vec();
+        v.sort_by(f64::total_cmp);
+        let rank = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        Self {
+            count: v.len(),
+            p50: rank(0.5),
+            p99: rank(0.99),
+            max: v[v.len() - 1],
+            total: v.iter().sum(),
+        }
+    }
+}
+
+/// Mean, RMS and largest of a set of distances (m).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ErrorStats {
+    /// Mean (m).
+    pub mean: f64,
+    /// Root mean square (m).
+    pub rms: f64,
+    /// 99th percentile (m).
+    pub p99: f64,
+    /// Largest (m).
+    pub max: f64,
+}
+
+impl ErrorStats {
+    /// The statistics of `samples`.
+    pub fn of(samples: &[f64]) -> Self {
+        if samples.is_empty() {
+            return Self::default();
+        }
+        let n = samples.len() as f64;
+        let t = TimeStats::of(samples);
+        Self {
+            mean: samples.iter().sum::<f64>() / n,
+            rms: (samples.iter().map(|e| e * e).sum::<f64>() / n).sqrt(),
+            p99: t.p99,
+            max: t.max,
+        }
+    }
+}
+
+/// One true flower in the summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlowerRecord {
+    /// Its id in the field.
+    pub id: u32,
+    /// Its true position (m).
+    pub position: [f64; 3],
+    /// What happened to it.
+    pub outcome: FlowerOutcome,
+    /// Largest distance of the vehicle from its pose during the dwell and when judged (m).
+    pub error: Option<f64>,
+    /// Mission time when it was judged (s).
+    pub time: Option<f64>,
+}
+
+/// The mission's figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MissionSummary {
+    /// How it ended.
+    pub end: MissionEnd,
+    /// The mission seed.
+    pub seed: u64,
+    /// Whether flowers were discovered in flight.
+    pub perception: bool,
+    /// True flowers in the field.
+    pub flowers_in_field: usize,
+    /// Clutter objects in the field.
+    pub clutter_in_field: usize,
+    /// True flowers with a confirmed candidate.
+    pub detected: usize,
+    /// Confirmed candidates.
+    pub candidates: usize,
+    /// Flowers pollinated.
+    pub pollinated: usize,
+    /// Flowers visited but missed.
+    pub missed: usize,
+    /// False positives visited (found empty).
+    pub false_positives_visited: usize,
+    /// Duplicate candidates of a flower already pollinated.
+    pub duplicates_visited: usize,
+    /// Every true flower.
+    pub flowers: Vec<FlowerRecord>,
+    /// The order in which candidates were visited (candidate ids).
+    pub visit_order: Vec<u32>,
+    /// Distance flown (m).
+    pub path_length: f64,
+    /// Simulated time (s).
+    pub mission_time: f64,
+    /// ∫ u1² dt of the thrust produced (N²·s), the paper's objective.
+    pub energy_thrust_squared: f64,
+    /// ∫ ΣFᵢ dt (N·s), proportional to rotor work at constant induced velocity.
+    pub energy_thrust_impulse: f64,
+    /// Deviation of the vehicle from the controller's reference, sampled at the control rate.
+    pub tracking_error: ErrorStats,
+    /// Distance from the target at each settled arrival.
+    pub arrival_error: ErrorStats,
+    /// Planner solve times.
+    pub planner_seconds: TimeStats,
+    /// Flight-control (QFCP) solve times.
+    pub control_seconds: TimeStats,
+    /// Hops flown.
+    pub hops: usize,
+    /// Failing hops the autopilot stopped, hovered out and flew again slower (or gave up).
+    pub recoveries: usize,
+    /// Times the world's failsafe took the vehicle over from a lost autopilot (runtime only;
+    /// a mission that completed after one was resumed by a restarted autopilot).
+    pub failsafe_takeovers: usize,
+    /// Reports a resumed autopilot repeated from its checkpoint and the referee took once
+    /// (runtime only; see [`crate::event::Event::Repeated`]).
+    #[serde(default)]
+    pub repeated_reports: usize,
+    /// Flowers reported done after a settled dwell the referee never saw start (no
+    /// `Pollinating` report): judged missed. Always 0 with APS's own autopilot.
+    #[serde(default)]
+    pub unwatched_dwells: usize,
+    /// Records of the log that no recorder took (runtime with a recorder node: none alive and
+    /// none came back in time, or a failed stream); a mission with a loss exits with status 5.
+    #[serde(default)]
+    pub log_records_lost: u64,
+    /// Motor commands that missed their tick in real time (the previous one was held for it);
+    /// always 0 in lock step.
+    pub late_commands: u64,
+    /// Physics steps taken.
+    pub physics_steps: u64,
+    /// Wall time of the mission (s), 0 when timings are not recorded.
+    pub wall_seconds: f64,
+    /// Simulated seconds per wall second (0 when timings are not recorded).
+    pub real_time_factor: f64,
+}
