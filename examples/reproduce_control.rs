@@ -42,7 +42,7 @@ fn main() -> Result<()> {
             let s = QfcpSettings {
                 nodes: n,
                 approach,
-                ..QfcpSettings::default()
+                ..QfcpSettings::paper()
             };
             let sol = solve(&v, &x0, &xf, &s)?;
             let val = sol.validation.unwrap();
@@ -70,7 +70,7 @@ fn main() -> Result<()> {
     for n in sizes {
         let s = QfcpSettings {
             nodes: n,
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         };
         let sol = solve(&v, &x0, &xf, &s)?;
         match (sol.status, sol.validation) {

@@ -383,7 +383,8 @@ fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
     }
     let summary = summary_at(&out);
     assert_eq!(summary["end"]["kind"], "completed", "{summary}");
-    assert_eq!(summary["failsafe_takeovers"], 1, "{summary}");
+    let events = crate::faults::json_messages(&out.join("mission.mcap"), "/aps/events");
+    crate::faults::assert_takeovers(&events, &summary, 1, "a killed autopilot restarted");
     // No flower visited twice, and as many pollinated as without the fault.
     let order: Vec<u64> = summary["visit_order"]
         .as_array()
@@ -611,7 +612,8 @@ fn r11_a_stopped_autopilot_is_noticed_by_its_heartbeat_and_takes_over_again_when
     );
     let summary = summary_at(&out);
     assert_eq!(summary["end"]["kind"], "completed", "{summary}");
-    assert_eq!(summary["failsafe_takeovers"], 1, "{summary}");
+    let events = crate::faults::json_messages(&out.join("mission.mcap"), "/aps/events");
+    crate::faults::assert_takeovers(&events, &summary, 1, "a stopped autopilot continued");
     assert_eq!(summary["duplicates_visited"], 0, "{summary}");
 }
 

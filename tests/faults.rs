@@ -43,7 +43,7 @@ fn mission_id(tag: u64) -> String {
 }
 
 /// The JSON messages of `topic` in a finished MCAP file, with their log times (s).
-fn json_messages(path: &Path, topic: &str) -> Vec<(f64, serde_json::Value)> {
+pub(crate) fn json_messages(path: &Path, topic: &str) -> Vec<(f64, serde_json::Value)> {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     mcap::MessageStream::new(&bytes)
         .unwrap()
@@ -84,9 +84,10 @@ fn measure(mcap: &Path, hold: f64, length: f64, width: f64) -> Measured {
             .cloned()
             .collect::<Vec<_>>()
     };
+    // The last takeover is the one that held and landed (a late beat taken for a hang before
+    // it was released at once; `assert_takeovers` checks the count).
     let took = kind("failsafe");
-    assert_eq!(took.len(), 1, "failsafe events: {took:?}");
-    let (t_lost, e) = &took[0];
+    let (t_lost, e) = took.last().expect("no failsafe event in the log");
     let landing = kind("failsafe_landing");
     assert_eq!(landing.len(), 1, "failsafe_landing events: {landing:?}");
     let t_land = landing[0].0;
@@ -138,7 +139,8 @@ fn summary_at(out: &Path) -> serde_json::Value {
 fn assert_failsafe(out: &Path, hold: f64, bound: f64, what: &str) -> Measured {
     let summary = summary_at(out);
     assert_eq!(summary["end"]["kind"], "failsafe", "{what}: {summary}");
-    assert_eq!(summary["failsafe_takeovers"], 1, "{what}: {summary}");
+    let events = json_messages(&out.join("mission.mcap"), "/aps/events");
+    assert_takeovers(&events, &summary, 1, what);
     let why = summary["end"]["reason"].as_str().unwrap();
     assert!(why.contains("then landed"), "{what}: {why}");
     let m = measure(&out.join("mission.mcap"), hold, 100.0, 10.0);
@@ -327,6 +329,8 @@ fn r24_in_real_time_a_killed_or_hung_autopilot_is_noticed_and_the_vehicle_holds_
 fn measure_small(out: &Path, hold: f64, what: &str, bound: f64) -> Measured {
     let summary = summary_at(out);
     assert_eq!(summary["end"]["kind"], "failsafe", "{what}: {summary}");
+    let events = json_messages(&out.join("mission.mcap"), "/aps/events");
+    assert_takeovers(&events, &summary, 1, what);
     let m = measure(&out.join("mission.mcap"), hold, 12.0, 4.0);
     eprintln!("{what}: {m:?}");
     assert!(
@@ -346,13 +350,12 @@ fn measure_small(out: &Path, hold: f64, what: &str, bound: f64) -> Measured {
     m
 }
 
-/// Checks the failsafe's takeovers in a log's `events` against the `summary`: the first
-/// `kills` are the kills, noticed as a death or as a hang (the heartbeat's 40 ms can run out
-/// before the next 10 ms look at the process). A further takeover can only be a heartbeat
-/// later than 40 ms under the suite's load (seen once in CI): from the world, a hang; the live
-/// autopilot answers at once and has the vehicle again; it is printed, and must be under
-/// 250 ms of silence.
-fn assert_takeovers(
+/// Checks the failsafe's takeovers in a log's `events` against the `summary`: `kills` of them
+/// are the kills, noticed as a death or as a hang (the heartbeat's 40 ms can run out before the
+/// next 10 ms look at the process). A further takeover, before or after them, can only be a
+/// heartbeat later than 40 ms under the suite's load (seen once in CI): from the world, a hang
+/// of under 250 ms; the live autopilot answers at once and has the vehicle again. It is printed.
+pub(crate) fn assert_takeovers(
     events: &[(f64, serde_json::Value)],
     summary: &serde_json::Value,
     kills: usize,
@@ -373,22 +376,23 @@ fn assert_takeovers(
         "{what}: {takeovers:?}"
     );
     assert!(takeovers.len() >= kills, "{what}: takeovers {takeovers:?}");
-    let (killed, more) = takeovers.split_at(kills);
     assert!(
-        killed
+        takeovers
             .iter()
             .all(|(r, _)| r.contains("died") || r.contains("stopped beating")),
         "{what}: takeovers {takeovers:?}"
     );
     // A late beat is late by little; a beat missing for long (e.g. a stale one of the dead
-    // autopilot, as a restarted one was once judged by) is a fault of the world's.
-    assert!(
-        more.iter()
-            .all(|(r, quiet)| r.contains("stopped beating") && *quiet < 0.25),
-        "{what}: takeovers {takeovers:?}"
-    );
-    if !more.is_empty() {
-        eprintln!("{what}: a late heartbeat was taken for a hang: {more:?}");
+    // autopilot, as a restarted one was once judged by) is a fault of the world's. Every
+    // takeover beyond the kills must look like a late beat, wherever it falls.
+    let late_like = takeovers
+        .iter()
+        .filter(|(r, quiet)| r.contains("stopped beating") && *quiet < 0.25)
+        .count();
+    let extra = takeovers.len() - kills;
+    assert!(late_like >= extra, "{what}: takeovers {takeovers:?}");
+    if extra > 0 {
+        eprintln!("{what}: {extra} late heartbeat(s) taken for a hang: {takeovers:?}");
     }
 }
 

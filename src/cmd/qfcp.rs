@@ -70,7 +70,7 @@ pub fn run(a: QfcpArgs) -> Result<ExitCode> {
             Bounds::Paper
         },
         refine_iterations: if a.refine { 20 } else { 0 },
-        ..QfcpSettings::default()
+        ..QfcpSettings::paper()
     };
     for (path, what) in [(&a.csv, "--csv"), (&a.plot, "--plot")] {
         if let Some(p) = path

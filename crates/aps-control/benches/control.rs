@@ -20,7 +20,7 @@ fn approach2(c: &mut Criterion) {
     for n in [10, 20, 50, 100, 400] {
         let s = QfcpSettings {
             nodes: n,
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         };
         g.bench_with_input(BenchmarkId::from_parameter(n), &s, |b, s| {
             b.iter(|| {
@@ -47,7 +47,7 @@ fn mpc_resolve(c: &mut Criterion) {
         let s = QfcpSettings {
             nodes: n,
             duration: 0.2 * (n - 1) as f64,
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         };
         let mut ws = QfcpWorkspace::new(&v, &s).unwrap();
         g.bench_function(BenchmarkId::from_parameter(n), |b| {
@@ -67,7 +67,7 @@ fn problem4_alone(c: &mut Criterion) {
             &v,
             &QfcpSettings {
                 nodes: n,
-                ..QfcpSettings::default()
+                ..QfcpSettings::paper()
             },
         )
         .unwrap();

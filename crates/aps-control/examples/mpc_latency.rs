@@ -21,7 +21,7 @@ fn main() {
         let s = QfcpSettings {
             nodes: n,
             duration: 0.2 * (n - 1) as f64,
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         };
         let mut ws = QfcpWorkspace::new(&v, &s).unwrap();
         let mut times = Vec::with_capacity(reps);

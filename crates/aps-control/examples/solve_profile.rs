@@ -47,7 +47,7 @@ fn mpc(reps: usize) {
         let s = QfcpSettings {
             nodes: n,
             duration: 0.2 * (n - 1) as f64,
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         };
         let t = Instant::now();
         let mut ws = QfcpWorkspace::new(&v, &s).unwrap();
@@ -96,7 +96,7 @@ fn hop(reps: usize) {
     for n in [10, 400] {
         let s = QfcpSettings {
             nodes: n,
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         };
         let r = if n > 100 { reps.div_ceil(20) } else { reps };
         let (mut total, mut setup) = (vec![], vec![]);

@@ -11,7 +11,7 @@
 //! use aps_core::vehicle::VehicleParams;
 //!
 //! // The paper's reference hop: from (0.3, 0.4, 1.5) at rest to the origin in 2 s, 10 nodes.
-//! let s = QfcpSettings::default();
+//! let s = QfcpSettings::paper();
 //! let sol = solve(&VehicleParams::paper(), &rest_state([0.3, 0.4, 1.5]), &rest_state([0.0; 3]), &s).unwrap();
 //! assert_eq!(sol.status, QfcpStatus::Solved);
 //! assert!(sol.validation.unwrap().final_position_error < 0.2);

@@ -44,7 +44,7 @@ impl Default for MpcSettings {
             qfcp: QfcpSettings {
                 nodes: 11,
                 duration: 2.0,
-                ..QfcpSettings::default()
+                ..QfcpSettings::paper()
             },
             steps_per_solve: 2,
             min_nodes: 6,

@@ -35,7 +35,7 @@ use aps_core::vehicle::{Vehicle, VehicleSpec};
 
 use crate::ControlError;
 use crate::mpc::{FlightMpc, MpcAction, MpcSettings};
-use crate::qfcp::{Bounds, QfcpSettings};
+use crate::qfcp::QfcpSettings;
 use crate::tracker::{Tracker, TrackerSettings};
 
 /// Settings of the pilot.
@@ -69,11 +69,7 @@ pub struct PilotSettings {
 impl Default for PilotSettings {
     fn default() -> Self {
         Self {
-            qfcp: QfcpSettings {
-                bounds: Bounds::Motor,
-                fit_reference: true,
-                ..QfcpSettings::default()
-            },
+            qfcp: QfcpSettings::default(),
             dt: None,
             steps_per_solve: None,
             min_hop_time: 2.0,

@@ -77,7 +77,10 @@ pub fn trust_thrust_for(mass: f64) -> f64 {
     mass * aps_core::model::GRAVITY / PAPER_WEIGHT
 }
 
-/// Settings of a QFCP solve. Defaults are the paper's reference set-up.
+/// Settings of a QFCP solve. [`Default`] is what the missions fly (the pilot's, the mission
+/// file's): the motors' own bounds and the fitted reference; [`QfcpSettings::paper`] is the
+/// paper's reference set-up (its control bounds, Problem 4's attitudes as they are). The two
+/// differ in those two settings only.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct QfcpSettings {
@@ -92,7 +95,7 @@ pub struct QfcpSettings {
     pub approach: Approach,
     /// Form of the Approach 2 objective. Default [`DeviationForm::Attitude`].
     pub form: DeviationForm,
-    /// Control bounds. Default [`Bounds::Paper`].
+    /// Control bounds. Default [`Bounds::Motor`]; the paper's set-up [`Bounds::Paper`].
     pub bounds: Bounds,
     /// W1, the attitude (or state) deviation weight. Default 1.
     pub w1: f64,
@@ -134,8 +137,8 @@ pub struct QfcpSettings {
     /// pinned boundary states, to the nearest reachable attitude (with the plan's own torque
     /// authority, [`QfcpWorkspace::torque_authority`](crate::workspace::QfcpWorkspace::torque_authority)).
     /// A reference the vehicle cannot turn to in time empties the trust region about it and
-    /// costs widening re-solves. Default false (the paper's method: Problem 4's attitudes as
-    /// they are); the pilot's missions default to true.
+    /// costs widening re-solves. Default true; false in the paper's set-up (its method: Problem
+    /// 4's attitudes as they are).
     pub fit_reference: bool,
     /// Solve each problem's equality relaxation (its bounds and trust regions dropped: one
     /// linear solve) first, and accept its optimum when it satisfies every dropped constraint —
@@ -153,7 +156,7 @@ impl Default for QfcpSettings {
             duration: 2.0,
             approach: Approach::Two,
             form: DeviationForm::Attitude,
-            bounds: Bounds::Paper,
+            bounds: Bounds::Motor,
             w1: 1.0,
             w2: 1.0,
             regularisation: 1e-4,
@@ -166,8 +169,21 @@ impl Default for QfcpSettings {
             refine_tolerance: 1e-6,
             resim_substeps: 50,
             relaxation_first: true,
-            fit_reference: false,
+            fit_reference: true,
             motor_floor: 0.3,
+        }
+    }
+}
+
+impl QfcpSettings {
+    /// The paper's reference set-up: its control bounds (u1 ∈ [−10, 40] N, u2..u4 ∈ [−20, 20])
+    /// and Problem 4's attitudes as the 6-DoF reference; otherwise [`Default`]'s. What `aps
+    /// qfcp`, the reproduction and the solver's tests run.
+    pub fn paper() -> Self {
+        Self {
+            bounds: Bounds::Paper,
+            fit_reference: false,
+            ..Self::default()
         }
     }
 }

@@ -29,7 +29,7 @@ fn workspace_re_solves(relaxation_first: bool) -> (u64, u64) {
         &QfcpSettings {
             nodes: 11,
             relaxation_first,
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         },
     )
     .unwrap();
@@ -131,7 +131,7 @@ fn problem4_re_solve_allocates_at_most_once_in_clarabel() {
         &v,
         &QfcpSettings {
             nodes: 5,
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         },
     )
     .unwrap();

@@ -29,7 +29,7 @@ fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
 fn reference(nodes: usize) -> QfcpSolution {
     let s = QfcpSettings {
         nodes,
-        ..QfcpSettings::default()
+        ..QfcpSettings::paper()
     };
     solve(
         &paper(),
@@ -45,7 +45,7 @@ fn zero_length_hop_is_hover_with_j_equal_m2g2t() {
     let s = QfcpSettings {
         nodes: 10,
         duration: 2.0,
-        ..QfcpSettings::default()
+        ..QfcpSettings::paper()
     };
     let x = rest_state([1.0, 2.0, 3.0]);
     let sol = solve(&paper(), &x, &x, &s).unwrap();
@@ -72,7 +72,7 @@ fn problem4_satisfies_trapezoidal_dynamics_and_the_cone() {
         &paper(),
         &QfcpSettings {
             nodes: n,
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         },
     )
     .unwrap();
@@ -155,7 +155,7 @@ fn approach_one_and_the_full_state_form_solve_too() {
             nodes: 30,
             approach,
             form,
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         };
         let sol = solve(&paper(), &x0, &xf, &s).unwrap();
         assert_eq!(
@@ -175,7 +175,7 @@ fn motor_bounds_keep_every_motor_force_in_range() {
     let s = QfcpSettings {
         nodes: 40,
         bounds: Bounds::Motor,
-        ..QfcpSettings::default()
+        ..QfcpSettings::paper()
     };
     let sol = solve(&v, &rest_state([0.3, 0.4, 1.5]), &rest_state([0.0; 3]), &s).unwrap();
     assert_eq!(sol.status, QfcpStatus::Solved, "{:?}", sol.reason);
@@ -194,7 +194,7 @@ fn refinement_converges_and_reduces_resimulation_error() {
     let xf = rest_state([0.0; 3]);
     let base = QfcpSettings {
         nodes: 40,
-        ..QfcpSettings::default()
+        ..QfcpSettings::paper()
     };
     let plain = solve(&paper(), &x0, &xf, &base).unwrap();
     let refined = solve(
@@ -230,7 +230,7 @@ fn too_few_nodes_and_impossible_hops_are_infeasible_with_a_reason() {
     let s = QfcpSettings {
         nodes: 10,
         duration: 0.5,
-        ..QfcpSettings::default()
+        ..QfcpSettings::paper()
     };
     let sol = solve(
         &paper(),
@@ -249,7 +249,7 @@ fn too_few_nodes_and_impossible_hops_are_infeasible_with_a_reason() {
         &heavy,
         &rest_state([0.0; 3]),
         &rest_state([1.0, 0.0, 0.0]),
-        &QfcpSettings::default(),
+        &QfcpSettings::paper(),
     )
     .unwrap();
     assert_eq!(sol.status, QfcpStatus::Infeasible);
@@ -262,12 +262,12 @@ fn bad_settings_and_inputs_are_errors() {
     let mut nan = x;
     nan[4] = f64::NAN;
     assert!(matches!(
-        solve(&paper(), &nan, &x, &QfcpSettings::default()),
+        solve(&paper(), &nan, &x, &QfcpSettings::paper()),
         Err(ControlError::Input(_))
     ));
     let s = QfcpSettings {
         duration: -1.0,
-        ..QfcpSettings::default()
+        ..QfcpSettings::paper()
     };
     assert!(matches!(
         solve(&paper(), &x, &x, &s),
@@ -275,7 +275,7 @@ fn bad_settings_and_inputs_are_errors() {
     ));
     let s = QfcpSettings {
         trust_angle: 0.0,
-        ..QfcpSettings::default()
+        ..QfcpSettings::paper()
     };
     assert!(matches!(
         solve(&paper(), &x, &x, &s),
@@ -284,7 +284,7 @@ fn bad_settings_and_inputs_are_errors() {
     let mut v = paper();
     v.mass = -1.0;
     assert!(matches!(
-        solve(&v, &x, &x, &QfcpSettings::default()),
+        solve(&v, &x, &x, &QfcpSettings::paper()),
         Err(ControlError::Vehicle(_))
     ));
 }
@@ -422,7 +422,7 @@ fn random_rest_to_rest_hops_solve_at_every_node_count() {
             let s = QfcpSettings {
                 nodes: n,
                 duration,
-                ..QfcpSettings::default()
+                ..QfcpSettings::paper()
             };
             let sol = solve(&v, &x0, &xf, &s).unwrap();
             assert_eq!(
@@ -501,7 +501,7 @@ fn relaxation_first_gives_the_interior_point_answer_on_both_paths() {
             nodes: 6 + hop % 9,
             duration,
             bounds,
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         };
         let mut fast = QfcpWorkspace::new(&v, &base).unwrap();
         // The interior-point path at a tighter tolerance, so that its answer is close to the
@@ -552,7 +552,7 @@ fn relaxation_first_gives_the_interior_point_answer_on_both_paths() {
 #[test]
 fn the_reference_fit_is_a_mission_setting_and_leaves_the_coarse_reference_hop_alone() {
     // The library's defaults are the paper's method; missions fit the reference.
-    assert!(!QfcpSettings::default().fit_reference);
+    assert!(!QfcpSettings::paper().fit_reference);
     assert!(PilotSettings::default().qfcp.fit_reference);
     // With the paper's bounds (282 rad/s² of authority) the 10-node reference is within reach
     // everywhere: the same J to the last bit. At 41 nodes the first node step is 0.05 s and the
@@ -566,7 +566,7 @@ fn the_reference_fit_is_a_mission_setting_and_leaves_the_coarse_reference_hop_al
             &QfcpSettings {
                 nodes,
                 fit_reference: true,
-                ..QfcpSettings::default()
+                ..QfcpSettings::paper()
             },
         )
         .unwrap();
@@ -611,7 +611,7 @@ fn a_reachable_reference_cuts_the_widening_re_solves() {
                 duration: 0.2 * (nodes - 1) as f64,
                 bounds: aps_control::qfcp::Bounds::Motor,
                 fit_reference: fit,
-                ..QfcpSettings::default()
+                ..QfcpSettings::paper()
             };
             let mut ws = QfcpWorkspace::new(&v, &s).unwrap();
             let (outcome, fig) = ws.solve(&x0, &xf, &clock).unwrap();
@@ -631,20 +631,20 @@ fn the_thrust_trust_region_scales_with_the_weight_unless_set() {
     use aps_control::qfcp::trust_thrust_for;
     assert_eq!(trust_thrust_for(0.56), 1.0);
     let cf = VehicleParams::crazyflie();
-    let derived = QfcpWorkspace::new(&cf, &QfcpSettings::default()).unwrap();
+    let derived = QfcpWorkspace::new(&cf, &QfcpSettings::paper()).unwrap();
     assert!((derived.trust_thrust() - 0.027 / 0.56).abs() < 1e-12);
     let set = QfcpWorkspace::new(
         &cf,
         &QfcpSettings {
             trust_thrust: Some(0.2),
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         },
     )
     .unwrap();
     assert_eq!(set.trust_thrust(), 0.2);
     let bad = QfcpSettings {
         trust_thrust: Some(-1.0),
-        ..QfcpSettings::default()
+        ..QfcpSettings::paper()
     };
     assert!(bad.validate().unwrap_err().to_string().contains("δU"));
 }

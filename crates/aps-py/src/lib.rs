@@ -239,8 +239,10 @@ pub(crate) struct Spec {
     #[pyo3(item)]
     config: Option<String>,
     /// The configuration as a dict of sections (instead of `config`'s text).
+    /// (A dict that is not one is reported when the configuration is read, as an
+    /// `InvalidInputError`, not as the extraction's `TypeError`.)
     #[pyo3(item, from_py_with = table_of)]
-    table: Option<toml::Table>,
+    table: Option<Result<toml::Table, String>>,
     #[pyo3(item)]
     origin: String,
     #[pyo3(item)]
@@ -262,7 +264,10 @@ impl Spec {
     /// lays its options over its file ([`aps_sim::config::Overrides`]).
     pub(crate) fn config(mut self) -> Result<aps_sim::config::MissionConfig, Failure> {
         let mut cfg = match (self.table.take(), &self.config) {
-            (Some(table), _) => aps_sim::config::MissionConfig::from_table(table, &self.origin)?,
+            (Some(Ok(table)), _) => {
+                aps_sim::config::MissionConfig::from_table(table, &self.origin)?
+            }
+            (Some(Err(message)), _) => return Err(Failure::invalid(message)),
             (None, Some(text)) => aps_sim::config::MissionConfig::parse(text, &self.origin)?,
             (None, None) => aps_sim::config::MissionConfig::default(),
         };
@@ -293,19 +298,18 @@ impl Spec {
 
 /// A configuration dict (`None`: none) as a TOML table, through serde: numbers, strings,
 /// booleans, lists and dicts, as a TOML file has them.
-fn table_of(obj: &Bound<'_, PyAny>) -> PyResult<Option<toml::Table>> {
+fn table_of(obj: &Bound<'_, PyAny>) -> PyResult<Option<Result<toml::Table, String>>> {
     if obj.is_none() {
         return Ok(None);
     }
-    pythonize::depythonize::<toml::Table>(obj)
-        .map(Some)
-        .map_err(|e| {
-            Failure::invalid(format!(
+    Ok(Some(pythonize::depythonize::<toml::Table>(obj).map_err(
+        |e| {
+            format!(
                 "the configuration dict: {e} (values are numbers, strings, booleans, lists or \
-                 dicts of sections, as in a mission file)"
-            ))
-            .into_py(obj.py())
-        })
+             dicts of sections, as in a mission file)"
+            )
+        },
+    )))
 }
 
 /// A configuration's vehicle, flower map and mission settings, checked as `aps mission` checks
@@ -394,7 +398,7 @@ fn solve_hop<'py>(
                 Bounds::Paper
             },
             refine_iterations: if refine { 20 } else { 0 },
-            ..QfcpSettings::default()
+            ..QfcpSettings::paper()
         };
         let sol = aps_control::solve(&params, &rest_state(a), &rest_state(b), &settings)?;
         match sol.status {

@@ -243,7 +243,7 @@ impl Mpc {
                         Bounds::Paper
                     },
                     refine_iterations: 0,
-                    ..QfcpSettings::default()
+                    ..QfcpSettings::paper()
                 },
                 steps_per_solve,
                 ..MpcSettings::default()

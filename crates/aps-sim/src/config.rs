@@ -436,7 +436,7 @@ mod tests {
         let d = MissionConfig::default();
         let q = &c.mission.autopilot.pilot.qfcp;
         assert_eq!(q.approach, aps_control::qfcp::Approach::One);
-        // The mission's motor bounds, not the bare solver's paper bounds.
+        // The mission's motor bounds (QfcpSettings' one default), not the paper's set-up's.
         assert_eq!(q.bounds, d.mission.autopilot.pilot.qfcp.bounds);
         assert_eq!(q.bounds, aps_control::qfcp::Bounds::Motor);
         // The mission's breeze, not the bare simulator's calm.

@@ -43,7 +43,7 @@ fn simulator_agrees_with_the_rk4_model_on_the_reference_hop() {
         nodes: 41,
         bounds: aps_control::qfcp::Bounds::Motor,
         motor_floor: 0.0,
-        ..QfcpSettings::default()
+        ..QfcpSettings::paper()
     };
     let sol = solve(
         &v,
