@@ -351,7 +351,7 @@ fn measure_small(out: &Path, hold: f64, what: &str, bound: f64) -> Measured {
 }
 
 /// Checks the failsafe's takeovers in a log's `events` against the `summary`: `kills` of them
-/// are the kills, noticed as a death or as a hang (the heartbeat's 40 ms can run out before the
+/// are the kills, noticed as a death, a hang or a missed deadline (the heartbeat's 40 ms can run out before the
 /// next 10 ms look at the process). A further takeover, before or after them, can only be a
 /// heartbeat later than 40 ms under the suite's load (seen once in CI): from the world, a hang
 /// of under 250 ms; the live autopilot answers at once and has the vehicle again. It is printed.
@@ -377,9 +377,9 @@ pub(crate) fn assert_takeovers(
     );
     assert!(takeovers.len() >= kills, "{what}: takeovers {takeovers:?}");
     assert!(
-        takeovers
-            .iter()
-            .all(|(r, _)| r.contains("died") || r.contains("stopped beating")),
+        takeovers.iter().all(|(r, _)| r.contains("died")
+            || r.contains("stopped beating")
+            || r.contains("did not answer")),
         "{what}: takeovers {takeovers:?}"
     );
     // A late beat is late by little; a beat missing for long (e.g. a stale one of the dead
