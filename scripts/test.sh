@@ -41,32 +41,30 @@ cargo fmt --all --check
 step "cargo clippy (all targets, warnings are errors)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
+# forbid CRATE PATTERN WHY: fails when CRATE's normal dependency tree holds a package whose
+# name matches the extended regex PATTERN.
+forbid() {
+  local bad
+  bad=$(cargo tree --locked -p "$1" -e normal --prefix none | grep -E "^($2) " || true)
+  if [ -n "$bad" ]; then
+    echo "$1 depends on $3:" >&2
+    echo "$bad" | sort -u >&2
+    exit 1
+  fi
+  echo "$1: ok"
+}
+
 # The onboard crates must build for a companion computer: no physics engine, log writer, IPC or
 # Python in their dependency trees (ARCHITECTURE.md).
 step "onboard crates: no simulator, log, IPC or Python dependency"
 for crate in aps-core aps-plan aps-control aps-autopilot aps-vision; do
-  bad=$(cargo tree --locked -p "$crate" -e normal --prefix none \
-    | grep -E '^(aps-sim|rapier3d|rapier3d-f64|parry3d|mcap|foxglove|iceoryx2|pyo3|numpy) ' || true)
-  if [ -n "$bad" ]; then
-    echo "$crate depends on what must stay off the vehicle:" >&2
-    echo "$bad" | sort -u >&2
-    exit 1
-  fi
-  echo "$crate: ok"
+  forbid "$crate" 'aps-sim|rapier3d|rapier3d-f64|parry3d|mcap|foxglove|iceoryx2|pyo3|numpy' \
+    "what must stay off the vehicle"
 done
 # The simulator has no IPC (aps-runtime has); the Python wheel links the libraries, never the
 # CLI package with its clap and iceoryx2 (ARCHITECTURE.md).
-for pair in "aps-sim:iceoryx2|aps-runtime|aps" "aps-py:iceoryx2|aps-runtime|aps|clap"; do
-  crate=${pair%%:*}
-  bad=$(cargo tree --locked -p "$crate" -e normal --prefix none \
-    | grep -E "^(${pair#*:}) " || true)
-  if [ -n "$bad" ]; then
-    echo "$crate depends on what it must not:" >&2
-    echo "$bad" | sort -u >&2
-    exit 1
-  fi
-  echo "$crate: ok"
-done
+forbid aps-sim 'iceoryx2|aps-runtime|aps' "what it must not"
+forbid aps-py 'iceoryx2|aps-runtime|aps|clap' "what it must not"
 
 step "layout: no module circles within a crate, no long file without its reason"
 "${PYTHON:-python3}" scripts/check_layout.py
