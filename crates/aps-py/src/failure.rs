@@ -121,6 +121,15 @@ impl From<aps_sim::mission::MissionError> for Failure {
     }
 }
 
+impl From<aps_sim::env::EnvError> for Failure {
+    fn from(e: aps_sim::env::EnvError) -> Self {
+        match e {
+            aps_sim::env::EnvError::Mission(e) => e.into(),
+            aps_sim::env::EnvError::Config(e) => e.into(),
+        }
+    }
+}
+
 impl From<aps_control::ControlError> for Failure {
     fn from(e: aps_control::ControlError) -> Self {
         use aps_control::ControlError as C;

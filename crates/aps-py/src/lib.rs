@@ -23,6 +23,7 @@ use aps_core::flowers::{FieldBounds, Flower, FlowerMap};
 use aps_core::vehicle::VehicleParams;
 use aps_plan::{Method, PathProblem, PlanSettings};
 
+mod env;
 mod failure;
 mod logs;
 mod mission;
@@ -643,6 +644,8 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run_mission_json, m)?)?;
     m.add_function(wrap_pyfunction!(solve_hop, m)?)?;
     m.add_class::<World>()?;
+    m.add_class::<env::Envs>()?;
+    m.add_class::<env::EnvSteps>()?;
     m.add_class::<mission::Mission>()?;
     m.add_class::<mission::Autopilot>()?;
     m.add_class::<mission::Referee>()?;

@@ -42,7 +42,7 @@ def test_hopping_to_every_flower_pollinates_them_all_and_the_reward_says_so() ->
     s = env.summary()
     assert s["pollinated"] == 3 and s["end"] == {"kind": "completed"}
     # Reward: one per flower, less the energy spent (energy_weight per N²·s).
-    np.testing.assert_allclose(total, 3 - 1e-4 * env._world.energy[0], rtol=1e-9)
+    np.testing.assert_allclose(total, 3 - 1e-4 * env.energy[0], rtol=1e-9)
     assert 1.5 < total < 3.0
     # The camera saw flowers on the way: detection rows were filled in.
     assert seen
@@ -53,7 +53,7 @@ def test_hopping_to_every_flower_pollinates_them_all_and_the_reward_says_so() ->
 def test_hovering_away_from_flowers_pollinates_nothing_and_bad_actions_are_refused() -> None:
     env = aps.gym.PollinationEnv(flowers=3)
     env.reset(seed=2)
-    x_min, _, y_min, _ = env._referee.field
+    x_min, y_min, _ = env.action_space.low
     _, reward, terminated, _, info = env.step([x_min + 0.5, y_min + 0.5, 2.5])
     assert info["pollinated"] == 0 and reward < 0 and not terminated
     with pytest.raises(aps.InvalidInputError, match="action"):
@@ -65,3 +65,43 @@ def test_hovering_away_from_flowers_pollinates_nothing_and_bad_actions_are_refus
     m.reset(seed=0)
     _, reward, *_ = m.step(np.zeros(4))
     assert -1e-3 < reward <= 0.0
+
+
+def test_the_vector_env_steps_many_worlds_in_one_call_and_resets_an_ended_one() -> None:
+    from gymnasium.vector import AutoresetMode
+
+    n = 4
+    envs = aps.gym.PollinationVecEnv(n, flowers=3, action="motors")
+    assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    obs, infos = envs.reset(seed=10)
+    assert obs.shape == (n, 76) and envs.action_space.shape == (n, 4)
+    # Motors off, except world 1's: 2 N each against a 5.5 N weight, a climb at ~4.5 m/s².
+    hover = np.full((n, 4), 0.0)
+    hover[1] = 2.0
+    for _ in range(200):
+        obs, reward, terminated, truncated, infos = envs.step(hover)
+    assert obs.shape == (n, 76) and reward.shape == (n,) and terminated.dtype == bool
+    assert infos["time"][0] == pytest.approx(1.0) and not infos["reset"].any()
+    assert obs[1, 2] > obs[0, 2] + 1.0, "world 1 climbed, world 0 did not"
+    # That thrust for long enough leaves the field (20 m above the survey altitude): that
+    # world's episode ends, the next step resets it (its action ignored), the others go on.
+    for _ in range(2000):
+        obs, reward, terminated, truncated, infos = envs.step(hover)
+        if terminated[1]:
+            break
+    assert terminated[1] and not terminated[0]
+    assert envs.summary(1)["end"]["kind"] == "crashed"
+    obs, reward, terminated, truncated, infos = envs.step(hover)
+    assert infos["reset"][1] and not infos["reset"][0] and reward[1] == 0.0
+    assert infos["time"][1] == 0.0 and infos["time"][0] > 1.0
+    with pytest.raises(aps.InvalidInputError, match="actions"):
+        envs.step(np.zeros((n - 1, 4)))
+    with pytest.raises(aps.InvalidInputError, match="num_envs"):
+        aps.gym.PollinationVecEnv(0)
+
+
+def test_make_vec_builds_the_native_vector_env() -> None:
+    envs = gymnasium.make_vec("aps/Pollination-v0", num_envs=2, vectorization_mode="vector_entry_point", flowers=3)
+    assert isinstance(envs, aps.gym.PollinationVecEnv) and envs.num_envs == 2
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (2, 76)

@@ -26,7 +26,7 @@ fn physics_steps(c: &mut Criterion) {
     let gusty = WindSettings {
         steady: Vector3::new(1.0, 0.5, 0.0),
         gust_std: 0.5,
-        ..WindSettings::default()
+        ..WindSettings::calm()
     };
     let mut g = c.benchmark_group("physics");
     g.throughput(Throughput::Elements(1000));
@@ -37,7 +37,7 @@ fn physics_steps(c: &mut Criterion) {
             SimSettings {
                 wind: gusty,
                 ground: false,
-                ..SimSettings::default()
+                ..SimSettings::calm()
             },
             2.0,
             hover,
@@ -46,7 +46,7 @@ fn physics_steps(c: &mut Criterion) {
             "full (lag, drag, gusts, ground), flying at 2 m",
             SimSettings {
                 wind: gusty,
-                ..SimSettings::default()
+                ..SimSettings::calm()
             },
             2.0,
             hover,
@@ -55,7 +55,7 @@ fn physics_steps(c: &mut Criterion) {
             "full, resting on the ground (contact every step)",
             SimSettings {
                 wind: gusty,
-                ..SimSettings::default()
+                ..SimSettings::calm()
             },
             aps_sim::vehicle::AIRFRAME_RADIUS,
             hover * 0.5,
@@ -98,7 +98,7 @@ fn default_mission(c: &mut Criterion) {
     s.sim.wind = WindSettings {
         steady: Vector3::new(0.0, 1.0, 0.0),
         gust_std: 0.3,
-        ..WindSettings::default()
+        ..WindSettings::calm()
     };
     let v = VehicleParams::paper();
     let clock = MonotonicClock::new();

@@ -35,14 +35,14 @@ fn main() {
             let mut sim = match plant {
                 "rk4" => None,
                 "sim-ideal" => Some(SimSettings::ideal()),
-                "sim-full" => Some(SimSettings::default()),
+                "sim-full" => Some(SimSettings::calm()),
                 _ => Some(SimSettings {
                     wind: WindSettings {
                         steady: Vector3::new(0.0, 0.5, 0.0),
                         gust_std: 0.3,
-                        ..WindSettings::default()
+                        ..WindSettings::calm()
                     },
-                    ..SimSettings::default()
+                    ..SimSettings::calm()
                 }),
             }
             .map(|s| QuadSim::new(&v, s, &x0).unwrap());

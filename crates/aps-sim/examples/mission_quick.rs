@@ -32,7 +32,7 @@ fn main() {
     s.sim.wind = WindSettings {
         steady: Vector3::new(0.0, wind, 0.0),
         gust_std: 0.3 * wind,
-        ..WindSettings::default()
+        ..WindSettings::calm()
     };
     let clock = MonotonicClock::new();
     let sum = fly_mission(

@@ -1,5 +1,8 @@
 //! What a mission tells its observers as it flies: the judged events, the state samples, the
-//! solver timings, and the [`MissionObserver`] that receives them (logs, progress bars).
+//! solver timings, and the [`MissionObserver`] that receives them (logs, progress bars); and
+//! what the simulation side learns of an answer besides its tick ([`Answered`]).
+
+use std::time::Duration;
 
 use aps_core::flowers::FieldBounds;
 use aps_core::model::{Control, State};
@@ -147,3 +150,34 @@ pub trait MissionObserver {
 pub struct NoObserver;
 
 impl MissionObserver for NoObserver {}
+
+/// What the simulation side learns about an answer besides the [`Tick`] (all off by default:
+/// an answer on time from the autopilot that has the vehicle).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Answered {
+    /// The answer missed its tick (real time): the commands are the last ones held.
+    pub late: bool,
+    /// The failsafe took the vehicle over in this tick.
+    pub took_over: Option<Takeover>,
+    /// The failsafe began its landing in this tick.
+    pub landing: bool,
+    /// An autopilot took the vehicle back from the failsafe in this tick: the tick is its
+    /// answer, whose first `lost_events` events are those a lost autopilot sent for ticks it
+    /// never answered.
+    pub released: bool,
+    /// See `released`.
+    pub lost_events: usize,
+}
+
+/// A failsafe's takeover ([`Answered::took_over`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Takeover {
+    /// Why (the autopilot died, hung, did not answer).
+    pub reason: String,
+    /// How long after the loss it was noticed.
+    pub reaction: Duration,
+    /// Where it holds the vehicle (m).
+    pub hold: Point3<f64>,
+    /// How long it holds there before landing (s).
+    pub hold_time: f64,
+}

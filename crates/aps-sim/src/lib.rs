@@ -15,12 +15,16 @@
 
 pub mod config;
 pub mod detector;
+pub mod env;
 pub mod event;
 pub mod log;
 pub mod mission;
 pub mod ortho;
 pub mod referee;
 pub mod settings;
+pub mod setup;
+pub mod side;
+pub mod step;
 pub mod summary;
 pub mod vehicle;
 pub mod wind;

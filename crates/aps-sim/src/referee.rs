@@ -26,6 +26,7 @@ use aps_core::model::{POS, State};
 
 use crate::detector::Source;
 use crate::event::Event;
+use crate::event::Takeover;
 use crate::settings::MissionSettings;
 use crate::summary::{
     ErrorStats, FlowerOutcome, FlowerRecord, MissionEnd, MissionSummary, TimeStats,
@@ -84,6 +85,11 @@ pub struct Referee {
     hops: usize,
     recoveries: usize,
     takeovers: usize,
+    /// The failsafe's takeover while it has the vehicle.
+    failsafe: Option<Takeover>,
+    /// Crediting holds ([`Self::credit_holds`]): the dwell time (s) and the flower being dwelt
+    /// at (its index in the map) since when (s).
+    holds: Option<(f64, Option<(usize, f64)>)>,
     late: u64,
     tracking: Vec<f64>,
     arrivals: Vec<f64>,
@@ -136,6 +142,8 @@ impl Referee {
             hops: 0,
             recoveries: 0,
             takeovers: 0,
+            failsafe: None,
+            holds: None,
             late: 0,
             tracking: Vec::new(),
             arrivals: Vec::new(),
@@ -271,6 +279,73 @@ impl Referee {
         }
     }
 
+    /// Judges an agent that is not an autopilot and reports no visits (the Gymnasium core,
+    /// [`crate::env`]): from now on the referee reports its dwells itself, on the truth
+    /// ([`Self::credit_hold`]), with the flowers' ids as candidates. A dwell starts when the
+    /// vehicle is slow (under 0.3 m/s) within the reach tolerance of a flower's pose not yet
+    /// pollinated, and is judged as an autopilot's visit: pollinated after `dwell` seconds
+    /// within the tolerance, missed when it leaves before.
+    pub fn credit_holds(&mut self, dwell: f64) {
+        self.perception = false;
+        self.sources = self
+            .map
+            .flowers()
+            .iter()
+            .map(|f| (f.id, Source::Flower(f.id)))
+            .collect();
+        self.candidates = self.map.len();
+        self.holds = Some((dwell, None));
+    }
+
+    /// After a world step, when crediting holds ([`Self::credit_holds`]): the dwell reports of
+    /// the vehicle's true state now, judged (at most an end of a dwell and the start of the
+    /// next). Nothing otherwise.
+    pub fn credit_hold(&mut self, world: &World) -> [Option<Event>; 2] {
+        let Some((dwell, mut current)) = self.holds else {
+            return [None, None];
+        };
+        let x = world.truth();
+        let (t, p) = (world.time(), world.position());
+        let lift = Vector3::new(0.0, 0.0, self.standoff);
+        let pose = move |f: &aps_core::flowers::Flower| f.position + lift;
+        let mut out = [None, None];
+        if let Some((i, since)) = current {
+            let f = self.map.flowers()[i];
+            let far = (p - pose(&f)).norm() > self.reach_tolerance;
+            if far || t - since >= dwell {
+                let done = Onboard::FlowerDone {
+                    candidate: f.id,
+                    settled: !far,
+                };
+                out[0] = self.observe(t, &done, world);
+                current = None;
+            }
+        }
+        let slow = Vector3::new(x[6], x[7], x[8]).norm() < 0.3;
+        if current.is_none() && slow {
+            let open = self
+                .map
+                .flowers()
+                .iter()
+                .enumerate()
+                .filter(|(_, f)| {
+                    !self
+                        .judged
+                        .get(&f.id)
+                        .is_some_and(|j| j.0 == FlowerOutcome::Pollinated)
+                })
+                .map(|(i, f)| (i, f.id, (p - pose(f)).norm()))
+                .filter(|&(_, _, d)| d <= self.reach_tolerance)
+                .min_by(|a, b| a.2.total_cmp(&b.2));
+            if let Some((i, id, _)) = open {
+                out[1] = self.observe(t, &Onboard::Pollinating { candidate: id }, world);
+                current = Some((i, t));
+            }
+        }
+        self.holds = Some((dwell, current));
+        out
+    }
+
     /// Records a motor command that missed its tick (real time).
     pub fn late_command(&mut self) {
         self.late += 1;
@@ -278,12 +353,20 @@ impl Referee {
 
     /// Records that the world's failsafe took the vehicle over: a dwell in progress is cut off
     /// where the vehicle truly is now (`world`).
-    pub fn failsafe_took_over(&mut self, world: &World) {
+    /// Until an autopilot takes the vehicle back ([`Self::failsafe_released`]) a landing is
+    /// the failsafe's (see [`Self::landing`]).
+    pub fn failsafe_took_over(&mut self, world: &World, took: &Takeover) {
         self.takeovers += 1;
         self.resuming = true;
+        self.failsafe = Some(took.clone());
         if let Some((candidate, worst)) = self.dwell.take() {
             self.cut_dwell = Some((candidate, worst, world.position()));
         }
+    }
+
+    /// An autopilot took the vehicle back from the failsafe.
+    pub fn failsafe_released(&mut self) {
+        self.failsafe = None;
     }
 
     /// The autopilot that took the vehicle back from the failsafe speaks from here on: events
@@ -453,12 +536,21 @@ impl Referee {
         None
     }
 
-    /// How a flight whose motors went off ends, once the vehicle came to rest: completed, or
-    /// crashed on landing.
+    /// How a flight whose motors went off ends, once the vehicle came to rest: completed,
+    /// landed by the failsafe (when it had the vehicle), or crashed on landing.
     pub fn landing(&self, world: &World) -> MissionEnd {
-        match world.crash() {
-            Some(c) => MissionEnd::Crashed(format!("on landing: {c:?}")),
-            None => MissionEnd::Completed,
+        match (world.crash(), &self.failsafe) {
+            (Some(c), _) => MissionEnd::Crashed(format!("on landing: {c:?}")),
+            (None, Some(f)) => MissionEnd::Failsafe(format!(
+                "{}; held ({:.1}, {:.1}, {:.1}) for {:.0} s, then landed at t = {:.1} s",
+                f.reason,
+                f.hold.x,
+                f.hold.y,
+                f.hold.z,
+                f.hold_time,
+                world.time()
+            )),
+            (None, None) => MissionEnd::Completed,
         }
     }
 

@@ -5,7 +5,7 @@ use aps_autopilot::AutopilotSettings;
 use aps_core::camera::DetectorSettings;
 use aps_core::clock::MAX_SECONDS;
 use aps_core::flowers::FieldBounds;
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 
 use crate::SimError;
@@ -100,9 +100,6 @@ pub enum Hold {
 
 impl Default for MissionSettings {
     fn default() -> Self {
-        let mut sim = SimSettings::default();
-        sim.wind.steady = Vector3::new(0.0, 1.0, 0.0);
-        sim.wind.gust_std = 0.3;
         Self {
             seed: 0,
             field: None,
@@ -112,7 +109,7 @@ impl Default for MissionSettings {
             autopilot: AutopilotSettings::default(),
             detector: DetectorSettings::default(),
             camera_belief: None,
-            sim,
+            sim: SimSettings::default(),
             hold: Hold::Zero,
             estimate_noise: EstimateNoise::default(),
             check_envelope: true,

@@ -68,13 +68,22 @@ impl Default for SimSettings {
 }
 
 impl SimSettings {
+    /// The default simulation in still air ([`WindSettings::calm`]): the vehicle's behaviour
+    /// with nothing pushing it.
+    pub fn calm() -> Self {
+        Self {
+            wind: WindSettings::calm(),
+            ..Self::default()
+        }
+    }
+
     /// The ideal vehicle of the paper's model: no lag, no drag, no wind, no ground.
     pub fn ideal() -> Self {
         Self {
             motor_lag: false,
             drag: false,
             ground: false,
-            ..Self::default()
+            ..Self::calm()
         }
     }
 

@@ -12,9 +12,10 @@ use crate::SimError;
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WindSettings {
-    /// Steady wind (m/s, world frame). Default zero.
+    /// Steady wind (m/s, world frame). Default a light breeze across the row, (0, 1, 0).
     pub steady: Vector3<f64>,
-    /// Standard deviation of the gusts per axis (m/s). Default 0 (no gusts).
+    /// Standard deviation of the gusts per axis (m/s). Default 0.3
+    /// ([`crate::config::GUST_PER_WIND`] × the steady speed).
     pub gust_std: f64,
     /// Correlation time of the gusts (s). Default 2.
     pub gust_time_constant: f64,
@@ -24,8 +25,21 @@ pub struct WindSettings {
     pub seed: u64,
 }
 
+/// The default: the default mission's light breeze across the row, 1 m/s with 0.3 m/s gusts
+/// (the one default wind: the mission's, the simulator's and the configuration file's).
 impl Default for WindSettings {
     fn default() -> Self {
+        Self {
+            steady: Vector3::new(0.0, 1.0, 0.0),
+            gust_std: 0.3,
+            ..Self::calm()
+        }
+    }
+}
+
+impl WindSettings {
+    /// No wind and no gusts (the default's correlation time and seed).
+    pub fn calm() -> Self {
         Self {
             steady: Vector3::zeros(),
             gust_std: 0.0,
@@ -33,9 +47,7 @@ impl Default for WindSettings {
             seed: 0,
         }
     }
-}
 
-impl WindSettings {
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), SimError> {
         if self

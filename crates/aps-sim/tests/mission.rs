@@ -25,7 +25,7 @@ fn settings(field: FieldBounds, perception: bool, wind: f64, seed: u64) -> Missi
     s.sim.wind = WindSettings {
         steady: Vector3::new(0.0, wind, 0.0),
         gust_std: 0.3 * wind,
-        ..WindSettings::default()
+        ..WindSettings::calm()
     };
     s
 }
@@ -663,7 +663,19 @@ fn r24_the_referee_judges_only_watched_dwells_and_takes_a_repeated_report_once()
         "{e:?}"
     );
     // A resumed autopilot repeats its last report after a takeover: taken once, not a visit.
-    r.failsafe_took_over(world);
+    let took = aps_sim::step::Takeover {
+        reason: "the autopilot died".into(),
+        reaction: std::time::Duration::from_millis(10),
+        hold: world.position(),
+        hold_time: 10.0,
+    };
+    r.failsafe_took_over(world, &took);
+    // Landed meanwhile, the flight is the failsafe's.
+    assert!(
+        matches!(r.landing(world), MissionEnd::Failsafe(ref why) if why.starts_with("the autopilot died; held"))
+    );
+    r.failsafe_released();
+    assert_eq!(r.landing(world), MissionEnd::Completed);
     let done = Onboard::FlowerDone {
         candidate: 1,
         settled: true,

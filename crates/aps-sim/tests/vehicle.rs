@@ -17,7 +17,7 @@ fn hover_forces(v: &VehicleParams) -> Vector4<f64> {
 #[test]
 fn hover_holds_position_for_sixty_seconds() {
     for v in [VehicleParams::paper(), VehicleParams::crazyflie()] {
-        let settings = SimSettings::default(); // lag and drag on, no wind
+        let settings = SimSettings::calm(); // lag and drag on, no wind
         let mut sim = QuadSim::new(&v, settings, &rest_state([1.0, 2.0, 1.5])).unwrap();
         let f = hover_forces(&v);
         for _ in 0..60_000 {
@@ -115,9 +115,9 @@ fn steady_wind_pushes_a_hovering_drone_downwind() {
     let settings = SimSettings {
         wind: WindSettings {
             steady: Vector3::new(0.0, 3.0, 0.0),
-            ..WindSettings::default()
+            ..WindSettings::calm()
         },
-        ..SimSettings::default()
+        ..SimSettings::calm()
     };
     let mut sim = QuadSim::new(&v, settings, &rest_state([0.0, 0.0, 2.0])).unwrap();
     let f = hover_forces(&v);
@@ -133,7 +133,7 @@ fn steady_wind_pushes_a_hovering_drone_downwind() {
 #[test]
 fn motors_off_is_a_ground_impact() {
     let v = VehicleParams::paper();
-    let mut sim = QuadSim::new(&v, SimSettings::default(), &rest_state([0.0, 0.0, 2.0])).unwrap();
+    let mut sim = QuadSim::new(&v, SimSettings::calm(), &rest_state([0.0, 0.0, 2.0])).unwrap();
     for _ in 0..2000 {
         sim.step(&Vector4::zeros()).unwrap();
     }
@@ -154,12 +154,12 @@ fn contact_far_from_the_ground_is_skipped_but_never_missed() {
     let v = VehicleParams::paper();
     let hover = hover_forces(&v);
     let start = rest_state([0.0, 0.0, 20.0]);
-    let mut sim = QuadSim::new(&v, SimSettings::default(), &start).unwrap();
+    let mut sim = QuadSim::new(&v, SimSettings::calm(), &start).unwrap();
     let mut free = QuadSim::new(
         &v,
         SimSettings {
             ground: false,
-            ..SimSettings::default()
+            ..SimSettings::calm()
         },
         &start,
     )
@@ -193,7 +193,7 @@ fn contact_far_from_the_ground_is_skipped_but_never_missed() {
 #[test]
 fn saturation_and_lag_shape_the_motor_forces() {
     let v = VehicleParams::paper();
-    let mut sim = QuadSim::new(&v, SimSettings::default(), &rest_state([0.0, 0.0, 5.0])).unwrap();
+    let mut sim = QuadSim::new(&v, SimSettings::calm(), &rest_state([0.0, 0.0, 5.0])).unwrap();
     let cmd = Vector4::new(50.0, -3.0, 0.0, 5.0);
     sim.step(&cmd).unwrap();
     let f = sim.motor_forces();
@@ -221,9 +221,9 @@ fn gusty_wind_is_deterministic_from_its_seed() {
                 steady: Vector3::new(1.0, 0.0, 0.0),
                 gust_std: 0.8,
                 seed,
-                ..WindSettings::default()
+                ..WindSettings::calm()
             },
-            ..SimSettings::default()
+            ..SimSettings::calm()
         };
         let mut sim = QuadSim::new(&v, settings, &rest_state([0.0, 0.0, 3.0])).unwrap();
         let f = hover_forces(&v);
@@ -248,26 +248,26 @@ fn bad_settings_are_rejected() {
     let v = VehicleParams::paper();
     let bad = SimSettings {
         physics_dt: 0.0,
-        ..SimSettings::default()
+        ..SimSettings::calm()
     };
     assert!(QuadSim::new(&v, bad, &rest_state([0.0; 3])).is_err());
     let bad = SimSettings {
         wind: WindSettings {
             gust_std: -1.0,
-            ..WindSettings::default()
+            ..WindSettings::calm()
         },
-        ..SimSettings::default()
+        ..SimSettings::calm()
     };
     assert!(QuadSim::new(&v, bad, &rest_state([0.0; 3])).is_err());
     let mut nan = rest_state([0.0; 3]);
     nan[0] = f64::NAN;
-    assert!(QuadSim::new(&v, SimSettings::default(), &nan).is_err());
+    assert!(QuadSim::new(&v, SimSettings::calm(), &nan).is_err());
 }
 
 #[test]
 fn r9_non_finite_motor_commands_are_rejected_not_zeroed() {
     let v = VehicleParams::paper();
-    let mut sim = QuadSim::new(&v, SimSettings::default(), &rest_state([0.0, 0.0, 5.0])).unwrap();
+    let mut sim = QuadSim::new(&v, SimSettings::calm(), &rest_state([0.0, 0.0, 5.0])).unwrap();
     let before = (sim.state(), sim.time(), sim.motor_forces());
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
         let e = sim.step(&Vector4::new(1.0, 1.0, bad, 1.0)).unwrap_err();

@@ -1,15 +1,18 @@
-"""A Gymnasium environment for pollination (needs ``pip install gymnasium``).
+"""Gymnasium environments for pollination (needs ``pip install gymnasium``).
 
-:class:`PollinationEnv` is a small adapter over :class:`aps.World` (the simulated vehicle,
-wind and camera) and :class:`aps.Referee` (the judge): an agent sees the state estimate and the
-camera's detections, and either chooses where to hop next (the hop flown by :class:`aps.Pilot`,
-the autopilot's MPC and tracker) or commands the four motors itself.
+:class:`PollinationEnv` (one world) and :class:`PollinationVecEnv` (many worlds stepped in one
+native call, Gymnasium's vector API) are thin adapters over the native core
+(``aps_sim::env::Env``): each control period is the mission's one step — the world senses,
+the agent answers, the referee judges, the world steps — with the agent answering. An agent
+sees the state estimate and the camera's detections, and either chooses where to hop next
+(the hop flown by the autopilot's MPC and tracker) or commands the four motors itself.
 
 A flower is pollinated when the vehicle holds within the referee's reach tolerance of its pose
-(the flower plus the standoff, from the ground truth) for the dwell time; each one pollinated
-earns 1, and the energy spent costs ``energy_weight`` per N²·s of ∫u1² dt (the summary's
-``energy_thrust_squared``). An episode ends when every flower is pollinated or the vehicle
-crashes or leaves the field, and is cut at ``max_time`` seconds.
+(the flower plus the standoff, from the ground truth) for the dwell time: the referee credits
+the hold itself, on the truth. Each one pollinated earns 1, and the energy spent costs
+``energy_weight`` per N²·s of ∫u1² dt (the summary's ``energy_thrust_squared``). An episode
+ends when every flower is pollinated or the vehicle crashes or leaves the field, and is cut at
+``max_time`` seconds.
 
 >>> import gymnasium, aps.gym
 >>> env = gymnasium.make("aps/Pollination-v0", flowers=3)   # registered by importing aps.gym
@@ -19,6 +22,10 @@ crashes or leaves the field, and is cut at ``max_time`` seconds.
 >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 >>> sorted(info)
 ['end', 'pollinated', 'time']
+>>> envs = aps.gym.PollinationVecEnv(8, flowers=3, action="motors")
+>>> obs, infos = envs.reset(seed=0)
+>>> obs.shape
+(8, 76)
 """
 
 from __future__ import annotations
@@ -30,11 +37,42 @@ import numpy as np
 
 import gymnasium
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 
-from . import Pilot, Referee, World
+from . import _aps
 from ._errors import InvalidInputError
+from ._util import _spec
 
-__all__ = ["PollinationEnv"]
+__all__ = ["PollinationEnv", "PollinationVecEnv"]
+
+Config = Union[None, str, PathLike, Dict[str, Any]]
+
+
+def _envs(
+    n: int,
+    config: Config,
+    flowers: Optional[int],
+    wind: Optional[float],
+    vehicle: Optional[str],
+    action: str,
+    max_detections: int,
+    energy_weight: float,
+    max_time: float,
+) -> Tuple[Any, spaces.Box, spaces.Box]:
+    """The native environments and one's action and observation spaces."""
+    envs = _aps.Envs(
+        _spec(config, flowers, None, wind, None, vehicle),
+        str(action),
+        int(max_detections),
+        float(energy_weight),
+        float(max_time),
+        int(n),
+    )
+    low, high = envs.action_bounds()
+    act = spaces.Box(low=low, high=high, dtype=np.float64)
+    obs = spaces.Box(low=-np.inf, high=np.inf, shape=(envs.observation_len,), dtype=np.float64)
+    return envs, act, obs
 
 
 class PollinationEnv(gymnasium.Env):  # type: ignore[misc,unused-ignore]
@@ -64,7 +102,7 @@ class PollinationEnv(gymnasium.Env):  # type: ignore[misc,unused-ignore]
 
     def __init__(
         self,
-        config: Union[None, str, PathLike, Dict[str, Any]] = None,
+        config: Config = None,
         *,
         flowers: Optional[int] = 5,
         wind: Optional[float] = None,
@@ -74,150 +112,132 @@ class PollinationEnv(gymnasium.Env):  # type: ignore[misc,unused-ignore]
         energy_weight: float = 1e-4,
         max_time: float = 300.0,
     ) -> None:
-        if action not in ("hop", "motors"):
-            raise InvalidInputError(f"action must be 'hop' or 'motors', got {action!r}")
-        if max_detections < 1:
-            raise InvalidInputError(f"max_detections must be at least 1, got {max_detections}")
-        if not (np.isfinite(max_time) and max_time > 0):
-            raise InvalidInputError(f"max_time must be a positive number of seconds, got {max_time}")
-        self._kw: Dict[str, Any] = dict(config=config, flowers=flowers, wind=wind, vehicle=vehicle)
-        self._mode = action
-        self._k = int(max_detections)
-        self._energy_weight = float(energy_weight)
-        self._max_time = float(max_time)
-        self._build(seed=0)
-        x_min, x_max, y_min, y_max = self._referee.field
-        ground = self._world.start[2]
-        self._low = np.array([x_min, y_min, ground + 0.3])
-        self._high = np.array([x_max, y_max, max(ground + 3.0, self._referee.ceiling)])
-        if action == "hop":
-            self.action_space = spaces.Box(low=self._low, high=self._high, dtype=np.float64)
-        else:
-            self.action_space = spaces.Box(
-                low=0.0, high=self._world.f_max, shape=(4,), dtype=np.float64
-            )
-        self.observation_space = spaces.Box(
-            low=-np.inf, high=np.inf, shape=(12 + 4 * self._k,), dtype=np.float64
+        self._envs, self.action_space, self.observation_space = _envs(
+            1, config, flowers, wind, vehicle, action, max_detections, energy_weight, max_time
         )
-
-    def _build(self, seed: int) -> None:
-        kw: Dict[str, Any] = dict(self._kw, seed=seed)
-        self._world = World(perception=True, **kw)
-        # The judge knows the true flowers: candidate ids are flower ids.
-        self._referee = Referee(perception=False, repeatable=True, **kw)
-        self._pilot = Pilot(self._kw["config"], vehicle=self._kw["vehicle"])
-        f = self._referee.flowers()
-        self._ids = f[:, 0].astype(int)
-        self._poses = f[:, 1:4] + np.array([0.0, 0.0, self._referee.standoff])
-        self._done = np.zeros(len(f), dtype=bool)
-        self._dwell: Optional[Tuple[int, float]] = None
-        self._seen: List[Tuple[float, np.ndarray]] = []
-        self._end: Optional[Dict[str, Any]] = None
-        self._energy = 0.0
-        self._reference = np.concatenate([self._world.truth()[:3], np.zeros(9)])
+        self._shape = self.action_space.shape
+        self._info: Dict[str, Any] = {"time": 0.0, "pollinated": 0, "end": None}
+        self._over = False
 
     def reset(
         self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
     ) -> Tuple[np.ndarray, Dict[str, Any]]:
         super().reset(seed=seed)
-        self._build(seed=0 if seed is None else int(seed))
-        return self._observe(self._world.estimate()), self._info()
-
-    def _look(self, estimate: np.ndarray) -> None:
-        """Keeps the camera frame of this tick (world positions by the estimate), if any."""
-        d = self._world.detections()
-        t = self._world.time
-        if d is not None and len(d):
-            self._seen.append((t, estimate[:3] + d[:, 1:4]))
-        while self._seen and self._seen[0][0] < t - 1.0:
-            self._seen.pop(0)
-
-    def _observe(self, estimate: np.ndarray) -> np.ndarray:
-        obs = np.zeros(12 + 4 * self._k)
-        obs[:12] = estimate
-        if self._seen:
-            seen = np.vstack([p for _, p in self._seen])
-            near = np.argsort(np.linalg.norm(seen - estimate[:3], axis=1))[: self._k]
-            rows = np.hstack([seen[near], np.ones((len(near), 1))])
-            obs[12 : 12 + 4 * len(near)] = rows.ravel()
-        return obs
-
-    def _info(self) -> Dict[str, Any]:
-        return {"time": self._world.time, "pollinated": int(self._done.sum()), "end": self._end}
-
-    def _tick(self, motors: Any, reference: np.ndarray) -> int:
-        """One control period; returns the flowers pollinated in it."""
-        w, r = self._world, self._referee
-        r.watch(w, reference)
-        w.step(motors)
-        self._look(w.estimate())
-        gained = 0
-        x = w.truth()
-        t = w.time
-        dist = np.linalg.norm(self._poses - x[:3], axis=1)
-        slow = np.linalg.norm(x[6:9]) < 0.3
-        if self._dwell is not None:
-            i, since = self._dwell
-            if dist[i] > r.reach_tolerance:
-                r.observe(w, t, [{"kind": "flower_done", "candidate": int(self._ids[i]), "settled": False}])
-                self._dwell = None
-            elif t - since >= r.dwell:
-                judged = r.observe(
-                    w, t, [{"kind": "flower_done", "candidate": int(self._ids[i]), "settled": True}]
-                )
-                if any(e["kind"] == "pollinated" for e in judged):
-                    self._done[i] = True
-                    gained += 1
-                self._dwell = None
-        if self._dwell is None and slow:
-            open_ = np.where(~self._done & (dist <= r.reach_tolerance))[0]
-            if len(open_):
-                i = int(open_[np.argmin(dist[open_])])
-                r.observe(w, t, [{"kind": "pollinating", "candidate": int(self._ids[i])}])
-                self._dwell = (i, t)
-        self._end = r.check(w)
-        return gained
+        obs = self._envs.reset([0 if seed is None else int(seed)])
+        self._info = {"time": 0.0, "pollinated": 0, "end": None}
+        self._over = False
+        return obs[0], dict(self._info)
 
     def step(self, action: Any) -> Tuple[np.ndarray, float, bool, bool, Dict[str, Any]]:
-        if self._end is not None or self._done.all():
+        if self._over:
             raise InvalidInputError("the episode has ended: call reset()")
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape or not np.isfinite(a).all():
+        if a.shape != self._shape or not np.isfinite(a).all():
             raise InvalidInputError(
-                f"the action must be {self.action_space.shape} finite numbers, got {a.shape}"
+                f"the action must be {self._shape} finite numbers, got {a.shape}"
             )
-        w = self._world
-        gained = 0
-        if self._mode == "motors":
-            gained += self._tick(np.clip(a, 0.0, w.f_max), self._reference)
-        else:
-            target = np.clip(a, self._low, self._high)
-            duration = self._pilot.start_hop(w.estimate(), target)
-            # Fly the hop, settle, and hold for the dwell time: a flower there gets pollinated.
-            hold = duration + 1.0 + self._referee.dwell + 0.2
-            t = 0.0
-            while t < hold and self._end is None and not self._done.all():
-                motors, _, reference = self._pilot.control(t, w.estimate())
-                self._reference = reference
-                gained += self._tick(motors, reference)
-                t += self._pilot.period
-        energy = w.energy[0]
-        reward = float(gained) - self._energy_weight * (energy - self._energy)
-        self._energy = energy
-        terminated = bool(self._done.all() or self._end is not None)
-        truncated = bool(not terminated and w.time >= self._max_time)
-        return self._observe(w.estimate()), reward, terminated, truncated, self._info()
+        s = self._envs.step(a.reshape(1, -1), False)
+        terminated, truncated = bool(s.terminated[0]), bool(s.truncated[0])
+        self._over = terminated
+        end = self._envs.end(0) if s.ended[0] else None
+        self._info = {"time": float(s.time[0]), "pollinated": int(s.pollinated[0]), "end": end}
+        return s.obs[0], float(s.reward[0]), terminated, truncated, dict(self._info)
+
+    @property
+    def energy(self) -> Tuple[float, float]:
+        """∫u1² dt (N²·s) and ∫ΣFᵢ dt (N·s) of the episode so far."""
+        e: Tuple[float, float] = self._envs.energy(0)
+        return e
 
     def summary(self) -> Dict[str, Any]:
         """The referee's summary of the episode so far (as ``summary.json``)."""
-        end = self._end or ({"kind": "completed"} if self._done.all() else {"kind": "interrupted"})
-        return self._referee.summary(self._world, end)
+        s: Dict[str, Any] = self._envs.summary(0)
+        return s
+
+
+class PollinationVecEnv(VectorEnv):  # type: ignore[misc,unused-ignore]
+    """``num_envs`` pollination worlds stepped together in one native call (Gymnasium's vector
+    API, autoreset "next step": the step after an episode ends resets that world, its action
+    ignored). The same arguments as :class:`PollinationEnv`; world ``i`` of ``reset(seed=s)``
+    flies seed ``s + i``, and its later episodes seeds drawn on from it.
+
+    ``infos`` holds, per world, ``time``, ``pollinated`` and ``reset`` (this step was a reset).
+    """
+
+    metadata: Dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int,
+        config: Config = None,
+        *,
+        flowers: Optional[int] = 5,
+        wind: Optional[float] = None,
+        vehicle: Optional[str] = None,
+        action: str = "hop",
+        max_detections: int = 16,
+        energy_weight: float = 1e-4,
+        max_time: float = 300.0,
+    ) -> None:
+        if int(num_envs) < 1:
+            raise InvalidInputError(f"num_envs must be at least 1, got {num_envs}")
+        self.num_envs = int(num_envs)
+        self._envs, self.single_action_space, self.single_observation_space = _envs(
+            self.num_envs,
+            config,
+            flowers,
+            wind,
+            vehicle,
+            action,
+            max_detections,
+            energy_weight,
+            max_time,
+        )
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+
+    def reset(
+        self,
+        *,
+        seed: Optional[Union[int, List[int]]] = None,
+        options: Optional[Dict[str, Any]] = None,
+    ) -> Tuple[np.ndarray, Dict[str, Any]]:
+        if seed is None:
+            seeds = list(range(self.num_envs))
+        elif isinstance(seed, (list, tuple)):
+            seeds = [int(s) for s in seed]
+        else:
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        obs = self._envs.reset(seeds)
+        zeros = np.zeros(self.num_envs)
+        return obs, {"time": zeros, "pollinated": zeros.astype(np.int64)}
+
+    def step(
+        self, actions: Any
+    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Dict[str, Any]]:
+        a = np.ascontiguousarray(actions, dtype=np.float64)
+        if a.shape != self.action_space.shape or not np.isfinite(a).all():
+            raise InvalidInputError(
+                f"the actions must be {self.action_space.shape} finite numbers, got {a.shape}"
+            )
+        s = self._envs.step(a, True)
+        infos = {"time": s.time, "pollinated": s.pollinated, "reset": s.reset}
+        return s.obs, s.reward, s.terminated, s.truncated, infos
+
+    def summary(self, i: int) -> Dict[str, Any]:
+        """World ``i``'s referee summary of its episode so far."""
+        s: Dict[str, Any] = self._envs.summary(int(i))
+        return s
 
 
 def _register() -> None:
     ids: List[str] = list(gymnasium.registry.keys())
     if "aps/Pollination-v0" not in ids:
-        gymnasium.register(id="aps/Pollination-v0", entry_point="aps.gym:PollinationEnv")
+        gymnasium.register(
+            id="aps/Pollination-v0",
+            entry_point="aps.gym:PollinationEnv",
+            vector_entry_point="aps.gym:PollinationVecEnv",
+        )
 
 
 _register()

@@ -1,26 +1,33 @@
 //! The world side of the inter-process runtime, lock-step: each pilot period
 //! the world publishes the camera frame (when one was taken) and the state estimate, sleeps
 //! until the autopilot's motor command for that tick arrives, takes the autopilot's events and
-//! plan of the same tick, and steps — [`SimSide::sense`] and [`SimSide::apply`] around a
-//! message exchange instead of a function call, so that a mission gives the same outcome and
-//! summary as the in-process [`aps_sim::mission::Mission`].
+//! plan of the same tick, and steps. The step is the in-process mission's,
+//! [`aps_sim::step::step`]: what answers its ticks is the autopilot at the other end of the bus
+//! (a `BusLink`, with the failsafe answering while it is lost) instead of a function call, so
+//! that a mission gives the same outcome and summary as the in-process
+//! [`aps_sim::mission::Mission`].
 //!
 //! In lock step the world also acts as the operator: it commands the take-off.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use crate::autopilot_msg::{command_code, event_from_item, read_motor_msg};
+use crate::autopilot_msg::event_from_item;
 use crate::bus::{Bus, BusError, DEFAULT_SPIN, Receiver, Sender, TickTimes, Waiter};
 use crate::msg::{
     COMMANDS, CommandMsg, DETECTIONS, DetectionsMsg, ESTIMATES, EVENTS, EstimateMsg, EventsMsg,
     HEARTBEAT, HEARTBEAT_DEADLINE, Header, HeartbeatMsg, MOTORS, MotorMsg, PLAN, PlanMsg,
     node_kind,
 };
+use aps_autopilot::Event as Onboard;
 use aps_autopilot::Tick;
-use aps_autopilot::{Command, Event as Onboard};
 
-use aps_sim::mission::{MissionEnd, MissionError, MissionObserver, SimSide};
+use aps_core::clock::MonotonicClock;
+use aps_sim::mission::{MissionEnd, MissionError, MissionObserver, Sensed, SimSide};
+use aps_sim::step::Drone;
+
+mod link;
+use link::BusLink;
 
 /// How many take-off offers an autopilot may answer without taking off before the world gives
 /// up on it ([`RuntimeError::NoTakeOff`]): an idle tick answers only the few offers that
@@ -165,15 +172,6 @@ impl Pace {
     }
 }
 
-/// How a failsafe ended.
-enum Lost {
-    /// The mission ended under the failsafe (landed, or another end).
-    Ended(MissionEnd),
-    /// An autopilot answered tick `seq` with `motor`, which was applied: the run goes on after
-    /// it.
-    Back { seq: u64, motor: MotorMsg },
-}
-
 /// The world's ports.
 pub struct WorldNode {
     bus: Bus,
@@ -185,8 +183,6 @@ pub struct WorldNode {
     events: Receiver<EventsMsg>,
     plans: Receiver<PlanMsg>,
     mission: u64,
-    /// The autopilot's answer of the tick being applied, put together from its messages.
-    reply: Tick,
     clock: ClockMode,
     heartbeats: Receiver<HeartbeatMsg>,
     waiter: Waiter,
@@ -217,7 +213,6 @@ impl WorldNode {
             events: bus.receiver(EVENTS)?,
             plans: bus.receiver(PLAN)?,
             mission: bus.mission(),
-            reply: Tick::with_capacity(64, 0),
             clock: ClockMode::LockStep,
             heartbeats: bus.receiver(HEARTBEAT)?,
             waiter: Waiter::new()?,
@@ -265,6 +260,7 @@ impl WorldNode {
 
     /// Flies the mission of `sim` in lock step with an autopilot node until it ends (`stop`: a
     /// stop request); waits at most `deadline` for each answer, and `connect` for the first.
+    /// Each period is [`aps_sim::step::step`] with the autopilot node answering.
     pub fn run(
         &mut self,
         sim: &mut SimSide,
@@ -274,121 +270,14 @@ impl WorldNode {
         observer: &mut dyn MissionObserver,
     ) -> Result<MissionEnd, RuntimeError> {
         sim.start(observer);
-        let mission = self.mission;
-        let header = move |seq: u64, time: f64| Header { mission, seq, time };
-        let start = CommandMsg {
-            header: header(0, 0.0),
-            command: command_code(Command::Start),
-            reserved: 0,
-        };
-        // (The take-off hand-shake may use sequence numbers 0, 1, …: ticks count on from it.)
-        let mut seq = 0u64;
-        let mut pace: Option<Pace> = None;
+        let link = BusLink::new(self, sim, deadline, connect);
+        let mut drones = [Drone::new(link, Tick::with_capacity(64, 0))];
+        let clock = MonotonicClock::new();
         loop {
-            let input = sim.sense(observer);
-            let h = header(seq, input.time);
-            let estimate = EstimateMsg::new(h, &input.estimate);
-            let motor = if seq == 0 {
-                let (m, first) = self.take_off(&input, &start, connect)?;
-                seq = first;
-                if let ClockMode::RealTime { speed } = self.clock {
-                    pace = Some(Pace::start(input.time, speed, m));
-                }
-                m
-            } else if let Some(p) = &mut pace {
-                // Real time: publish when the tick is due, take the answer if it comes before
-                // the next one is.
-                let due = p.due(input.time);
-                let now = std::time::Instant::now();
-                if due > now {
-                    std::thread::sleep(due - now);
-                }
-                if let Some(d) = sim.world().frame() {
-                    self.detections.send(DetectionsMsg::new(h, d))?;
-                }
-                self.estimates.send(estimate)?;
-                let next = p.due(input.time + sim.period());
-                let (answer, newest) = self.newest_by(seq, next)?;
-                if answer.is_none() {
-                    sim.late_command();
-                }
-                match answer.or(newest) {
-                    Some(m) => {
-                        // On time, or the newest late answer (a command that missed its tick
-                        // is still the autopilot's latest word: its last, motors off, too).
-                        p.last = m;
-                        p.answered = std::time::Instant::now();
-                        self.collect(seq)?;
-                        m
-                    }
-                    None => {
-                        let silent = p.answered.elapsed();
-                        if silent > deadline || !self.bus.alive("autopilot")? {
-                            let why = if silent > deadline {
-                                RuntimeError::AutopilotSilent {
-                                    tick: seq,
-                                    time: input.time,
-                                    deadline,
-                                    waited: silent,
-                                }
-                            } else {
-                                RuntimeError::AutopilotDead {
-                                    tick: seq,
-                                    time: input.time,
-                                    waited: silent,
-                                }
-                            };
-                            match self.fail_safe(sim, &input, &why, seq, stop, observer)? {
-                                Lost::Ended(end) => return Ok(end),
-                                Lost::Back {
-                                    seq: answered,
-                                    motor,
-                                } => {
-                                    // Real time again from the tick after the one answered.
-                                    *p = Pace::start(sim.world().time(), p.speed, motor);
-                                    seq = answered + 1;
-                                    continue;
-                                }
-                            }
-                        }
-                        self.collect(seq)?;
-                        p.last
-                    }
-                }
-            } else {
-                if let Some(d) = sim.world().frame() {
-                    self.detections.send(DetectionsMsg::new(h, d))?;
-                }
-                let sent = std::time::Instant::now();
-                self.estimates.send(estimate)?;
-                match self.answer(seq, input.time, deadline, true) {
-                    Ok(m) => {
-                        if let Some(t) = &mut self.round_trips {
-                            t.record(seq, sent.elapsed());
-                        }
-                        self.collect(seq)?;
-                        m
-                    }
-                    Err(
-                        e @ (RuntimeError::AutopilotDead { .. }
-                        | RuntimeError::AutopilotHung { .. }
-                        | RuntimeError::AutopilotSilent { .. }),
-                    ) => match self.fail_safe(sim, &input, &e, seq, stop, observer)? {
-                        Lost::Ended(end) => return Ok(end),
-                        Lost::Back { seq: answered, .. } => {
-                            seq = answered + 1;
-                            continue;
-                        }
-                    },
-                    Err(e) => return Err(e),
-                }
-            };
-            read_motor_msg(&motor, &mut self.reply);
-            let end = sim.apply(&self.reply, stop.load(Ordering::Relaxed), observer)?;
-            if let Some(end) = end {
+            let stop = stop.load(Ordering::Relaxed);
+            if let Some(end) = aps_sim::step::step(sim, &mut drones, &clock, stop, observer)? {
                 return Ok(end);
             }
-            seq += 1;
         }
     }
 
@@ -399,10 +288,11 @@ impl WorldNode {
     /// While no answer comes, the same number is offered again (the autopilot ticks once per
     /// number). Returns the answer and its sequence number.
     fn take_off(
-        &mut self,
-        input: &aps_sim::mission::Sensed,
+        &self,
+        input: &Sensed,
         start: &CommandMsg,
         connect: Duration,
+        tick: &mut Tick,
     ) -> Result<(MotorMsg, u64), RuntimeError> {
         let step = Duration::from_millis(10);
         let (mut seq, mut waited) = (0u64, Duration::ZERO);
@@ -420,8 +310,8 @@ impl WorldNode {
             // Before take-off an absent autopilot has not started yet: no liveness check.
             match self.answer(seq, input.time, step, false) {
                 Ok(m) => {
-                    self.collect(seq)?;
-                    if self.reply.events().contains(&Onboard::TakeOff) {
+                    self.collect(seq, tick)?;
+                    if tick.events().contains(&Onboard::TakeOff) {
                         // The autopilot that took off is judged by its own beats: the last
                         // beat seen may be of one that died in the hand-shake (killed in its
                         // take-off tick and restarted), and the new one may answer before its
@@ -538,149 +428,6 @@ impl WorldNode {
         }
     }
 
-    /// The failsafe: the world's own hover stabiliser (the LQR tracker about hover) brakes the
-    /// vehicle to a stop along its path, holds it there for the hold time, then descends it at
-    /// the descent speed and lands. With no autopilot to keep step with, it runs in real time
-    /// (paced to the wall clock), and it goes on offering each tick's estimate (sequence
-    /// numbers after `lost_seq`): an autopilot that answers one — a restarted node resuming
-    /// from its checkpoint — takes the vehicle back from that tick on, in lock step again.
-    fn fail_safe(
-        &mut self,
-        sim: &mut SimSide,
-        lost: &aps_sim::mission::Sensed,
-        loss: &RuntimeError,
-        lost_seq: u64,
-        stop: &AtomicBool,
-        observer: &mut dyn MissionObserver,
-    ) -> Result<Lost, RuntimeError> {
-        use aps_control::tracker::{Tracker, TrackerSettings};
-        use aps_core::model::{Control, GRAVITY};
-        let why = loss.to_string();
-        let reaction = loss.reaction().unwrap_or_default();
-        // The autopilot that comes back is judged by its own beats.
-        self.beat.set(None);
-        let fs = self.failsafe;
-        let vehicle = sim.vehicle().clone();
-        let mut tracker =
-            Tracker::new(&vehicle, TrackerSettings::default()).map_err(MissionError::Control)?;
-        let hover = Control::new(vehicle.mass * GRAVITY, 0.0, 0.0, 0.0);
-        // Brake along the path at `brake` m/s² to a stop, then hold there: a step from cruise
-        // speed to rest would ask the hover tracker for more than it can give.
-        let v0 = nalgebra::Vector3::new(lost.estimate[6], lost.estimate[7], lost.estimate[8]);
-        let brake_time = (v0.norm() / fs.brake).max(0.5);
-        let stop_at = lost.position() + v0 * (0.5 * brake_time);
-        let p0 = stop_at;
-        eprintln!(
-            "failsafe: {why}; noticed {:.1} ms after; holding ({:.2}, {:.2}, {:.2})",
-            reaction.as_secs_f64() * 1e3,
-            p0.x,
-            p0.y,
-            p0.z
-        );
-        sim.failsafe_took_over(&why, reaction, p0, observer);
-        let floor = sim.ground() + 0.06;
-        let grounded = lost.estimate[2] <= floor + 0.04 && v0.norm() < 0.2;
-        let mut input = *lost;
-        let mut seq = lost_seq;
-        let wall0 = std::time::Instant::now();
-        let mut told_landing = false;
-        // The failsafe's own commands: no events, no plan.
-        let mut out = Tick::default();
-        loop {
-            let since = input.time - lost.time;
-            let hold_end = brake_time + fs.hold.as_secs_f64();
-            let descending = since > hold_end;
-            if descending && !told_landing && !grounded {
-                told_landing = true;
-                observer.event(input.time, &aps_sim::mission::Event::FailsafeLanding);
-            }
-            let mut reference = if since < brake_time {
-                let p = lost.position() + v0 * (since - since * since / (2.0 * brake_time));
-                let v = v0 * (1.0 - since / brake_time);
-                let mut r = aps_control::qfcp::rest_state([p.x, p.y, p.z]);
-                r[6] = v.x;
-                r[7] = v.y;
-                r[8] = v.z;
-                r
-            } else {
-                let z = if descending {
-                    (p0.z - fs.descent_speed * (since - hold_end)).max(floor)
-                } else {
-                    p0.z
-                };
-                aps_control::qfcp::rest_state([p0.x, p0.y, z])
-            };
-            if descending && reference[2] > floor {
-                reference[8] = -fs.descent_speed;
-            }
-            // Already down (lost on the ground, e.g. just after its last answer): motors off.
-            let landed = grounded || (descending && input.estimate[2] <= floor + 0.04);
-            let control = tracker
-                .control(&input.estimate, &reference, &hover)
-                .map_err(MissionError::Control)?;
-            let motors = if landed {
-                nalgebra::Vector4::zeros()
-            } else {
-                vehicle
-                    .mixer()
-                    .forces_from_controls(&control)
-                    .map(|f| f.clamp(0.0, vehicle.f_max))
-            };
-            out.motors = motors;
-            out.control = control;
-            out.reference = reference;
-            out.done = landed;
-            // Real time: wait for the wall clock to reach this tick, taking an autopilot's
-            // answer to it if one comes meanwhile.
-            let due = wall0 + Duration::from_secs_f64((input.time - lost.time).max(0.0));
-            if let (Some(m), _) = self.newest_by(seq, due)? {
-                let lost_events = self.collect_after_loss(lost_seq, seq)?;
-                eprintln!(
-                    "failsafe: an autopilot answered tick {seq} (t = {:.3} s); it has the vehicle again",
-                    input.time
-                );
-                observer.event(input.time, &aps_sim::mission::Event::FailsafeReleased);
-                read_motor_msg(&m, &mut self.reply);
-                let end = sim.apply_after(
-                    &self.reply,
-                    lost_events,
-                    stop.load(Ordering::Relaxed),
-                    observer,
-                )?;
-                return Ok(match end {
-                    Some(end) => Lost::Ended(end),
-                    None => Lost::Back { seq, motor: m },
-                });
-            }
-            let end = sim.apply(&out, stop.load(Ordering::Relaxed), observer)?;
-            match end {
-                None => {}
-                Some(MissionEnd::Completed) => {
-                    return Ok(Lost::Ended(MissionEnd::Failsafe(format!(
-                        "{why}; held ({:.1}, {:.1}, {:.1}) for {:.0} s, then landed at t = {:.1} s",
-                        p0.x,
-                        p0.y,
-                        p0.z,
-                        fs.hold.as_secs_f64(),
-                        sim.world().time()
-                    ))));
-                }
-                Some(other) => return Ok(Lost::Ended(other)),
-            }
-            input = sim.sense(observer);
-            seq += 1;
-            let h = Header {
-                mission: self.mission,
-                seq,
-                time: input.time,
-            };
-            if let Some(d) = sim.world().frame() {
-                self.detections.send(DetectionsMsg::new(h, d))?;
-            }
-            self.estimates.send(EstimateMsg::new(h, &input.estimate))?;
-        }
-    }
-
     /// The motor command answering tick `seq` if one arrives before `due`, and else the newest
     /// answer to an earlier tick received meanwhile (a late one, which real time still uses).
     fn newest_by(
@@ -711,11 +458,11 @@ impl WorldNode {
         }
     }
 
-    /// The newest plan of the ticks up to `seq`, into the reply.
-    fn take_plans(&mut self, seq: u64) -> Result<(), RuntimeError> {
+    /// The newest plan of the ticks up to `seq`, into `tick`.
+    fn take_plans(&self, seq: u64, tick: &mut Tick) -> Result<(), RuntimeError> {
         while let Some(p) = self.plans.try_recv()? {
             if p.header.seq <= seq {
-                self.reply.set_plan(p.points(), p.candidates());
+                tick.set_plan(p.points(), p.candidates());
             }
         }
         Ok(())
@@ -725,8 +472,13 @@ impl WorldNode {
     /// of the lost autopilot's unanswered ticks (up to `lost`: sent before it died, its motor
     /// command never came) first, then the answering autopilot's; returns how many are the
     /// former. (A kill between a tick's events and its motor message leaves them queued.)
-    fn collect_after_loss(&mut self, lost: u64, seq: u64) -> Result<usize, RuntimeError> {
-        self.reply.clear();
+    fn collect_after_loss(
+        &self,
+        lost: u64,
+        seq: u64,
+        tick: &mut Tick,
+    ) -> Result<usize, RuntimeError> {
+        tick.clear();
         let mut msgs = Vec::new();
         while let Some(m) = self.events.try_recv()? {
             if m.header.seq <= seq {
@@ -738,27 +490,27 @@ impl WorldNode {
         let mut lost_events = 0;
         for m in &msgs {
             for e in m.events().iter().filter_map(event_from_item) {
-                self.reply.push_event(e);
+                tick.push_event(e);
                 if m.header.seq <= lost {
                     lost_events += 1;
                 }
             }
         }
-        self.take_plans(seq)?;
+        self.take_plans(seq, tick)?;
         Ok(lost_events)
     }
 
     /// The autopilot's events and plan of every tick up to `seq` (sent before its motor
     /// command; in real time a late tick's events come with a later one).
-    fn collect(&mut self, seq: u64) -> Result<(), RuntimeError> {
-        self.reply.clear();
+    fn collect(&self, seq: u64, tick: &mut Tick) -> Result<(), RuntimeError> {
+        tick.clear();
         while let Some(m) = self.events.try_recv()? {
             if m.header.seq <= seq {
                 for e in m.events().iter().filter_map(event_from_item) {
-                    self.reply.push_event(e);
+                    tick.push_event(e);
                 }
             }
         }
-        self.take_plans(seq)
+        self.take_plans(seq, tick)
     }
 }

@@ -1,0 +1,390 @@
+//! [`BusLink`]: the autopilot node at the other end of the bus as what answers the world's
+//! ticks ([`aps_sim::step::Answer`]), with the failsafe that answers while it is lost.
+
+use std::time::Duration;
+
+use aps_autopilot::{Command, Tick};
+use aps_control::tracker::Tracker;
+use aps_core::camera::CameraFrame;
+use aps_core::clock::Clock;
+use aps_core::model::Control;
+use aps_core::vehicle::Vehicle;
+use aps_sim::mission::{MissionError, Sensed, SimSide};
+use aps_sim::step::{Answer, Answered, Takeover};
+
+use super::{ClockMode, Pace, RuntimeError, WorldNode};
+use crate::autopilot_msg::{command_code, read_motor_msg};
+use crate::msg::{CommandMsg, DetectionsMsg, EstimateMsg, Header, MotorMsg};
+
+/// The autopilot node at the other end of the bus as what answers the world's ticks: it
+/// publishes each tick's camera frame and estimate and puts the node's answer (its events, plan
+/// and motor command) into the tick; while the autopilot is lost, the failsafe answers.
+pub(super) struct BusLink<'n> {
+    node: &'n mut WorldNode,
+    deadline: Duration,
+    connect: Duration,
+    /// The pilot period (s).
+    period: f64,
+    vehicle: Vehicle,
+    ground: f64,
+    start: CommandMsg,
+    /// The tick being answered (the take-off hand-shake may use sequence numbers 0, 1, …:
+    /// ticks count on from it).
+    seq: u64,
+    /// Real time: the pacing (from the take-off answer on).
+    pace: Option<Pace>,
+    /// Real time: pace again from the next tick, holding this command (an autopilot took the
+    /// vehicle back from the failsafe).
+    repace: Option<MotorMsg>,
+    /// The failsafe, while it has the vehicle.
+    failsafe: Option<Holding>,
+}
+
+/// The failsafe's flight: the world's own hover stabiliser (the LQR tracker about hover)
+/// brakes the vehicle to a stop along its path, holds it there for the hold time, then descends
+/// it at the descent speed and lands.
+struct Holding {
+    tracker: Tracker,
+    hover: Control,
+    /// What was sensed at the tick the autopilot was lost.
+    lost: Sensed,
+    lost_seq: u64,
+    v0: nalgebra::Vector3<f64>,
+    brake_time: f64,
+    /// Where it holds (m).
+    p0: nalgebra::Point3<f64>,
+    floor: f64,
+    /// Lost on the ground (e.g. just after its last answer): motors off.
+    grounded: bool,
+    wall0: std::time::Instant,
+    told_landing: bool,
+}
+
+impl<'n> BusLink<'n> {
+    pub(super) fn new(
+        node: &'n mut WorldNode,
+        sim: &SimSide,
+        deadline: Duration,
+        connect: Duration,
+    ) -> Self {
+        let mission = node.mission;
+        Self {
+            node,
+            deadline,
+            connect,
+            period: sim.period(),
+            vehicle: sim.vehicle().clone(),
+            ground: sim.ground(),
+            start: CommandMsg {
+                header: Header {
+                    mission,
+                    seq: 0,
+                    time: 0.0,
+                },
+                command: command_code(Command::Start),
+                reserved: 0,
+            },
+            seq: 0,
+            pace: None,
+            repace: None,
+            failsafe: None,
+        }
+    }
+
+    fn header(&self, seq: u64, time: f64) -> Header {
+        Header {
+            mission: self.node.mission,
+            seq,
+            time,
+        }
+    }
+
+    /// Publishes the frame (if one was taken) and the estimate of tick `seq`.
+    fn publish(
+        &self,
+        seq: u64,
+        sensed: &Sensed,
+        frame: Option<&CameraFrame<'_>>,
+    ) -> Result<(), RuntimeError> {
+        let h = self.header(seq, sensed.time);
+        if let Some(f) = frame {
+            self.node
+                .detections
+                .send(DetectionsMsg::new(h, f.detections))?;
+        }
+        self.node
+            .estimates
+            .send(EstimateMsg::new(h, &sensed.estimate))?;
+        Ok(())
+    }
+
+    /// The answer of tick `seq` while the autopilot is linked: the node's motor command, its
+    /// events and plan. `Err(loss)` of a lost autopilot hands the tick to the failsafe.
+    fn linked(
+        &mut self,
+        seq: u64,
+        sensed: &Sensed,
+        frame: Option<&CameraFrame<'_>>,
+        tick: &mut Tick,
+        answered: &mut Answered,
+    ) -> Result<Result<MotorMsg, RuntimeError>, RuntimeError> {
+        let node = &mut *self.node;
+        if let Some(p) = &mut self.pace {
+            // Real time: publish when the tick is due, take the answer if it comes before the
+            // next one is.
+            let due = p.due(sensed.time);
+            let now = std::time::Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+            let next = p.due(sensed.time + self.period);
+            let h = Header {
+                mission: node.mission,
+                seq,
+                time: sensed.time,
+            };
+            if let Some(f) = frame {
+                node.detections.send(DetectionsMsg::new(h, f.detections))?;
+            }
+            node.estimates.send(EstimateMsg::new(h, &sensed.estimate))?;
+            let (answer, newest) = node.newest_by(seq, next)?;
+            answered.late = answer.is_none();
+            return Ok(match answer.or(newest) {
+                Some(m) => {
+                    // On time, or the newest late answer (a command that missed its tick is
+                    // still the autopilot's latest word: its last, motors off, too).
+                    p.last = m;
+                    p.answered = std::time::Instant::now();
+                    node.collect(seq, tick)?;
+                    Ok(m)
+                }
+                None => {
+                    let silent = p.answered.elapsed();
+                    if silent > self.deadline {
+                        Err(RuntimeError::AutopilotSilent {
+                            tick: seq,
+                            time: sensed.time,
+                            deadline: self.deadline,
+                            waited: silent,
+                        })
+                    } else if !node.bus.alive("autopilot")? {
+                        Err(RuntimeError::AutopilotDead {
+                            tick: seq,
+                            time: sensed.time,
+                            waited: silent,
+                        })
+                    } else {
+                        node.collect(seq, tick)?;
+                        Ok(p.last)
+                    }
+                }
+            });
+        }
+        let h = Header {
+            mission: node.mission,
+            seq,
+            time: sensed.time,
+        };
+        if let Some(f) = frame {
+            node.detections.send(DetectionsMsg::new(h, f.detections))?;
+        }
+        let sent = std::time::Instant::now();
+        node.estimates.send(EstimateMsg::new(h, &sensed.estimate))?;
+        match node.answer(seq, sensed.time, self.deadline, true) {
+            Ok(m) => {
+                if let Some(t) = &mut node.round_trips {
+                    t.record(seq, sent.elapsed());
+                }
+                node.collect(seq, tick)?;
+                Ok(Ok(m))
+            }
+            Err(
+                e @ (RuntimeError::AutopilotDead { .. }
+                | RuntimeError::AutopilotHung { .. }
+                | RuntimeError::AutopilotSilent { .. }),
+            ) => Ok(Err(e)),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The failsafe takes over at tick `seq`, whose estimate was `sensed`, after `loss`.
+    fn take_over(
+        &mut self,
+        seq: u64,
+        sensed: &Sensed,
+        loss: &RuntimeError,
+        answered: &mut Answered,
+    ) -> Result<(), RuntimeError> {
+        use aps_control::tracker::TrackerSettings;
+        use aps_core::model::GRAVITY;
+        let reason = loss.to_string();
+        let reaction = loss.reaction().unwrap_or_default();
+        // The autopilot that comes back is judged by its own beats.
+        self.node.beat.set(None);
+        let fs = self.node.failsafe;
+        let vehicle = &self.vehicle;
+        let tracker =
+            Tracker::new(vehicle, TrackerSettings::default()).map_err(MissionError::Control)?;
+        // Brake along the path at `brake` m/s² to a stop, then hold there: a step from cruise
+        // speed to rest would ask the hover tracker for more than it can give.
+        let v0 = nalgebra::Vector3::new(sensed.estimate[6], sensed.estimate[7], sensed.estimate[8]);
+        let brake_time = (v0.norm() / fs.brake).max(0.5);
+        let p0 = sensed.position() + v0 * (0.5 * brake_time);
+        eprintln!(
+            "failsafe: {reason}; noticed {:.1} ms after; holding ({:.2}, {:.2}, {:.2})",
+            reaction.as_secs_f64() * 1e3,
+            p0.x,
+            p0.y,
+            p0.z
+        );
+        let floor = self.ground + 0.06;
+        answered.took_over = Some(Takeover {
+            reason,
+            reaction,
+            hold: p0,
+            hold_time: fs.hold.as_secs_f64(),
+        });
+        self.failsafe = Some(Holding {
+            tracker,
+            hover: Control::new(vehicle.mass * GRAVITY, 0.0, 0.0, 0.0),
+            lost: *sensed,
+            lost_seq: seq,
+            v0,
+            brake_time,
+            p0,
+            floor,
+            grounded: sensed.estimate[2] <= floor + 0.04 && v0.norm() < 0.2,
+            wall0: std::time::Instant::now(),
+            told_landing: false,
+        });
+        Ok(())
+    }
+
+    /// The answer of tick `seq` under the failsafe: its own commands, or the answer of an
+    /// autopilot that answers this tick (a restarted node resuming from its checkpoint), which
+    /// takes the vehicle back from here on, in lock step again. With no autopilot to keep step
+    /// with, it runs in real time (paced to the wall clock), and it goes on offering each
+    /// tick's estimate.
+    fn hold(
+        &mut self,
+        seq: u64,
+        sensed: &Sensed,
+        tick: &mut Tick,
+        answered: &mut Answered,
+    ) -> Result<(), RuntimeError> {
+        let node = &*self.node;
+        let fs = node.failsafe;
+        let Some(h) = &mut self.failsafe else {
+            return Ok(());
+        };
+        let since = sensed.time - h.lost.time;
+        let hold_end = h.brake_time + fs.hold.as_secs_f64();
+        let descending = since > hold_end;
+        if descending && !h.told_landing && !h.grounded {
+            h.told_landing = true;
+            answered.landing = true;
+        }
+        let (p0, v0, brake_time, floor) = (h.p0, h.v0, h.brake_time, h.floor);
+        let mut reference = if since < brake_time {
+            let p = h.lost.position() + v0 * (since - since * since / (2.0 * brake_time));
+            let v = v0 * (1.0 - since / brake_time);
+            let mut r = aps_control::qfcp::rest_state([p.x, p.y, p.z]);
+            r[6] = v.x;
+            r[7] = v.y;
+            r[8] = v.z;
+            r
+        } else {
+            let z = if descending {
+                (p0.z - fs.descent_speed * (since - hold_end)).max(floor)
+            } else {
+                p0.z
+            };
+            aps_control::qfcp::rest_state([p0.x, p0.y, z])
+        };
+        if descending && reference[2] > floor {
+            reference[8] = -fs.descent_speed;
+        }
+        let landed = h.grounded || (descending && sensed.estimate[2] <= floor + 0.04);
+        let control = h
+            .tracker
+            .control(&sensed.estimate, &reference, &h.hover)
+            .map_err(MissionError::Control)?;
+        // Real time: wait for the wall clock to reach this tick, taking an autopilot's answer
+        // to it if one comes meanwhile.
+        let due = h.wall0 + Duration::from_secs_f64(since.max(0.0));
+        let lost_seq = h.lost_seq;
+        if let (Some(m), _) = node.newest_by(seq, due)? {
+            answered.lost_events = node.collect_after_loss(lost_seq, seq, tick)?;
+            answered.released = true;
+            eprintln!(
+                "failsafe: an autopilot answered tick {seq} (t = {:.3} s); it has the vehicle again",
+                sensed.time
+            );
+            read_motor_msg(&m, tick);
+            self.failsafe = None;
+            if self.pace.is_some() {
+                // Real time again from the tick after the one answered.
+                self.repace = Some(m);
+            }
+            return Ok(());
+        }
+        // The failsafe's own commands: no events, no plan.
+        tick.clear();
+        tick.motors = if landed {
+            nalgebra::Vector4::zeros()
+        } else {
+            self.vehicle
+                .mixer()
+                .forces_from_controls(&control)
+                .map(|f| f.clamp(0.0, self.vehicle.f_max))
+        };
+        tick.control = control;
+        tick.reference = reference;
+        tick.solve = None;
+        tick.done = landed;
+        Ok(())
+    }
+}
+
+impl Answer for BusLink<'_> {
+    type Error = RuntimeError;
+
+    fn answer(
+        &mut self,
+        sensed: &Sensed,
+        frame: Option<&CameraFrame<'_>>,
+        _clock: &dyn Clock,
+        tick: &mut Tick,
+    ) -> Result<Answered, RuntimeError> {
+        let mut answered = Answered::default();
+        let seq = self.seq;
+        self.seq += 1;
+        if let (Some(m), Some(p)) = (self.repace.take(), &mut self.pace) {
+            *p = Pace::start(sensed.time, p.speed, m);
+        }
+        if self.failsafe.is_some() {
+            self.publish(seq, sensed, frame)?;
+            self.hold(seq, sensed, tick, &mut answered)?;
+            return Ok(answered);
+        }
+        if seq == 0 {
+            let (m, first) = self
+                .node
+                .take_off(sensed, &self.start, self.connect, tick)?;
+            self.seq = first + 1;
+            if let ClockMode::RealTime { speed } = self.node.clock {
+                self.pace = Some(Pace::start(sensed.time, speed, m));
+            }
+            read_motor_msg(&m, tick);
+            return Ok(answered);
+        }
+        match self.linked(seq, sensed, frame, tick, &mut answered)? {
+            Ok(m) => read_motor_msg(&m, tick),
+            Err(loss) => {
+                self.take_over(seq, sensed, &loss, &mut answered)?;
+                self.hold(seq, sensed, tick, &mut answered)?;
+            }
+        }
+        Ok(answered)
+    }
+}

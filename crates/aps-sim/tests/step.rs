@@ -1,0 +1,185 @@
+//! The one mission step ([`aps_sim::step`]) with answerers other than the in-process mission's,
+//! and the Gymnasium core ([`aps_sim::env`]) built on it.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use nalgebra::Vector3;
+
+use aps_core::clock::{MonotonicClock, SteppingClock};
+use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_core::vehicle::VehicleParams;
+use aps_sim::mission::{MissionEnd, MissionError, MissionSettings, NoObserver};
+use aps_sim::wind::WindSettings;
+
+fn settings(field: FieldBounds, perception: bool, wind: f64, seed: u64) -> MissionSettings {
+    let mut s = MissionSettings {
+        seed,
+        field: Some(field),
+        ..MissionSettings::default()
+    };
+    s.autopilot.perception = perception;
+    s.sim.wind = WindSettings {
+        steady: Vector3::new(0.0, wind, 0.0),
+        gust_std: 0.3 * wind,
+        ..WindSettings::calm()
+    };
+    s
+}
+
+/// An answerer of one's own around the autopilot (what a runtime or a test harness writes):
+/// counts the ticks and the frames it was given, and answers with the autopilot's tick.
+struct Counting {
+    autopilot: aps_autopilot::Autopilot,
+    ticks: usize,
+    frames: usize,
+}
+
+impl aps_sim::step::Answer for Counting {
+    type Error = MissionError;
+
+    fn answer(
+        &mut self,
+        sensed: &aps_sim::mission::Sensed,
+        frame: Option<&aps_core::camera::CameraFrame<'_>>,
+        clock: &dyn aps_core::clock::Clock,
+        tick: &mut aps_autopilot::Tick,
+    ) -> Result<aps_sim::step::Answered, MissionError> {
+        self.ticks += 1;
+        self.frames += usize::from(frame.is_some());
+        self.autopilot.answer(sensed, frame, clock, tick)
+    }
+}
+
+#[test]
+fn r25_any_answerer_steps_through_the_one_step_and_gives_the_missions_summary() {
+    use aps_sim::mission::{Drone, Lockstep, Mission, SimSide};
+    let field = FieldBounds::new(6.0, 6.0);
+    let map = FlowerMap::uniform(3, field, 0.2, 2).unwrap();
+    let mut s = settings(field, true, 1.0, 2);
+    s.record_timings = false;
+    let clock = SteppingClock::new(std::time::Duration::from_millis(1));
+    let reference = {
+        let mut m = Mission::new(&VehicleParams::paper(), &map, &s).unwrap();
+        m.start(&mut NoObserver).unwrap();
+        let end = loop {
+            if let Some(end) = m.step(&clock, false, &mut NoObserver).unwrap() {
+                break end;
+            }
+        };
+        m.finish(end, 0.0, &mut NoObserver)
+    };
+    let v = aps_core::vehicle::Vehicle::new(VehicleParams::paper()).unwrap();
+    let period = s.autopilot.pilot.tracker.period();
+    let (sim, _, _) = SimSide::new(&v, &map, &s, period).unwrap();
+    let mut autopilot = aps_sim::mission::autopilot_of(&v, &map, &s).unwrap();
+    autopilot.command(aps_autopilot::Command::Start).unwrap();
+    let tick = autopilot.new_tick();
+    let counting = Counting {
+        autopilot,
+        ticks: 0,
+        frames: 0,
+    };
+    let mut l = Lockstep::from_parts(sim, vec![Drone::new(counting, tick)]).unwrap();
+    let end = loop {
+        if let Some(end) = l.step(&clock, false, &mut NoObserver).unwrap() {
+            break end;
+        }
+    };
+    let (ticks, frames) = (
+        l.drones()[0].answerer().ticks,
+        l.drones()[0].answerer().frames,
+    );
+    let world_ticks = l.world().ticks() as usize;
+    let summary = l.finish(end, 0.0, &mut NoObserver);
+    assert_eq!(summary, reference);
+    // One answer per world step (and the last, motors off, which ends it); frames at the
+    // detector's rate.
+    assert_eq!(ticks, world_ticks + 1);
+    let rate = (1.0 / s.detector.rate_hz / period).round() as usize;
+    assert!(
+        frames > 0 && frames <= ticks / rate + 1,
+        "{frames} frames in {ticks} ticks"
+    );
+
+    // The world flies one vehicle: two drones are refused, and the error says what to give.
+    let (sim, _, _) = SimSide::new(&v, &map, &s, period).unwrap();
+    let two = (0..2)
+        .map(|_| {
+            let a = aps_sim::mission::autopilot_of(&v, &map, &s).unwrap();
+            let t = a.new_tick();
+            Drone::new(a, t)
+        })
+        .collect();
+    let e = Lockstep::from_parts(sim, two).unwrap_err().to_string();
+    assert!(e.contains("one drone per vehicle"), "{e}");
+}
+
+#[test]
+fn r25_the_env_core_credits_a_hold_at_each_flower_and_charges_the_energy() {
+    use aps_sim::env::{ActionMode, Env, EnvSettings};
+    let field = FieldBounds::new(6.0, 6.0);
+    let map = FlowerMap::uniform(3, field, 0.2, 1).unwrap();
+    let s = settings(field, false, 1.0, 1);
+    let clock = MonotonicClock::new();
+    let mut env = Env::new(&VehicleParams::paper(), &map, &s, EnvSettings::default()).unwrap();
+    let mut obs = vec![0.0; env.observation_len()];
+    env.observe(&mut obs).unwrap();
+    assert_eq!(obs.len(), 12 + 4 * 16);
+    assert!(obs[12..].iter().all(|&v| v == 0.0), "nothing seen yet");
+    // Hovering over an empty corner: nothing pollinated, the energy charged.
+    let away = env.step(&[0.5, 0.5, 2.5], &clock).unwrap();
+    assert_eq!(away.pollinated, 0);
+    assert!(away.reward < 0.0 && !away.terminated);
+    let mut total = away.reward;
+    let standoff = s.autopilot.standoff;
+    for f in map.flowers() {
+        let p = f.position;
+        let out = env.step(&[p.x, p.y, p.z + standoff], &clock).unwrap();
+        assert_eq!(out.pollinated, 1, "flower {} in {out:?}", f.id);
+        total += out.reward;
+    }
+    assert!(env.is_over() && env.pollinated() == 3 && env.end().is_none());
+    let summary = env.summary();
+    assert_eq!(
+        (summary.pollinated, summary.end.clone()),
+        (3, MissionEnd::Completed)
+    );
+    // One per flower, less energy_weight per N²·s.
+    let expected = 3.0 - 1e-4 * env.energy().0;
+    assert!((total - expected).abs() < 1e-9, "{total} vs {expected}");
+    assert!(
+        env.step(&[1.0, 1.0, 1.0], &clock).is_err(),
+        "the episode has ended"
+    );
+    // Reset: a new episode; the camera saw flowers on the way (detections in the observation).
+    env.reset(1).unwrap();
+    assert_eq!(env.pollinated(), 0);
+    let p = map.flowers()[0].position;
+    env.step(&[p.x, p.y, 2.5], &clock).unwrap();
+    env.observe(&mut obs).unwrap();
+    assert!(obs[12 + 3] == 1.0, "a detection row");
+    // Bad actions are refused with the reason, motors mode clips to [0, F_max].
+    assert!(
+        env.step(&[1.0, 2.0], &clock)
+            .unwrap_err()
+            .to_string()
+            .contains("3 finite numbers")
+    );
+    assert!(env.step(&[f64::NAN, 2.0, 1.0], &clock).is_err());
+    let motors = EnvSettings {
+        action: ActionMode::Motors,
+        ..EnvSettings::default()
+    };
+    let mut m = Env::new(&VehicleParams::paper(), &map, &s, motors).unwrap();
+    let off = m.step(&[-5.0, 0.0, 0.0, 0.0], &clock).unwrap();
+    assert!(off.reward <= 0.0 && off.reward > -1e-3 && m.time() > 0.0);
+    let bad = EnvSettings {
+        max_detections: 0,
+        ..EnvSettings::default()
+    };
+    assert!(
+        Env::new(&VehicleParams::paper(), &map, &s, bad)
+            .unwrap_err()
+            .to_string()
+            .contains("max_detections")
+    );
+}
