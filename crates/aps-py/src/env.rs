@@ -303,8 +303,14 @@ fn out_of_range(i: usize) -> Failure {
     Failure::invalid(format!("no environment {i}"))
 }
 
-fn to_python<'py>(py: Python<'py>, v: &impl serde::Serialize) -> PyResult<Bound<'py, PyAny>> {
-    pythonize::pythonize(py, v).map_err(|e| {
+/// `v` as Python values through serde (dicts, lists, numbers, strings; `None` for null), the
+/// same shapes as the JSON files' (a position is a list, as in `summary.json`).
+pub(crate) fn to_python<'py>(
+    py: Python<'py>,
+    v: &impl serde::Serialize,
+) -> PyResult<Bound<'py, PyAny>> {
+    let value = serde_json::to_value(v).map_err(|e| Failure::from(e).into_py(py))?;
+    pythonize::pythonize(py, &value).map_err(|e| {
         Failure::new(crate::Kind::Internal, format!("encoding a result: {e}")).into_py(py)
     })
 }

@@ -471,13 +471,6 @@ pub(crate) struct World {
 }
 
 impl World {
-    /// The world, locked (for the referee's methods, which judge it).
-    pub(crate) fn lock(&self) -> Result<std::sync::MutexGuard<'_, aps_sim::world::World>, Failure> {
-        self.inner
-            .lock()
-            .map_err(|_| Failure::new(Kind::Internal, "the world was poisoned by a panic"))
-    }
-
     fn with<T: Send>(
         &self,
         py: Python<'_>,
@@ -648,6 +641,7 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::EnvSteps>()?;
     m.add_class::<mission::Mission>()?;
     m.add_class::<mission::Autopilot>()?;
+    m.add_class::<mission::TickResult>()?;
     m.add_class::<mission::Referee>()?;
     m.add_class::<online::RecedingHorizon>()?;
     m.add_class::<online::Mpc>()?;

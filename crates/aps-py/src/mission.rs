@@ -6,7 +6,7 @@ use std::sync::Mutex;
 
 use nalgebra::{Point3, Vector4};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 
 use aps_core::camera::{CameraFrame, Detection};
@@ -302,25 +302,91 @@ impl Mission {
 
 /// The onboard autopilot alone (see `aps.Autopilot`): fed state estimates and camera frames,
 /// it answers motor commands.
-#[pyclass(module = "aps._aps")]
+#[pyclass(module = "aps._aps", frozen)]
 pub(crate) struct Autopilot {
     inner: Mutex<aps_autopilot::Autopilot>,
     clock: MonotonicClock,
 }
 
-/// One tick's answer: motors `(4,)`, controls `(4,)`, reference `(12,)`, done, events (JSON),
-/// and the flight MPC's re-solve of the tick if it re-solved (what it did, wall seconds).
-type Tick<'py> = (
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    bool,
-    String,
-    Option<(String, f64)>,
-);
+/// What one `Autopilot.tick` answered (see `aps.TickResult`).
+#[pyclass(module = "aps._aps", frozen)]
+pub(crate) struct TickResult {
+    /// `(4,)` motor thrust commands (N) until the next tick.
+    #[pyo3(get)]
+    motors: Py<PyArray1<f64>>,
+    /// `(4,)` the controls behind them [u1 thrust N, u2..u4 torques N·m].
+    #[pyo3(get)]
+    control: Py<PyArray1<f64>>,
+    /// `(12,)` the state being tracked.
+    #[pyo3(get)]
+    reference: Py<PyArray1<f64>>,
+    /// The motors are off and the mission is over.
+    #[pyo3(get)]
+    done: bool,
+    /// What the autopilot did in the tick: dicts with `kind` (`take_off`, `detected`,
+    /// `plan_changed`, `hop_started`, `flower_done`, …).
+    #[pyo3(get)]
+    events: Py<PyAny>,
+    /// When the tick re-solved the flight MPC, what it did (`"Solved"`, …), else `None`.
+    #[pyo3(get)]
+    mpc_action: Option<String>,
+    /// The wall time of that control step (s), else `None`.
+    #[pyo3(get)]
+    solve_seconds: Option<f64>,
+    /// The two above, as the step records them.
+    solve: Option<(aps_control::mpc::MpcAction, f64)>,
+}
 
-fn event_json(e: &aps_autopilot::Event) -> Result<serde_json::Value, Failure> {
-    Ok(serde_json::to_value(e)?)
+#[pymethods]
+impl TickResult {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!(
+            "TickResult(motors={}, done={}, events={})",
+            self.motors.bind(py),
+            self.done,
+            self.events.bind(py)
+        )
+    }
+}
+
+impl TickResult {
+    fn of(py: Python<'_>, t: &aps_autopilot::Tick) -> PyResult<Self> {
+        let arr = |v: &[f64]| v.to_vec().into_pyarray(py).unbind();
+        Ok(Self {
+            motors: arr(t.motors.as_slice()),
+            control: arr(t.control.as_slice()),
+            reference: arr(t.reference.as_slice()),
+            done: t.done,
+            events: crate::env::to_python(py, &t.events())?.unbind(),
+            mpc_action: t.solve.map(|(a, _)| format!("{a:?}")),
+            solve_seconds: t.solve.map(|(_, s)| s),
+            solve: t.solve,
+        })
+    }
+}
+
+/// A frame's detections from Python: `(K, 4)` rows (id, offset x, y, z from the camera, m),
+/// flat.
+fn detections_of(d: &[f64]) -> Result<Vec<Detection>, Failure> {
+    if !d.len().is_multiple_of(4) {
+        return Err(Failure::invalid(format!(
+            "detections must be (K, 4) rows, got {} values",
+            d.len()
+        )));
+    }
+    d.chunks_exact(4)
+        .map(|c| {
+            if c.iter().any(|v| !v.is_finite()) || c[0] < 0.0 {
+                return Err(Failure::invalid(
+                    "detections must be finite rows (id ≥ 0, offset x, y, z)",
+                ));
+            }
+            Ok(Detection {
+                id: c[0] as u64,
+                offset: nalgebra::Vector3::new(c[1], c[2], c[3]),
+            })
+        })
+        .collect()
 }
 
 #[pymethods]
@@ -363,15 +429,15 @@ impl Autopilot {
     /// One tick at mission time `time` on the state estimate `(12,)` and, if the camera took a
     /// frame, its detections as `(K, 4)` rows (id, offset x, y, z from the camera, m), flat.
     #[pyo3(signature = (time, estimate, detections=None))]
-    fn tick<'py>(
+    fn tick(
         &self,
-        py: Python<'py>,
+        py: Python<'_>,
         time: f64,
         estimate: Vec<f64>,
         detections: Option<Vec<f64>>,
-    ) -> PyResult<Tick<'py>> {
+    ) -> PyResult<TickResult> {
         let clock = self.clock;
-        let (m, u, r, done, events, solve) = self.with(py, move |a| {
+        let out = self.with(py, move |a| {
             if !time.is_finite() {
                 return Err(Failure::invalid(format!("time must be finite, got {time}")));
             }
@@ -382,30 +448,7 @@ impl Autopilot {
                 )));
             }
             let x = State::from_column_slice(&estimate);
-            let found: Option<Vec<Detection>> = match &detections {
-                None => None,
-                Some(d) if d.len() % 4 == 0 => Some(
-                    d.chunks_exact(4)
-                        .map(|c| {
-                            if c.iter().any(|v| !v.is_finite()) || c[0] < 0.0 {
-                                return Err(Failure::invalid(
-                                    "detections must be finite rows (id ≥ 0, offset x, y, z)",
-                                ));
-                            }
-                            Ok(Detection {
-                                id: c[0] as u64,
-                                offset: nalgebra::Vector3::new(c[1], c[2], c[3]),
-                            })
-                        })
-                        .collect::<Result<_, _>>()?,
-                ),
-                Some(d) => {
-                    return Err(Failure::invalid(format!(
-                        "detections must be (K, 4) rows, got {} values",
-                        d.len()
-                    )));
-                }
-            };
+            let found = detections.as_deref().map(detections_of).transpose()?;
             let frame = found.as_deref().map(|detections| CameraFrame {
                 camera: Point3::new(x[0], x[1], x[2]),
                 detections,
@@ -413,29 +456,9 @@ impl Autopilot {
             let mut out = a.new_tick();
             a.tick(time, &x, frame.as_ref(), &clock, &mut out)
                 .map_err(|e| Failure::new(Kind::Mission, e.to_string()))?;
-            let events = out
-                .events()
-                .iter()
-                .map(event_json)
-                .collect::<Result<Vec<_>, _>>()?;
-            Ok((
-                out.motors.as_slice().to_vec(),
-                out.control.as_slice().to_vec(),
-                out.reference.as_slice().to_vec(),
-                out.done,
-                serde_json::to_string(&events)?,
-                out.solve
-                    .map(|(action, seconds)| (format!("{action:?}"), seconds)),
-            ))
+            Ok(out)
         })?;
-        Ok((
-            m.into_pyarray(py),
-            u.into_pyarray(py),
-            r.into_pyarray(py),
-            done,
-            events,
-            solve,
-        ))
+        TickResult::of(py, &out)
     }
 
     /// The current plan: the points ahead, `(K, 3)`.
@@ -476,25 +499,103 @@ impl Autopilot {
     }
 }
 
-/// An autopilot event given back from Python (the dicts of `Autopilot.tick`'s events).
-fn event_from_json(v: &serde_json::Value) -> Result<aps_autopilot::Event, Failure> {
-    // (serde's "unknown variant" is a kind to a Python caller.)
-    serde_json::from_value(v.clone()).map_err(|e| {
-        let why = e.to_string().replace("unknown variant", "unknown kind");
-        Failure::invalid(format!("event {v}: {why}"))
-    })
+/// A Python answerer of the world's ticks: a callable `answer(time, estimate, detections)`
+/// that returns four motor forces, or a `TickResult` (motors, reference, done, events).
+struct PyAnswer<'a> {
+    f: &'a Py<PyAny>,
+    /// A Python exception raised by the callable, handed back as it is.
+    raised: &'a mut Option<PyErr>,
 }
 
-struct Judge {
-    referee: aps_sim::referee::Referee,
-    flowers: Vec<[f64; 4]>,
+impl aps_sim::step::Answer for PyAnswer<'_> {
+    type Error = Failure;
+
+    fn answer(
+        &mut self,
+        sensed: &aps_sim::mission::Sensed,
+        frame: Option<&CameraFrame<'_>>,
+        _clock: &dyn aps_core::clock::Clock,
+        tick: &mut aps_autopilot::Tick,
+    ) -> Result<aps_sim::step::Answered, Failure> {
+        let r = Python::attach(|py| -> PyResult<()> {
+            let x = sensed.estimate.as_slice().to_vec().into_pyarray(py);
+            let d = match frame {
+                Some(f) => {
+                    let v: Vec<f64> = f
+                        .detections
+                        .iter()
+                        .flat_map(|d| [d.id as f64, d.offset.x, d.offset.y, d.offset.z])
+                        .collect();
+                    let n = v.len() / 4;
+                    Some(
+                        Array2::from_shape_vec((n, 4), v)
+                            .map_err(|e| Failure::new(Kind::Internal, e.to_string()).into_py(py))?,
+                    )
+                }
+                None => None,
+            };
+            let d = d.map(|a| a.into_pyarray(py));
+            let out = self.f.bind(py).call1((sensed.time, x, d))?;
+            tick.clear();
+            tick.solve = None;
+            tick.done = false;
+            if let Ok(t) = out.cast::<TickResult>() {
+                let t = t.get();
+                let v = |a: &Py<PyArray1<f64>>| -> PyResult<Vec<f64>> {
+                    Ok(a.bind(py).readonly().as_slice()?.to_vec())
+                };
+                tick.motors = motors_of(&v(&t.motors)?).map_err(|e| e.into_py(py))?;
+                tick.control = aps_core::model::Control::from_column_slice(&v(&t.control)?);
+                tick.reference = State::from_column_slice(&v(&t.reference)?);
+                tick.done = t.done;
+                tick.solve = t.solve;
+                let events: Vec<aps_autopilot::Event> = pythonize::depythonize(t.events.bind(py))
+                    .map_err(|e| {
+                    Failure::invalid(format!("the tick's events: {e}")).into_py(py)
+                })?;
+                for e in events {
+                    tick.push_event(e);
+                }
+            } else {
+                let m: Vec<f64> = out.extract().map_err(|_| {
+                    Failure::invalid(format!(
+                        "an answer returns four motor forces (N) or a TickResult, got {}",
+                        out.get_type()
+                    ))
+                    .into_py(py)
+                })?;
+                tick.motors = motors_of(&m).map_err(|e| e.into_py(py))?;
+                tick.reference = sensed.estimate;
+            }
+            Ok(())
+        });
+        match r {
+            Ok(()) => Ok(aps_sim::step::Answered::default()),
+            Err(e) => {
+                *self.raised = Some(e);
+                Err(Failure::new(Kind::Internal, "the answer raised"))
+            }
+        }
+    }
 }
 
-/// The judge of a mission (see `aps.Referee`): it watches a `World` and the autopilot's events
-/// and decides each flower's outcome, as in `aps mission`.
-#[pyclass(module = "aps._aps")]
+/// The world side of a mission judged by its referee (see `aps.Referee`): stepped by
+/// `step(answer)`, the one mission step with `answer` answering the ticks.
+struct Judging {
+    sim: Option<aps_sim::mission::SimSide>,
+    summary: Option<MissionSummary>,
+    log: Collect,
+    tick: aps_autopilot::Tick,
+    clock: MonotonicClock,
+}
+
+/// The judge of a mission and the world it judges (see `aps.Referee`).
+#[pyclass(module = "aps._aps", frozen)]
 pub(crate) struct Referee {
-    inner: Mutex<Judge>,
+    inner: Mutex<Judging>,
+    flowers: Vec<[f64; 4]>,
+    field: (f64, f64, f64, f64),
+    ceiling: f64,
     standoff: f64,
     reach_tolerance: f64,
     dwell: f64,
@@ -504,17 +605,57 @@ impl Referee {
     fn with<T: Send>(
         &self,
         py: Python<'_>,
-        world: &crate::World,
-        f: impl FnOnce(&mut Judge, &mut aps_sim::world::World) -> Result<T, Failure> + Send,
+        f: impl FnOnce(&mut Judging) -> Result<T, Failure> + Send,
     ) -> PyResult<T> {
-        guarded(py, || {
-            let mut j = self
-                .inner
-                .lock()
-                .map_err(|_| Failure::new(Kind::Internal, "the referee was poisoned by a panic"))?;
-            let mut w = world.lock()?;
-            f(&mut j, &mut w)
-        })
+        crate::locked(py, &self.inner, f)
+    }
+}
+
+impl Judging {
+    /// Steps up to `steps` periods with `answer`; returns the end once the mission ended (and
+    /// finishes it).
+    fn run<A: aps_sim::step::Answer>(
+        &mut self,
+        answer: A,
+        steps: usize,
+        motors: Option<Vector4<f64>>,
+    ) -> Result<Option<MissionEnd>, A::Error>
+    where
+        A::Error: From<Failure>,
+    {
+        let Some(sim) = self.sim.as_mut() else {
+            return Err(Failure::new(
+                Kind::Mission,
+                "the mission has ended: read its summary, or make a new Referee to fly again",
+            )
+            .into());
+        };
+        let clock = self.clock;
+        let mut drones = [aps_sim::step::Drone::new(
+            answer,
+            std::mem::take(&mut self.tick),
+        )];
+        let mut end = Ok(None);
+        for _ in 0..steps {
+            if let Some(m) = motors {
+                drones[0].override_motors(m);
+            }
+            match aps_sim::step::step(sim, &mut drones, &clock, false, &mut self.log) {
+                Ok(None) => {}
+                other => {
+                    end = other;
+                    break;
+                }
+            }
+        }
+        let [d] = drones;
+        self.tick = d.into_parts().1;
+        if let Ok(Some(e)) = &end
+            && let Some(sim) = self.sim.take()
+        {
+            self.summary = Some(sim.finish(e.clone(), 0.0, &mut self.log));
+        }
+        end
     }
 }
 
@@ -523,123 +664,170 @@ impl Referee {
     #[new]
     fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
         guarded(py, move || {
-            let cfg = spec.config()?;
-            let (_, map, settings) = mission_parts(&cfg)?;
-            let (area, _) = aps_sim::mission::take_off(&map, &settings)?;
+            let cfg = spec.config_forcing_repeatable()?;
+            let (params, map, settings) = mission_parts(&cfg)?;
+            let vehicle = aps_core::vehicle::Vehicle::new(params)?;
+            let period = settings.autopilot.pilot.tracker.period();
+            let (mut sim, _, _) =
+                aps_sim::mission::SimSide::new(&vehicle, &map, &settings, period)?;
+            let mut log = Collect::default();
+            sim.start(&mut log);
+            let r = sim.referee();
+            let f = *r.field();
             let a = &settings.autopilot;
-            let referee = aps_sim::referee::Referee::new(&map, &settings, area.field);
             Ok(Referee {
-                inner: Mutex::new(Judge {
-                    referee,
-                    flowers: map
-                        .flowers()
-                        .iter()
-                        .map(|f| [f64::from(f.id), f.position.x, f.position.y, f.position.z])
-                        .collect(),
-                }),
+                flowers: map
+                    .flowers()
+                    .iter()
+                    .map(|f| [f64::from(f.id), f.position.x, f.position.y, f.position.z])
+                    .collect(),
+                field: (f.x_min, f.x_max, f.y_min, f.y_max),
+                ceiling: r.ceiling(),
                 standoff: a.standoff,
                 reach_tolerance: a.reach_tolerance,
                 dwell: a.dwell,
+                inner: Mutex::new(Judging {
+                    sim: Some(sim),
+                    summary: None,
+                    log,
+                    tick: aps_autopilot::Tick::with_capacity(64, 64),
+                    clock: MonotonicClock::new(),
+                }),
             })
         })
     }
 
-    /// Judges the autopilot's events of a tick at `time` against `world`'s truth; returns the
-    /// mission events they gave (JSON list).
-    fn observe(
+    /// Steps up to `steps` periods, `answer` answering each tick: an `aps.Autopilot` (stepped
+    /// natively), or a callable `answer(time, estimate, detections) -> motors (4,) |
+    /// TickResult`; `motors` (4 forces, N) replace the answer's commands. Returns the end (a
+    /// dict) once the mission ended.
+    #[pyo3(signature = (answer, steps=1, motors=None))]
+    fn step<'py>(
         &self,
-        py: Python<'_>,
-        world: PyRef<'_, crate::World>,
-        time: f64,
-        events: String,
-    ) -> PyResult<String> {
-        self.with(py, &world, move |j, w| {
-            let list: Vec<serde_json::Value> = serde_json::from_str(&events)?;
-            let mut out = Vec::new();
-            for v in &list {
-                let e = event_from_json(v)?;
-                if let Some(judged) = j.referee.observe(time, &e, w) {
-                    let mut v = serde_json::to_value(&judged)?;
-                    if let Some(o) = v.as_object_mut() {
-                        o.insert("time".into(), time.into());
-                    }
-                    out.push(v);
-                }
+        py: Python<'py>,
+        answer: &Bound<'py, PyAny>,
+        steps: usize,
+        motors: Option<Vec<f64>>,
+    ) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let motors = motors
+            .as_deref()
+            .map(motors_of)
+            .transpose()
+            .map_err(|e| e.into_py(py))?;
+        let end = if let Ok(a) = answer.cast::<Autopilot>() {
+            let a = a.get();
+            guarded(py, || {
+                let mut j = self
+                    .inner
+                    .lock()
+                    .map_err(|_| Failure::new(Kind::Internal, "the referee was poisoned"))?;
+                let mut ap = a
+                    .inner
+                    .lock()
+                    .map_err(|_| Failure::new(Kind::Internal, "the autopilot was poisoned"))?;
+                j.run(Failing(&mut ap), steps, motors)
+            })?
+        } else if answer.is_callable() {
+            let f = answer.clone().unbind();
+            let mut raised = None;
+            let r = guarded(py, || {
+                let mut j = self
+                    .inner
+                    .lock()
+                    .map_err(|_| Failure::new(Kind::Internal, "the referee was poisoned"))?;
+                j.run(
+                    PyAnswer {
+                        f: &f,
+                        raised: &mut raised,
+                    },
+                    steps,
+                    motors,
+                )
+            });
+            if let Some(e) = raised {
+                return Err(e);
             }
-            Ok(serde_json::to_string(&out)?)
+            r?
+        } else {
+            return Err(Failure::invalid(format!(
+                "answer must be an aps.Autopilot or a callable (time, estimate, detections), got {}",
+                answer.get_type()
+            ))
+            .into_py(py));
+        };
+        end.map(|e| crate::env::to_python(py, &e)).transpose()
+    }
+
+    /// The judged events so far: dicts `{"time": …, "kind": …, …}`.
+    fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let list = self.with(py, |j| Ok(j.log.events.clone()))?;
+        let out = pyo3::types::PyList::empty(py);
+        for (t, e) in &list {
+            let d = crate::env::to_python(py, e)?;
+            d.set_item("time", *t)?;
+            out.append(d)?;
+        }
+        Ok(out.into_any())
+    }
+
+    /// The summary (a dict, as `summary.json`): the final one once the mission ended, else the
+    /// summary so far (ended "interrupted").
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let s = self.with(py, |j| {
+            Ok(match (&j.summary, &j.sim) {
+                (Some(s), _) => s.clone(),
+                (None, Some(sim)) => sim.summary(MissionEnd::Interrupted),
+                (None, None) => return Err(Failure::new(Kind::Internal, "no summary")),
+            })
+        })?;
+        crate::env::to_python(py, &s)
+    }
+
+    /// Whether the mission has ended.
+    #[getter]
+    fn done(&self, py: Python<'_>) -> PyResult<bool> {
+        self.with(py, |j| Ok(j.sim.is_none()))
+    }
+
+    /// Mission time (s).
+    #[getter]
+    fn time(&self, py: Python<'_>) -> PyResult<f64> {
+        self.with(py, |j| {
+            Ok(match (&j.sim, &j.summary) {
+                (Some(sim), _) => sim.world().time(),
+                (None, Some(s)) => s.mission_time,
+                (None, None) => 0.0,
+            })
         })
     }
 
-    /// Watches the true state once per tick against the controller's `reference` (12,), and
-    /// records the tick's flight-MPC re-solve time (s), if it re-solved.
-    #[pyo3(signature = (world, reference, solve_seconds=None))]
-    fn watch(
-        &self,
-        py: Python<'_>,
-        world: PyRef<'_, crate::World>,
-        reference: Vec<f64>,
-        solve_seconds: Option<f64>,
-    ) -> PyResult<()> {
-        self.with(py, &world, move |j, w| {
-            if let Some(s) = solve_seconds {
-                j.referee.control_solve(s);
-            }
-            if reference.len() != 12 || reference.iter().any(|v| !v.is_finite()) {
-                return Err(Failure::invalid(format!(
-                    "the reference must be 12 finite numbers, got {} values",
-                    reference.len()
-                )));
-            }
-            j.referee
-                .watch(&w.truth(), &State::from_column_slice(&reference));
-            Ok(())
-        })
-    }
-
-    /// How the flight must end now (JSON), if it must: a crash, leaving the field, the time
-    /// limit.
-    fn check(&self, py: Python<'_>, world: PyRef<'_, crate::World>) -> PyResult<Option<String>> {
-        self.with(py, &world, |j, w| {
-            j.referee.check(w, false).as_ref().map(end_json).transpose()
-        })
-    }
-
-    /// The summary (JSON) of the flight that ended with `end` (JSON, as `check` gives, or
-    /// `{"kind": "completed"}`).
-    fn summary(
-        &self,
-        py: Python<'_>,
-        world: PyRef<'_, crate::World>,
-        end: String,
-    ) -> PyResult<String> {
-        self.with(py, &world, move |j, w| {
-            let end: MissionEnd = serde_json::from_str(&end)?;
-            let s = j.referee.summary(end, w, 0.0);
-            Ok(serde_json::to_string(&s)?)
-        })
+    /// The true state `(12,)` now.
+    fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = self.with(py, |j| {
+            j.sim
+                .as_ref()
+                .map(|s| s.world().truth())
+                .ok_or_else(|| Failure::new(Kind::Mission, "the mission has ended"))
+        })?;
+        Ok(x.as_slice().to_vec().into_pyarray(py))
     }
 
     /// The true flowers, `(N, 4)` rows (id, x, y, z).
     fn flowers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let v = crate::locked(py, &self.inner, |j| {
-            Ok(j.flowers.iter().flatten().copied().collect::<Vec<f64>>())
-        })?;
+        let v: Vec<f64> = self.flowers.iter().flatten().copied().collect();
         rows(py, v.len() / 4, 4, v)
     }
 
     /// The field (x_min, x_max, y_min, y_max) in m.
     #[getter]
-    fn field(&self, py: Python<'_>) -> PyResult<(f64, f64, f64, f64)> {
-        crate::locked(py, &self.inner, |j| {
-            let f = j.referee.field();
-            Ok((f.x_min, f.x_max, f.y_min, f.y_max))
-        })
+    fn field(&self) -> (f64, f64, f64, f64) {
+        self.field
     }
 
     /// The survey altitude (m): the referee ends a flight 20 m above it.
     #[getter]
-    fn ceiling(&self, py: Python<'_>) -> PyResult<f64> {
-        crate::locked(py, &self.inner, |j| Ok(j.referee.ceiling()))
+    fn ceiling(&self) -> f64 {
+        self.ceiling
     }
 
     /// Height of a flower's pose above the flower (m).
@@ -658,5 +846,22 @@ impl Referee {
     #[getter]
     fn dwell(&self) -> f64 {
         self.dwell
+    }
+}
+
+/// The native autopilot as an answerer whose errors are the bindings' failures.
+struct Failing<'a>(&'a mut aps_autopilot::Autopilot);
+
+impl aps_sim::step::Answer for Failing<'_> {
+    type Error = Failure;
+
+    fn answer(
+        &mut self,
+        sensed: &aps_sim::mission::Sensed,
+        frame: Option<&CameraFrame<'_>>,
+        clock: &dyn aps_core::clock::Clock,
+        tick: &mut aps_autopilot::Tick,
+    ) -> Result<aps_sim::step::Answered, Failure> {
+        Ok(self.0.answer(sensed, frame, clock, tick)?)
     }
 }

@@ -379,37 +379,59 @@ def test_a_log_reads_into_the_arrays_the_mission_recorded(tmp_path: Path) -> Non
         aps.read_log(tmp_path / "missing.mcap")
 
 
-def fly_by_hand(kw: dict, motors=None) -> tuple:
-    """World + Autopilot + Referee stepped in Python, as Mission steps them."""
-    w, a = aps.World(**kw), aps.Autopilot(**kw)
-    r = aps.Referee(repeatable=True, **kw)
-    a.command("start")
-    judged, end = [], None
-    while end is None:
-        t = w.time
-        out = a.tick(t, w.estimate(), w.detections())
-        judged += r.observe(w, t, out.events)
-        if out.done:
-            w.rest(0.5)
-            end = {"kind": "completed"}
-            break
-        r.watch(w, out.reference, out.solve_seconds)
-        w.step(out.motors if motors is None else motors(t, out))
-        end = r.check(w)
-    return r.summary(w, end), judged, r
-
-
-def test_world_autopilot_and_referee_composed_in_python_give_the_missions_summary() -> None:
+def test_an_autopilot_stepped_by_the_referee_gives_the_missions_summary() -> None:
+    """The referee's step is the mission's: an aps.Autopilot answering it, natively or through
+    a Python callable, flies the mission aps.run_mission flies."""
     kw = dict(flowers=4, seed=3, perception=True)
-    summary, judged, r = fly_by_hand(kw)
+    r, a = aps.Referee(**kw), aps.Autopilot(**kw)
+    a.command("start")
+    end = None
+    while end is None:
+        end = r.step(a, steps=500)
+    summary = r.summary()
+    assert end == {"kind": "completed"} and r.done
     assert summary == aps.run_mission(repeatable=True, **kw)
+    judged = r.events()
     assert sum(e["kind"] == "pollinated" for e in judged) == summary["pollinated"] > 0
+    assert all("time" in e for e in judged)
     assert r.flowers().shape == (4, 4) and 0 < r.reach_tolerance < 1 and r.dwell > 0
-    # A controller that cuts the motors mid-flight: the referee ends it as a crash.
-    cut = fly_by_hand(kw, motors=lambda t, out: out.motors if t < 8.0 else [0.0] * 4)[0]
-    assert cut["end"]["kind"] == "crashed" and "ground" in cut["end"]["reason"]
-    with pytest.raises(aps.InvalidInputError, match="unknown kind"):
-        r.observe(aps.World(**kw), 0.0, [{"kind": "teleported"}])
+    with pytest.raises(aps.MissionError, match="ended"):
+        r.step(a)
+    # The same autopilot as a Python callable (its TickResult handed back): the same mission.
+    r2, a2 = aps.Referee(**kw), aps.Autopilot(**kw)
+    a2.command("start")
+    ticks = []
+
+    def answer(t, x, d):
+        out = a2.tick(t, x, d)
+        ticks.append(out)
+        return out
+
+    while r2.step(answer, steps=500) is None:
+        pass
+    assert r2.summary() == summary
+    assert isinstance(ticks[0], aps.TickResult) and ticks[0].events[0]["kind"] == "take_off"
+    # A controller of one's own that cuts the motors mid-flight: the referee ends it as a crash.
+    r3, a3 = aps.Referee(**kw), aps.Autopilot(**kw)
+    a3.command("start")
+    while r3.time < 8.0:
+        assert r3.step(a3) is None
+    end = None
+    while end is None:
+        end = r3.step(lambda t, x, d: [0.0] * 4)
+    assert end["kind"] == "crashed" and "ground" in end["reason"]
+    # Motors in place of the autopilot's (off): it never leaves the ground.
+    r5, a5 = aps.Referee(**kw), aps.Autopilot(**kw)
+    a5.command("start")
+    assert r5.step(a5, steps=400, motors=[0.0] * 4) is None and r5.truth()[2] < 0.1
+    # Bad answers are refused with the reason; an answer's own exception comes back as it is.
+    r4 = aps.Referee(**kw)
+    with pytest.raises(aps.InvalidInputError, match="four motor forces"):
+        r4.step(lambda t, x, d: "up")
+    with pytest.raises(aps.InvalidInputError, match="callable"):
+        r4.step(42)
+    with pytest.raises(ZeroDivisionError):
+        r4.step(lambda t, x, d: 1 / 0)
 
 
 def test_a_campaign_draws_a_progress_bar_when_asked(capsys: pytest.CaptureFixture) -> None:

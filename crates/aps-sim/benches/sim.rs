@@ -1,6 +1,7 @@
 //! Simulator benchmarks: physics steps per second for one vehicle, and the default mission end
 //! to end (100 flowers in the 100 m × 10 m row, discovered in flight, 1 m/s wind with gusts; the
-//! same as `cargo run --release` without the log files). `cargo bench --workspace --bench sim`.
+//! same as `cargo run --release` without the log files); the Gymnasium core's step against the
+//! world's own. `cargo bench --workspace --bench sim`.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::hint::black_box;
@@ -121,5 +122,79 @@ fn default_mission(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, physics_steps, default_mission);
+/// One control period (5 ms) of the Gymnasium core ([`aps_sim::env::Env::step`], motors mode:
+/// the one mission step with the agent answering, the referee crediting holds, the camera's
+/// memory) against the world's own step of the same mission ([`aps_sim::world::World::step`]):
+/// what an RL step costs over the physics. Each sample hovers a fresh environment for 200
+/// periods (1 s), outside the timing.
+fn env_steps(c: &mut Criterion) {
+    use aps_core::clock::MonotonicClock;
+    use aps_core::flowers::{FieldBounds, FlowerMap};
+    use aps_sim::env::{ActionMode, Env, EnvSettings};
+    use aps_sim::mission::MissionSettings;
+    let field = FieldBounds::new(10.0, 10.0);
+    let map = FlowerMap::uniform(5, field, 0.2, 0).unwrap();
+    let s = MissionSettings {
+        field: Some(field),
+        ..MissionSettings::default()
+    };
+    let v = VehicleParams::paper();
+    let hover = v
+        .validate()
+        .unwrap()
+        .forces_from_controls(&QuadModel::from_vehicle(&v).hover_control());
+    let motors = EnvSettings {
+        action: ActionMode::Motors,
+        ..EnvSettings::default()
+    };
+    let clock = MonotonicClock::new();
+    let fresh = || {
+        let mut e = Env::new(&v, &map, &s, motors).unwrap();
+        // Off the ground, where an agent's steps are.
+        for _ in 0..200 {
+            e.step(&[2.0; 4], &clock).unwrap();
+        }
+        e
+    };
+    let mut g = c.benchmark_group("env");
+    g.throughput(Throughput::Elements(200));
+    g.bench_function("200 periods, env core (motors)", |b| {
+        b.iter_batched_ref(
+            fresh,
+            |e| {
+                for _ in 0..200 {
+                    black_box(e.step(black_box(hover.as_slice()), &clock).unwrap());
+                }
+            },
+            criterion::BatchSize::SmallInput,
+        )
+    });
+    // The same world (the camera on, as the env has it), stepped by the same forces.
+    let vehicle = aps_core::vehicle::Vehicle::new(v.clone()).unwrap();
+    let mut seen = s.clone();
+    seen.autopilot.perception = true;
+    let period = s.autopilot.pilot.tracker.period();
+    let lift = nalgebra::Vector4::repeat(2.0);
+    g.bench_function("200 periods, world step alone", |b| {
+        b.iter_batched_ref(
+            || {
+                let (mut w, _, _) =
+                    aps_sim::mission::world_of(&vehicle, &map, &seen, period).unwrap();
+                for _ in 0..200 {
+                    w.step(&lift).unwrap();
+                }
+                w
+            },
+            |w| {
+                for _ in 0..200 {
+                    w.step(black_box(&hover)).unwrap();
+                }
+            },
+            criterion::BatchSize::SmallInput,
+        )
+    });
+    g.finish();
+}
+
+criterion_group!(benches, physics_steps, default_mission, env_steps);
 criterion_main!(benches);

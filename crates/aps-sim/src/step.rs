@@ -62,6 +62,22 @@ impl Answer for Autopilot {
     }
 }
 
+/// What answers through a borrow answers as itself (a caller that keeps its answerer, e.g. an
+/// autopilot owned elsewhere, steps it without handing it over).
+impl<A: Answer + ?Sized> Answer for &mut A {
+    type Error = A::Error;
+
+    fn answer(
+        &mut self,
+        sensed: &Sensed,
+        frame: Option<&CameraFrame<'_>>,
+        clock: &dyn Clock,
+        tick: &mut Tick,
+    ) -> Result<Answered, A::Error> {
+        (**self).answer(sensed, frame, clock, tick)
+    }
+}
+
 /// One drone of a [`Lockstep`]: what answers its ticks and its last answer.
 #[derive(Debug)]
 pub struct Drone<A> {
@@ -94,6 +110,11 @@ impl<A> Drone<A> {
     /// Its answer in the last step.
     pub fn last_tick(&self) -> &Tick {
         &self.tick
+    }
+
+    /// What answers its ticks and its tick buffer, given back.
+    pub fn into_parts(self) -> (A, Tick) {
+        (self.answer, self.tick)
     }
 
     /// Drives its vehicle in the next step with `motors` (N) instead of its answer's commands

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from os import PathLike
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -419,29 +419,15 @@ class Mission:
         return MissionResult(summary=summary, steps=self.steps(), events=self.events())
 
 
-@dataclass(frozen=True)
-class TickResult:
-    """What one :meth:`Autopilot.tick` answered.
-
-    Attributes:
-        motors: ``(4,)`` motor thrust commands (N) until the next tick.
-        control: ``(4,)`` the controls behind them [u1 thrust N, u2..u4 torques N·m].
-        reference: ``(12,)`` the state being tracked.
-        done: the motors are off and the mission is over.
-        events: what the autopilot did in the tick (dicts with ``kind``: ``take_off``,
-            ``detected``, ``plan_changed``, ``hop_started``, ``flower_done``, …).
-        mpc_action: when the tick re-solved the flight MPC, what it did (``"Solved"``,
-            ``"SolveFailedKeptPlan"``, …), else ``None``.
-        solve_seconds: the wall time of that control step (s), else ``None``.
-    """
-
-    motors: np.ndarray
-    control: np.ndarray
-    reference: np.ndarray
-    done: bool
-    events: List[Dict[str, Any]]
-    mpc_action: Optional[str] = None
-    solve_seconds: Optional[float] = None
+#: What one :meth:`Autopilot.tick` answered (a frozen native class): ``motors`` ``(4,)`` motor
+#: thrust commands (N) until the next tick; ``control`` ``(4,)`` the controls behind them [u1
+#: thrust N, u2..u4 torques N·m]; ``reference`` ``(12,)`` the state being tracked; ``done``: the
+#: motors are off and the mission is over; ``events``: what the autopilot did in the tick (dicts
+#: with ``kind``: ``take_off``, ``detected``, ``plan_changed``, ``hop_started``,
+#: ``flower_done``, …); ``mpc_action``: when the tick re-solved the flight MPC, what it did
+#: (``"Solved"``, ``"SolveFailedKeptPlan"``, …), else ``None``; ``solve_seconds``: the wall time
+#: of that control step (s), else ``None``.
+TickResult = _aps.TickResult
 
 
 class Autopilot:
@@ -496,17 +482,8 @@ class Autopilot:
             a = np.asarray(detections, dtype=np.float64)
             if a.ndim != 2 or a.shape[1] != 4:
                 raise InvalidInputError(f"detections must have shape (K, 4), got {a.shape}")
-            d = [float(v) for v in a.ravel()]
-        m, u, r, done, events, solve = self._a.tick(float(time), [float(v) for v in x], d)
-        return TickResult(
-            motors=m,
-            control=u,
-            reference=r,
-            done=done,
-            events=json.loads(events),
-            mpc_action=None if solve is None else solve[0],
-            solve_seconds=None if solve is None else solve[1],
-        )
+            d = a.ravel().tolist()
+        return self._a.tick(float(time), x.tolist(), d)
 
     def plan(self) -> np.ndarray:
         """The plan ahead ``(K, 3)``: the poses still to visit, in order."""
@@ -523,27 +500,28 @@ class Autopilot:
 
 
 class Referee:
-    """The judge of a mission, for a loop of your own around :class:`World`: it traces each
-    flower the autopilot reports done to what was really there, decides its outcome
-    (pollinated when the vehicle settled and stayed within the reach tolerance of the true
-    flower's pose through the dwell; missed, duplicate or false positive otherwise), ends the
-    flight on a crash, on leaving the field or at the time limit, and writes the summary —
-    the same judge as ``aps mission``'s. Built from the same ``config`` and overrides as the
-    :class:`World` it judges.
+    """The judge of a mission and the world it judges, stepped with an answerer of yours: each
+    :meth:`step` is the mission's one step (the same as :class:`Mission`'s and ``aps mission``'s,
+    written once in Rust) — the world senses, ``answer`` answers the tick, the referee judges
+    the answer on the truth (pollinated when the vehicle settled and stayed within the reach
+    tolerance of the true flower's pose through the dwell; missed, duplicate or false positive
+    otherwise; a crash, leaving the field, the time limit), the world steps. Built from the same
+    ``config`` and overrides as the :class:`Autopilot` it judges.
 
-    Per tick, in this order (what :class:`Mission` does)::
+    ``answer`` is an :class:`Autopilot` (stepped natively, as :class:`Mission` steps it) or a
+    callable ``answer(time, estimate, detections)`` of yours that returns four motor forces
+    (N) or a :class:`TickResult` (e.g. an :class:`Autopilot`'s, changed): a controller, a
+    sensor model or a fault of your own in the loop.
 
-        out = autopilot.tick(world.time, world.estimate(), world.detections())
-        judged = referee.observe(world, world.time, out.events)
-        if out.done:                      # motors off: landed
-            world.rest(0.5)
-            end = {"kind": "completed"}   # (or crashed, if world.crashed)
-        else:
-            referee.watch(world, out.reference, out.solve_seconds)
-            world.step(out.motors)
-            end = referee.check(world)
-        ...
-        summary = referee.summary(world, end)
+    >>> import aps
+    >>> r = aps.Referee(flowers=2, seed=1)
+    >>> a = aps.Autopilot(flowers=2, seed=1)
+    >>> a.command("start")
+    >>> end = None
+    >>> while end is None:
+    ...     end = r.step(a, steps=1000)
+    >>> end, r.summary()["pollinated"]
+    ({'kind': 'completed'}, 2)
     """
 
     def __init__(
@@ -555,41 +533,51 @@ class Referee:
         wind: Optional[float] = None,
         perception: Optional[bool] = None,
         vehicle: Optional[str] = None,
-        repeatable: bool = False,
     ) -> None:
-        self._r = _aps.Referee(
-            _spec(config, flowers, seed, wind, perception, vehicle, repeatable)
-        )
+        self._r = _aps.Referee(_spec(config, flowers, seed, wind, perception, vehicle, True))
 
-    def observe(self, world: World, time: float, events: List[Dict[str, Any]]) -> List[Dict[str, Any]]:
-        """Judges the autopilot's ``events`` of a tick (:attr:`TickResult.events`, or your
-        own: ``{"kind": "pollinating", "candidate": i}`` then ``{"kind": "flower_done",
-        "candidate": i, "settled": True}``) at ``time`` against ``world``; returns the mission
-        events they gave (``pollinated``, ``missed``, ``duplicate``, …)."""
-        out: List[Dict[str, Any]] = json.loads(
-            self._r.observe(world._w, float(time), json.dumps(list(events)))
-        )
+    def step(
+        self,
+        answer: Union["Autopilot", Callable[[float, np.ndarray, Optional[np.ndarray]], Any]],
+        steps: int = 1,
+        motors: Any = None,
+    ) -> Optional[Dict[str, Any]]:
+        """Up to ``steps`` pilot periods, ``answer`` answering each tick (``motors``, four
+        forces in N, in place of its commands); returns how the mission ended (``{"kind":
+        "completed"}``, ``{"kind": "crashed", "reason": …}``, …) once it has, else ``None``.
+
+        Raises:
+            MissionError: the mission has ended.
+            InvalidInputError: an answer that is neither motors nor a :class:`TickResult`.
+        """
+        a = answer._a if isinstance(answer, Autopilot) else answer
+        m = None if motors is None else _motors(motors)
+        end: Optional[Dict[str, Any]] = self._r.step(a, int(steps), m)
+        return end
+
+    @property
+    def done(self) -> bool:
+        """Whether the mission has ended."""
+        return self._r.done
+
+    @property
+    def time(self) -> float:
+        """Mission time (s)."""
+        return self._r.time
+
+    def truth(self) -> np.ndarray:
+        """The true state ``(12,)`` now — the judge's knowledge, not the autopilot's."""
+        return self._r.truth()
+
+    def events(self) -> List[Dict[str, Any]]:
+        """The judged events so far (``{"time": …, "kind": "pollinated", …}``)."""
+        out: List[Dict[str, Any]] = self._r.events()
         return out
 
-    def watch(self, world: World, reference: Any, solve_seconds: Optional[float] = None) -> None:
-        """Watches the true state once per tick: tracking error against ``reference`` (12,),
-        and the distance from the pose of the flower being dwelt at; ``solve_seconds`` is the
-        tick's flight-MPC re-solve time, if it re-solved (:attr:`TickResult.solve_seconds`)."""
-        r = np.asarray(reference, dtype=np.float64)
-        if r.shape != (12,):
-            raise InvalidInputError(f"reference must have shape (12,), got {r.shape}")
-        s = None if solve_seconds is None else float(solve_seconds)
-        self._r.watch(world._w, [float(v) for v in r], s)
-
-    def check(self, world: World) -> Optional[Dict[str, Any]]:
-        """How the flight must end now (``{"kind": "crashed", "reason": …}``,
-        ``{"kind": "time_limit"}``), or ``None``."""
-        e = self._r.check(world._w)
-        return None if e is None else json.loads(e)
-
-    def summary(self, world: World, end: Dict[str, Any]) -> Dict[str, Any]:
-        """The summary of the flight that ended with ``end`` (as ``summary.json``)."""
-        out: Dict[str, Any] = json.loads(self._r.summary(world._w, json.dumps(end)))
+    def summary(self) -> Dict[str, Any]:
+        """The summary (as ``summary.json``): the final one once the mission has ended, else the
+        summary so far (ended ``interrupted``)."""
+        out: Dict[str, Any] = self._r.summary()
         return out
 
     def flowers(self) -> np.ndarray:
