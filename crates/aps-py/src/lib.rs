@@ -28,6 +28,7 @@ mod failure;
 mod logs;
 mod mission;
 mod online;
+mod referee;
 mod vision;
 
 pub(crate) use failure::{Failure, Kind, guarded, locked};
@@ -642,7 +643,7 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<mission::Mission>()?;
     m.add_class::<mission::Autopilot>()?;
     m.add_class::<mission::TickResult>()?;
-    m.add_class::<mission::Referee>()?;
+    m.add_class::<referee::Referee>()?;
     m.add_class::<online::RecedingHorizon>()?;
     m.add_class::<online::Mpc>()?;
     m.add_class::<online::Pilot>()?;
