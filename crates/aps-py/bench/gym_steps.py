@@ -1,7 +1,8 @@
 """Steps per second of the Gymnasium environments in ``action="motors"`` mode (one step = one
 5 ms control period): :class:`aps.gym.PollinationEnv` and :class:`aps.gym.PollinationVecEnv`
-with 1, 8 and 64 worlds, each world hovering off the ground (after a 1 s climb outside the
-timing), medians of repeated runs.
+with 1, 8 and 64 worlds, in still air, each world held at 3 m by an agent of a few numpy lines
+(equal motors, a PD on height from the observation: clear of the ground, whose contacts cost
+more); the time is the environment's step alone (not the agent's), medians of repeated runs.
 
     .venv/bin/python crates/aps-py/bench/gym_steps.py [steps] [repeats]
 
@@ -28,30 +29,44 @@ def hover_force() -> float:
     return float(p["mass"]) * 9.81 / 4.0
 
 
+def agent(obs: np.ndarray, hover: float) -> np.ndarray:
+    """Equal motor forces that hold 3 m: a PD on the estimate's height and climb rate."""
+    z, vz = obs[..., 2], obs[..., 8]
+    f = hover * (1.0 + 0.4 * (3.0 - z) - 0.6 * vz)
+    return np.repeat(np.clip(f, 0.0, 4.0 * hover)[..., None], 4, axis=-1)
+
+
 def single(steps: int) -> float:
     """Seconds per step of one PollinationEnv."""
-    env = aps.gym.PollinationEnv(flowers=5, action="motors")
-    env.reset(seed=0)
-    for _ in range(200):
-        env.step(np.full(4, 2.0))
-    hover = np.full(4, hover_force())
-    t0 = time.perf_counter()
+    env = aps.gym.PollinationEnv(flowers=5, action="motors", wind=0.0)
+    obs, _ = env.reset(seed=0)
+    hover = hover_force()
+    for _ in range(600):  # 3 s: up to 3 m
+        obs = env.step(agent(obs, hover))[0]
+    spent = 0.0
     for _ in range(steps):
-        env.step(hover)
-    return (time.perf_counter() - t0) / steps
+        a = agent(obs, hover)
+        t0 = time.perf_counter()
+        obs = env.step(a)[0]
+        spent += time.perf_counter() - t0
+    return spent / steps
 
 
 def vector(n: int, steps: int) -> float:
     """Seconds per world step of a PollinationVecEnv of n worlds."""
-    envs = aps.gym.PollinationVecEnv(n, flowers=5, action="motors")
-    envs.reset(seed=0)
-    for _ in range(200):
-        envs.step(np.full((n, 4), 2.0))
-    hover = np.full((n, 4), hover_force())
-    t0 = time.perf_counter()
+    envs = aps.gym.PollinationVecEnv(n, flowers=5, action="motors", wind=0.0)
+    obs, _ = envs.reset(seed=0)
+    hover = hover_force()
+    for _ in range(600):
+        obs = envs.step(agent(obs, hover))[0]
+    spent = 0.0
     for _ in range(steps):
-        envs.step(hover)
-    return (time.perf_counter() - t0) / (steps * n)
+        a = agent(obs, hover)
+        t0 = time.perf_counter()
+        obs = envs.step(a)[0]
+        spent += time.perf_counter() - t0
+    assert (obs[:, 2] > 1.0).all(), "every world in the air"
+    return spent / (steps * n)
 
 
 def main() -> None:

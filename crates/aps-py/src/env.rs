@@ -42,6 +42,32 @@ pub(crate) struct EnvSteps {
     reset: Py<PyArray1<bool>>,
 }
 
+/// One step of one environment (`Envs.step_one`): its observation and scalars.
+#[pyclass(module = "aps._aps", frozen)]
+pub(crate) struct EnvStep {
+    /// `(D,)` the observation after the step.
+    #[pyo3(get)]
+    obs: Py<PyArray1<f64>>,
+    /// The reward.
+    #[pyo3(get)]
+    reward: f64,
+    /// The episode is over.
+    #[pyo3(get)]
+    terminated: bool,
+    /// The episode was cut at `max_time`.
+    #[pyo3(get)]
+    truncated: bool,
+    /// Flowers pollinated in the episode so far.
+    #[pyo3(get)]
+    pollinated: usize,
+    /// Mission time (s).
+    #[pyo3(get)]
+    time: f64,
+    /// The mission ended (a crash, leaving the field, its time limit): `Envs.end(i)`.
+    #[pyo3(get)]
+    ended: bool,
+}
+
 /// One step's results, before they become numpy arrays.
 struct Batch {
     obs: Vec<f64>,
@@ -220,6 +246,15 @@ impl Envs {
             .into_py(py));
         }
         let flat: Vec<f64> = a.iter().copied().collect();
+        // Every action checked before any world steps (a batch is stepped whole or not at all).
+        if let Some(bad) = flat.iter().position(|v| !v.is_finite()) {
+            return Err(Failure::invalid(format!(
+                "the actions must be finite numbers: world {}'s is {:?}",
+                bad / len.max(1),
+                &flat[(bad / len.max(1)) * len..(bad / len.max(1) + 1) * len]
+            ))
+            .into_py(py));
+        }
         let d = self.observation_len;
         let out = crate::locked(py, &self.inner, move |inner| {
             if n != inner.envs.len() {
@@ -267,6 +302,27 @@ impl Envs {
             time: v(out.time),
             ended: b(out.ended),
             reset: b(out.reset),
+        })
+    }
+
+    /// One action for env `i` alone (the single environment's step: scalars, no batch).
+    fn step_one(&self, py: Python<'_>, i: usize, action: Vec<f64>) -> PyResult<EnvStep> {
+        let (obs, s, pollinated, time, ended) = crate::locked(py, &self.inner, move |inner| {
+            let clock = inner.clock;
+            let e = inner.envs.get_mut(i).ok_or_else(|| out_of_range(i))?;
+            let s = e.step(&action, &clock)?;
+            let mut obs = vec![0.0; e.observation_len()];
+            e.observe(&mut obs)?;
+            Ok((obs, s, e.pollinated(), e.time(), e.end().is_some()))
+        })?;
+        Ok(EnvStep {
+            obs: obs.into_pyarray(py).unbind(),
+            reward: s.reward,
+            terminated: s.terminated,
+            truncated: s.truncated,
+            pollinated,
+            time,
+            ended,
         })
     }
 

@@ -640,6 +640,7 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<World>()?;
     m.add_class::<env::Envs>()?;
     m.add_class::<env::EnvSteps>()?;
+    m.add_class::<env::EnvStep>()?;
     m.add_class::<mission::Mission>()?;
     m.add_class::<mission::Autopilot>()?;
     m.add_class::<mission::TickResult>()?;

@@ -96,6 +96,13 @@ def test_the_vector_env_steps_many_worlds_in_one_call_and_resets_an_ended_one() 
     assert infos["time"][1] == 0.0 and infos["time"][0] > 1.0
     with pytest.raises(aps.InvalidInputError, match="actions"):
         envs.step(np.zeros((n - 1, 4)))
+    # A non-finite action anywhere: refused before any world steps.
+    before = envs.step(hover)[4]["time"].copy()
+    bad = hover.copy()
+    bad[2, 1] = np.nan
+    with pytest.raises(aps.InvalidInputError, match="world 2"):
+        envs.step(bad)
+    np.testing.assert_allclose(envs.step(hover)[4]["time"], before + 0.005, rtol=0, atol=1e-12)
     with pytest.raises(aps.InvalidInputError, match="num_envs"):
         aps.gym.PollinationVecEnv(0)
 

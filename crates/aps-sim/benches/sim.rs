@@ -125,8 +125,8 @@ fn default_mission(c: &mut Criterion) {
 /// One control period (5 ms) of the Gymnasium core ([`aps_sim::env::Env::step`], motors mode:
 /// the one mission step with the agent answering, the referee crediting holds, the camera's
 /// memory) against the world's own step of the same mission ([`aps_sim::world::World::step`]):
-/// what an RL step costs over the physics. Each sample hovers a fresh environment for 200
-/// periods (1 s), outside the timing.
+/// what an RL step costs over the physics, in still air. Each sample starts from a fresh
+/// environment lifted for 200 periods (1 s) outside the timing, then hovers 200 periods.
 fn env_steps(c: &mut Criterion) {
     use aps_core::clock::MonotonicClock;
     use aps_core::flowers::{FieldBounds, FlowerMap};
@@ -134,10 +134,12 @@ fn env_steps(c: &mut Criterion) {
     use aps_sim::mission::MissionSettings;
     let field = FieldBounds::new(10.0, 10.0);
     let map = FlowerMap::uniform(5, field, 0.2, 0).unwrap();
-    let s = MissionSettings {
+    // Still air, as crates/aps-py/bench/gym_steps.py flies it (its worlds hover in place).
+    let mut s = MissionSettings {
         field: Some(field),
         ..MissionSettings::default()
     };
+    s.sim.wind = WindSettings::calm();
     let v = VehicleParams::paper();
     let hover = v
         .validate()

@@ -132,16 +132,16 @@ class PollinationEnv(gymnasium.Env):  # type: ignore[misc,unused-ignore]
         if self._over:
             raise InvalidInputError("the episode has ended: call reset()")
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != self._shape or not np.isfinite(a).all():
+        if a.shape != self._shape:
             raise InvalidInputError(
                 f"the action must be {self._shape} finite numbers, got {a.shape}"
             )
-        s = self._envs.step(a.reshape(1, -1), False)
-        terminated, truncated = bool(s.terminated[0]), bool(s.truncated[0])
-        self._over = terminated
-        end = self._envs.end(0) if s.ended[0] else None
-        self._info = {"time": float(s.time[0]), "pollinated": int(s.pollinated[0]), "end": end}
-        return s.obs[0], float(s.reward[0]), terminated, truncated, dict(self._info)
+        # (Finite values are the native step's check.)
+        s = self._envs.step_one(0, a.tolist())
+        self._over = s.terminated
+        end = self._envs.end(0) if s.ended else None
+        self._info = {"time": s.time, "pollinated": s.pollinated, "end": end}
+        return s.obs, s.reward, s.terminated, s.truncated, dict(self._info)
 
     @property
     def energy(self) -> Tuple[float, float]:
@@ -216,7 +216,7 @@ class PollinationVecEnv(VectorEnv):  # type: ignore[misc,unused-ignore]
         self, actions: Any
     ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Dict[str, Any]]:
         a = np.ascontiguousarray(actions, dtype=np.float64)
-        if a.shape != self.action_space.shape or not np.isfinite(a).all():
+        if a.shape != self.action_space.shape:
             raise InvalidInputError(
                 f"the actions must be {self.action_space.shape} finite numbers, got {a.shape}"
             )
