@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use aps_core::clock::MonotonicClock;
 use aps_sim::env::{ActionMode, Env, EnvSettings};
 
-use crate::{Failure, Spec, guarded, mission_parts};
+use crate::{Failure, Spec, guarded};
 
 /// One step of every environment of an `Envs` (see `aps.gym`).
 #[pyclass(module = "aps._aps", frozen)]
@@ -156,9 +156,7 @@ impl Envs {
                     "the number of environments must be at least 1",
                 ));
             }
-            let cfg = spec.config_forcing_repeatable()?;
-            let (params, _, settings) = mission_parts(&cfg)?;
-            let vehicle = aps_core::vehicle::Vehicle::new(params)?;
+            let (cfg, vehicle, _, settings) = crate::stepped_parts(spec)?;
             let env_settings = EnvSettings {
                 action,
                 max_detections,

@@ -65,15 +65,42 @@ fn point_of(p: &[f64], what: &str, z: f64) -> Result<Point3<f64>, Failure> {
 }
 
 /// The result of [`plan`] before the Python layer wraps it.
-type Planned<'py> = (
-    Bound<'py, PyArray1<i64>>,
-    f64,
-    &'static str,
-    Option<f64>,
-    f64,
-    u64,
-    u64,
-);
+/// A planned visiting order (see `aps.PlanResult`).
+#[pyclass(module = "aps._aps", frozen)]
+pub(crate) struct PlanResult {
+    /// `(K,)` indices into the planned points in visiting order (with no start given, the
+    /// first point is the start and `order[0] == 0`).
+    #[pyo3(get)]
+    order: Py<PyArray1<i64>>,
+    /// The path's length (m), from the start to the end (or the last point).
+    #[pyo3(get)]
+    length: f64,
+    /// `"optimal"` (proven), `"feasible"`, `"time_limit"` or `"node_limit"`.
+    #[pyo3(get)]
+    status: &'static str,
+    /// The proven lower bound on the length (exact methods), else `None`.
+    #[pyo3(get)]
+    lower_bound: Option<f64>,
+    /// The solver's wall time (s).
+    #[pyo3(get)]
+    seconds: f64,
+    /// The solver's iterations (generations, subgradient steps).
+    #[pyo3(get)]
+    iterations: u64,
+    /// Branch-and-bound nodes (exact methods).
+    #[pyo3(get)]
+    nodes: u64,
+}
+
+#[pymethods]
+impl PlanResult {
+    fn __repr__(&self) -> String {
+        format!(
+            "PlanResult(length={}, status={:?}, lower_bound={:?}, seconds={}, nodes={})",
+            self.length, self.status, self.lower_bound, self.seconds, self.nodes
+        )
+    }
+}
 
 /// A solver time limit given in seconds, checked.
 pub(crate) fn time_limit_of(t: Option<f64>) -> Result<Option<std::time::Duration>, Failure> {
@@ -100,7 +127,7 @@ fn plan<'py>(
     method: &str,
     seed: u64,
     time_limit: Option<f64>,
-) -> PyResult<Planned<'py>> {
+) -> PyResult<PlanResult> {
     let pts = points_of(&points, "points").map_err(|e| e.into_py(py))?;
     // (x, y) ends over 3-D points are at the flowers' default height, as in `aps plan`; over
     // 2-D points everything is in the plane.
@@ -137,15 +164,15 @@ fn plan<'py>(
         order.extend(r.ids.iter().map(|&i| i64::from(i)));
         Ok((order, r))
     })?;
-    Ok((
-        order.into_pyarray(py),
-        r.length,
-        r.status.as_str(),
-        r.lower_bound,
-        r.stats.seconds,
-        r.stats.iterations,
-        r.stats.nodes,
-    ))
+    Ok(PlanResult {
+        order: order.into_pyarray(py).unbind(),
+        length: r.length,
+        status: r.status.as_str(),
+        lower_bound: r.lower_bound,
+        seconds: r.stats.seconds,
+        iterations: r.stats.iterations,
+        nodes: r.stats.nodes,
+    })
 }
 
 fn to_array<'py>(py: Python<'py>, pts: &[Point3<f64>]) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -217,21 +244,22 @@ fn save_map(
     })
 }
 
-/// A vehicle's parameters, derived figures and loading notes, as JSON (see `aps.vehicle`).
+/// A vehicle's parameters, derived figures and loading notes, a dict (see `aps.vehicle`).
 #[pyfunction]
-fn vehicle_json(py: Python<'_>, spec: String) -> PyResult<String> {
-    guarded(py, move || {
+fn vehicle<'py>(py: Python<'py>, spec: String) -> PyResult<Bound<'py, PyAny>> {
+    let v = guarded(py, move || {
         let (params, notes) = VehicleParams::load(&spec)?;
         let derived = params.derived()?;
         let control = aps_control::pilot::PilotSettings::default()
             .control_figures(&aps_core::vehicle::Vehicle::new(params.clone())?)?;
-        Ok(serde_json::to_string(&serde_json::json!({
+        Ok(serde_json::json!({
             "params": params,
             "derived": derived,
             "control": control,
             "notes": notes,
-        }))?)
-    })
+        }))
+    })?;
+    env::to_python(py, &v)
 }
 
 /// A mission as the Python layer describes it (one dict): the TOML text of its configuration
@@ -326,10 +354,29 @@ pub(crate) fn mission_parts(
     Ok((params, map, settings))
 }
 
-/// Runs a mission in this process and returns its summary as JSON (see `aps.run_mission`).
+/// The parts of a mission stepped from Python (no wall-clock timings: repeatable): its
+/// configuration, checked vehicle, flower map and settings.
+pub(crate) fn stepped_parts(
+    spec: Spec,
+) -> Result<
+    (
+        aps_sim::config::MissionConfig,
+        aps_core::vehicle::Vehicle,
+        FlowerMap,
+        aps_sim::mission::MissionSettings,
+    ),
+    Failure,
+> {
+    let cfg = spec.config_forcing_repeatable()?;
+    let (params, map, settings) = mission_parts(&cfg)?;
+    let vehicle = aps_core::vehicle::Vehicle::new(params)?;
+    Ok((cfg, vehicle, map, settings))
+}
+
+/// Runs a mission in this process and returns its summary, a dict (see `aps.run_mission`).
 #[pyfunction]
-fn run_mission_json(py: Python<'_>, spec: Spec) -> PyResult<String> {
-    guarded(py, move || {
+fn run_mission<'py>(py: Python<'py>, spec: Spec) -> PyResult<Bound<'py, PyAny>> {
+    let summary = guarded(py, move || {
         let cfg = spec.config()?;
         let (params, map, settings) = mission_parts(&cfg)?;
         let summary = aps_sim::mission::fly_mission(
@@ -340,19 +387,46 @@ fn run_mission_json(py: Python<'_>, spec: Spec) -> PyResult<String> {
             None,
             &mut aps_sim::mission::NoObserver,
         )?;
-        Ok(serde_json::to_string(&summary)?)
-    })
+        Ok(summary)
+    })?;
+    env::to_python(py, &summary)
 }
 
 /// One hop's trajectory and figures before the Python layer wraps them.
-type Hop<'py> = (
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    f64,
-    f64,
-    Option<[f64; 3]>,
-);
+/// One hop's solved flight-control problem (see `aps.HopResult`).
+#[pyclass(module = "aps._aps", frozen)]
+pub(crate) struct HopResult {
+    /// `(N,)` node times (s), from 0 to the hop's duration.
+    #[pyo3(get)]
+    times: Py<PyArray1<f64>>,
+    /// `(N, 12)` states at the nodes: position (m), roll/pitch/yaw (rad), velocity (m/s),
+    /// Euler-angle rates (rad/s).
+    #[pyo3(get)]
+    states: Py<PyArray2<f64>>,
+    /// `(N, 4)` controls at the nodes: u1 (N), u2, u3 (N), u4 (N·m).
+    #[pyo3(get)]
+    controls: Py<PyArray2<f64>>,
+    /// J = ∫ u1² dt (N²·s), the paper's energy.
+    #[pyo3(get)]
+    objective: f64,
+    /// The solve's wall time (s).
+    #[pyo3(get)]
+    seconds: f64,
+    /// The controls re-simulated through the nonlinear model: final position error (m),
+    /// final velocity error (m/s), largest deviation (m); `None` if not run.
+    #[pyo3(get)]
+    resim_errors: Option<(f64, f64, f64)>,
+}
+
+#[pymethods]
+impl HopResult {
+    fn __repr__(&self) -> String {
+        format!(
+            "HopResult(objective={}, seconds={}, resim_errors={:?})",
+            self.objective, self.seconds, self.resim_errors
+        )
+    }
+}
 
 /// Solves one hop's flight-control problem from rest at `start` to rest at `goal` (see
 /// `aps.solve_hop`).
@@ -369,7 +443,7 @@ fn solve_hop<'py>(
     vehicle: String,
     motor_bounds: bool,
     refine: bool,
-) -> PyResult<Hop<'py>> {
+) -> PyResult<HopResult> {
     use aps_control::qfcp::{Approach, Bounds, QfcpSettings, QfcpStatus, rest_state};
     let (sol, times, states, controls) = guarded(py, move || {
         let p = |v: &[f64], what: &str| match *v {
@@ -444,21 +518,20 @@ fn solve_hop<'py>(
         |e: numpy::ndarray::ShapeError| Failure::new(Kind::Internal, e.to_string()).into_py(py);
     let states = Array2::from_shape_vec((n, 12), states).map_err(internal)?;
     let controls = Array2::from_shape_vec((n, 4), controls).map_err(internal)?;
-    let resim = sol.validation.map(|v| {
-        [
-            v.final_position_error,
-            v.final_velocity_error,
-            v.max_deviation,
-        ]
-    });
-    Ok((
-        times.into_pyarray(py),
-        states.into_pyarray(py),
-        controls.into_pyarray(py),
-        sol.objective,
-        sol.seconds,
-        resim,
-    ))
+    Ok(HopResult {
+        times: times.into_pyarray(py).unbind(),
+        states: states.into_pyarray(py).unbind(),
+        controls: controls.into_pyarray(py).unbind(),
+        objective: sol.objective,
+        seconds: sol.seconds,
+        resim_errors: sol.validation.map(|v| {
+            (
+                v.final_position_error,
+                v.final_velocity_error,
+                v.max_deviation,
+            )
+        }),
+    })
 }
 
 /// The simulated world of a mission, stepped from Python (see `aps.World`): the vehicle's
@@ -466,8 +539,14 @@ fn solve_hop<'py>(
 #[pyclass(module = "aps._aps")]
 pub(crate) struct World {
     inner: std::sync::Mutex<aps_sim::world::World>,
+    /// One step's duration (s): the pilot period.
+    #[pyo3(get)]
     period: f64,
+    /// Largest force of one motor (N).
+    #[pyo3(get)]
     f_max: f64,
+    /// The take-off point (m).
+    #[pyo3(get)]
     start: [f64; 3],
 }
 
@@ -490,9 +569,7 @@ impl World {
     #[new]
     fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
         guarded(py, move || {
-            let cfg = spec.config_forcing_repeatable()?;
-            let (params, map, settings) = mission_parts(&cfg)?;
-            let vehicle = aps_core::vehicle::Vehicle::new(params)?;
+            let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
             let period = settings.autopilot.pilot.tracker.period();
             let (world, area, _) = aps_sim::mission::world_of(&vehicle, &map, &settings, period)?;
             Ok(World {
@@ -508,24 +585,6 @@ impl World {
     #[getter]
     fn time(&self, py: Python<'_>) -> PyResult<f64> {
         self.with(py, |w| Ok(w.time()))
-    }
-
-    /// One step's duration (s): the pilot period.
-    #[getter]
-    fn period(&self) -> f64 {
-        self.period
-    }
-
-    /// Largest force of one motor (N).
-    #[getter]
-    fn f_max(&self) -> f64 {
-        self.f_max
-    }
-
-    /// The take-off point (m).
-    #[getter]
-    fn start(&self) -> [f64; 3] {
-        self.start
     }
 
     /// The true state `(12,)`.
@@ -634,10 +693,12 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(generate_map, m)?)?;
     m.add_function(wrap_pyfunction!(load_map, m)?)?;
     m.add_function(wrap_pyfunction!(save_map, m)?)?;
-    m.add_function(wrap_pyfunction!(vehicle_json, m)?)?;
-    m.add_function(wrap_pyfunction!(run_mission_json, m)?)?;
+    m.add_function(wrap_pyfunction!(vehicle, m)?)?;
+    m.add_function(wrap_pyfunction!(run_mission, m)?)?;
     m.add_function(wrap_pyfunction!(solve_hop, m)?)?;
     m.add_class::<World>()?;
+    m.add_class::<PlanResult>()?;
+    m.add_class::<HopResult>()?;
     m.add_class::<env::Envs>()?;
     m.add_class::<env::EnvSteps>()?;
     m.add_class::<env::EnvStep>()?;

@@ -106,8 +106,18 @@ impl Flying {
     }
 }
 
-fn end_json(e: &MissionEnd) -> Result<String, Failure> {
-    Ok(serde_json::to_string(e)?)
+/// Judged events as Python dicts `{"time": …, "kind": …, …}`.
+pub(crate) fn events_list<'py>(
+    py: Python<'py>,
+    list: &[(f64, Event)],
+) -> PyResult<Bound<'py, PyAny>> {
+    let out = pyo3::types::PyList::empty(py);
+    for (t, e) in list {
+        let d = crate::env::to_python(py, e)?;
+        d.set_item("time", *t)?;
+        out.append(d)?;
+    }
+    Ok(out.into_any())
 }
 
 /// A mission flown in this process, one pilot period at a time (see `aps.Mission`).
@@ -184,22 +194,21 @@ impl Mission {
     }
 
     /// Steps up to `steps` periods with the autopilot's motor commands, or with `motors` (4
-    /// forces in N) in their place; returns the end (JSON) once the mission ended.
+    /// forces in N) in their place; returns the end (a dict) once the mission ended.
     #[pyo3(signature = (steps, motors=None))]
-    fn advance(
+    fn advance<'py>(
         &self,
-        py: Python<'_>,
+        py: Python<'py>,
         steps: usize,
         motors: Option<Vec<f64>>,
-    ) -> PyResult<Option<String>> {
+    ) -> PyResult<Option<Bound<'py, PyAny>>> {
         let motors = motors
             .as_deref()
             .map(motors_of)
             .transpose()
             .map_err(|e| e.into_py(py))?;
-        self.with(py, move |m| {
-            m.advance(steps, motors)?.as_ref().map(end_json).transpose()
-        })
+        let end = self.with(py, move |m| m.advance(steps, motors))?;
+        end.map(|e| crate::env::to_python(py, &e)).transpose()
     }
 
     /// Mission time (s).
@@ -244,33 +253,16 @@ impl Mission {
         rows(py, v.len() / 3, 3, v)
     }
 
-    /// The summary (JSON), once the mission has ended.
-    fn summary_json(&self, py: Python<'_>) -> PyResult<Option<String>> {
-        self.with(py, |m| {
-            m.summary
-                .as_ref()
-                .map(|s| serde_json::to_string(s).map_err(Failure::from))
-                .transpose()
-        })
+    /// The summary (a dict, as `summary.json`), once the mission has ended.
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        let s = self.with(py, |m| Ok(m.summary.clone()))?;
+        s.map(|s| crate::env::to_python(py, &s)).transpose()
     }
 
-    /// The judged events so far (JSON list of `{"time": …, "kind": …, …}`).
-    fn events_json(&self, py: Python<'_>) -> PyResult<String> {
-        self.with(py, |m| {
-            let list: Vec<serde_json::Value> = m
-                .log
-                .events
-                .iter()
-                .map(|(t, e)| {
-                    let mut v = serde_json::to_value(e)?;
-                    if let Some(o) = v.as_object_mut() {
-                        o.insert("time".into(), (*t).into());
-                    }
-                    Ok(v)
-                })
-                .collect::<Result<_, serde_json::Error>>()?;
-            Ok(serde_json::to_string(&list)?)
-        })
+    /// The judged events so far: dicts `{"time": …, "kind": …, …}`.
+    fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let list = self.with(py, |m| Ok(m.log.events.clone()))?;
+        events_list(py, &list)
     }
 
     /// The samples so far (at the log rate): time `(T,)`, state `(T, 12)`, reference
@@ -394,9 +386,7 @@ impl Autopilot {
     #[new]
     fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
         guarded(py, move || {
-            let cfg = spec.config_forcing_repeatable()?;
-            let (params, map, settings) = mission_parts(&cfg)?;
-            let vehicle = aps_core::vehicle::Vehicle::new(params)?;
+            let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
             let autopilot = aps_sim::mission::autopilot_of(&vehicle, &map, &settings)?;
             Ok(Autopilot {
                 inner: Mutex::new(autopilot),
@@ -483,9 +473,10 @@ impl Autopilot {
         rows(py, v.len() / 4, 4, v)
     }
 
-    /// The progress as a checkpoint (JSON), for `aps node autopilot --resume`.
-    fn checkpoint_json(&self, py: Python<'_>) -> PyResult<String> {
-        self.with(py, |a| Ok(serde_json::to_string(&a.checkpoint())?))
+    /// The progress as a checkpoint (a dict, as `aps node autopilot --checkpoint` writes it).
+    fn checkpoint<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let c = self.with(py, |a| Ok(a.checkpoint()))?;
+        crate::env::to_python(py, &c)
     }
 }
 

@@ -356,9 +356,7 @@ impl Pilot {
     #[new]
     fn new(py: Python<'_>, spec: crate::Spec) -> PyResult<Self> {
         guarded(py, move || {
-            let cfg = spec.config_forcing_repeatable()?;
-            let (params, _map, settings) = crate::mission_parts(&cfg)?;
-            let vehicle = aps_core::vehicle::Vehicle::new(params)?;
+            let (_, vehicle, _, settings) = crate::stepped_parts(spec)?;
             let pilot = aps_control::pilot::Pilot::new(&vehicle, settings.autopilot.pilot.clone())?;
             let period = pilot.period();
             Ok(Self {

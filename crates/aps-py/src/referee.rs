@@ -15,7 +15,7 @@ use aps_core::model::State;
 use aps_sim::mission::{MissionEnd, MissionSummary};
 
 use crate::mission::{Autopilot, Collect, TickResult, motors_of, rows};
-use crate::{Failure, Kind, Spec, guarded, mission_parts};
+use crate::{Failure, Kind, Spec, guarded};
 
 /// A Python answerer of the world's ticks: a callable `answer(time, estimate, detections)`
 /// that returns four motor forces, or a `TickResult` (motors, reference, done, events).
@@ -112,10 +112,20 @@ struct Judging {
 pub(crate) struct Referee {
     inner: Mutex<Judging>,
     flowers: Vec<[f64; 4]>,
+    /// The field (x_min, x_max, y_min, y_max) in m.
+    #[pyo3(get)]
     field: (f64, f64, f64, f64),
+    /// The survey altitude (m): the referee ends a flight 20 m above it.
+    #[pyo3(get)]
     ceiling: f64,
+    /// Height of a flower's pose above the flower (m).
+    #[pyo3(get)]
     standoff: f64,
+    /// Largest distance from a flower's pose that still pollinates (m).
+    #[pyo3(get)]
     reach_tolerance: f64,
+    /// How long the vehicle dwells at a flower (s).
+    #[pyo3(get)]
     dwell: f64,
 }
 
@@ -182,9 +192,7 @@ impl Referee {
     #[new]
     fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
         guarded(py, move || {
-            let cfg = spec.config_forcing_repeatable()?;
-            let (params, map, settings) = mission_parts(&cfg)?;
-            let vehicle = aps_core::vehicle::Vehicle::new(params)?;
+            let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
             let period = settings.autopilot.pilot.tracker.period();
             let (mut sim, _, _) =
                 aps_sim::mission::SimSide::new(&vehicle, &map, &settings, period)?;
@@ -279,13 +287,7 @@ impl Referee {
     /// The judged events so far: dicts `{"time": …, "kind": …, …}`.
     fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let list = self.with(py, |j| Ok(j.log.events.clone()))?;
-        let out = pyo3::types::PyList::empty(py);
-        for (t, e) in &list {
-            let d = crate::env::to_python(py, e)?;
-            d.set_item("time", *t)?;
-            out.append(d)?;
-        }
-        Ok(out.into_any())
+        crate::mission::events_list(py, &list)
     }
 
     /// The summary (a dict, as `summary.json`): the final one once the mission ended, else the
@@ -334,36 +336,6 @@ impl Referee {
     fn flowers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let v: Vec<f64> = self.flowers.iter().flatten().copied().collect();
         rows(py, v.len() / 4, 4, v)
-    }
-
-    /// The field (x_min, x_max, y_min, y_max) in m.
-    #[getter]
-    fn field(&self) -> (f64, f64, f64, f64) {
-        self.field
-    }
-
-    /// The survey altitude (m): the referee ends a flight 20 m above it.
-    #[getter]
-    fn ceiling(&self) -> f64 {
-        self.ceiling
-    }
-
-    /// Height of a flower's pose above the flower (m).
-    #[getter]
-    fn standoff(&self) -> f64 {
-        self.standoff
-    }
-
-    /// Largest distance from a flower's pose that still pollinates (m).
-    #[getter]
-    fn reach_tolerance(&self) -> f64 {
-        self.reach_tolerance
-    }
-
-    /// How long the vehicle dwells at a flower (s).
-    #[getter]
-    fn dwell(&self) -> f64 {
-        self.dwell
     }
 }
 

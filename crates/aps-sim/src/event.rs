@@ -151,7 +151,7 @@ pub struct NoObserver;
 
 impl MissionObserver for NoObserver {}
 
-/// What the simulation side learns about an answer besides the [`Tick`] (all off by default:
+/// What the simulation side learns about an answer besides the [`Tick`](aps_autopilot::Tick) (all off by default:
 /// an answer on time from the autopilot that has the vehicle).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Answered {

@@ -1,6 +1,6 @@
 //! The coupled pollination mission (formulation §4): the onboard [`Autopilot`] (planner,
-//! flight controller, detection map, survey) flying in the simulated [`World`] (rapier vehicle,
-//! wind, detector, estimate noise), judged by the [`Referee`], in lock step one pilot period at
+//! flight controller, detection map, survey) flying in the simulated [`World`](crate::world::World) (rapier vehicle,
+//! wind, detector, estimate noise), judged by the [`Referee`](crate::referee::Referee), in lock step one pilot period at
 //! a time ([`Mission::step`]; [`fly_mission`] runs one to its end). ARCHITECTURE.md draws the
 //! data flow.
 //!
@@ -85,15 +85,8 @@ impl Lockstep<Autopilot> {
         let vehicle = vehicle.checked().map_err(SimError::from)?;
         let vehicle: &Vehicle = &vehicle;
         let period = settings.autopilot.pilot.tracker.period();
-        let (sim, area, x0) = SimSide::new(vehicle, map, settings, period)?;
-        let autopilot = Autopilot::new(
-            vehicle,
-            settings.autopilot.clone(),
-            settings.onboard_camera(),
-            area,
-            known_flowers(map, settings),
-            &x0,
-        )?;
+        let (sim, _, _) = SimSide::new(vehicle, map, settings, period)?;
+        let autopilot = autopilot_of(vehicle, map, settings)?;
         let tick = autopilot.new_tick();
         Lockstep::from_parts(sim, vec![Drone::new(autopilot, tick)])
     }

@@ -75,7 +75,7 @@ pub fn autopilot_of(
 
 /// The world of a mission over `map` (its wind, detector and estimate noise drawn from the
 /// mission's seed, stepped every `period`), with the mission area and the state at take-off:
-/// what [`SimSide`] flies, for a caller that steps the world itself.
+/// what [`SimSide`](crate::side::SimSide) flies, for a caller that steps the world itself.
 pub fn world_of(
     vehicle: &Vehicle,
     map: &FlowerMap,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from os import PathLike
 from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
@@ -150,4 +149,5 @@ def vehicle(spec: str = "paper") -> Dict[str, Any]:
         ``{"params": {...}, "derived": {...}, "notes": [...]}``: mass (kg), inertia (kg·m²),
         rotors, F_max (N), …; weight, hover throttle, thrust-to-weight, largest level tilt.
     """
-    return json.loads(_aps.vehicle_json(str(spec)))
+    out: Dict[str, Any] = _aps.vehicle(str(spec))
+    return out

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from os import PathLike
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
@@ -38,10 +37,10 @@ def run_mission(
         The summary: ``end``, ``pollinated``, ``path_length``, ``mission_time``, energy, …;
         equal to ``aps mission``'s ``summary.json`` for the same configuration and seed.
     """
-    summary = _aps.run_mission_json(
+    summary: Dict[str, Any] = _aps.run_mission(
         _spec(config, flowers, seed, wind, perception, vehicle, repeatable)
     )
-    return json.loads(summary)
+    return summary
 
 
 #: The columns of a campaign row (:func:`campaign`).
@@ -357,8 +356,8 @@ class Mission:
     @property
     def summary(self) -> Optional[Dict[str, Any]]:
         """The summary once the mission has ended, else ``None``."""
-        s = self._m.summary_json()
-        return None if s is None else json.loads(s)
+        s: Optional[Dict[str, Any]] = self._m.summary()
+        return s
 
     def truth(self) -> np.ndarray:
         """The true state ``(12,)`` now (while flying)."""
@@ -370,7 +369,7 @@ class Mission:
 
     def events(self) -> List[Dict[str, Any]]:
         """The judged events so far (see :class:`MissionResult`)."""
-        out: List[Dict[str, Any]] = json.loads(self._m.events_json())
+        out: List[Dict[str, Any]] = self._m.events()
         return out
 
     def steps(self) -> Dict[str, np.ndarray]:
@@ -390,8 +389,8 @@ class Mission:
             MissionError: the mission has already ended, or the simulation failed.
         """
         m = None if motors is None else _motors(motors)
-        end = self._m.advance(1, m)
-        return None if end is None else json.loads(end)
+        end: Optional[Dict[str, Any]] = self._m.advance(1, m)
+        return end
 
     def run(self, progress: Optional[bool] = None) -> MissionResult:
         """Flies the mission to its end (from where it is) and returns the result.
@@ -495,7 +494,7 @@ class Autopilot:
 
     def checkpoint(self) -> Dict[str, Any]:
         """The progress as a checkpoint (what ``aps node autopilot --checkpoint`` writes)."""
-        out: Dict[str, Any] = json.loads(self._a.checkpoint_json())
+        out: Dict[str, Any] = self._a.checkpoint()
         return out
 
 

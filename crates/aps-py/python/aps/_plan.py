@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, Optional, Tuple
 
 import numpy as np
@@ -15,28 +14,14 @@ from ._util import Point, _point, _point3, _points
 METHODS: Tuple[str, ...] = ("ga", "paper-ga", "exact", "mtz", "dfj")
 
 
-@dataclass(frozen=True)
-class PlanResult:
-    """A planned visiting order.
-
-    Attributes:
-        order: ``(K,)`` int64, indices into the planned ``points`` in visiting order (with no
-            ``start`` given, the first point is the start and ``order[0] == 0``).
-        length: the path's length (m), from the start to the end (or the last point).
-        status: ``"optimal"`` (proven), ``"feasible"``, ``"time_limit"`` or ``"node_limit"``.
-        lower_bound: the proven lower bound on the length (exact methods), else ``None``.
-        seconds: the solver's wall time.
-        iterations: the solver's iterations (generations, subgradient steps).
-        nodes: branch-and-bound nodes (exact methods).
-    """
-
-    order: np.ndarray
-    length: float
-    status: str
-    lower_bound: Optional[float]
-    seconds: float
-    iterations: int
-    nodes: int
+#: A planned visiting order (a frozen native class): ``order`` ``(K,)`` int64, indices into the
+#: planned ``points`` in visiting order (with no ``start`` given, the first point is the start
+#: and ``order[0] == 0``); ``length``, the path's length (m), from the start to the end (or
+#: the last point); ``status``, ``"optimal"`` (proven), ``"feasible"``, ``"time_limit"`` or
+#: ``"node_limit"``; ``lower_bound``, the proven lower bound on the length (exact methods),
+#: else ``None``; ``seconds``, the solver's wall time; ``iterations``, the solver's iterations
+#: (generations, subgradient steps); ``nodes``, branch-and-bound nodes (exact methods).
+PlanResult = _aps.PlanResult
 
 
 def plan(
@@ -75,33 +60,19 @@ def plan(
     a = _points(points)
     if time_limit is not None:
         time_limit = float(time_limit)
-    order, length, status, lb, seconds, iterations, nodes = _aps.plan(
+    return _aps.plan(
         a, _point(start, "start"), _point(end, "end"), str(method), int(seed), time_limit
     )
-    return PlanResult(order, length, status, lb, seconds, iterations, nodes)
 
 
-@dataclass(frozen=True)
-class HopResult:
-    """One hop's solved flight-control problem (3-DoF SOCP, then the 6-DoF QP).
-
-    Attributes:
-        times: ``(N,)`` node times (s), from 0 to the hop's duration.
-        states: ``(N, 12)`` states at the nodes: position (m), roll/pitch/yaw (rad), velocity
-            (m/s), Euler-angle rates (rad/s).
-        controls: ``(N, 4)`` controls at the nodes: u1 (N), u2, u3 (N), u4 (N·m).
-        objective: J = ∫ u1² dt (N²·s), the paper's energy.
-        seconds: the solve's wall time.
-        resim_errors: the controls re-simulated through the nonlinear model: final position
-            error (m), final velocity error (m/s), largest deviation (m); ``None`` if not run.
-    """
-
-    times: np.ndarray
-    states: np.ndarray
-    controls: np.ndarray
-    objective: float
-    seconds: float
-    resim_errors: Optional[Tuple[float, float, float]]
+#: One hop's solved flight-control problem (3-DoF SOCP, then the 6-DoF QP; a frozen native
+#: class): ``times`` ``(N,)`` node times (s), from 0 to the hop's duration; ``states``
+#: ``(N, 12)`` states at the nodes: position (m), roll/pitch/yaw (rad), velocity (m/s),
+#: Euler-angle rates (rad/s); ``controls`` ``(N, 4)``: u1 (N), u2, u3 (N), u4 (N·m);
+#: ``objective``, J = ∫ u1² dt (N²·s), the paper's energy; ``seconds``, the solve's wall time;
+#: ``resim_errors``, the controls re-simulated through the nonlinear model: final position
+#: error (m), final velocity error (m/s), largest deviation (m); ``None`` if not run.
+HopResult = _aps.HopResult
 
 
 def solve_hop(
@@ -132,7 +103,7 @@ def solve_hop(
     >>> h.states.shape, h.controls.shape
     ((10, 12), (10, 4))
     """
-    times, states, controls, objective, seconds, resim = _aps.solve_hop(
+    return _aps.solve_hop(
         _point3(start, "start"),
         _point3(goal, "goal"),
         float(duration),
@@ -142,5 +113,3 @@ def solve_hop(
         bool(motor_bounds),
         bool(refine),
     )
-    errors = None if resim is None else (float(resim[0]), float(resim[1]), float(resim[2]))
-    return HopResult(times, states, controls, objective, seconds, errors)
