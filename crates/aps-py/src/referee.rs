@@ -147,16 +147,15 @@ impl Judging {
         answer: A,
         steps: usize,
         motors: Option<Vector4<f64>>,
-    ) -> Result<Option<MissionEnd>, A::Error>
+    ) -> Result<Option<MissionEnd>, Failure>
     where
-        A::Error: From<Failure>,
+        Failure: From<A::Error>,
     {
         let Some(sim) = self.sim.as_mut() else {
             return Err(Failure::new(
                 Kind::Mission,
                 "the mission has ended: read its summary, or make a new Referee to fly again",
-            )
-            .into());
+            ));
         };
         let clock = self.clock;
         let mut drones = [aps_sim::step::Drone::new(
@@ -171,7 +170,7 @@ impl Judging {
             match aps_sim::step::step(sim, &mut drones, &clock, false, &mut self.log) {
                 Ok(None) => {}
                 other => {
-                    end = other;
+                    end = other.map_err(Failure::from);
                     break;
                 }
             }
@@ -251,7 +250,7 @@ impl Referee {
                     .inner
                     .lock()
                     .map_err(|_| Failure::new(Kind::Internal, "the autopilot was poisoned"))?;
-                j.run(Failing(&mut ap), steps, motors)
+                j.run(&mut *ap, steps, motors)
             })?
         } else if answer.is_callable() {
             let f = answer.clone().unbind();
@@ -336,22 +335,5 @@ impl Referee {
     fn flowers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let v: Vec<f64> = self.flowers.iter().flatten().copied().collect();
         rows(py, v.len() / 4, 4, v)
-    }
-}
-
-/// The native autopilot as an answerer whose errors are the bindings' failures.
-struct Failing<'a>(&'a mut aps_autopilot::Autopilot);
-
-impl aps_sim::step::Answer for Failing<'_> {
-    type Error = Failure;
-
-    fn answer(
-        &mut self,
-        sensed: &aps_sim::mission::Sensed,
-        frame: Option<&CameraFrame<'_>>,
-        clock: &dyn aps_core::clock::Clock,
-        tick: &mut aps_autopilot::Tick,
-    ) -> Result<aps_sim::step::Answered, Failure> {
-        Ok(self.0.answer(sensed, frame, clock, tick)?)
     }
 }

@@ -60,6 +60,29 @@ struct Holding {
     told_landing: bool,
 }
 
+impl WorldNode {
+    /// Publishes tick `seq`'s camera frame (if one was taken) and estimate; returns when the
+    /// estimate was handed to the transport (a round trip's start).
+    fn publish(
+        &self,
+        seq: u64,
+        sensed: &Sensed,
+        frame: Option<&CameraFrame<'_>>,
+    ) -> Result<std::time::Instant, RuntimeError> {
+        let h = Header {
+            mission: self.mission,
+            seq,
+            time: sensed.time,
+        };
+        if let Some(f) = frame {
+            self.detections.send(DetectionsMsg::new(h, f.detections))?;
+        }
+        let sent = std::time::Instant::now();
+        self.estimates.send(EstimateMsg::new(h, &sensed.estimate))?;
+        Ok(sent)
+    }
+}
+
 impl<'n> BusLink<'n> {
     pub(super) fn new(
         node: &'n mut WorldNode,
@@ -91,33 +114,6 @@ impl<'n> BusLink<'n> {
         }
     }
 
-    fn header(&self, seq: u64, time: f64) -> Header {
-        Header {
-            mission: self.node.mission,
-            seq,
-            time,
-        }
-    }
-
-    /// Publishes the frame (if one was taken) and the estimate of tick `seq`.
-    fn publish(
-        &self,
-        seq: u64,
-        sensed: &Sensed,
-        frame: Option<&CameraFrame<'_>>,
-    ) -> Result<(), RuntimeError> {
-        let h = self.header(seq, sensed.time);
-        if let Some(f) = frame {
-            self.node
-                .detections
-                .send(DetectionsMsg::new(h, f.detections))?;
-        }
-        self.node
-            .estimates
-            .send(EstimateMsg::new(h, &sensed.estimate))?;
-        Ok(())
-    }
-
     /// The answer of tick `seq` while the autopilot is linked: the node's motor command, its
     /// events and plan. `Err(loss)` of a lost autopilot hands the tick to the failsafe.
     fn linked(
@@ -138,15 +134,7 @@ impl<'n> BusLink<'n> {
                 std::thread::sleep(due - now);
             }
             let next = p.due(sensed.time + self.period);
-            let h = Header {
-                mission: node.mission,
-                seq,
-                time: sensed.time,
-            };
-            if let Some(f) = frame {
-                node.detections.send(DetectionsMsg::new(h, f.detections))?;
-            }
-            node.estimates.send(EstimateMsg::new(h, &sensed.estimate))?;
+            node.publish(seq, sensed, frame)?;
             let (answer, newest) = node.newest_by(seq, next)?;
             answered.late = answer.is_none();
             return Ok(match answer.or(newest) {
@@ -180,16 +168,7 @@ impl<'n> BusLink<'n> {
                 }
             });
         }
-        let h = Header {
-            mission: node.mission,
-            seq,
-            time: sensed.time,
-        };
-        if let Some(f) = frame {
-            node.detections.send(DetectionsMsg::new(h, f.detections))?;
-        }
-        let sent = std::time::Instant::now();
-        node.estimates.send(EstimateMsg::new(h, &sensed.estimate))?;
+        let sent = node.publish(seq, sensed, frame)?;
         match node.answer(seq, sensed.time, self.deadline, true) {
             Ok(m) => {
                 if let Some(t) = &mut node.round_trips {
@@ -363,7 +342,7 @@ impl Answer for BusLink<'_> {
             *p = Pace::start(sensed.time, p.speed, m);
         }
         if self.failsafe.is_some() {
-            self.publish(seq, sensed, frame)?;
+            self.node.publish(seq, sensed, frame)?;
             self.hold(seq, sensed, tick, &mut answered)?;
             return Ok(answered);
         }
