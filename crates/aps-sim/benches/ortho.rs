@@ -1,8 +1,10 @@
 //! Orthoimage benchmarks (issue 26): rendering a 4 m × 1.6 m bed scene at 2.5 mm/px (1 Mpx),
 //! the classical detector's throughput over it (Mpx/s, one core) whole and in 256 px tiles,
 //! the learned detector's (flowernet through tract, one core) at 2.5 and 4 mm/px, and reading
-//! it back from an LZW GeoTIFF band by band.
-//! `cargo bench --workspace --bench ortho`.
+//! it back from an LZW GeoTIFF band by band; and a camera frame in flight (issue 26 item 6):
+//! the default camera's 3000 px frame over the default mission's field (100 flowers over
+//! 100 m × 10 m) from the survey height, 5.7 m (3.8 mm/px), and from 1.3 m (a closer look).
+//! `cargo bench --workspace --bench ortho` (`-- camera` for the frames alone).
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::hint::black_box;
@@ -130,5 +132,31 @@ fn ortho(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, ortho);
+fn camera(c: &mut Criterion) {
+    use aps_sim::ortho::{CameraSettings, FrameRenderer, Scene};
+    let field = FieldBounds::new(100.0, 10.0);
+    let map = FlowerMap::uniform(100, field, 0.2, 0).unwrap();
+    let scene = Scene::new(&map, &field, &OrthoSettings::default()).unwrap();
+    let ops = scene.len();
+    let cam = CameraSettings::default();
+    let mut r = FrameRenderer::new(scene, cam).unwrap();
+    let mut g = c.benchmark_group("camera");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements((cam.pixels * cam.pixels) as u64));
+    let mut px = Vec::new();
+    for (what, z) in [("survey, 5.7 m", 5.9), ("closer look, 1.3 m", 1.5)] {
+        let name = format!("3000 px frame, {what}, scene of {ops} shapes");
+        let mut seed = 0;
+        g.bench_function(&name, |b| {
+            b.iter(|| {
+                seed += 1;
+                let at = nalgebra::Point3::new(40.0, 5.0, z);
+                r.render(black_box(&at), 0.2, seed, &mut px).unwrap()
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, ortho, camera);
 criterion_main!(benches);
