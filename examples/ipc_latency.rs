@@ -106,7 +106,7 @@ fn mission(cfg: &BusConfig, seed: u64, flowers: usize, spin: Duration) -> Vec<(f
         record_timings: false,
         ..MissionSettings::default()
     };
-    s.autopilot.perception = false;
+    s.autopilot.perception = false.into();
     let id = 0x1a7e_0000 + seed;
     let vehicle = Vehicle::new(VehicleParams::paper()).unwrap();
     let period = s.autopilot.pilot.tracker.period();

@@ -26,6 +26,11 @@
 //! whole width. When every known flower is handled and the row is surveyed, it flies to the end
 //! point, lands and turns the motors off.
 //!
+//! **Images** (`perception = "images"`, [`Perception`]). When the camera hands over its image
+//! instead of detections ([`CameraFrame::image`]), the onboard detector
+//! ([`aps_vision::FrameDetector`], [`VisionSettings`]) finds the flowers in it and the map
+//! merges them as it merges the statistical camera's detections.
+//!
 //! **Recovery.** While a hop is flown the autopilot watches it ([`RecoverySettings`]): an
 //! estimate more than 1 m off the plan's reference or a motor command saturated for half a
 //! second (or a tilt beyond a set limit, off by default) stops the hop ([`Event::Recovery`]); the vehicle hovers where it
@@ -35,6 +40,8 @@
 //! nor starts a hop of a new length allocates nothing of its own (the QP solver Clarabel makes
 //! one or two small allocations per re-solve, see `aps-control`'s allocation tests). Replans
 //! run the path planner, which allocates its working sets.
+//! An image's detection runs the vision detector, which keeps its buffers from frame to frame
+//! (not counted by the allocation tests).
 
 #![warn(missing_docs)]
 
@@ -61,7 +68,7 @@ use nalgebra::{Point3, Vector3, Vector4};
 pub use checkpoint::{CHECKPOINT_VERSION, CandidateState, Checkpoint, Report};
 pub use event::{Activity, Command, Event, RecoveryReason};
 pub use map::{Candidate, DetectionMap};
-pub use settings::{AutopilotSettings, LookSettings, RecoverySettings};
+pub use settings::{AutopilotSettings, LookSettings, Perception, RecoverySettings, VisionSettings};
 pub use tick::{PlanUpdate, Tick};
 
 /// Where the mission takes place: the field it surveys and the take-off and landing points
@@ -239,7 +246,22 @@ pub struct Autopilot {
     /// Bumped by every change of the map that no event reports (a candidate retracted or
     /// absorbed, a visited mark passed on): see [`Self::revision`].
     revision: u64,
+    /// The onboard detector (`perception = "images"`) and its buffers.
+    vision: Option<Vision>,
 }
+
+/// The onboard detector over camera images and what it found in the last one.
+#[derive(Debug)]
+struct Vision {
+    detector: aps_vision::FrameDetector,
+    found: Vec<aps_vision::FrameFlower>,
+    detections: Vec<aps_core::camera::Detection>,
+    /// The next detection's id: counted from [`VISION_IDS`], apart from any the world gives.
+    next_id: u64,
+}
+
+/// The first id of the onboard detector's detections.
+pub const VISION_IDS: u64 = 1 << 48;
 
 impl Autopilot {
     /// An autopilot for `vehicle` over `area`, with the camera described by `camera`; `known`
@@ -283,15 +305,31 @@ impl Autopilot {
         planner_settings.row_end = area.field.x_max;
         let mut planner = RecedingHorizon::new(planner_settings, known)?;
         planner.reserve(settings.max_candidates);
-        let map = if settings.perception {
+        let map = if settings.perception.is_on() {
             DetectionMap::new(camera, settings.max_candidates)
         } else {
             DetectionMap::known(camera, settings.max_candidates, known)
         };
         let survey_height = settings.survey_height(camera, &area.field);
         let capacity = map.capacity();
+        let vision = if settings.perception == Perception::Images {
+            let bad = |e: aps_vision::VisionError| AutopilotError::Setting {
+                setting: "vision.detector",
+                message: e.to_string(),
+            };
+            let detector = aps_vision::detector_by_name(&settings.vision.detector).map_err(bad)?;
+            Some(Vision {
+                detector: aps_vision::FrameDetector::new(detector, settings.vision.target_gsd)
+                    .map_err(bad)?,
+                found: Vec::with_capacity(256),
+                detections: Vec::with_capacity(256),
+                next_id: VISION_IDS,
+            })
+        } else {
+            None
+        };
         Ok(Self {
-            frontier: if settings.perception {
+            frontier: if settings.perception.is_on() {
                 area.field.x_min
             } else {
                 f64::INFINITY
@@ -320,6 +358,7 @@ impl Autopilot {
             retracted: Vec::with_capacity(64),
             repeat: Vec::new(),
             revision: 0,
+            vision,
         })
     }
 
@@ -447,15 +486,15 @@ impl Autopilot {
             )));
         }
         let mut a = Self::new(vehicle, settings, camera, area, known, estimate)?;
-        if a.s.perception != checkpoint.frontier.is_some() {
-            return Err(bad(if a.s.perception {
+        if a.s.perception.is_on() != checkpoint.frontier.is_some() {
+            return Err(bad(if a.s.perception.is_on() {
                 "it is of a mission without perception (no survey frontier)".into()
             } else {
                 "it is of a mission with perception (it has a survey frontier)".into()
             }));
         }
         let candidates: Vec<Candidate> = checkpoint.candidates.iter().map(Into::into).collect();
-        if !a.s.perception && candidates.as_slice() != a.map.candidates() {
+        if !a.s.perception.is_on() && candidates.as_slice() != a.map.candidates() {
             return Err(bad(
                 "its flowers are not this mission's (another field or seed?)".into(),
             ));
@@ -463,7 +502,7 @@ impl Autopilot {
         a.map
             .restore(&candidates, checkpoint.dropped)
             .map_err(bad)?;
-        if a.s.perception {
+        if a.s.perception.is_on() {
             let confirmed: Vec<Flower> = a
                 .map
                 .confirmed()
@@ -619,7 +658,7 @@ impl Autopilot {
         self.time = time;
         self.seen = *estimate;
         if let Some(frame) = frame
-            && self.s.perception
+            && self.s.perception.is_on()
         {
             self.camera_frame(frame)?;
         }

@@ -12,7 +12,37 @@ impl Autopilot {
     /// A camera frame: merge, hand the confirmed candidates to the planner, move the frontier.
     pub(super) fn camera_frame(&mut self, frame: &CameraFrame<'_>) -> Result<(), AutopilotError> {
         self.confirmed.clear();
-        self.map.merge(frame, &mut self.confirmed);
+        match (&frame.image, &mut self.vision) {
+            (None, _) => self.map.merge(frame, &mut self.confirmed),
+            (Some(image), Some(v)) => {
+                // The onboard detector finds the flowers; the map merges them as detections.
+                let height = frame.camera.z - DEFAULT_FLOWER_HEIGHT;
+                v.found.clear();
+                v.detections.clear();
+                if height > self.camera.min_range {
+                    let view = aps_vision::RgbView::new(image.side, image.side, image.pixels)
+                        .map_err(|e| AutopilotError::Input(format!("camera image: {e}")))?;
+                    v.detector
+                        .detect(&view, height, self.camera.fov, &mut v.found)
+                        .map_err(|e| AutopilotError::Input(format!("camera image: {e}")))?;
+                }
+                for f in &v.found {
+                    v.detections.push(aps_core::camera::Detection {
+                        id: v.next_id,
+                        offset: Vector3::new(f.east, f.north, -height),
+                    });
+                    v.next_id += 1;
+                }
+                let found = CameraFrame::of_detections(frame.camera, &v.detections);
+                self.map.merge(&found, &mut self.confirmed);
+            }
+            (Some(_), None) => {
+                return Err(AutopilotError::Input(format!(
+                    "a camera image reached an autopilot with perception = \"{}\": set perception = \"images\" to detect flowers in images",
+                    self.s.perception.name()
+                )));
+            }
+        }
         if !self.confirmed.is_empty() {
             // The planner takes them at its next decision.
             self.planner.add(&self.confirmed)?;
@@ -106,7 +136,7 @@ impl Autopilot {
             frontier: self.frontier,
         });
         let field = self.area.field;
-        let survey_due = self.s.perception && self.frontier < field.x_max - 1e-6;
+        let survey_due = self.s.perception.is_on() && self.frontier < field.x_max - 1e-6;
         match next {
             Next::Waypoint { id, .. } => {
                 if self.map.get(id).is_none() || self.already_visited_there(id) {
@@ -151,7 +181,7 @@ impl Autopilot {
     /// seen again, and is not flown to. Perception only.
     pub(super) fn already_visited_there(&self, id: u32) -> bool {
         let r = self.s.revisit_radius;
-        if !self.s.perception || r <= 0.0 {
+        if !self.s.perception.is_on() || r <= 0.0 {
             return false;
         }
         let Some(c) = self.map.get(id) else {
@@ -177,7 +207,7 @@ impl Autopilot {
         };
         let look = &self.s.closer_look;
         let slot = candidate as usize;
-        if self.s.perception
+        if self.s.perception.is_on()
             && look.enabled
             && c.sigma > look.max_sigma
             && self.looked.get(slot) == Some(&false)

@@ -385,10 +385,7 @@ mod tests {
     }
 
     fn frame(d: &[Detection]) -> CameraFrame<'_> {
-        CameraFrame {
-            camera: Point3::new(0.0, 0.0, 3.0),
-            detections: d,
-        }
+        CameraFrame::of_detections(Point3::new(0.0, 0.0, 3.0), d)
     }
 
     #[test]
@@ -441,13 +438,7 @@ mod tests {
             offset: Vector3::new(x, 0.0, -6.0),
         };
         let from = |z: f64, d: &[Detection], map: &mut DetectionMap, c: &mut Vec<Flower>| {
-            map.merge(
-                &CameraFrame {
-                    camera: Point3::new(0.0, 0.0, z),
-                    detections: d,
-                },
-                c,
-            );
+            map.merge(&CameraFrame::of_detections(Point3::new(0.0, 0.0, z), d), c);
         };
         for i in 0..10 {
             from(

@@ -3,6 +3,100 @@
 
 use super::*;
 
+/// How the autopilot perceives the flowers (`perception` in the mission file: `true`,
+/// `"detections"`, `"images"` or `false`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Perception {
+    /// The whole map is known up front (`false`).
+    Off,
+    /// The camera hands over detections (`true` or `"detections"`): the statistical model.
+    #[default]
+    Detections,
+    /// The camera hands over images and the onboard detector finds the flowers (`"images"`).
+    Images,
+}
+
+impl Perception {
+    /// Whether flowers are discovered in flight (not [`Perception::Off`]).
+    pub fn is_on(self) -> bool {
+        self != Perception::Off
+    }
+
+    /// Its name in a mission file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Perception::Off => "off",
+            Perception::Detections => "detections",
+            Perception::Images => "images",
+        }
+    }
+}
+
+impl From<bool> for Perception {
+    fn from(on: bool) -> Self {
+        if on {
+            Perception::Detections
+        } else {
+            Perception::Off
+        }
+    }
+}
+
+impl serde::Serialize for Perception {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Perception::Off => s.serialize_bool(false),
+            Perception::Detections => s.serialize_bool(true),
+            Perception::Images => s.serialize_str("images"),
+        }
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Perception {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Perception;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(r#"true, false, "detections", "images" or "off""#)
+            }
+            fn visit_bool<E: serde::de::Error>(self, v: bool) -> Result<Perception, E> {
+                Ok(v.into())
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Perception, E> {
+                match v {
+                    "off" => Ok(Perception::Off),
+                    "detections" => Ok(Perception::Detections),
+                    "images" => Ok(Perception::Images),
+                    other => Err(E::invalid_value(serde::de::Unexpected::Str(other), &self)),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// The onboard detector of `perception = "images"` ([`aps_vision`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VisionSettings {
+    /// `"classical"`, `"model"` (the shipped flowernet) or the path of an ONNX model (with its
+    /// `.toml` beside it). Default `"classical"`.
+    pub detector: String,
+    /// The finest ground sampling distance handed to the detector (m per pixel): a finer frame
+    /// (from low down) is binned to it. Default 0.0025.
+    pub target_gsd: f64,
+}
+
+impl Default for VisionSettings {
+    fn default() -> Self {
+        Self {
+            detector: "classical".into(),
+            target_gsd: 0.0025,
+        }
+    }
+}
+
 /// Settings of the autopilot. [`Default`] is the paper's mission with the defaults of
 /// docs/formulation.md.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -22,8 +116,13 @@ pub struct AutopilotSettings {
     pub retries: u32,
     /// Height of transit and landing approaches (m). Default 1.
     pub cruise_altitude: f64,
-    /// Discover flowers in flight with the camera (false: the whole map is known). Default true.
-    pub perception: bool,
+    /// Discover flowers in flight with the camera: `true` (or `"detections"`: the camera hands
+    /// over detections, the statistical model), `"images"` (it hands over its images and the
+    /// onboard detector, [`Self::vision`], finds the flowers in them) or `false` (the whole map
+    /// is known). Default true.
+    pub perception: Perception,
+    /// The onboard detector of `perception = "images"`.
+    pub vision: VisionSettings,
     /// Survey altitude (m); `None`: the height at which the footprint spans the field's width
     /// plus 1 m.
     pub survey_altitude: Option<f64>,
@@ -53,7 +152,8 @@ impl Default for AutopilotSettings {
             dwell: 0.5,
             retries: 1,
             cruise_altitude: 1.0,
-            perception: true,
+            perception: Perception::Detections,
+            vision: VisionSettings::default(),
             survey_altitude: None,
             max_candidates: 4096,
             revisit_radius: 0.04,
@@ -101,6 +201,17 @@ impl AutopilotSettings {
             return bad(
                 "revisit_radius",
                 format!("must be in [0, 10] m, got {}", self.revisit_radius),
+            );
+        }
+        if !(self.vision.target_gsd.is_finite()
+            && (0.0005..=0.05).contains(&self.vision.target_gsd))
+        {
+            return bad(
+                "vision.target_gsd",
+                format!(
+                    "must be 0.0005–0.05 m per pixel, got {}",
+                    self.vision.target_gsd
+                ),
             );
         }
         if !(self.dwell.is_finite() && self.dwell >= 0.0) {

@@ -82,10 +82,10 @@ fn recorded_estimates_and_frames_replay_to_the_same_commands_and_events() {
     let mut out = replay.new_tick();
     replay.command(Command::Start).unwrap();
     for (i, rec) in rig.log.iter().enumerate() {
-        let cf = rec.frame.as_ref().map(|(camera, d)| CameraFrame {
-            camera: *camera,
-            detections: d,
-        });
+        let cf = rec
+            .frame
+            .as_ref()
+            .map(|(camera, d)| CameraFrame::of_detections(*camera, d));
         replay
             .tick(
                 rec.time,
@@ -233,10 +233,7 @@ fn bad_inputs_are_errors_not_panics() {
         id: 0,
         offset: Vector3::new(f64::NAN, 0.0, -1.0),
     }];
-    let frame = CameraFrame {
-        camera: Point3::new(0.0, 2.0, 1.0),
-        detections: &d,
-    };
+    let frame = CameraFrame::of_detections(Point3::new(0.0, 2.0, 1.0), &d);
     let e = a
         .tick(0.0, &start_state(), Some(&frame), &clock, &mut out)
         .unwrap_err();
@@ -290,7 +287,7 @@ mod properties {
             for (i, (x, seen, dx, dy)) in steps.iter().enumerate() {
                 let x = State::from_column_slice(x);
                 let d = [Detection { id: i as u64, offset: Vector3::new(*dx, *dy, -x[2].abs() - 0.3) }];
-                let frame = CameraFrame { camera: Point3::new(x[0], x[1], x[2]), detections: &d };
+                let frame = CameraFrame::of_detections(Point3::new(x[0], x[1], x[2]), &d);
                 let f = seen.then_some(&frame);
                 if a.tick(i as f64 * a.period(), &x, f, &clock, &mut out).is_ok() {
                     prop_assert!(out.motors.iter().all(|m| m.is_finite()));
@@ -333,7 +330,7 @@ fn restart_after_first_flower(rig: &mut Rig, perception: bool) -> (Vec<Event>, V
     rig.autopilot = Autopilot::resume(
         &VehicleParams::paper(),
         AutopilotSettings {
-            perception,
+            perception: perception.into(),
             ..AutopilotSettings::default()
         },
         &DetectorSettings::default(),
@@ -424,7 +421,7 @@ fn checkpoints_that_do_not_fit_the_mission_are_refused() {
         Autopilot::resume(
             &VehicleParams::paper(),
             AutopilotSettings {
-                perception,
+                perception: perception.into(),
                 ..AutopilotSettings::default()
             },
             &DetectorSettings::default(),
@@ -499,7 +496,7 @@ fn a_checkpoint_of_the_take_off_tick_makes_the_resumed_autopilot_repeat_the_take
     rig.autopilot = Autopilot::resume(
         &VehicleParams::paper(),
         AutopilotSettings {
-            perception: false,
+            perception: false.into(),
             ..AutopilotSettings::default()
         },
         &DetectorSettings::default(),

@@ -1,7 +1,8 @@
 //! The downward camera and its detections: what the simulated world renders and what the
 //! onboard side receives (formulation §1.1).
 //!
-//! A frame ([`CameraFrame`]) holds the camera's position when it was taken and its detections,
+//! A frame ([`CameraFrame`]) holds the camera's position when it was taken and its detections
+//! (or its image, [`CameraImage`], for an onboard detector),
 //! each an id (unique within a mission, in order of capture) and the measured offset of the
 //! object from the camera. The camera is on a gimbal that keeps it looking straight down with
 //! its axes aligned with the world's, so its position is its whole pose and an offset is in
@@ -31,13 +32,37 @@ pub struct Detection {
     pub offset: Vector3<f64>,
 }
 
-/// A camera frame: where the camera was and what it saw.
+/// A camera frame: where the camera was and what it saw — detections, or the image itself
+/// for the onboard detector to find them in.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CameraFrame<'a> {
     /// The camera's position when the frame was taken (m), as the onboard estimate has it.
     pub camera: Point3<f64>,
     /// The detections (possibly none).
     pub detections: &'a [Detection],
+    /// The image, when the camera hands over pixels rather than detections.
+    pub image: Option<CameraImage<'a>>,
+}
+
+/// A camera image: square, 8-bit RGB, row-major, north (+y) up and east (+x) right (the camera
+/// looks straight down, its axes the world's), `side × side × 3` bytes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraImage<'a> {
+    /// Side (px).
+    pub side: usize,
+    /// The pixels.
+    pub pixels: &'a [u8],
+}
+
+impl<'a> CameraFrame<'a> {
+    /// A frame of `detections` taken at `camera`.
+    pub fn of_detections(camera: Point3<f64>, detections: &'a [Detection]) -> Self {
+        Self {
+            camera,
+            detections,
+            image: None,
+        }
+    }
 }
 
 impl CameraFrame<'_> {

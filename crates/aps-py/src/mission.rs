@@ -439,10 +439,7 @@ impl Autopilot {
             }
             let x = State::from_column_slice(&estimate);
             let found = detections.as_deref().map(detections_of).transpose()?;
-            let frame = found.as_deref().map(|detections| CameraFrame {
-                camera: Point3::new(x[0], x[1], x[2]),
-                detections,
-            });
+            let frame = found.as_deref().map(|detections| CameraFrame::of_detections(Point3::new(x[0], x[1], x[2]), detections));
             let mut out = a.new_tick();
             a.tick(time, &x, frame.as_ref(), &clock, &mut out)
                 .map_err(|e| Failure::new(Kind::Mission, e.to_string()))?;

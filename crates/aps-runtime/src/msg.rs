@@ -166,10 +166,7 @@ impl DetectionsMsg {
     /// The frame of these detections with the camera at `camera`, over the buffer `buf`.
     pub fn frame<'a>(&self, camera: Point3<f64>, buf: &'a mut Vec<Detection>) -> CameraFrame<'a> {
         self.detections_into(buf);
-        CameraFrame {
-            camera,
-            detections: buf,
-        }
+        CameraFrame::of_detections(camera, buf)
     }
 }
 

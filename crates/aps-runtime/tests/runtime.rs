@@ -23,7 +23,7 @@ fn settings(perception: bool, seed: u64) -> MissionSettings {
         record_timings: false,
         ..MissionSettings::default()
     };
-    s.autopilot.perception = perception;
+    s.autopilot.perception = perception.into();
     s
 }
 
@@ -68,7 +68,7 @@ fn over_ipc(map: &FlowerMap, s: &MissionSettings, tag: &str) -> MissionSummary {
     let vehicle = Vehicle::new(VehicleParams::paper()).unwrap();
     let period = s.autopilot.pilot.tracker.period();
     let (mut sim, area, x0) = SimSide::new(&vehicle, map, s, period).unwrap();
-    let known = if s.autopilot.perception {
+    let known = if s.autopilot.perception.is_on() {
         Vec::new()
     } else {
         map.flowers().to_vec()

@@ -174,7 +174,7 @@ fn env_steps(c: &mut Criterion) {
     // The same world (the camera on, as the env has it), stepped by the same forces.
     let vehicle = aps_core::vehicle::Vehicle::new(v.clone()).unwrap();
     let mut seen = s.clone();
-    seen.autopilot.perception = true;
+    seen.autopilot.perception = true.into();
     let period = s.autopilot.pilot.tracker.period();
     let lift = nalgebra::Vector4::repeat(2.0);
     g.bench_function("200 periods, world step alone", |b| {

@@ -28,7 +28,7 @@ fn main() {
         field: Some(field),
         ..MissionSettings::default()
     };
-    s.autopilot.perception = perception;
+    s.autopilot.perception = perception.into();
     s.sim.wind = WindSettings {
         steady: Vector3::new(0.0, wind, 0.0),
         gust_std: 0.3 * wind,

@@ -9,6 +9,7 @@
 
 use std::path::{Path, PathBuf};
 
+use aps_autopilot::Perception;
 use aps_control::qfcp::Approach;
 use aps_plan::Method;
 use nalgebra::Vector3;
@@ -156,8 +157,13 @@ impl Overrides {
             config.mission.sim.wind.steady = Vector3::new(0.0, w, 0.0);
             config.mission.sim.wind.gust_std = GUST_PER_WIND * w.abs();
         }
-        if let Some(p) = self.perception {
-            config.mission.autopilot.perception = p;
+        match self.perception {
+            Some(false) => config.mission.autopilot.perception = Perception::Off,
+            // On: as the file has it when it is on ("images" stays images), else detections.
+            Some(true) if !config.mission.autopilot.perception.is_on() => {
+                config.mission.autopilot.perception = Perception::Detections;
+            }
+            _ => {}
         }
         if let Some(m) = self.planner {
             config.mission.autopilot.planner.method = m;
@@ -337,7 +343,7 @@ impl MissionConfig {
             if map.is_empty() {
                 return Err(ConfigError::EmptyMap(path.clone()));
             }
-            if self.mission.autopilot.perception {
+            if self.mission.autopilot.perception.is_on() {
                 // The drone surveys the configured field: where the flowers are is what it is
                 // looking for, so the map (the simulated world) may not set the field.
                 return Ok((map, bounds));
@@ -480,7 +486,7 @@ mod tests {
         assert_eq!((c.seed, c.field.flowers), (9, 12));
         assert_eq!(c.mission.sim.wind.steady, Vector3::new(0.0, -2.0, 0.0));
         assert!((c.mission.sim.wind.gust_std - 0.6).abs() < 1e-15);
-        assert!(!c.mission.autopilot.perception && !c.log.timings);
+        assert!(!c.mission.autopilot.perception.is_on() && !c.log.timings);
         assert_eq!(c.mission.autopilot.planner.method, Method::Exact);
         assert_eq!(c.mission.autopilot.pilot.qfcp.approach, Approach::One);
         assert_eq!(c.vehicle.spec, "crazyflie");

@@ -261,10 +261,10 @@ mod tests {
         for _ in 0..50 {
             d.frame(Point3::new(5.125, 5.0, 3.0), &mut frame);
             let onboard: Vec<Detection> = frame.iter().map(|t| t.detection).collect();
-            let frame = aps_core::camera::CameraFrame {
-                camera: Point3::new(5.125, 5.0, 3.0),
-                detections: &onboard,
-            };
+            let frame = aps_core::camera::CameraFrame::of_detections(
+                Point3::new(5.125, 5.0, 3.0),
+                &onboard,
+            );
             map.merge(&frame, &mut confirmed);
         }
         // (An outlier may start a small extra candidate; the two flowers must not merge.)

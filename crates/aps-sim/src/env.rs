@@ -249,7 +249,7 @@ impl Env {
     /// flowers, the field the map's when none is given.
     fn mission_of(map: &FlowerMap, mission: &MissionSettings) -> MissionSettings {
         let mut mission = mission.clone();
-        mission.autopilot.perception = true;
+        mission.autopilot.perception = aps_autopilot::Perception::Detections;
         if mission.field.is_none() {
             mission.field = Some(map.bounding_box());
         }

@@ -47,6 +47,9 @@ pub enum SimError {
     /// An input is malformed.
     #[error("invalid input: {0}")]
     Input(String),
+    /// The camera's images could not be drawn.
+    #[error(transparent)]
+    Images(#[from] crate::ortho::OrthoError),
     /// A motor command is NaN or infinite: the step was not taken (a real flight controller
     /// would reject the command too; it is never silently replaced).
     #[error("motor command {motor} is {value}; commands must be finite (the step was not taken)")]

@@ -27,7 +27,7 @@ use aps_core::vehicle::{Vehicle, VehicleSpec};
 
 use crate::SimError;
 pub use crate::event::{Event, MissionObserver, NoObserver, Sample, Solver};
-pub use crate::settings::{EstimateNoise, Hold, MissionError, MissionSettings};
+pub use crate::settings::{EstimateNoise, Hold, ImagesSettings, MissionError, MissionSettings};
 pub use crate::setup::{autopilot_of, check_map_in_field, known_flowers, take_off, world_of};
 pub use crate::side::{Sensed, SimSide};
 pub use crate::step::{Answer, Answered, Drone, Lockstep, Takeover};

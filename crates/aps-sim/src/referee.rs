@@ -104,7 +104,7 @@ impl Referee {
     /// ceiling is 20 m above it), the time limit, the seed and whether wall times are recorded.
     pub fn new(map: &FlowerMap, settings: &MissionSettings, field: FieldBounds) -> Self {
         let a = &settings.autopilot;
-        let perception = a.perception;
+        let perception = a.perception.is_on();
         let sources = if perception {
             BTreeMap::new()
         } else {

@@ -46,6 +46,10 @@ pub struct MissionSettings {
     /// field of view. `None` (the default): the autopilot knows the camera as it is.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub camera_belief: Option<DetectorSettings>,
+    /// The camera's images, as the world draws them for `autopilot.perception = "images"`.
+    /// `None` (the default): [`ImagesSettings::default`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub images: Option<ImagesSettings>,
     /// The vehicle simulation (its wind seed is derived from `seed`).
     pub sim: SimSettings,
     /// How the controller's output is held between its updates at the physics rate.
@@ -64,6 +68,54 @@ pub struct MissionSettings {
     /// bit-identical between runs). Default true.
     #[serde(skip)]
     pub record_timings: bool,
+}
+
+/// The camera's images (`autopilot.perception = "images"`): the world draws the field's scene
+/// (`crate::ortho`) from the camera's true position, with the true camera's field of view and
+/// lowest range (`detector.fov`, `detector.min_range`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImagesSettings {
+    /// Side of a square frame (px). Default 3000 (3.8 mm/px from 5.7 m at 90°).
+    pub pixels: usize,
+    /// Frames per second. Default 2.
+    pub rate_hz: f64,
+    /// The scene and the camera's optics: mulch, sun, hidden and covered flowers,
+    /// distractors, white balance, vignetting, blur, sensor noise, JPEG (`gsd` and
+    /// `footprint` are the orthoimage's and unused here; the seed is the mission's).
+    pub scene: crate::ortho::OrthoSettings,
+}
+
+impl Default for ImagesSettings {
+    fn default() -> Self {
+        Self {
+            pixels: 3000,
+            rate_hz: 2.0,
+            scene: crate::ortho::OrthoSettings::default(),
+        }
+    }
+}
+
+impl ImagesSettings {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100.0) {
+            return Err(SimError::Setting {
+                setting: "images.rate_hz",
+                message: format!(
+                    "must be in (0, 100] frames per second, got {}",
+                    self.rate_hz
+                ),
+            });
+        }
+        self.scene.validate()?;
+        crate::ortho::CameraSettings {
+            pixels: self.pixels,
+            ..crate::ortho::CameraSettings::default()
+        }
+        .validate()?;
+        Ok(())
+    }
 }
 
 /// Standard deviations of the state-estimate noise, per axis, white at the control rate.
@@ -109,6 +161,7 @@ impl Default for MissionSettings {
             autopilot: AutopilotSettings::default(),
             detector: DetectorSettings::default(),
             camera_belief: None,
+            images: None,
             sim: SimSettings::default(),
             hold: Hold::Zero,
             estimate_noise: EstimateNoise::default(),
@@ -181,7 +234,15 @@ impl MissionSettings {
             })?;
         }
         self.sim.validate()?;
+        if let Some(i) = &self.images {
+            i.validate()?;
+        }
         Ok(())
+    }
+
+    /// The camera's images: [`Self::images`] or the defaults.
+    pub fn images_or_default(&self) -> ImagesSettings {
+        self.images.clone().unwrap_or_default()
     }
 }
 

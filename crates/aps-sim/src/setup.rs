@@ -4,7 +4,7 @@
 //! ([`world_of`]). The in-process mission, the world node and the autopilot node build theirs
 //! with these, so that the two halves agree.
 
-use aps_autopilot::{Autopilot, MissionArea};
+use aps_autopilot::{Autopilot, MissionArea, Perception};
 use aps_control::qfcp::rest_state;
 use aps_core::flowers::{FieldBounds, Flower, FlowerMap};
 use aps_core::model::State;
@@ -30,7 +30,7 @@ pub fn take_off(
         }
         // Only a drone that knows the map up front may take the field from it: with
         // perception on, the flowers are what it is looking for.
-        None if settings.autopilot.perception => {
+        None if settings.autopilot.perception.is_on() => {
             return Err(MissionError::Setting {
                 setting: "field",
                 message: "a perception mission needs the field it surveys (the true map is not known onboard); give `field`".into(),
@@ -48,7 +48,7 @@ pub fn take_off(
 /// What the autopilot knows of the flowers before take-off: the whole map without perception,
 /// nothing with it (it discovers them).
 pub fn known_flowers<'m>(map: &'m FlowerMap, settings: &MissionSettings) -> &'m [Flower] {
-    if settings.autopilot.perception {
+    if settings.autopilot.perception.is_on() {
         &[]
     } else {
         map.flowers()
@@ -88,14 +88,23 @@ pub fn world_of(
     let world_settings = WorldSettings {
         sim,
         detector: settings.detector,
-        perception: settings.autopilot.perception,
+        perception: settings.autopilot.perception.is_on(),
         estimate_noise: settings.estimate_noise,
         hold: settings.hold,
         period,
         detector_seed: stream_seed(settings.seed, "detector"),
         noise_seed: stream_seed(settings.seed, "estimate"),
     };
-    let world = World::new(vehicle, map, area.field, &world_settings, &x0)?;
+    let mut world = World::new(vehicle, map, area.field, &world_settings, &x0)?;
+    if settings.autopilot.perception == Perception::Images {
+        world.take_images(
+            map,
+            area.field,
+            &settings.images_or_default(),
+            (settings.detector.fov, settings.detector.min_range),
+            stream_seed(settings.seed, "images"),
+        )?;
+    }
     Ok((world, area, x0))
 }
 

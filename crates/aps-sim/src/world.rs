@@ -11,7 +11,7 @@ use nalgebra::{Point3, Vector3, Vector4};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use aps_core::camera::{CameraFrame, Detection, DetectorSettings};
+use aps_core::camera::{CameraFrame, CameraImage, Detection, DetectorSettings};
 use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_core::model::State;
 use aps_core::random::standard_normal;
@@ -19,7 +19,8 @@ use aps_core::vehicle::VehicleSpec;
 
 use crate::SimError;
 use crate::detector::{Detector, Source, TrueDetection};
-use crate::settings::{EstimateNoise, Hold};
+use crate::ortho::{CameraSettings, FrameRenderer, Scene};
+use crate::settings::{EstimateNoise, Hold, ImagesSettings};
 use crate::vehicle::{Crash, QuadSim, SimSettings};
 
 /// Settings of the world.
@@ -63,6 +64,21 @@ pub struct World {
     path_length: f64,
     e_sq: f64,
     e_imp: f64,
+    images: Option<Images>,
+}
+
+/// The camera's images: the scene drawn from where the camera is ([`World::take_images`]).
+#[derive(Debug)]
+struct Images {
+    renderer: FrameRenderer,
+    pixels: Vec<u8>,
+    side: usize,
+    every: u64,
+    taken: bool,
+    /// Height of the flowers' plane (m).
+    plane: f64,
+    seed: u64,
+    frames: u64,
 }
 
 impl World {
@@ -107,7 +123,63 @@ impl World {
             path_length: 0.0,
             e_sq: 0.0,
             e_imp: 0.0,
+            images: None,
         })
+    }
+
+    /// From now on the camera hands over images instead of detections (`perception =
+    /// "images"`): the scene of the true flowers of `map` over `field` as `images` says, drawn
+    /// from the camera's true position with the field of view `fov` (rad), none nearer than
+    /// `min_range` (m) to the flowers; `seed` seeds the scene and the sensor noise. The
+    /// statistical detector is not used, and its clutter is gone from the true objects.
+    pub fn take_images(
+        &mut self,
+        map: &FlowerMap,
+        field: FieldBounds,
+        images: &ImagesSettings,
+        (fov, min_range): (f64, f64),
+        seed: u64,
+    ) -> Result<(), SimError> {
+        images.validate()?;
+        let mut scene_settings = images.scene.clone();
+        scene_settings.seed = seed;
+        let scene = Scene::new(map, &field, &scene_settings)?;
+        let camera = CameraSettings {
+            pixels: images.pixels,
+            fov,
+            min_height: min_range,
+        };
+        let flowers = map.flowers();
+        let plane = if flowers.is_empty() {
+            0.0
+        } else {
+            flowers.iter().map(|f| f.position.z).sum::<f64>() / flowers.len() as f64
+        };
+        let period = self.substeps as f64 * self.sim.dt();
+        self.images = Some(Images {
+            renderer: FrameRenderer::new(scene, camera)?,
+            pixels: Vec::with_capacity(3 * images.pixels * images.pixels),
+            side: images.pixels,
+            every: ((1.0 / images.rate_hz) / period).round().max(1.0) as u64,
+            taken: false,
+            plane,
+            seed,
+            frames: 0,
+        });
+        self.perception = false;
+        // The true objects are the scene's flowers alone: the statistical model's clutter
+        // stands for what a detector mistakes, which the scene's distractors now are.
+        let truth = DetectorSettings {
+            precision: 1.0,
+            ..*self.detector.settings()
+        };
+        self.detector = Detector::new(truth, map.flowers(), field, seed)?;
+        Ok(())
+    }
+
+    /// Whether the camera hands over images ([`Self::take_images`]).
+    pub fn takes_images(&self) -> bool {
+        self.images.is_some()
     }
 
     /// Simulated time (s).
@@ -151,8 +223,18 @@ impl World {
 
     /// The frame of [`Self::frame`] placed at `camera`, the estimated camera position.
     pub fn frame_at(&self, camera: Point3<f64>) -> Option<CameraFrame<'_>> {
+        if let Some(im) = &self.images {
+            return im.taken.then(|| CameraFrame {
+                camera,
+                detections: &[],
+                image: Some(CameraImage {
+                    side: im.side,
+                    pixels: &im.pixels,
+                }),
+            });
+        }
         self.frame()
-            .map(|detections| CameraFrame { camera, detections })
+            .map(|detections| CameraFrame::of_detections(camera, detections))
     }
 
     /// The last frame with what each detection really was.
@@ -197,12 +279,29 @@ impl World {
                 self.sources.push(d.source);
             }
         }
+        if let Some(im) = &mut self.images {
+            im.taken = false;
+            if self.tick.is_multiple_of(im.every) {
+                im.frames += 1;
+                let seed = im.seed ^ im.frames.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+                let drawn = im.renderer.render(&after, im.plane, seed, &mut im.pixels)?;
+                im.taken = drawn.is_some();
+            }
+        }
         Ok(())
+    }
+
+    /// Camera images drawn so far.
+    pub fn images_taken(&self) -> u64 {
+        self.images.as_ref().map_or(0, |im| im.frames)
     }
 
     /// `seconds` with the motors off (physics only, no frames): a landed vehicle comes to rest.
     pub fn rest(&mut self, seconds: f64) -> Result<(), SimError> {
         self.frame_taken = false;
+        if let Some(im) = &mut self.images {
+            im.taken = false;
+        }
         for _ in 0..(seconds / self.sim.dt()) as usize {
             self.sim.step(&Vector4::zeros())?;
         }

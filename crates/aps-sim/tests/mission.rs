@@ -21,7 +21,7 @@ fn settings(field: FieldBounds, perception: bool, wind: f64, seed: u64) -> Missi
         field: Some(field),
         ..MissionSettings::default()
     };
-    s.autopilot.perception = perception;
+    s.autopilot.perception = perception.into();
     s.sim.wind = WindSettings {
         steady: Vector3::new(0.0, wind, 0.0),
         gust_std: 0.3 * wind,
@@ -145,7 +145,7 @@ fn r9_a_perception_mission_does_not_take_its_field_from_the_true_map() {
     let err = refused(&map, &s);
     assert!(err.to_string().contains("needs the field"), "{err}");
     // With the map known up front, its bounding box is onboard knowledge and may serve.
-    s.autopilot.perception = false;
+    s.autopilot.perception = false.into();
     let summary = fly(&map, &s);
     assert_eq!(summary.pollinated, 2, "{summary:?}");
 }

@@ -15,12 +15,14 @@
 
 pub mod classical;
 pub mod eval;
+pub mod frame;
 pub mod model;
 pub mod ortho_io;
 pub mod preview;
 pub mod tiled;
 
 pub use classical::{ClassicalDetector, ClassicalSettings};
+pub use frame::{FrameDetector, FrameFlower};
 pub use model::{ModelDetector, ModelSettings};
 
 /// A borrowed 8-bit RGB image, row-major, 3 bytes a pixel, no padding between rows.

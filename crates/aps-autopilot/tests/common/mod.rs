@@ -61,7 +61,7 @@ pub fn start_state() -> State {
 
 pub fn new_autopilot(perception: bool, known: &[Flower]) -> Autopilot {
     let settings = AutopilotSettings {
-        perception,
+        perception: perception.into(),
         ..AutopilotSettings::default()
     };
     Autopilot::new(
@@ -157,10 +157,9 @@ impl Rig {
         let time = self.ticks as f64 * h;
         let estimate = self.x;
         let frame = self.frame();
-        let cf = frame.as_ref().map(|(camera, d)| CameraFrame {
-            camera: *camera,
-            detections: d,
-        });
+        let cf = frame
+            .as_ref()
+            .map(|(camera, d)| CameraFrame::of_detections(*camera, d));
         tick(
             &mut self.autopilot,
             time,

@@ -269,6 +269,13 @@ impl WorldNode {
         connect: Duration,
         observer: &mut dyn MissionObserver,
     ) -> Result<MissionEnd, RuntimeError> {
+        if sim.world().takes_images() {
+            return Err(MissionError::Setting {
+                setting: "autopilot.perception",
+                message: "\"images\" flies in one process only (aps mission, Python): the bus carries a frame's detections, not its image, so far; use perception = true with aps launch".into(),
+            }
+            .into());
+        }
         sim.start(observer);
         let link = BusLink::new(self, sim, deadline, connect);
         let mut drones = [Drone::new(link, Tick::with_capacity(64, 0))];

@@ -1,0 +1,94 @@
+//! `perception = "images"` (issue 26 item 6): the world draws the downward camera's images of
+//! the field's scene and the autopilot's onboard detector finds the flowers in them.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
+
+use aps_autopilot::Perception;
+use aps_core::clock::MonotonicClock;
+use aps_core::vehicle::VehicleParams;
+use aps_sim::config::MissionConfig;
+use aps_sim::mission::{Mission, MissionEnd, MissionSummary, NoObserver};
+
+/// A 12 m × 2 m row of 10 flowers surveyed from 1.5 m with 1000 px frames (3 mm/px).
+const SMALL: &str = r#"
+seed = 3
+[field]
+flowers = 10
+length = 12.0
+width = 2.0
+[mission.autopilot]
+perception = "images"
+[mission.images]
+pixels = 1000
+"#;
+
+/// Flies `text`'s mission in process; returns its summary and the camera images taken.
+fn fly(text: &str) -> (MissionSummary, u64) {
+    let config = MissionConfig::parse(text, "test").unwrap();
+    let (map, field) = config.flower_map().unwrap();
+    let s = config.settings(field).unwrap();
+    let clock = MonotonicClock::new();
+    let mut m = Mission::new(&VehicleParams::paper(), &map, &s).unwrap();
+    let mut obs = NoObserver;
+    m.start(&mut obs).unwrap();
+    let end = loop {
+        if let Some(end) = m.step(&clock, false, &mut obs).unwrap() {
+            break end;
+        }
+    };
+    let images = m.world().images_taken();
+    (m.finish(end, 0.0, &mut obs), images)
+}
+
+#[test]
+fn a_mission_flown_on_camera_images_finds_and_pollinates_the_flowers() {
+    let (s, images) = fly(SMALL);
+    println!(
+        "images: {:?}, {} of {} pollinated, {} detected, {} false positives, {} duplicates, {images} images, {:.1} s",
+        s.end,
+        s.pollinated,
+        s.flowers_in_field,
+        s.detected,
+        s.false_positives_visited,
+        s.duplicates_visited,
+        s.mission_time
+    );
+    assert_eq!(s.end, MissionEnd::Completed);
+    // Measured 2026-12-24: 9 of 10 (the tenth is under a leaf in the scene: 12% are), none
+    // false, no duplicate.
+    assert!(s.pollinated >= 8, "{} pollinated", s.pollinated);
+    assert!(
+        s.false_positives_visited <= 1,
+        "{} false positives",
+        s.false_positives_visited
+    );
+    // Two a second over the mission, from the take-off on.
+    assert!(
+        images as f64 >= 1.5 * s.mission_time,
+        "{images} images in {} s",
+        s.mission_time
+    );
+}
+
+#[test]
+fn perception_is_spelled_true_false_detections_or_images_and_nothing_else() {
+    for (text, want) in [
+        ("true", Perception::Detections),
+        ("false", Perception::Off),
+        ("\"detections\"", Perception::Detections),
+        ("\"images\"", Perception::Images),
+        ("\"off\"", Perception::Off),
+    ] {
+        let c = MissionConfig::parse(&format!("[mission.autopilot]\nperception = {text}\n"), "t")
+            .unwrap();
+        assert_eq!(c.mission.autopilot.perception, want, "{text}");
+    }
+    let e = MissionConfig::parse("[mission.autopilot]\nperception = \"pixels\"\n", "t")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("images") && e.contains("pixels"), "{e}");
+    // A bad image setting is refused with its name.
+    let c = MissionConfig::parse(&format!("{SMALL}rate_hz = 0.0\n"), "t").unwrap();
+    let (_, field) = c.flower_map().unwrap();
+    let e = c.settings(field).unwrap_err().to_string();
+    assert!(e.contains("images.rate_hz"), "{e}");
+}
