@@ -5,7 +5,7 @@
 # It installs what it needs (the rustfmt and clippy components, a .venv with the Python mcap
 # reader, pytest, maturin, numpy and mypy) and nothing installed by hand is assumed.
 #
-# Expected duration: 30-60 min from a clean clone on a 2-core machine (most of it the first
+# Expected duration: 30-65 min from a clean clone on a 2-core machine (most of it the first
 # release build, the two aps-py wheel builds and the system tests, run twice: here and in the
 # stand-alone copy), a few minutes when built. It fails loudly past a cap of 85 min
 # (APS_TEST_CAP_MIN; CI allows 90): a hang is a failure, not a stalled CI.
@@ -23,7 +23,7 @@ if [ -z "${APS_TEST_CAPPED:-}" ] && command -v timeout >/dev/null 2>&1; then
   if [ "$rc" -eq 124 ] || [ "$rc" -eq 137 ]; then
     echo "error: the test command ran past its ${cap} min cap (after ${took} s) and was stopped" >&2
   else
-    echo "test command: ${took} s (expected 30-60 min from a clean clone, cap ${cap} min)"
+    echo "test command: ${took} s (expected 30-65 min from a clean clone, cap ${cap} min)"
   fi
   exit "$rc"
 fi
