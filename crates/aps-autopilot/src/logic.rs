@@ -20,11 +20,12 @@ impl Autopilot {
                 v.found.clear();
                 v.detections.clear();
                 if height > self.camera.min_range {
+                    let bad = |e| AutopilotError::Input(format!("camera image: {e}"));
                     let view = aps_vision::RgbView::new(image.side, image.side, image.pixels)
-                        .map_err(|e| AutopilotError::Input(format!("camera image: {e}")))?;
+                        .map_err(bad)?;
                     v.detector
                         .detect(&view, height, self.camera.fov, &mut v.found)
-                        .map_err(|e| AutopilotError::Input(format!("camera image: {e}")))?;
+                        .map_err(bad)?;
                 }
                 for f in &v.found {
                     v.detections.push(aps_core::camera::Detection {

@@ -17,6 +17,9 @@ pub enum Perception {
 }
 
 impl Perception {
+    /// Every mode.
+    pub const ALL: [Perception; 3] = [Perception::Off, Perception::Detections, Perception::Images];
+
     /// Whether flowers are discovered in flight (not [`Perception::Off`]).
     pub fn is_on(self) -> bool {
         self != Perception::Off
@@ -64,12 +67,10 @@ impl<'de> serde::Deserialize<'de> for Perception {
                 Ok(v.into())
             }
             fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Perception, E> {
-                match v {
-                    "off" => Ok(Perception::Off),
-                    "detections" => Ok(Perception::Detections),
-                    "images" => Ok(Perception::Images),
-                    other => Err(E::invalid_value(serde::de::Unexpected::Str(other), &self)),
-                }
+                Perception::ALL
+                    .into_iter()
+                    .find(|p| p.name() == v)
+                    .ok_or_else(|| E::invalid_value(serde::de::Unexpected::Str(v), &self))
             }
         }
         d.deserialize_any(V)

@@ -76,11 +76,7 @@ impl Detector {
             .collect();
         let n_clutter =
             (flowers.len() as f64 * (1.0 - settings.precision) / settings.precision).round() as u32;
-        let z = if flowers.is_empty() {
-            aps_core::flowers::DEFAULT_FLOWER_HEIGHT
-        } else {
-            flowers.iter().map(|f| f.position.z).sum::<f64>() / flowers.len() as f64
-        };
+        let z = aps_core::flowers::mean_height(flowers);
         for k in 0..n_clutter {
             use rand::RngExt;
             let x = rng.random_range(bounds.x_min..=bounds.x_max);

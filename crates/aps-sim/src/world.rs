@@ -53,6 +53,8 @@ pub struct World {
     noise: EstimateNoise,
     noise_rng: ChaCha8Rng,
     hold: Hold,
+    /// Control period (s).
+    period: f64,
     substeps: usize,
     frame_every: u64,
     tick: u64,
@@ -78,7 +80,15 @@ struct Images {
     /// Height of the flowers' plane (m).
     plane: f64,
     seed: u64,
-    frames: u64,
+    /// Frames due so far (each seeds its sensor noise), and those drawn (the camera high
+    /// enough).
+    due: u64,
+    drawn: u64,
+}
+
+/// Control periods of `period` s between frames at `hz` (at least one).
+fn ticks_per_frame(hz: f64, period: f64) -> u64 {
+    ((1.0 / hz) / period).round().max(1.0) as u64
 }
 
 impl World {
@@ -104,10 +114,10 @@ impl World {
             settings.detector_seed,
         )?;
         let period = settings.period;
-        let ticks = |hz: f64| ((1.0 / hz) / period).round().max(1.0) as u64;
         Ok(Self {
             substeps: (period / sim.dt()).round().max(1.0) as usize,
-            frame_every: ticks(settings.detector.rate_hz),
+            frame_every: ticks_per_frame(settings.detector.rate_hz, period),
+            period,
             sim,
             detector,
             perception: settings.perception,
@@ -149,22 +159,16 @@ impl World {
             fov,
             min_height: min_range,
         };
-        let flowers = map.flowers();
-        let plane = if flowers.is_empty() {
-            0.0
-        } else {
-            flowers.iter().map(|f| f.position.z).sum::<f64>() / flowers.len() as f64
-        };
-        let period = self.substeps as f64 * self.sim.dt();
         self.images = Some(Images {
             renderer: FrameRenderer::new(scene, camera)?,
             pixels: Vec::with_capacity(3 * images.pixels * images.pixels),
             side: images.pixels,
-            every: ((1.0 / images.rate_hz) / period).round().max(1.0) as u64,
+            every: ticks_per_frame(images.rate_hz, self.period),
             taken: false,
-            plane,
+            plane: aps_core::flowers::mean_height(map.flowers()),
             seed,
-            frames: 0,
+            due: 0,
+            drawn: 0,
         });
         self.perception = false;
         // The true objects are the scene's flowers alone: the statistical model's clutter
@@ -282,18 +286,19 @@ impl World {
         if let Some(im) = &mut self.images {
             im.taken = false;
             if self.tick.is_multiple_of(im.every) {
-                im.frames += 1;
-                let seed = im.seed ^ im.frames.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+                im.due += 1;
+                let seed = im.seed ^ im.due.wrapping_mul(0x9e37_79b9_7f4a_7c15);
                 let drawn = im.renderer.render(&after, im.plane, seed, &mut im.pixels)?;
                 im.taken = drawn.is_some();
+                im.drawn += u64::from(im.taken);
             }
         }
         Ok(())
     }
 
-    /// Camera images drawn so far.
+    /// Camera images drawn so far (none while the camera is below its lowest height).
     pub fn images_taken(&self) -> u64 {
-        self.images.as_ref().map_or(0, |im| im.frames)
+        self.images.as_ref().map_or(0, |im| im.drawn)
     }
 
     /// `seconds` with the motors off (physics only, no frames): a landed vehicle comes to rest.

@@ -26,6 +26,16 @@ pub use utm::UtmZone;
 /// Default flower height above ground (m) when a file gives none (formulation §1.1).
 pub const DEFAULT_FLOWER_HEIGHT: f64 = 0.2;
 
+/// The flowers' mean height (m): the plane a downward camera sees them in;
+/// [`DEFAULT_FLOWER_HEIGHT`] for none.
+pub fn mean_height(flowers: &[Flower]) -> f64 {
+    if flowers.is_empty() {
+        DEFAULT_FLOWER_HEIGHT
+    } else {
+        flowers.iter().map(|f| f.position.z).sum::<f64>() / flowers.len() as f64
+    }
+}
+
 /// Largest accepted |coordinate| in metres. A field is at most a few kilometres across; a larger
 /// value is almost always a unit mistake (degrees or millimetres where metres were meant).
 pub const MAX_COORDINATE: f64 = 1.0e6;
