@@ -28,7 +28,9 @@ if [ -z "${APS_TEST_CAPPED:-}" ] && command -v timeout >/dev/null 2>&1; then
   exit "$rc"
 fi
 
-step() { printf '\n==> %s\n' "$*"; }
+t0=$(date +%s)
+# Each step with the seconds since the start: where a slow run spends its time.
+step() { printf '\n==> [%4d s] %s\n' "$(( $(date +%s) - t0 ))" "$*"; }
 
 if command -v rustup >/dev/null 2>&1; then
   for c in rustfmt clippy; do
@@ -118,4 +120,4 @@ APS_BIN="$PWD/target/release/aps" .venv/bin/python -m pytest -q --timeout=600 cr
 .venv/bin/python crates/aps-py/examples/paper_figures.py --out "$(mktemp -d)" --workers 2
 
 echo
-echo "all checks passed"
+echo "all checks passed ($(( $(date +%s) - t0 )) s)"
