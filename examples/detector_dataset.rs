@@ -10,7 +10,9 @@
 //!
 //! Arguments: the output folder, the number of scenes (default 400), the first seed (default
 //! 1000: the held-out scenes of the tests and the benchmark use seeds below 100) and the share
-//! of scenes with every flower hidden — leaves, mulch and distractors only (default 0.15).
+//! of scenes with every flower hidden — leaves, mulch and distractors only (default 0.15) — and
+//! the range of the distractors' density, per m² (default `2..40`; the fine-tuning set of hard
+//! negatives uses `20..60`).
 //! Each scene `NNNN` is `NNNN.png` (RGB), `NNNN.csv` (one visible flower a row: column, row
 //! and diameter in pixels; 0.5 is the middle of the first pixel) and a line of `scenes.jsonl`
 //! with its settings.
@@ -27,7 +29,7 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let dir = std::path::PathBuf::from(
         args.next()
-            .expect("usage: detector_dataset OUT_DIR [SCENES] [FIRST_SEED] [EMPTY_SHARE]"),
+            .expect("usage: detector_dataset OUT_DIR [SCENES] [FIRST_SEED] [EMPTY_SHARE] [LO..HI]"),
     );
     let scenes: u64 = args.next().map_or(400, |s| s.parse().expect("scenes"));
     let first: u64 = args.next().map_or(1000, |s| s.parse().expect("first seed"));
@@ -37,6 +39,14 @@ fn main() {
     assert!(
         (0.0..=1.0).contains(&empty_share),
         "the share of scenes without a visible flower is 0–1"
+    );
+    let (lo, hi): (f64, f64) = args.next().map_or((2.0, 40.0), |s| {
+        let (lo, hi) = s.split_once("..").expect("distractors as LO..HI");
+        (lo.parse().expect("LO"), hi.parse().expect("HI"))
+    });
+    assert!(
+        lo >= 0.0 && hi > lo,
+        "the distractors' density range is LO..HI with 0 <= LO < HI"
     );
     std::fs::create_dir_all(&dir).unwrap();
     let mut index = std::fs::File::create(dir.join("scenes.jsonl")).unwrap();
@@ -66,7 +76,7 @@ fn main() {
                 rng.random_range(0.05..0.25)
             },
             partly_covered: rng.random_range(0.05..0.35),
-            distractors: rng.random_range(2.0..40.0),
+            distractors: rng.random_range(lo..hi),
             noise: rng.random_range(1.0..8.0),
             blur: rng.random_bool(0.3),
             vignetting: rng.random_range(0.0..0.3),

@@ -21,15 +21,26 @@ scenes of the tests and benchmarks, seeds below 100, are never seen). Loss: the 
 loss on the centre map (Gaussian targets), L1 on the offsets and the log-diameter at centres.
 
 Usage (a Python with torch, onnx and pillow; the shipped model, as it was made — about
-25 minutes on 2 cores; the second run fine-tunes the first on scenes richer in distractors):
+30 minutes on 2 cores; the second run fine-tunes the first on scenes richer in distractors,
+the third — 6 minutes, 2026-12-24 — fine-tunes that one on hard negatives: half the scenes
+without a visible flower and 20–60 distractors per m², with a set of ordinary scenes beside
+them so that the flowers are not forgotten; it took the false positives on the held-out
+distractor scenes from 2 to 1 on 19.2 m²):
 
     cargo run --release --example detector_dataset -- /tmp/a 500 1000 0.15
     cargo run --release --example detector_dataset -- /tmp/b 600 3000 0.35
     cargo run --release --example detector_dataset -- /tmp/c 600 5000 0.6
+    cargo run --release --example detector_dataset -- /tmp/hn 500 9000 0.6 20..60
+    cargo run --release --example detector_dataset -- /tmp/hp 300 11000 0.15
     python scripts/train_detector.py /tmp/a /tmp/b --steps 7000 --out /tmp/first.onnx
     python scripts/train_detector.py /tmp/b /tmp/c --init /tmp/first.pt --lr 1e-3 --steps 2000 \
+        --out /tmp/second.onnx
+    python scripts/train_detector.py /tmp/hn /tmp/hp --init /tmp/second.onnx --lr 5e-4 --steps 1500 \
         --out crates/aps-vision/models/flowernet.onnx \
         --yolov8-test-model data/models/flowernet-yolov8.onnx
+
+(``--init`` takes a ``.pt`` the script wrote or a flowernet ``.onnx``: the shipped model can be
+fine-tuned on a user's own scenes the same way.)
 
 The input normalisation the model expects — ``(pixel / 255 − 0.5) / 0.25`` per channel, RGB,
 NCHW — and its decoding are the defaults of ``aps_vision::model::ModelSettings``.
@@ -99,6 +110,39 @@ class AsYolov8(nn.Module):
         cy = (gy + y[:, 2:3]) * STRIDE
         d = y[:, 3:4]
         return torch.cat([cx, cy, d, d, heat], 1).reshape(n, 5, h * w)
+
+
+def load_onnx(model: FlowerNet, path: pathlib.Path) -> None:
+    """Sets ``model``'s weights from a flowernet ONNX export. The exporter folds each batch norm
+    into the convolution before it (weight × γ/σ, bias β − μγ/σ): the convolution takes the
+    folded weight, and the batch norm becomes the identity plus the folded bias (mean 0,
+    variance 1 − ε, γ = 1), which is the same function as long as it stays in eval mode."""
+    import onnx
+    from onnx import numpy_helper
+
+    graph = onnx.load(str(path)).graph
+    weights = {t.name: numpy_helper.to_array(t) for t in graph.initializer}
+    convs = [n for n in graph.node if n.op_type == "Conv"]
+    if any(n.op_type == "BatchNormalization" for n in graph.node) or len(convs) != 5:
+        raise SystemExit(f"{path}: not a flowernet export (5 convolutions, batch norms folded)")
+    for k, node in enumerate(convs):
+        w = torch.from_numpy(weights[node.input[1]].copy())
+        b = torch.from_numpy(weights[node.input[2]].copy())
+        if k < 4:
+            conv, bn = model.body[k][0], model.body[k][1]
+            if conv.weight.shape != w.shape:
+                raise SystemExit(f"{path}: layer {k + 1} is {tuple(w.shape)}, flowernet's {tuple(conv.weight.shape)}")
+            with torch.no_grad():
+                conv.weight.copy_(w)
+                bn.weight.fill_(1.0)
+                bn.bias.copy_(b)
+                bn.running_mean.zero_()
+                bn.running_var.fill_(1.0 - bn.eps)
+        else:
+            with torch.no_grad():
+                model.head.weight.copy_(w)
+                model.head.bias.copy_(b)
+    print(f"started from {path} (batch norms frozen)")
 
 
 def load(dirname: pathlib.Path):
@@ -195,7 +239,9 @@ def main() -> None:
                     help="folders written by the detector_dataset example")
     ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("flowernet.onnx"))
     ap.add_argument("--init", type=pathlib.Path, default=None,
-                    help="start from these weights (a .pt the script wrote beside its ONNX)")
+                    help="start from these weights: a .pt the script wrote beside its ONNX, or a "
+                         "flowernet .onnx (the shipped model, say; its batch norms are folded into "
+                         "the convolutions, so they stay frozen while fine-tuning)")
     ap.add_argument("--steps", type=int, default=2500)
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (one cycle)")
@@ -214,7 +260,11 @@ def main() -> None:
     print(f"{len(train)} training scenes, {len(val)} for validation, "
           f"{sum(len(p) for _, p in scenes)} visible flowers")
     model = FlowerNet()
-    if a.init is not None:
+    frozen_bn = False
+    if a.init is not None and a.init.suffix == ".onnx":
+        load_onnx(model, a.init)
+        frozen_bn = True
+    elif a.init is not None:
         model.load_state_dict(torch.load(a.init))
     opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=a.lr, total_steps=a.steps, pct_start=0.1)
@@ -223,6 +273,10 @@ def main() -> None:
     t0 = time.time()
     for step in range(1, a.steps + 1):
         model.train()
+        if frozen_bn:
+            for m in model.modules():
+                if isinstance(m, nn.BatchNorm2d):
+                    m.eval()
         x, heat, reg, mask = batch(train, a.batch, a.crop, rng)
         loss = loss_fn(model, x, heat, reg, mask)
         opt.zero_grad()

@@ -38,6 +38,64 @@ fn r11_launch_in_lock_step_writes_what_the_in_process_mission_writes() {
 }
 
 #[test]
+fn launch_carries_camera_images_over_the_bus_and_writes_what_the_in_process_mission_writes() {
+    // `perception = "images"` over iceoryx2: the world node draws the frames and publishes
+    // them (1000 px: 3 MB each), the autopilot node's onboard detector finds the flowers.
+    let _bus = crate::harness::isolated_bus("launch_images");
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("images.toml");
+    std::fs::write(
+        &cfg,
+        "seed = 3\n[field]\nflowers = 4\nlength = 6.0\nwidth = 2.0\n[mission.images]\npixels = 1000\n",
+    )
+    .unwrap();
+    let (a, b) = (dir.path().join("launch"), dir.path().join("mission"));
+    let opts = |out: &std::path::Path| {
+        vec![
+            "--config".to_string(),
+            cfg.display().to_string(),
+            "--perception".into(),
+            "images".into(),
+            "--repeatable".into(),
+            "--quiet".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let mut launch = vec!["launch".to_string()];
+    launch.extend(opts(&a));
+    let o = run(&launch.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut mission = vec!["mission".to_string()];
+    mission.extend(opts(&b));
+    let o = run(&mission.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
+    eprintln!(
+        "launched on images: {} of 4 pollinated, {} frames",
+        summary["pollinated"], summary["camera_images"]
+    );
+    assert_eq!(summary["perception"], "images");
+    assert!(summary["camera_images"].as_u64().unwrap() > 10, "{summary}");
+    assert!(summary["pollinated"].as_u64().unwrap() >= 1, "{summary}");
+    for f in ["summary.json", "mission.mcap", "field.svg", "mission.toml"] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f} differs between aps launch and aps mission"
+        );
+    }
+    // In real time the frames cannot be drawn in their period here: refused with the reason.
+    let mut real = vec!["launch".to_string()];
+    real.extend(opts(&dir.path().join("real")));
+    real.extend(["--clock".to_string(), "real-time".into()]);
+    let o = run(&real.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("lock step"), "{}", stderr(&o));
+}
+
+#[test]
 fn r11_a_world_node_without_an_autopilot_says_so_and_fails() {
     let _bus = crate::harness::isolated_bus("no_pilot");
     let dir = tempfile::tempdir().unwrap();

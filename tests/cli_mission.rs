@@ -382,3 +382,31 @@ fn r24_dense_beds_are_pollinated_as_the_readme_says_and_the_closer_look_is_why()
         );
     }
 }
+
+#[test]
+fn perception_is_chosen_on_the_command_line_by_its_name() {
+    let dir = tempfile::tempdir().unwrap();
+    // `--perception off` is `--no-perception`: the same summary, byte for byte.
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    let o = small(&a, &["--perception", "off", "--repeatable"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = small(&b, &["--no-perception", "--repeatable"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |p: &Path| std::fs::read(p.join("summary.json")).unwrap();
+    assert_eq!(read(&a), read(&b));
+    let v: serde_json::Value = serde_json::from_slice(&read(&a)).unwrap();
+    assert_eq!(v["perception"], false);
+    // A name it does not know is refused with the names it does; the two options exclude
+    // each other.
+    let o = small(&dir.path().join("c"), &["--perception", "pixels"]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("pixels") && e.contains("images"), "{e}");
+    let o = small(
+        &dir.path().join("d"),
+        &["--perception", "images", "--no-perception"],
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
+}

@@ -281,8 +281,10 @@ pub(crate) struct Spec {
     seed: Option<u64>,
     #[pyo3(item)]
     wind: Option<f64>,
-    #[pyo3(item)]
-    perception: Option<bool>,
+    /// `False`/`"off"`, `True`/`"detections"` or `"images"` (a bad one is reported when the
+    /// configuration is read, as an `InvalidInputError`).
+    #[pyo3(item, from_py_with = perception_of)]
+    perception: Option<Result<aps_autopilot::Perception, String>>,
     #[pyo3(item)]
     vehicle: Option<String>,
     #[pyo3(item)]
@@ -301,11 +303,16 @@ impl Spec {
             (None, Some(text)) => aps_sim::config::MissionConfig::parse(text, &self.origin)?,
             (None, None) => aps_sim::config::MissionConfig::default(),
         };
+        let perception = self
+            .perception
+            .take()
+            .transpose()
+            .map_err(Failure::invalid)?;
         aps_sim::config::Overrides {
             flowers: self.flowers,
             seed: self.seed,
             wind: self.wind,
-            perception: self.perception,
+            perception,
             vehicle: self.vehicle,
             repeatable: self.repeatable,
             ..aps_sim::config::Overrides::default()
@@ -340,6 +347,19 @@ fn table_of(obj: &Bound<'_, PyAny>) -> PyResult<Option<Result<toml::Table, Strin
             )
         },
     )))
+}
+
+/// The `perception` override (`None`: none), with the spellings of the file.
+fn perception_of(
+    obj: &Bound<'_, PyAny>,
+) -> PyResult<Option<Result<aps_autopilot::Perception, String>>> {
+    if obj.is_none() {
+        return Ok(None);
+    }
+    Ok(Some(
+        pythonize::depythonize::<aps_autopilot::Perception>(obj)
+            .map_err(|e| format!("perception: {e}")),
+    ))
 }
 
 /// A configuration's vehicle, flower map and mission settings, checked as `aps mission` checks

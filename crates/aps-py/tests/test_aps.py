@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 from pathlib import Path
+from typing import Any, Dict
 
 import numpy as np
 import pytest
@@ -503,3 +504,19 @@ def test_vision_errors_are_clear(tmp_path: Path) -> None:
         aps.read_ortho(junk)
     with pytest.raises(aps.ApsIOError):
         aps.read_ortho(tmp_path / "missing.tif")
+
+
+def test_perception_takes_the_files_spellings_and_images_fly_from_python() -> None:
+    base: Dict[str, Any] = dict(flowers=3, seed=2, repeatable=True)
+    off = aps.run_mission(perception=False, **base)
+    assert off["perception"] is False and aps.run_mission(perception="off", **base) == off
+    on = aps.run_mission(perception="detections", **base)
+    assert on["perception"] is True and aps.run_mission(perception=True, **base) == on
+    assert "camera_images" not in on
+    with pytest.raises(aps.InvalidInputError, match="images"):
+        aps.run_mission(perception="pixels", **base)
+    # The onboard detector on the camera's frames: a small field and small frames.
+    small = {"field": {"length": 4.0, "width": 2.0}, "mission": {"images": {"pixels": 1000}}}
+    s = aps.run_mission(small, perception="images", **base)
+    assert s["end"]["kind"] == "completed" and s["perception"] == "images"
+    assert s["camera_images"] >= 1.5 * s["mission_time"]

@@ -17,13 +17,15 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
-use crate::bus::{Bus, BusConfig, BusError, DEFAULT_SPIN, Receiver, Sender, TickTimes};
+use crate::bus::{
+    Bus, BusConfig, BusError, DEFAULT_SPIN, ImageReceiver, Receiver, Sender, TickTimes,
+};
 use crate::msg::{
     COMMANDS, CommandMsg, DETECTIONS, DetectionsMsg, ESTIMATES, EVENTS, EstimateMsg, EventsMsg,
-    HEARTBEAT, HEARTBEAT_PERIOD, Header, HeartbeatMsg, MAX_DETECTIONS, MAX_EVENTS, MOTORS,
+    HEARTBEAT, HEARTBEAT_PERIOD, Header, HeartbeatMsg, IMAGES, MAX_DETECTIONS, MAX_EVENTS, MOTORS,
     MotorMsg, PLAN, PlanMsg, node_kind, node_state,
 };
-use aps_core::camera::Detection;
+use aps_core::camera::{CameraFrame, CameraImage, Detection};
 use aps_core::clock::Clock;
 use nalgebra::Point3;
 
@@ -89,6 +91,8 @@ pub fn read_checkpoint(path: &Path) -> std::io::Result<aps_autopilot::Checkpoint
 pub struct AutopilotNode {
     estimates: Receiver<EstimateMsg>,
     detections: Receiver<DetectionsMsg>,
+    /// The camera's images (`perception = "images"`).
+    images: ImageReceiver,
     commands: Receiver<CommandMsg>,
     motors: Sender<MotorMsg>,
     events: Sender<EventsMsg>,
@@ -131,6 +135,7 @@ impl AutopilotNode {
         Ok(Self {
             estimates: bus.receiver(ESTIMATES)?,
             detections: bus.receiver(DETECTIONS)?,
+            images: bus.image_receiver(IMAGES)?,
             commands: bus.receiver(COMMANDS)?,
             motors: bus.sender(MOTORS)?,
             events: bus.sender(EVENTS)?,
@@ -294,9 +299,26 @@ impl AutopilotNode {
                 frame_msg = Some(d);
             }
         }
+        // Or its image (the newest is kept; one of an earlier tick is stale).
+        let mut image = None;
+        while let Some(i) = self.images.try_recv()? {
+            if i.user_header().header.seq == seq {
+                image = Some(i);
+            }
+        }
         let state = estimate.to_state();
         let camera = Point3::new(state[0], state[1], state[2]);
-        let frame = frame_msg.as_ref().map(|d| d.frame(camera, &mut self.buf));
+        let frame = match &image {
+            Some(i) => Some(CameraFrame {
+                camera,
+                detections: &[],
+                image: Some(CameraImage {
+                    side: i.user_header().side as usize,
+                    pixels: i.payload(),
+                }),
+            }),
+            None => frame_msg.as_ref().map(|d| d.frame(camera, &mut self.buf)),
+        };
         // (Taken out of the node for the tick and put back after: no allocation.)
         let mut out = std::mem::take(&mut self.answer);
         let r = autopilot.tick(

@@ -16,7 +16,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
-use crate::msg::service_name;
+use crate::msg::{ImageHeader, service_name};
 
 /// The iceoryx2 service flavour of the runtime (inter-process, one thread per port).
 pub type Ipc = ipc::Service;
@@ -100,6 +100,22 @@ pub struct Receiver<T: Debug + ZeroCopySend + 'static> {
     subscriber: Subscriber<Ipc, T, ()>,
     listener: Listener<Ipc>,
 }
+
+/// The sending end of the camera images' topic: a slice of bytes (the RGB pixels) behind an
+/// [`ImageHeader`], in shared memory sized for the largest image at set-up.
+pub struct ImageSender {
+    publisher: Publisher<Ipc, [u8], ImageHeader>,
+    notifier: Notifier<Ipc>,
+    max_bytes: usize,
+}
+
+/// The receiving end of the camera images' topic.
+pub struct ImageReceiver {
+    subscriber: Subscriber<Ipc, [u8], ImageHeader>,
+}
+
+/// An image received: its header and its bytes, in shared memory until dropped.
+pub type ImageSample = iceoryx2::sample::Sample<Ipc, [u8], ImageHeader>;
 
 impl Bus {
     /// A node of mission `mission` named `name`. Records of dead nodes (a `kill -9` of an earlier
@@ -261,6 +277,107 @@ impl Bus {
             subscriber,
             listener,
         })
+    }
+}
+
+impl Bus {
+    fn images_service(
+        &self,
+        name: &ServiceName,
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], ImageHeader>,
+        BusError,
+    > {
+        // An image is megabytes: the world's publisher and one subscriber (two while a
+        // restarted autopilot replaces a dead one), each holding at most one image beyond the
+        // one it reads (the newest replaces an unread one), no history.
+        self.node
+            .service_builder(name)
+            .publish_subscribe::<[u8]>()
+            .user_header::<ImageHeader>()
+            .max_publishers(1)
+            .max_subscribers(2)
+            .subscriber_max_buffer_size(1)
+            .subscriber_max_borrowed_samples(1)
+            .enable_safe_overflow(true)
+            .history_size(0)
+            .open_or_create()
+            .map_err(|e| bad(format!("service {name}"), e))
+    }
+
+    /// The sending end of the images' topic `topic`, for images of at most `max_bytes`.
+    pub fn image_sender(&self, topic: &str, max_bytes: usize) -> Result<ImageSender, BusError> {
+        let (data, wake) = self.names(topic)?;
+        let publisher = self
+            .images_service(&data)?
+            .publisher_builder()
+            .initial_max_slice_len(max_bytes.max(1))
+            .allocation_strategy(AllocationStrategy::Static)
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| {
+                bad(
+                    format!("publisher of {topic} ({max_bytes} bytes an image)"),
+                    e,
+                )
+            })?;
+        let notifier = self
+            .event(&wake)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| bad(format!("notifier of {topic}"), e))?;
+        Ok(ImageSender {
+            publisher,
+            notifier,
+            max_bytes,
+        })
+    }
+
+    /// The receiving end of the images' topic `topic`.
+    pub fn image_receiver(&self, topic: &str) -> Result<ImageReceiver, BusError> {
+        let (data, _) = self.names(topic)?;
+        let subscriber = self
+            .images_service(&data)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| bad(format!("subscriber of {topic}"), e))?;
+        Ok(ImageReceiver { subscriber })
+    }
+}
+
+impl ImageSender {
+    /// Publishes `pixels` behind `header` (copied into shared memory once) and wakes the
+    /// receivers. An image larger than the set-up's is refused.
+    pub fn send(&self, header: ImageHeader, pixels: &[u8]) -> Result<(), BusError> {
+        if pixels.len() > self.max_bytes {
+            return Err(BusError(format!(
+                "an image of {} bytes is larger than the {} the images' topic was set up for",
+                pixels.len(),
+                self.max_bytes
+            )));
+        }
+        let mut sample = self
+            .publisher
+            .loan_slice_uninit(pixels.len())
+            .map_err(|e| bad("cannot loan an image", e))?;
+        *sample.user_header_mut() = header;
+        sample
+            .write_from_slice(pixels)
+            .send()
+            .map_err(|e| bad("cannot publish an image", e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| bad("cannot notify", e))?;
+        Ok(())
+    }
+}
+
+impl ImageReceiver {
+    /// The next image received, if any (only the newest is kept).
+    pub fn try_recv(&self) -> Result<Option<ImageSample>, BusError> {
+        self.subscriber
+            .receive()
+            .map_err(|e| bad("cannot receive an image", e))
     }
 }
 

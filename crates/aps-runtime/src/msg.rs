@@ -36,6 +36,9 @@ pub const MAX_CANDIDATES: usize = 1024;
 pub const ESTIMATES: &str = "estimates";
 /// Topic of [`DetectionsMsg`] (world → autopilot).
 pub const DETECTIONS: &str = "detections";
+/// Topic of the camera's images (world → autopilot, `perception = "images"`): the RGB bytes
+/// behind an [`ImageHeader`] ([`crate::bus::ImageSender`]).
+pub const IMAGES: &str = "images";
 /// Topic of [`MotorMsg`] (autopilot → world).
 pub const MOTORS: &str = "motors";
 /// Topic of [`CommandMsg`] (operator → autopilot).
@@ -57,6 +60,21 @@ pub const RECORD_BUFFER: usize = 1024;
 /// The name of the service of `topic` in mission `mission`.
 pub fn service_name(mission: u64, topic: &str) -> String {
     format!("aps/{mission:016x}/{topic}")
+}
+
+/// The header of a camera image: the tick it was taken at and its size (a square of `side`
+/// pixels, 3 bytes each, row by row from the north-west corner, as
+/// [`aps_core::camera::CameraImage`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("aps::ipc::ImageHeader/1")]
+#[repr(C)]
+pub struct ImageHeader {
+    /// Header (the time the image was taken).
+    pub header: Header,
+    /// Pixels a side.
+    pub side: u32,
+    /// Zero.
+    pub reserved: u32,
 }
 
 /// What every message starts with.

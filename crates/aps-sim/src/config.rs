@@ -112,8 +112,10 @@ pub struct Overrides {
     pub seed: Option<u64>,
     /// A steady wind along +y (m/s), with gusts of 0.3 × its speed (one σ per axis).
     pub wind: Option<f64>,
-    /// Perception on (survey and detect) or off (the whole map known).
-    pub perception: Option<bool>,
+    /// The autopilot's perception: off (the whole map known), the statistical camera's
+    /// detections, or images (the onboard detector on the camera's frames). The file's
+    /// spellings: `false`/`"off"`, `true`/`"detections"`, `"images"`.
+    pub perception: Option<Perception>,
     /// The path planner inside the receding horizon.
     pub planner: Option<Method>,
     /// The flight-control approach (1: Problem 2, 2: Problem 5).
@@ -157,13 +159,8 @@ impl Overrides {
             config.mission.sim.wind.steady = Vector3::new(0.0, w, 0.0);
             config.mission.sim.wind.gust_std = GUST_PER_WIND * w.abs();
         }
-        match self.perception {
-            Some(false) => config.mission.autopilot.perception = Perception::Off,
-            // On: as the file has it when it is on ("images" stays images), else detections.
-            Some(true) if !config.mission.autopilot.perception.is_on() => {
-                config.mission.autopilot.perception = Perception::Detections;
-            }
-            _ => {}
+        if let Some(p) = self.perception {
+            config.mission.autopilot.perception = p;
         }
         if let Some(m) = self.planner {
             config.mission.autopilot.planner.method = m;
@@ -475,7 +472,7 @@ mod tests {
             flowers: Some(12),
             seed: Some(9),
             wind: Some(-2.0),
-            perception: Some(false),
+            perception: Some(Perception::Off),
             planner: Some(Method::Exact),
             approach: Some(Approach::One),
             vehicle: Some("crazyflie".into()),

@@ -21,6 +21,7 @@ use std::collections::BTreeMap;
 use nalgebra::{Point3, Vector3};
 
 use aps_autopilot::Event as Onboard;
+use aps_autopilot::Perception;
 use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_core::model::{POS, State};
 
@@ -40,7 +41,7 @@ pub struct Referee {
     map: FlowerMap,
     standoff: f64,
     reach_tolerance: f64,
-    perception: bool,
+    perception: Perception,
     /// The field: a vehicle more than 10 m outside it has left it.
     field: FieldBounds,
     /// The survey altitude: a vehicle 20 m above it has left the field.
@@ -104,8 +105,8 @@ impl Referee {
     /// ceiling is 20 m above it), the time limit, the seed and whether wall times are recorded.
     pub fn new(map: &FlowerMap, settings: &MissionSettings, field: FieldBounds) -> Self {
         let a = &settings.autopilot;
-        let perception = a.perception.is_on();
-        let sources = if perception {
+        let perception = a.perception;
+        let sources = if perception.is_on() {
             BTreeMap::new()
         } else {
             map.flowers()
@@ -123,7 +124,7 @@ impl Referee {
             max_time: settings.max_time,
             seed: settings.seed,
             record_timings: settings.record_timings,
-            candidates: if perception { 0 } else { map.len() },
+            candidates: if perception.is_on() { 0 } else { map.len() },
             sources,
             visits: BTreeMap::new(),
             last_target: None,
@@ -154,7 +155,7 @@ impl Referee {
 
     /// What candidate `candidate`'s visit is judged as.
     fn source_of(&self, candidate: u32) -> Option<Source> {
-        if self.perception {
+        if self.perception.is_on() {
             self.visits.get(&candidate).copied().flatten()
         } else {
             self.sources.get(&candidate).copied()
@@ -163,7 +164,7 @@ impl Referee {
 
     /// Traces the visit of `candidate` to the true object nearest to the latest hop's aim.
     fn trace(&mut self, candidate: u32, world: &World) {
-        if !self.perception || self.visits.contains_key(&candidate) {
+        if !self.perception.is_on() || self.visits.contains_key(&candidate) {
             return;
         }
         let Some(target) = self.last_target else {
@@ -204,7 +205,7 @@ impl Referee {
                 self.resuming && self.judged_candidates.contains(&candidate)
             }
             Onboard::Detected { candidate, .. } => {
-                self.perception && self.confirmed.contains(&candidate)
+                self.perception.is_on() && self.confirmed.contains(&candidate)
             }
             _ => false,
         }
@@ -286,7 +287,7 @@ impl Referee {
     /// pollinated, and is judged as an autopilot's visit: pollinated after `dwell` seconds
     /// within the tolerance, missed when it leaves before.
     pub fn credit_holds(&mut self, dwell: f64) {
-        self.perception = false;
+        self.perception = Perception::Off;
         self.sources = self
             .map
             .flowers()
@@ -490,7 +491,7 @@ impl Referee {
             }
             // Nothing there (perception: a phantom of noise), or a candidate the referee was
             // never told of (whole map: cannot happen).
-            None if self.perception => {
+            None if self.perception.is_on() => {
                 self.false_pos += 1;
                 Event::FalsePositive { candidate }
             }
@@ -592,6 +593,7 @@ impl Referee {
             end,
             seed,
             perception: self.perception,
+            camera_images: world.takes_images().then(|| world.images_taken()),
             flowers_in_field: self.map.len(),
             clutter_in_field: world.detector().clutter(),
             detected: detected.len(),

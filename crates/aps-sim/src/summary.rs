@@ -120,8 +120,13 @@ pub struct MissionSummary {
     pub end: MissionEnd,
     /// The mission seed.
     pub seed: u64,
-    /// Whether flowers were discovered in flight.
-    pub perception: bool,
+    /// How flowers were discovered in flight: `false` (not: the whole map known), `true` (the
+    /// statistical camera's detections) or `"images"` (the onboard detector on camera frames).
+    pub perception: aps_autopilot::Perception,
+    /// Camera frames drawn and handed to the onboard detector (`"images"` only; left out of
+    /// the file otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_images: Option<u64>,
     /// True flowers in the field.
     pub flowers_in_field: usize,
     /// Clutter objects in the field.

@@ -186,6 +186,11 @@ impl World {
         self.images.is_some()
     }
 
+    /// The size of the camera's images in bytes (`side × side × 3`), when it takes them.
+    pub fn image_bytes(&self) -> Option<usize> {
+        self.images.as_ref().map(|i| 3 * i.side * i.side)
+    }
+
     /// Simulated time (s).
     pub fn time(&self) -> f64 {
         self.sim.time()

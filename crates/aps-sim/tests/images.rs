@@ -61,6 +61,12 @@ fn a_mission_flown_on_camera_images_finds_and_pollinates_the_flowers() {
         "{} false positives",
         s.false_positives_visited
     );
+    // The summary says how the flowers were found and counts the frames.
+    assert_eq!(s.perception, Perception::Images);
+    assert_eq!(s.camera_images, Some(images));
+    let json = serde_json::to_value(&s).unwrap();
+    assert_eq!(json["perception"], "images");
+    assert_eq!(json["camera_images"], images);
     // Two a second over the mission, from the take-off on.
     assert!(
         images as f64 >= 1.5 * s.mission_time,
@@ -91,4 +97,19 @@ fn perception_is_spelled_true_false_detections_or_images_and_nothing_else() {
     let (_, field) = c.flower_map().unwrap();
     let e = c.settings(field).unwrap_err().to_string();
     assert!(e.contains("images.rate_hz"), "{e}");
+}
+
+#[test]
+fn a_detections_summary_reads_and_writes_as_before_images() {
+    // `perception` stays a boolean and there is no frame count: summaries of the earlier modes
+    // are unchanged, and they read back.
+    let (s, _) = fly(&SMALL
+        .replace("\"images\"", "true")
+        .replace("flowers = 10", "flowers = 3"));
+    assert_eq!(s.camera_images, None);
+    let json = serde_json::to_value(&s).unwrap();
+    assert_eq!(json["perception"], true);
+    assert!(json.get("camera_images").is_none());
+    let back: MissionSummary = serde_json::from_value(json).unwrap();
+    assert_eq!(back.perception, Perception::Detections);
 }

@@ -259,12 +259,12 @@ fn the_learned_detector_meets_the_targets_on_every_scene_and_beats_the_classical
 }
 
 #[test]
-fn the_learned_detectors_false_positives_on_distractor_scenes_are_bounded() {
-    // Issue 26's target is ≤ 1 false positive per 10 m² (the classical detector holds it, 0 on
-    // every scene, above). The shipped flowernet, measured 2026-12-22: 1 on 6.4 m² of white
-    // mulch, 1 on black, 0 on silver — 2 on 19.2 m², 1.04 per 10 m², just above the target
-    // over the three (and 1.6 per 10 m² on each of the first two). Held here at what it does
-    // (a model that does worse fails), printed scene by scene; issue 26 stays open on it.
+fn the_learned_detectors_false_positives_on_distractor_scenes_are_within_the_target() {
+    // Issue 26's target: ≤ 1 false positive per 10 m² (the classical detector gives 0 on every
+    // scene, above). The shipped flowernet, fine-tuned on hard negatives (2026-12-24): 0 on
+    // 6.4 m² of white mulch, 0 on black, 1 on silver: 1 on 19.2 m², 0.52 per 10 m² (the model
+    // before the fine-tuning: 2, 1.04 per 10 m²). Held at the target over the three scenes,
+    // printed scene by scene.
     let mut model = aps_vision::ModelDetector::flowernet().unwrap();
     let (mut fp_all, mut area_all) = (0usize, 0.0);
     for (seed, mulch) in [(4, Mulch::White), (5, Mulch::Black), (8, Mulch::Silver)] {
@@ -285,8 +285,8 @@ fn the_learned_detectors_false_positives_on_distractor_scenes_are_bounded() {
         area_all += area;
     }
     assert!(
-        fp_all <= 2,
-        "{fp_all} false positives on {area_all} m² of distractors (2 measured)"
+        fp_all as f64 <= area_all / 10.0,
+        "{fp_all} false positives on {area_all} m² of distractors (1 measured)"
     );
 }
 

@@ -35,8 +35,12 @@ pub struct MissionArgs {
     #[arg(long)]
     pub force: bool,
     /// Know the whole map up front (the paper's orthoimage case) instead of detecting in flight.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "perception")]
     pub no_perception: bool,
+    /// Perception in flight: off, detections (the statistical camera model) or images (the
+    /// onboard detector on the camera's rendered frames; slow: about real time).
+    #[arg(long, value_name = "MODE", value_parser = perception_of)]
+    pub perception: Option<aps::autopilot::Perception>,
     /// Path planner inside the receding horizon.
     #[arg(long, value_enum)]
     pub planner: Option<Method>,
@@ -93,6 +97,20 @@ pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
     exit_code(&summary.end)
 }
 
+/// `--perception`'s value: one of the perception modes' names.
+fn perception_of(s: &str) -> std::result::Result<aps::autopilot::Perception, String> {
+    aps::autopilot::Perception::ALL
+        .into_iter()
+        .find(|p| p.name() == s)
+        .ok_or_else(|| {
+            let names: Vec<_> = aps::autopilot::Perception::ALL
+                .iter()
+                .map(|p| p.name())
+                .collect();
+            format!("`{s}` is not a perception mode: use {}", names.join(", "))
+        })
+}
+
 /// The configuration of `a`: its file (or the defaults) with the options over it.
 pub fn config_of(a: &MissionArgs) -> Result<aps::config::MissionConfig> {
     let mut config = match &a.config {
@@ -104,7 +122,11 @@ pub fn config_of(a: &MissionArgs) -> Result<aps::config::MissionConfig> {
         flowers: a.flowers,
         seed: a.seed,
         wind: a.wind,
-        perception: a.no_perception.then_some(false),
+        perception: if a.no_perception {
+            Some(aps::autopilot::Perception::Off)
+        } else {
+            a.perception
+        },
         planner: a.planner,
         approach: a.approach.map(|ap| match ap {
             1 => aps::control::qfcp::Approach::One,

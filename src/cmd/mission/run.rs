@@ -469,10 +469,11 @@ fn print_table(s: &MissionSummary, vehicle: &str) {
     println!(
         "APS mission — seed {}, vehicle {vehicle}, {}",
         s.seed,
-        if s.perception {
-            "flowers discovered in flight"
-        } else {
-            "whole map known"
+        match (s.perception, s.camera_images) {
+            (aps::autopilot::Perception::Off, _) => "whole map known".to_string(),
+            (aps::autopilot::Perception::Images, n) =>
+                format!("flowers found in camera images ({} frames)", n.unwrap_or(0)),
+            _ => "flowers discovered in flight".to_string(),
         }
     );
     println!("  outcome                  {end}");

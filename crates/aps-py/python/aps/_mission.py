@@ -19,7 +19,7 @@ def run_mission(
     flowers: Optional[int] = None,
     seed: Optional[int] = None,
     wind: Optional[float] = None,
-    perception: Optional[bool] = None,
+    perception: Union[None, bool, str] = None,
     vehicle: Optional[str] = None,
     repeatable: bool = False,
 ) -> Dict[str, Any]:
@@ -30,7 +30,9 @@ def run_mission(
             the same sections (``{"field": {"flowers": 20}, "seed": 3}``); every key left out
             takes the default (``aps mission --print-config``).
         flowers, seed, wind, perception, vehicle: the same overrides as ``aps mission``'s
-            options (``wind`` in m/s across the row; gusts scale with it).
+            options (``wind`` in m/s across the row; gusts scale with it; ``perception`` as
+            the file spells it: ``False``/``"off"``, ``True``/``"detections"`` or
+            ``"images"``, the onboard detector on rendered camera frames, about real time).
         repeatable: record no wall-clock times, so that two runs give equal summaries.
 
     Returns:
@@ -204,7 +206,7 @@ class World:
         flowers: Optional[int] = None,
         seed: Optional[int] = None,
         wind: Optional[float] = None,
-        perception: Optional[bool] = None,
+        perception: Union[None, bool, str] = None,
         vehicle: Optional[str] = None,
     ) -> None:
         self._w = _aps.World(_spec(config, flowers, seed, wind, perception, vehicle))
@@ -330,7 +332,7 @@ class Mission:
         flowers: Optional[int] = None,
         seed: Optional[int] = None,
         wind: Optional[float] = None,
-        perception: Optional[bool] = None,
+        perception: Union[None, bool, str] = None,
         vehicle: Optional[str] = None,
         repeatable: bool = False,
     ) -> None:
@@ -453,7 +455,7 @@ class Autopilot:
         flowers: Optional[int] = None,
         seed: Optional[int] = None,
         wind: Optional[float] = None,
-        perception: Optional[bool] = None,
+        perception: Union[None, bool, str] = None,
         vehicle: Optional[str] = None,
     ) -> None:
         self._a = _aps.Autopilot(_spec(config, flowers, seed, wind, perception, vehicle))
@@ -530,7 +532,7 @@ class Referee:
         flowers: Optional[int] = None,
         seed: Optional[int] = None,
         wind: Optional[float] = None,
-        perception: Optional[bool] = None,
+        perception: Union[None, bool, str] = None,
         vehicle: Optional[str] = None,
     ) -> None:
         self._r = _aps.Referee(_spec(config, flowers, seed, wind, perception, vehicle, True))

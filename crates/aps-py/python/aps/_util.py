@@ -46,7 +46,7 @@ def _spec(
     flowers: Optional[int] = None,
     seed: Optional[int] = None,
     wind: Optional[float] = None,
-    perception: Optional[bool] = None,
+    perception: Union[None, bool, str] = None,
     vehicle: Optional[str] = None,
     repeatable: bool = False,
 ) -> Dict[str, Any]:

@@ -14,7 +14,8 @@ use aps_sim::step::{Answer, Answered, Takeover};
 
 use super::{ClockMode, Pace, RuntimeError, WorldNode};
 use crate::autopilot_msg::{command_code, read_motor_msg};
-use crate::msg::{CommandMsg, DetectionsMsg, EstimateMsg, Header, MotorMsg};
+use crate::bus::BusError;
+use crate::msg::{CommandMsg, DetectionsMsg, EstimateMsg, Header, ImageHeader, MotorMsg};
 
 /// The autopilot node at the other end of the bus as what answers the world's ticks: it
 /// publishes each tick's camera frame and estimate and puts the node's answer (its events, plan
@@ -75,7 +76,26 @@ impl WorldNode {
             time: sensed.time,
         };
         if let Some(f) = frame {
-            self.detections.send(DetectionsMsg::new(h, f.detections))?;
+            match (f.image, &self.images) {
+                (None, _) => self.detections.send(DetectionsMsg::new(h, f.detections))?,
+                (Some(img), Some(images)) => {
+                    let side = u32::try_from(img.side)
+                        .map_err(|_| BusError(format!("an image of {} pixels a side", img.side)))?;
+                    let header = ImageHeader {
+                        header: h,
+                        side,
+                        reserved: 0,
+                    };
+                    images.send(header, img.pixels)?;
+                }
+                (Some(_), None) => {
+                    return Err(BusError(
+                        "a camera image with no images' topic set up (WorldNode::run sets it up)"
+                            .into(),
+                    )
+                    .into());
+                }
+            }
         }
         let sent = std::time::Instant::now();
         self.estimates.send(EstimateMsg::new(h, &sensed.estimate))?;

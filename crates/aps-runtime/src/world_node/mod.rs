@@ -13,10 +13,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use crate::autopilot_msg::event_from_item;
-use crate::bus::{Bus, BusError, DEFAULT_SPIN, Receiver, Sender, TickTimes, Waiter};
+use crate::bus::{Bus, BusError, DEFAULT_SPIN, ImageSender, Receiver, Sender, TickTimes, Waiter};
 use crate::msg::{
     COMMANDS, CommandMsg, DETECTIONS, DetectionsMsg, ESTIMATES, EVENTS, EstimateMsg, EventsMsg,
-    HEARTBEAT, HEARTBEAT_DEADLINE, Header, HeartbeatMsg, MOTORS, MotorMsg, PLAN, PlanMsg,
+    HEARTBEAT, HEARTBEAT_DEADLINE, Header, HeartbeatMsg, IMAGES, MOTORS, MotorMsg, PLAN, PlanMsg,
     node_kind,
 };
 use aps_autopilot::Event as Onboard;
@@ -178,6 +178,9 @@ pub struct WorldNode {
     failsafe: Failsafe,
     estimates: Sender<EstimateMsg>,
     detections: Sender<DetectionsMsg>,
+    /// The camera's images (`perception = "images"`), set up by [`Self::run`] when the world
+    /// takes them.
+    images: Option<ImageSender>,
     commands: Sender<CommandMsg>,
     motors: Receiver<MotorMsg>,
     events: Receiver<EventsMsg>,
@@ -208,6 +211,7 @@ impl WorldNode {
         Ok(Self {
             estimates: bus.sender(ESTIMATES)?,
             detections: bus.sender(DETECTIONS)?,
+            images: None,
             commands: bus.sender(COMMANDS)?,
             motors: bus.receiver(MOTORS)?,
             events: bus.receiver(EVENTS)?,
@@ -269,12 +273,19 @@ impl WorldNode {
         connect: Duration,
         observer: &mut dyn MissionObserver,
     ) -> Result<MissionEnd, RuntimeError> {
-        if sim.world().takes_images() {
-            return Err(MissionError::Setting {
-                setting: "autopilot.perception",
-                message: "\"images\" flies in one process only (aps mission, Python): the bus carries a frame's detections, not its image, so far; use perception = true with aps launch".into(),
+        if let Some(bytes) = sim.world().image_bytes() {
+            if let ClockMode::RealTime { .. } = self.clock {
+                return Err(MissionError::Setting {
+                    setting: "autopilot.perception",
+                    message: "\"images\" flies in lock step only: drawing a camera frame takes \
+                              longer than its period allows in real time here (about 0.8 s for \
+                              3000 px), and the onboard detector runs inside the control tick; \
+                              use --clock lock-step, or perception = true in real time"
+                        .into(),
+                }
+                .into());
             }
-            .into());
+            self.images = Some(self.bus.image_sender(IMAGES, bytes)?);
         }
         sim.start(observer);
         let link = BusLink::new(self, sim, deadline, connect);
