@@ -7,27 +7,26 @@ use crate::harness::{run, stderr};
 fn r11_launch_in_lock_step_writes_what_the_in_process_mission_writes() {
     let _bus = crate::harness::isolated_bus("launch_eq");
     let dir = tempfile::tempdir().unwrap();
-    let (a, b) = (dir.path().join("launch"), dir.path().join("mission"));
-    let opts = |out: &std::path::Path| {
-        vec![
-            "--flowers".to_string(),
-            "5".into(),
-            "--seed".into(),
-            "4".into(),
-            "--repeatable".into(),
-            "--quiet".into(),
-            "--out".into(),
-            out.display().to_string(),
-        ]
-    };
-    let mut launch = vec!["launch".to_string()];
-    launch.extend(opts(&a));
-    let o = run(&launch.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(o.status.success(), "{}", stderr(&o));
-    let mut mission = vec!["mission".to_string()];
-    mission.extend(opts(&b));
-    let o = run(&mission.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(o.status.success(), "{}", stderr(&o));
+    launch_writes_what_mission_writes(dir.path(), &["--flowers", "5", "--seed", "4"]);
+}
+
+/// Flies `opts` (with `--repeatable --quiet`) by `aps launch` into `dir/launch` and by `aps
+/// mission` into `dir/mission`, asserts that they wrote the same files, byte for byte, and
+/// returns the launched mission's summary.
+fn launch_writes_what_mission_writes(dir: &std::path::Path, opts: &[&str]) -> serde_json::Value {
+    let (a, b) = (dir.join("launch"), dir.join("mission"));
+    for (command, out) in [("launch", &a), ("mission", &b)] {
+        let mut args = vec![
+            command,
+            "--repeatable",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(opts);
+        let o = run(&args);
+        assert!(o.status.success(), "aps {command}: {}", stderr(&o));
+    }
     for f in ["summary.json", "mission.mcap", "field.svg", "mission.toml"] {
         assert_eq!(
             std::fs::read(a.join(f)).unwrap(),
@@ -35,6 +34,7 @@ fn r11_launch_in_lock_step_writes_what_the_in_process_mission_writes() {
             "{f} differs between aps launch and aps mission"
         );
     }
+    serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap()
 }
 
 #[test]
@@ -49,29 +49,9 @@ fn launch_carries_camera_images_over_the_bus_and_writes_what_the_in_process_miss
         "seed = 3\n[field]\nflowers = 4\nlength = 6.0\nwidth = 2.0\n[mission.images]\npixels = 1000\n",
     )
     .unwrap();
-    let (a, b) = (dir.path().join("launch"), dir.path().join("mission"));
-    let opts = |out: &std::path::Path| {
-        vec![
-            "--config".to_string(),
-            cfg.display().to_string(),
-            "--perception".into(),
-            "images".into(),
-            "--repeatable".into(),
-            "--quiet".into(),
-            "--out".into(),
-            out.display().to_string(),
-        ]
-    };
-    let mut launch = vec!["launch".to_string()];
-    launch.extend(opts(&a));
-    let o = run(&launch.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(o.status.success(), "{}", stderr(&o));
-    let mut mission = vec!["mission".to_string()];
-    mission.extend(opts(&b));
-    let o = run(&mission.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(o.status.success(), "{}", stderr(&o));
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap();
+    let cfg = cfg.to_str().unwrap();
+    let opts = ["--config", cfg, "--perception", "images"];
+    let summary = launch_writes_what_mission_writes(dir.path(), &opts);
     eprintln!(
         "launched on images: {} of 4 pollinated, {} frames",
         summary["pollinated"], summary["camera_images"]
@@ -79,18 +59,12 @@ fn launch_carries_camera_images_over_the_bus_and_writes_what_the_in_process_miss
     assert_eq!(summary["perception"], "images");
     assert!(summary["camera_images"].as_u64().unwrap() > 10, "{summary}");
     assert!(summary["pollinated"].as_u64().unwrap() >= 1, "{summary}");
-    for f in ["summary.json", "mission.mcap", "field.svg", "mission.toml"] {
-        assert_eq!(
-            std::fs::read(a.join(f)).unwrap(),
-            std::fs::read(b.join(f)).unwrap(),
-            "{f} differs between aps launch and aps mission"
-        );
-    }
     // In real time the frames cannot be drawn in their period here: refused with the reason.
-    let mut real = vec!["launch".to_string()];
-    real.extend(opts(&dir.path().join("real")));
-    real.extend(["--clock".to_string(), "real-time".into()]);
-    let o = run(&real.iter().map(String::as_str).collect::<Vec<_>>());
+    let real = dir.path().join("real");
+    let mut args = vec!["launch", "--quiet", "--out", real.to_str().unwrap()];
+    args.extend_from_slice(&opts);
+    args.extend_from_slice(&["--clock", "real-time"]);
+    let o = run(&args);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("lock step"), "{}", stderr(&o));
 }

@@ -196,3 +196,64 @@ fn r9_duration_options_reject_out_of_range_values() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+#[test]
+fn plan_drones_shares_the_flowers_and_reports_the_makespan_with_its_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = map_file(&dir, 40, 5);
+    let m = map.to_str().unwrap();
+    let v = plan_json(&[
+        "plan", "--map", m, "--start", "0,5", "--drones", "3", "--speed", "2", "--hover", "3",
+        "--json",
+    ]);
+    let drones = v["drones"].as_array().unwrap();
+    assert_eq!(drones.len(), 3);
+    let mut ids: Vec<u64> = drones
+        .iter()
+        .flat_map(|d| {
+            d["sorties"][0]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|i| i.as_u64().unwrap())
+        })
+        .collect();
+    ids.sort_unstable();
+    let truth: Vec<u64> = FlowerMap::read(&map)
+        .unwrap()
+        .flowers()
+        .iter()
+        .map(|f| u64::from(f.id))
+        .collect();
+    assert_eq!(ids, truth, "each flower once");
+    let makespan = v["makespan"].as_f64().unwrap();
+    let longest = drones
+        .iter()
+        .map(|d| d["time"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    assert!((makespan - longest).abs() < 1e-9);
+    assert!(makespan >= v["lower_bound"].as_f64().unwrap());
+    // The time model: length / speed + hover × flowers.
+    for d in drones {
+        let (l, n, t) = (
+            d["length"].as_f64().unwrap(),
+            d["flowers"].as_f64().unwrap(),
+            d["time"].as_f64().unwrap(),
+        );
+        assert!((l / 2.0 + 3.0 * n - t).abs() < 1e-9, "{d}");
+    }
+    // Without the time model, or with another method: refused with the reason.
+    let o = run(&["plan", "--map", m, "--drones", "2"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--speed"), "{}", stderr(&o));
+    let o = run(&[
+        "plan", "--map", m, "--drones", "2", "--speed", "2", "--hover", "3", "--method", "exact",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("ga"), "{}", stderr(&o));
+    let o = run(&[
+        "plan", "--map", m, "--drones", "2", "--speed", "0", "--hover", "3",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("speed"), "{}", stderr(&o));
+}

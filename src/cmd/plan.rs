@@ -8,6 +8,7 @@ use anyhow::{Context, Result};
 use nalgebra::Point3;
 
 use aps::core::flowers::FlowerMap;
+use aps::plan::fleet::{FleetPlan, FleetProblem};
 use aps::plan::{Method, PathProblem, PlanSettings};
 
 use super::{parse_duration, parse_point};
@@ -33,6 +34,16 @@ pub struct PlanArgs {
     /// Time limit (s, at most 10⁶); exact methods then report the best path and bound found.
     #[arg(long, value_parser = parse_duration)]
     pub time_limit: Option<std::time::Duration>,
+    /// Share the flowers among this many drones from the start point, minimising the makespan
+    /// (the longest drone's time; needs --speed and --hover; plans with the ga method).
+    #[arg(long, requires_all = ["speed", "hover"], value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub drones: Option<u32>,
+    /// With --drones: cruise speed (m/s) of the time model (path length / speed).
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// With --drones: hover time at each flower (s).
+    #[arg(long)]
+    pub hover: Option<f64>,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
@@ -59,6 +70,31 @@ pub fn run(a: PlanArgs) -> Result<ExitCode> {
     let method = a.method;
     let time_limit = a.time_limit;
     let positions: Vec<Point3<f64>> = flowers.iter().map(|f| f.position).collect();
+    if let Some(k) = a.drones {
+        if method != Method::Ga {
+            anyhow::bail!(
+                "--drones plans with the ga method (its single path, cut and improved); leave out --method {}",
+                method.name()
+            );
+        }
+        let problem = FleetProblem::new(
+            start,
+            &positions,
+            a.end,
+            k as usize,
+            a.speed.unwrap_or(f64::NAN),
+            a.hover.unwrap_or(f64::NAN),
+        )?
+        .with_ids(flowers.iter().map(|f| f.id).collect())?;
+        let settings = PlanSettings {
+            seed: a.seed,
+            time_limit,
+        };
+        let t0 = std::time::Instant::now();
+        let plan = aps::plan::fleet::plan_fleet(&problem, &settings)?;
+        let seconds = t0.elapsed().as_secs_f64();
+        return print_fleet(&a, &start_label, &problem, &plan, seconds);
+    }
     let problem = PathProblem::from_points(start, &positions, a.end)?
         .with_ids(flowers.iter().map(|f| f.id).collect())?;
     if !a.json && matches!(method, Method::Mtz) && problem.len() > 15 {
@@ -129,5 +165,72 @@ pub fn run(a: PlanArgs) -> Result<ExitCode> {
     )?;
     let ids: Vec<String> = r.ids.iter().map(u32::to_string).collect();
     writeln!(out, "order      {}", ids.join(" "))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `aps plan --drones`'s output: per drone its flowers (the map's ids) and time, the makespan
+/// and the bound.
+fn print_fleet(
+    a: &PlanArgs,
+    start_label: &str,
+    problem: &FleetProblem,
+    plan: &FleetPlan,
+    seconds: f64,
+) -> Result<ExitCode> {
+    let ids = |r: &[usize]| -> Vec<u32> { r.iter().map(|&i| problem.ids()[i]).collect() };
+    if a.json {
+        let drones: Vec<serde_json::Value> = plan
+            .routes
+            .iter()
+            .zip(&plan.times)
+            .enumerate()
+            .map(|(d, (r, t))| {
+                serde_json::json!({
+                    "drone": d,
+                    "sorties": [ids(r)],
+                    "flowers": r.len(),
+                    "length": problem.route_length(r),
+                    "time": t,
+                })
+            })
+            .collect();
+        let obj = serde_json::json!({
+            "method": "ga",
+            "drones": drones,
+            "makespan": plan.makespan,
+            "lower_bound": plan.lower_bound,
+            "gap": plan.gap(),
+            "seconds": seconds,
+            "flowers": problem.len(),
+        });
+        println!("{}", serde_json::to_string(&obj)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let mut out = std::io::stdout().lock();
+    writeln!(
+        out,
+        "map        {} ({} flowers, {} drones)",
+        a.map.display(),
+        problem.len(),
+        problem.drones()
+    )?;
+    writeln!(out, "start      {start_label}")?;
+    for (d, (r, t)) in plan.routes.iter().zip(&plan.times).enumerate() {
+        let list: Vec<String> = ids(r).iter().map(u32::to_string).collect();
+        writeln!(
+            out,
+            "drone {d:<3}  {t:8.1} s  {:4} flowers  {}",
+            r.len(),
+            list.join(" ")
+        )?;
+    }
+    writeln!(out, "makespan   {:.1} s", plan.makespan)?;
+    writeln!(
+        out,
+        "bound      {:.1} s (gap {:.1}%)",
+        plan.lower_bound,
+        100.0 * plan.gap()
+    )?;
+    writeln!(out, "time       {seconds:.3} s")?;
     Ok(ExitCode::SUCCESS)
 }

@@ -123,5 +123,45 @@ fn mtz(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, paper_ga, default_planner, fast_exact, mtz);
+/// The fleet planner (issue 27): 400 flowers in 8 beds over 40 m × 20 m and 1 000 in 10 beds
+/// over 100 m × 20 m, launch at (0, 0), speed 2 m/s, hover 3 s, K = 2, 4, 8. Prints each
+/// makespan with its bound before timing.
+fn fleet(c: &mut Criterion) {
+    use aps_core::flowers::BedsSpec;
+    use aps_plan::fleet::{FleetProblem, plan_fleet};
+    let mut g = c.benchmark_group("fleet");
+    g.sample_size(10);
+    for (n, beds, length, width) in [(400, 8, 40.0, 20.0), (1000, 10, 100.0, 20.0)] {
+        let spec = BedsSpec {
+            bounds: FieldBounds::new(length, width),
+            beds,
+            ..BedsSpec::default()
+        };
+        let map = FlowerMap::beds(n, &spec, 1).unwrap();
+        for k in [2, 4, 8] {
+            let p = FleetProblem::new(
+                Point3::new(0.0, 0.0, 0.2),
+                &map.positions(),
+                None,
+                k,
+                2.0,
+                3.0,
+            )
+            .unwrap();
+            let plan = plan_fleet(&p, &PlanSettings::default()).unwrap();
+            eprintln!(
+                "fleet {n} flowers, K = {k}: makespan {:.1} s, bound {:.1} s, gap {:.2}%",
+                plan.makespan,
+                plan.lower_bound,
+                100.0 * plan.gap()
+            );
+            g.bench_with_input(BenchmarkId::new(format!("{n}"), k), &p, |b, p| {
+                b.iter(|| black_box(plan_fleet(p, &PlanSettings::default()).unwrap()))
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, paper_ga, default_planner, fast_exact, mtz, fleet);
 criterion_main!(benches);

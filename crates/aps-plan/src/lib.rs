@@ -13,6 +13,8 @@
 //! | [`Method::Dfj`] | DFJ with lazy subtour cuts on HiGHS (feature `highs`) | proven optimum or a limit status with bound |
 //!
 //! [`horizon::RecedingHorizon`] replans over the waypoints ahead of the drone (formulation §2.4).
+//! [`fleet::plan_fleet`] shares the flowers among several drones from one launch point,
+//! minimising the makespan, with a lower bound.
 //!
 //! ```
 //! use aps_plan::prelude::*;
@@ -27,6 +29,7 @@
 #![warn(missing_docs)]
 
 pub mod exact;
+pub mod fleet;
 pub mod ga;
 pub mod horizon;
 mod local;

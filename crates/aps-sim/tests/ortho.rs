@@ -120,22 +120,27 @@ fn the_classical_detector_finds_rendered_flowers_at_2_5_and_4_mm_per_pixel() {
     assert!(worst.1 >= 0.90, "F1 {:.3} at 4 mm/px", worst.1);
 }
 
+/// Scene `seed`'s field with every flower hidden — leaves, mulch and 30 distractors per m²
+/// only — and its area (m²).
+fn distractors_only(seed: u64, mulch: Mulch) -> (aps_sim::ortho::Ortho, f64) {
+    let (map, bounds) = field(seed);
+    let s = OrthoSettings {
+        hidden: 1.0,
+        distractors: 30.0,
+        mulch,
+        seed,
+        ..OrthoSettings::default()
+    };
+    let o = render(&map, &bounds, &s).unwrap();
+    assert!(o.visible().is_empty());
+    (o, bounds.length() * bounds.width())
+}
+
 #[test]
 fn distractors_without_flowers_give_at_most_one_false_positive_per_10_square_metres() {
     for (seed, mulch) in [(4, Mulch::White), (5, Mulch::Black)] {
-        let (map, bounds) = field(seed);
-        // Every flower hidden: the image shows leaves, mulch and distractors only.
-        let s = OrthoSettings {
-            hidden: 1.0,
-            distractors: 30.0,
-            mulch,
-            seed,
-            ..OrthoSettings::default()
-        };
-        let o = render(&map, &bounds, &s).unwrap();
-        assert!(o.visible().is_empty());
+        let (o, area) = distractors_only(seed, mulch);
         let fp = detect(&o).len();
-        let area = bounds.length() * bounds.width();
         eprintln!("{mulch:?}: {fp} false positives on {area} m²");
         assert!(
             fp as f64 <= area / 10.0,
@@ -268,18 +273,8 @@ fn the_learned_detectors_false_positives_on_distractor_scenes_are_within_the_tar
     let mut model = aps_vision::ModelDetector::flowernet().unwrap();
     let (mut fp_all, mut area_all) = (0usize, 0.0);
     for (seed, mulch) in [(4, Mulch::White), (5, Mulch::Black), (8, Mulch::Silver)] {
-        let (map, bounds) = field(seed);
-        let s = OrthoSettings {
-            hidden: 1.0,
-            distractors: 30.0,
-            mulch,
-            seed,
-            ..OrthoSettings::default()
-        };
-        let o = render(&map, &bounds, &s).unwrap();
-        assert!(o.visible().is_empty());
+        let (o, area) = distractors_only(seed, mulch);
         let fp = detect_with(&mut model, &o).len();
-        let area = bounds.length() * bounds.width();
         eprintln!("learned, {mulch:?}: {fp} false positives on {area} m²");
         fp_all += fp;
         area_all += area;

@@ -5,7 +5,10 @@
 //! frame of `side` pixels covers 2·height·tan(fov/2) metres, so its ground sampling distance is
 //! that over `side`. A frame finer than the detector's target GSD (taken from low down) is
 //! binned to it first — averaging k × k blocks — so that the detector sees flowers at the
-//! scale it is made for, and a low frame costs a fraction of a high one.
+//! scale it is made for, and a low frame costs a fraction of a high one. The binning also
+//! brings a frame into the detector's own range of GSDs ([`Detector::gsd_range`]: a learned
+//! model's training range); a frame too coarse for it (from too high up) is skipped — nothing
+//! found, counted in [`FrameDetector::skipped`] — rather than refused.
 
 use crate::{Detection, Detector, RgbView, Tile, VisionError};
 
@@ -30,6 +33,7 @@ pub struct FrameDetector {
     binned: Vec<u8>,
     sums: Vec<u32>,
     found: Vec<Detection>,
+    skipped: u64,
 }
 
 impl std::fmt::Debug for FrameDetector {
@@ -55,6 +59,7 @@ impl FrameDetector {
             binned: Vec::new(),
             sums: Vec::new(),
             found: Vec::new(),
+            skipped: 0,
         })
     }
 
@@ -62,6 +67,11 @@ impl FrameDetector {
     /// flowers' plane with the full field of view `fov` (rad).
     pub fn gsd(side: usize, height: f64, fov: f64) -> f64 {
         2.0 * height * (0.5 * fov).tan() / side as f64
+    }
+
+    /// Frames too coarse for the detector, skipped with nothing found (see the module docs).
+    pub fn skipped(&self) -> u64 {
+        self.skipped
     }
 
     /// Appends the flowers in the square `image` taken from `height` (m) above the flowers'
@@ -92,7 +102,16 @@ impl FrameDetector {
         }
         let side = image.width;
         let gsd = Self::gsd(side, height, fov);
-        let k = ((self.target_gsd / gsd).floor() as usize).clamp(1, side.max(1));
+        let [finest, coarsest] = self.detector.gsd_range();
+        let mut k = ((self.target_gsd / gsd).floor() as usize).clamp(1, side.max(1));
+        if gsd * (k as f64) < finest {
+            // Finer than the detector works at: binned into its range.
+            k = ((finest / gsd).ceil() as usize).clamp(1, side.max(1));
+        }
+        if gsd * (k as f64) > coarsest {
+            self.skipped += 1;
+            return Ok(());
+        }
         let (view, tile_gsd) = if k >= 2 {
             let n = side / k;
             bin(image, k, n, &mut self.sums, &mut self.binned);
@@ -224,5 +243,56 @@ mod tests {
         assert!(d.detect(&img, 0.0, fov, &mut Vec::new()).is_err());
         assert!(d.detect(&img, 1.0, f64::NAN, &mut Vec::new()).is_err());
         assert!(FrameDetector::new(Box::new(Brightest(Default::default())), 0.0).is_err());
+    }
+
+    /// [`Brightest`] that works at 1.8–5.5 mm/px only (flowernet's training range).
+    struct Ranged(Brightest);
+
+    impl Detector for Ranged {
+        fn detect(&mut self, tile: &Tile<'_>, out: &mut Vec<Detection>) -> Result<(), VisionError> {
+            assert!(
+                (0.0018..=0.0055).contains(&tile.gsd),
+                "tile at {} m/px",
+                tile.gsd
+            );
+            self.0.detect(tile, out)
+        }
+        fn context(&self) -> f64 {
+            0.0
+        }
+        fn gsd_range(&self) -> [f64; 2] {
+            [0.0018, 0.0055]
+        }
+    }
+
+    #[test]
+    fn frames_are_binned_into_the_detectors_range_and_too_coarse_ones_skipped() {
+        // 1000 px with 90°: from 0.8 m 1.6 mm/px, which the target of 2.5 mm/px leaves
+        // unbinned (k = 1) but the detector's range needs binned 2 × 2 (3.2 mm/px); from 0.95 m
+        // 1.9 mm/px, in range as it is; from 3 m 6 mm/px, too coarse: skipped.
+        let side = 1000;
+        let px = vec![90u8; 3 * side * side];
+        let img = RgbView::new(side, side, &px).unwrap();
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let fov = std::f64::consts::FRAC_PI_2;
+        let mut d = FrameDetector::new(Box::new(Ranged(Brightest(seen.clone()))), 0.0025).unwrap();
+        for (height, want) in [(0.8, Some(0.0032)), (0.95, Some(0.0019)), (3.0, None)] {
+            let mut out = Vec::new();
+            let before = seen.lock().unwrap().len();
+            d.detect(&img, height, fov, &mut out).unwrap();
+            let got = seen.lock().unwrap()[before..].first().copied();
+            match want {
+                Some(g) => {
+                    let got = got.unwrap();
+                    assert!(
+                        (got - g).abs() < 1e-12,
+                        "{height} m: tile at {got}, want {g}"
+                    );
+                    assert_eq!(out.len(), 1);
+                }
+                None => assert!(got.is_none() && out.is_empty(), "{height} m: {got:?}"),
+            }
+        }
+        assert_eq!(d.skipped(), 1);
     }
 }

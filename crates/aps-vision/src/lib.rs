@@ -95,6 +95,12 @@ pub trait Detector {
     /// How far from a flower's centre the detector looks (m): tiles of a large image overlap
     /// by more than twice this ([`tiled`]), so that every flower is whole in one of them.
     fn context(&self) -> f64;
+
+    /// The ground sampling distances it works at, `[finest, coarsest]` (m per pixel); a tile
+    /// outside is refused. Default: any.
+    fn gsd_range(&self) -> [f64; 2] {
+        [0.0, f64::INFINITY]
+    }
 }
 
 /// A detector by name: `classical` ([`ClassicalDetector`]), `model` (the shipped flowernet,

@@ -624,6 +624,10 @@ impl Detector for ModelDetector {
         // The model works in pixels: its reach in metres is largest at the coarsest GSD.
         self.settings.context_px as f64 * self.settings.gsd_range[1]
     }
+
+    fn gsd_range(&self) -> [f64; 2] {
+        self.settings.gsd_range
+    }
 }
 
 #[cfg(test)]
