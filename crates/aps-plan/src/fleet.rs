@@ -25,6 +25,7 @@
 use nalgebra::Point3;
 
 use crate::local::LocalSearch;
+use crate::problem::check_point as check;
 use crate::{Method, PathProblem, PlanError, PlanSettings, solve};
 
 /// The fleet's problem: flowers, a launch point, an optional end point, K drones, the speed
@@ -63,19 +64,6 @@ impl FleetPlan {
         } else {
             0.0
         }
-    }
-}
-
-fn check(p: &Point3<f64>, what: impl FnOnce() -> String) -> Result<(), PlanError> {
-    if p.iter().all(|v| v.is_finite()) {
-        Ok(())
-    } else {
-        Err(PlanError::InvalidPoint {
-            what: what(),
-            x: p.x,
-            y: p.y,
-            z: p.z,
-        })
     }
 }
 

@@ -147,7 +147,8 @@ pub struct PathProblem {
     ids: Vec<u32>,
 }
 
-fn check_point(p: &Point3<f64>, what: impl FnOnce() -> String) -> Result<(), PlanError> {
+/// `Ok` for a point with finite coordinates, else the error naming it (`what`).
+pub(crate) fn check_point(p: &Point3<f64>, what: impl FnOnce() -> String) -> Result<(), PlanError> {
     if p.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {

@@ -76,6 +76,25 @@ fn a_mission_flown_on_camera_images_finds_and_pollinates_the_flowers() {
 }
 
 #[test]
+fn the_learned_detector_flies_on_camera_images_too() {
+    // flowernet onboard: the frames binned into its training range (1.8–5.5 mm/px). Measured
+    // 2026-12-24: 9 of 10 (as the classical detector), none false, 86 frames.
+    let text = format!("{SMALL}[mission.autopilot.vision]\ndetector = \"model\"\n");
+    let (s, images) = fly(&text);
+    println!(
+        "images, learned: {:?}, {} of {} pollinated, {} false positives, {images} images, {:.1} s",
+        s.end, s.pollinated, s.flowers_in_field, s.false_positives_visited, s.mission_time
+    );
+    assert_eq!(s.end, MissionEnd::Completed);
+    assert!(s.pollinated >= 8, "{} pollinated", s.pollinated);
+    assert!(
+        s.false_positives_visited <= 1,
+        "{} false positives",
+        s.false_positives_visited
+    );
+}
+
+#[test]
 fn perception_is_spelled_true_false_detections_or_images_and_nothing_else() {
     for (text, want) in [
         ("true", Perception::Detections),
