@@ -6,8 +6,9 @@
 //! of its flowers. A drone with no flower does not fly (time 0).
 //!
 //! The method, a first version (issue 27 item 1):
-//! 1. one path through every flower from the launch point (the single-drone planner,
-//!    [`crate::Method::Ga`]);
+//! 1. one path through every flower from the launch point (the single-drone planner's GA
+//!    and iterated local search, [`crate::ga::Memetic`], on a budget of 20 generations and 4
+//!    kicks per flower: deterministic given the seed);
 //! 2. that path cut into K consecutive pieces, one per drone, so that the longest piece's time is
 //!    least (exact for that order: a dynamic programme over the cut points);
 //! 3. local search to a local optimum of the makespan: each drone's path by 2-opt and
@@ -26,7 +27,7 @@ use nalgebra::Point3;
 
 use crate::local::LocalSearch;
 use crate::problem::check_point as check;
-use crate::{Method, PathProblem, PlanError, PlanSettings, solve};
+use crate::{PathProblem, PlanError, PlanSettings};
 
 /// The fleet's problem: flowers, a launch point, an optional end point, K drones, the speed
 /// and the hover time.
@@ -235,8 +236,7 @@ pub fn plan_fleet(p: &FleetProblem, settings: &PlanSettings) -> Result<FleetPlan
     let k = p.drones;
     let mut routes: Vec<Vec<usize>> = vec![Vec::new(); k];
     if !p.is_empty() {
-        let single = PathProblem::from_points(p.launch, &p.flowers, p.end)?;
-        let order = solve(&single, Method::Ga, settings)?.order;
+        let order = single_path(p, settings)?;
         routes = split(p, &order, k);
         improve(p, &mut routes)?;
     }
@@ -248,6 +248,22 @@ pub fn plan_fleet(p: &FleetProblem, settings: &PlanSettings) -> Result<FleetPlan
         makespan,
         lower_bound: p.lower_bound(),
     })
+}
+
+/// One path through every flower from the launch point (the first step; see the module docs).
+fn single_path(p: &FleetProblem, settings: &PlanSettings) -> Result<Vec<usize>, PlanError> {
+    let single = PathProblem::from_points(p.launch, &p.flowers, p.end)?;
+    let n = p.len() as u64;
+    let mut planner = crate::ga::Memetic::new(crate::ga::MemeticSettings {
+        ga: crate::ga::PaperGaSettings {
+            seed: settings.seed,
+            iterations: Some(GA_PER_FLOWER * n),
+            ..crate::ga::PaperGaSettings::default()
+        },
+        kicks: Some(KICKS_PER_FLOWER * n),
+        time_limit: settings.time_limit,
+    })?;
+    Ok(planner.solve(&single)?.order)
 }
 
 /// `order` cut into `k` consecutive pieces whose longest time is least (some may be empty).
@@ -294,6 +310,13 @@ fn split(p: &FleetProblem, order: &[usize], k: usize) -> Vec<Vec<usize>> {
     routes
 }
 
+/// The single path's GA generations per flower (the paper's budget, 0.9·N², is for a single
+/// drone's best path; here the moves after the cut matter more, and 1 000 flowers must plan in
+/// about a second).
+const GA_PER_FLOWER: u64 = 20;
+/// Its local-search kicks per flower.
+const KICKS_PER_FLOWER: u64 = 4;
+
 /// An improvement must beat this (s) to count: no cycling on rounding noise.
 const EPS: f64 = 1e-9;
 
@@ -326,42 +349,63 @@ fn improve(p: &FleetProblem, routes: &mut [Vec<usize>]) -> Result<(), PlanError>
 
 /// The best move of one flower off route `long` into another route at its cheapest place,
 /// if one shortens the longer of the two: (index in `long`, target route, position there,
-/// the two routes' new times).
+/// the two routes' new times). Removal and insertion are priced by their change of length
+/// (O(1) each), so a pass costs O(flowers of `long` × all flowers).
 fn best_move(
     p: &FleetProblem,
     routes: &[Vec<usize>],
     times: &[f64],
     long: usize,
 ) -> Option<(usize, usize, usize, f64, f64)> {
+    let d = |a: &Point3<f64>, b: &Point3<f64>| (a - b).norm();
+    // The point before position `i` of route `r` (the launch point before the first) and
+    // the one at it (the end point, if any, after the last).
+    let before = |r: &[usize], i: usize| -> Point3<f64> {
+        if i == 0 {
+            p.launch
+        } else {
+            p.flowers[r[i - 1]]
+        }
+    };
+    let at = |r: &[usize], i: usize| -> Option<Point3<f64>> {
+        if i < r.len() {
+            Some(p.flowers[r[i]])
+        } else {
+            p.end
+        }
+    };
+    let r = &routes[long];
     let current = times[long];
     let mut best: Option<(usize, usize, usize, f64, f64)> = None;
     let mut best_max = current - EPS;
-    let mut without = Vec::with_capacity(routes[long].len());
-    let mut with = Vec::new();
-    for f in 0..routes[long].len() {
-        without.clear();
-        without.extend(
-            routes[long]
-                .iter()
-                .enumerate()
-                .filter(|&(i, _)| i != f)
-                .map(|(_, &v)| v),
-        );
-        let t_long = p.route_time(&without);
+    for f in 0..r.len() {
+        let x = p.flowers[r[f]];
+        let a = before(r, f);
+        let saved = match at(r, f + 1) {
+            Some(b) => d(&a, &x) + d(&x, &b) - d(&a, &b),
+            None => d(&a, &x),
+        };
+        let t_long = if r.len() == 1 {
+            0.0
+        } else {
+            current - saved / p.speed - p.hover
+        };
         if t_long >= best_max {
             continue;
         }
-        let flower = routes[long][f];
-        for (to, r) in routes.iter().enumerate() {
+        for (to, q) in routes.iter().enumerate() {
             if to == long {
                 continue;
             }
-            for pos in 0..=r.len() {
-                with.clear();
-                with.extend_from_slice(&r[..pos]);
-                with.push(flower);
-                with.extend_from_slice(&r[pos..]);
-                let t_to = p.route_time(&with);
+            for pos in 0..=q.len() {
+                let a = before(q, pos);
+                let added = match at(q, pos) {
+                    Some(b) if !q.is_empty() => d(&a, &x) + d(&x, &b) - d(&a, &b),
+                    // An empty route: launch → x (→ end).
+                    Some(b) => d(&a, &x) + d(&x, &b),
+                    None => d(&a, &x),
+                };
+                let t_to = times[to] + added / p.speed + p.hover;
                 let m = t_long.max(t_to);
                 if m < best_max {
                     best_max = m;
@@ -455,12 +499,9 @@ mod tests {
         // starts, and it only improves: every K's makespan is at most the single path's time.
         let flowers = row(60);
         let o = Point3::origin();
-        let single = PathProblem::from_points(o, &flowers, Some(o)).unwrap();
-        let order = solve(&single, Method::Ga, &PlanSettings::default())
-            .unwrap()
-            .order;
         for k in 1..=4 {
             let p = FleetProblem::new(o, &flowers, Some(o), k, 2.0, 3.0).unwrap();
+            let order = single_path(&p, &PlanSettings::default()).unwrap();
             let plan = plan_fleet(&p, &PlanSettings::default()).unwrap();
             assert!(plan.makespan <= p.route_time(&order) + 1e-9, "K = {k}");
             assert!(plan.makespan + 1e-9 >= plan.lower_bound, "K = {k}");
