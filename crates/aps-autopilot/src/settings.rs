@@ -25,6 +25,11 @@ impl Perception {
         self != Perception::Off
     }
 
+    /// The mode of a name ([`Self::name`]), if it is one.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.name() == name)
+    }
+
     /// Its name in a mission file.
     pub fn name(self) -> &'static str {
         match self {
@@ -67,9 +72,7 @@ impl<'de> serde::Deserialize<'de> for Perception {
                 Ok(v.into())
             }
             fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Perception, E> {
-                Perception::ALL
-                    .into_iter()
-                    .find(|p| p.name() == v)
+                Perception::from_name(v)
                     .ok_or_else(|| E::invalid_value(serde::de::Unexpected::Str(v), &self))
             }
         }

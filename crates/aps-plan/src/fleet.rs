@@ -331,14 +331,12 @@ fn improve(p: &FleetProblem, routes: &mut [Vec<usize>]) -> Result<(), PlanError>
         let Some(long) = (0..routes.len()).max_by(|&a, &b| times[a].total_cmp(&times[b])) else {
             break;
         };
-        let Some((f, to, pos, t_long, t_to)) = best_move(p, routes, &times, long) else {
+        let Some((f, to, pos)) = best_move(p, routes, &times, long) else {
             break;
         };
         let flower = routes[long].remove(f);
         routes[to].insert(pos, flower);
-        times[long] = t_long;
-        times[to] = t_to;
-        // Re-optimise the two paths the move changed.
+        // Re-optimise the two paths the move changed, and time them.
         for r in [long, to] {
             polish(p, &mut routes[r])?;
             times[r] = p.route_time(&routes[r]);
@@ -348,15 +346,15 @@ fn improve(p: &FleetProblem, routes: &mut [Vec<usize>]) -> Result<(), PlanError>
 }
 
 /// The best move of one flower off route `long` into another route at its cheapest place,
-/// if one shortens the longer of the two: (index in `long`, target route, position there,
-/// the two routes' new times). Removal and insertion are priced by their change of length
+/// if one shortens the longer of the two: (index in `long`, target route, position there).
+/// Removal and insertion are priced by their change of length
 /// (O(1) each), so a pass costs O(flowers of `long` × all flowers).
 fn best_move(
     p: &FleetProblem,
     routes: &[Vec<usize>],
     times: &[f64],
     long: usize,
-) -> Option<(usize, usize, usize, f64, f64)> {
+) -> Option<(usize, usize, usize)> {
     let d = |a: &Point3<f64>, b: &Point3<f64>| (a - b).norm();
     // The point before position `i` of route `r` (the launch point before the first) and
     // the one at it (the end point, if any, after the last).
@@ -376,7 +374,7 @@ fn best_move(
     };
     let r = &routes[long];
     let current = times[long];
-    let mut best: Option<(usize, usize, usize, f64, f64)> = None;
+    let mut best: Option<(usize, usize, usize)> = None;
     let mut best_max = current - EPS;
     for f in 0..r.len() {
         let x = p.flowers[r[f]];
@@ -409,7 +407,7 @@ fn best_move(
                 let m = t_long.max(t_to);
                 if m < best_max {
                     best_max = m;
-                    best = Some((f, to, pos, t_long, t_to));
+                    best = Some((f, to, pos));
                 }
             }
         }

@@ -39,6 +39,18 @@ fn fly(text: &str) -> (MissionSummary, u64) {
     (m.finish(end, 0.0, &mut obs), images)
 }
 
+/// What [`SMALL`]'s row flown on images is held to, with either detector: completed, at
+/// least 8 of the 10 pollinated, at most 1 false positive visited.
+fn assert_the_row_is_flown(s: &MissionSummary) {
+    assert_eq!(s.end, MissionEnd::Completed);
+    assert!(s.pollinated >= 8, "{} pollinated", s.pollinated);
+    assert!(
+        s.false_positives_visited <= 1,
+        "{} false positives",
+        s.false_positives_visited
+    );
+}
+
 #[test]
 fn a_mission_flown_on_camera_images_finds_and_pollinates_the_flowers() {
     let (s, images) = fly(SMALL);
@@ -52,15 +64,9 @@ fn a_mission_flown_on_camera_images_finds_and_pollinates_the_flowers() {
         s.duplicates_visited,
         s.mission_time
     );
-    assert_eq!(s.end, MissionEnd::Completed);
     // Measured 2026-12-24: 9 of 10 (the tenth is under a leaf in the scene: 12% are), none
     // false, no duplicate.
-    assert!(s.pollinated >= 8, "{} pollinated", s.pollinated);
-    assert!(
-        s.false_positives_visited <= 1,
-        "{} false positives",
-        s.false_positives_visited
-    );
+    assert_the_row_is_flown(&s);
     // The summary says how the flowers were found and counts the frames.
     assert_eq!(s.perception, Perception::Images);
     assert_eq!(s.camera_images, Some(images));
@@ -85,13 +91,7 @@ fn the_learned_detector_flies_on_camera_images_too() {
         "images, learned: {:?}, {} of {} pollinated, {} false positives, {images} images, {:.1} s",
         s.end, s.pollinated, s.flowers_in_field, s.false_positives_visited, s.mission_time
     );
-    assert_eq!(s.end, MissionEnd::Completed);
-    assert!(s.pollinated >= 8, "{} pollinated", s.pollinated);
-    assert!(
-        s.false_positives_visited <= 1,
-        "{} false positives",
-        s.false_positives_visited
-    );
+    assert_the_row_is_flown(&s);
 }
 
 #[test]

@@ -99,16 +99,13 @@ pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
 
 /// `--perception`'s value: one of the perception modes' names.
 fn perception_of(s: &str) -> std::result::Result<aps::autopilot::Perception, String> {
-    aps::autopilot::Perception::ALL
-        .into_iter()
-        .find(|p| p.name() == s)
-        .ok_or_else(|| {
-            let names: Vec<_> = aps::autopilot::Perception::ALL
-                .iter()
-                .map(|p| p.name())
-                .collect();
-            format!("`{s}` is not a perception mode: use {}", names.join(", "))
-        })
+    aps::autopilot::Perception::from_name(s).ok_or_else(|| {
+        let names: Vec<_> = aps::autopilot::Perception::ALL
+            .iter()
+            .map(|p| p.name())
+            .collect();
+        format!("`{s}` is not a perception mode: use {}", names.join(", "))
+    })
 }
 
 /// The configuration of `a`: its file (or the defaults) with the options over it.
