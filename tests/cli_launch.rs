@@ -15,7 +15,8 @@ fn r11_launch_in_lock_step_writes_what_the_in_process_mission_writes() {
 /// returns the launched mission's summary.
 fn launch_writes_what_mission_writes(dir: &std::path::Path, opts: &[&str]) -> serde_json::Value {
     let (a, b) = (dir.join("launch"), dir.join("mission"));
-    for (command, out) in [("launch", &a), ("mission", &b)] {
+    let fly = |command: &str, out: &std::path::Path| {
+        let _ = std::fs::remove_dir_all(out);
         let mut args = vec![
             command,
             "--repeatable",
@@ -26,7 +27,10 @@ fn launch_writes_what_mission_writes(dir: &std::path::Path, opts: &[&str]) -> se
         args.extend_from_slice(opts);
         let o = run(&args);
         assert!(o.status.success(), "aps {command}: {}", stderr(&o));
-    }
+        stderr(&o)
+    };
+    undisturbed("aps launch", || ((), fly("launch", &a)));
+    fly("mission", &b);
     for f in ["summary.json", "mission.mcap", "field.svg", "mission.toml"] {
         assert_eq!(
             std::fs::read(a.join(f)).unwrap(),
@@ -35,6 +39,106 @@ fn launch_writes_what_mission_writes(dir: &std::path::Path, opts: &[&str]) -> se
         );
     }
     serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap()
+}
+
+/// How many times a run of processes is flown before a loaded machine is blamed.
+const ATTEMPTS: usize = 3;
+
+/// The value of the first of [`ATTEMPTS`] runs of `attempt` (which returns its value and the
+/// run's standard error) that the failsafe did not take over for a late heartbeat alone.
+///
+/// A heartbeat later than the world's 40 ms deadline is taken for a hang, by design (a lost
+/// autopilot must be noticed within 50 ms, SPEC "Runtime"); on a loaded 2-core machine the
+/// heartbeat thread is now and then not scheduled that long, CI saw it. Such a run flies a
+/// hold and a resume its reference does not: it says nothing of what these tests compare.
+/// Any other difference is not retried. `tests/faults.rs` (`assert_takeovers`) accepts late
+/// beats by the same rule.
+fn undisturbed<T>(what: &str, mut attempt: impl FnMut() -> (T, String)) -> T {
+    let mut seen = Vec::new();
+    for n in 1..=ATTEMPTS {
+        let (value, err) = attempt();
+        let takeovers = failsafe_lines(&err);
+        if takeovers.is_empty() || !takeovers.iter().all(|l| is_late_beat(l)) {
+            return value;
+        }
+        eprintln!(
+            "{what}, attempt {n} of {ATTEMPTS}: a late heartbeat taken for a hang, flown again: {takeovers:?}"
+        );
+        seen.extend(takeovers);
+    }
+    panic!(
+        "{what}: every one of {ATTEMPTS} runs had a late heartbeat taken for a hang (is the machine overloaded?): {seen:?}"
+    );
+}
+
+/// The failsafe's takeover lines of a run's standard error.
+fn failsafe_lines(err: &str) -> Vec<String> {
+    err.lines()
+        .filter(|l| l.contains("failsafe: "))
+        .map(str::to_string)
+        .collect()
+}
+
+/// Whether a takeover line is for a heartbeat late by less than 0.25 s (a loaded machine),
+/// not for a dead, silent or long-hung autopilot.
+fn is_late_beat(line: &str) -> bool {
+    let Some(rest) = line.split("stopped beating").nth(1) else {
+        return false;
+    };
+    let Some(quiet) = rest.split("no heartbeat for ").nth(1) else {
+        return false;
+    };
+    let quiet = quiet.split(')').next().unwrap_or("");
+    debug_duration_seconds(quiet).is_some_and(|s| s < 0.25)
+}
+
+/// A `Duration`'s `{:?}` text ("41.2ms", "1.5s", "900µs", "12ns") in seconds.
+fn debug_duration_seconds(text: &str) -> Option<f64> {
+    let split = text.find(|c: char| !(c.is_ascii_digit() || c == '.'))?;
+    let (number, unit) = text.split_at(split);
+    let scale = match unit {
+        "s" => 1.0,
+        "ms" => 1e-3,
+        "µs" | "us" => 1e-6,
+        "ns" => 1e-9,
+        _ => return None,
+    };
+    Some(number.parse::<f64>().ok()? * scale)
+}
+
+#[test]
+fn late_beats_are_told_from_other_takeovers() {
+    let line = |reason: &str| {
+        format!("failsafe: {reason}; noticed 0.1 ms after; holding (1.00, 2.00, 1.50)")
+    };
+    let hung = |quiet: &str| {
+        line(&format!(
+            "the autopilot stopped beating (tick 7, t = 0.070 s, no heartbeat for {quiet}): hung or stopped"
+        ))
+    };
+    assert!(is_late_beat(&hung("41.203ms")));
+    assert!(is_late_beat(&hung("249ms")));
+    assert!(!is_late_beat(&hung("250.1ms")));
+    assert!(!is_late_beat(&hung("1.2s")));
+    assert!(!is_late_beat(&line(
+        "the autopilot died (tick 7, t = 0.070 s, noticed 3ms after)"
+    )));
+    let err = format!("warning: x\n{}\n{}\n", hung("45ms"), hung("60ms"));
+    assert_eq!(failsafe_lines(&err).len(), 2);
+    let mut runs = 0;
+    let v = undisturbed("test", || {
+        runs += 1;
+        (
+            runs,
+            if runs < 2 {
+                hung("45ms")
+            } else {
+                String::new()
+            },
+        )
+    });
+    assert_eq!((v, runs), (2, 2));
+    assert_eq!(undisturbed("test", || (9, line("the autopilot died"))), 9);
 }
 
 #[test]
@@ -147,6 +251,7 @@ fn r11_two_missions_at_once_never_see_each_other() {
     // One spins before sleeping (the default), the other only sleeps on events: same outcome.
     let spawn = |name: &str, seed: &str| {
         let spin = if name == "a" { "100" } else { "0" };
+        let _ = std::fs::remove_dir_all(dir.path().join(name));
         crate::harness::aps()
             .args([
                 "launch",
@@ -166,17 +271,51 @@ fn r11_two_missions_at_once_never_see_each_other() {
             .spawn()
             .unwrap()
     };
-    let (a, b) = (spawn("a", "1"), spawn("b", "2"));
-    for (child, name, seed) in [(a, "a", "1"), (b, "b", "2")] {
-        let o = crate::harness::finish(child, &format!("aps launch of mission {name}"));
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Both at once, again if a late heartbeat (a loaded machine) was taken for a hang.
+    undisturbed("two launches at once", || {
+        let (a, b) = (spawn("a", "1"), spawn("b", "2"));
+        let mut err = String::new();
+        for (child, name) in [(a, "a"), (b, "b")] {
+            let o = crate::harness::finish(child, &format!("aps launch of mission {name}"));
+            assert!(o.status.success(), "{}", stderr(&o));
+            err.push_str(&stderr(&o));
+        }
+        ((), err)
+    });
+    for (name, seed) in [("a", "1"), ("b", "2")] {
         let reference = dir.path().join(format!("{name}-ref"));
         mission_into(&reference, &["--flowers", "4", "--seed", seed]);
-        assert_eq!(
-            std::fs::read(dir.path().join(name).join("summary.json")).unwrap(),
-            std::fs::read(reference.join("summary.json")).unwrap(),
-            "mission {name} was disturbed by the other"
+        assert_same_summary(
+            &dir.path().join(name),
+            &reference,
+            &format!("mission {name} was disturbed by the other"),
         );
+    }
+}
+
+/// Asserts that the summaries in `a` and `b` are the same, byte for byte, naming the fields
+/// that differ when they are not.
+fn assert_same_summary(a: &std::path::Path, b: &std::path::Path, what: &str) {
+    let (x, y) = (
+        std::fs::read(a.join("summary.json")).unwrap(),
+        std::fs::read(b.join("summary.json")).unwrap(),
+    );
+    if x != y {
+        let parse = |b: &[u8]| serde_json::from_slice::<serde_json::Value>(b).unwrap();
+        let (x, y) = (parse(&x), parse(&y));
+        let differ: Vec<String> = x
+            .as_object()
+            .unwrap()
+            .iter()
+            .filter(|(k, v)| y.get(k.as_str()) != Some(v))
+            .map(|(k, v)| {
+                format!(
+                    "{k}: {v} vs {}",
+                    y.get(k.as_str()).unwrap_or(&serde_json::Value::Null)
+                )
+            })
+            .collect();
+        panic!("{what}: {differ:?}");
     }
 }
 
@@ -221,39 +360,35 @@ fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
         bus.root().display()
     );
     // The same mission id again: it starts and completes as if nothing had happened.
-    let (w, a) = (
-        node("world", "again", "4", &[]),
-        node("autopilot", "again", "4", &[]),
-    );
-    let (wo, ao) = (
-        crate::harness::finish(w, "the world node"),
-        crate::harness::finish(a, "the autopilot node"),
-    );
-    assert!(
-        wo.status.success(),
-        "{}",
-        String::from_utf8_lossy(&wo.stderr)
-    );
-    assert!(
-        ao.status.success(),
-        "{}",
-        String::from_utf8_lossy(&ao.stderr)
-    );
-    // The clean-up this relies on happened, and was told (not swallowed).
-    let told = format!(
-        "{}{}",
-        String::from_utf8_lossy(&wo.stderr),
-        String::from_utf8_lossy(&ao.stderr)
-    );
-    assert!(
-        told.contains("removed the records of") && told.contains("dead nodes"),
-        "no node said it cleaned up the killed run: {told}"
-    );
+    let mut first = true;
+    undisturbed("the run after the killed one", || {
+        let _ = std::fs::remove_dir_all(dir.path().join("again"));
+        let (w, a) = (
+            node("world", "again", "4", &[]),
+            node("autopilot", "again", "4", &[]),
+        );
+        let (wo, ao) = (
+            crate::harness::finish(w, "the world node"),
+            crate::harness::finish(a, "the autopilot node"),
+        );
+        assert!(wo.status.success(), "{}", stderr(&wo));
+        assert!(ao.status.success(), "{}", stderr(&ao));
+        // The clean-up this relies on happened, and was told (not swallowed), by the first
+        // run after the killed one.
+        let told = format!("{}{}", stderr(&wo), stderr(&ao));
+        assert!(
+            !std::mem::take(&mut first)
+                || (told.contains("removed the records of") && told.contains("dead nodes")),
+            "no node said it cleaned up the killed run: {told}"
+        );
+        ((), told)
+    });
     let reference = dir.path().join("ref");
     mission_into(&reference, &["--flowers", "4", "--seed", "5"]);
-    assert_eq!(
-        std::fs::read(dir.path().join("again").join("summary.json")).unwrap(),
-        std::fs::read(reference.join("summary.json")).unwrap()
+    assert_same_summary(
+        &dir.path().join("again"),
+        &reference,
+        "the run after the killed one",
     );
 }
 

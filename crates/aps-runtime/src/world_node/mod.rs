@@ -396,7 +396,10 @@ impl WorldNode {
                     .get()
                     .map(|b| now - b)
                     .filter(|&q| q > HEARTBEAT_DEADLINE);
-                let dead = now - checked >= Duration::from_millis(10) && {
+                // Every 10 ms, and at once when the beats have gone stale: a killed process
+                // stops beating before its exit is complete, and it is told dead, not hung,
+                // if it is gone by the time its silence is noticed.
+                let dead = (stale.is_some() || now - checked >= Duration::from_millis(10)) && {
                     checked = now;
                     !self.bus.alive("autopilot")?
                 };
