@@ -14,4 +14,5 @@ mod cli_vehicle;
 mod faults;
 mod fleet;
 mod fuzz;
+mod late_beats;
 mod vehicle_files;
