@@ -257,3 +257,117 @@ fn plan_drones_shares_the_flowers_and_reports_the_makespan_with_its_bound() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("speed"), "{}", stderr(&o));
 }
+
+#[test]
+fn plan_drones_with_batteries_flies_sorties_within_the_endurance_with_swaps_between() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = map_file(&dir, 40, 5);
+    let m = map.to_str().unwrap();
+    let (endurance, swap) = (60.0, 20.0);
+    let v = plan_json(&[
+        "plan",
+        "--map",
+        m,
+        "--start",
+        "50,5",
+        "--drones",
+        "2",
+        "--speed",
+        "2",
+        "--hover",
+        "3",
+        "--endurance",
+        "60",
+        "--swap",
+        "20",
+        "--json",
+    ]);
+    assert_eq!(v["batteries"]["endurance"], endurance);
+    assert_eq!(v["batteries"]["swap"], swap);
+    let drones = v["drones"].as_array().unwrap();
+    let mut ids: Vec<u64> = Vec::new();
+    let mut flown = 0;
+    for d in drones {
+        let sorties = d["sorties"].as_array().unwrap();
+        let times: Vec<f64> = d["sortie_times"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t.as_f64().unwrap())
+            .collect();
+        assert_eq!(sorties.len(), times.len(), "{d}");
+        flown += sorties.len();
+        for (s, t) in sorties.iter().zip(&times) {
+            assert!(!s.as_array().unwrap().is_empty(), "{d}");
+            assert!(*t <= endurance + 1e-9, "{d}");
+            ids.extend(s.as_array().unwrap().iter().map(|i| i.as_u64().unwrap()));
+        }
+        // A drone's time: its sorties and a swap between each two.
+        let swaps = swap * sorties.len().saturating_sub(1) as f64;
+        let t = d["time"].as_f64().unwrap();
+        assert!((times.iter().sum::<f64>() + swaps - t).abs() < 1e-9, "{d}");
+    }
+    // 120 s of hovering (and the flights) in sorties of at most 60 s: at least 3 sorties.
+    assert!(flown >= 3, "{v}");
+    ids.sort_unstable();
+    assert_eq!(ids.len(), 40, "each flower once");
+    ids.dedup();
+    assert_eq!(ids.len(), 40, "each flower once");
+    assert!(v["makespan"].as_f64().unwrap() >= v["lower_bound"].as_f64().unwrap());
+    // The text output shows the sorties.
+    let o = run(&[
+        "plan",
+        "--map",
+        m,
+        "--start",
+        "50,5",
+        "--drones",
+        "2",
+        "--speed",
+        "2",
+        "--hover",
+        "3",
+        "--endurance",
+        "60",
+        "--swap",
+        "20",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("batteries  60 s a sortie, 20 s a swap"),
+        "{}",
+        stdout(&o)
+    );
+    assert!(stdout(&o).contains(" | "), "{}", stdout(&o));
+    // Bad batteries are refused with the reason: a swap without an endurance, an endurance
+    // without drones, one too short for a flower alone (named).
+    let o = run(&[
+        "plan", "--map", m, "--drones", "2", "--speed", "2", "--hover", "3", "--swap", "5",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--endurance"), "{}", stderr(&o));
+    let o = run(&["plan", "--map", m, "--endurance", "60"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--drones"), "{}", stderr(&o));
+    let o = run(&[
+        "plan",
+        "--map",
+        m,
+        "--start",
+        "50,5",
+        "--drones",
+        "2",
+        "--speed",
+        "2",
+        "--hover",
+        "3",
+        "--endurance",
+        "3.5",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("endurance") && stderr(&o).contains("flower"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -44,6 +44,13 @@ pub struct PlanArgs {
     /// With --drones: hover time at each flower (s).
     #[arg(long)]
     pub hover: Option<f64>,
+    /// With --drones: the longest a sortie may take, flight and hover (s); the drones come
+    /// back to the start point for a battery swap between sorties (multi-trip).
+    #[arg(long, requires = "drones")]
+    pub endurance: Option<f64>,
+    /// With --endurance: the time of a battery swap at the start point (s).
+    #[arg(long, requires = "endurance", default_value_t = 0.0)]
+    pub swap: f64,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
@@ -86,6 +93,10 @@ pub fn run(a: PlanArgs) -> Result<ExitCode> {
             a.hover.unwrap_or(f64::NAN),
         )?
         .with_ids(flowers.iter().map(|f| f.id).collect())?;
+        let problem = match a.endurance {
+            Some(e) => problem.with_batteries(e, a.swap)?,
+            None => problem,
+        };
         let settings = PlanSettings {
             seed: a.seed,
             time_limit,
@@ -178,25 +189,43 @@ fn print_fleet(
     seconds: f64,
 ) -> Result<ExitCode> {
     let ids = |r: &[usize]| -> Vec<u32> { r.iter().map(|&i| problem.ids()[i]).collect() };
+    let sortie_times = |d: &[Vec<usize>]| -> Vec<f64> {
+        d.iter()
+            .enumerate()
+            .map(|(i, s)| problem.sortie_time(s, i + 1 == d.len()))
+            .collect()
+    };
+    let length = |d: &[Vec<usize>]| -> f64 {
+        d.iter()
+            .enumerate()
+            .map(|(i, s)| problem.sortie_length(s, i + 1 == d.len()))
+            .sum()
+    };
     if a.json {
         let drones: Vec<serde_json::Value> = plan
-            .routes
+            .sorties
             .iter()
             .zip(&plan.times)
             .enumerate()
-            .map(|(d, (r, t))| {
+            .map(|(d, (s, t))| {
+                let sorties: Vec<Vec<u32>> = s.iter().map(|r| ids(r)).collect();
                 serde_json::json!({
                     "drone": d,
-                    "sorties": [ids(r)],
-                    "flowers": r.len(),
-                    "length": problem.route_length(r),
+                    "sorties": sorties,
+                    "sortie_times": sortie_times(s),
+                    "flowers": s.iter().map(Vec::len).sum::<usize>(),
+                    "length": length(s),
                     "time": t,
                 })
             })
             .collect();
+        let batteries = problem
+            .batteries()
+            .map(|b| serde_json::json!({ "endurance": b.endurance, "swap": b.swap }));
         let obj = serde_json::json!({
             "method": "ga",
             "drones": drones,
+            "batteries": batteries,
             "makespan": plan.makespan,
             "lower_bound": plan.lower_bound,
             "gap": plan.gap(),
@@ -215,13 +244,29 @@ fn print_fleet(
         problem.drones()
     )?;
     writeln!(out, "start      {start_label}")?;
-    for (d, (r, t)) in plan.routes.iter().zip(&plan.times).enumerate() {
-        let list: Vec<String> = ids(r).iter().map(u32::to_string).collect();
+    if let Some(b) = problem.batteries() {
+        writeln!(
+            out,
+            "batteries  {} s a sortie, {} s a swap (sorties between |)",
+            b.endurance, b.swap
+        )?;
+    }
+    for (d, (s, t)) in plan.sorties.iter().zip(&plan.times).enumerate() {
+        let list: Vec<String> = s
+            .iter()
+            .map(|r| {
+                ids(r)
+                    .iter()
+                    .map(u32::to_string)
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            })
+            .collect();
         writeln!(
             out,
             "drone {d:<3}  {t:8.1} s  {:4} flowers  {}",
-            r.len(),
-            list.join(" ")
+            s.iter().map(Vec::len).sum::<usize>(),
+            list.join(" | ")
         )?;
     }
     writeln!(out, "makespan   {:.1} s", plan.makespan)?;

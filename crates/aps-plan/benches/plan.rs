@@ -124,8 +124,9 @@ fn mtz(c: &mut Criterion) {
 }
 
 /// The fleet planner (issue 27): 400 flowers in 8 beds over 40 m × 20 m and 1 000 in 10 beds
-/// over 100 m × 20 m, launch at (0, 0), speed 2 m/s, hover 3 s, K = 2, 4, 8. Prints each
-/// makespan with its bound before timing.
+/// over 100 m × 20 m, launch at (0, 0), speed 2 m/s, hover 3 s, K = 2, 4, 8; then the same
+/// with batteries (`/batteries`: 300 s a sortie, 60 s a swap). Prints each makespan with its
+/// bound before timing.
 fn fleet(c: &mut Criterion) {
     use aps_core::flowers::BedsSpec;
     use aps_plan::fleet::{FleetProblem, plan_fleet};
@@ -138,26 +139,39 @@ fn fleet(c: &mut Criterion) {
             ..BedsSpec::default()
         };
         let map = FlowerMap::beds(n, &spec, 1).unwrap();
-        for k in [2, 4, 8] {
-            let p = FleetProblem::new(
-                Point3::new(0.0, 0.0, 0.2),
-                &map.positions(),
-                None,
-                k,
-                2.0,
-                3.0,
-            )
-            .unwrap();
-            let plan = plan_fleet(&p, &PlanSettings::default()).unwrap();
-            eprintln!(
-                "fleet {n} flowers, K = {k}: makespan {:.1} s, bound {:.1} s, gap {:.2}%",
-                plan.makespan,
-                plan.lower_bound,
-                100.0 * plan.gap()
-            );
-            g.bench_with_input(BenchmarkId::new(format!("{n}"), k), &p, |b, p| {
-                b.iter(|| black_box(plan_fleet(p, &PlanSettings::default()).unwrap()))
-            });
+        for batteries in [false, true] {
+            for k in [2, 4, 8] {
+                let p = FleetProblem::new(
+                    Point3::new(0.0, 0.0, 0.2),
+                    &map.positions(),
+                    None,
+                    k,
+                    2.0,
+                    3.0,
+                )
+                .unwrap();
+                let p = if batteries {
+                    p.with_batteries(300.0, 60.0).unwrap()
+                } else {
+                    p
+                };
+                let plan = plan_fleet(&p, &PlanSettings::default()).unwrap();
+                let name = if batteries {
+                    format!("{n}/batteries")
+                } else {
+                    format!("{n}")
+                };
+                eprintln!(
+                    "fleet {name} flowers, K = {k}: makespan {:.1} s, bound {:.1} s, gap {:.2}%, {} sorties",
+                    plan.makespan,
+                    plan.lower_bound,
+                    100.0 * plan.gap(),
+                    plan.sorties.iter().map(Vec::len).sum::<usize>()
+                );
+                g.bench_with_input(BenchmarkId::new(name, k), &p, |b, p| {
+                    b.iter(|| black_box(plan_fleet(p, &PlanSettings::default()).unwrap()))
+                });
+            }
         }
     }
     g.finish();

@@ -1,36 +1,61 @@
 //! Several drones from one launch point ([`plan_fleet`]): every flower visited once by one of
-//! K drones, minimising the makespan — the longest drone's time — with a lower bound on it.
+//! K drones, minimising the makespan — the longest drone's time — with a lower bound on it;
+//! optionally with batteries: an endurance per sortie and battery swaps at the launch point
+//! (multi-trip, [`FleetProblem::with_batteries`]).
 //!
-//! Time model: a drone's time is its path length (launch → its flowers → the end point, or
-//! its last flower when the end is free) over the cruise speed, plus the hover time at each
-//! of its flowers. A drone with no flower does not fly (time 0).
+//! Time model: a sortie's time is its path length over the cruise speed plus the hover time at
+//! each of its flowers. A sortie starts at the launch point; every sortie but a drone's last
+//! returns there (for its battery swap), and the last ends at the end point, or at its last
+//! flower when the end is free. A drone's time is the sum of its sorties' times and a swap
+//! time between each two; with batteries, no sortie's time exceeds the endurance. A drone with
+//! no flower does not fly (time 0). Without batteries every drone flies one sortie.
 //!
-//! The method, a first version (issue 27 item 1):
+//! The method (issue 27 item 1):
 //! 1. one path through every flower from the launch point (the single-drone planner's GA
 //!    and iterated local search, [`crate::ga::Memetic`], on a budget of 20 generations and 4
 //!    kicks per flower: deterministic given the seed);
-//! 2. that path cut into K consecutive pieces, one per drone, so that the longest piece's time is
-//!    least (exact for that order: a dynamic programme over the cut points);
-//! 3. local search to a local optimum of the makespan: each drone's path by 2-opt and
-//!    Or-opt, and flowers moved from the drone with the longest time to where another drone
-//!    takes them cheapest, while that shortens the longest of the two.
+//! 2. that path cut into K consecutive pieces, one per drone, so that the longest drone's time
+//!    is least — exact for that order: without batteries a dynamic programme over the cut
+//!    points; with them, a bisection on the makespan whose test takes for each drone the
+//!    longest piece that fits, each piece cut into sorties optimally (a dynamic programme over
+//!    its sortie breaks, the "route first, cluster second" split of vehicle routing);
+//! 3. local search to a local optimum of the makespan: each sortie by 2-opt and Or-opt, each
+//!    drone's sorties cut again optimally (with batteries), and flowers moved from the drone
+//!    with the longest time to where another drone takes them cheapest — into one of its
+//!    sorties while it stays within the endurance, or as a sortie of its own — while that
+//!    shortens the longer of the two.
 //!
 //! The lower bound is the larger of (a) the time to the farthest flower and its hover (and on
-//! to the end point, when there is one) — some drone must fly there — and (b) the fleet's
-//! least total work shared evenly: the K paths together connect the launch point to every
-//! flower (and the end), so their total length is at least the minimum spanning tree of those
-//! points; (tree / speed + hover × flowers) / K.
-//! Not done yet: endurance per sortie with battery swaps (multi-trip), and comparison with
-//! OR-Tools and PyVRP.
+//! to the end point, or with batteries to the nearer of the end and the launch point) — some
+//! drone must fly there — and (b) the fleet's least total work shared evenly: the sorties
+//! together connect the launch point to every flower (and the end), so their total length is
+//! at least the minimum spanning tree of those points, and their total time W is at least
+//! tree / speed + hover × flowers; with batteries at least ⌈W / endurance⌉ sorties are flown,
+//! of which at most K are first sorties, so at least ⌈W / endurance⌉ − K swaps are made:
+//! (W + swap × max(0, ⌈W / endurance⌉ − K)) / K; and (c) with batteries, the drone that flies
+//! longest flies at least W / K, so at least ⌈W / (K × endurance)⌉ sorties with a swap
+//! between each two: W / K + swap × (⌈W / (K × endurance)⌉ − 1).
+//! Not done yet: comparison with OR-Tools and PyVRP.
+
+mod search;
+mod split;
 
 use nalgebra::Point3;
 
-use crate::local::LocalSearch;
 use crate::problem::check_point as check;
 use crate::{PathProblem, PlanError, PlanSettings};
 
-/// The fleet's problem: flowers, a launch point, an optional end point, K drones, the speed
-/// and the hover time.
+/// Batteries: the most a sortie may take and the time of a battery swap at the launch point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Batteries {
+    /// The longest a sortie may take, flight and hover (s).
+    pub endurance: f64,
+    /// The time of a battery swap between two sorties (s).
+    pub swap: f64,
+}
+
+/// The fleet's problem: flowers, a launch point, an optional end point, K drones, the speed,
+/// the hover time and optionally the batteries.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FleetProblem {
     launch: Point3<f64>,
@@ -40,13 +65,17 @@ pub struct FleetProblem {
     drones: usize,
     speed: f64,
     hover: f64,
+    batteries: Option<Batteries>,
 }
 
-/// The fleet's routes: per drone, its flowers in visiting order (indices into the problem's
-/// flowers) and its time.
+/// The fleet's routes: per drone, its sorties (indices into the problem's flowers, in visiting
+/// order) and its time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FleetPlan {
-    /// Per drone, the flowers it visits in order (0-based indices as given).
+    /// Per drone, its sorties in the order flown, each its flowers in visiting order (0-based
+    /// indices as given; no sortie is empty, a drone that does not fly has none).
+    pub sorties: Vec<Vec<Vec<usize>>>,
+    /// Per drone, all its flowers in visiting order (its sorties one after another).
     pub routes: Vec<Vec<usize>>,
     /// Per drone, its time (s).
     pub times: Vec<f64>,
@@ -115,6 +144,7 @@ impl FleetProblem {
             drones,
             speed,
             hover,
+            batteries: None,
         })
     }
 
@@ -128,6 +158,48 @@ impl FleetProblem {
         }
         self.ids = ids;
         Ok(self)
+    }
+
+    /// The same problem with batteries: no sortie longer than `endurance` (s), and `swap` (s)
+    /// at the launch point between two sorties of a drone. Refused when a flower cannot be
+    /// served by a sortie of its own (there and back, or there and on to the end point, with
+    /// its hover, within the endurance).
+    pub fn with_batteries(mut self, endurance: f64, swap: f64) -> Result<Self, PlanError> {
+        if !(endurance.is_finite() && endurance > 0.0) {
+            return Err(PlanError::Setting {
+                setting: "endurance",
+                message: format!("must be a positive time in s, got {endurance}"),
+            });
+        }
+        if !(swap.is_finite() && swap >= 0.0) {
+            return Err(PlanError::Setting {
+                setting: "swap",
+                message: format!("must be a time ≥ 0 in s, got {swap}"),
+            });
+        }
+        self.batteries = Some(Batteries { endurance, swap });
+        for i in 0..self.flowers.len() {
+            let alone = [i];
+            let need = self
+                .sortie_time(&alone, false)
+                .max(self.sortie_time(&alone, true));
+            if need > endurance {
+                return Err(PlanError::Setting {
+                    setting: "endurance",
+                    message: format!(
+                        "flower {} is {:.1} m from the launch point: a sortie to it alone takes {need:.1} s, more than the endurance of {endurance} s; raise the endurance or leave the flower out",
+                        self.ids[i],
+                        (self.flowers[i] - self.launch).norm()
+                    ),
+                });
+            }
+        }
+        Ok(self)
+    }
+
+    /// The batteries, if any.
+    pub fn batteries(&self) -> Option<Batteries> {
+        self.batteries
     }
 
     /// The flowers' ids.
@@ -150,24 +222,54 @@ impl FleetProblem {
         self.flowers.is_empty()
     }
 
-    /// The path length of `route` (flower indices): launch → flowers → end (if any).
+    /// Where a sortie ends: a drone's last at the end point (`None`: at its last flower),
+    /// every other back at the launch point.
+    fn sortie_end(&self, last: bool) -> Option<Point3<f64>> {
+        if last { self.end } else { Some(self.launch) }
+    }
+
+    /// The path length of a drone's only or last sortie `route` (flower indices): launch →
+    /// flowers → end (if any).
     pub fn route_length(&self, route: &[usize]) -> f64 {
-        let (Some(&first), Some(&last)) = (route.first(), route.last()) else {
+        self.sortie_length(route, true)
+    }
+
+    /// The time of a drone flying `route` as its only sortie (s; 0 for no flower).
+    pub fn route_time(&self, route: &[usize]) -> f64 {
+        self.sortie_time(route, true)
+    }
+
+    /// The path length of `sortie` (flower indices): launch → flowers → the end point if
+    /// `last` (and there is one), else back to the launch point.
+    pub fn sortie_length(&self, sortie: &[usize], last: bool) -> f64 {
+        let (Some(&first), Some(&end)) = (sortie.first(), sortie.last()) else {
             return 0.0;
         };
         let mut l = (self.flowers[first] - self.launch).norm();
-        for w in route.windows(2) {
+        for w in sortie.windows(2) {
             l += (self.flowers[w[1]] - self.flowers[w[0]]).norm();
         }
-        if let Some(e) = &self.end {
-            l += (e - self.flowers[last]).norm();
+        if let Some(e) = self.sortie_end(last) {
+            l += (e - self.flowers[end]).norm();
         }
         l
     }
 
-    /// The time of a drone flying `route` (s; 0 for no flower).
-    pub fn route_time(&self, route: &[usize]) -> f64 {
-        self.route_length(route) / self.speed + self.hover * route.len() as f64
+    /// The time of `sortie` (s; 0 for no flower): its length over the speed and its hovers.
+    pub fn sortie_time(&self, sortie: &[usize], last: bool) -> f64 {
+        self.sortie_length(sortie, last) / self.speed + self.hover * sortie.len() as f64
+    }
+
+    /// The time of a drone flying `sorties` in turn, with a swap between each two (s).
+    pub fn drone_time(&self, sorties: &[Vec<usize>]) -> f64 {
+        let n = sorties.len();
+        let swap = self.batteries.map_or(0.0, |b| b.swap);
+        sorties
+            .iter()
+            .enumerate()
+            .map(|(i, s)| self.sortie_time(s, i + 1 == n))
+            .sum::<f64>()
+            + swap * n.saturating_sub(1) as f64
     }
 
     /// A lower bound on the least makespan (see the module docs).
@@ -176,7 +278,12 @@ impl FleetProblem {
             .flowers
             .iter()
             .map(|f| {
-                let tail = self.end.map_or(0.0, |e| (e - f).norm());
+                let to_end = self.end.map_or(0.0, |e| (e - f).norm());
+                let tail = if self.batteries.is_some() {
+                    to_end.min((self.launch - f).norm())
+                } else {
+                    to_end
+                };
                 ((f - self.launch).norm() + tail) / self.speed + self.hover
             })
             .fold(0.0, f64::max);
@@ -189,7 +296,16 @@ impl FleetProblem {
             points.push(e);
         }
         let work = minimum_spanning_tree(&points) / self.speed + self.hover * self.len() as f64;
-        far.max(work / self.drones as f64)
+        let k = self.drones as f64;
+        let Some(b) = self.batteries else {
+            return far.max(work / k);
+        };
+        // (A hair below each quotient: rounding in `work` must not add a sortie.)
+        let sorties = (work / b.endurance - 1e-9).ceil().max(0.0);
+        let shared = (work + b.swap * (sorties - k).max(0.0)) / k;
+        let busiest_sorties = (work / (k * b.endurance) - 1e-9).ceil().max(1.0);
+        let busiest = work / k + b.swap * (busiest_sorties - 1.0);
+        far.max(shared).max(busiest)
     }
 }
 
@@ -234,16 +350,17 @@ fn minimum_spanning_tree(points: &[Point3<f64>]) -> f64 {
 /// planner of the first step.
 pub fn plan_fleet(p: &FleetProblem, settings: &PlanSettings) -> Result<FleetPlan, PlanError> {
     let k = p.drones;
-    let mut routes: Vec<Vec<usize>> = vec![Vec::new(); k];
+    let mut sorties: Vec<Vec<Vec<usize>>> = vec![Vec::new(); k];
     if !p.is_empty() {
         let order = single_path(p, settings)?;
-        routes = split(p, &order, k);
-        improve(p, &mut routes)?;
+        sorties = split::split(p, &order, k);
+        search::improve(p, &mut sorties)?;
     }
-    let times: Vec<f64> = routes.iter().map(|r| p.route_time(r)).collect();
+    let times: Vec<f64> = sorties.iter().map(|d| p.drone_time(d)).collect();
     let makespan = times.iter().copied().fold(0.0, f64::max);
     Ok(FleetPlan {
-        routes,
+        routes: sorties.iter().map(|d| d.concat()).collect(),
+        sorties,
         times,
         makespan,
         lower_bound: p.lower_bound(),
@@ -266,50 +383,6 @@ fn single_path(p: &FleetProblem, settings: &PlanSettings) -> Result<Vec<usize>, 
     Ok(planner.solve(&single)?.order)
 }
 
-/// `order` cut into `k` consecutive pieces whose longest time is least (some may be empty).
-fn split(p: &FleetProblem, order: &[usize], k: usize) -> Vec<Vec<usize>> {
-    let n = order.len();
-    // Prefix sums of the legs along the order: the path from order[i] to order[j - 1].
-    let mut along = vec![0.0; n];
-    for i in 1..n {
-        along[i] = along[i - 1] + (p.flowers[order[i]] - p.flowers[order[i - 1]]).norm();
-    }
-    let piece = |i: usize, j: usize| -> f64 {
-        // Flowers order[i..j], j > i.
-        let head = (p.flowers[order[i]] - p.launch).norm();
-        let tail = p.end.map_or(0.0, |e| (e - p.flowers[order[j - 1]]).norm());
-        (head + along[j - 1] - along[i] + tail) / p.speed + p.hover * (j - i) as f64
-    };
-    // best[c][j]: the least longest time of the first j flowers in c pieces; cut[c][j] where
-    // the last piece starts.
-    let mut best = vec![vec![f64::INFINITY; n + 1]; k + 1];
-    let mut cut = vec![vec![0usize; n + 1]; k + 1];
-    best[0][0] = 0.0;
-    for c in 1..=k {
-        best[c][0] = 0.0;
-        for j in 1..=n {
-            // The last piece empty: as with one piece fewer.
-            let (mut b, mut at) = (best[c - 1][j], j);
-            for (i, &before) in best[c - 1][..j].iter().enumerate() {
-                let v = before.max(piece(i, j));
-                if v < b {
-                    (b, at) = (v, i);
-                }
-            }
-            best[c][j] = b;
-            cut[c][j] = at;
-        }
-    }
-    let mut routes = vec![Vec::new(); k];
-    let mut j = n;
-    for c in (1..=k).rev() {
-        let i = cut[c][j];
-        routes[c - 1] = order[i..j].to_vec();
-        j = i;
-    }
-    routes
-}
-
 /// The single path's GA generations per flower (the paper's budget, 0.9·N², is for a single
 /// drone's best path; here the moves after the cut matter more, and 1 000 flowers must plan in
 /// about a second).
@@ -320,208 +393,5 @@ const KICKS_PER_FLOWER: u64 = 4;
 /// An improvement must beat this (s) to count: no cycling on rounding noise.
 const EPS: f64 = 1e-9;
 
-/// Local search on the makespan (see the module docs).
-fn improve(p: &FleetProblem, routes: &mut [Vec<usize>]) -> Result<(), PlanError> {
-    for r in routes.iter_mut() {
-        polish(p, r)?;
-    }
-    let mut times: Vec<f64> = routes.iter().map(|r| p.route_time(r)).collect();
-    // Each pass moves one flower off the longest drone; bounded so that it always ends.
-    for _ in 0..(4 * p.len() + 16) {
-        let Some(long) = (0..routes.len()).max_by(|&a, &b| times[a].total_cmp(&times[b])) else {
-            break;
-        };
-        let Some((f, to, pos)) = best_move(p, routes, &times, long) else {
-            break;
-        };
-        let flower = routes[long].remove(f);
-        routes[to].insert(pos, flower);
-        // Re-optimise the two paths the move changed, and time them.
-        for r in [long, to] {
-            polish(p, &mut routes[r])?;
-            times[r] = p.route_time(&routes[r]);
-        }
-    }
-    Ok(())
-}
-
-/// The best move of one flower off route `long` into another route at its cheapest place,
-/// if one shortens the longer of the two: (index in `long`, target route, position there).
-/// Removal and insertion are priced by their change of length
-/// (O(1) each), so a pass costs O(flowers of `long` × all flowers).
-fn best_move(
-    p: &FleetProblem,
-    routes: &[Vec<usize>],
-    times: &[f64],
-    long: usize,
-) -> Option<(usize, usize, usize)> {
-    let d = |a: &Point3<f64>, b: &Point3<f64>| (a - b).norm();
-    // The point before position `i` of route `r` (the launch point before the first) and
-    // the one at it (the end point, if any, after the last).
-    let before = |r: &[usize], i: usize| -> Point3<f64> {
-        if i == 0 {
-            p.launch
-        } else {
-            p.flowers[r[i - 1]]
-        }
-    };
-    let at = |r: &[usize], i: usize| -> Option<Point3<f64>> {
-        if i < r.len() {
-            Some(p.flowers[r[i]])
-        } else {
-            p.end
-        }
-    };
-    let r = &routes[long];
-    let current = times[long];
-    let mut best: Option<(usize, usize, usize)> = None;
-    let mut best_max = current - EPS;
-    for f in 0..r.len() {
-        let x = p.flowers[r[f]];
-        let a = before(r, f);
-        let saved = match at(r, f + 1) {
-            Some(b) => d(&a, &x) + d(&x, &b) - d(&a, &b),
-            None => d(&a, &x),
-        };
-        let t_long = if r.len() == 1 {
-            0.0
-        } else {
-            current - saved / p.speed - p.hover
-        };
-        if t_long >= best_max {
-            continue;
-        }
-        for (to, q) in routes.iter().enumerate() {
-            if to == long {
-                continue;
-            }
-            for pos in 0..=q.len() {
-                let a = before(q, pos);
-                let added = match at(q, pos) {
-                    Some(b) if !q.is_empty() => d(&a, &x) + d(&x, &b) - d(&a, &b),
-                    // An empty route: launch → x (→ end).
-                    Some(b) => d(&a, &x) + d(&x, &b),
-                    None => d(&a, &x),
-                };
-                let t_to = times[to] + added / p.speed + p.hover;
-                let m = t_long.max(t_to);
-                if m < best_max {
-                    best_max = m;
-                    best = Some((f, to, pos));
-                }
-            }
-        }
-    }
-    best
-}
-
-/// `route` by 2-opt and Or-opt to a local optimum of its length (the single-drone local search).
-fn polish(p: &FleetProblem, route: &mut Vec<usize>) -> Result<(), PlanError> {
-    if route.len() < 3 {
-        return Ok(());
-    }
-    let pts: Vec<Point3<f64>> = route.iter().map(|&i| p.flowers[i]).collect();
-    let sub = PathProblem::from_points(p.launch, &pts, p.end)?;
-    let mut ls = LocalSearch::new(&sub);
-    let identity: Vec<usize> = (0..route.len()).collect();
-    ls.load(&identity);
-    ls.polish();
-    let mut order = Vec::with_capacity(route.len());
-    ls.order_into(&mut order);
-    let mapped: Vec<usize> = order.iter().map(|&i| route[i]).collect();
-    *route = mapped;
-    Ok(())
-}
-
 #[cfg(test)]
-#[allow(clippy::unwrap_used)]
-mod tests {
-    use super::*;
-
-    fn row(n: usize) -> Vec<Point3<f64>> {
-        (0..n)
-            .map(|i| Point3::new(1.0 + (i % 25) as f64 * 2.0, (i / 25) as f64 * 1.5, 0.2))
-            .collect()
-    }
-
-    #[test]
-    fn every_flower_is_visited_once_and_the_bound_holds() {
-        let flowers = row(100);
-        for k in [1, 2, 3, 5] {
-            let p = FleetProblem::new(Point3::origin(), &flowers, None, k, 2.0, 3.0).unwrap();
-            let plan = plan_fleet(&p, &PlanSettings::default()).unwrap();
-            let mut seen: Vec<usize> = plan.routes.iter().flatten().copied().collect();
-            seen.sort_unstable();
-            assert_eq!(seen, (0..100).collect::<Vec<_>>(), "K = {k}");
-            assert_eq!(plan.routes.len(), k);
-            assert!(
-                plan.makespan + 1e-9 >= plan.lower_bound,
-                "K = {k}: {plan:?}"
-            );
-            let longest = plan.times.iter().copied().fold(0.0, f64::max);
-            assert!((longest - plan.makespan).abs() < 1e-12);
-            for (r, t) in plan.routes.iter().zip(&plan.times) {
-                assert!((p.route_time(r) - t).abs() < 1e-9);
-            }
-            eprintln!(
-                "K = {k}: makespan {:.1} s, bound {:.1} s, gap {:.1}%",
-                plan.makespan,
-                plan.lower_bound,
-                100.0 * plan.gap()
-            );
-        }
-    }
-
-    #[test]
-    fn two_clusters_two_drones_each_takes_one() {
-        // Two tight clusters far apart on either side of the launch point: the best split is
-        // one cluster each, and the bound (the farthest flower) is then nearly tight.
-        let mut flowers = Vec::new();
-        for i in 0..10 {
-            flowers.push(Point3::new(50.0 + 0.1 * i as f64, 0.0, 0.0));
-            flowers.push(Point3::new(-50.0 - 0.1 * i as f64, 0.0, 0.0));
-        }
-        let p = FleetProblem::new(Point3::origin(), &flowers, None, 2, 5.0, 1.0).unwrap();
-        let plan = plan_fleet(&p, &PlanSettings::default()).unwrap();
-        for r in &plan.routes {
-            let east = r.iter().filter(|&&i| flowers[i].x > 0.0).count();
-            assert!(east == 0 || east == r.len(), "{r:?} mixes the clusters");
-            assert_eq!(r.len(), 10);
-        }
-        assert!(plan.gap() < 0.05, "{plan:?}");
-    }
-
-    #[test]
-    fn the_routes_never_take_longer_than_the_single_path_cut_and_bad_input_is_refused() {
-        // With an end point (back to launch). The cut of the single path is where the search
-        // starts, and it only improves: every K's makespan is at most the single path's time.
-        let flowers = row(60);
-        let o = Point3::origin();
-        for k in 1..=4 {
-            let p = FleetProblem::new(o, &flowers, Some(o), k, 2.0, 3.0).unwrap();
-            let order = single_path(&p, &PlanSettings::default()).unwrap();
-            let plan = plan_fleet(&p, &PlanSettings::default()).unwrap();
-            assert!(plan.makespan <= p.route_time(&order) + 1e-9, "K = {k}");
-            assert!(plan.makespan + 1e-9 >= plan.lower_bound, "K = {k}");
-        }
-        let o = Point3::origin();
-        assert!(FleetProblem::new(o, &flowers, None, 0, 2.0, 3.0).is_err());
-        assert!(FleetProblem::new(o, &flowers, None, 2, 0.0, 3.0).is_err());
-        assert!(FleetProblem::new(o, &flowers, None, 2, 2.0, -1.0).is_err());
-        assert!(
-            FleetProblem::new(Point3::new(f64::NAN, 0.0, 0.0), &flowers, None, 2, 2.0, 3.0)
-                .is_err()
-        );
-        assert!(
-            FleetProblem::new(o, &flowers, None, 2, 2.0, 3.0)
-                .unwrap()
-                .with_ids(vec![1])
-                .is_err()
-        );
-        // No flower: nobody flies.
-        let p = FleetProblem::new(o, &[], None, 3, 2.0, 3.0).unwrap();
-        let plan = plan_fleet(&p, &PlanSettings::default()).unwrap();
-        assert_eq!(plan.makespan, 0.0);
-        assert!(plan.routes.iter().all(Vec::is_empty));
-    }
-}
+mod tests;
