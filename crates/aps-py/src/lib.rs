@@ -25,6 +25,7 @@ use aps_plan::{Method, PathProblem, PlanSettings};
 
 mod env;
 mod failure;
+mod fleet;
 mod logs;
 mod mission;
 mod online;
@@ -53,7 +54,7 @@ pub(crate) fn points_of(
 }
 
 /// A start or end of 2 or 3 coordinates; a 2-coordinate one is at height `z`.
-fn point_of(p: &[f64], what: &str, z: f64) -> Result<Point3<f64>, Failure> {
+pub(crate) fn point_of(p: &[f64], what: &str, z: f64) -> Result<Point3<f64>, Failure> {
     match *p {
         [x, y] => Ok(Point3::new(x, y, z)),
         [x, y, z] => Ok(Point3::new(x, y, z)),
@@ -710,6 +711,7 @@ fn _panic_for_tests(py: Python<'_>) -> PyResult<()> {
 #[pymodule]
 fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(plan, m)?)?;
+    m.add_function(wrap_pyfunction!(fleet::plan_fleet, m)?)?;
     m.add_function(wrap_pyfunction!(generate_map, m)?)?;
     m.add_function(wrap_pyfunction!(load_map, m)?)?;
     m.add_function(wrap_pyfunction!(save_map, m)?)?;
@@ -718,6 +720,7 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(solve_hop, m)?)?;
     m.add_class::<World>()?;
     m.add_class::<PlanResult>()?;
+    m.add_class::<fleet::FleetResult>()?;
     m.add_class::<HopResult>()?;
     m.add_class::<env::Envs>()?;
     m.add_class::<env::EnvSteps>()?;

@@ -46,6 +46,50 @@ def test_plan_equals_the_cli(tmp_path: Path, method: str, end: str | None) -> No
     assert got.lower_bound == (None if want["lower_bound"] is None else pytest.approx(want["lower_bound"]))
 
 
+@pytest.mark.parametrize("batteries", [False, True])
+def test_plan_fleet_equals_the_cli(tmp_path: Path, batteries: bool) -> None:
+    pts = aps.generate_map(40, seed=5)
+    f = tmp_path / "row.csv"
+    aps.save_map(f, pts)
+    _, pts = aps.load_map(f)  # the very coordinates the CLI reads
+    args = ["plan", "--map", str(f), "--start", "50,5", "--drones", "3", "--speed", "2",
+            "--hover", "3", "--json"]
+    kw: Dict[str, Any] = {}
+    if batteries:
+        args += ["--endurance", "60", "--swap", "20"]
+        kw = {"endurance": 60.0, "swap": 20.0}
+    want = json.loads(cli(*args).stdout)
+    got = aps.plan_fleet(pts, drones=3, speed=2.0, hover=3.0, start=(50.0, 5.0), **kw)
+    # The map's ids are the rows' indices: the same sorties, flower by flower.
+    assert [[s.tolist() for s in d] for d in got.sorties] == [d["sorties"] for d in want["drones"]]
+    assert all(s.dtype == np.int64 for d in got.sorties for s in d)
+    assert got.times.dtype == np.float64 and got.times.shape == (3,)
+    assert got.times.tolist() == pytest.approx([d["time"] for d in want["drones"]], rel=1e-12)
+    assert got.makespan == pytest.approx(want["makespan"], rel=1e-12)
+    assert got.lower_bound == pytest.approx(want["lower_bound"], rel=1e-12)
+    assert got.gap == pytest.approx(want["gap"], rel=1e-9, abs=1e-12)
+    assert got.makespan >= got.lower_bound
+    if batteries:
+        assert sum(len(d) for d in got.sorties) >= 3  # 120 s of hovers, 60 s sorties
+
+
+def test_plan_fleet_names_what_is_wrong() -> None:
+    pts = aps.generate_map(10, seed=1)
+    with pytest.raises(aps.InvalidInputError, match="drones"):
+        aps.plan_fleet(pts, drones=0, speed=2.0, hover=3.0)
+    with pytest.raises(aps.InvalidInputError, match="got -1"):
+        aps.plan_fleet(pts, drones=-1, speed=2.0, hover=3.0)
+    with pytest.raises(aps.InvalidInputError, match="speed"):
+        aps.plan_fleet(pts, drones=2, speed=0.0, hover=3.0)
+    with pytest.raises(aps.InvalidInputError, match="endurance too"):
+        aps.plan_fleet(pts, drones=2, speed=2.0, hover=3.0, swap=5.0)
+    with pytest.raises(aps.InvalidInputError, match="endurance"):
+        aps.plan_fleet(pts, drones=2, speed=2.0, hover=3.0, start=(0.0, 5.0), endurance=4.0)
+    # Without a start the first point is the launch point, which no drone visits.
+    r = aps.plan_fleet(pts, drones=2, speed=2.0, hover=3.0)
+    assert sorted(i for d in r.sorties for s in d for i in s.tolist()) == list(range(1, 10))
+
+
 def test_a_mission_equals_the_cli(tmp_path: Path) -> None:
     cli("mission", "--flowers", "4", "--seed", "2", "--repeatable", "--quiet", "--out", str(tmp_path / "m"))
     want = json.loads((tmp_path / "m" / "summary.json").read_text())

@@ -25,7 +25,7 @@ from ._errors import (
     MissionError,
     SolverError,
 )
-from ._plan import HopResult, METHODS, PlanResult, plan, solve_hop
+from ._plan import FleetResult, HopResult, METHODS, PlanResult, plan, plan_fleet, solve_hop
 from ._maps import (
     detect_flowers,
     generate_map,
@@ -55,6 +55,7 @@ __version__: str = _aps.__version__
 __all__ = [
     "ApsError",
     "ApsIOError",
+    "FleetResult",
     "HopResult",
     "InfeasibleError",
     "InternalError",
@@ -82,6 +83,7 @@ __all__ = [
     "generate_map",
     "load_map",
     "plan",
+    "plan_fleet",
     "read_log",
     "read_ortho",
     "render_ortho",

@@ -12,6 +12,7 @@ __version__: str
 _Spec = Dict[str, Any]
 __all__ = [
     "plan",
+    "plan_fleet",
     "generate_map",
     "load_map",
     "save_map",
@@ -20,6 +21,7 @@ __all__ = [
     "solve_hop",
     "World",
     "PlanResult",
+    "FleetResult",
     "HopResult",
     "Envs",
     "EnvSteps",
@@ -47,6 +49,18 @@ def plan(
     seed: int,
     time_limit: Optional[float],
 ) -> PlanResult: ...
+def plan_fleet(
+    points: npt.NDArray[np.float64],
+    start: Optional[List[float]],
+    end: Optional[List[float]],
+    drones: int,
+    speed: float,
+    hover: float,
+    endurance: Optional[float],
+    swap: float,
+    seed: int,
+    time_limit: Optional[float],
+) -> FleetResult: ...
 def generate_map(
     n: int, seed: int, length: float, width: float, height: float, beds: Optional[int]
 ) -> npt.NDArray[np.float64]: ...
@@ -100,6 +114,21 @@ class PlanResult:
     def iterations(self) -> int: ...
     @property
     def nodes(self) -> int: ...
+
+@final
+class FleetResult:
+    @property
+    def sorties(self) -> List[List[npt.NDArray[np.int64]]]: ...
+    @property
+    def times(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def makespan(self) -> float: ...
+    @property
+    def lower_bound(self) -> float: ...
+    @property
+    def gap(self) -> float: ...
+    @property
+    def seconds(self) -> float: ...
 
 @final
 class HopResult:

@@ -1,4 +1,5 @@
-"""Path planning and single hops: :func:`aps.plan`, :func:`aps.solve_hop`."""
+"""Path planning, fleets and single hops: :func:`aps.plan`, :func:`aps.plan_fleet`,
+:func:`aps.solve_hop`."""
 
 from __future__ import annotations
 
@@ -62,6 +63,76 @@ def plan(
         time_limit = float(time_limit)
     return _aps.plan(
         a, _point(start, "start"), _point(end, "end"), str(method), int(seed), time_limit
+    )
+
+
+#: A fleet's routes (a frozen native class): ``sorties``, per drone its sorties in the order
+#: flown, each an ``(M,)`` int64 array of indices into the planned ``points`` in visiting order
+#: (a drone that does not fly has none; without batteries every drone flies at most one);
+#: ``times`` ``(K,)``, each drone's time (s): path length / speed + hover × flowers over its
+#: sorties, and a swap between each two; ``makespan``, the longest (s); ``lower_bound``, a proven
+#: lower bound on the least makespan (s); ``gap``, (makespan − bound) / bound; ``seconds``, the
+#: planner's wall time.
+FleetResult = _aps.FleetResult
+
+
+def plan_fleet(
+    points: Any,
+    drones: int,
+    speed: float,
+    hover: float,
+    start: Optional[Point] = None,
+    end: Optional[Point] = None,
+    endurance: Optional[float] = None,
+    swap: float = 0.0,
+    seed: int = 0,
+    time_limit: Optional[float] = None,
+) -> FleetResult:
+    """Shares ``points`` among ``drones`` drones from one launch point, minimising the
+    makespan (the longest drone's time); what ``aps plan --drones`` does.
+
+    Args:
+        points: ``(N, 2)`` or ``(N, 3)`` positions (m).
+        drones: how many drones (1 to 64).
+        speed: cruise speed (m/s) of the time model (path length / speed).
+        hover: hover time at each point (s).
+        start: the launch point; ``None``: ``points[0]``, which no drone then visits. An
+            ``(x, y)`` start over 3-D points is at the flowers' default height (0.2 m).
+        end: where every drone's last sortie ends; ``None``: at its last point.
+        endurance: with batteries, the longest a sortie may take, flight and hover (s); the
+            drones come back to the launch point for a swap between sorties.
+        swap: with ``endurance``, the time of a battery swap (s).
+        seed: random seed of the single path the routes start from.
+        time_limit: seconds for that single path.
+
+    Returns:
+        FleetResult: the drones' sorties and times, the makespan and its bound; the same as
+        ``aps plan --drones … --json`` for the same inputs and seed.
+
+    Raises:
+        InvalidInputError: a wrong shape, a non-finite coordinate, a bad setting, or a point
+            too far for a sortie of its own within ``endurance`` (named).
+
+    >>> import numpy as np, aps
+    >>> pts = np.array([[10.0, 0.0], [11.0, 0.0], [-10.0, 0.0], [-11.0, 0.0]])
+    >>> r = aps.plan_fleet(pts, drones=2, speed=1.0, hover=0.0, start=(0.0, 0.0))
+    >>> sorted(sorted(s.tolist()) for d in r.sorties for s in d)
+    [[0, 1], [2, 3]]
+    >>> round(r.makespan, 6)
+    11.0
+    """
+    a = _points(points)
+    return _aps.plan_fleet(
+        a,
+        _point(start, "start"),
+        _point(end, "end"),
+        int(drones),
+        float(speed),
+        float(hover),
+        None if endurance is None else float(endurance),
+        float(swap),
+        int(seed),
+        None if time_limit is None else float(time_limit),
     )
 
 
