@@ -25,6 +25,7 @@ binary (`cargo build --release`). Prints a Markdown table, a row per instance:
 
 import argparse
 import csv
+import functools
 import json
 import math
 import subprocess
@@ -56,7 +57,13 @@ def route_times(xy, routes, speed, hover):
 
 def travel_ms(xy, speed):
     """Travel times (ms, integers: both solvers work in integers) between the points xy; row
-    and column len(xy) are a free end, reached from anywhere at no cost."""
+    and column len(xy) are a free end, reached from anywhere at no cost. Built once per
+    instance (the capped solves share it)."""
+    return _travel_ms(tuple(map(tuple, xy)), speed)
+
+
+@functools.lru_cache(maxsize=2)
+def _travel_ms(xy, speed):
     n = len(xy)
     m = [[int(round(1000.0 * math.dist(xy[i], xy[j]) / speed)) for j in range(n)] for i in range(n)]
     for row in m:

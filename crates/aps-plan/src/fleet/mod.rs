@@ -35,7 +35,8 @@
 //! (W + swap × max(0, ⌈W / endurance⌉ − K)) / K; and (c) with batteries, the drone that flies
 //! longest flies at least W / K, so at least ⌈W / (K × endurance)⌉ sorties with a swap
 //! between each two: W / K + swap × (⌈W / (K × endurance)⌉ − 1).
-//! Not done yet: comparison with OR-Tools and PyVRP.
+//! Compared with OR-Tools and PyVRP by `scripts/fleet_compare.py` (figures in the crate's
+//! README).
 
 mod search;
 mod split;
