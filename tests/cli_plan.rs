@@ -264,7 +264,7 @@ fn plan_drones_with_batteries_flies_sorties_within_the_endurance_with_swaps_betw
     let map = map_file(&dir, 40, 5);
     let m = map.to_str().unwrap();
     let (endurance, swap) = (60.0, 20.0);
-    let v = plan_json(&[
+    let args = [
         "plan",
         "--map",
         m,
@@ -280,8 +280,8 @@ fn plan_drones_with_batteries_flies_sorties_within_the_endurance_with_swaps_betw
         "60",
         "--swap",
         "20",
-        "--json",
-    ]);
+    ];
+    let v = plan_json(&[&args[..], &["--json"]].concat());
     assert_eq!(v["batteries"]["endurance"], endurance);
     assert_eq!(v["batteries"]["swap"], swap);
     let drones = v["drones"].as_array().unwrap();
@@ -315,23 +315,7 @@ fn plan_drones_with_batteries_flies_sorties_within_the_endurance_with_swaps_betw
     assert_eq!(ids.len(), 40, "each flower once");
     assert!(v["makespan"].as_f64().unwrap() >= v["lower_bound"].as_f64().unwrap());
     // The text output shows the sorties.
-    let o = run(&[
-        "plan",
-        "--map",
-        m,
-        "--start",
-        "50,5",
-        "--drones",
-        "2",
-        "--speed",
-        "2",
-        "--hover",
-        "3",
-        "--endurance",
-        "60",
-        "--swap",
-        "20",
-    ]);
+    let o = run(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         stdout(&o).contains("batteries  60 s a sortie, 20 s a swap"),

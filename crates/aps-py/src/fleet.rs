@@ -8,7 +8,7 @@ use aps_plan::PlanSettings;
 use aps_plan::fleet::{FleetProblem, plan_fleet as plan};
 
 use crate::failure::{Failure, guarded};
-use crate::{point_of, points_of, time_limit_of};
+use crate::{point_of, points_of, start_and_rest, time_limit_of};
 
 /// The fleet's routes (see `aps.FleetResult`).
 #[pyclass(module = "aps._aps", frozen)]
@@ -73,17 +73,8 @@ pub(crate) fn plan_fleet<'py>(
         let time_limit = time_limit_of(time_limit)?;
         let end = end.as_deref().map(|e| point_of(e, "end", z)).transpose()?;
         // Without a start, the first point is the launch point and no drone visits it.
-        let (start, rest, offset) = match start {
-            Some(s) => (point_of(&s, "start", z)?, &pts[..], 0i64),
-            None => {
-                let Some(first) = pts.first() else {
-                    return Err(Failure::invalid(
-                        "points is empty and no start is given: nothing to plan",
-                    ));
-                };
-                (*first, &pts[1..], 1i64)
-            }
-        };
+        let (start, rest, offset) = start_and_rest(&pts, start.as_deref(), z)?;
+        let offset = i64::from(offset);
         let drones = usize::try_from(drones)
             .ok()
             .filter(|k| (1..=64).contains(k))

@@ -65,6 +65,28 @@ pub(crate) fn point_of(p: &[f64], what: &str, z: f64) -> Result<Point3<f64>, Fai
     }
 }
 
+/// A start point, the points to plan from it, and the offset of their indices among the
+/// points given.
+pub(crate) type StartAndRest<'a> = (Point3<f64>, &'a [Point3<f64>], u32);
+
+/// The start and the points to plan: `start` if given (with the points' offset 0), else the
+/// first point (and the rest, offset 1).
+pub(crate) fn start_and_rest<'a>(
+    pts: &'a [Point3<f64>],
+    start: Option<&[f64]>,
+    z: f64,
+) -> Result<StartAndRest<'a>, Failure> {
+    match start {
+        Some(s) => Ok((point_of(s, "start", z)?, pts, 0)),
+        None => match pts.split_first() {
+            Some((first, rest)) => Ok((*first, rest, 1)),
+            None => Err(Failure::invalid(
+                "points is empty and no start is given: nothing to plan",
+            )),
+        },
+    }
+}
+
 /// The result of [`plan`] before the Python layer wraps it.
 /// A planned visiting order (see `aps.PlanResult`).
 #[pyclass(module = "aps._aps", frozen)]
@@ -144,17 +166,7 @@ fn plan<'py>(
         let time_limit = time_limit_of(time_limit)?;
         let end = end.as_deref().map(|e| point_of(e, "end", z)).transpose()?;
         // Without a start, the first point is the start and the order begins with it.
-        let (start, rest, offset) = match start {
-            Some(s) => (point_of(&s, "start", z)?, &pts[..], 0u32),
-            None => {
-                let Some(first) = pts.first() else {
-                    return Err(Failure::invalid(
-                        "points is empty and no start is given: nothing to plan",
-                    ));
-                };
-                (*first, &pts[1..], 1u32)
-            }
-        };
+        let (start, rest, offset) = start_and_rest(&pts, start.as_deref(), z)?;
         let ids: Vec<u32> = (0..rest.len() as u32).map(|i| i + offset).collect();
         let problem = PathProblem::from_points(start, rest, end)?.with_ids(ids)?;
         let r = aps_plan::solve(&problem, method, &PlanSettings { seed, time_limit })?;

@@ -351,10 +351,11 @@ fn minimum_spanning_tree(points: &[Point3<f64>]) -> f64 {
 /// planner of the first step.
 pub fn plan_fleet(p: &FleetProblem, settings: &PlanSettings) -> Result<FleetPlan, PlanError> {
     let k = p.drones;
+    let lower_bound = p.lower_bound();
     let mut sorties: Vec<Vec<Vec<usize>>> = vec![Vec::new(); k];
     if !p.is_empty() {
         let order = single_path(p, settings)?;
-        sorties = split::split(p, &order, k);
+        sorties = split::split(p, &order, k, lower_bound);
         search::improve(p, &mut sorties)?;
     }
     let times: Vec<f64> = sorties.iter().map(|d| p.drone_time(d)).collect();
@@ -364,7 +365,7 @@ pub fn plan_fleet(p: &FleetProblem, settings: &PlanSettings) -> Result<FleetPlan
         sorties,
         times,
         makespan,
-        lower_bound: p.lower_bound(),
+        lower_bound,
     })
 }
 

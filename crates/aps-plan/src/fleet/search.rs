@@ -136,19 +136,12 @@ fn best_move(
                         if q_time + grow > endurance {
                             continue;
                         }
-                        let m = t_long.max(times[to] + grow);
-                        if m < best_max {
-                            best_max = m;
-                            best = Some(Move {
-                                sortie: s,
-                                index: f,
-                                to,
-                                into: Into::Sortie {
-                                    sortie: qs,
-                                    position: pos,
-                                },
-                            });
-                        }
+                        let into = Into::Sortie {
+                            sortie: qs,
+                            position: pos,
+                        };
+                        let t = t_long.max(times[to] + grow);
+                        offer(&mut best, &mut best_max, t, (s, f, to, into));
                     }
                 }
                 // A sortie of its own: the drone's only one if it flies none (the time of an
@@ -165,21 +158,32 @@ fn best_move(
                 if let Some((flight, extra)) = own
                     && flight <= endurance
                 {
-                    let m = t_long.max(times[to] + flight + extra);
-                    if m < best_max {
-                        best_max = m;
-                        best = Some(Move {
-                            sortie: s,
-                            index: f,
-                            to,
-                            into: Into::NewFirst,
-                        });
-                    }
+                    let t = t_long.max(times[to] + flight + extra);
+                    offer(&mut best, &mut best_max, t, (s, f, to, Into::NewFirst));
                 }
             }
         }
     }
     best
+}
+
+/// Keeps the move of flower `index` of sortie `sortie` to drone `to` at `into` as the best if
+/// `t`, the longer time of the two drones after it, beats `best_max`.
+fn offer(
+    best: &mut Option<Move>,
+    best_max: &mut f64,
+    t: f64,
+    (sortie, index, to, into): (usize, usize, usize, Into),
+) {
+    if t < *best_max {
+        *best_max = t;
+        *best = Some(Move {
+            sortie,
+            index,
+            to,
+            into,
+        });
+    }
 }
 
 /// A drone's sorties each by 2-opt and Or-opt to a local optimum of its length, and with

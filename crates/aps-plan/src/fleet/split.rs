@@ -4,14 +4,19 @@
 use super::{Batteries, FleetProblem};
 
 /// `order` cut into `k` consecutive pieces whose longest drone time is least, each a drone's
-/// sorties (a drone with no flower has none).
-pub(super) fn split(p: &FleetProblem, order: &[usize], k: usize) -> Vec<Vec<Vec<usize>>> {
+/// sorties (a drone with no flower has none); `bound` is the problem's lower bound.
+pub(super) fn split(
+    p: &FleetProblem,
+    order: &[usize],
+    k: usize,
+    bound: f64,
+) -> Vec<Vec<Vec<usize>>> {
     match p.batteries {
         None => one_sortie_each(p, order, k)
             .into_iter()
             .map(|r| if r.is_empty() { Vec::new() } else { vec![r] })
             .collect(),
-        Some(b) => with_batteries(p, b, order, k),
+        Some(b) => with_batteries(p, b, order, k, bound),
     }
 }
 
@@ -68,12 +73,13 @@ fn with_batteries(
     b: Batteries,
     order: &[usize],
     k: usize,
+    bound: f64,
 ) -> Vec<Vec<Vec<usize>>> {
     let mut hi = {
         let mut dp = Sorties::new(p, b);
         order.iter().map(|&x| dp.push(x)).last().unwrap_or(0.0)
     };
-    let mut lo = p.lower_bound().min(hi);
+    let mut lo = bound.min(hi);
     let mut pieces = cover(p, b, order, k, hi).unwrap_or_else(|| vec![(0, order.len())]);
     for _ in 0..100 {
         if hi - lo <= 1e-9 * hi.max(1.0) {
