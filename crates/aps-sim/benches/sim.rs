@@ -1,7 +1,8 @@
 //! Simulator benchmarks: physics steps per second for one vehicle, and the default mission end
 //! to end (100 flowers in the 100 m × 10 m row, discovered in flight, 1 m/s wind with gusts; the
 //! same as `cargo run --release` without the log files); the Gymnasium core's step against the
-//! world's own. `cargo bench --workspace --bench sim`.
+//! world's own; vehicle-steps per second of N vehicles in one airspace. `cargo bench
+//! --workspace --bench sim`.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::hint::black_box;
@@ -198,5 +199,81 @@ fn env_steps(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, physics_steps, default_mission, env_steps);
+/// Vehicle-steps per second for N vehicles in free flight in one airspace (lag, drag, gusts, a
+/// ground far below, 5 m apart: no collider is enabled), against the same vehicles each in a
+/// scene of its own (`QuadSim`).
+fn airspace_steps(c: &mut Criterion) {
+    use aps_sim::airspace::Airspace;
+    let v = VehicleParams::paper();
+    let hover = v
+        .validate()
+        .unwrap()
+        .forces_from_controls(&QuadModel::from_vehicle(&v).hover_control());
+    let settings = SimSettings {
+        wind: WindSettings {
+            steady: Vector3::new(1.0, 0.5, 0.0),
+            gust_std: 0.5,
+            ..WindSettings::calm()
+        },
+        ..SimSettings::calm()
+    };
+    let starts = |n: usize| -> Vec<[f64; 3]> {
+        (0..n)
+            .map(|i| [5.0 * (i % 8) as f64, 5.0 * (i / 8) as f64, 10.0])
+            .collect()
+    };
+    let mut g = c.benchmark_group("airspace");
+    for n in [1usize, 2, 4, 8, 32] {
+        g.throughput(Throughput::Elements(1000 * n as u64));
+        let fresh = || {
+            let mut air = Airspace::new(settings).unwrap();
+            for s in starts(n) {
+                air.add(&v, &rest_state(s)).unwrap();
+            }
+            air
+        };
+        let commands = vec![hover; n];
+        g.bench_function(format!("1000 steps, {n} vehicles, one scene"), |b| {
+            b.iter_batched_ref(
+                fresh,
+                |air| {
+                    for _ in 0..1000 {
+                        air.step(black_box(&commands)).unwrap();
+                    }
+                },
+                criterion::BatchSize::LargeInput,
+            )
+        });
+        if n == 8 {
+            let apart = || -> Vec<QuadSim> {
+                starts(n)
+                    .into_iter()
+                    .map(|s| QuadSim::new(&v, settings, &rest_state(s)).unwrap())
+                    .collect()
+            };
+            g.bench_function(format!("1000 steps, {n} vehicles, a scene each"), |b| {
+                b.iter_batched_ref(
+                    apart,
+                    |sims| {
+                        for _ in 0..1000 {
+                            for sim in sims.iter_mut() {
+                                sim.step(black_box(&hover)).unwrap();
+                            }
+                        }
+                    },
+                    criterion::BatchSize::LargeInput,
+                )
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    physics_steps,
+    default_mission,
+    env_steps,
+    airspace_steps
+);
 criterion_main!(benches);

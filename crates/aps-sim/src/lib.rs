@@ -13,6 +13,7 @@
 //! synthetic orthoimages ([`ortho`]). No IPC: the mission as processes is `aps-runtime`'s.
 #![warn(missing_docs)]
 
+pub mod airspace;
 pub mod config;
 pub mod detector;
 pub mod env;
@@ -52,8 +53,12 @@ pub enum SimError {
     Images(#[from] crate::ortho::OrthoError),
     /// A motor command is NaN or infinite: the step was not taken (a real flight controller
     /// would reject the command too; it is never silently replaced).
-    #[error("motor command {motor} is {value}; commands must be finite (the step was not taken)")]
+    #[error(
+        "motor command {motor} of vehicle {vehicle} is {value}; commands must be finite (the step was not taken)"
+    )]
     NonFiniteCommand {
+        /// The vehicle (0-based; 0 when there is one).
+        vehicle: usize,
         /// The motor (0-based).
         motor: usize,
         /// The value.

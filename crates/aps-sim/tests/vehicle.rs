@@ -280,3 +280,152 @@ fn r9_non_finite_motor_commands_are_rejected_not_zeroed() {
     // No step was taken.
     assert_eq!((sim.state(), sim.time(), sim.motor_forces()), before);
 }
+
+/// Several vehicles in one scene: apart they fly as alone; meeting, they collide.
+mod airspace {
+    use super::*;
+    use aps_sim::airspace::{Airspace, airframe_radius};
+
+    fn gusty() -> SimSettings {
+        SimSettings {
+            wind: WindSettings {
+                steady: Vector3::new(1.0, 0.5, 0.0),
+                gust_std: 0.5,
+                seed: 7,
+                ..WindSettings::calm()
+            },
+            ..SimSettings::calm()
+        }
+    }
+
+    #[test]
+    fn vehicles_apart_fly_exactly_as_each_would_alone() {
+        let v = VehicleParams::paper();
+        let starts = [
+            [0.0, 0.0, 2.0],
+            [10.0, 0.0, 2.0],
+            [0.0, 10.0, 3.0],
+            [5.0, 5.0, 4.0],
+        ];
+        let f = hover_forces(&v);
+        // Each vehicle gets its own commands: hover plus a small, different imbalance.
+        let command = |i: usize, k: usize| {
+            let s = (k as f64 * 0.01 + i as f64).sin() * 0.05;
+            f + Vector4::new(s, -s, 0.5 * s, 0.0)
+        };
+        let mut air = Airspace::new(gusty()).unwrap();
+        for s in starts {
+            air.add(&v, &rest_state(s)).unwrap();
+        }
+        let mut alone: Vec<QuadSim> = starts
+            .iter()
+            .map(|s| QuadSim::new(&v, gusty(), &rest_state(*s)).unwrap())
+            .collect();
+        let mut commands = vec![Vector4::zeros(); starts.len()];
+        for k in 0..2000 {
+            for (i, c) in commands.iter_mut().enumerate() {
+                *c = command(i, k);
+            }
+            air.step(&commands).unwrap();
+            for (i, sim) in alone.iter_mut().enumerate() {
+                sim.step(&commands[i]).unwrap();
+            }
+        }
+        for (i, sim) in alone.iter().enumerate() {
+            assert_eq!(air.state(i), sim.state(), "vehicle {i}");
+            assert_eq!(air.motor_forces(i), sim.motor_forces(), "vehicle {i}");
+        }
+        assert_eq!(air.collisions(), 0);
+        assert_eq!(air.wind(), alone[0].wind());
+    }
+
+    #[test]
+    fn airframes_that_meet_collide_and_do_not_pass_through() {
+        let v = VehicleParams::paper();
+        let r = airframe_radius(&v);
+        assert!(
+            (r - 0.3).abs() < 1e-12,
+            "the paper's 0.2 m arms reach 0.3 m: {r}"
+        );
+        let f = hover_forces(&v);
+        let mut air = Airspace::new(SimSettings::calm()).unwrap();
+        // Two vehicles 2 m apart at the same height, flying at each other at 2 m/s each.
+        for (x, vx) in [(-1.0, 2.0), (1.0, -2.0)] {
+            let mut s = rest_state([x, 0.0, 3.0]);
+            s[aps_core::model::VEL] = vx;
+            air.add(&v, &s).unwrap();
+        }
+        let mut closest = f64::INFINITY;
+        for _ in 0..1500 {
+            air.step(&[f, f]).unwrap();
+            let d = (air.position(0) - air.position(1)).norm();
+            closest = closest.min(d);
+        }
+        assert_eq!(air.collisions(), 1, "one meeting");
+        // Rigid hulls: they stop at each other's surface (rapier's default restitution is 0:
+        // an inelastic meeting), no penetration.
+        assert!(closest > 2.0 * r - 1e-3, "closest {closest} m");
+        assert!(
+            air.position(0).x < air.position(1).x,
+            "they passed through each other"
+        );
+        let closing = air.state(0)[aps_core::model::VEL] - air.state(1)[aps_core::model::VEL];
+        assert!(closing < 1e-6, "still closing at {closing} m/s");
+    }
+
+    #[test]
+    fn vehicles_that_pass_close_but_apart_do_not_collide() {
+        let v = VehicleParams::paper();
+        let r = airframe_radius(&v);
+        let f = hover_forces(&v);
+        let mut air = Airspace::new(SimSettings::calm()).unwrap();
+        // Crossing with 5 cm to spare between the hulls.
+        for (x, y, vx) in [(-1.0, 0.0, 2.0), (1.0, 2.0 * r + 0.05, -2.0)] {
+            let mut s = rest_state([x, y, 3.0]);
+            s[aps_core::model::VEL] = vx;
+            air.add(&v, &s).unwrap();
+        }
+        for _ in 0..1000 {
+            air.step(&[f, f]).unwrap();
+        }
+        assert_eq!(air.collisions(), 0);
+        assert!(
+            air.position(0).x > 0.5 && air.position(1).x < -0.5,
+            "they flew on"
+        );
+        // They never touched: each kept its course.
+        assert!((air.state(0)[1]).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bad_steps_are_refused_and_name_the_vehicle() {
+        let v = VehicleParams::paper();
+        let f = hover_forces(&v);
+        let mut air = Airspace::new(SimSettings::calm()).unwrap();
+        for x in [0.0, 5.0, 10.0] {
+            air.add(&v, &rest_state([x, 0.0, 2.0])).unwrap();
+        }
+        let e = air.step(&[f, f]).unwrap_err();
+        assert!(
+            e.to_string().contains("2 motor commands for 3 vehicle(s)"),
+            "{e}"
+        );
+        let e = air
+            .step(&[f, f, Vector4::new(1.0, f64::NAN, 1.0, 1.0)])
+            .unwrap_err();
+        assert!(
+            matches!(
+                e,
+                aps_sim::SimError::NonFiniteCommand {
+                    vehicle: 2,
+                    motor: 1,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert_eq!(air.steps(), 0, "no step was taken");
+        assert!(air.displace(3, &Vector3::x()).is_err());
+        assert_eq!(air.state(7), State::zeros());
+    }
+}
