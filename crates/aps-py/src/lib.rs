@@ -622,13 +622,13 @@ impl World {
 
     /// The true state `(12,)`.
     fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.with(py, |w| Ok(w.truth()))?;
+        let x = self.with(py, |w| Ok(w.truth(0)))?;
         Ok(vec_array(py, x.as_slice()))
     }
 
     /// The state estimate `(12,)` (the truth plus the configured noise; draws from the noise).
     fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.with(py, |w| Ok(w.estimate()))?;
+        let x = self.with(py, |w| Ok(w.estimate(0)))?;
         Ok(vec_array(py, x.as_slice()))
     }
 
@@ -636,7 +636,7 @@ impl World {
     /// z from the camera in m), or `None` when no frame was taken.
     fn detections<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
         let rows = self.with(py, |w| {
-            Ok(w.frame().map(|d| {
+            Ok(w.frame(0).map(|d| {
                 d.iter()
                     .flat_map(|d| [d.id as f64, d.offset.x, d.offset.y, d.offset.z])
                     .collect::<Vec<f64>>()
@@ -664,7 +664,7 @@ impl World {
             return Err(Failure::invalid("motor forces must be finite").into_py(py));
         }
         self.with(py, move |w| {
-            w.step(&nalgebra::Vector4::new(a, b, c, d))
+            w.step(&[nalgebra::Vector4::new(a, b, c, d)])
                 .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
         })
     }
@@ -686,25 +686,25 @@ impl World {
     /// Why the vehicle crashed, or `None`.
     #[getter]
     fn crashed(&self, py: Python<'_>) -> PyResult<Option<String>> {
-        self.with(py, |w| Ok(w.crash().map(|c| format!("{c:?}"))))
+        self.with(py, |w| Ok(w.crash(0).map(|c| format!("{c:?}"))))
     }
 
     /// The motor forces produced now `(4,)` (N; they lag the commands).
     fn motor_forces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let f = self.with(py, |w| Ok(w.motor_forces()))?;
+        let f = self.with(py, |w| Ok(w.motor_forces(0)))?;
         Ok(vec_array(py, f.as_slice()))
     }
 
     /// The energy so far: (∫u1² dt in N²·s, the motors' ∫Σf dt in N·s).
     #[getter]
     fn energy(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
-        self.with(py, |w| Ok(w.energy()))
+        self.with(py, |w| Ok(w.energy(0)))
     }
 
     /// Distance flown (m).
     #[getter]
     fn path_length(&self, py: Python<'_>) -> PyResult<f64> {
-        self.with(py, |w| Ok(w.path_length()))
+        self.with(py, |w| Ok(w.path_length(0)))
     }
 }
 

@@ -236,7 +236,7 @@ impl Mission {
 
     /// The true state `(12,)` now.
     fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.with(py, |m| Ok(m.flying()?.world().truth()))?;
+        let x = self.with(py, |m| Ok(m.flying()?.world().truth(0)))?;
         Ok(x.as_slice().to_vec().into_pyarray(py))
     }
 

@@ -325,7 +325,7 @@ impl Referee {
         let x = self.with(py, |j| {
             j.sim
                 .as_ref()
-                .map(|s| s.world().truth())
+                .map(|s| s.world().truth(0))
                 .ok_or_else(|| Failure::new(Kind::Mission, "the mission has ended"))
         })?;
         Ok(x.as_slice().to_vec().into_pyarray(py))

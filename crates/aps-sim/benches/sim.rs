@@ -184,13 +184,13 @@ fn env_steps(c: &mut Criterion) {
                 let (mut w, _, _) =
                     aps_sim::mission::world_of(&vehicle, &map, &seen, period).unwrap();
                 for _ in 0..200 {
-                    w.step(&lift).unwrap();
+                    w.step(std::slice::from_ref(&lift)).unwrap();
                 }
                 w
             },
             |w| {
                 for _ in 0..200 {
-                    w.step(black_box(&hover)).unwrap();
+                    w.step(black_box(std::slice::from_ref(&hover))).unwrap();
                 }
             },
             criterion::BatchSize::SmallInput,

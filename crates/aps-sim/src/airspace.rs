@@ -219,6 +219,8 @@ pub struct Airspace {
     wind: Wind,
     wind_now: Vector3<f64>,
     craft: Vec<Airframe>,
+    /// The ground plane is in the scene (it is added with the first vehicle).
+    has_ground: bool,
     /// Per pair (i < j, row-major): whether their hulls overlap now.
     touching: Vec<bool>,
     /// Per vehicle: whether its hull is near another, and its position and velocity (buffers
@@ -250,16 +252,6 @@ impl Airspace {
         world.gravity = Vector::new(0.0, 0.0, -aps_core::model::GRAVITY);
         world.integration_parameters.dt = settings.physics_dt;
         world.integration_parameters.num_solver_iterations = settings.substeps;
-        if settings.ground {
-            let ground = ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
-                .collision_groups(InteractionGroups::new(
-                    GROUND,
-                    BALLS,
-                    InteractionTestMode::And,
-                ))
-                .build();
-            world.insert_collider(ground, None);
-        }
         Ok(Self {
             world,
             wind: Wind::new(settings.wind)?,
@@ -272,6 +264,7 @@ impl Airspace {
             },
             settings,
             craft: Vec::new(),
+            has_ground: false,
             touching: Vec::new(),
             near: Vec::new(),
             kinematics: Vec::new(),
@@ -326,6 +319,20 @@ impl Airspace {
                 ))
                 .build();
             ball = Some(self.world.insert_collider(c, Some(body)));
+            if !self.has_ground {
+                // The ground after the first vehicle's ball, as a scene of one vehicle has
+                // always been built: the contact pair's order (and so its arithmetic, to the
+                // last bit) follows the colliders' order.
+                let ground = ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
+                    .collision_groups(InteractionGroups::new(
+                        GROUND,
+                        BALLS,
+                        InteractionTestMode::And,
+                    ))
+                    .build();
+                self.world.insert_collider(ground, None);
+                self.has_ground = true;
+            }
         }
         let hover = mixer.forces_from_controls(&Vector4::new(
             vehicle.mass * aps_core::model::GRAVITY,

@@ -373,7 +373,7 @@ impl Env {
                 self.tick(clock, &mut gains)?;
             }
             ActionMode::Hop => {
-                let x = self.lockstep.world_mut().estimate();
+                let x = self.lockstep.world_mut().estimate(0);
                 let target = rest_state([a[0], a[1], a[2]]);
                 let agent = self.agent_mut();
                 let duration = agent.pilot.start_hop(&x, &target)?;
@@ -390,7 +390,7 @@ impl Env {
             }
         }
         self.pollinated += gains.pollinated;
-        let energy = self.lockstep.world().energy().0;
+        let energy = self.lockstep.world().energy(0).0;
         let reward = gains.pollinated as f64 - self.settings.energy_weight * (energy - self.energy);
         self.energy = energy;
         let terminated = self.is_over();
@@ -418,10 +418,10 @@ impl Env {
         }
         let world = self.lockstep.world_mut();
         let t = world.time();
-        if world.frame().is_some_and(|d| !d.is_empty()) {
-            let x = world.estimate();
+        if world.frame(0).is_some_and(|d| !d.is_empty()) {
+            let x = world.estimate(0);
             let camera = Vector3::new(x[0], x[1], x[2]);
-            if let Some(d) = world.frame() {
+            if let Some(d) = world.frame(0) {
                 self.seen
                     .extend(d.iter().map(|d| (t, Point3::from(camera + d.offset))));
             }
@@ -446,7 +446,7 @@ impl Env {
                 ),
             });
         }
-        let x = self.lockstep.world_mut().estimate();
+        let x = self.lockstep.world_mut().estimate(0);
         out.fill(0.0);
         out[..12].copy_from_slice(x.as_slice());
         let at = Point3::new(x[0], x[1], x[2]);
@@ -479,7 +479,7 @@ impl Env {
 
     /// ∫ u1² dt (N²·s) and ∫ ΣFᵢ dt (N·s) of the episode.
     pub fn energy(&self) -> (f64, f64) {
-        self.lockstep.world().energy()
+        self.lockstep.world().energy(0)
     }
 
     /// The referee's summary of the episode so far.

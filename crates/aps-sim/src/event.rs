@@ -143,6 +143,10 @@ pub trait MissionObserver {
     fn progress(&mut self, _time: f64, _handled: usize, _known: usize, _frontier: f64) {}
     /// Once at the end, with the summary (also after an early end).
     fn finish(&mut self, _summary: &MissionSummary) {}
+    /// A fleet only: the calls that follow, up to the next `drone`, are about vehicle
+    /// `vehicle` (its samples, detections, plans, solves and events). A world of one vehicle
+    /// never calls it.
+    fn drone(&mut self, _vehicle: usize) {}
 }
 
 /// An observer that does nothing.

@@ -38,6 +38,8 @@ use crate::world::World;
 /// The referee of one mission (see the module docs).
 #[derive(Debug)]
 pub struct Referee {
+    /// The vehicle of the world it judges.
+    vehicle: usize,
     map: FlowerMap,
     standoff: f64,
     reach_tolerance: f64,
@@ -115,6 +117,7 @@ impl Referee {
                 .collect()
         };
         Self {
+            vehicle: 0,
             map: map.clone(),
             standoff: a.standoff,
             reach_tolerance: a.reach_tolerance,
@@ -151,6 +154,18 @@ impl Referee {
             planner_times: Vec::new(),
             control_times: Vec::new(),
         }
+    }
+
+    /// The same referee judging vehicle `vehicle` of the world (vehicle 0 unless said; a fleet
+    /// has a referee per vehicle).
+    pub fn of_vehicle(mut self, vehicle: usize) -> Self {
+        self.vehicle = vehicle;
+        self
+    }
+
+    /// The vehicle of the world it judges.
+    pub fn vehicle(&self) -> usize {
+        self.vehicle
     }
 
     /// What candidate `candidate`'s visit is judged as.
@@ -224,7 +239,7 @@ impl Referee {
             };
             return Some(Event::Repeated { candidate });
         }
-        let p = world.position();
+        let p = world.position(self.vehicle);
         match *e {
             Onboard::TakeOff => {
                 self.took_off = true;
@@ -305,8 +320,8 @@ impl Referee {
         let Some((dwell, mut current)) = self.holds else {
             return [None, None];
         };
-        let x = world.truth();
-        let (t, p) = (world.time(), world.position());
+        let x = world.truth(self.vehicle);
+        let (t, p) = (world.time(), world.position(self.vehicle));
         let lift = Vector3::new(0.0, 0.0, self.standoff);
         let pose = move |f: &aps_core::flowers::Flower| f.position + lift;
         let mut out = [None, None];
@@ -361,7 +376,7 @@ impl Referee {
         self.resuming = true;
         self.failsafe = Some(took.clone());
         if let Some((candidate, worst)) = self.dwell.take() {
-            self.cut_dwell = Some((candidate, worst, world.position()));
+            self.cut_dwell = Some((candidate, worst, world.position(self.vehicle)));
         }
     }
 
@@ -507,7 +522,7 @@ impl Referee {
     /// above the survey altitude), a stop request, the time limit.
     pub fn check(&self, world: &World, stop: bool) -> Option<MissionEnd> {
         let (field, ceiling, max_time) = (&self.field, self.ceiling, self.max_time);
-        if let Some(c) = world.crash() {
+        if let Some(c) = world.crash(self.vehicle) {
             let why = match c {
                 Crash::GroundImpact(v) => format!("hit the ground at {v:.2} m/s"),
                 Crash::Tilt(a) => format!("tilted {:.0}° (beyond the limit)", a.to_degrees()),
@@ -515,7 +530,7 @@ impl Referee {
             };
             return Some(MissionEnd::Crashed(why));
         }
-        let p = world.position();
+        let p = world.position(self.vehicle);
         let margin = 10.0;
         if p.x < field.x_min - margin
             || p.x > field.x_max + margin
@@ -540,7 +555,7 @@ impl Referee {
     /// How a flight whose motors went off ends, once the vehicle came to rest: completed,
     /// landed by the failsafe (when it had the vehicle), or crashed on landing.
     pub fn landing(&self, world: &World) -> MissionEnd {
-        match (world.crash(), &self.failsafe) {
+        match (world.crash(self.vehicle), &self.failsafe) {
             (Some(c), _) => MissionEnd::Crashed(format!("on landing: {c:?}")),
             (None, Some(f)) => MissionEnd::Failsafe(format!(
                 "{}; held ({:.1}, {:.1}, {:.1}) for {:.0} s, then landed at t = {:.1} s",
@@ -588,12 +603,14 @@ impl Referee {
             .collect();
         let count = |o: FlowerOutcome| flowers.iter().filter(|r| r.outcome == o).count();
         let mission_time = world.time();
-        let (e_sq, e_imp) = world.energy();
+        let (e_sq, e_imp) = world.energy(self.vehicle);
         MissionSummary {
             end,
             seed,
             perception: self.perception,
-            camera_images: world.takes_images().then(|| world.images_taken()),
+            camera_images: world
+                .takes_images()
+                .then(|| world.images_taken(self.vehicle)),
             flowers_in_field: self.map.len(),
             clutter_in_field: world.detector().clutter(),
             detected: detected.len(),
@@ -604,7 +621,7 @@ impl Referee {
             duplicates_visited: self.dups,
             flowers,
             visit_order: self.visit_order.clone(),
-            path_length: world.path_length(),
+            path_length: world.path_length(self.vehicle),
             mission_time,
             energy_thrust_squared: e_sq,
             energy_thrust_impulse: e_imp,

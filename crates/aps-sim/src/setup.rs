@@ -83,6 +83,51 @@ pub fn world_of(
     period: f64,
 ) -> Result<(World, MissionArea, State), MissionError> {
     let (area, x0) = take_off(map, settings)?;
+    let world = world_at(
+        vehicle,
+        map,
+        settings,
+        period,
+        &area,
+        std::slice::from_ref(&x0),
+    )?;
+    Ok((world, area, x0))
+}
+
+/// The world of a fleet's mission over `map`: [`world_of`] with one vehicle at each of the
+/// states `starts` (their launch pads, each in the field), returned with the mission area.
+pub fn fleet_world_of(
+    vehicle: &Vehicle,
+    map: &FlowerMap,
+    settings: &MissionSettings,
+    period: f64,
+    starts: &[State],
+) -> Result<(World, MissionArea), MissionError> {
+    let (area, _) = take_off(map, settings)?;
+    if let Some(x) = starts
+        .iter()
+        .find(|x| !area.field.contains(x[0], x[1]) || x.iter().any(|v| !v.is_finite()))
+    {
+        return Err(MissionError::Setting {
+            setting: "starts",
+            message: format!(
+                "a vehicle's start ({:.2}, {:.2}) is not a point of the field; give pads inside it",
+                x[0], x[1]
+            ),
+        });
+    }
+    let world = world_at(vehicle, map, settings, period, &area, starts)?;
+    Ok((world, area))
+}
+
+fn world_at(
+    vehicle: &Vehicle,
+    map: &FlowerMap,
+    settings: &MissionSettings,
+    period: f64,
+    area: &MissionArea,
+    starts: &[State],
+) -> Result<World, MissionError> {
     let mut sim = settings.sim;
     sim.wind.seed = stream_seed(settings.seed, "wind");
     let world_settings = WorldSettings {
@@ -95,7 +140,7 @@ pub fn world_of(
         detector_seed: stream_seed(settings.seed, "detector"),
         noise_seed: stream_seed(settings.seed, "estimate"),
     };
-    let mut world = World::new(vehicle, map, area.field, &world_settings, &x0)?;
+    let mut world = World::with_vehicles(vehicle, map, area.field, &world_settings, starts)?;
     if settings.autopilot.perception == Perception::Images {
         world.take_images(
             map,
@@ -105,7 +150,7 @@ pub fn world_of(
             stream_seed(settings.seed, "images"),
         )?;
     }
-    Ok((world, area, x0))
+    Ok(world)
 }
 
 /// Checks that every flower of `map` lies in `field` (a mission's world must fit its field).

@@ -12,9 +12,9 @@
 //! know of the answer (it came late, a failsafe took over) comes back as [`Answered`].
 //!
 //! [`Lockstep`] holds the world side and its drones and steps them; the in-process mission is
-//! `Lockstep<Autopilot>`. The step takes a slice of drones, one per vehicle of the world: the
-//! world flies one vehicle today, and a fleet (several vehicles) will step through the same
-//! function.
+//! `Lockstep<Autopilot>`. The step takes a slice of drones, one per vehicle of the world: a
+//! world of one vehicle, or a fleet's (several vehicles in one physics scene, a referee each,
+//! [`SimSide::fleet`]) through the same function.
 
 use nalgebra::Vector4;
 
@@ -26,7 +26,7 @@ use crate::event::MissionObserver;
 pub use crate::event::{Answered, Takeover};
 use crate::settings::MissionError;
 use crate::side::{Sensed, SimSide};
-use crate::summary::{MissionEnd, MissionSummary};
+use crate::summary::{FleetSummary, MissionEnd, MissionSummary};
 use crate::world::World;
 
 /// What answers a tick: given what a drone has, it decides the motor commands (and the rest of
@@ -125,9 +125,11 @@ impl<A> Drone<A> {
 }
 
 /// One pilot period of `drones` against the world side `sim` (see the module docs): for each
-/// drone, the world senses, the drone answers, the referee and the observer take the answer;
-/// then the world steps with the motor commands. Returns how the mission ended, once it has
-/// (`stop`: a stop request). `drones` must hold one drone per vehicle of the world.
+/// drone in turn, the world senses its vehicle, the drone answers, its referee and the observer
+/// take the answer; then the world steps once with every vehicle's motor commands. Returns how
+/// the mission ended, once it has (`stop`: a stop request). `drones` must hold one drone per
+/// vehicle of the world, in the vehicles' order; a fleet's drone whose part is over (landed,
+/// crashed) is no longer asked.
 pub fn step<A: Answer>(
     sim: &mut SimSide,
     drones: &mut [Drone<A>],
@@ -136,19 +138,28 @@ pub fn step<A: Answer>(
     observer: &mut dyn MissionObserver,
 ) -> Result<Option<MissionEnd>, A::Error> {
     check_drones(sim, drones.len())?;
-    let Some(d) = drones.first_mut() else {
-        return Ok(None);
-    };
-    let sensed = sim.sense(observer);
-    let answered = {
-        let frame = sim.camera_frame();
-        d.answer
-            .answer(&sensed, frame.as_ref(), clock, &mut d.tick)?
-    };
-    if let Some(m) = d.motors.take() {
-        d.tick.motors = m;
+    let fleet = drones.len() > 1;
+    for (i, d) in drones.iter_mut().enumerate() {
+        if sim.is_over(i) {
+            continue;
+        }
+        if fleet {
+            observer.drone(i);
+        }
+        let sensed = sim.sense(i, observer);
+        let answered = {
+            let frame = sim.camera_frame(i);
+            d.answer
+                .answer(&sensed, frame.as_ref(), clock, &mut d.tick)?
+        };
+        if let Some(m) = d.motors.take() {
+            d.tick.motors = m;
+        }
+        if let Some(end) = sim.judge(i, &d.tick, &answered, observer)? {
+            return Ok(Some(end));
+        }
     }
-    Ok(sim.apply_answered(&d.tick, &answered, stop, observer)?)
+    Ok(sim.advance(stop, observer)?)
 }
 
 fn check_drones(sim: &SimSide, n: usize) -> Result<(), MissionError> {
@@ -191,6 +202,18 @@ impl<A: Answer> Lockstep<A> {
 }
 
 impl<A> Lockstep<A> {
+    /// Ends a fleet's mission that ended with `end` (from [`Self::step`], or a stop of the
+    /// caller's): each vehicle's summary and the fleet's figures ([`SimSide::finish_fleet`]);
+    /// `wall` is the wall time it took (s).
+    pub fn finish_fleet(
+        self,
+        end: MissionEnd,
+        wall: f64,
+        observer: &mut dyn MissionObserver,
+    ) -> FleetSummary {
+        self.sim.finish_fleet(end, wall, observer)
+    }
+
     /// Ends the mission that ended with `end` (from [`Self::step`], or a stop of the caller's):
     /// tells the observer, and returns the summary; `wall` is the wall time it took (s).
     pub fn finish(

@@ -192,3 +192,80 @@ pub struct MissionSummary {
     /// Simulated seconds per wall second (0 when timings are not recorded).
     pub real_time_factor: f64,
 }
+
+/// What the fleet's referee measured of the shared airspace ([`FleetSummary::of`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FleetFigures {
+    /// Meetings of two airframes' hulls.
+    pub collisions: u64,
+    /// The separation rule: the least distance between two vehicles' centres (m).
+    pub separation: f64,
+    /// Approaches closer than the rule.
+    pub separation_violations: u64,
+    /// The closest two vehicles came (m; infinite for one vehicle).
+    pub closest: f64,
+}
+
+/// A fleet mission's figures: each vehicle's part and the fleet's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FleetSummary {
+    /// How it ended: completed when every vehicle's part did, else the first vehicle's end
+    /// that did not complete.
+    pub end: MissionEnd,
+    /// Each vehicle's part, as its referee judged it (its own flowers, hops, energy, times;
+    /// a flower another vehicle did is "not visited" in it).
+    pub drones: Vec<MissionSummary>,
+    /// When each vehicle's part was over (s): its landing judged, or the mission's end.
+    pub drone_times: Vec<f64>,
+    /// The longest of them (s).
+    pub makespan: f64,
+    /// True flowers in the field.
+    pub flowers_in_field: usize,
+    /// Distinct flowers pollinated, by any vehicle.
+    pub pollinated: usize,
+    /// Visits of a flower already pollinated: each vehicle's own duplicates, plus a flower
+    /// pollinated by more than one vehicle once for every vehicle after the first.
+    pub duplicates: usize,
+    /// Meetings of two airframes.
+    pub collisions: u64,
+    /// The separation rule (m).
+    pub separation: f64,
+    /// Approaches closer than the separation rule.
+    pub separation_violations: u64,
+    /// The closest two vehicles came (m; absent for one vehicle).
+    pub closest_approach: Option<f64>,
+}
+
+impl FleetSummary {
+    /// The fleet's summary from each vehicle's (`drones`), when each was over (`finished`,
+    /// s) and the airspace's figures.
+    pub fn of(
+        end: MissionEnd,
+        drones: Vec<MissionSummary>,
+        finished: &[f64],
+        figures: FleetFigures,
+    ) -> Self {
+        let mut by: std::collections::BTreeMap<u32, usize> = std::collections::BTreeMap::new();
+        for d in &drones {
+            for f in &d.flowers {
+                if f.outcome == FlowerOutcome::Pollinated {
+                    *by.entry(f.id).or_default() += 1;
+                }
+            }
+        }
+        let across: usize = by.values().map(|k| k - 1).sum();
+        Self {
+            end,
+            flowers_in_field: drones.first().map_or(0, |d| d.flowers_in_field),
+            pollinated: by.len(),
+            duplicates: across + drones.iter().map(|d| d.duplicates_visited).sum::<usize>(),
+            makespan: finished.iter().copied().fold(0.0, f64::max),
+            drone_times: finished.to_vec(),
+            drones,
+            collisions: figures.collisions,
+            separation: figures.separation,
+            separation_violations: figures.separation_violations,
+            closest_approach: figures.closest.is_finite().then_some(figures.closest),
+        }
+    }
+}

@@ -1,6 +1,6 @@
-//! The simulated world of a mission: the rapier vehicle with its motors, the wind and the
-//! ground ([`QuadSim`]), the flower detector over the true scene ([`Detector`]) and the noise of
-//! the state estimate.
+//! The simulated world of a mission: the rapier vehicles with their motors, the wind and the
+//! ground ([`Airspace`]; one vehicle, or a fleet), the flower detector over the true scene
+//! ([`Detector`]) and the noise of the state estimate.
 //!
 //! It is stepped by motor commands, one control period at a time ([`World::step`]), and
 //! produces what the onboard side may see — a state estimate ([`World::estimate`]) and the
@@ -18,10 +18,10 @@ use aps_core::random::standard_normal;
 use aps_core::vehicle::VehicleSpec;
 
 use crate::SimError;
+use crate::airspace::{Airspace, Crash, SimSettings};
 use crate::detector::{Detector, Source, TrueDetection};
 use crate::ortho::{CameraSettings, FrameRenderer, Scene};
 use crate::settings::{EstimateNoise, Hold, ImagesSettings};
-use crate::vehicle::{Crash, QuadSim, SimSettings};
 
 /// Settings of the world.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,51 +44,72 @@ pub struct WorldSettings {
     pub noise_seed: u64,
 }
 
-/// The simulated world (see the module docs).
+/// The simulated world (see the module docs). Its vehicles are numbered from 0, in the order
+/// of their start states; each has its own estimate noise, camera frames, path and energy, and
+/// they share the physics scene ([`Airspace`]), the wind, the true scene and its detector.
 #[derive(Debug)]
 pub struct World {
-    sim: QuadSim,
+    air: Airspace,
     detector: Detector,
     perception: bool,
     noise: EstimateNoise,
-    noise_rng: ChaCha8Rng,
     hold: Hold,
     /// Control period (s).
     period: f64,
     substeps: usize,
     frame_every: u64,
     tick: u64,
+    /// What each vehicle senses and has flown.
+    craft: Vec<Craft>,
+    /// The commands of one physics step and the slopes of their first-order hold (buffers of
+    /// [`Self::step`]).
+    commands: Vec<Vector4<f64>>,
+    slopes: Vec<Vector4<f64>>,
+    sources: Vec<Source>,
+    images: Option<Images>,
+}
+
+/// One vehicle's sensing and record.
+#[derive(Debug)]
+struct Craft {
+    noise_rng: ChaCha8Rng,
     last_forces: Option<Vector4<f64>>,
     frame: Vec<TrueDetection>,
     onboard: Vec<Detection>,
     frame_taken: bool,
-    sources: Vec<Source>,
     path_length: f64,
+    /// Where it was when the step began.
+    before: Point3<f64>,
     e_sq: f64,
     e_imp: f64,
-    images: Option<Images>,
+    /// Its camera's last image, whether one was drawn in the last step, and how many so far.
+    pixels: Vec<u8>,
+    image_taken: bool,
+    images_drawn: u64,
 }
 
-/// The camera's images: the scene drawn from where the camera is ([`World::take_images`]).
+/// The camera's images: the scene drawn from where each camera is ([`World::take_images`]).
 #[derive(Debug)]
 struct Images {
     renderer: FrameRenderer,
-    pixels: Vec<u8>,
     side: usize,
     every: u64,
-    taken: bool,
     /// Height of the flowers' plane (m).
     plane: f64,
     seed: u64,
-    /// Frames due so far (each seeds its sensor noise), and those drawn (the camera high
-    /// enough).
+    /// Frames due so far (each seeds its sensor noise).
     due: u64,
-    drawn: u64,
 }
 
 /// Control periods of `period` s between frames at `hz` (at least one).
 fn ticks_per_frame(hz: f64, period: f64) -> u64 {
     ((1.0 / hz) / period).round().max(1.0) as u64
+}
+
+/// A seed for vehicle `i` from the world's `seed`: the seed itself for vehicle 0 (a world of one
+/// vehicle draws as it always has), a different stream for each other vehicle.
+fn vehicle_seed(seed: u64, i: usize) -> u64 {
+    seed ^ (i as u64).wrapping_mul(0xd1b5_4a32_d192_ed03)
 }
 
 impl World {
@@ -100,13 +121,34 @@ impl World {
         settings: &WorldSettings,
         x0: &State,
     ) -> Result<Self, SimError> {
+        Self::with_vehicles(vehicle, map, field, settings, std::slice::from_ref(x0))
+    }
+
+    /// The world of the true flowers of `map` in `field`, with one `vehicle` at rest in each
+    /// of the states `starts` (at least one), all in one physics scene.
+    pub fn with_vehicles(
+        vehicle: &impl VehicleSpec,
+        map: &FlowerMap,
+        field: FieldBounds,
+        settings: &WorldSettings,
+        starts: &[State],
+    ) -> Result<Self, SimError> {
         if !(settings.period.is_finite() && settings.period > 0.0) {
             return Err(SimError::Setting {
                 setting: "period",
                 message: format!("must be positive, got {}", settings.period),
             });
         }
-        let sim = QuadSim::new(vehicle, settings.sim, x0)?;
+        if starts.is_empty() {
+            return Err(SimError::Input(
+                "a world needs at least one vehicle: give one start state per vehicle".into(),
+            ));
+        }
+        let vehicle = vehicle.checked()?;
+        let mut air = Airspace::new(settings.sim)?;
+        for x0 in starts {
+            air.add(&*vehicle, x0)?;
+        }
         let detector = Detector::new(
             settings.detector,
             map.flowers(),
@@ -114,32 +156,43 @@ impl World {
             settings.detector_seed,
         )?;
         let period = settings.period;
+        let craft = (0..starts.len())
+            .map(|i| Craft {
+                noise_rng: ChaCha8Rng::seed_from_u64(vehicle_seed(settings.noise_seed, i)),
+                last_forces: None,
+                frame: Vec::with_capacity(64),
+                onboard: Vec::with_capacity(64),
+                frame_taken: false,
+                path_length: 0.0,
+                before: Point3::origin(),
+                e_sq: 0.0,
+                e_imp: 0.0,
+                pixels: Vec::new(),
+                image_taken: false,
+                images_drawn: 0,
+            })
+            .collect();
         Ok(Self {
-            substeps: (period / sim.dt()).round().max(1.0) as usize,
+            substeps: (period / air.dt()).round().max(1.0) as usize,
             frame_every: ticks_per_frame(settings.detector.rate_hz, period),
             period,
-            sim,
+            commands: vec![Vector4::zeros(); starts.len()],
+            slopes: vec![Vector4::zeros(); starts.len()],
+            air,
             detector,
             perception: settings.perception,
             noise: settings.estimate_noise,
-            noise_rng: ChaCha8Rng::seed_from_u64(settings.noise_seed),
             hold: settings.hold,
             tick: 0,
-            last_forces: None,
-            frame: Vec::with_capacity(64),
-            onboard: Vec::with_capacity(64),
-            frame_taken: false,
+            craft,
             sources: Vec::new(),
-            path_length: 0.0,
-            e_sq: 0.0,
-            e_imp: 0.0,
             images: None,
         })
     }
 
-    /// From now on the camera hands over images instead of detections (`perception =
+    /// From now on the cameras hand over images instead of detections (`perception =
     /// "images"`): the scene of the true flowers of `map` over `field` as `images` says, drawn
-    /// from the camera's true position with the field of view `fov` (rad), none nearer than
+    /// from each camera's true position with the field of view `fov` (rad), none nearer than
     /// `min_range` (m) to the flowers; `seed` seeds the scene and the sensor noise. The
     /// statistical detector is not used, and its clutter is gone from the true objects.
     pub fn take_images(
@@ -161,15 +214,15 @@ impl World {
         };
         self.images = Some(Images {
             renderer: FrameRenderer::new(scene, camera)?,
-            pixels: Vec::with_capacity(3 * images.pixels * images.pixels),
             side: images.pixels,
             every: ticks_per_frame(images.rate_hz, self.period),
-            taken: false,
             plane: aps_core::flowers::mean_height(map.flowers()),
             seed,
             due: 0,
-            drawn: 0,
         });
+        for c in &mut self.craft {
+            c.pixels = Vec::with_capacity(3 * images.pixels * images.pixels);
+        }
         self.perception = false;
         // The true objects are the scene's flowers alone: the statistical model's clutter
         // stands for what a detector mistakes, which the scene's distractors now are.
@@ -191,67 +244,86 @@ impl World {
         self.images.as_ref().map(|i| 3 * i.side * i.side)
     }
 
+    /// Vehicles in the world.
+    pub fn vehicles(&self) -> usize {
+        self.craft.len()
+    }
+
+    /// The physics scene (every vehicle; its collisions).
+    pub fn airspace(&self) -> &Airspace {
+        &self.air
+    }
+
     /// Simulated time (s).
     pub fn time(&self) -> f64 {
-        self.sim.time()
+        self.air.time()
     }
 
-    /// The true state.
-    pub fn truth(&self) -> State {
-        self.sim.state()
+    /// Vehicle `i`'s true state.
+    pub fn truth(&self, i: usize) -> State {
+        self.air.state(i)
     }
 
-    /// The true position.
-    pub fn position(&self) -> Point3<f64> {
-        self.sim.position()
+    /// Vehicle `i`'s true position.
+    pub fn position(&self, i: usize) -> Point3<f64> {
+        self.air.position(i)
     }
 
-    /// A state estimate: the true state plus the estimate noise (one draw per call).
-    pub fn estimate(&mut self) -> State {
-        let mut x = self.sim.state();
+    /// A state estimate of vehicle `i`: its true state plus the estimate noise (one draw per
+    /// call).
+    pub fn estimate(&mut self, i: usize) -> State {
+        let mut x = self.air.state(i);
         let n = self.noise;
-        if n.is_on() {
-            for (i, sd) in [n.position, n.attitude, n.velocity, n.rate]
+        if n.is_on()
+            && let Some(c) = self.craft.get_mut(i)
+        {
+            for (k, sd) in [n.position, n.attitude, n.velocity, n.rate]
                 .iter()
                 .enumerate()
             {
                 for j in 0..3 {
-                    x[3 * i + j] += sd * standard_normal(&mut self.noise_rng);
+                    x[3 * k + j] += sd * standard_normal(&mut c.noise_rng);
                 }
             }
         }
         x
     }
 
-    /// The detections of the camera frame taken at the end of the last step, as the onboard
-    /// side receives them (`None` when no frame was due). The frame's camera position is the
-    /// onboard estimate's business: see [`CameraFrame`].
-    pub fn frame(&self) -> Option<&[Detection]> {
-        self.frame_taken.then_some(self.onboard.as_slice())
+    /// The detections of vehicle `i`'s camera frame taken at the end of the last step, as the
+    /// onboard side receives them (`None` when no frame was due). The frame's camera position
+    /// is the onboard estimate's business: see [`CameraFrame`].
+    pub fn frame(&self, i: usize) -> Option<&[Detection]> {
+        self.craft
+            .get(i)
+            .and_then(|c| c.frame_taken.then_some(c.onboard.as_slice()))
     }
 
     /// The frame of [`Self::frame`] placed at `camera`, the estimated camera position.
-    pub fn frame_at(&self, camera: Point3<f64>) -> Option<CameraFrame<'_>> {
+    pub fn frame_at(&self, i: usize, camera: Point3<f64>) -> Option<CameraFrame<'_>> {
         if let Some(im) = &self.images {
-            return im.taken.then(|| CameraFrame {
+            let c = self.craft.get(i)?;
+            return c.image_taken.then(|| CameraFrame {
                 camera,
                 detections: &[],
                 image: Some(CameraImage {
                     side: im.side,
-                    pixels: &im.pixels,
+                    pixels: &c.pixels,
                 }),
             });
         }
-        self.frame()
+        self.frame(i)
             .map(|detections| CameraFrame::of_detections(camera, detections))
     }
 
-    /// The last frame with what each detection really was.
-    pub fn true_frame(&self) -> &[TrueDetection] {
-        if self.frame_taken { &self.frame } else { &[] }
+    /// Vehicle `i`'s last frame with what each detection really was.
+    pub fn true_frame(&self, i: usize) -> &[TrueDetection] {
+        match self.craft.get(i) {
+            Some(c) if c.frame_taken => &c.frame,
+            _ => &[],
+        }
     }
 
-    /// What detection `id` really was.
+    /// What detection `id` really was (ids are the world's, over every vehicle's frames).
     pub fn source(&self, id: u64) -> Option<Source> {
         usize::try_from(id)
             .ok()
@@ -259,61 +331,105 @@ impl World {
             .copied()
     }
 
-    /// One control period with the motor commands `motors` (N), held as the settings say;
-    /// takes a camera frame at its end when one is due.
-    pub fn step(&mut self, motors: &Vector4<f64>) -> Result<(), SimError> {
-        let slope = match (self.hold, self.last_forces) {
-            (Hold::First, Some(prev)) => (motors - prev) / self.substeps as f64,
-            _ => Vector4::zeros(),
-        };
-        self.last_forces = Some(*motors);
-        let before = self.position();
-        let dt = self.sim.dt();
-        for j in 0..self.substeps {
-            self.sim.step(&(motors + slope * j as f64))?;
-            let f = self.sim.motor_forces().sum();
-            self.e_sq += f * f * dt;
-            self.e_imp += f * dt;
+    /// One control period with the motor commands `motors` (N; one per vehicle, in their
+    /// order), held as the settings say; takes the camera frames at its end when they are due.
+    /// A count that is not one per vehicle, or a command that is not finite, is an error and
+    /// the period is not stepped.
+    pub fn step(&mut self, motors: &[Vector4<f64>]) -> Result<(), SimError> {
+        if motors.len() != self.craft.len() {
+            return Err(SimError::Input(format!(
+                "{} motor commands for {} vehicle(s): give one per vehicle",
+                motors.len(),
+                self.craft.len()
+            )));
         }
-        let after = self.position();
-        self.path_length += (after - before).norm();
-        self.tick += 1;
-        self.frame_taken = self.perception && self.tick.is_multiple_of(self.frame_every);
-        if self.frame_taken {
-            self.detector.frame(after, &mut self.frame);
-            self.onboard.clear();
-            for d in &self.frame {
-                self.onboard.push(d.detection);
-                // Detection ids are given in order from 0, so the id is the index.
-                self.sources.push(d.source);
+        for (vehicle, m) in motors.iter().enumerate() {
+            if let Some((motor, &value)) = m.iter().enumerate().find(|(_, f)| !f.is_finite()) {
+                return Err(SimError::NonFiniteCommand {
+                    vehicle,
+                    motor,
+                    value,
+                });
             }
         }
-        if let Some(im) = &mut self.images {
-            im.taken = false;
-            if self.tick.is_multiple_of(im.every) {
+        for (i, ((c, m), slope)) in self
+            .craft
+            .iter_mut()
+            .zip(motors)
+            .zip(self.slopes.iter_mut())
+            .enumerate()
+        {
+            *slope = match (self.hold, c.last_forces) {
+                (Hold::First, Some(prev)) => (m - prev) / self.substeps as f64,
+                _ => Vector4::zeros(),
+            };
+            c.last_forces = Some(*m);
+            c.before = self.air.position(i);
+        }
+        let dt = self.air.dt();
+        for j in 0..self.substeps {
+            for ((cmd, m), slope) in self.commands.iter_mut().zip(motors).zip(&self.slopes) {
+                *cmd = m + slope * j as f64;
+            }
+            self.air.step(&self.commands)?;
+            for (i, c) in self.craft.iter_mut().enumerate() {
+                let f = self.air.motor_forces(i).sum();
+                c.e_sq += f * f * dt;
+                c.e_imp += f * dt;
+            }
+        }
+        self.tick += 1;
+        let frame_due = self.perception && self.tick.is_multiple_of(self.frame_every);
+        let image_due = self
+            .images
+            .as_mut()
+            .filter(|im| self.tick.is_multiple_of(im.every))
+            .map(|im| {
                 im.due += 1;
-                let seed = im.seed ^ im.due.wrapping_mul(0x9e37_79b9_7f4a_7c15);
-                let drawn = im.renderer.render(&after, im.plane, seed, &mut im.pixels)?;
-                im.taken = drawn.is_some();
-                im.drawn += u64::from(im.taken);
+                im.seed ^ im.due.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            });
+        for (i, c) in self.craft.iter_mut().enumerate() {
+            let after = self.air.position(i);
+            c.path_length += (after - c.before).norm();
+            c.frame_taken = frame_due;
+            if frame_due {
+                self.detector.frame(after, &mut c.frame);
+                c.onboard.clear();
+                for d in &c.frame {
+                    c.onboard.push(d.detection);
+                    // Detection ids are given in order from 0, so the id is the index.
+                    self.sources.push(d.source);
+                }
+            }
+            if let Some(im) = &mut self.images {
+                c.image_taken = false;
+                if let Some(seed) = image_due {
+                    let seed = vehicle_seed(seed, i);
+                    let drawn = im.renderer.render(&after, im.plane, seed, &mut c.pixels)?;
+                    c.image_taken = drawn.is_some();
+                    c.images_drawn += u64::from(c.image_taken);
+                }
             }
         }
         Ok(())
     }
 
-    /// Camera images drawn so far (none while the camera is below its lowest height).
-    pub fn images_taken(&self) -> u64 {
-        self.images.as_ref().map_or(0, |im| im.drawn)
+    /// Camera images vehicle `i` took so far (none while the camera is below its lowest
+    /// height).
+    pub fn images_taken(&self, i: usize) -> u64 {
+        self.craft.get(i).map_or(0, |c| c.images_drawn)
     }
 
-    /// `seconds` with the motors off (physics only, no frames): a landed vehicle comes to rest.
+    /// `seconds` with every vehicle's motors off (physics only, no frames): a landed vehicle
+    /// comes to rest.
     pub fn rest(&mut self, seconds: f64) -> Result<(), SimError> {
-        self.frame_taken = false;
-        if let Some(im) = &mut self.images {
-            im.taken = false;
+        for c in &mut self.craft {
+            c.frame_taken = false;
+            c.image_taken = false;
         }
-        for _ in 0..(seconds / self.sim.dt()) as usize {
-            self.sim.step(&Vector4::zeros())?;
+        self.commands.fill(Vector4::zeros());
+        for _ in 0..(seconds / self.air.dt()) as usize {
+            self.air.step(&self.commands)?;
         }
         Ok(())
     }
@@ -325,27 +441,27 @@ impl World {
 
     /// Physics steps taken.
     pub fn physics_steps(&self) -> u64 {
-        self.sim.steps()
+        self.air.steps()
     }
 
-    /// The motor forces produced (N).
-    pub fn motor_forces(&self) -> Vector4<f64> {
-        self.sim.motor_forces()
+    /// Vehicle `i`'s motor forces (N).
+    pub fn motor_forces(&self, i: usize) -> Vector4<f64> {
+        self.air.motor_forces(i)
     }
 
-    /// The wind at the vehicle (m/s).
+    /// The wind (m/s; the same at every vehicle).
     pub fn wind(&self) -> Vector3<f64> {
-        self.sim.wind()
+        self.air.wind()
     }
 
-    /// Moves the vehicle by `offset` (m) at once: an injected disturbance for tests.
-    pub fn displace(&mut self, offset: &Vector3<f64>) -> Result<(), SimError> {
-        self.sim.displace(offset)
+    /// Moves vehicle `i` by `offset` (m) at once: an injected disturbance for tests.
+    pub fn displace(&mut self, i: usize, offset: &Vector3<f64>) -> Result<(), SimError> {
+        self.air.displace(i, offset)
     }
 
-    /// Whether and how the vehicle crashed.
-    pub fn crash(&self) -> Option<Crash> {
-        self.sim.crash()
+    /// Whether and how vehicle `i` crashed.
+    pub fn crash(&self, i: usize) -> Option<Crash> {
+        self.air.crash(i)
     }
 
     /// The detector (the true scene: flowers and clutter).
@@ -353,13 +469,13 @@ impl World {
         &self.detector
     }
 
-    /// Distance flown (m), summed per control period.
-    pub fn path_length(&self) -> f64 {
-        self.path_length
+    /// Distance vehicle `i` flew (m), summed per control period.
+    pub fn path_length(&self, i: usize) -> f64 {
+        self.craft.get(i).map_or(0.0, |c| c.path_length)
     }
 
-    /// ∫ u1² dt of the thrust produced (N²·s) and ∫ ΣFᵢ dt (N·s).
-    pub fn energy(&self) -> (f64, f64) {
-        (self.e_sq, self.e_imp)
+    /// ∫ u1² dt of vehicle `i`'s thrust (N²·s) and ∫ ΣFᵢ dt (N·s).
+    pub fn energy(&self, i: usize) -> (f64, f64) {
+        self.craft.get(i).map_or((0.0, 0.0), |c| (c.e_sq, c.e_imp))
     }
 }

@@ -35,7 +35,7 @@ fn fly(text: &str) -> (MissionSummary, u64) {
             break end;
         }
     };
-    let images = m.world().images_taken();
+    let images = m.world().images_taken(0);
     (m.finish(end, 0.0, &mut obs), images)
 }
 

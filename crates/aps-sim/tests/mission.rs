@@ -439,7 +439,7 @@ fn r10_a_vehicle_displaced_during_the_dwell_is_judged_missed() {
         if let Some(k) = dwell_ticks.as_mut() {
             *k += 1;
             if *k == 2 {
-                world.displace(&Vector3::new(0.0, 0.4, 0.0)).unwrap();
+                world.displace(0, &Vector3::new(0.0, 0.4, 0.0)).unwrap();
             }
         }
     });
@@ -458,7 +458,7 @@ fn r10_a_vehicle_displaced_during_the_dwell_is_judged_missed() {
             if matches!(e, E::HopStarted { .. }) {
                 hops += 1;
                 if hops == 1 {
-                    world.displace(&Vector3::new(0.0, 0.4, 0.0)).unwrap();
+                    world.displace(0, &Vector3::new(0.0, 0.4, 0.0)).unwrap();
                 }
             }
         }
@@ -493,7 +493,7 @@ fn r13_a_vehicle_knocked_off_its_hop_recovers_hovers_and_flies_it_again_slower()
             if let Some(k) = ticks.as_mut() {
                 *k += 1;
                 if *k == 100 {
-                    world.displace(&Vector3::new(0.0, 1.5, 0.0)).unwrap();
+                    world.displace(0, &Vector3::new(0.0, 1.5, 0.0)).unwrap();
                 }
             }
         });
@@ -615,7 +615,7 @@ fn r24_the_referee_judges_only_watched_dwells_and_takes_a_repeated_report_once()
     .unwrap();
     let (side, _, _) = SimSide::new(&v, &probe, &s, 0.005).unwrap();
     let world = side.world();
-    let p = world.position();
+    let p = world.position(0);
     let map = FlowerMap::new(vec![
         Flower {
             id: 0,
@@ -657,7 +657,7 @@ fn r24_the_referee_judges_only_watched_dwells_and_takes_a_repeated_report_once()
         r.observe(2.0, &Onboard::Pollinating { candidate: 1 }, world),
         None
     );
-    r.watch(&world.truth(), &world.truth());
+    r.watch(&world.truth(0), &world.truth(0));
     let e = r.observe(
         2.5,
         &Onboard::FlowerDone {
@@ -674,7 +674,7 @@ fn r24_the_referee_judges_only_watched_dwells_and_takes_a_repeated_report_once()
     let took = aps_sim::step::Takeover {
         reason: "the autopilot died".into(),
         reaction: std::time::Duration::from_millis(10),
-        hold: world.position(),
+        hold: world.position(0),
         hold_time: 10.0,
     };
     r.failsafe_took_over(world, &took);

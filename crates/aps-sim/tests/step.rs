@@ -100,7 +100,7 @@ fn r25_any_answerer_steps_through_the_one_step_and_gives_the_missions_summary() 
         "{frames} frames in {ticks} ticks"
     );
 
-    // The world flies one vehicle: two drones are refused, and the error says what to give.
+    // This world flies one vehicle: two drones are refused, and the error says what to give.
     let (sim, _, _) = SimSide::new(&v, &map, &s, period).unwrap();
     let two = (0..2)
         .map(|_| {
@@ -182,4 +182,154 @@ fn r25_the_env_core_credits_a_hold_at_each_flower_and_charges_the_energy() {
             .to_string()
             .contains("max_detections")
     );
+}
+
+/// A fleet in one world: the flowers shared out, each flown once by one drone, every drone back
+/// on its pad; the referee's airspace figures measured from the truth.
+#[test]
+fn r27_a_fleet_of_three_shares_a_known_map_and_pollinates_every_flower_once() {
+    use aps_sim::fleet::{FleetSettings, fly_fleet};
+    let (field, map) = three_beds();
+    let mut s = settings(field, false, 1.0, 5);
+    s.record_timings = false;
+    let v = VehicleParams::paper();
+    let fleet = FleetSettings {
+        drones: 3,
+        ..FleetSettings::default()
+    };
+    let clock = MonotonicClock::new();
+    let sum = fly_fleet(&v, &map, &s, &fleet, &clock, None, &mut NoObserver).unwrap();
+    assert_eq!(sum.end, MissionEnd::Completed, "{:?}", sum.end);
+    assert_eq!(sum.drones.len(), 3);
+    assert_eq!(sum.pollinated, 12, "every flower");
+    assert_eq!(sum.duplicates, 0);
+    // Each flower pollinated by exactly one drone, each drone its own bed's four.
+    let mut by = vec![0usize; 12];
+    for d in &sum.drones {
+        assert_eq!(d.pollinated, 4, "{:?}", d.visit_order);
+        for f in &d.flowers {
+            if f.outcome == aps_sim::mission::FlowerOutcome::Pollinated {
+                by[f.id as usize] += 1;
+            }
+        }
+    }
+    assert!(by.iter().all(|&k| k == 1), "{by:?}");
+    assert_eq!(sum.drones.iter().map(|d| d.pollinated).sum::<usize>(), 12);
+    // The makespan is the last drone's landing, before the mission's own end.
+    assert!(sum.makespan > 0.0 && sum.drone_times.iter().all(|&t| t <= sum.makespan));
+    // The beds are 5 m apart and each drone keeps to its strip.
+    assert_eq!(sum.collisions, 0, "closest {:?}", sum.closest_approach);
+    assert_eq!(
+        sum.separation_violations, 0,
+        "closest {:?}, {:?}",
+        sum.closest_approach, sum.drone_times
+    );
+    let closest = sum.closest_approach.unwrap();
+    assert!(closest > 2.0, "closest approach {closest} m");
+    eprintln!(
+        "fleet of 3: makespan {:.1} s (drones {:?}), closest {closest:.2} m, {} violations of {} m",
+        sum.makespan, sum.drone_times, sum.separation_violations, sum.separation
+    );
+    // The same fleet again: the same answers (one seed).
+    let again = fly_fleet(&v, &map, &s, &fleet, &clock, None, &mut NoObserver).unwrap();
+    assert_eq!(again, sum);
+}
+
+#[test]
+fn r27_a_fleet_refuses_what_it_cannot_fly_and_says_why() {
+    use aps_sim::fleet::{FleetMission, FleetSettings};
+    let field = FieldBounds::new(10.0, 4.0);
+    let map = FlowerMap::uniform(4, field, 0.2, 1).unwrap();
+    let v = VehicleParams::paper();
+    let known = settings(field, false, 0.0, 1);
+    for (fleet, want) in [
+        (
+            FleetSettings {
+                drones: 0,
+                ..FleetSettings::default()
+            },
+            "must be 1 to 64",
+        ),
+        (
+            FleetSettings {
+                drones: 5,
+                ..FleetSettings::default()
+            },
+            "5 drones for 4 flowers",
+        ),
+        (
+            FleetSettings {
+                drones: 4,
+                pad_spacing: 5.0,
+                ..FleetSettings::default()
+            },
+            "closer than pad_spacing",
+        ),
+        (
+            FleetSettings {
+                separation: f64::NAN,
+                ..FleetSettings::default()
+            },
+            "separation",
+        ),
+    ] {
+        let e = FleetMission::fleet(&v, &map, &known, &fleet)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(want), "{e}");
+    }
+    let seen = settings(field, true, 0.0, 1);
+    let e = FleetMission::fleet(&v, &map, &seen, &FleetSettings::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("perception off"), "{e}");
+}
+
+/// Three beds of four flowers, 5 m apart along a 24 m × 8 m field.
+fn three_beds() -> (FieldBounds, FlowerMap) {
+    let field = FieldBounds::new(24.0, 8.0);
+    let mut at = Vec::new();
+    for bed in 0..3 {
+        for k in 0..4 {
+            let x = 1.5 + 9.0 * bed as f64 + 1.5 * (k % 2) as f64;
+            let y = 2.5 + 3.0 * (k / 2) as f64;
+            at.push(nalgebra::Point3::new(x, y, 0.2));
+        }
+    }
+    (field, FlowerMap::from_positions(&at).unwrap())
+}
+
+/// The referee counts what happens in the shared airspace: a drone knocked onto another is a
+/// collision and a separation violation, measured on the truth.
+#[test]
+fn r27_a_fleets_referee_counts_collisions_and_separation_violations() {
+    use aps_sim::fleet::{FleetMission, FleetSettings};
+    let (field, map) = three_beds();
+    let mut s = settings(field, false, 0.0, 3);
+    s.record_timings = false;
+    let v = VehicleParams::paper();
+    let fleet = FleetSettings {
+        drones: 2,
+        ..FleetSettings::default()
+    };
+    let clock = MonotonicClock::new();
+    let mut m = FleetMission::fleet(&v, &map, &s, &fleet).unwrap();
+    m.start(&mut NoObserver).unwrap();
+    let mut end = None;
+    for k in 0..40_000 {
+        if k == 1200 {
+            // 6 s in: vehicle 1 put right beside vehicle 0 (their centres 0.4 m apart).
+            let gap = m.world().position(0) - m.world().position(1);
+            let offset = gap + Vector3::new(0.0, 0.4, 0.0);
+            m.world_mut().displace(1, &offset).unwrap();
+        }
+        if let Some(e) = m.step(&clock, false, &mut NoObserver).unwrap() {
+            end = Some(e);
+            break;
+        }
+    }
+    let sum = m.finish_fleet(end.expect("the mission ended"), 0.0, &mut NoObserver);
+    assert!(sum.collisions >= 1, "{sum:?}");
+    assert!(sum.separation_violations >= 1, "{sum:?}");
+    assert!(sum.closest_approach.unwrap() < 0.6 + 1e-3);
 }
