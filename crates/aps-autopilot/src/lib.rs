@@ -81,6 +81,9 @@ pub struct MissionArea {
     pub start: Point3<f64>,
     /// Landing point (m).
     pub end: Point3<f64>,
+    /// A fleet's drone: the part of the field whose flowers are its own (its strip); what it
+    /// finds outside is left to the others and never planned. `None`: the whole field.
+    pub claim: Option<FieldBounds>,
 }
 
 impl MissionArea {
@@ -92,6 +95,7 @@ impl MissionArea {
             field,
             start: start.unwrap_or(Point3::new(field.x_min, y_mid, 0.0)),
             end: end.unwrap_or(Point3::new(field.x_max, y_mid, 0.0)),
+            claim: None,
         }
     }
 }

@@ -44,6 +44,11 @@ impl Autopilot {
                 )));
             }
         }
+        if let Some(claim) = &self.area.claim {
+            // A fleet's drone plans the flowers of its own part of the field only.
+            self.confirmed
+                .retain(|f| claim.contains(f.position.x, f.position.y));
+        }
         if !self.confirmed.is_empty() {
             // The planner takes them at its next decision.
             self.planner.add(&self.confirmed)?;

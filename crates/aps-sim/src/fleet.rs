@@ -16,8 +16,12 @@
 //! come close only near a shared boundary. No rule keeps them apart there yet (the fleet issue's
 //! deconfliction, item 2); the referee counts approaches closer than `separation` and
 //! collisions (the physics makes airframes that meet collide), measured on the truth.
-//! Perception missions (flowers found in flight) are refused for now: a fleet needs a shared
-//! map for them.
+//!
+//! **Finding the flowers in flight (perception).** The strips are then of equal width (the
+//! flowers are not known onboard); each drone surveys its own strip and plans only what it
+//! finds inside it ([`aps_autopilot::MissionArea::claim`]). The drones share no map yet: a
+//! flower whose estimates fall on both sides of a boundary may be flown to twice, or by neither
+//! (the referee counts both).
 
 use nalgebra::Point3;
 
@@ -146,19 +150,54 @@ pub fn strips(
         });
         left = right;
     }
-    if let Some(w) = shares
+    check_pads(&shares, pad_spacing)?;
+    Ok(shares)
+}
+
+/// The field cut across its length into `drones` strips of equal width, with a pad each at
+/// `launch`'s y and height, in the middle of its strip, and no flower known: a perception
+/// fleet's shares (each drone finds the flowers of its strip). Refused: pads closer than
+/// `pad_spacing`.
+pub fn equal_strips(
+    field: &aps_core::flowers::FieldBounds,
+    launch: Point3<f64>,
+    drones: usize,
+    pad_spacing: f64,
+) -> Result<Vec<Share>, MissionError> {
+    let width = field.length() / drones as f64;
+    let shares: Vec<Share> = (0..drones)
+        .map(|k| {
+            let left = field.x_min + width * k as f64;
+            let right = if k + 1 == drones {
+                field.x_max
+            } else {
+                left + width
+            };
+            Share {
+                strip: (left, right),
+                flowers: Vec::new(),
+                pad: Point3::new(0.5 * (left + right), launch.y, launch.z),
+            }
+        })
+        .collect();
+    check_pads(&shares, pad_spacing)?;
+    Ok(shares)
+}
+
+fn check_pads(shares: &[Share], pad_spacing: f64) -> Result<(), MissionError> {
+    match shares
         .windows(2)
         .find(|w| w[1].pad.x - w[0].pad.x < pad_spacing)
     {
-        return Err(MissionError::Setting {
+        Some(w) => Err(MissionError::Setting {
             setting: "pad_spacing",
             message: format!(
                 "the pads of two neighbouring strips, at x = {:.2} and {:.2} m, are closer than pad_spacing = {pad_spacing} m; use fewer drones or a smaller pad_spacing",
                 w[0].pad.x, w[1].pad.x
             ),
-        });
+        }),
+        None => Ok(()),
     }
-    Ok(shares)
 }
 
 impl Lockstep<Autopilot> {
@@ -172,23 +211,22 @@ impl Lockstep<Autopilot> {
     ) -> Result<Self, MissionError> {
         settings.validate()?;
         fleet.validate()?;
-        if settings.autopilot.perception.is_on() {
-            return Err(MissionError::Setting {
-                setting: "perception",
-                message: "a fleet flies a known map for now (perception off): finding the flowers in flight needs a map shared between the drones".into(),
-            });
-        }
         let vehicle = vehicle.checked().map_err(SimError::from)?;
         let vehicle: &Vehicle = &vehicle;
         let period = settings.autopilot.pilot.tracker.period();
         let (area, _) = take_off(map, settings)?;
-        let shares = strips(
-            map,
-            &area.field,
-            area.start,
-            fleet.drones,
-            fleet.pad_spacing,
-        )?;
+        let shares = if settings.autopilot.perception.is_on() {
+            // The flowers are not known onboard: strips of equal width.
+            equal_strips(&area.field, area.start, fleet.drones, fleet.pad_spacing)?
+        } else {
+            strips(
+                map,
+                &area.field,
+                area.start,
+                fleet.drones,
+                fleet.pad_spacing,
+            )?
+        };
         let starts: Vec<State> = shares
             .iter()
             .map(|s| rest_state([s.pad.x, s.pad.y, s.pad.z.max(0.05)]))
@@ -196,15 +234,18 @@ impl Lockstep<Autopilot> {
         let (sim, _) = SimSide::fleet(vehicle, map, settings, period, &starts, fleet.separation)?;
         let mut drones = Vec::with_capacity(fleet.drones);
         for (share, x0) in shares.iter().zip(&starts) {
-            // Its own strip is its field: the planner's end of the row is the strip's end.
+            // Its own strip is its field (the planner's end of the row is the strip's end, the
+            // survey covers the strip) and its claim (what it finds beyond is not its own).
+            let strip = aps_core::flowers::FieldBounds {
+                x_min: share.strip.0,
+                x_max: share.strip.1,
+                ..area.field
+            };
             let own = MissionArea {
-                field: aps_core::flowers::FieldBounds {
-                    x_min: share.strip.0,
-                    x_max: share.strip.1,
-                    ..area.field
-                },
+                field: strip,
                 start: share.pad,
                 end: share.pad,
+                claim: Some(strip),
             };
             let autopilot = Autopilot::new(
                 vehicle,

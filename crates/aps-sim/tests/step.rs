@@ -278,11 +278,6 @@ fn r27_a_fleet_refuses_what_it_cannot_fly_and_says_why() {
             .to_string();
         assert!(e.contains(want), "{e}");
     }
-    let seen = settings(field, true, 0.0, 1);
-    let e = FleetMission::fleet(&v, &map, &seen, &FleetSettings::default())
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("perception off"), "{e}");
 }
 
 /// Three beds of four flowers, 5 m apart along a 24 m × 8 m field.
@@ -332,4 +327,28 @@ fn r27_a_fleets_referee_counts_collisions_and_separation_violations() {
     assert!(sum.collisions >= 1, "{sum:?}");
     assert!(sum.separation_violations >= 1, "{sum:?}");
     assert!(sum.closest_approach.unwrap() < 0.6 + 1e-3);
+}
+
+/// A perception fleet: each drone surveys its own strip and plans what it finds there.
+#[test]
+fn r27_a_perception_fleet_finds_and_pollinates_each_strips_flowers() {
+    use aps_sim::fleet::{FleetSettings, fly_fleet};
+    let (field, map) = three_beds();
+    let mut s = settings(field, true, 1.0, 7);
+    s.record_timings = false;
+    let v = VehicleParams::paper();
+    let fleet = FleetSettings {
+        drones: 3,
+        ..FleetSettings::default()
+    };
+    let clock = MonotonicClock::new();
+    let sum = fly_fleet(&v, &map, &s, &fleet, &clock, None, &mut NoObserver).unwrap();
+    // Each drone finds the four flowers of its bed and pollinates them; nothing is flown twice.
+    for d in &sum.drones {
+        assert_eq!(d.pollinated, 4, "{:?}", d.visit_order);
+    }
+    assert_eq!(sum.pollinated, 12);
+    assert_eq!(sum.duplicates, 0);
+    assert_eq!((sum.collisions, sum.separation_violations), (0, 0));
+    assert_eq!(sum.end, MissionEnd::Completed);
 }
