@@ -410,3 +410,75 @@ fn perception_is_chosen_on_the_command_line_by_its_name() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
 }
+
+/// `aps mission --drones K`: a fleet flies the map, each drone its strip, and the outputs are the
+/// fleet's (summary.json, field.svg with a path per drone, mission.toml).
+#[test]
+fn r27_a_fleet_mission_from_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    // Three beds of four flowers, 9 m apart along a 24 m × 8 m field.
+    let mut csv = String::from("id,x,y,z\n");
+    for bed in 0..3 {
+        for k in 0..4 {
+            let x = 1.5 + 9.0 * f64::from(bed) + 1.5 * f64::from(k % 2);
+            let y = 2.5 + 3.0 * f64::from(k / 2);
+            csv += &format!("{},{x},{y},0.2\n", 4 * bed + k);
+        }
+    }
+    let map = dir.path().join("beds.csv");
+    std::fs::write(&map, csv).unwrap();
+    let out = dir.path().join("fleet");
+    let args = [
+        "mission",
+        "--map",
+        map.to_str().unwrap(),
+        "--no-perception",
+        "--drones",
+        "3",
+        "--quiet",
+        "--json",
+        "--repeatable",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["end"]["kind"], "completed");
+    assert_eq!(v["pollinated"], 12);
+    assert_eq!(v["duplicates"], 0);
+    assert_eq!(v["collisions"], 0);
+    assert_eq!(v["drones"].as_array().unwrap().len(), 3);
+    for d in v["drones"].as_array().unwrap() {
+        assert_eq!(d["pollinated"], 4);
+    }
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(written, v);
+    let svg = std::fs::read_to_string(out.join("field.svg")).unwrap();
+    for d in ["drone 0", "drone 1", "drone 2"] {
+        assert!(svg.contains(d), "{d} has no path in the plot");
+    }
+    assert!(stderr(&o).contains("MCAP log is not written yet"));
+    // A fleet the field cannot hold is refused before take-off, and says what to change.
+    let o = run(&[
+        "mission",
+        "--map",
+        map.to_str().unwrap(),
+        "--no-perception",
+        "--drones",
+        "13",
+        "--out",
+        dir.path().join("none").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("fewer drones"), "{}", stderr(&o));
+    // The fleet flies in process only: aps launch says so before it starts a node.
+    let o = run(&["launch", "--drones", "2", "--flowers", "4"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("aps mission --drones"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -478,6 +478,14 @@ const MAX_RESTARTS: u32 = 3;
 /// Ctrl-C (SIGINT to this process) is forwarded to every node, which stop cleanly; the exit
 /// status is the world's (non-zero when a node failed for good).
 pub fn launch(args: &[String]) -> Result<ExitCode> {
+    if args
+        .iter()
+        .any(|a| a == "--drones" || a.starts_with("--drones="))
+    {
+        bail!(
+            "aps launch flies one drone for now: a fleet flies in process, `aps mission --drones K`"
+        );
+    }
     let exe = std::env::current_exe().context("cannot find the aps executable")?;
     // A fresh id: this process's id and the time, so that concurrent launches never meet.
     let nanos = std::time::SystemTime::now()

@@ -1,6 +1,7 @@
 //! `aps mission`: the command-line options over the configuration file, then the run and its
 //! outputs ([`run`]).
 
+pub mod fleet;
 pub mod run;
 
 use std::path::PathBuf;
@@ -65,6 +66,17 @@ pub struct MissionArgs {
     /// Check the configuration, vehicle and map, print the effective configuration, do not fly.
     #[arg(long)]
     pub dry_run: bool,
+    /// Fly a fleet of this many drones (in process): the field cut into strips, one per drone,
+    /// each from its own pad; summary.json is the fleet's. Writes no MCAP log yet.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub drones: Option<u32>,
+    /// With --drones: the least distance between neighbouring launch pads (m).
+    #[arg(long, requires = "drones")]
+    pub pad_spacing: Option<f64>,
+    /// With --drones: the separation the referee holds the fleet to (m): closer approaches are
+    /// counted.
+    #[arg(long, requires = "drones")]
+    pub separation: Option<f64>,
 }
 
 pub fn run(a: MissionArgs) -> Result<ExitCode> {
@@ -78,6 +90,32 @@ pub fn run(a: MissionArgs) -> Result<ExitCode> {
 /// Runs the mission of `a` as `flight` says, writes its outputs, and says how it ended.
 pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
     let config = config_of(&a)?;
+    if let Some(drones) = a.drones {
+        if !matches!(flight, run::Flight::InProcess) {
+            anyhow::bail!(
+                "--drones flies a fleet in process only for now: use `aps mission --drones {drones}` (aps launch and the nodes fly one drone)"
+            );
+        }
+        let defaults = aps::sim::fleet::FleetSettings::default();
+        let fleet = aps::sim::fleet::FleetSettings {
+            drones: drones as usize,
+            pad_spacing: a.pad_spacing.unwrap_or(defaults.pad_spacing),
+            separation: a.separation.unwrap_or(defaults.separation),
+        };
+        let summary = fleet::run(fleet::FleetRun {
+            config,
+            fleet,
+            out: a.out,
+            force: a.force,
+            json: a.json,
+            quiet: a.quiet,
+            dry_run: a.dry_run,
+        })?;
+        return match summary {
+            Some(s) => exit_code(&s.end),
+            None => Ok(ExitCode::SUCCESS),
+        };
+    }
     let summary = run::run(run::MissionRun {
         config,
         out: a.out,

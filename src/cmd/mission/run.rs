@@ -125,6 +125,60 @@ impl MissionObserver for Tee<'_> {
     }
 }
 
+/// The output folder: `out` (refused when it holds files, unless `force`) or a fresh
+/// `out/mission-NNN`, created.
+pub(crate) fn output_folder(out: Option<&Path>, force: bool) -> Result<PathBuf> {
+    let out = match out {
+        Some(p) => {
+            if p.exists() && !force {
+                let busy = std::fs::read_dir(p)
+                    .map(|mut d| d.next().is_some())
+                    .unwrap_or(true);
+                if busy {
+                    bail!(
+                        "{} already exists and is not empty; pass --force to overwrite its files, or choose another --out",
+                        p.display()
+                    );
+                }
+            }
+            p.to_path_buf()
+        }
+        None => fresh_folder(Path::new("out"))?,
+    };
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("cannot create the output folder {}", out.display()))?;
+    Ok(out)
+}
+
+/// The stop flag a Ctrl-C sets. The first Ctrl-C stops the mission at its next step and the
+/// outputs are finished (exit code 130). A second one, while a long solve holds the step up,
+/// ends the process at once: the one exit that cannot return through `main`, from a signal
+/// handler.
+pub(crate) fn stop_on_interrupt() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    crate::cmd::on_interrupt(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    })?;
+    Ok(stop)
+}
+
+/// A progress bar on a terminal unless `quiet`.
+pub(crate) fn progress_bar(quiet: bool) -> Option<indicatif::ProgressBar> {
+    if quiet || !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let p = indicatif::ProgressBar::new(1000);
+    p.set_style(
+        indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {elapsed} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    Some(p)
+}
+
 /// A fresh output folder: `out/mission-NNN` with the first free number.
 pub(crate) fn fresh_folder(base: &Path) -> Result<PathBuf> {
     for i in 1..10_000 {
@@ -251,53 +305,14 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
         );
         return Ok(None);
     }
-    let out = match &r.out {
-        Some(p) => {
-            if p.exists() && !r.force {
-                let busy = std::fs::read_dir(p)
-                    .map(|mut d| d.next().is_some())
-                    .unwrap_or(true);
-                if busy {
-                    bail!(
-                        "{} already exists and is not empty; pass --force to overwrite its files, or choose another --out",
-                        p.display()
-                    );
-                }
-            }
-            p.clone()
-        }
-        None => fresh_folder(Path::new("out"))?,
-    };
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("cannot create the output folder {}", out.display()))?;
+    let out = output_folder(r.out.as_deref(), r.force)?;
     for n in notes {
         eprintln!("note: {n}");
     }
     write_atomically(&out.join("mission.toml"), &effective, true)?;
 
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        // The first Ctrl-C stops the mission at its next step and the outputs are finished
-        // (exit code 130). A second one, while a long solve holds the step up, ends the process
-        // at once: the one exit that cannot return through `main`, from a signal handler.
-        crate::cmd::on_interrupt(move || {
-            if stop.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-        })?;
-    }
-    let progress = if r.quiet || !std::io::stderr().is_terminal() {
-        None
-    } else {
-        let p = indicatif::ProgressBar::new(1000);
-        p.set_style(
-            indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {elapsed} {msg}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        Some(p)
-    };
+    let stop = stop_on_interrupt()?;
+    let progress = progress_bar(r.quiet);
     let mut rec = Recorder {
         flown: Vec::new(),
         progress,

@@ -1,0 +1,260 @@
+//! `aps mission --drones K`: a fleet's mission in process ([`aps::sim::fleet`]) and its outputs
+//! (the fleet's table or JSON summary, summary.json, field.svg with one colour per drone,
+//! mission.toml). The fleet's MCAP log is not written yet: the command says so.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+
+use aps::config::MissionConfig;
+use aps::core::clock::MonotonicClock;
+use aps::core::flowers::FieldBounds;
+use aps::core::vehicle::VehicleParams;
+use aps::sim::fleet::{FleetSettings, fly_fleet};
+use aps::sim::mission::{
+    Event, FlowerOutcome, MissionEnd, MissionObserver, Sample, check_map_in_field,
+};
+use aps::sim::summary::FleetSummary;
+use aps::svg::{Plot, Series, Style};
+
+use super::run::{output_folder, progress_bar, stop_on_interrupt};
+use crate::cmd::write_atomically;
+
+/// Colours of the drones' paths, in turn.
+const COLOURS: [&str; 8] = [
+    "#3060d0", "#d06020", "#20a0a0", "#a030a0", "#808000", "#d02060", "#2080d0", "#606060",
+];
+
+/// What the plot and the progress bar need, per drone.
+struct FleetRecorder {
+    drone: usize,
+    flown: Vec<Vec<(f64, f64)>>,
+    pollinated: usize,
+    progress: Option<indicatif::ProgressBar>,
+    flowers: usize,
+}
+
+impl MissionObserver for FleetRecorder {
+    fn drone(&mut self, vehicle: usize) {
+        self.drone = vehicle;
+    }
+    fn sample(&mut self, s: &Sample) {
+        let Some(path) = self.flown.get_mut(self.drone) else {
+            return;
+        };
+        if path.is_empty() || (s.time * 5.0).fract() < 0.1 {
+            path.push((s.state[0], s.state[1]));
+        }
+        if let Some(p) = &self.progress
+            && self.drone == 0
+        {
+            p.set_prefix(format!(
+                "t = {:4.0} s  {:3}/{} flowers pollinated",
+                s.time, self.pollinated, self.flowers
+            ));
+        }
+    }
+    fn event(&mut self, _t: f64, e: &Event) {
+        if let Event::Pollinated { .. } = e {
+            self.pollinated += 1;
+            if let Some(p) = &self.progress {
+                let done = self.pollinated as f64 / self.flowers.max(1) as f64;
+                p.set_position((done.min(1.0) * 1000.0) as u64);
+                p.set_message(format!("drone {} pollinated", self.drone));
+            }
+        }
+    }
+}
+
+/// What the command needs from the command line.
+pub struct FleetRun {
+    /// The configuration (every drone's).
+    pub config: MissionConfig,
+    /// The fleet.
+    pub fleet: FleetSettings,
+    /// Output folder (None: a fresh `out/mission-NNN`).
+    pub out: Option<PathBuf>,
+    /// Overwrite files in an existing --out folder.
+    pub force: bool,
+    /// Print the JSON summary instead of the table.
+    pub json: bool,
+    /// No progress bar.
+    pub quiet: bool,
+    /// Check everything and print the effective configuration; do not fly.
+    pub dry_run: bool,
+}
+
+/// Flies a fleet's mission and writes its outputs; returns the summary (`None` for a dry
+/// run).
+pub fn run(r: FleetRun) -> Result<Option<FleetSummary>> {
+    let cfg = &r.config;
+    let (vehicle, notes) = VehicleParams::load(&cfg.vehicle.spec)?;
+    let (map, field) = cfg.flower_map()?;
+    check_map_in_field(&map, &field)?;
+    let settings = cfg.settings(field)?;
+    // Everything the fleet needs is checked before take-off (pads, shares, settings).
+    aps::sim::fleet::FleetMission::fleet(&vehicle, &map, &settings, &r.fleet)?;
+    let effective = cfg.to_toml()?;
+    if r.dry_run {
+        print!("{effective}");
+        eprintln!(
+            "configuration, vehicle, map and fleet are valid: {} drones, {} flowers over {} m × {} m",
+            r.fleet.drones,
+            map.len(),
+            field.length(),
+            field.width()
+        );
+        return Ok(None);
+    }
+    let out = output_folder(r.out.as_deref(), r.force)?;
+    for n in notes {
+        eprintln!("note: {n}");
+    }
+    write_atomically(&out.join("mission.toml"), &effective, true)?;
+    let stop = stop_on_interrupt()?;
+    let mut rec = FleetRecorder {
+        drone: 0,
+        flown: vec![Vec::new(); r.fleet.drones],
+        pollinated: 0,
+        progress: progress_bar(r.quiet),
+        flowers: map.len(),
+    };
+    let clock = MonotonicClock::new();
+    let summary = fly_fleet(
+        &vehicle,
+        &map,
+        &settings,
+        &r.fleet,
+        &clock,
+        Some(&stop),
+        &mut rec,
+    )?;
+    if let Some(p) = &rec.progress {
+        p.finish_and_clear();
+    }
+    let json = serde_json::to_string_pretty(&summary)?;
+    write_atomically(&out.join("summary.json"), &format!("{json}\n"), true)?;
+    write_atomically(
+        &out.join("field.svg"),
+        &field_svg(&summary, &rec, &field),
+        true,
+    )?;
+    if r.json {
+        println!("{json}");
+    } else {
+        print_table(&summary);
+    }
+    eprintln!(
+        "wrote {}/: summary.json, field.svg, mission.toml (a fleet's MCAP log is not written yet)",
+        out.display()
+    );
+    Ok(Some(summary))
+}
+
+fn print_table(s: &FleetSummary) {
+    let end = match &s.end {
+        MissionEnd::Completed => "completed (every drone landed on its pad)".to_string(),
+        other => format!("{other:?}"),
+    };
+    println!("fleet of {}: {end}", s.drones.len());
+    println!(
+        "  pollinated      {}/{} (duplicates {})",
+        s.pollinated, s.flowers_in_field, s.duplicates
+    );
+    println!("  makespan        {:.1} s", s.makespan);
+    println!(
+        "  airspace        {} collisions, {} approaches under {} m, closest {}",
+        s.collisions,
+        s.separation_violations,
+        s.separation,
+        s.closest_approach
+            .map_or("-".to_string(), |d| format!("{d:.2} m"))
+    );
+    println!("  drone  end         pollinated  time (s)  path (m)  ∫u1² dt (N²s)");
+    for (i, (d, t)) in s.drones.iter().zip(&s.drone_times).enumerate() {
+        let end = match &d.end {
+            MissionEnd::Completed => "completed".to_string(),
+            MissionEnd::Crashed(_) => "CRASHED".into(),
+            other => format!("{other:?}"),
+        };
+        println!(
+            "  {i:>5}  {end:<10}  {:>10}  {t:>8.1}  {:>8.1}  {:>13.1}",
+            d.pollinated, d.path_length, d.energy_thrust_squared
+        );
+    }
+}
+
+fn field_svg(s: &FleetSummary, rec: &FleetRecorder, field: &FieldBounds) -> String {
+    let outline = vec![
+        (field.x_min, field.y_min),
+        (field.x_max, field.y_min),
+        (field.x_max, field.y_max),
+        (field.x_min, field.y_max),
+        (field.x_min, field.y_min),
+    ];
+    let mut series = vec![Series::new("field", outline, "#4a7c3f", Style::Dashed)];
+    for (i, path) in rec.flown.iter().enumerate() {
+        series.push(Series::new(
+            format!("drone {i}"),
+            path.clone(),
+            COLOURS[i % COLOURS.len()],
+            Style::Line,
+        ));
+    }
+    // A flower's outcome over the fleet: pollinated by any drone, else the first drone's.
+    let mut outcome: Vec<(f64, f64, FlowerOutcome)> = Vec::new();
+    if let Some(first) = s.drones.first() {
+        for (k, f) in first.flowers.iter().enumerate() {
+            let done = s.drones.iter().any(|d| {
+                d.flowers
+                    .get(k)
+                    .is_some_and(|g| g.outcome == FlowerOutcome::Pollinated)
+            });
+            let o = if done {
+                FlowerOutcome::Pollinated
+            } else {
+                s.drones
+                    .iter()
+                    .filter_map(|d| d.flowers.get(k))
+                    .map(|g| g.outcome)
+                    .find(|o| *o == FlowerOutcome::Missed)
+                    .unwrap_or(f.outcome)
+            };
+            outcome.push((f.position[0], f.position[1], o));
+        }
+    }
+    for (name, o, c) in [
+        ("pollinated", FlowerOutcome::Pollinated, "#20a040"),
+        ("missed", FlowerOutcome::Missed, "#d02020"),
+        ("undetected", FlowerOutcome::Undetected, "#909090"),
+        ("not visited", FlowerOutcome::NotVisited, "#e0a000"),
+    ] {
+        let pts: Vec<(f64, f64)> = outcome
+            .iter()
+            .filter(|f| f.2 == o)
+            .map(|f| (f.0, f.1))
+            .collect();
+        if !pts.is_empty() {
+            series.push(Series::new(
+                format!("{name} ({})", pts.len()),
+                pts,
+                c,
+                Style::Markers,
+            ));
+        }
+    }
+    let plot = Plot {
+        title: format!(
+            "Fleet of {}: {}/{} pollinated, makespan {:.0} s",
+            s.drones.len(),
+            s.pollinated,
+            s.flowers_in_field,
+            s.makespan
+        ),
+        x_label: "x along the row (m)".into(),
+        y_label: "y (m)".into(),
+        log_y: false,
+        series,
+    };
+    aps::svg::render(&[plot], 1)
+}
