@@ -1,8 +1,8 @@
 //! Simulator benchmarks: physics steps per second for one vehicle, and the default mission end
 //! to end (100 flowers in the 100 m × 10 m row, discovered in flight, 1 m/s wind with gusts; the
 //! same as `cargo run --release` without the log files); the Gymnasium core's step against the
-//! world's own; vehicle-steps per second of N vehicles in one airspace. `cargo bench
-//! --workspace --bench sim`.
+//! world's own; vehicle-steps per second of N vehicles in one airspace; a fleet's mission's wall
+//! time per simulated second for K drones. `cargo bench --workspace --bench sim`.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::hint::black_box;
@@ -269,11 +269,57 @@ fn airspace_steps(c: &mut Criterion) {
     g.finish();
 }
 
+/// A fleet's mission, wall time per 10 simulated seconds for K = 1, 2, 4, 8 drones (each its
+/// 10 m strip of a 10K m × 10 m field with 5 known flowers, 1 m/s wind): the first 10 s after
+/// take-off (2 000 steps of every autopilot, its MPC solves and the shared world), from a fresh
+/// mission each sample (outside the timing).
+fn fleet_steps(c: &mut Criterion) {
+    use aps_core::clock::MonotonicClock;
+    use aps_core::flowers::{FieldBounds, FlowerMap};
+    use aps_sim::fleet::{FleetMission, FleetSettings};
+    use aps_sim::mission::{MissionSettings, NoObserver};
+    let v = VehicleParams::paper();
+    let clock = MonotonicClock::new();
+    let mut g = c.benchmark_group("fleet");
+    g.sample_size(10);
+    for k in [1usize, 2, 4, 8] {
+        let field = FieldBounds::new(10.0 * k as f64, 10.0);
+        let map = FlowerMap::uniform(5 * k, field, 0.2, 1).unwrap();
+        let mut s = MissionSettings {
+            field: Some(field),
+            ..MissionSettings::default()
+        };
+        s.autopilot.perception = false.into();
+        let fleet = FleetSettings {
+            drones: k,
+            ..FleetSettings::default()
+        };
+        g.throughput(Throughput::Elements(2000 * k as u64));
+        g.bench_function(format!("10 s simulated, {k} drones"), |b| {
+            b.iter_batched_ref(
+                || {
+                    let mut m = FleetMission::fleet(&v, &map, &s, &fleet).unwrap();
+                    m.start(&mut NoObserver).unwrap();
+                    m
+                },
+                |m| {
+                    for _ in 0..2000 {
+                        black_box(m.step(&clock, false, &mut NoObserver).unwrap());
+                    }
+                },
+                criterion::BatchSize::LargeInput,
+            )
+        });
+    }
+    g.finish();
+}
+
 criterion_group!(
     benches,
     physics_steps,
     default_mission,
     env_steps,
-    airspace_steps
+    airspace_steps,
+    fleet_steps
 );
 criterion_main!(benches);
