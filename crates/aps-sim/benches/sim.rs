@@ -298,7 +298,7 @@ fn fleet_steps(c: &mut Criterion) {
         g.bench_function(format!("10 s simulated, {k} drones"), |b| {
             b.iter_batched_ref(
                 || {
-                    let mut m = FleetMission::fleet(&v, &map, &s, &fleet).unwrap();
+                    let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
                     m.start(&mut NoObserver).unwrap();
                     m
                 },

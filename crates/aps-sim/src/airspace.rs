@@ -207,6 +207,8 @@ struct Airframe {
     /// The motors' first-order lag over one physics step, 1 − exp(−dt/τ) (none: instantaneous).
     lag: Option<f64>,
     crash: Option<Crash>,
+    /// Parked on the ground ([`Airspace::park`]): held fixed, no forces, no crash checks.
+    parked: bool,
 }
 
 /// Several quadrotors in one physics scene (see the module docs). Vehicles are numbered from 0
@@ -351,6 +353,7 @@ impl Airspace {
             lag: (self.settings.motor_lag && vehicle.motor_time_constant > 0.0)
                 .then(|| 1.0 - (-self.settings.physics_dt / vehicle.motor_time_constant).exp()),
             crash: None,
+            parked: false,
         });
         if self.craft.len() == 2 {
             // The hulls exist once there is something to meet.
@@ -487,6 +490,9 @@ impl Airspace {
         let dt = self.settings.physics_dt;
         self.wind_now = self.wind.step(dt);
         for (a, command) in self.craft.iter_mut().zip(commands) {
+            if a.parked {
+                continue;
+            }
             let v = &a.vehicle;
             let target = command.map(|f| f.clamp(0.0, v.f_max));
             if let Some(k) = a.lag {
@@ -530,7 +536,7 @@ impl Airspace {
         self.time += dt;
         self.steps += 1;
         for i in 0..self.craft.len() {
-            if self.craft[i].crash.is_none() {
+            if self.craft[i].crash.is_none() && !self.craft[i].parked {
                 self.craft[i].crash = self.check_crash(i);
             }
         }
@@ -589,6 +595,40 @@ impl Airspace {
     /// The wind velocity of the last step (m/s), the same at every vehicle.
     pub fn wind(&self) -> Vector3<f64> {
         self.wind_now
+    }
+
+    /// Parks vehicle `i` where it rests (`true`) or frees it again (`false`): a parked vehicle
+    /// is held fixed, as its landing gear would hold a real one on its pad (the airframe's one
+    /// landing ball would let a vehicle resting with its motors off roll over in the wind over
+    /// a fleet's long wait), its motors are off, it is not checked for crashes, and the others
+    /// can still meet it. Freed, it flies from its parked pose at rest.
+    pub fn park(&mut self, i: usize, parked: bool) -> Result<(), SimError> {
+        let a = self
+            .craft
+            .get_mut(i)
+            .ok_or_else(|| SimError::Input(format!("there is no vehicle {i} to park")))?;
+        if a.parked == parked {
+            return Ok(());
+        }
+        a.parked = parked;
+        a.motors = Vector4::zeros();
+        if let Some(rb) = self.world.bodies.get_mut(a.body) {
+            if parked {
+                rb.set_linvel(Vector::ZERO, false);
+                rb.set_angvel(Vector::ZERO, false);
+                rb.set_body_type(RigidBodyType::Fixed, false);
+            } else {
+                rb.set_body_type(RigidBodyType::Dynamic, true);
+                rb.set_linvel(Vector::ZERO, true);
+                rb.set_angvel(Vector::ZERO, true);
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether vehicle `i` is parked ([`Self::park`]).
+    pub fn is_parked(&self, i: usize) -> bool {
+        self.craft.get(i).is_some_and(|a| a.parked)
     }
 
     /// Vehicle `i`'s motor forces (N; zero for a vehicle that does not exist).

@@ -4,32 +4,41 @@
 //!
 //! **Sharing the field (a known map).** The field is cut across its length into K strips
 //! ([`strips`]), each holding as near an equal number of flowers as can be (the flowers sorted
-//! along the row, cut into K runs; a boundary halfway between two runs). Each drone knows only
-//! the flowers of its strip and plans their order itself, as a single drone does (its strip is
-//! its field: when its flowers are done it flies on to the strip's end, as a single drone does
-//! to the row's, then home); it takes off
+//! along the row, cut into K runs; a boundary halfway between two runs). Each drone takes off
 //! from its own pad on the launch point's side of the field (at the launch point's y, its
-//! strip's middle x) and lands back on it.
+//! strip's middle x), flies its share and lands back on its pad; it plans the order of its
+//! flowers itself, as a single drone does.
 //!
-//! **The airspace.** Every point a drone flies to lies in its own strip and a strip is convex,
-//! so a drone leaves its strip only by a tracking error (and the take-off drift): two drones can
-//! come close only near a shared boundary. No rule keeps them apart there yet (the fleet issue's
-//! deconfliction, item 2); the referee counts approaches closer than `separation` and
-//! collisions (the physics makes airframes that meet collide), measured on the truth.
+//! **Keeping them apart (the deconfliction rule).** Drones never share airspace along x: the
+//! rule works with x-ranges of the field's whole width. With `d` = `separation`/2 + `margin`:
+//! - *Wave 1*: drone k flies the *interior* of its strip only, [bₖ₋₁ + d, bₖ − d] (its field:
+//!   the planner's end of the row is the interior's end). Neighbouring interiors are 2d =
+//!   `separation` + 2·`margin` apart.
+//! - *Wave 2*, once every drone has landed from wave 1: drone k flies the flowers within d of
+//!   the boundary bₖ to its right, the band [bₖ − d, bₖ + d], from its pad and back. While it
+//!   does, the nearest other drone, k + 1 (on its way to the band right of its own strip), is
+//!   at x ≥ its pad, the middle of strip k + 1: each strip must be at least
+//!   2·(d + `separation` + 2·`margin`) wide, else the fleet is refused.
+//! - *Guarantee*: two drones' centres stay `separation` apart as long as each stays within
+//!   `margin` of the straight lines between its targets (its tracking error; the take-off drift
+//!   included): the x-ranges they fly are `separation` + 2·`margin` apart in both waves, and a
+//!   hop between two points of a range stays in it. It is enforced by each autopilot from what
+//!   it is given before take-off (its ranges) and the one broadcast it needs (every drone landed:
+//!   wave 2 starts); the referee checks it on the truth (approaches closer than `separation`,
+//!   collisions).
 //!
 //! **Finding the flowers in flight (perception).** The strips are then of equal width (the
-//! flowers are not known onboard); each drone surveys its own strip and plans only what it
-//! finds inside it ([`aps_autopilot::MissionArea::claim`]). The drones share no map yet: a
-//! flower whose estimates fall on both sides of a boundary may be flown to twice, or by neither
-//! (the referee counts both).
+//! flowers are not known onboard); each drone surveys its own strip and plans only what it finds
+//! inside it ([`aps_autopilot::MissionArea::claim`]), in one wave. There the rule does not hold:
+//! drones at flowers on both sides of a boundary can meet, and a flower whose estimates fall on
+//! both sides may be flown to twice, or by neither (the referee counts all three).
 
 use nalgebra::Point3;
 
-use aps_autopilot::{Autopilot, MissionArea};
+use aps_autopilot::{Autopilot, Command, MissionArea};
 use aps_control::qfcp::rest_state;
 use aps_core::clock::Clock;
-use aps_core::flowers::{Flower, FlowerMap};
-use aps_core::model::State;
+use aps_core::flowers::{FieldBounds, Flower, FlowerMap};
 use aps_core::vehicle::{Vehicle, VehicleSpec};
 
 use crate::SimError;
@@ -39,6 +48,7 @@ use crate::setup::take_off;
 use crate::side::SimSide;
 use crate::step::{Drone, Lockstep};
 use crate::summary::{FleetSummary, MissionEnd};
+use crate::world::World;
 
 /// Settings of a fleet (with the [`MissionSettings`] every drone shares).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -51,6 +61,8 @@ pub struct FleetSettings {
     /// The separation rule: two vehicles' centres closer than this (m) are a violation the
     /// referee counts. Default 1 (the paper's vehicle's hulls touch at 0.6 m).
     pub separation: f64,
+    /// How far a drone may stray from its path (m) within the rule's guarantee. Default 0.5.
+    pub margin: f64,
 }
 
 impl Default for FleetSettings {
@@ -59,6 +71,7 @@ impl Default for FleetSettings {
             drones: 2,
             pad_spacing: 2.0,
             separation: 1.0,
+            margin: 0.5,
         }
     }
 }
@@ -76,41 +89,50 @@ impl FleetSettings {
                 format!("must be a positive distance in m, got {}", self.pad_spacing),
             );
         }
-        if !(self.separation.is_finite() && self.separation >= 0.0) {
-            return bad(
-                "separation",
-                format!("must be a distance ≥ 0 m, got {}", self.separation),
-            );
+        for (setting, v) in [("separation", self.separation), ("margin", self.margin)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(setting, format!("must be a distance ≥ 0 m, got {v}"));
+            }
         }
         Ok(())
     }
-}
 
-/// A fleet's mission in progress (see the module docs).
-pub type FleetMission = Lockstep<Autopilot>;
+    /// Half the gap the rule keeps between two drones' ranges (m): `separation`/2 + `margin`.
+    pub fn buffer(&self) -> f64 {
+        0.5 * self.separation + self.margin
+    }
+}
 
 /// One drone's share of the field ([`strips`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Share {
     /// Its strip: x from, x to (m).
     pub strip: (f64, f64),
-    /// Its flowers (ids as in the map).
+    /// Where it flies in wave 1 (x from, x to; m): the strip less the buffers at its
+    /// boundaries (the whole strip with perception).
+    pub interior: (f64, f64),
+    /// Its flowers of wave 1 (ids as in the map).
     pub flowers: Vec<Flower>,
+    /// The band at its strip's right boundary it flies in wave 2 (x from, x to; m), if any.
+    pub band: Option<(f64, f64)>,
+    /// The band's flowers.
+    pub border: Vec<Flower>,
     /// Its launch pad (m).
     pub pad: Point3<f64>,
 }
 
-/// The field of `map` cut across its length into `drones` strips of as near equal flower counts
-/// as can be, with a pad each at `launch`'s y and height, in the middle of its strip (see the
-/// module docs). Refused: more drones than flowers, and pads closer than `pad_spacing`.
+/// The field of `map` cut across its length into `fleet.drones` strips of as near equal flower
+/// counts as can be, with a pad each at `launch`'s y and height, in the middle of its strip,
+/// and each strip's flowers shared between its interior (wave 1) and the bands at its
+/// boundaries (wave 2; see the module docs). Refused: more drones than flowers, pads closer
+/// than `pad_spacing`, and strips too narrow for the rule.
 pub fn strips(
     map: &FlowerMap,
-    field: &aps_core::flowers::FieldBounds,
+    field: &FieldBounds,
     launch: Point3<f64>,
-    drones: usize,
-    pad_spacing: f64,
+    fleet: &FleetSettings,
 ) -> Result<Vec<Share>, MissionError> {
-    let n = map.len();
+    let (n, drones) = (map.len(), fleet.drones);
     if drones > n {
         return Err(MissionError::Setting {
             setting: "drones",
@@ -135,51 +157,77 @@ pub fn strips(
         runs.push(&order[from..from + len]);
         from += len;
     }
-    let mut shares = Vec::with_capacity(drones);
-    let mut left = field.x_min;
-    for (k, run) in runs.iter().enumerate() {
-        let right = match runs.get(k + 1) {
-            Some(next) => 0.5 * (run[run.len() - 1].position.x + next[0].position.x),
-            None => field.x_max,
-        };
-        let pad = Point3::new(0.5 * (left + right), launch.y, launch.z);
-        shares.push(Share {
-            strip: (left, right),
-            flowers: run.iter().map(|f| **f).collect(),
-            pad,
-        });
-        left = right;
+    // The boundaries: halfway between two runs.
+    let mut bounds = vec![field.x_min];
+    for w in runs.windows(2) {
+        bounds.push(0.5 * (w[0][w[0].len() - 1].position.x + w[1][0].position.x));
     }
-    check_pads(&shares, pad_spacing)?;
+    bounds.push(field.x_max);
+    let mut shares = ranges(&bounds, launch, fleet.buffer());
+    for run in &runs {
+        for f in run.iter() {
+            // Its boundary band, if it lies in one (the boundary k between strips k and k + 1
+            // is flown by drone k), else the interior of its strip.
+            let x = f.position.x;
+            let k = bounds[1..drones]
+                .iter()
+                .position(|b| (x - b).abs() < fleet.buffer());
+            match k {
+                Some(k) => shares[k].border.push(**f),
+                None => {
+                    let s = bounds[1..]
+                        .iter()
+                        .position(|b| x <= *b)
+                        .unwrap_or(drones - 1);
+                    shares[s].flowers.push(**f);
+                }
+            }
+        }
+    }
+    check_pads(&shares, fleet.pad_spacing)?;
+    check_rule(&shares, fleet)?;
     Ok(shares)
+}
+
+/// The shares of the strips between `bounds` (K + 1 of them, increasing), no flower yet.
+fn ranges(bounds: &[f64], launch: Point3<f64>, d: f64) -> Vec<Share> {
+    let k = bounds.len() - 1;
+    (0..k)
+        .map(|i| {
+            let (left, right) = (bounds[i], bounds[i + 1]);
+            let lo = if i == 0 { left } else { left + d };
+            let hi = if i + 1 == k { right } else { right - d };
+            Share {
+                strip: (left, right),
+                interior: (lo, hi),
+                flowers: Vec::new(),
+                band: (i + 1 < k).then_some((right - d, right + d)),
+                border: Vec::new(),
+                pad: Point3::new(0.5 * (left + right), launch.y, launch.z),
+            }
+        })
+        .collect()
 }
 
 /// The field cut across its length into `drones` strips of equal width, with a pad each at
 /// `launch`'s y and height, in the middle of its strip, and no flower known: a perception
-/// fleet's shares (each drone finds the flowers of its strip). Refused: pads closer than
-/// `pad_spacing`.
+/// fleet's shares (each drone finds the flowers of its strip, in one wave). Refused: pads
+/// closer than `pad_spacing`.
 pub fn equal_strips(
-    field: &aps_core::flowers::FieldBounds,
+    field: &FieldBounds,
     launch: Point3<f64>,
     drones: usize,
     pad_spacing: f64,
 ) -> Result<Vec<Share>, MissionError> {
     let width = field.length() / drones as f64;
-    let shares: Vec<Share> = (0..drones)
-        .map(|k| {
-            let left = field.x_min + width * k as f64;
-            let right = if k + 1 == drones {
-                field.x_max
-            } else {
-                left + width
-            };
-            Share {
-                strip: (left, right),
-                flowers: Vec::new(),
-                pad: Point3::new(0.5 * (left + right), launch.y, launch.z),
-            }
-        })
+    let mut bounds: Vec<f64> = (0..drones)
+        .map(|k| field.x_min + width * k as f64)
         .collect();
+    bounds.push(field.x_max);
+    let mut shares = ranges(&bounds, launch, 0.0);
+    for s in &mut shares {
+        s.band = None;
+    }
     check_pads(&shares, pad_spacing)?;
     Ok(shares)
 }
@@ -200,10 +248,41 @@ fn check_pads(shares: &[Share], pad_spacing: f64) -> Result<(), MissionError> {
     }
 }
 
-impl Lockstep<Autopilot> {
-    /// Builds and checks a fleet's mission over the true flowers of `map` (known up front),
-    /// `fleet.drones` vehicles of `vehicle` (see the module docs).
-    pub fn fleet(
+/// Each strip wide enough for the rule (see the module docs).
+fn check_rule(shares: &[Share], fleet: &FleetSettings) -> Result<(), MissionError> {
+    if shares.len() < 2 {
+        return Ok(());
+    }
+    let need = 2.0 * (fleet.buffer() + fleet.separation + 2.0 * fleet.margin);
+    match shares.iter().find(|s| s.strip.1 - s.strip.0 < need) {
+        Some(s) => Err(MissionError::Setting {
+            setting: "drones",
+            message: format!(
+                "the strip x ∈ [{:.2}, {:.2}] m is narrower than the {need:.2} m the separation rule needs (separation {} m, margin {} m); use fewer drones",
+                s.strip.0, s.strip.1, fleet.separation, fleet.margin
+            ),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// A fleet's mission in progress (see the module docs): the drones in lock step
+/// ([`Lockstep`]) and the waves still to fly.
+#[derive(Debug)]
+pub struct FleetMission {
+    lockstep: Lockstep<Autopilot>,
+    vehicle: Vehicle,
+    settings: MissionSettings,
+    field: FieldBounds,
+    shares: Vec<Share>,
+    /// The wave being flown (1 or 2).
+    wave: u8,
+}
+
+impl FleetMission {
+    /// Builds and checks a fleet's mission over the true flowers of `map`, `fleet.drones`
+    /// vehicles of `vehicle` (see the module docs).
+    pub fn new(
         vehicle: &impl VehicleSpec,
         map: &FlowerMap,
         settings: &MissionSettings,
@@ -211,55 +290,159 @@ impl Lockstep<Autopilot> {
     ) -> Result<Self, MissionError> {
         settings.validate()?;
         fleet.validate()?;
-        let vehicle = vehicle.checked().map_err(SimError::from)?;
-        let vehicle: &Vehicle = &vehicle;
+        let vehicle = vehicle.checked().map_err(SimError::from)?.into_owned();
         let period = settings.autopilot.pilot.tracker.period();
         let (area, _) = take_off(map, settings)?;
-        let shares = if settings.autopilot.perception.is_on() {
+        let perception = settings.autopilot.perception.is_on();
+        let shares = if perception {
             // The flowers are not known onboard: strips of equal width.
             equal_strips(&area.field, area.start, fleet.drones, fleet.pad_spacing)?
         } else {
-            strips(
-                map,
-                &area.field,
-                area.start,
-                fleet.drones,
-                fleet.pad_spacing,
-            )?
+            strips(map, &area.field, area.start, fleet)?
         };
-        let starts: Vec<State> = shares
+        let starts: Vec<_> = shares
             .iter()
             .map(|s| rest_state([s.pad.x, s.pad.y, s.pad.z.max(0.05)]))
             .collect();
-        let (sim, _) = SimSide::fleet(vehicle, map, settings, period, &starts, fleet.separation)?;
+        let (sim, _) = SimSide::fleet(&vehicle, map, settings, period, &starts, fleet.separation)?;
         let mut drones = Vec::with_capacity(fleet.drones);
-        for (share, x0) in shares.iter().zip(&starts) {
-            // Its own strip is its field (the planner's end of the row is the strip's end, the
-            // survey covers the strip) and its claim (what it finds beyond is not its own).
-            let strip = aps_core::flowers::FieldBounds {
-                x_min: share.strip.0,
-                x_max: share.strip.1,
-                ..area.field
-            };
-            let own = MissionArea {
-                field: strip,
-                start: share.pad,
-                end: share.pad,
-                claim: Some(strip),
-            };
-            let autopilot = Autopilot::new(
-                vehicle,
-                settings.autopilot.clone(),
-                settings.onboard_camera(),
-                own,
+        for share in &shares {
+            let range = share.interior;
+            let a = autopilot(
+                &vehicle,
+                settings,
+                &area.field,
+                range,
+                share,
                 &share.flowers,
-                x0,
             )?;
-            let tick = autopilot.new_tick();
-            drones.push(Drone::new(autopilot, tick));
+            let tick = a.new_tick();
+            drones.push(Drone::new(a, tick));
         }
-        Lockstep::from_parts(sim, drones)
+        Ok(Self {
+            lockstep: Lockstep::from_parts(sim, drones)?,
+            vehicle,
+            settings: settings.clone(),
+            field: area.field,
+            shares,
+            wave: 1,
+        })
     }
+
+    /// Tells the observer what the scene is and commands every drone's take-off.
+    pub fn start(&mut self, observer: &mut dyn MissionObserver) -> Result<(), MissionError> {
+        self.lockstep.start(observer)
+    }
+
+    /// One pilot period of every drone ([`crate::step::step`]). When every drone has landed
+    /// from wave 1, the drones with a band to fly take off for wave 2. Returns how the mission
+    /// ended, once it has (`stop`: a stop request).
+    pub fn step(
+        &mut self,
+        clock: &dyn Clock,
+        stop: bool,
+        observer: &mut dyn MissionObserver,
+    ) -> Result<Option<MissionEnd>, MissionError> {
+        let end = self.lockstep.step(clock, stop, observer)?;
+        if end != Some(MissionEnd::Completed) || self.wave != 1 {
+            return Ok(end);
+        }
+        self.wave = 2;
+        let mut any = false;
+        for (i, share) in self.shares.iter().enumerate() {
+            let (Some(band), false) = (share.band, share.border.is_empty()) else {
+                continue;
+            };
+            let mut a = autopilot(
+                &self.vehicle,
+                &self.settings,
+                &self.field,
+                band,
+                share,
+                &share.border,
+            )?;
+            a.command(Command::Start)?;
+            let tick = a.new_tick();
+            self.lockstep.drones[i] = Drone::new(a, tick);
+            self.lockstep.sim.relaunch(i)?;
+            any = true;
+        }
+        Ok((!any).then_some(MissionEnd::Completed))
+    }
+
+    /// Ends the mission that ended with `end`: each vehicle's summary and the fleet's figures
+    /// ([`SimSide::finish_fleet`]); `wall` is the wall time it took (s).
+    pub fn finish(
+        self,
+        end: MissionEnd,
+        wall: f64,
+        observer: &mut dyn MissionObserver,
+    ) -> FleetSummary {
+        self.lockstep.finish_fleet(end, wall, observer)
+    }
+
+    /// A wall time as recorded: 0 when timings are off.
+    pub fn timed(&self, seconds: f64) -> f64 {
+        self.lockstep.timed(seconds)
+    }
+
+    /// The shares of the field.
+    pub fn shares(&self) -> &[Share] {
+        &self.shares
+    }
+
+    /// The wave being flown (1, then 2).
+    pub fn wave(&self) -> u8 {
+        self.wave
+    }
+
+    /// The drones.
+    pub fn drones(&self) -> &[Drone<Autopilot>] {
+        self.lockstep.drones()
+    }
+
+    /// The simulated world (truth included).
+    pub fn world(&self) -> &World {
+        self.lockstep.world()
+    }
+
+    /// The world, to disturb it (e.g. [`World::displace`]).
+    pub fn world_mut(&mut self) -> &mut World {
+        self.lockstep.world_mut()
+    }
+}
+
+/// The autopilot of `share`'s drone flying `range` (x from, x to) of the field's whole width
+/// over `known` from its pad and back: its field is the range (the planner's end of the row is
+/// the range's end; the survey covers it) and, with perception, so is its claim.
+fn autopilot(
+    vehicle: &Vehicle,
+    settings: &MissionSettings,
+    field: &FieldBounds,
+    range: (f64, f64),
+    share: &Share,
+    known: &[Flower],
+) -> Result<Autopilot, MissionError> {
+    let own = FieldBounds {
+        x_min: range.0,
+        x_max: range.1,
+        ..*field
+    };
+    let area = MissionArea {
+        field: own,
+        start: share.pad,
+        end: share.pad,
+        claim: settings.autopilot.perception.is_on().then_some(own),
+    };
+    let pad = share.pad;
+    Ok(Autopilot::new(
+        vehicle,
+        settings.autopilot.clone(),
+        settings.onboard_camera(),
+        area,
+        known,
+        &rest_state([pad.x, pad.y, pad.z.max(0.05)]),
+    )?)
 }
 
 /// Flies a fleet's mission over the true flowers of `map` to its end (see the module docs):
@@ -274,7 +457,7 @@ pub fn fly_fleet(
     observer: &mut dyn MissionObserver,
 ) -> Result<FleetSummary, MissionError> {
     let t_wall = clock.now();
-    let mut mission = FleetMission::fleet(vehicle, map, settings, fleet)?;
+    let mut mission = FleetMission::new(vehicle, map, settings, fleet)?;
     mission.start(observer)?;
     let end: MissionEnd = loop {
         let stop = stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed));
@@ -283,7 +466,7 @@ pub fn fly_fleet(
         }
     };
     let wall = mission.timed((clock.now() - t_wall).as_secs_f64());
-    Ok(mission.finish_fleet(end, wall, observer))
+    Ok(mission.finish(end, wall, observer))
 }
 
 #[cfg(test)]
@@ -294,35 +477,55 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
-        /// The strips share out every flower once, in order along the row, as evenly as
-        /// counts allow; they tile the field, each holds its flowers and its pad.
+        /// The strips share out every flower once, the interiors' between the drones' wave-1
+        /// ranges and the bands' in wave 2; every range is `separation` + 2 `margin` from its
+        /// neighbours'; the strips tile the field and hold their pads.
         #[test]
-        fn strips_share_every_flower_once_and_tile_the_field(
+        fn strips_share_every_flower_once_and_keep_the_ranges_apart(
             n in 1usize..60,
-            drones in 1usize..9,
+            drones in 1usize..6,
             seed in 0u64..1000,
         ) {
             prop_assume!(drones <= n);
             let field = FieldBounds::new(40.0, 20.0);
             let map = FlowerMap::uniform(n, field, 0.2, seed).unwrap();
             let launch = Point3::new(0.0, 10.0, 0.0);
-            let shares = strips(&map, &field, launch, drones, 0.0).unwrap();
+            let fleet = FleetSettings { drones, separation: 0.4, margin: 0.1, pad_spacing: 0.1 };
+            let shares = match strips(&map, &field, launch, &fleet) {
+                Ok(s) => s,
+                // Strips of few flowers can be narrower than the rule allows: refused, said so.
+                Err(e) => {
+                    prop_assert!(e.to_string().contains("narrower than"), "{}", e);
+                    return Ok(());
+                }
+            };
             prop_assert_eq!(shares.len(), drones);
-            let mut ids: Vec<u32> = shares.iter().flat_map(|s| s.flowers.iter().map(|f| f.id)).collect();
+            let mut ids: Vec<u32> = shares
+                .iter()
+                .flat_map(|s| s.flowers.iter().chain(&s.border).map(|f| f.id))
+                .collect();
             ids.sort_unstable();
             prop_assert_eq!(ids, (0..n as u32).collect::<Vec<_>>());
-            let counts: Vec<usize> = shares.iter().map(|s| s.flowers.len()).collect();
-            prop_assert!(counts.iter().max().unwrap() - counts.iter().min().unwrap() <= 1);
             prop_assert_eq!(shares[0].strip.0, field.x_min);
             prop_assert_eq!(shares[drones - 1].strip.1, field.x_max);
+            let gap = fleet.separation + 2.0 * fleet.margin - 1e-9;
             for w in shares.windows(2) {
                 prop_assert_eq!(w[0].strip.1, w[1].strip.0);
+                // Wave 1: the interiors apart.
+                prop_assert!(w[1].interior.0 - w[0].interior.1 >= gap);
+                // Wave 2: drone k's band apart from where drone k + 1 flies (its pad onwards).
+                let band = w[0].band.unwrap();
+                prop_assert!(w[1].pad.x - band.1 >= gap);
             }
             for s in &shares {
-                prop_assert!(s.strip.0 <= s.pad.x && s.pad.x <= s.strip.1);
+                prop_assert!(s.interior.0 <= s.pad.x && s.pad.x <= s.interior.1);
                 prop_assert_eq!(s.pad.y, launch.y);
                 for f in &s.flowers {
-                    prop_assert!(s.strip.0 <= f.position.x && f.position.x <= s.strip.1);
+                    prop_assert!(s.interior.0 <= f.position.x && f.position.x <= s.interior.1);
+                }
+                for f in &s.border {
+                    let (lo, hi) = s.band.unwrap();
+                    prop_assert!(lo <= f.position.x && f.position.x <= hi);
                 }
             }
         }

@@ -163,6 +163,12 @@ impl Referee {
         self
     }
 
+    /// A new autopilot flies the vehicle from the ground (a fleet's next wave): its take-off
+    /// report is a take-off, not a repeat.
+    pub fn relaunched(&mut self) {
+        self.took_off = false;
+    }
+
     /// The vehicle of the world it judges.
     pub fn vehicle(&self) -> usize {
         self.vehicle

@@ -221,6 +221,20 @@ impl SimSide {
         self.advance(stop, observer)
     }
 
+    /// Vehicle `i`'s part of the mission begins again (a fleet's next wave, with a new
+    /// autopilot on the ground at its pad): it is sensed and answered again, and judged by the
+    /// same referee.
+    pub fn relaunch(&mut self, i: usize) -> Result<(), MissionError> {
+        self.world.park(i, false)?;
+        if let Some(f) = self.flight.get_mut(i) {
+            *f = Flight::Flying;
+        }
+        if let Some(r) = self.referees.get_mut(i) {
+            r.relaunched();
+        }
+        Ok(())
+    }
+
     /// Whether vehicle `i`'s part of the mission is over (a fleet's vehicle that landed or
     /// crashed): it is sensed and answered no more, and its motors stay off.
     pub fn is_over(&self, i: usize) -> bool {
@@ -382,6 +396,10 @@ impl SimSide {
             };
             if let Some(end) = end {
                 self.motors[i] = Vector4::zeros();
+                if end == MissionEnd::Completed {
+                    // Landed: on its pad until its next wave, if any.
+                    world.park(i, true)?;
+                }
                 self.flight[i] = Flight::Ended(end, t);
             }
         }

@@ -459,6 +459,11 @@ impl World {
         self.air.displace(i, offset)
     }
 
+    /// Parks vehicle `i` on the ground where it rests, or frees it ([`Airspace::park`]).
+    pub fn park(&mut self, i: usize, parked: bool) -> Result<(), SimError> {
+        self.air.park(i, parked)
+    }
+
     /// Whether and how vehicle `i` crashed.
     pub fn crash(&self, i: usize) -> Option<Crash> {
         self.air.crash(i)

@@ -273,7 +273,7 @@ fn r27_a_fleet_refuses_what_it_cannot_fly_and_says_why() {
             "separation",
         ),
     ] {
-        let e = FleetMission::fleet(&v, &map, &known, &fleet)
+        let e = FleetMission::new(&v, &map, &known, &fleet)
             .unwrap_err()
             .to_string();
         assert!(e.contains(want), "{e}");
@@ -308,7 +308,7 @@ fn r27_a_fleets_referee_counts_collisions_and_separation_violations() {
         ..FleetSettings::default()
     };
     let clock = MonotonicClock::new();
-    let mut m = FleetMission::fleet(&v, &map, &s, &fleet).unwrap();
+    let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
     m.start(&mut NoObserver).unwrap();
     let mut end = None;
     for k in 0..40_000 {
@@ -323,7 +323,7 @@ fn r27_a_fleets_referee_counts_collisions_and_separation_violations() {
             break;
         }
     }
-    let sum = m.finish_fleet(end.expect("the mission ended"), 0.0, &mut NoObserver);
+    let sum = m.finish(end.expect("the mission ended"), 0.0, &mut NoObserver);
     assert!(sum.collisions >= 1, "{sum:?}");
     assert!(sum.separation_violations >= 1, "{sum:?}");
     assert!(sum.closest_approach.unwrap() < 0.6 + 1e-3);
@@ -351,4 +351,40 @@ fn r27_a_perception_fleet_finds_and_pollinates_each_strips_flowers() {
     assert_eq!(sum.duplicates, 0);
     assert_eq!((sum.collisions, sum.separation_violations), (0, 0));
     assert_eq!(sum.end, MissionEnd::Completed);
+}
+
+/// The deconfliction rule (a known map): flowers near the strips' boundaries are flown in a
+/// second wave, once every drone has landed; the drones keep their ranges apart and none meets
+/// another, while every flower is pollinated once.
+#[test]
+fn r27_the_second_wave_flies_the_boundaries_and_the_separation_holds() {
+    use aps_sim::fleet::{FleetMission, FleetSettings, fly_fleet};
+    let field = FieldBounds::new(40.0, 10.0);
+    let map = FlowerMap::uniform(40, field, 0.2, 0).unwrap();
+    let mut s = settings(field, false, 1.0, 0);
+    s.record_timings = false;
+    let v = VehicleParams::paper();
+    let fleet = FleetSettings {
+        drones: 4,
+        ..FleetSettings::default()
+    };
+    let m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
+    let border: usize = m.shares().iter().map(|sh| sh.border.len()).sum();
+    assert!(border >= 4, "flowers near the boundaries: {border}");
+    let clock = MonotonicClock::new();
+    let sum = fly_fleet(&v, &map, &s, &fleet, &clock, None, &mut NoObserver).unwrap();
+    assert_eq!(sum.end, MissionEnd::Completed, "{:?}", sum.end);
+    assert_eq!(sum.pollinated, 40);
+    assert_eq!(sum.duplicates, 0);
+    assert_eq!((sum.collisions, sum.separation_violations), (0, 0));
+    assert!(sum.closest_approach.unwrap() >= fleet.separation);
+    // The drones with a band flew a second time: their time is past every drone's first wave.
+    let first_wave = sum
+        .drones
+        .iter()
+        .zip(&sum.drone_times)
+        .filter(|(d, _)| d.pollinated > 0)
+        .map(|(_, t)| *t)
+        .fold(f64::INFINITY, f64::min);
+    assert!(sum.makespan > first_wave);
 }

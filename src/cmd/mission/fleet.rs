@@ -93,7 +93,7 @@ pub fn run(r: FleetRun) -> Result<Option<FleetSummary>> {
     check_map_in_field(&map, &field)?;
     let settings = cfg.settings(field)?;
     // Everything the fleet needs is checked before take-off (pads, shares, settings).
-    aps::sim::fleet::FleetMission::fleet(&vehicle, &map, &settings, &r.fleet)?;
+    aps::sim::fleet::FleetMission::new(&vehicle, &map, &settings, &r.fleet)?;
     let effective = cfg.to_toml()?;
     if r.dry_run {
         print!("{effective}");

@@ -77,6 +77,10 @@ pub struct MissionArgs {
     /// counted.
     #[arg(long, requires = "drones")]
     pub separation: Option<f64>,
+    /// With --drones: how far a drone may stray from its path (m) within the separation
+    /// rule's guarantee.
+    #[arg(long, requires = "drones")]
+    pub margin: Option<f64>,
 }
 
 pub fn run(a: MissionArgs) -> Result<ExitCode> {
@@ -101,6 +105,7 @@ pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
             drones: drones as usize,
             pad_spacing: a.pad_spacing.unwrap_or(defaults.pad_spacing),
             separation: a.separation.unwrap_or(defaults.separation),
+            margin: a.margin.unwrap_or(defaults.margin),
         };
         let summary = fleet::run(fleet::FleetRun {
             config,
