@@ -578,9 +578,9 @@ pub fn launch(args: &[String]) -> Result<ExitCode> {
         {
             if lost(&s) && !forwarded && autopilot_restarts < MAX_RESTARTS {
                 autopilot_restarts += 1;
-                eprintln!(
+                aps::runtime::say(&format!(
                     "launch: the autopilot node failed ({s}); restarting it from its checkpoint ({autopilot_restarts} of {MAX_RESTARTS})"
-                );
+                ));
                 autopilot = spawn_autopilot(true)?;
             } else {
                 autopilot_status = Some(s);
@@ -593,9 +593,9 @@ pub fn launch(args: &[String]) -> Result<ExitCode> {
         {
             if lost(&s) && !forwarded && recorder_parts < MAX_RESTARTS {
                 recorder_parts += 1;
-                eprintln!(
+                aps::runtime::say(&format!(
                     "launch: the recorder node failed ({s}); restarting it into mission.{recorder_parts}.mcap"
-                );
+                ));
                 recorder = spawn_recorder(recorder_parts)?;
             } else {
                 recorder_status = Some(s);

@@ -27,3 +27,15 @@ pub mod bus;
 pub mod msg;
 pub mod records;
 pub mod world_node;
+
+/// Writes `line` and a newline to standard error in one write: the nodes of a mission share
+/// one terminal, and `eprintln!` writes a formatted line in pieces, so two processes' lines
+/// could interleave mid-line (seen in CI: the launcher's restart message cut by the world's).
+pub fn say(line: &str) {
+    use std::io::Write;
+    let mut text = String::with_capacity(line.len() + 1);
+    text.push_str(line);
+    text.push('\n');
+    // Standard error gone: there is nowhere to tell.
+    let _ = std::io::stderr().lock().write_all(text.as_bytes());
+}

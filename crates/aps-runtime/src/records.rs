@@ -225,14 +225,14 @@ impl RecordSender {
                 // Its subscriber stays until its node's records are cleaned up: clean them,
                 // so that the count of receivers says when a new one has subscribed.
                 let cleaned = w.bus.clean_up_dead_nodes();
-                eprintln!(
+                crate::say(&format!(
                     "world: the recorder node is gone ({} dead node records removed){}",
                     cleaned.0,
                     match w.wait {
                         Some(d) => format!("; the mission pauses up to {d:?} for a new one"),
                         None => "; records are lost until a new one comes".into(),
                     }
-                );
+                ));
                 w.down = true;
             }
             let Some(wait) = w.wait else {
