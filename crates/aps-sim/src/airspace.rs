@@ -193,6 +193,27 @@ pub fn euler_rates(phi: f64, theta: f64, w: &Vector3<f64>) -> Vector3<f64> {
     )
 }
 
+/// Checks motor commands for a step of `vehicles` vehicles: one per vehicle, each finite (the
+/// first that is not is named).
+pub fn check_commands(commands: &[Vector4<f64>], vehicles: usize) -> Result<(), SimError> {
+    if commands.len() != vehicles {
+        return Err(SimError::Input(format!(
+            "{} motor commands for {vehicles} vehicle(s): give one per vehicle",
+            commands.len()
+        )));
+    }
+    for (vehicle, command) in commands.iter().enumerate() {
+        if let Some((motor, &value)) = command.iter().enumerate().find(|(_, f)| !f.is_finite()) {
+            return Err(SimError::NonFiniteCommand {
+                vehicle,
+                motor,
+                value,
+            });
+        }
+    }
+    Ok(())
+}
+
 /// One vehicle of an [`Airspace`].
 struct Airframe {
     body: RigidBodyHandle,
@@ -470,23 +491,7 @@ impl Airspace {
     /// order; saturated to [0, F_max]). A non-finite command, or a count that is not one per
     /// vehicle, is an error and the step is not taken.
     pub fn step(&mut self, commands: &[Vector4<f64>]) -> Result<(), SimError> {
-        if commands.len() != self.craft.len() {
-            return Err(SimError::Input(format!(
-                "{} motor commands for {} vehicle(s): give one per vehicle",
-                commands.len(),
-                self.craft.len()
-            )));
-        }
-        for (vehicle, command) in commands.iter().enumerate() {
-            if let Some((motor, &value)) = command.iter().enumerate().find(|(_, f)| !f.is_finite())
-            {
-                return Err(SimError::NonFiniteCommand {
-                    vehicle,
-                    motor,
-                    value,
-                });
-            }
-        }
+        check_commands(commands, self.craft.len())?;
         let dt = self.settings.physics_dt;
         self.wind_now = self.wind.step(dt);
         for (a, command) in self.craft.iter_mut().zip(commands) {

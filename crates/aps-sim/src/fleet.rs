@@ -457,16 +457,29 @@ pub fn fly_fleet(
     observer: &mut dyn MissionObserver,
 ) -> Result<FleetSummary, MissionError> {
     let t_wall = clock.now();
-    let mut mission = FleetMission::new(vehicle, map, settings, fleet)?;
-    mission.start(observer)?;
-    let end: MissionEnd = loop {
-        let stop = stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed));
-        if let Some(end) = mission.step(clock, stop, observer)? {
-            break end;
-        }
-    };
-    let wall = mission.timed((clock.now() - t_wall).as_secs_f64());
-    Ok(mission.finish(end, wall, observer))
+    FleetMission::new(vehicle, map, settings, fleet)?.fly(clock, t_wall, stop, observer)
+}
+
+impl FleetMission {
+    /// Flies the mission to its end (start, steps, finish; see [`fly_fleet`]): `t_wall`
+    /// (`clock`'s) is when its wall time began; `stop` ends it at the next control step.
+    pub fn fly(
+        mut self,
+        clock: &dyn Clock,
+        t_wall: std::time::Duration,
+        stop: Option<&std::sync::atomic::AtomicBool>,
+        observer: &mut dyn MissionObserver,
+    ) -> Result<FleetSummary, MissionError> {
+        self.start(observer)?;
+        let end: MissionEnd = loop {
+            let stop = stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed));
+            if let Some(end) = self.step(clock, stop, observer)? {
+                break end;
+            }
+        };
+        let wall = self.timed((clock.now() - t_wall).as_secs_f64());
+        Ok(self.finish(end, wall, observer))
+    }
 }
 
 #[cfg(test)]

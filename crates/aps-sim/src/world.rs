@@ -336,22 +336,7 @@ impl World {
     /// A count that is not one per vehicle, or a command that is not finite, is an error and
     /// the period is not stepped.
     pub fn step(&mut self, motors: &[Vector4<f64>]) -> Result<(), SimError> {
-        if motors.len() != self.craft.len() {
-            return Err(SimError::Input(format!(
-                "{} motor commands for {} vehicle(s): give one per vehicle",
-                motors.len(),
-                self.craft.len()
-            )));
-        }
-        for (vehicle, m) in motors.iter().enumerate() {
-            if let Some((motor, &value)) = m.iter().enumerate().find(|(_, f)| !f.is_finite()) {
-                return Err(SimError::NonFiniteCommand {
-                    vehicle,
-                    motor,
-                    value,
-                });
-            }
-        }
+        crate::airspace::check_commands(motors, self.craft.len())?;
         for (i, ((c, m), slope)) in self
             .craft
             .iter_mut()

@@ -188,17 +188,7 @@ fn r25_the_env_core_credits_a_hold_at_each_flower_and_charges_the_energy() {
 /// on its pad; the referee's airspace figures measured from the truth.
 #[test]
 fn r27_a_fleet_of_three_shares_a_known_map_and_pollinates_every_flower_once() {
-    use aps_sim::fleet::{FleetSettings, fly_fleet};
-    let (field, map) = three_beds();
-    let mut s = settings(field, false, 1.0, 5);
-    s.record_timings = false;
-    let v = VehicleParams::paper();
-    let fleet = FleetSettings {
-        drones: 3,
-        ..FleetSettings::default()
-    };
-    let clock = MonotonicClock::new();
-    let sum = fly_fleet(&v, &map, &s, &fleet, &clock, None, &mut NoObserver).unwrap();
+    let sum = three_drones_over_three_beds(false, 5);
     assert_eq!(sum.end, MissionEnd::Completed, "{:?}", sum.end);
     assert_eq!(sum.drones.len(), 3);
     assert_eq!(sum.pollinated, 12, "every flower");
@@ -231,7 +221,7 @@ fn r27_a_fleet_of_three_shares_a_known_map_and_pollinates_every_flower_once() {
         sum.makespan, sum.drone_times, sum.separation_violations, sum.separation
     );
     // The same fleet again: the same answers (one seed).
-    let again = fly_fleet(&v, &map, &s, &fleet, &clock, None, &mut NoObserver).unwrap();
+    let again = three_drones_over_three_beds(false, 5);
     assert_eq!(again, sum);
 }
 
@@ -278,6 +268,21 @@ fn r27_a_fleet_refuses_what_it_cannot_fly_and_says_why() {
             .to_string();
         assert!(e.contains(want), "{e}");
     }
+}
+
+/// Three drones over [`three_beds`] (1 m/s wind, mission seed `seed`, no wall times), flown to
+/// the end.
+fn three_drones_over_three_beds(perception: bool, seed: u64) -> aps_sim::summary::FleetSummary {
+    use aps_sim::fleet::{FleetSettings, fly_fleet};
+    let (field, map) = three_beds();
+    let mut s = settings(field, perception, 1.0, seed);
+    s.record_timings = false;
+    let fleet = FleetSettings {
+        drones: 3,
+        ..FleetSettings::default()
+    };
+    let (v, clock) = (VehicleParams::paper(), MonotonicClock::new());
+    fly_fleet(&v, &map, &s, &fleet, &clock, None, &mut NoObserver).unwrap()
 }
 
 /// Three beds of four flowers, 5 m apart along a 24 m × 8 m field.
@@ -332,17 +337,7 @@ fn r27_a_fleets_referee_counts_collisions_and_separation_violations() {
 /// A perception fleet: each drone surveys its own strip and plans what it finds there.
 #[test]
 fn r27_a_perception_fleet_finds_and_pollinates_each_strips_flowers() {
-    use aps_sim::fleet::{FleetSettings, fly_fleet};
-    let (field, map) = three_beds();
-    let mut s = settings(field, true, 1.0, 7);
-    s.record_timings = false;
-    let v = VehicleParams::paper();
-    let fleet = FleetSettings {
-        drones: 3,
-        ..FleetSettings::default()
-    };
-    let clock = MonotonicClock::new();
-    let sum = fly_fleet(&v, &map, &s, &fleet, &clock, None, &mut NoObserver).unwrap();
+    let sum = three_drones_over_three_beds(true, 7);
     // Each drone finds the four flowers of its bed and pollinates them; nothing is flown twice.
     for d in &sum.drones {
         assert_eq!(d.pollinated, 4, "{:?}", d.visit_order);

@@ -7,17 +7,17 @@ use std::path::PathBuf;
 use anyhow::Result;
 
 use aps::config::MissionConfig;
-use aps::core::clock::MonotonicClock;
+use aps::core::clock::{Clock, MonotonicClock};
 use aps::core::flowers::FieldBounds;
 use aps::core::vehicle::VehicleParams;
-use aps::sim::fleet::{FleetSettings, fly_fleet};
+use aps::sim::fleet::{FleetMission, FleetSettings};
 use aps::sim::mission::{
     Event, FlowerOutcome, MissionEnd, MissionObserver, Sample, check_map_in_field,
 };
 use aps::sim::summary::FleetSummary;
 use aps::svg::{Plot, Series, Style};
 
-use super::run::{output_folder, progress_bar, stop_on_interrupt};
+use super::run::{field_outline, outcome_series, output_folder, progress_bar, stop_on_interrupt};
 use crate::cmd::write_atomically;
 
 /// Colours of the drones' paths, in turn.
@@ -92,8 +92,11 @@ pub fn run(r: FleetRun) -> Result<Option<FleetSummary>> {
     let (map, field) = cfg.flower_map()?;
     check_map_in_field(&map, &field)?;
     let settings = cfg.settings(field)?;
-    // Everything the fleet needs is checked before take-off (pads, shares, settings).
-    aps::sim::fleet::FleetMission::new(&vehicle, &map, &settings, &r.fleet)?;
+    // Everything the fleet needs is checked before take-off (pads, shares, settings): the
+    // mission is built here, and flown below.
+    let clock = MonotonicClock::new();
+    let t_wall = clock.now();
+    let mission = FleetMission::new(&vehicle, &map, &settings, &r.fleet)?;
     let effective = cfg.to_toml()?;
     if r.dry_run {
         print!("{effective}");
@@ -119,16 +122,7 @@ pub fn run(r: FleetRun) -> Result<Option<FleetSummary>> {
         progress: progress_bar(r.quiet),
         flowers: map.len(),
     };
-    let clock = MonotonicClock::new();
-    let summary = fly_fleet(
-        &vehicle,
-        &map,
-        &settings,
-        &r.fleet,
-        &clock,
-        Some(&stop),
-        &mut rec,
-    )?;
+    let summary = mission.fly(&clock, t_wall, Some(&stop), &mut rec)?;
     if let Some(p) = &rec.progress {
         p.finish_and_clear();
     }
@@ -185,14 +179,7 @@ fn print_table(s: &FleetSummary) {
 }
 
 fn field_svg(s: &FleetSummary, rec: &FleetRecorder, field: &FieldBounds) -> String {
-    let outline = vec![
-        (field.x_min, field.y_min),
-        (field.x_max, field.y_min),
-        (field.x_max, field.y_max),
-        (field.x_min, field.y_max),
-        (field.x_min, field.y_min),
-    ];
-    let mut series = vec![Series::new("field", outline, "#4a7c3f", Style::Dashed)];
+    let mut series = vec![field_outline(field)];
     for (i, path) in rec.flown.iter().enumerate() {
         series.push(Series::new(
             format!("drone {i}"),
@@ -223,26 +210,13 @@ fn field_svg(s: &FleetSummary, rec: &FleetRecorder, field: &FieldBounds) -> Stri
             outcome.push((f.position[0], f.position[1], o));
         }
     }
-    for (name, o, c) in [
-        ("pollinated", FlowerOutcome::Pollinated, "#20a040"),
-        ("missed", FlowerOutcome::Missed, "#d02020"),
-        ("undetected", FlowerOutcome::Undetected, "#909090"),
-        ("not visited", FlowerOutcome::NotVisited, "#e0a000"),
-    ] {
-        let pts: Vec<(f64, f64)> = outcome
+    series.extend(outcome_series(|o| {
+        outcome
             .iter()
             .filter(|f| f.2 == o)
             .map(|f| (f.0, f.1))
-            .collect();
-        if !pts.is_empty() {
-            series.push(Series::new(
-                format!("{name} ({})", pts.len()),
-                pts,
-                c,
-                Style::Markers,
-            ));
-        }
-    }
+            .collect()
+    }));
     let plot = Plot {
         title: format!(
             "Fleet of {}: {}/{} pollinated, makespan {:.0} s",

@@ -565,14 +565,8 @@ fn print_table(s: &MissionSummary, vehicle: &str) {
     }
 }
 
-fn field_svg(s: &MissionSummary, rec: &Recorder, field: &FieldBounds) -> String {
-    let by = |o: FlowerOutcome| -> Vec<(f64, f64)> {
-        s.flowers
-            .iter()
-            .filter(|f| f.outcome == o)
-            .map(|f| (f.position[0], f.position[1]))
-            .collect()
-    };
+/// The field's outline as a plot series.
+pub(crate) fn field_outline(field: &FieldBounds) -> Series {
     let outline = vec![
         (field.x_min, field.y_min),
         (field.x_max, field.y_min),
@@ -580,18 +574,13 @@ fn field_svg(s: &MissionSummary, rec: &Recorder, field: &FieldBounds) -> String 
         (field.x_min, field.y_max),
         (field.x_min, field.y_min),
     ];
-    let mut series = vec![
-        Series::new("field", outline, "#4a7c3f", Style::Dashed),
-        Series::new("flown path", rec.flown.clone(), "#3060d0", Style::Line),
-    ];
-    if !rec.last_plan.is_empty() {
-        series.push(Series::new(
-            "last plan",
-            rec.last_plan.clone(),
-            "#9040c0",
-            Style::Dashed,
-        ));
-    }
+    Series::new("field", outline, "#4a7c3f", Style::Dashed)
+}
+
+/// A marker series per flower outcome that has flowers (`by`: the flowers of an outcome, x and
+/// y), named with its count.
+pub(crate) fn outcome_series(by: impl Fn(FlowerOutcome) -> Vec<(f64, f64)>) -> Vec<Series> {
+    let mut series = Vec::new();
     for (name, o, c) in [
         ("pollinated", FlowerOutcome::Pollinated, "#20a040"),
         ("missed", FlowerOutcome::Missed, "#d02020"),
@@ -608,6 +597,30 @@ fn field_svg(s: &MissionSummary, rec: &Recorder, field: &FieldBounds) -> String 
             ));
         }
     }
+    series
+}
+
+fn field_svg(s: &MissionSummary, rec: &Recorder, field: &FieldBounds) -> String {
+    let by = |o: FlowerOutcome| -> Vec<(f64, f64)> {
+        s.flowers
+            .iter()
+            .filter(|f| f.outcome == o)
+            .map(|f| (f.position[0], f.position[1]))
+            .collect()
+    };
+    let mut series = vec![
+        field_outline(field),
+        Series::new("flown path", rec.flown.clone(), "#3060d0", Style::Line),
+    ];
+    if !rec.last_plan.is_empty() {
+        series.push(Series::new(
+            "last plan",
+            rec.last_plan.clone(),
+            "#9040c0",
+            Style::Dashed,
+        ));
+    }
+    series.extend(outcome_series(by));
     if !rec.clutter.is_empty() {
         series.push(Series::new(
             format!("clutter ({})", rec.clutter.len()),
