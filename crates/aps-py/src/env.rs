@@ -131,16 +131,21 @@ pub(crate) struct Envs {
 #[pymethods]
 impl Envs {
     #[new]
-    #[pyo3(signature = (spec, action, max_detections, energy_weight, max_time, n))]
+    #[pyo3(signature = (config, *, flowers, wind, vehicle, action, max_detections, energy_weight, max_time, n))]
+    #[allow(clippy::too_many_arguments)] // the Python signature: keyword arguments
     fn new(
         py: Python<'_>,
-        spec: Spec,
+        config: Option<&Bound<'_, PyAny>>,
+        flowers: Option<usize>,
+        wind: Option<f64>,
+        vehicle: Option<String>,
         action: String,
         max_detections: usize,
         energy_weight: f64,
         max_time: f64,
         n: usize,
     ) -> PyResult<Self> {
+        let spec = Spec::new(config, flowers, None, wind, None, vehicle, true)?;
         guarded(py, move || {
             let action = match action.as_str() {
                 "hop" => ActionMode::Hop,

@@ -147,6 +147,12 @@ impl From<serde_json::Error> for Failure {
     }
 }
 
+impl From<Failure> for PyErr {
+    fn from(f: Failure) -> Self {
+        Python::attach(|py| f.into_py(py))
+    }
+}
+
 /// Runs `f` on what `m` guards, as [`guarded`] runs it (GIL released, panics caught); a lock
 /// poisoned by an earlier panic is an internal error.
 pub(crate) fn locked<T: Send, U: Send>(

@@ -4,8 +4,10 @@
 //! (`python/aps`): numpy in and out, the GIL released around every solve and mission, every
 //! Rust error mapped in one place (`Failure`) to the package's exception tree
 //! (`aps.ApsError` and its subclasses, defined in `aps/_errors.py`), and no panic reaching
-//! Python (one becomes `aps.InternalError`). The Python layer re-exports, validates shapes and
-//! documents; keep the logic in the Rust crates and the bindings thin.
+//! Python (one becomes `aps.InternalError`). The classes are exposed as they are (module
+//! `aps`: their doc comments are the Python docstrings and doctests, `args` checks what they
+//! take); the Python layer keeps re-exports, the functions' keyword defaults, campaigns,
+//! `read_log` and the Gymnasium env. Keep the logic in the Rust crates and the bindings thin.
 //!
 //! It is not a default workspace member: plain `cargo build` and `cargo test` need no Python.
 #![warn(missing_docs)]
@@ -23,6 +25,7 @@ use aps_core::flowers::{FieldBounds, Flower, FlowerMap};
 use aps_core::vehicle::VehicleParams;
 use aps_plan::{Method, PathProblem, PlanSettings};
 
+mod args;
 mod env;
 mod failure;
 mod fleet;
@@ -31,7 +34,9 @@ mod mission;
 mod online;
 mod referee;
 mod vision;
+mod world;
 
+pub(crate) use args::Spec;
 pub(crate) use failure::{Failure, Kind, guarded, locked};
 
 /// The rows of an `(N, 2)` or `(N, 3)` float64 array as points (z = 0 for 2 columns).
@@ -275,106 +280,6 @@ fn vehicle<'py>(py: Python<'py>, spec: String) -> PyResult<Bound<'py, PyAny>> {
     env::to_python(py, &v)
 }
 
-/// A mission as the Python layer describes it (one dict): the TOML text of its configuration
-/// (`None`: the defaults), where that came from, and `aps mission`'s overrides.
-#[derive(FromPyObject)]
-pub(crate) struct Spec {
-    #[pyo3(item)]
-    config: Option<String>,
-    /// The configuration as a dict of sections (instead of `config`'s text).
-    /// (A dict that is not one is reported when the configuration is read, as an
-    /// `InvalidInputError`, not as the extraction's `TypeError`.)
-    #[pyo3(item, from_py_with = table_of)]
-    table: Option<Result<toml::Table, String>>,
-    #[pyo3(item)]
-    origin: String,
-    #[pyo3(item)]
-    flowers: Option<usize>,
-    #[pyo3(item)]
-    seed: Option<u64>,
-    #[pyo3(item)]
-    wind: Option<f64>,
-    /// `False`/`"off"`, `True`/`"detections"` or `"images"` (a bad one is reported when the
-    /// configuration is read, as an `InvalidInputError`).
-    #[pyo3(item, from_py_with = perception_of)]
-    perception: Option<Result<aps_autopilot::Perception, String>>,
-    #[pyo3(item)]
-    vehicle: Option<String>,
-    #[pyo3(item)]
-    repeatable: bool,
-}
-
-impl Spec {
-    /// The configuration, checked, with the overrides laid over it exactly as `aps mission`
-    /// lays its options over its file ([`aps_sim::config::Overrides`]).
-    pub(crate) fn config(mut self) -> Result<aps_sim::config::MissionConfig, Failure> {
-        let mut cfg = match (self.table.take(), &self.config) {
-            (Some(Ok(table)), _) => {
-                aps_sim::config::MissionConfig::from_table(table, &self.origin)?
-            }
-            (Some(Err(message)), _) => return Err(Failure::invalid(message)),
-            (None, Some(text)) => aps_sim::config::MissionConfig::parse(text, &self.origin)?,
-            (None, None) => aps_sim::config::MissionConfig::default(),
-        };
-        let perception = self
-            .perception
-            .take()
-            .transpose()
-            .map_err(Failure::invalid)?;
-        aps_sim::config::Overrides {
-            flowers: self.flowers,
-            seed: self.seed,
-            wind: self.wind,
-            perception,
-            vehicle: self.vehicle,
-            repeatable: self.repeatable,
-            ..aps_sim::config::Overrides::default()
-        }
-        .apply(&mut cfg)?;
-        Ok(cfg)
-    }
-
-    /// [`Self::config`] with no wall-clock timings (the parts stepped from Python).
-    pub(crate) fn config_forcing_repeatable(
-        self,
-    ) -> Result<aps_sim::config::MissionConfig, Failure> {
-        Self {
-            repeatable: true,
-            ..self
-        }
-        .config()
-    }
-}
-
-/// A configuration dict (`None`: none) as a TOML table, through serde: numbers, strings,
-/// booleans, lists and dicts, as a TOML file has them.
-fn table_of(obj: &Bound<'_, PyAny>) -> PyResult<Option<Result<toml::Table, String>>> {
-    if obj.is_none() {
-        return Ok(None);
-    }
-    Ok(Some(pythonize::depythonize::<toml::Table>(obj).map_err(
-        |e| {
-            format!(
-                "the configuration dict: {e} (values are numbers, strings, booleans, lists or \
-             dicts of sections, as in a mission file)"
-            )
-        },
-    )))
-}
-
-/// The `perception` override (`None`: none), with the spellings of the file.
-fn perception_of(
-    obj: &Bound<'_, PyAny>,
-) -> PyResult<Option<Result<aps_autopilot::Perception, String>>> {
-    if obj.is_none() {
-        return Ok(None);
-    }
-    Ok(Some(
-        pythonize::depythonize::<aps_autopilot::Perception>(obj)
-            .map_err(|e| format!("perception: {e}")),
-    ))
-}
-
 /// A configuration's vehicle, flower map and mission settings, checked as `aps mission` checks
 /// them before take-off.
 pub(crate) fn mission_parts(
@@ -387,8 +292,8 @@ pub(crate) fn mission_parts(
     Ok((params, map, settings))
 }
 
-/// The parts of a mission stepped from Python (no wall-clock timings: repeatable): its
-/// configuration, checked vehicle, flower map and settings.
+/// The parts of a mission stepped from Python (its `spec` made repeatable: no wall-clock
+/// timings): its configuration, checked vehicle, flower map and settings.
 pub(crate) fn stepped_parts(
     spec: Spec,
 ) -> Result<
@@ -400,15 +305,45 @@ pub(crate) fn stepped_parts(
     ),
     Failure,
 > {
-    let cfg = spec.config_forcing_repeatable()?;
+    let cfg = spec.config()?;
     let (params, map, settings) = mission_parts(&cfg)?;
     let vehicle = aps_core::vehicle::Vehicle::new(params)?;
     Ok((cfg, vehicle, map, settings))
 }
 
-/// Runs a mission in this process and returns its summary, a dict (see `aps.run_mission`).
+/// Flies a whole mission in the simulator and returns its summary (``summary.json``).
+///
+/// Args:
+///     config: ``None`` (the default mission), a path to a mission TOML file, or a dict of
+///         the same sections (``{"field": {"flowers": 20}, "seed": 3}``); every key left out
+///         takes the default (``aps mission --print-config``).
+///     flowers, seed, wind, perception, vehicle: the same overrides as ``aps mission``'s
+///         options (``wind`` in m/s across the row; gusts scale with it; ``perception`` as
+///         the file spells it: ``False``/``"off"``, ``True``/``"detections"`` or
+///         ``"images"``, the onboard detector on rendered camera frames, about real time).
+///     repeatable: record no wall-clock times, so that two runs give equal summaries.
+///
+/// Returns:
+///     The summary: ``end``, ``pollinated``, ``path_length``, ``mission_time``, energy, …;
+///     equal to ``aps mission``'s ``summary.json`` for the same configuration and seed.
+///
+/// Raises:
+///     InvalidInputError: a bad configuration or override.
+///     ApsIOError: the configuration file cannot be read.
 #[pyfunction]
-fn run_mission<'py>(py: Python<'py>, spec: Spec) -> PyResult<Bound<'py, PyAny>> {
+#[pyo3(signature = (config=None, *, flowers=None, seed=None, wind=None, perception=None, vehicle=None, repeatable=false))]
+#[allow(clippy::too_many_arguments)] // the Python signature: a configuration and its overrides
+fn run_mission<'py>(
+    py: Python<'py>,
+    config: Option<&Bound<'py, PyAny>>,
+    flowers: Option<usize>,
+    seed: Option<u64>,
+    wind: Option<f64>,
+    perception: Option<&Bound<'py, PyAny>>,
+    vehicle: Option<String>,
+    repeatable: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let spec = Spec::new(config, flowers, seed, wind, perception, vehicle, repeatable)?;
     let summary = guarded(py, move || {
         let cfg = spec.config()?;
         let (params, map, settings) = mission_parts(&cfg)?;
@@ -567,147 +502,6 @@ fn solve_hop<'py>(
     })
 }
 
-/// The simulated world of a mission, stepped from Python (see `aps.World`): the vehicle's
-/// physics, wind, ground, detector and estimate noise, driven by motor forces.
-#[pyclass(module = "aps._aps")]
-pub(crate) struct World {
-    inner: std::sync::Mutex<aps_sim::world::World>,
-    /// One step's duration (s): the pilot period.
-    #[pyo3(get)]
-    period: f64,
-    /// Largest force of one motor (N).
-    #[pyo3(get)]
-    f_max: f64,
-    /// The take-off point (m).
-    #[pyo3(get)]
-    start: [f64; 3],
-}
-
-impl World {
-    fn with<T: Send>(
-        &self,
-        py: Python<'_>,
-        f: impl FnOnce(&mut aps_sim::world::World) -> Result<T, Failure> + Send,
-    ) -> PyResult<T> {
-        locked(py, &self.inner, f)
-    }
-}
-
-fn vec_array<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
-    v.to_vec().into_pyarray(py)
-}
-
-#[pymethods]
-impl World {
-    #[new]
-    fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
-        guarded(py, move || {
-            let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
-            let period = settings.autopilot.pilot.tracker.period();
-            let (world, area, _) = aps_sim::mission::world_of(&vehicle, &map, &settings, period)?;
-            Ok(World {
-                inner: std::sync::Mutex::new(world),
-                period,
-                f_max: vehicle.f_max,
-                start: [area.start.x, area.start.y, area.start.z],
-            })
-        })
-    }
-
-    /// Mission time (s).
-    #[getter]
-    fn time(&self, py: Python<'_>) -> PyResult<f64> {
-        self.with(py, |w| Ok(w.time()))
-    }
-
-    /// The true state `(12,)`.
-    fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.with(py, |w| Ok(w.truth(0)))?;
-        Ok(vec_array(py, x.as_slice()))
-    }
-
-    /// The state estimate `(12,)` (the truth plus the configured noise; draws from the noise).
-    fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.with(py, |w| Ok(w.estimate(0)))?;
-        Ok(vec_array(py, x.as_slice()))
-    }
-
-    /// The camera frame taken at the last step, as `(K, 4)` rows (detection id, offset x, y,
-    /// z from the camera in m), or `None` when no frame was taken.
-    fn detections<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
-        let rows = self.with(py, |w| {
-            Ok(w.frame(0).map(|d| {
-                d.iter()
-                    .flat_map(|d| [d.id as f64, d.offset.x, d.offset.y, d.offset.z])
-                    .collect::<Vec<f64>>()
-            }))
-        })?;
-        rows.map(|r| {
-            let n = r.len() / 4;
-            Array2::from_shape_vec((n, 4), r)
-                .map(|a| a.into_pyarray(py))
-                .map_err(|e| Failure::new(Kind::Internal, e.to_string()).into_py(py))
-        })
-        .transpose()
-    }
-
-    /// Applies motor forces `(4,)` (N, clamped by the motors to [0, F_max]) for one period.
-    fn step(&self, py: Python<'_>, motors: Vec<f64>) -> PyResult<()> {
-        let [a, b, c, d] = motors[..] else {
-            return Err(Failure::invalid(format!(
-                "motors must be 4 forces (N), got {}",
-                motors.len()
-            ))
-            .into_py(py));
-        };
-        if motors.iter().any(|f| !f.is_finite()) {
-            return Err(Failure::invalid("motor forces must be finite").into_py(py));
-        }
-        self.with(py, move |w| {
-            w.step(&[nalgebra::Vector4::new(a, b, c, d)])
-                .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
-        })
-    }
-
-    /// Lets the vehicle come to rest with the motors off for `seconds` (after landing).
-    fn rest(&self, py: Python<'_>, seconds: f64) -> PyResult<()> {
-        if !(seconds.is_finite() && (0.0..=60.0).contains(&seconds)) {
-            return Err(
-                Failure::invalid(format!("seconds must be from 0 to 60, got {seconds}"))
-                    .into_py(py),
-            );
-        }
-        self.with(py, move |w| {
-            w.rest(seconds)
-                .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
-        })
-    }
-
-    /// Why the vehicle crashed, or `None`.
-    #[getter]
-    fn crashed(&self, py: Python<'_>) -> PyResult<Option<String>> {
-        self.with(py, |w| Ok(w.crash(0).map(|c| format!("{c:?}"))))
-    }
-
-    /// The motor forces produced now `(4,)` (N; they lag the commands).
-    fn motor_forces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let f = self.with(py, |w| Ok(w.motor_forces(0)))?;
-        Ok(vec_array(py, f.as_slice()))
-    }
-
-    /// The energy so far: (∫u1² dt in N²·s, the motors' ∫Σf dt in N·s).
-    #[getter]
-    fn energy(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
-        self.with(py, |w| Ok(w.energy(0)))
-    }
-
-    /// Distance flown (m).
-    #[getter]
-    fn path_length(&self, py: Python<'_>) -> PyResult<f64> {
-        self.with(py, |w| Ok(w.path_length(0)))
-    }
-}
-
 /// A deliberate panic, for the tests of the panic mapping (`aps.InternalError`).
 #[pyfunction]
 fn _panic_for_tests(py: Python<'_>) -> PyResult<()> {
@@ -730,7 +524,7 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(vehicle, m)?)?;
     m.add_function(wrap_pyfunction!(run_mission, m)?)?;
     m.add_function(wrap_pyfunction!(solve_hop, m)?)?;
-    m.add_class::<World>()?;
+    m.add_class::<world::World>()?;
     m.add_class::<PlanResult>()?;
     m.add_class::<fleet::FleetResult>()?;
     m.add_class::<HopResult>()?;
@@ -740,15 +534,23 @@ fn _aps(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<mission::Mission>()?;
     m.add_class::<mission::Autopilot>()?;
     m.add_class::<mission::TickResult>()?;
+    m.add_class::<mission::MissionResult>()?;
     m.add_class::<referee::Referee>()?;
     m.add_class::<online::RecedingHorizon>()?;
     m.add_class::<online::Mpc>()?;
     m.add_class::<online::Pilot>()?;
+    m.add_class::<online::PilotStep>()?;
+    m.add_class::<online::Next>()?;
+    m.add_class::<online::MpcStep>()?;
     m.add_function(wrap_pyfunction!(logs::read_log_raw, m)?)?;
     m.add_function(wrap_pyfunction!(vision::read_ortho, m)?)?;
     m.add_function(wrap_pyfunction!(vision::detect_flowers, m)?)?;
     m.add_function(wrap_pyfunction!(vision::render_ortho, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add(
+        "STEP_ARRAYS",
+        pyo3::types::PyTuple::new(m.py(), mission::STEP_ARRAYS)?,
+    )?;
     Ok(())
 }

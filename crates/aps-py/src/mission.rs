@@ -1,6 +1,7 @@
 //! Missions stepped from Python: `aps.Mission` (the autopilot flying in the judged world, one
-//! period at a time, optionally with the user's motor commands) and `aps.Autopilot` (the
-//! onboard side alone, for a loop of the user's around `aps.World`).
+//! period at a time, optionally with the user's motor commands; `aps.MissionResult` when
+//! flown to its end) and `aps.Autopilot` (the onboard side alone, for a loop of the user's
+//! around `aps.World`; `aps.TickResult` per tick).
 
 use std::sync::Mutex;
 
@@ -8,12 +9,14 @@ use nalgebra::{Point3, Vector4};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 use aps_core::camera::{CameraFrame, Detection};
 use aps_core::clock::MonotonicClock;
 use aps_core::model::State;
 use aps_sim::mission::{Event, MissionEnd, MissionObserver, MissionSummary, Sample};
 
+use crate::args::{rows_of, vector};
 use crate::{Failure, Kind, Spec, guarded, mission_parts};
 
 /// The observer of a Python mission: every sample (at the configuration's log rate) and every
@@ -41,7 +44,6 @@ struct Flying {
     clock: MonotonicClock,
     /// Wall time spent stepping (s).
     wall: f64,
-    period: f64,
 }
 
 impl Flying {
@@ -120,10 +122,29 @@ pub(crate) fn events_list<'py>(
     Ok(out.into_any())
 }
 
-/// A mission flown in this process, one pilot period at a time (see `aps.Mission`).
-#[pyclass(module = "aps._aps")]
+/// A mission flown in this process: the autopilot (planner, flight MPC, tracker, detection
+/// map) flying in the simulated world, judged by the referee — what ``aps mission`` runs, to
+/// run whole or one pilot period at a time.
+///
+/// ``config`` and the overrides are :func:`run_mission`'s. :meth:`run` flies to the end;
+/// :meth:`step` flies one period, optionally with your own motor commands in place of the
+/// autopilot's (the autopilot still ticks: its plan, hops and events go on and are judged).
+///
+/// >>> import aps
+/// >>> m = aps.Mission(flowers=3, seed=1, repeatable=True)
+/// >>> r = m.run()
+/// >>> r.summary["end"]["kind"], r.summary["pollinated"]
+/// ('completed', 3)
+/// >>> r.steps["state"].shape[1]
+/// 12
+/// >>> r.summary == aps.run_mission(flowers=3, seed=1, repeatable=True)
+/// True
+#[pyclass(module = "aps", frozen)]
 pub(crate) struct Mission {
     inner: Mutex<Flying>,
+    /// One step's duration (s): the pilot period.
+    #[pyo3(get)]
+    period: f64,
 }
 
 impl Mission {
@@ -133,6 +154,46 @@ impl Mission {
         f: impl FnOnce(&mut Flying) -> Result<T, Failure> + Send,
     ) -> PyResult<T> {
         crate::locked(py, &self.inner, f)
+    }
+}
+
+/// A flown mission (what :meth:`Mission.run` returns).
+///
+/// Attributes:
+///     summary: the summary (``summary.json``: ``end``, ``pollinated``, ``path_length``, …).
+///     steps: the flight at the log rate (``log.rate_hz``, 50 Hz by default), as float64
+///         arrays: ``time`` ``(T,)`` s; ``state`` ``(T, 12)`` the true state (position,
+///         roll/pitch/yaw, velocity, angle rates); ``reference`` ``(T, 12)`` the state the
+///         controller tracked; ``control`` ``(T, 4)`` [u1 total thrust N, u2..u4 torques N·m];
+///         ``motor_forces`` ``(T, 4)`` N; ``wind`` ``(T, 3)`` m/s (:data:`STEP_ARRAYS`).
+///     events: the judged mission events in order, each a dict with ``time`` and ``kind``
+///         (``take_off``, ``survey``, ``detected``, ``pollinated`` with the flower and the
+///         error, ``missed``, ``duplicate``, ``landed``, …).
+#[pyclass(module = "aps", frozen)]
+pub(crate) struct MissionResult {
+    /// The summary (as ``summary.json``).
+    #[pyo3(get)]
+    summary: Py<PyAny>,
+    /// The flight's arrays by name (see the class).
+    #[pyo3(get)]
+    steps: Py<PyAny>,
+    /// The judged events in order.
+    #[pyo3(get)]
+    events: Py<PyAny>,
+}
+
+#[pymethods]
+impl MissionResult {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let end = self
+            .summary
+            .bind(py)
+            .get_item("end")
+            .map_or_else(|_| "?".into(), |e| e.to_string());
+        format!(
+            "MissionResult(end={end}, events={})",
+            self.events.bind(py).len().unwrap_or(0)
+        )
     }
 }
 
@@ -160,26 +221,75 @@ pub(crate) fn rows<'py>(
         .map_err(|e| Failure::new(Kind::Internal, e.to_string()).into_py(py))
 }
 
-/// The per-sample arrays of a mission: time, state, reference, control, motor forces, wind.
-type Samples<'py> = (
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-);
+/// The names of a mission's per-sample arrays, in order ([`Sample`]'s fields).
+pub(crate) const STEP_ARRAYS: [&str; 6] = [
+    "time",
+    "state",
+    "reference",
+    "control",
+    "motor_forces",
+    "wind",
+];
+
+/// The samples as a dict of arrays by [`STEP_ARRAYS`]' names.
+fn steps_dict<'py>(py: Python<'py>, s: &[Sample]) -> PyResult<Bound<'py, PyDict>> {
+    let flat =
+        |g: &dyn Fn(&Sample) -> &[f64]| s.iter().flat_map(|x| g(x).to_vec()).collect::<Vec<f64>>();
+    let n = s.len();
+    let d = PyDict::new(py);
+    d.set_item(
+        STEP_ARRAYS[0],
+        s.iter()
+            .map(|s| s.time)
+            .collect::<Vec<f64>>()
+            .into_pyarray(py),
+    )?;
+    d.set_item(
+        STEP_ARRAYS[1],
+        rows(py, n, 12, flat(&|s| s.state.as_slice()))?,
+    )?;
+    d.set_item(
+        STEP_ARRAYS[2],
+        rows(py, n, 12, flat(&|s| s.reference.as_slice()))?,
+    )?;
+    d.set_item(
+        STEP_ARRAYS[3],
+        rows(py, n, 4, flat(&|s| s.control.as_slice()))?,
+    )?;
+    d.set_item(
+        STEP_ARRAYS[4],
+        rows(py, n, 4, flat(&|s| s.motor_forces.as_slice()))?,
+    )?;
+    d.set_item(
+        STEP_ARRAYS[5],
+        rows(py, n, 3, flat(&|s| s.wind.as_slice()))?,
+    )?;
+    Ok(d)
+}
 
 #[pymethods]
 impl Mission {
     #[new]
-    fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
+    #[pyo3(signature = (config=None, *, flowers=None, seed=None, wind=None, perception=None, vehicle=None, repeatable=false))]
+    #[allow(clippy::too_many_arguments)] // the Python signature: a configuration and its overrides
+    fn new(
+        py: Python<'_>,
+        config: Option<&Bound<'_, PyAny>>,
+        flowers: Option<usize>,
+        seed: Option<u64>,
+        wind: Option<f64>,
+        perception: Option<&Bound<'_, PyAny>>,
+        vehicle: Option<String>,
+        repeatable: bool,
+    ) -> PyResult<Self> {
+        let spec = Spec::new(config, flowers, seed, wind, perception, vehicle, repeatable)?;
         guarded(py, move || {
             let cfg = spec.config()?;
             let (params, map, settings) = mission_parts(&cfg)?;
             let mut log = Collect::default();
             let mut mission = aps_sim::mission::Mission::new(&params, &map, &settings)?;
             mission.start(&mut log)?;
+            let period = settings.autopilot.pilot.tracker.period();
             Ok(Mission {
                 inner: Mutex::new(Flying {
                     mission: Some(mission),
@@ -187,28 +297,74 @@ impl Mission {
                     log,
                     clock: MonotonicClock::new(),
                     wall: 0.0,
-                    period: settings.autopilot.pilot.tracker.period(),
                 }),
+                period,
             })
         })
     }
 
-    /// Steps up to `steps` periods with the autopilot's motor commands, or with `motors` (4
-    /// forces in N) in their place; returns the end (a dict) once the mission ended.
-    #[pyo3(signature = (steps, motors=None))]
-    fn advance<'py>(
+    /// Flies one pilot period, with the autopilot's motor commands or ``motors`` (4 forces
+    /// in N; the motors clamp them to [0, F_max]) in their place.
+    ///
+    /// Returns:
+    ///     ``None`` while flying; the end (``{"kind": "completed"}``, ``{"kind": "crashed",
+    ///     "reason": …}``, …) on the step the mission ends.
+    ///
+    /// Raises:
+    ///     InvalidInputError: ``motors`` is not four finite numbers.
+    ///     MissionError: the mission has already ended, or the simulation failed.
+    #[pyo3(signature = (motors=None))]
+    fn step<'py>(
         &self,
         py: Python<'py>,
-        steps: usize,
-        motors: Option<Vec<f64>>,
+        motors: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Option<Bound<'py, PyAny>>> {
-        let motors = motors
-            .as_deref()
-            .map(motors_of)
-            .transpose()
-            .map_err(|e| e.into_py(py))?;
-        let end = self.with(py, move |m| m.advance(steps, motors))?;
+        let motors = match motors.filter(|m| !m.is_none()) {
+            Some(m) => Some(motors_of(&vector::<4>(m, "motors")?)?),
+            None => None,
+        };
+        let end = self.with(py, move |m| m.advance(1, motors))?;
         end.map(|e| crate::env::to_python(py, &e)).transpose()
+    }
+
+    /// Flies the mission to its end (from where it is) and returns the result.
+    ///
+    /// Args:
+    ///     progress: print the mission time to stderr as it goes; default: when stderr is a
+    ///         terminal.
+    #[pyo3(signature = (progress=None))]
+    fn run(&self, py: Python<'_>, progress: Option<bool>) -> PyResult<MissionResult> {
+        let stderr = py.import("sys")?.getattr("stderr")?;
+        let progress = progress.unwrap_or_else(|| {
+            stderr
+                .call_method0("isatty")
+                .and_then(|t| t.extract::<bool>())
+                .unwrap_or(false)
+        });
+        let show = |line: String| -> PyResult<()> {
+            stderr.call_method1("write", (line,))?;
+            stderr.call_method0("flush")?;
+            Ok(())
+        };
+        // Chunks of 2 s of mission time: Ctrl-C is seen between them.
+        let chunk = ((2.0 / self.period).round() as usize).max(1);
+        let mut shown = std::time::Instant::now();
+        while !self.done(py)? {
+            self.with(py, move |m| m.advance(chunk, None))?;
+            py.check_signals()?;
+            if progress && shown.elapsed().as_secs_f64() > 0.5 {
+                shown = std::time::Instant::now();
+                show(format!("\rmission: t = {:7.1} s", self.time(py)?))?;
+            }
+        }
+        if progress {
+            show(format!("\rmission: t = {:7.1} s, done\n", self.time(py)?))?;
+        }
+        Ok(MissionResult {
+            summary: self.summary(py)?.map_or_else(|| py.None(), Bound::unbind),
+            steps: self.steps(py)?.into_any().unbind(),
+            events: self.events(py)?.unbind(),
+        })
     }
 
     /// Mission time (s).
@@ -222,107 +378,93 @@ impl Mission {
         })
     }
 
-    /// One step's duration (s).
-    #[getter]
-    fn period(&self, py: Python<'_>) -> PyResult<f64> {
-        self.with(py, |m| Ok(m.period))
-    }
-
-    /// Whether the mission has ended.
+    /// Whether the mission has ended (:attr:`summary` is then set).
     #[getter]
     fn done(&self, py: Python<'_>) -> PyResult<bool> {
         self.with(py, |m| Ok(m.mission.is_none()))
     }
 
-    /// The true state `(12,)` now.
-    fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.with(py, |m| Ok(m.flying()?.world().truth(0)))?;
-        Ok(x.as_slice().to_vec().into_pyarray(py))
-    }
-
-    /// The autopilot's current plan: the points ahead, `(K, 3)`.
-    fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let v = self.with(py, |m| {
-            Ok(m.flying()?
-                .autopilot()
-                .plan()
-                .iter()
-                .flat_map(|p| [p.x, p.y, p.z])
-                .collect::<Vec<f64>>())
-        })?;
-        rows(py, v.len() / 3, 3, v)
-    }
-
-    /// The summary (a dict, as `summary.json`), once the mission has ended.
+    /// The summary once the mission has ended (a dict, as ``summary.json``), else ``None``.
+    #[getter]
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
         let s = self.with(py, |m| Ok(m.summary.clone()))?;
         s.map(|s| crate::env::to_python(py, &s)).transpose()
     }
 
-    /// The judged events so far: dicts `{"time": …, "kind": …, …}`.
+    /// The true state ``(12,)`` now (while flying).
+    fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = self.with(py, |m| Ok(m.flying()?.world().truth(0)))?;
+        Ok(x.as_slice().to_vec().into_pyarray(py))
+    }
+
+    /// The autopilot's plan ahead ``(K, 3)`` (while flying).
+    fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let v = self.with(py, |m| Ok(flat_points(m.flying()?.autopilot().plan())))?;
+        rows(py, v.len() / 3, 3, v)
+    }
+
+    /// The judged events so far (see :class:`MissionResult`).
     fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let list = self.with(py, |m| Ok(m.log.events.clone()))?;
         events_list(py, &list)
     }
 
-    /// The samples so far (at the log rate): time `(T,)`, state `(T, 12)`, reference
-    /// `(T, 12)`, control `(T, 4)`, motor forces `(T, 4)`, wind `(T, 3)`.
-    fn samples<'py>(&self, py: Python<'py>) -> PyResult<Samples<'py>> {
-        let (t, x, r, u, f, w) = self.with(py, |m| {
-            let s = &m.log.samples;
-            let flat = |g: &dyn Fn(&Sample) -> Vec<f64>| s.iter().flat_map(g).collect::<Vec<f64>>();
-            Ok((
-                s.iter().map(|s| s.time).collect::<Vec<f64>>(),
-                flat(&|s| s.state.as_slice().to_vec()),
-                flat(&|s| s.reference.as_slice().to_vec()),
-                flat(&|s| s.control.as_slice().to_vec()),
-                flat(&|s| s.motor_forces.as_slice().to_vec()),
-                flat(&|s| s.wind.as_slice().to_vec()),
-            ))
-        })?;
-        let n = t.len();
-        Ok((
-            t.into_pyarray(py),
-            rows(py, n, 12, x)?,
-            rows(py, n, 12, r)?,
-            rows(py, n, 4, u)?,
-            rows(py, n, 4, f)?,
-            rows(py, n, 3, w)?,
-        ))
+    /// The samples so far (see :class:`MissionResult`).
+    fn steps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let samples = self.with(py, |m| Ok(m.log.samples.clone()))?;
+        steps_dict(py, &samples)
     }
 }
 
-/// The onboard autopilot alone (see `aps.Autopilot`): fed state estimates and camera frames,
-/// it answers motor commands.
-#[pyclass(module = "aps._aps", frozen)]
+/// Points as flat `x, y, z` values.
+fn flat_points(p: &[Point3<f64>]) -> Vec<f64> {
+    p.iter().flat_map(|p| [p.x, p.y, p.z]).collect()
+}
+
+/// The onboard autopilot alone — detection map, receding-horizon planner, flight MPC and
+/// tracker — for a loop of your own, e.g. around :class:`World` with a disturbance or a
+/// sensor model of yours. Built from the same ``config`` and overrides as :class:`World`,
+/// so that the two describe one mission.
+///
+/// >>> import aps
+/// >>> w = aps.World(flowers=2, seed=1)
+/// >>> a = aps.Autopilot(flowers=2, seed=1)
+/// >>> a.command("start")
+/// >>> for _ in range(400):                  # 2 s
+/// ...     out = a.tick(w.time, w.estimate(), w.detections())
+/// ...     w.step(out.motors)
+/// >>> bool(w.truth()[2] > 0.5)              # climbing to its survey height
+/// True
+#[pyclass(module = "aps", frozen)]
 pub(crate) struct Autopilot {
     pub(crate) inner: Mutex<aps_autopilot::Autopilot>,
     clock: MonotonicClock,
 }
 
-/// What one `Autopilot.tick` answered (see `aps.TickResult`).
-#[pyclass(module = "aps._aps", frozen)]
+/// What one :meth:`Autopilot.tick` answered.
+#[pyclass(module = "aps", frozen)]
 pub(crate) struct TickResult {
-    /// `(4,)` motor thrust commands (N) until the next tick.
+    /// ``(4,)`` motor thrust commands (N) until the next tick.
     #[pyo3(get)]
     pub(crate) motors: Py<PyArray1<f64>>,
-    /// `(4,)` the controls behind them [u1 thrust N, u2..u4 torques N·m].
+    /// ``(4,)`` the controls behind them [u1 thrust N, u2..u4 torques N·m].
     #[pyo3(get)]
     pub(crate) control: Py<PyArray1<f64>>,
-    /// `(12,)` the state being tracked.
+    /// ``(12,)`` the state being tracked.
     #[pyo3(get)]
     pub(crate) reference: Py<PyArray1<f64>>,
     /// The motors are off and the mission is over.
     #[pyo3(get)]
     pub(crate) done: bool,
-    /// What the autopilot did in the tick: dicts with `kind` (`take_off`, `detected`,
-    /// `plan_changed`, `hop_started`, `flower_done`, …).
+    /// What the autopilot did in the tick: dicts with ``kind`` (``take_off``, ``detected``,
+    /// ``plan_changed``, ``hop_started``, ``flower_done``, …).
     #[pyo3(get)]
     pub(crate) events: Py<PyAny>,
-    /// When the tick re-solved the flight MPC, what it did (`"Solved"`, …), else `None`.
+    /// When the tick re-solved the flight MPC, what it did (``"Solved"``,
+    /// ``"SolveFailedKeptPlan"``, …), else ``None``.
     #[pyo3(get)]
     pub(crate) mpc_action: Option<String>,
-    /// The wall time of that control step (s), else `None`.
+    /// The wall time of that control step (s), else ``None``.
     #[pyo3(get)]
     pub(crate) solve_seconds: Option<f64>,
     /// The two above, as the step records them.
@@ -335,7 +477,7 @@ impl TickResult {
         format!(
             "TickResult(motors={}, done={}, events={})",
             self.motors.bind(py),
-            self.done,
+            if self.done { "True" } else { "False" },
             self.events.bind(py)
         )
     }
@@ -357,16 +499,9 @@ impl TickResult {
     }
 }
 
-/// A frame's detections from Python: `(K, 4)` rows (id, offset x, y, z from the camera, m),
-/// flat.
-fn detections_of(d: &[f64]) -> Result<Vec<Detection>, Failure> {
-    if !d.len().is_multiple_of(4) {
-        return Err(Failure::invalid(format!(
-            "detections must be (K, 4) rows, got {} values",
-            d.len()
-        )));
-    }
-    d.chunks_exact(4)
+/// A frame's detections: rows (id, offset x, y, z from the camera, m).
+fn detections_of(rows: &[[f64; 4]]) -> Result<Vec<Detection>, Failure> {
+    rows.iter()
         .map(|c| {
             if c.iter().any(|v| !v.is_finite()) || c[0] < 0.0 {
                 return Err(Failure::invalid(
@@ -381,10 +516,31 @@ fn detections_of(d: &[f64]) -> Result<Vec<Detection>, Failure> {
         .collect()
 }
 
+/// A measured state: 12 finite numbers.
+pub(crate) fn state_of(v: &Bound<'_, PyAny>, what: &str) -> Result<State, Failure> {
+    let x = vector::<12>(v, what)?;
+    if x.iter().any(|v| !v.is_finite()) {
+        return Err(Failure::invalid(format!(
+            "{what} must be 12 finite numbers (x, y, z, φ, θ, ψ, vx, vy, vz, p, q, r), got {x:?}"
+        )));
+    }
+    Ok(State::from_column_slice(&x))
+}
+
 #[pymethods]
 impl Autopilot {
     #[new]
-    fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
+    #[pyo3(signature = (config=None, *, flowers=None, seed=None, wind=None, perception=None, vehicle=None))]
+    fn new(
+        py: Python<'_>,
+        config: Option<&Bound<'_, PyAny>>,
+        flowers: Option<usize>,
+        seed: Option<u64>,
+        wind: Option<f64>,
+        perception: Option<&Bound<'_, PyAny>>,
+        vehicle: Option<String>,
+    ) -> PyResult<Self> {
+        let spec = Spec::new(config, flowers, seed, wind, perception, vehicle, true)?;
         guarded(py, move || {
             let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
             let autopilot = aps_sim::mission::autopilot_of(&vehicle, &map, &settings)?;
@@ -395,10 +551,15 @@ impl Autopilot {
         })
     }
 
-    /// Gives the autopilot an operator's command: `start`, `pause`, `return_home`, `land`.
-    fn command(&self, py: Python<'_>, command: String) -> PyResult<()> {
+    /// An operator's command: ``"start"`` (take off, or resume), ``"pause"``,
+    /// ``"return_home"``, ``"land"``.
+    ///
+    /// Raises:
+    ///     InvalidInputError: an unknown command.
+    ///     MissionError: the command makes no sense now (e.g. ``pause`` before take-off).
+    fn command(&self, py: Python<'_>, command: &str) -> PyResult<()> {
         use aps_autopilot::Command;
-        let c = match command.as_str() {
+        let c = match command {
             "start" => Command::Start,
             "pause" => Command::Pause,
             "return_home" => Command::ReturnHome,
@@ -407,7 +568,7 @@ impl Autopilot {
                 return Err(Failure::invalid(format!(
                     "unknown command `{other}`: use start, pause, return_home or land"
                 ))
-                .into_py(py));
+                .into());
             }
         };
         self.with(py, move |a| {
@@ -416,30 +577,30 @@ impl Autopilot {
         })
     }
 
-    /// One tick at mission time `time` on the state estimate `(12,)` and, if the camera took a
-    /// frame, its detections as `(K, 4)` rows (id, offset x, y, z from the camera, m), flat.
+    /// One tick at mission time ``time`` (s) on the state ``estimate`` ``(12,)`` and, if
+    /// the camera took a frame now, its ``detections`` ``(K, 4)`` (id, offset x, y, z from
+    /// the camera, m; :meth:`World.detections`).
     #[pyo3(signature = (time, estimate, detections=None))]
     fn tick(
         &self,
         py: Python<'_>,
         time: f64,
-        estimate: Vec<f64>,
-        detections: Option<Vec<f64>>,
+        estimate: &Bound<'_, PyAny>,
+        detections: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<TickResult> {
+        if !time.is_finite() {
+            return Err(Failure::invalid(format!("time must be finite, got {time}")).into());
+        }
+        let x = state_of(estimate, "estimate")?;
+        let found = match detections.filter(|d| !d.is_none()) {
+            Some(d) => Some(detections_of(&rows_of::<4>(d, "detections")?)?),
+            None => None,
+        };
         let clock = self.clock;
         let out = self.with(py, move |a| {
-            if !time.is_finite() {
-                return Err(Failure::invalid(format!("time must be finite, got {time}")));
-            }
-            if estimate.len() != 12 || estimate.iter().any(|v| !v.is_finite()) {
-                return Err(Failure::invalid(format!(
-                    "the estimate must be 12 finite numbers (x, y, z, φ, θ, ψ, vx, vy, vz, p, q, r), got {} values",
-                    estimate.len()
-                )));
-            }
-            let x = State::from_column_slice(&estimate);
-            let found = detections.as_deref().map(detections_of).transpose()?;
-            let frame = found.as_deref().map(|detections| CameraFrame::of_detections(Point3::new(x[0], x[1], x[2]), detections));
+            let frame = found.as_deref().map(|detections| {
+                CameraFrame::of_detections(Point3::new(x[0], x[1], x[2]), detections)
+            });
             let mut out = a.new_tick();
             a.tick(time, &x, frame.as_ref(), &clock, &mut out)
                 .map_err(|e| Failure::new(Kind::Mission, e.to_string()))?;
@@ -448,18 +609,13 @@ impl Autopilot {
         TickResult::of(py, &out)
     }
 
-    /// The current plan: the points ahead, `(K, 3)`.
+    /// The plan ahead ``(K, 3)``: the poses still to visit, in order.
     fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let v = self.with(py, |a| {
-            Ok(a.plan()
-                .iter()
-                .flat_map(|p| [p.x, p.y, p.z])
-                .collect::<Vec<f64>>())
-        })?;
+        let v = self.with(py, |a| Ok(flat_points(a.plan())))?;
         rows(py, v.len() / 3, 3, v)
     }
 
-    /// The candidates confirmed so far, `(K, 4)` rows (id, x, y, z).
+    /// The flower candidates confirmed so far, ``(K, 4)`` rows (id, x, y, z).
     fn candidates<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let v = self.with(py, |a| {
             Ok(a.map()
@@ -470,7 +626,7 @@ impl Autopilot {
         rows(py, v.len() / 4, 4, v)
     }
 
-    /// The progress as a checkpoint (a dict, as `aps node autopilot --checkpoint` writes it).
+    /// The progress as a checkpoint (what ``aps node autopilot --checkpoint`` writes).
     fn checkpoint<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let c = self.with(py, |a| Ok(a.checkpoint()))?;
         crate::env::to_python(py, &c)

@@ -5,51 +5,111 @@
 use std::sync::Mutex;
 
 use nalgebra::Point3;
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 use aps_control::mpc::{FlightMpc, MpcAction, MpcSettings};
 use aps_control::qfcp::{Approach, Bounds, QfcpSettings};
 use aps_core::clock::MonotonicClock;
 use aps_core::flowers::Flower;
 use aps_core::model::State;
-use aps_plan::horizon::{HorizonSettings, Next};
+use aps_plan::horizon::{HorizonSettings, Next as HorizonNext};
 use aps_plan::{Method, PlanSettings};
 
-use crate::{Failure, guarded, locked, points_of, time_limit_of};
+use crate::args::{state_or_point, vector};
+use crate::mission::state_of;
+use crate::{Failure, guarded, locked, time_limit_of};
 
-fn position_of(p: &[f64], what: &str) -> Result<Point3<f64>, Failure> {
-    match *p {
-        [x, y, z] if p.iter().all(|v| v.is_finite()) => Ok(Point3::new(x, y, z)),
-        _ => Err(Failure::invalid(format!(
-            "{what} must be 3 finite coordinates (x, y, z in m), got {p:?}"
-        ))),
+/// What the receding-horizon planner says to do next (what :meth:`RecedingHorizon.next`
+/// returns).
+#[pyclass(module = "aps", frozen)]
+pub(crate) struct Next {
+    /// ``"waypoint"`` (fly to waypoint ``id`` at ``target``), ``"transit"`` (nothing in the
+    /// horizon: fly along the row to ``target``) or ``"done"`` (every known waypoint is
+    /// visited and the drone is at the row's end).
+    #[pyo3(get)]
+    kind: &'static str,
+    /// The waypoint's id (``None`` unless ``kind == "waypoint"``).
+    #[pyo3(get)]
+    id: Option<u32>,
+    /// ``(3,)`` where to fly (``None`` when done).
+    #[pyo3(get)]
+    target: Option<Py<PyArray1<f64>>>,
+    /// Whether this call replanned.
+    #[pyo3(get)]
+    replanned: bool,
+}
+
+#[pymethods]
+impl Next {
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let target = match &self.target {
+            Some(t) => t.bind(py).repr()?.to_string(),
+            None => "None".into(),
+        };
+        let id = self.id.map_or_else(|| "None".into(), |i| i.to_string());
+        let replanned = if self.replanned { "True" } else { "False" };
+        Ok(format!(
+            "Next(kind='{}', id={id}, target={target}, replanned={replanned})",
+            self.kind
+        ))
     }
 }
 
-/// What to do next: kind, waypoint id (or -1), target, whether it replanned.
-type Decision<'py> = (String, i64, Option<Bound<'py, PyArray1<f64>>>, bool);
-
-/// The receding-horizon planner (see `aps.RecedingHorizon`).
-#[pyclass(module = "aps._aps")]
+/// The receding-horizon path planner the autopilot flies by (the paper's path-planning
+/// MPC): it keeps the known waypoints, and at each replan plans an open path from the drone
+/// over the unvisited ones no further than ``distance_horizon`` ahead along the row (+x),
+/// with ``method``. It replans at the start, when the map changed (:meth:`add`,
+/// :meth:`remove`, :meth:`mark_visited`) and at least every ``time_horizon`` seconds.
+///
+/// >>> import aps, numpy as np
+/// >>> h = aps.RecedingHorizon(row_end=10.0, method="exact")
+/// >>> h.add(np.array([[6.0, 1.0, 0.2], [2.0, 1.0, 0.2], [4.0, 1.0, 0.2]]))
+/// >>> n = h.next([0.0, 1.0, 0.2], time=0.0)
+/// >>> n.kind, n.id, h.plan().tolist()
+/// ('waypoint', 1, [1, 2, 0])
+#[pyclass(module = "aps", frozen)]
 pub(crate) struct RecedingHorizon {
-    inner: Mutex<aps_plan::horizon::RecedingHorizon>,
+    inner: Mutex<Planner>,
     clock: MonotonicClock,
+}
+
+struct Planner {
+    horizon: aps_plan::horizon::RecedingHorizon,
+    /// The id after the largest given so far (the default ids of [`RecedingHorizon::add`]).
+    next_id: u32,
+}
+
+/// Waypoint ids: non-negative integers of 32 bits.
+fn ids_of(v: &Bound<'_, PyAny>, n: Option<usize>) -> Result<Vec<u32>, Failure> {
+    let bad = || {
+        Failure::invalid(match n {
+            Some(n) => format!("ids must be {n} non-negative integers (one per point), got {v}"),
+            None => format!("ids must be non-negative integers, got {v}"),
+        })
+    };
+    let ids: Vec<u32> = v.extract().map_err(|_| bad())?;
+    if n.is_some_and(|n| n != ids.len()) {
+        return Err(bad());
+    }
+    Ok(ids)
 }
 
 #[pymethods]
 impl RecedingHorizon {
     #[new]
-    #[pyo3(signature = (row_end, distance_horizon, time_horizon, method, seed, time_limit))]
+    #[pyo3(signature = (row_end=100.0, distance_horizon=20.0, time_horizon=60.0, method="ga", seed=0, time_limit=None))]
     fn new(
         py: Python<'_>,
         row_end: f64,
         distance_horizon: f64,
         time_horizon: f64,
-        method: String,
+        method: &str,
         seed: u64,
         time_limit: Option<f64>,
     ) -> PyResult<Self> {
+        let method = method.to_string();
         guarded(py, move || {
             let method = Method::from_name(&method)?;
             method.check_available()?;
@@ -63,104 +123,121 @@ impl RecedingHorizon {
                 },
                 row_end,
             };
-            let inner = aps_plan::horizon::RecedingHorizon::new(settings, &[])?;
+            let horizon = aps_plan::horizon::RecedingHorizon::new(settings, &[])?;
             Ok(Self {
-                inner: Mutex::new(inner),
+                inner: Mutex::new(Planner {
+                    horizon,
+                    next_id: 0,
+                }),
                 clock: MonotonicClock::new(),
             })
         })
     }
 
-    /// Adds (or moves) waypoints: `(N, 3)` positions with ids `(N,)`.
+    /// Adds waypoints ``(N, 3)`` (or moves known ones) with ``ids`` ``(N,)``; default ids
+    /// count on from the last one given (0, 1, 2, … for a first call).
+    #[pyo3(signature = (points, ids=None))]
     fn add(
         &self,
         py: Python<'_>,
-        points: PyReadonlyArray2<'_, f64>,
-        ids: Vec<u32>,
+        points: &Bound<'_, PyAny>,
+        ids: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
-        let pts = points_of(&points, "points").map_err(|e| e.into_py(py))?;
-        if pts.len() != ids.len() {
-            return Err(Failure::invalid(format!(
-                "ids must give one id per point: {} points, {} ids",
-                pts.len(),
-                ids.len()
-            ))
-            .into_py(py));
-        }
-        let flowers: Vec<Flower> = pts
-            .iter()
-            .zip(&ids)
-            .map(|(p, &id)| Flower { id, position: *p })
-            .collect();
-        locked(py, &self.inner, move |h| Ok(h.add(&flowers)?))
-    }
-
-    /// Removes waypoints by id (unknown ids are ignored).
-    fn remove(&self, py: Python<'_>, ids: Vec<u32>) -> PyResult<()> {
+        let pts = crate::args::points(points, "points")?;
+        let ids = ids
+            .filter(|i| !i.is_none())
+            .map(|i| ids_of(i, Some(pts.len())))
+            .transpose()?;
         locked(py, &self.inner, move |h| {
-            h.remove(&ids);
+            let ids = ids.unwrap_or_else(|| (h.next_id..).take(pts.len()).collect());
+            let flowers: Vec<Flower> = pts
+                .iter()
+                .zip(&ids)
+                .map(|(p, &id)| Flower { id, position: *p })
+                .collect();
+            h.horizon.add(&flowers)?;
+            if let Some(&most) = ids.iter().max() {
+                h.next_id = h.next_id.max(most.saturating_add(1));
+            }
             Ok(())
         })
     }
 
-    /// Marks a waypoint visited; false for an unknown id.
+    /// Removes waypoints by id (e.g. false positives); unknown ids are ignored.
+    fn remove(&self, py: Python<'_>, ids: &Bound<'_, PyAny>) -> PyResult<()> {
+        let ids = ids_of(ids, None)?;
+        locked(py, &self.inner, move |h| {
+            h.horizon.remove(&ids);
+            Ok(())
+        })
+    }
+
+    /// Marks waypoint ``id`` visited; ``False`` if it is unknown.
     fn mark_visited(&self, py: Python<'_>, id: u32) -> PyResult<bool> {
-        locked(py, &self.inner, move |h| Ok(h.mark_visited(id)))
+        locked(py, &self.inner, move |h| Ok(h.horizon.mark_visited(id)))
     }
 
-    /// Replans if due and says what to do next from `position` at mission time `time`:
-    /// (kind, id or -1, target (3,) or None, replanned).
-    fn next<'py>(&self, py: Python<'py>, position: Vec<f64>, time: f64) -> PyResult<Decision<'py>> {
+    /// Replans if due, then says what to do next from ``position`` ``(3,)`` at mission
+    /// time ``time`` (s).
+    fn next(&self, py: Python<'_>, position: &Bound<'_, PyAny>, time: f64) -> PyResult<Next> {
+        let [x, y, z] = vector::<3>(position, "position")?;
+        if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+            return Err(Failure::invalid(format!(
+                "position must be 3 finite coordinates (x, y, z in m), got {:?}",
+                [x, y, z]
+            ))
+            .into());
+        }
+        if !time.is_finite() {
+            return Err(Failure::invalid(format!("time must be finite, got {time}")).into());
+        }
         let clock = self.clock;
-        let (kind, id, target, replanned) = locked(py, &self.inner, move |h| {
-            let p = position_of(&position, "position")?;
-            if !time.is_finite() {
-                return Err(Failure::invalid(format!("time must be finite, got {time}")));
-            }
-            let (next, replanned) = h.decide(p, time, &clock)?;
-            Ok(match next {
-                Next::Waypoint { id, position } => (
-                    "waypoint",
-                    i64::from(id),
-                    Some(vec![position.x, position.y, position.z]),
-                    replanned,
-                ),
-                Next::Transit(p) => ("transit", -1, Some(vec![p.x, p.y, p.z]), replanned),
-                Next::Done => ("done", -1, None, replanned),
-            })
+        let (next, replanned) = locked(py, &self.inner, move |h| {
+            Ok(h.horizon.decide(Point3::new(x, y, z), time, &clock)?)
         })?;
-        Ok((
-            kind.to_string(),
+        let at = |p: Point3<f64>| Some(vec![p.x, p.y, p.z].into_pyarray(py).unbind());
+        let (kind, id, target) = match next {
+            HorizonNext::Waypoint { id, position } => ("waypoint", Some(id), at(position)),
+            HorizonNext::Transit(p) => ("transit", None, at(p)),
+            HorizonNext::Done => ("done", None, None),
+        };
+        Ok(Next {
+            kind,
             id,
-            target.map(|t| t.into_pyarray(py)),
+            target,
             replanned,
-        ))
+        })
     }
 
-    /// The current plan: waypoint ids in visiting order.
+    /// The current plan: waypoint ids ``(K,)`` int64 in visiting order.
     fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
         let ids = locked(py, &self.inner, |h| {
-            Ok(h.plan().iter().map(|&i| i64::from(i)).collect::<Vec<i64>>())
+            Ok(h.horizon
+                .plan()
+                .iter()
+                .map(|&i| i64::from(i))
+                .collect::<Vec<i64>>())
         })?;
         Ok(ids.into_pyarray(py))
     }
 
-    /// (known, visited) counts.
+    /// (known, visited) waypoints.
+    #[getter]
     fn counts(&self, py: Python<'_>) -> PyResult<(usize, usize)> {
-        locked(py, &self.inner, |h| Ok(h.counts()))
+        locked(py, &self.inner, |h| Ok(h.horizon.counts()))
     }
 
-    /// (replans, total solve s, largest solve s, largest window).
-    fn stats(&self, py: Python<'_>) -> PyResult<(u64, f64, f64, usize)> {
-        locked(py, &self.inner, |h| {
-            let s = h.stats();
-            Ok((
-                s.replans,
-                s.solve_seconds,
-                s.max_solve_seconds,
-                s.max_window,
-            ))
-        })
+    /// The planner's work: ``replans``, ``solve_seconds`` (total), ``max_solve_seconds``
+    /// and ``max_window`` (the most waypoints planned at once).
+    #[getter]
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = locked(py, &self.inner, |h| Ok(h.horizon.stats()))?;
+        let d = PyDict::new(py);
+        d.set_item("replans", s.replans)?;
+        d.set_item("solve_seconds", s.solve_seconds)?;
+        d.set_item("max_solve_seconds", s.max_solve_seconds)?;
+        d.set_item("max_window", s.max_window)?;
+        Ok(d)
     }
 }
 
@@ -171,22 +248,61 @@ struct MpcState {
     buf: Vec<(f64, aps_core::model::Control)>,
 }
 
-/// The shrinking-horizon flight MPC of one hop (see `aps.Mpc`).
-#[pyclass(module = "aps._aps")]
+/// The shrinking-horizon flight MPC of one hop: the QFCP over the whole hop (``nodes``
+/// over ``duration`` s), re-solved from the measured state every ``steps_per_solve`` node
+/// steps over the nodes that remain. Every solver it needs is built here; a re-solve only
+/// changes numbers.
+///
+/// >>> import aps
+/// >>> mpc = aps.Mpc()                       # the paper's vehicle, N = 11 over 2 s
+/// >>> mpc.start_hop([0.3, 0.4, 1.5])
+/// >>> s = mpc.step(0.0, [0.0, 0.0, 1.0] + [0.0] * 9)
+/// >>> s.action, s.control.shape, s.reference.shape
+/// ('solved', (4,), (12,))
+/// >>> mpc.step(0.2, [0.0, 0.0, 1.0] + [0.0] * 9).action is None    # next re-solve at 0.4 s
+/// True
+#[pyclass(module = "aps", frozen)]
 pub(crate) struct Mpc {
     inner: Mutex<MpcState>,
     clock: MonotonicClock,
+    /// The node step (s).
+    #[pyo3(get)]
     dt: f64,
+    /// Node steps between re-solves.
+    #[pyo3(get)]
     steps_per_solve: usize,
+    /// The nodes of the whole hop.
+    #[pyo3(get)]
     nodes: usize,
 }
 
-/// One step's answer: control `(4,)`, reference `(12,)`, what the solve did (if it re-solved).
-type MpcStep<'py> = (
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Option<String>,
-);
+/// What one :meth:`Mpc.step` answered.
+#[pyclass(module = "aps", frozen)]
+pub(crate) struct MpcStep {
+    /// ``(4,)`` the plan's control at ``t`` [u1 thrust N, u2..u4 torques N·m].
+    #[pyo3(get)]
+    control: Py<PyArray1<f64>>,
+    /// ``(12,)`` the plan's state at ``t`` (for a tracking layer).
+    #[pyo3(get)]
+    reference: Py<PyArray1<f64>>,
+    /// What the re-solve did (``"solved"``, ``"solve_failed_kept_plan"``, ``"hover"``,
+    /// ``"non_finite_discarded"``), or ``None`` when this step did not re-solve.
+    #[pyo3(get)]
+    action: Option<&'static str>,
+}
+
+#[pymethods]
+impl MpcStep {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let action = self
+            .action
+            .map_or_else(|| "None".into(), |a| format!("'{a}'"));
+        format!(
+            "MpcStep(control={}, action={action})",
+            self.control.bind(py)
+        )
+    }
+}
 
 fn action_name(a: MpcAction) -> &'static str {
     match a {
@@ -198,29 +314,31 @@ fn action_name(a: MpcAction) -> &'static str {
     }
 }
 
-fn state_of(x: &[f64], what: &str) -> Result<State, Failure> {
-    if x.len() != 12 || x.iter().any(|v| !v.is_finite()) {
+/// A hop's target: a point `(3,)` to stop at, or a full state `(12,)`, finite.
+fn target_of(v: &Bound<'_, PyAny>) -> Result<State, Failure> {
+    let t = state_or_point(v, "target")?;
+    if t.iter().any(|v| !v.is_finite()) {
         return Err(Failure::invalid(format!(
-            "{what} must be 12 finite numbers (x, y, z, φ, θ, ψ, vx, vy, vz, p, q, r), got {} values",
-            x.len()
+            "target must be finite, got {t:?}"
         )));
     }
-    Ok(State::from_column_slice(x))
+    Ok(State::from_column_slice(&t))
 }
 
 #[pymethods]
 impl Mpc {
     #[new]
-    #[pyo3(signature = (vehicle, nodes, duration, steps_per_solve, approach, motor_bounds))]
+    #[pyo3(signature = (vehicle="paper", nodes=11, duration=2.0, steps_per_solve=2, approach=2, motor_bounds=false))]
     fn new(
         py: Python<'_>,
-        vehicle: String,
+        vehicle: &str,
         nodes: usize,
         duration: f64,
         steps_per_solve: usize,
         approach: u8,
         motor_bounds: bool,
     ) -> PyResult<Self> {
+        let vehicle = vehicle.to_string();
         guarded(py, move || {
             let approach = match approach {
                 1 => Approach::One,
@@ -264,9 +382,10 @@ impl Mpc {
         })
     }
 
-    /// Starts a hop to `target` (12,) (from the state given to the first `step`).
-    fn start_hop(&self, py: Python<'_>, target: Vec<f64>) -> PyResult<()> {
-        let target = state_of(&target, "target").map_err(|e| e.into_py(py))?;
+    /// Starts a hop to ``target``: ``(3,)`` a position to stop at, or a full ``(12,)``
+    /// state (from the state given to the first :meth:`step`).
+    fn start_hop(&self, py: Python<'_>, target: &Bound<'_, PyAny>) -> PyResult<()> {
+        let target = target_of(target)?;
         locked(py, &self.inner, move |s| {
             s.mpc.start_hop(target);
             s.solved = None;
@@ -274,35 +393,18 @@ impl Mpc {
         })
     }
 
-    /// The node step (s).
-    #[getter]
-    fn dt(&self) -> f64 {
-        self.dt
-    }
-
-    /// The nodes of the whole hop.
-    #[getter]
-    fn nodes(&self) -> usize {
-        self.nodes
-    }
-
-    /// Intervals between re-solves.
-    #[getter]
-    fn steps_per_solve(&self) -> usize {
-        self.steps_per_solve
-    }
-
-    /// At hop time `t` with the measured `state` (12,): re-solves when `t` reached the next
-    /// re-solve node, and returns the plan's control and reference at `t`.
-    fn step<'py>(&self, py: Python<'py>, t: f64, state: Vec<f64>) -> PyResult<MpcStep<'py>> {
+    /// At hop time ``t`` (s since :meth:`start_hop`) with the measured ``state`` ``(12,)``:
+    /// re-solves if ``t`` reached the next re-solve node, and returns the plan at ``t``.
+    fn step(&self, py: Python<'_>, t: f64, state: &Bound<'_, PyAny>) -> PyResult<MpcStep> {
+        let x = state_of(state, "state")?;
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(Failure::invalid(format!(
+                "t must be the time since the hop started (s, ≥ 0), got {t}"
+            ))
+            .into());
+        }
         let (dt, m, clock) = (self.dt, self.steps_per_solve, self.clock);
-        let (u, x, action) = locked(py, &self.inner, move |s| {
-            let x = state_of(&state, "state")?;
-            if !(t.is_finite() && t >= 0.0) {
-                return Err(Failure::invalid(format!(
-                    "t must be the time since the hop started (s, ≥ 0), got {t}"
-                )));
-            }
+        let (u, r, action) = locked(py, &self.inner, move |s| {
             // The re-solve node at or before t; solved once each.
             let k = ((t / dt + 1e-9).floor() as usize) / m * m;
             let mut action = None;
@@ -311,7 +413,7 @@ impl Mpc {
                 let a = mpc.controls_into(k, &x, buf, &clock)?;
                 s.solved = Some(k);
                 if a != MpcAction::KeptPlan {
-                    action = Some(action_name(a).to_string());
+                    action = Some(action_name(a));
                 }
             }
             let (reference, control) = s.mpc.reference(t);
@@ -321,7 +423,11 @@ impl Mpc {
                 action,
             ))
         })?;
-        Ok((u.into_pyarray(py), x.into_pyarray(py), action))
+        Ok(MpcStep {
+            control: u.into_pyarray(py).unbind(),
+            reference: r.into_pyarray(py).unbind(),
+            action,
+        })
     }
 
     /// The wall time of every solve of the current hop (s).
@@ -336,25 +442,59 @@ struct Flyer {
     f_max: f64,
 }
 
-/// Flies hops with the flight MPC and the tracker (see `aps.Pilot`).
-#[pyclass(module = "aps._aps")]
+/// Flies hops the way the autopilot does — the flight MPC plans each hop, the tracker
+/// follows the plan — for a vehicle of the mission ``config`` (its ``[autopilot.pilot]``
+/// settings). A hop's time starts at :meth:`start_hop`; call :meth:`control` every
+/// :attr:`period` with the measured state; after the hop's end it holds the target.
+///
+/// >>> import aps
+/// >>> w, p = aps.World(flowers=1), aps.Pilot()
+/// >>> x = w.truth()
+/// >>> duration = p.start_hop(x, [x[0], x[1], 1.5])
+/// >>> for k in range(int((duration + 1.0) / p.period)):
+/// ...     w.step(p.control(k * p.period, w.estimate()).motors)
+/// >>> bool(abs(w.truth()[2] - 1.5) < 0.1)
+/// True
+#[pyclass(module = "aps", frozen)]
 pub(crate) struct Pilot {
     inner: Mutex<Flyer>,
     clock: MonotonicClock,
+    /// The control period (s).
+    #[pyo3(get)]
     period: f64,
 }
 
-/// One control step: motors `(4,)`, controls `(4,)`, reference `(12,)`.
-type PilotStep<'py> = (
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<f64>>,
-);
+/// What one :meth:`Pilot.control` answered.
+#[pyclass(module = "aps", frozen)]
+pub(crate) struct PilotStep {
+    /// ``(4,)`` the motor forces (N, within [0, F_max]).
+    #[pyo3(get)]
+    motors: Py<PyArray1<f64>>,
+    /// ``(4,)`` the controls behind them [u1 thrust N, u2..u4 torques N·m].
+    #[pyo3(get)]
+    control: Py<PyArray1<f64>>,
+    /// ``(12,)`` the state being tracked.
+    #[pyo3(get)]
+    reference: Py<PyArray1<f64>>,
+}
+
+#[pymethods]
+impl PilotStep {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!("PilotStep(motors={})", self.motors.bind(py))
+    }
+}
 
 #[pymethods]
 impl Pilot {
     #[new]
-    fn new(py: Python<'_>, spec: crate::Spec) -> PyResult<Self> {
+    #[pyo3(signature = (config=None, *, vehicle=None))]
+    fn new(
+        py: Python<'_>,
+        config: Option<&Bound<'_, PyAny>>,
+        vehicle: Option<String>,
+    ) -> PyResult<Self> {
+        let spec = crate::Spec::new(config, None, None, None, None, vehicle, true)?;
         guarded(py, move || {
             let (_, vehicle, _, settings) = crate::stepped_parts(spec)?;
             let pilot = aps_control::pilot::Pilot::new(&vehicle, settings.autopilot.pilot.clone())?;
@@ -371,26 +511,25 @@ impl Pilot {
         })
     }
 
-    /// The control period (s).
-    #[getter]
-    fn period(&self) -> f64 {
-        self.period
+    /// Starts a hop from the measured ``state`` ``(12,)`` to ``target`` (``(3,)`` a point
+    /// to stop at, or a ``(12,)`` state); returns the hop's duration (s).
+    fn start_hop(
+        &self,
+        py: Python<'_>,
+        state: &Bound<'_, PyAny>,
+        target: &Bound<'_, PyAny>,
+    ) -> PyResult<f64> {
+        let x = state_of(state, "state")?;
+        let t = target_of(target)?;
+        locked(py, &self.inner, move |f| Ok(f.pilot.start_hop(&x, &t)?))
     }
 
-    /// Starts a hop from the measured `state` (12,) to `target` (12,); returns its duration (s).
-    fn start_hop(&self, py: Python<'_>, state: Vec<f64>, target: Vec<f64>) -> PyResult<f64> {
-        locked(py, &self.inner, move |f| {
-            let x = state_of(&state, "state")?;
-            let t = state_of(&target, "target")?;
-            Ok(f.pilot.start_hop(&x, &t)?)
-        })
-    }
-
-    /// The motor forces, controls and reference at hop time `t` for the measured `state`.
-    fn control<'py>(&self, py: Python<'py>, t: f64, state: Vec<f64>) -> PyResult<PilotStep<'py>> {
+    /// At hop time ``t`` (s) with the measured ``state`` ``(12,)``: the motor forces, the
+    /// controls and the reference (a :class:`PilotStep`).
+    fn control(&self, py: Python<'_>, t: f64, state: &Bound<'_, PyAny>) -> PyResult<PilotStep> {
+        let x = state_of(state, "state")?;
         let clock = self.clock;
         let (m, u, r) = locked(py, &self.inner, move |f| {
-            let x = state_of(&state, "state")?;
             let out = f.pilot.control(t, &x, &clock)?;
             let f_max = f.f_max;
             let motors = f
@@ -403,6 +542,11 @@ impl Pilot {
                 out.reference.as_slice().to_vec(),
             ))
         })?;
-        Ok((m.into_pyarray(py), u.into_pyarray(py), r.into_pyarray(py)))
+        let arr = |v: Vec<f64>| v.into_pyarray(py).unbind();
+        Ok(PilotStep {
+            motors: arr(m),
+            control: arr(u),
+            reference: arr(r),
+        })
     }
 }

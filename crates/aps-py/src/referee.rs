@@ -14,6 +14,7 @@ use aps_core::clock::MonotonicClock;
 use aps_core::model::State;
 use aps_sim::mission::{MissionEnd, MissionSummary};
 
+use crate::args::vector;
 use crate::mission::{Autopilot, Collect, TickResult, motors_of, rows};
 use crate::{Failure, Kind, Spec, guarded};
 
@@ -107,15 +108,36 @@ struct Judging {
     clock: MonotonicClock,
 }
 
-/// The judge of a mission and the world it judges (see `aps.Referee`).
-#[pyclass(module = "aps._aps", frozen)]
+/// The judge of a mission and the world it judges, stepped with an answerer of yours: each
+/// :meth:`step` is the mission's one step (the same as :class:`Mission`'s and ``aps mission``'s,
+/// written once in Rust) — the world senses, ``answer`` answers the tick, the referee judges
+/// the answer on the truth (pollinated when the vehicle settled and stayed within the reach
+/// tolerance of the true flower's pose through the dwell; missed, duplicate or false positive
+/// otherwise; a crash, leaving the field, the time limit), the world steps. Built from the same
+/// ``config`` and overrides as the :class:`Autopilot` it judges.
+///
+/// ``answer`` is an :class:`Autopilot` (stepped natively, as :class:`Mission` steps it) or a
+/// callable ``answer(time, estimate, detections)`` of yours that returns four motor forces
+/// (N) or a :class:`TickResult` (e.g. an :class:`Autopilot`'s, changed): a controller, a
+/// sensor model or a fault of your own in the loop.
+///
+/// >>> import aps
+/// >>> r = aps.Referee(flowers=2, seed=1)
+/// >>> a = aps.Autopilot(flowers=2, seed=1)
+/// >>> a.command("start")
+/// >>> end = None
+/// >>> while end is None:
+/// ...     end = r.step(a, steps=1000)
+/// >>> end, r.summary()["pollinated"]
+/// ({'kind': 'completed'}, 2)
+#[pyclass(module = "aps", frozen)]
 pub(crate) struct Referee {
     inner: Mutex<Judging>,
     flowers: Vec<[f64; 4]>,
-    /// The field (x_min, x_max, y_min, y_max) in m.
+    /// The field: (x_min, x_max, y_min, y_max) in m.
     #[pyo3(get)]
     field: (f64, f64, f64, f64),
-    /// The survey altitude (m): the referee ends a flight 20 m above it.
+    /// The survey altitude (m); a flight more than 20 m above it has left the field.
     #[pyo3(get)]
     ceiling: f64,
     /// Height of a flower's pose above the flower (m).
@@ -189,7 +211,17 @@ impl Judging {
 #[pymethods]
 impl Referee {
     #[new]
-    fn new(py: Python<'_>, spec: Spec) -> PyResult<Self> {
+    #[pyo3(signature = (config=None, *, flowers=None, seed=None, wind=None, perception=None, vehicle=None))]
+    fn new(
+        py: Python<'_>,
+        config: Option<&Bound<'_, PyAny>>,
+        flowers: Option<usize>,
+        seed: Option<u64>,
+        wind: Option<f64>,
+        perception: Option<&Bound<'_, PyAny>>,
+        vehicle: Option<String>,
+    ) -> PyResult<Self> {
+        let spec = Spec::new(config, flowers, seed, wind, perception, vehicle, true)?;
         guarded(py, move || {
             let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
             let period = settings.autopilot.pilot.tracker.period();
@@ -222,23 +254,25 @@ impl Referee {
         })
     }
 
-    /// Steps up to `steps` periods, `answer` answering each tick: an `aps.Autopilot` (stepped
-    /// natively), or a callable `answer(time, estimate, detections) -> motors (4,) |
-    /// TickResult`; `motors` (4 forces, N) replace the answer's commands. Returns the end (a
-    /// dict) once the mission ended.
+    /// Up to ``steps`` pilot periods, ``answer`` answering each tick (``motors``, four
+    /// forces in N, in place of its commands); returns how the mission ended (``{"kind":
+    /// "completed"}``, ``{"kind": "crashed", "reason": …}``, …) once it has, else ``None``.
+    ///
+    /// Raises:
+    ///     MissionError: the mission has ended.
+    ///     InvalidInputError: an answer that is neither motors nor a :class:`TickResult`.
     #[pyo3(signature = (answer, steps=1, motors=None))]
     fn step<'py>(
         &self,
         py: Python<'py>,
         answer: &Bound<'py, PyAny>,
         steps: usize,
-        motors: Option<Vec<f64>>,
+        motors: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Option<Bound<'py, PyAny>>> {
-        let motors = motors
-            .as_deref()
-            .map(motors_of)
-            .transpose()
-            .map_err(|e| e.into_py(py))?;
+        let motors = match motors.filter(|m| !m.is_none()) {
+            Some(m) => Some(motors_of(&vector::<4>(m, "motors")?)?),
+            None => None,
+        };
         let end = if let Ok(a) = answer.cast::<Autopilot>() {
             let a = a.get();
             guarded(py, || {
@@ -283,14 +317,14 @@ impl Referee {
         end.map(|e| crate::env::to_python(py, &e)).transpose()
     }
 
-    /// The judged events so far: dicts `{"time": …, "kind": …, …}`.
+    /// The judged events so far (``{"time": …, "kind": "pollinated", …}``).
     fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let list = self.with(py, |j| Ok(j.log.events.clone()))?;
         crate::mission::events_list(py, &list)
     }
 
-    /// The summary (a dict, as `summary.json`): the final one once the mission ended, else the
-    /// summary so far (ended "interrupted").
+    /// The summary (as ``summary.json``): the final one once the mission has ended, else the
+    /// summary so far (ended ``interrupted``).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let s = self.with(py, |j| {
             Ok(match (&j.summary, &j.sim) {
@@ -320,7 +354,7 @@ impl Referee {
         })
     }
 
-    /// The true state `(12,)` now.
+    /// The true state ``(12,)`` now — the judge's knowledge, not the autopilot's.
     fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let x = self.with(py, |j| {
             j.sim
@@ -331,7 +365,8 @@ impl Referee {
         Ok(x.as_slice().to_vec().into_pyarray(py))
     }
 
-    /// The true flowers, `(N, 4)` rows (id, x, y, z).
+    /// The true flowers ``(N, 4)`` (id, x, y, z) — the judge's knowledge, not the
+    /// autopilot's.
     fn flowers<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let v: Vec<f64> = self.flowers.iter().flatten().copied().collect();
         rows(py, v.len() / 4, 4, v)

@@ -111,6 +111,56 @@ def test_a_dict_configuration_takes_numpy_values_and_names_what_is_wrong() -> No
         aps.run_mission({"seed": None})
 
 
+def test_a_configuration_file_equals_its_dict_and_a_bad_one_is_named(tmp_path: Path) -> None:
+    f = tmp_path / "m.toml"
+    f.write_text('seed = 2\n[field]\nflowers = 4\n[log]\ntimings = false\n')
+    from_dict = aps.run_mission({"seed": 2, "field": {"flowers": 4}, "log": {"timings": False}})
+    assert aps.run_mission(f) == from_dict and aps.run_mission(str(f)) == from_dict
+    assert aps.Mission(f).run(progress=False).summary == from_dict
+    with pytest.raises(aps.ApsIOError, match="nope.toml"):
+        aps.World(tmp_path / "nope.toml")
+    with pytest.raises(aps.InvalidInputError, match="config must be None, a path .* got int"):
+        aps.Autopilot(3)  # type: ignore[arg-type]
+    with pytest.raises(aps.InvalidInputError, match="perception"):
+        aps.Referee(perception="sonar")
+
+
+def test_the_native_classes_take_array_likes_and_answer_frozen_results() -> None:
+    # Lists, tuples, int arrays and float arrays are the same input.
+    h = aps.RecedingHorizon(row_end=10.0, method="exact")
+    h.add([[6, 1, 0], [2, 1, 0]], ids=np.array([4, 9]))
+    n = h.next((0, 1, 0), time=0.0)
+    assert isinstance(n, aps.Next) and (n.kind, n.id, n.replanned) == ("waypoint", 9, True)
+    assert n.target is not None and n.target.tolist() == [2.0, 1.0, 0.0]
+    with pytest.raises(AttributeError):
+        n.kind = "done"  # type: ignore[misc]
+    h.add(np.array([[8.0, 1.0]]))  # default ids count on from the largest given: 10
+    assert h.counts == (3, 0) and h.mark_visited(10) and not h.mark_visited(11)
+    with pytest.raises(aps.InvalidInputError, match=r"\(N, 2\) or \(N, 3\), got \(2,\)"):
+        h.add([1.0, 2.0])
+    with pytest.raises(aps.InvalidInputError, match="position must have shape \\(3,\\)"):
+        h.next([0.0, 1.0], time=0.0)
+    p = aps.Pilot()
+    w = aps.World(flowers=1, seed=0)
+    p.start_hop(list(w.truth()), (0.0, 5.0, 1.0))
+    s = p.control(0.0, w.estimate())
+    assert isinstance(s, aps.PilotStep)
+    assert s.motors.shape == (4,) and s.control.shape == (4,) and s.reference.shape == (12,)
+    assert np.all((s.motors >= 0.0) & (s.motors <= w.f_max))
+    with pytest.raises(aps.InvalidInputError, match=r"target must have shape \(3,\) or \(12,\)"):
+        p.start_hop(w.truth(), [1.0, 2.0])
+    m = aps.Mpc()
+    m.start_hop(np.array([0, 0, 1]))  # an int array
+    step = m.step(0.0, [0] * 12)
+    assert isinstance(step, aps.MpcStep) and step.action == "solved"
+    a = aps.Autopilot(flowers=1)
+    with pytest.raises(aps.InvalidInputError, match=r"detections must have shape \(K, 4\), got \(2, 3\)"):
+        a.tick(0.0, np.zeros(12), np.zeros((2, 3)))
+    with pytest.raises(aps.InvalidInputError, match="estimate must be numbers"):
+        a.tick(0.0, "twelve")  # type: ignore[arg-type]
+    assert a.tick(0.0, np.zeros(12), []).motors.shape == (4,)  # an empty frame
+
+
 def test_arrays_have_the_documented_shapes_and_dtypes(tmp_path: Path) -> None:
     pts = aps.generate_map(12, seed=1, length=20.0, width=4.0)
     assert pts.shape == (12, 3) and pts.dtype == np.float64

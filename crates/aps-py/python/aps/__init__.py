@@ -35,19 +35,23 @@ from ._maps import (
     save_map,
     vehicle,
 )
-from ._mission import (
+from ._aps import (
     Autopilot,
-    CAMPAIGN_COLUMNS,
     Mission,
     MissionResult,
+    Mpc,
+    MpcStep,
+    Next,
+    Pilot,
+    PilotStep,
+    RecedingHorizon,
     Referee,
     STEP_ARRAYS,
     TickResult,
     World,
-    campaign,
     run_mission,
 )
-from ._online import Mpc, MpcStep, Next, Pilot, RecedingHorizon
+from ._campaign import CAMPAIGN_COLUMNS, campaign
 from ._log import Channel, Log, read_log
 
 __version__: str = _aps.__version__
@@ -71,6 +75,7 @@ __all__ = [
     "MpcStep",
     "Next",
     "Pilot",
+    "PilotStep",
     "RecedingHorizon",
     "Referee",
     "MissionResult",

@@ -1,15 +1,22 @@
 """Stubs of the native module (checked against the compiled module with mypy.stubtest)."""
 
-from typing import Any, Dict, List, Optional, Tuple, final
+import os
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
 import numpy.typing as npt
 
 __version__: str
+#: The per-sample arrays of MissionResult.steps, in order.
+STEP_ARRAYS: Tuple[str, ...]
 
-#: A mission as the Python layer passes it: config (TOML text or None), origin, flowers, seed,
-#: wind, perception, vehicle, repeatable.
-_Spec = Dict[str, Any]
+#: A mission's configuration: None (the defaults), a path to a mission TOML file, or a dict of
+#: its sections.
+_Config = Union[None, str, "os.PathLike[str]", Dict[str, Any]]
+#: Numbers of a fixed shape: a sequence or a numpy array.
+_Numbers = Union[Sequence[float], npt.NDArray[Any]]
+#: The perception override as the mission file spells it.
+_Perception = Union[None, bool, str]
 __all__ = [
     "plan",
     "plan_fleet",
@@ -27,17 +34,22 @@ __all__ = [
     "EnvSteps",
     "EnvStep",
     "Mission",
+    "MissionResult",
     "Autopilot",
     "TickResult",
     "RecedingHorizon",
+    "Next",
     "Mpc",
+    "MpcStep",
     "Referee",
     "Pilot",
+    "PilotStep",
     "read_log_raw",
     "read_ortho",
     "detect_flowers",
     "render_ortho",
     "_panic_for_tests",
+    "STEP_ARRAYS",
     "__version__",
 ]
 
@@ -85,7 +97,16 @@ def render_ortho(
     npt.NDArray[np.uint8], Tuple[float, float, float, float], npt.NDArray[np.float64]
 ]: ...
 def vehicle(spec: str) -> Dict[str, Any]: ...
-def run_mission(spec: _Spec) -> Dict[str, Any]: ...
+def run_mission(
+    config: _Config = None,
+    *,
+    flowers: Optional[int] = None,
+    seed: Optional[int] = None,
+    wind: Optional[float] = None,
+    perception: _Perception = None,
+    vehicle: Optional[str] = None,
+    repeatable: bool = False,
+) -> Dict[str, Any]: ...
 def solve_hop(
     start: List[float],
     goal: List[float],
@@ -147,7 +168,16 @@ class HopResult:
 
 @final
 class World:
-    def __new__(cls, spec: _Spec) -> World: ...
+    def __new__(
+        cls,
+        config: _Config = None,
+        *,
+        flowers: Optional[int] = None,
+        seed: Optional[int] = None,
+        wind: Optional[float] = None,
+        perception: _Perception = None,
+        vehicle: Optional[str] = None,
+    ) -> World: ...
     @property
     def time(self) -> float: ...
     @property
@@ -160,14 +190,14 @@ class World:
     def crashed(self) -> Optional[str]: ...
     @property
     def path_length(self) -> float: ...
+    @property
+    def energy(self) -> Tuple[float, float]: ...
     def truth(self) -> npt.NDArray[np.float64]: ...
     def estimate(self) -> npt.NDArray[np.float64]: ...
     def detections(self) -> Optional[npt.NDArray[np.float64]]: ...
     def motor_forces(self) -> npt.NDArray[np.float64]: ...
-    def step(self, motors: List[float]) -> None: ...
-    def rest(self, seconds: float) -> None: ...
-    @property
-    def energy(self) -> Tuple[float, float]: ...
+    def rest(self, seconds: float = 0.5) -> None: ...
+    def step(self, motors: _Numbers) -> None: ...
 
 @final
 class EnvSteps:
@@ -209,7 +239,11 @@ class EnvStep:
 class Envs:
     def __new__(
         cls,
-        spec: _Spec,
+        config: _Config,
+        *,
+        flowers: Optional[int],
+        wind: Optional[float],
+        vehicle: Optional[str],
         action: str,
         max_detections: int,
         energy_weight: float,
@@ -229,30 +263,40 @@ class Envs:
 
 @final
 class Mission:
-    def __new__(cls, spec: _Spec) -> Mission: ...
-    def advance(
-        self, steps: int, motors: Optional[List[float]] = None
-    ) -> Optional[Dict[str, Any]]: ...
+    def __new__(
+        cls,
+        config: _Config = None,
+        *,
+        flowers: Optional[int] = None,
+        seed: Optional[int] = None,
+        wind: Optional[float] = None,
+        perception: _Perception = None,
+        vehicle: Optional[str] = None,
+        repeatable: bool = False,
+    ) -> Mission: ...
+    def step(self, motors: Optional[_Numbers] = None) -> Optional[Dict[str, Any]]: ...
+    def run(self, progress: Optional[bool] = None) -> MissionResult: ...
     @property
     def time(self) -> float: ...
     @property
     def period(self) -> float: ...
     @property
     def done(self) -> bool: ...
+    @property
+    def summary(self) -> Optional[Dict[str, Any]]: ...
     def truth(self) -> npt.NDArray[np.float64]: ...
     def plan(self) -> npt.NDArray[np.float64]: ...
-    def summary(self) -> Optional[Dict[str, Any]]: ...
     def events(self) -> List[Dict[str, Any]]: ...
-    def samples(
-        self,
-    ) -> Tuple[
-        npt.NDArray[np.float64],
-        npt.NDArray[np.float64],
-        npt.NDArray[np.float64],
-        npt.NDArray[np.float64],
-        npt.NDArray[np.float64],
-        npt.NDArray[np.float64],
-    ]: ...
+    def steps(self) -> Dict[str, npt.NDArray[np.float64]]: ...
+
+@final
+class MissionResult:
+    @property
+    def summary(self) -> Dict[str, Any]: ...
+    @property
+    def steps(self) -> Dict[str, npt.NDArray[np.float64]]: ...
+    @property
+    def events(self) -> List[Dict[str, Any]]: ...
 
 @final
 class TickResult:
@@ -273,57 +317,84 @@ class TickResult:
 
 @final
 class Autopilot:
-    def __new__(cls, spec: _Spec) -> Autopilot: ...
+    def __new__(
+        cls,
+        config: _Config = None,
+        *,
+        flowers: Optional[int] = None,
+        seed: Optional[int] = None,
+        wind: Optional[float] = None,
+        perception: _Perception = None,
+        vehicle: Optional[str] = None,
+    ) -> Autopilot: ...
     def command(self, command: str) -> None: ...
     def tick(
-        self, time: float, estimate: List[float], detections: Optional[List[float]] = None
+        self, time: float, estimate: _Numbers, detections: Optional[_Numbers] = None
     ) -> TickResult: ...
     def plan(self) -> npt.NDArray[np.float64]: ...
     def candidates(self) -> npt.NDArray[np.float64]: ...
     def checkpoint(self) -> Dict[str, Any]: ...
 
 @final
+class Next:
+    @property
+    def kind(self) -> str: ...
+    @property
+    def id(self) -> Optional[int]: ...
+    @property
+    def target(self) -> Optional[npt.NDArray[np.float64]]: ...
+    @property
+    def replanned(self) -> bool: ...
+
+@final
 class RecedingHorizon:
     def __new__(
         cls,
-        row_end: float,
-        distance_horizon: float,
-        time_horizon: float,
-        method: str,
-        seed: int,
-        time_limit: Optional[float],
+        row_end: float = 100.0,
+        distance_horizon: float = 20.0,
+        time_horizon: float = 60.0,
+        method: str = "ga",
+        seed: int = 0,
+        time_limit: Optional[float] = None,
     ) -> RecedingHorizon: ...
-    def add(self, points: npt.NDArray[np.float64], ids: List[int]) -> None: ...
-    def remove(self, ids: List[int]) -> None: ...
+    def add(self, points: _Numbers, ids: Optional[Sequence[int]] = None) -> None: ...
+    def remove(self, ids: Sequence[int]) -> None: ...
     def mark_visited(self, id: int) -> bool: ...
-    def next(
-        self, position: List[float], time: float
-    ) -> Tuple[str, int, Optional[npt.NDArray[np.float64]], bool]: ...
+    def next(self, position: _Numbers, time: float) -> Next: ...
     def plan(self) -> npt.NDArray[np.int64]: ...
+    @property
     def counts(self) -> Tuple[int, int]: ...
-    def stats(self) -> Tuple[int, float, float, int]: ...
+    @property
+    def stats(self) -> Dict[str, Any]: ...
+
+@final
+class MpcStep:
+    @property
+    def control(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def reference(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def action(self) -> Optional[str]: ...
 
 @final
 class Mpc:
     def __new__(
         cls,
-        vehicle: str,
-        nodes: int,
-        duration: float,
-        steps_per_solve: int,
-        approach: int,
-        motor_bounds: bool,
+        vehicle: str = "paper",
+        nodes: int = 11,
+        duration: float = 2.0,
+        steps_per_solve: int = 2,
+        approach: int = 2,
+        motor_bounds: bool = False,
     ) -> Mpc: ...
-    def start_hop(self, target: List[float]) -> None: ...
+    def start_hop(self, target: _Numbers) -> None: ...
     @property
     def dt(self) -> float: ...
     @property
     def nodes(self) -> int: ...
     @property
     def steps_per_solve(self) -> int: ...
-    def step(
-        self, t: float, state: List[float]
-    ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], Optional[str]]: ...
+    def step(self, t: float, state: _Numbers) -> MpcStep: ...
     def solve_times(self) -> List[float]: ...
 
 def read_log_raw(
@@ -337,9 +408,21 @@ def read_log_raw(
 
 @final
 class Referee:
-    def __new__(cls, spec: _Spec) -> Referee: ...
+    def __new__(
+        cls,
+        config: _Config = None,
+        *,
+        flowers: Optional[int] = None,
+        seed: Optional[int] = None,
+        wind: Optional[float] = None,
+        perception: _Perception = None,
+        vehicle: Optional[str] = None,
+    ) -> Referee: ...
     def step(
-        self, answer: Any, steps: int = 1, motors: Optional[List[float]] = None
+        self,
+        answer: Union[Autopilot, Callable[[float, npt.NDArray[np.float64], Optional[npt.NDArray[np.float64]]], Any]],
+        steps: int = 1,
+        motors: Optional[_Numbers] = None,
     ) -> Optional[Dict[str, Any]]: ...
     def events(self) -> List[Dict[str, Any]]: ...
     def summary(self) -> Dict[str, Any]: ...
@@ -361,11 +444,18 @@ class Referee:
     def dwell(self) -> float: ...
 
 @final
+class PilotStep:
+    @property
+    def motors(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def control(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def reference(self) -> npt.NDArray[np.float64]: ...
+
+@final
 class Pilot:
-    def __new__(cls, spec: _Spec) -> Pilot: ...
+    def __new__(cls, config: _Config = None, *, vehicle: Optional[str] = None) -> Pilot: ...
     @property
     def period(self) -> float: ...
-    def start_hop(self, state: List[float], target: List[float]) -> float: ...
-    def control(
-        self, t: float, state: List[float]
-    ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
+    def start_hop(self, state: _Numbers, target: _Numbers) -> float: ...
+    def control(self, t: float, state: _Numbers) -> PilotStep: ...

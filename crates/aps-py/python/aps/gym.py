@@ -42,7 +42,6 @@ from gymnasium.vector.utils import batch_space
 
 from . import _aps
 from ._errors import InvalidInputError
-from ._util import _spec
 
 __all__ = ["PollinationEnv", "PollinationVecEnv"]
 
@@ -62,12 +61,15 @@ def _envs(
 ) -> Tuple[Any, spaces.Box, spaces.Box]:
     """The native environments and one's action and observation spaces."""
     envs = _aps.Envs(
-        _spec(config, flowers, None, wind, None, vehicle),
-        str(action),
-        int(max_detections),
-        float(energy_weight),
-        float(max_time),
-        int(n),
+        config,
+        flowers=flowers,
+        wind=wind,
+        vehicle=vehicle,
+        action=str(action),
+        max_detections=int(max_detections),
+        energy_weight=float(energy_weight),
+        max_time=float(max_time),
+        n=int(n),
     )
     low, high = envs.action_bounds()
     act = spaces.Box(low=low, high=high, dtype=np.float64)

@@ -1,0 +1,239 @@
+//! What the Python classes take, checked at the boundary with the package's messages: a
+//! mission's configuration argument with `aps mission`'s overrides ([`Spec`]), and array-likes
+//! of a fixed shape (any sequence or numpy array of numbers, read as numpy's `asarray` reads
+//! it).
+
+use std::path::PathBuf;
+
+use nalgebra::Point3;
+use numpy::{AllowTypeChange, PyArrayLikeDyn, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyString, PyTuple};
+
+use crate::{Failure, Kind};
+
+/// A mission as a Python class's constructor describes it: its configuration (a file's text,
+/// or a dict's sections, or neither: the defaults), where that came from, and `aps mission`'s
+/// overrides.
+pub(crate) struct Spec {
+    config: Option<String>,
+    table: Option<toml::Table>,
+    origin: String,
+    flowers: Option<usize>,
+    seed: Option<u64>,
+    wind: Option<f64>,
+    perception: Option<aps_autopilot::Perception>,
+    vehicle: Option<String>,
+    repeatable: bool,
+}
+
+impl Spec {
+    /// The configuration argument (`None`, a path to a mission TOML file, or a dict of its
+    /// sections) and the overrides, read and checked as far as they can be without the rest.
+    pub(crate) fn new(
+        config: Option<&Bound<'_, PyAny>>,
+        flowers: Option<usize>,
+        seed: Option<u64>,
+        wind: Option<f64>,
+        perception: Option<&Bound<'_, PyAny>>,
+        vehicle: Option<String>,
+        repeatable: bool,
+    ) -> Result<Self, Failure> {
+        let (text, table, origin) = match config {
+            None => (None, None, "the configuration".to_string()),
+            Some(c) if c.is_none() => (None, None, "the configuration".to_string()),
+            Some(c) if c.is_instance_of::<PyDict>() => {
+                let plain = plain(c).map_err(|e| Failure::invalid(format!("config: {e}")))?;
+                let table = pythonize::depythonize::<toml::Table>(&plain).map_err(|e| {
+                    Failure::invalid(format!(
+                        "the configuration dict: {e} (values are numbers, strings, booleans, \
+                         lists or dicts of sections, as in a mission file)"
+                    ))
+                })?;
+                (None, Some(table), "the configuration dict".to_string())
+            }
+            Some(c) => {
+                let path: PathBuf = c.extract().map_err(|_| {
+                    Failure::invalid(format!(
+                        "config must be None, a path to a mission TOML file or a dict of its \
+                         sections, got {}",
+                        type_name(c)
+                    ))
+                })?;
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    Failure::new(
+                        Kind::Io,
+                        format!("cannot read the configuration {}: {e}", path.display()),
+                    )
+                })?;
+                (Some(text), None, path.display().to_string())
+            }
+        };
+        let perception = perception
+            .filter(|p| !p.is_none())
+            .map(|p| {
+                pythonize::depythonize::<aps_autopilot::Perception>(p)
+                    .map_err(|e| Failure::invalid(format!("perception: {e}")))
+            })
+            .transpose()?;
+        Ok(Self {
+            config: text,
+            table,
+            origin,
+            flowers,
+            seed,
+            wind,
+            perception,
+            vehicle,
+            repeatable,
+        })
+    }
+
+    /// The configuration, checked, with the overrides laid over it exactly as `aps mission`
+    /// lays its options over its file ([`aps_sim::config::Overrides`]).
+    pub(crate) fn config(self) -> Result<aps_sim::config::MissionConfig, Failure> {
+        let mut cfg = match (self.table, &self.config) {
+            (Some(table), _) => aps_sim::config::MissionConfig::from_table(table, &self.origin)?,
+            (None, Some(text)) => aps_sim::config::MissionConfig::parse(text, &self.origin)?,
+            (None, None) => aps_sim::config::MissionConfig::default(),
+        };
+        aps_sim::config::Overrides {
+            flowers: self.flowers,
+            seed: self.seed,
+            wind: self.wind,
+            perception: self.perception,
+            vehicle: self.vehicle,
+            repeatable: self.repeatable,
+            ..aps_sim::config::Overrides::default()
+        }
+        .apply(&mut cfg)?;
+        Ok(cfg)
+    }
+}
+
+/// `v` with numpy scalars and arrays as Python numbers and lists, and tuples as lists (what
+/// serde reads as a TOML file's values).
+fn plain<'py>(v: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    let py = v.py();
+    if let Ok(d) = v.cast::<PyDict>() {
+        let out = PyDict::new(py);
+        for (k, x) in d.iter() {
+            out.set_item(k, plain(&x)?)?;
+        }
+        return Ok(out.into_any());
+    }
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        let out = PyList::empty(py);
+        for x in v.try_iter()? {
+            out.append(plain(&x?)?)?;
+        }
+        return Ok(out.into_any());
+    }
+    if !v.is_instance_of::<PyString>() && v.hasattr("tolist")? {
+        // A numpy scalar or array: its Python numbers (or nested lists of them).
+        return plain(&v.call_method0("tolist")?);
+    }
+    Ok(v.clone())
+}
+
+/// A value's Python type name, for messages.
+pub(crate) fn type_name(v: &Bound<'_, PyAny>) -> String {
+    v.get_type()
+        .name()
+        .map_or_else(|_| "an unknown type".into(), |n| n.to_string())
+}
+
+/// A shape as numpy prints it: `(3,)`, `(2, 4)`.
+fn shape_text(s: &[usize]) -> String {
+    match s {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            s.iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+/// An array-like as float64 values with its shape, or why it is not one.
+fn numbers(v: &Bound<'_, PyAny>, what: &str) -> Result<(Vec<usize>, Vec<f64>), Failure> {
+    let a: PyArrayLikeDyn<'_, f64, AllowTypeChange> = v.extract().map_err(|e| {
+        Failure::invalid(format!(
+            "{what} must be numbers (a sequence or a numpy array), got {}: {e}",
+            type_name(v)
+        ))
+    })?;
+    Ok((a.shape().to_vec(), a.as_array().iter().copied().collect()))
+}
+
+/// `N` numbers: an array-like of shape `(N,)`.
+pub(crate) fn vector<const N: usize>(
+    v: &Bound<'_, PyAny>,
+    what: &str,
+) -> Result<[f64; N], Failure> {
+    let (shape, values) = numbers(v, what)?;
+    values
+        .try_into()
+        .ok()
+        .filter(|_| shape == [N])
+        .ok_or_else(|| {
+            Failure::invalid(format!(
+                "{what} must have shape ({N},), got {}",
+                shape_text(&shape)
+            ))
+        })
+}
+
+/// A full state `(12,)`, or a point `(3,)` to stop at (zero velocity, level, no rates).
+pub(crate) fn state_or_point(v: &Bound<'_, PyAny>, what: &str) -> Result<[f64; 12], Failure> {
+    let (shape, values) = numbers(v, what)?;
+    let mut x = [0.0; 12];
+    match shape[..] {
+        [3] | [12] => x[..values.len()].copy_from_slice(&values),
+        _ => {
+            return Err(Failure::invalid(format!(
+                "{what} must have shape (3,) or (12,), got {}",
+                shape_text(&shape)
+            )));
+        }
+    }
+    Ok(x)
+}
+
+/// Rows of `W` numbers: an array-like of shape `(K, W)` (an empty sequence: no rows).
+pub(crate) fn rows_of<const W: usize>(
+    v: &Bound<'_, PyAny>,
+    what: &str,
+) -> Result<Vec<[f64; W]>, Failure> {
+    let (shape, values) = numbers(v, what)?;
+    match shape[..] {
+        [0] => Ok(Vec::new()),
+        [_, w] if w == W => Ok(values
+            .chunks_exact(W)
+            .map(|c| std::array::from_fn(|i| c[i]))
+            .collect()),
+        _ => Err(Failure::invalid(format!(
+            "{what} must have shape (K, {W}), got {}",
+            shape_text(&shape)
+        ))),
+    }
+}
+
+/// Points: an array-like of shape `(N, 2)` or `(N, 3)` (z = 0 for 2 columns; an empty
+/// sequence: none).
+pub(crate) fn points(v: &Bound<'_, PyAny>, what: &str) -> Result<Vec<Point3<f64>>, Failure> {
+    let (shape, values) = numbers(v, what)?;
+    match shape[..] {
+        [0] => Ok(Vec::new()),
+        [_, w @ (2 | 3)] => Ok(values
+            .chunks_exact(w)
+            .map(|c| Point3::new(c[0], c[1], if w == 3 { c[2] } else { 0.0 }))
+            .collect()),
+        _ => Err(Failure::invalid(format!(
+            "{what} must have shape (N, 2) or (N, 3), got {}",
+            shape_text(&shape)
+        ))),
+    }
+}

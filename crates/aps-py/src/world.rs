@@ -1,0 +1,159 @@
+//! `aps.World`: the simulated world of a mission, stepped from Python with motor forces.
+
+use std::sync::Mutex;
+
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::prelude::*;
+
+use crate::args::vector;
+use crate::mission::{motors_of, rows};
+use crate::{Failure, Kind, Spec, guarded, locked};
+
+/// The simulated world of a mission, to step with your own controller.
+///
+/// The vehicle's rigid-body physics (rapier), its motors, wind and gusts, the ground, the
+/// camera's detector and the state-estimate noise of the mission described by ``config``
+/// and the overrides (as :func:`run_mission`). Each :meth:`step` applies four motor forces
+/// for one pilot period (:attr:`period`, 5 ms by default).
+///
+/// >>> import aps
+/// >>> w = aps.World(flowers=3, seed=1)
+/// >>> x = w.truth()           # (12,): position, roll/pitch/yaw, velocity, angle rates
+/// >>> w.step([1.4, 1.4, 1.4, 1.4])
+/// >>> round(w.time, 3)
+/// 0.005
+#[pyclass(module = "aps", frozen)]
+pub(crate) struct World {
+    inner: Mutex<aps_sim::world::World>,
+    /// One step's duration (s): the pilot period.
+    #[pyo3(get)]
+    period: f64,
+    /// Largest force of one motor (N).
+    #[pyo3(get)]
+    f_max: f64,
+    /// The take-off point (m).
+    #[pyo3(get)]
+    start: (f64, f64, f64),
+}
+
+impl World {
+    fn with<T: Send>(
+        &self,
+        py: Python<'_>,
+        f: impl FnOnce(&mut aps_sim::world::World) -> Result<T, Failure> + Send,
+    ) -> PyResult<T> {
+        locked(py, &self.inner, f)
+    }
+}
+
+#[pymethods]
+impl World {
+    #[new]
+    #[pyo3(signature = (config=None, *, flowers=None, seed=None, wind=None, perception=None, vehicle=None))]
+    fn new(
+        py: Python<'_>,
+        config: Option<&Bound<'_, PyAny>>,
+        flowers: Option<usize>,
+        seed: Option<u64>,
+        wind: Option<f64>,
+        perception: Option<&Bound<'_, PyAny>>,
+        vehicle: Option<String>,
+    ) -> PyResult<Self> {
+        let spec = Spec::new(config, flowers, seed, wind, perception, vehicle, true)?;
+        guarded(py, move || {
+            let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
+            let period = settings.autopilot.pilot.tracker.period();
+            let (world, area, _) = aps_sim::mission::world_of(&vehicle, &map, &settings, period)?;
+            Ok(World {
+                inner: Mutex::new(world),
+                period,
+                f_max: vehicle.f_max,
+                start: (area.start.x, area.start.y, area.start.z),
+            })
+        })
+    }
+
+    /// Mission time (s).
+    #[getter]
+    fn time(&self, py: Python<'_>) -> PyResult<f64> {
+        self.with(py, |w| Ok(w.time()))
+    }
+
+    /// Why the vehicle crashed (ground impact, tilt, non-finite state), or ``None``.
+    #[getter]
+    fn crashed(&self, py: Python<'_>) -> PyResult<Option<String>> {
+        self.with(py, |w| Ok(w.crash(0).map(|c| format!("{c:?}"))))
+    }
+
+    /// Distance flown (m).
+    #[getter]
+    fn path_length(&self, py: Python<'_>) -> PyResult<f64> {
+        self.with(py, |w| Ok(w.path_length(0)))
+    }
+
+    /// The energy so far: (∫u1² dt of the thrust produced, N²·s — the summary's
+    /// ``energy_thrust_squared``; the motors' ∫Σf dt, N·s).
+    #[getter]
+    fn energy(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
+        self.with(py, |w| Ok(w.energy(0)))
+    }
+
+    /// The true state ``(12,)`` float64.
+    fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = self.with(py, |w| Ok(w.truth(0)))?;
+        Ok(x.as_slice().to_vec().into_pyarray(py))
+    }
+
+    /// The state estimate ``(12,)``: the truth plus the mission's estimate noise (each call
+    /// draws from the noise).
+    fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = self.with(py, |w| Ok(w.estimate(0)))?;
+        Ok(x.as_slice().to_vec().into_pyarray(py))
+    }
+
+    /// The last step's camera frame as ``(K, 4)`` rows (id, offset x, y, z from the camera,
+    /// m), or ``None`` when the camera took no frame then.
+    fn detections<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let flat = self.with(py, |w| {
+            Ok(w.frame(0).map(|d| {
+                d.iter()
+                    .flat_map(|d| [d.id as f64, d.offset.x, d.offset.y, d.offset.z])
+                    .collect::<Vec<f64>>()
+            }))
+        })?;
+        flat.map(|v| rows(py, v.len() / 4, 4, v)).transpose()
+    }
+
+    /// The motor forces produced now ``(4,)`` (N; they lag the commands).
+    fn motor_forces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let f = self.with(py, |w| Ok(w.motor_forces(0)))?;
+        Ok(f.as_slice().to_vec().into_pyarray(py))
+    }
+
+    /// Lets the vehicle come to rest with the motors off for ``seconds`` (after landing).
+    #[pyo3(signature = (seconds=0.5))]
+    fn rest(&self, py: Python<'_>, seconds: f64) -> PyResult<()> {
+        if !(seconds.is_finite() && (0.0..=60.0).contains(&seconds)) {
+            return Err(
+                Failure::invalid(format!("seconds must be from 0 to 60, got {seconds}")).into(),
+            );
+        }
+        self.with(py, move |w| {
+            w.rest(seconds)
+                .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
+        })
+    }
+
+    /// Applies four motor forces (N) for one period; the motors clamp them to [0, F_max].
+    ///
+    /// Raises:
+    ///     InvalidInputError: not four finite numbers.
+    ///     MissionError: the simulation failed.
+    fn step(&self, py: Python<'_>, motors: &Bound<'_, PyAny>) -> PyResult<()> {
+        let m = motors_of(&vector::<4>(motors, "motors")?)?;
+        self.with(py, move |w| {
+            w.step(&[m])
+                .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
+        })
+    }
+}
