@@ -7,6 +7,7 @@ use std::path::PathBuf;
 
 use nalgebra::Point3;
 use numpy::{AllowTypeChange, PyArrayLikeDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
@@ -27,7 +28,87 @@ pub(crate) struct Spec {
     repeatable: bool,
 }
 
+/// Which of `aps mission`'s overrides a class takes as keyword arguments.
+#[derive(Clone, Copy)]
+pub(crate) enum Overrides {
+    /// `flowers`, `seed`, `wind`, `perception`, `vehicle` and `repeatable` (`aps.Mission`,
+    /// `aps.run_mission`).
+    Mission,
+    /// The same but `repeatable`: the parts stepped from Python record no wall-clock times.
+    Stepped,
+    /// `vehicle` only (`aps.Pilot`).
+    Vehicle,
+}
+
+impl Overrides {
+    fn names(self) -> &'static [&'static str] {
+        match self {
+            Overrides::Mission => &[
+                "flowers",
+                "seed",
+                "wind",
+                "perception",
+                "vehicle",
+                "repeatable",
+            ],
+            Overrides::Stepped => &["flowers", "seed", "wind", "perception", "vehicle"],
+            Overrides::Vehicle => &["vehicle"],
+        }
+    }
+}
+
+/// An override's value, or what it should have been.
+fn value<'py, T: FromPyObjectOwned<'py>>(
+    v: &Bound<'py, PyAny>,
+    name: &str,
+    should: &str,
+) -> Result<T, Failure> {
+    v.extract()
+        .map_err(|_| Failure::invalid(format!("{name} must be {should}, got {v}")))
+}
+
 impl Spec {
+    /// The configuration argument and the overrides given as keywords (`None` values: not
+    /// given); a keyword the class does not take is a `TypeError`, as Python has it.
+    pub(crate) fn given(
+        config: Option<&Bound<'_, PyAny>>,
+        overrides: Option<&Bound<'_, PyDict>>,
+        takes: Overrides,
+    ) -> PyResult<Self> {
+        let (mut flowers, mut seed, mut wind, mut perception, mut vehicle) =
+            (None, None, None, None, None);
+        let mut repeatable = !matches!(takes, Overrides::Mission);
+        for (k, v) in overrides.into_iter().flat_map(|d| d.iter()) {
+            let k: String = k.extract()?;
+            if !takes.names().contains(&k.as_str()) {
+                return Err(PyTypeError::new_err(format!(
+                    "unexpected keyword argument `{k}`: the overrides taken here are {}",
+                    takes.names().join(", ")
+                )));
+            }
+            if v.is_none() {
+                continue;
+            }
+            match k.as_str() {
+                "flowers" => flowers = Some(value(&v, "flowers", "a whole number ≥ 0")?),
+                "seed" => seed = Some(value(&v, "seed", "a whole number ≥ 0")?),
+                "wind" => wind = Some(value(&v, "wind", "a number (m/s)")?),
+                "vehicle" => vehicle = Some(value(&v, "vehicle", "a preset or a file's path")?),
+                "repeatable" => repeatable = value(&v, "repeatable", "True or False")?,
+                _ => perception = Some(v),
+            }
+        }
+        Ok(Self::new(
+            config,
+            flowers,
+            seed,
+            wind,
+            perception.as_ref(),
+            vehicle,
+            repeatable,
+        )?)
+    }
+
     /// The configuration argument (`None`, a path to a mission TOML file, or a dict of its
     /// sections) and the overrides, read and checked as far as they can be without the rest.
     pub(crate) fn new(

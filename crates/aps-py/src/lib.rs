@@ -331,19 +331,13 @@ pub(crate) fn stepped_parts(
 ///     InvalidInputError: a bad configuration or override.
 ///     ApsIOError: the configuration file cannot be read.
 #[pyfunction]
-#[pyo3(signature = (config=None, *, flowers=None, seed=None, wind=None, perception=None, vehicle=None, repeatable=false))]
-#[allow(clippy::too_many_arguments)] // the Python signature: a configuration and its overrides
+#[pyo3(signature = (config=None, **overrides))]
 fn run_mission<'py>(
     py: Python<'py>,
     config: Option<&Bound<'py, PyAny>>,
-    flowers: Option<usize>,
-    seed: Option<u64>,
-    wind: Option<f64>,
-    perception: Option<&Bound<'py, PyAny>>,
-    vehicle: Option<String>,
-    repeatable: bool,
+    overrides: Option<&Bound<'py, pyo3::types::PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let spec = Spec::new(config, flowers, seed, wind, perception, vehicle, repeatable)?;
+    let spec = Spec::given(config, overrides, args::Overrides::Mission)?;
     let summary = guarded(py, move || {
         let cfg = spec.config()?;
         let (params, map, settings) = mission_parts(&cfg)?;

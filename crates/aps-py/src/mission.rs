@@ -16,7 +16,7 @@ use aps_core::clock::MonotonicClock;
 use aps_core::model::State;
 use aps_sim::mission::{Event, MissionEnd, MissionObserver, MissionSummary, Sample};
 
-use crate::args::{rows_of, vector};
+use crate::args::{Overrides, rows_of, vector};
 use crate::{Failure, Kind, Spec, guarded, mission_parts};
 
 /// The observer of a Python mission: every sample (at the configuration's log rate) and every
@@ -270,19 +270,13 @@ fn steps_dict<'py>(py: Python<'py>, s: &[Sample]) -> PyResult<Bound<'py, PyDict>
 #[pymethods]
 impl Mission {
     #[new]
-    #[pyo3(signature = (config=None, *, flowers=None, seed=None, wind=None, perception=None, vehicle=None, repeatable=false))]
-    #[allow(clippy::too_many_arguments)] // the Python signature: a configuration and its overrides
+    #[pyo3(signature = (config=None, **overrides))]
     fn new(
         py: Python<'_>,
         config: Option<&Bound<'_, PyAny>>,
-        flowers: Option<usize>,
-        seed: Option<u64>,
-        wind: Option<f64>,
-        perception: Option<&Bound<'_, PyAny>>,
-        vehicle: Option<String>,
-        repeatable: bool,
+        overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let spec = Spec::new(config, flowers, seed, wind, perception, vehicle, repeatable)?;
+        let spec = Spec::given(config, overrides, Overrides::Mission)?;
         guarded(py, move || {
             let cfg = spec.config()?;
             let (params, map, settings) = mission_parts(&cfg)?;
@@ -530,17 +524,13 @@ pub(crate) fn state_of(v: &Bound<'_, PyAny>, what: &str) -> Result<State, Failur
 #[pymethods]
 impl Autopilot {
     #[new]
-    #[pyo3(signature = (config=None, *, flowers=None, seed=None, wind=None, perception=None, vehicle=None))]
+    #[pyo3(signature = (config=None, **overrides))]
     fn new(
         py: Python<'_>,
         config: Option<&Bound<'_, PyAny>>,
-        flowers: Option<usize>,
-        seed: Option<u64>,
-        wind: Option<f64>,
-        perception: Option<&Bound<'_, PyAny>>,
-        vehicle: Option<String>,
+        overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let spec = Spec::new(config, flowers, seed, wind, perception, vehicle, true)?;
+        let spec = Spec::given(config, overrides, Overrides::Stepped)?;
         guarded(py, move || {
             let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
             let autopilot = aps_sim::mission::autopilot_of(&vehicle, &map, &settings)?;

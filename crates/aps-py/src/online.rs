@@ -488,13 +488,13 @@ impl PilotStep {
 #[pymethods]
 impl Pilot {
     #[new]
-    #[pyo3(signature = (config=None, *, vehicle=None))]
+    #[pyo3(signature = (config=None, **overrides))]
     fn new(
         py: Python<'_>,
         config: Option<&Bound<'_, PyAny>>,
-        vehicle: Option<String>,
+        overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let spec = crate::Spec::new(config, None, None, None, None, vehicle, true)?;
+        let spec = crate::Spec::given(config, overrides, crate::args::Overrides::Vehicle)?;
         guarded(py, move || {
             let (_, vehicle, _, settings) = crate::stepped_parts(spec)?;
             let pilot = aps_control::pilot::Pilot::new(&vehicle, settings.autopilot.pilot.clone())?;

@@ -14,7 +14,9 @@ use aps_core::clock::MonotonicClock;
 use aps_core::model::State;
 use aps_sim::mission::{MissionEnd, MissionSummary};
 
-use crate::args::vector;
+use pyo3::types::PyDict;
+
+use crate::args::{Overrides, vector};
 use crate::mission::{Autopilot, Collect, TickResult, motors_of, rows};
 use crate::{Failure, Kind, Spec, guarded};
 
@@ -211,17 +213,13 @@ impl Judging {
 #[pymethods]
 impl Referee {
     #[new]
-    #[pyo3(signature = (config=None, *, flowers=None, seed=None, wind=None, perception=None, vehicle=None))]
+    #[pyo3(signature = (config=None, **overrides))]
     fn new(
         py: Python<'_>,
         config: Option<&Bound<'_, PyAny>>,
-        flowers: Option<usize>,
-        seed: Option<u64>,
-        wind: Option<f64>,
-        perception: Option<&Bound<'_, PyAny>>,
-        vehicle: Option<String>,
+        overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let spec = Spec::new(config, flowers, seed, wind, perception, vehicle, true)?;
+        let spec = Spec::given(config, overrides, Overrides::Stepped)?;
         guarded(py, move || {
             let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
             let period = settings.autopilot.pilot.tracker.period();

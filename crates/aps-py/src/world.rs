@@ -5,7 +5,9 @@ use std::sync::Mutex;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 
-use crate::args::vector;
+use pyo3::types::PyDict;
+
+use crate::args::{Overrides, vector};
 use crate::mission::{motors_of, rows};
 use crate::{Failure, Kind, Spec, guarded, locked};
 
@@ -49,17 +51,13 @@ impl World {
 #[pymethods]
 impl World {
     #[new]
-    #[pyo3(signature = (config=None, *, flowers=None, seed=None, wind=None, perception=None, vehicle=None))]
+    #[pyo3(signature = (config=None, **overrides))]
     fn new(
         py: Python<'_>,
         config: Option<&Bound<'_, PyAny>>,
-        flowers: Option<usize>,
-        seed: Option<u64>,
-        wind: Option<f64>,
-        perception: Option<&Bound<'_, PyAny>>,
-        vehicle: Option<String>,
+        overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let spec = Spec::new(config, flowers, seed, wind, perception, vehicle, true)?;
+        let spec = Spec::given(config, overrides, Overrides::Stepped)?;
         guarded(py, move || {
             let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
             let period = settings.autopilot.pilot.tracker.period();

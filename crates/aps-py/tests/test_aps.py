@@ -123,6 +123,10 @@ def test_a_configuration_file_equals_its_dict_and_a_bad_one_is_named(tmp_path: P
         aps.Autopilot(3)  # type: ignore[arg-type]
     with pytest.raises(aps.InvalidInputError, match="perception"):
         aps.Referee(perception="sonar")
+    with pytest.raises(TypeError, match="unexpected keyword argument `flower`"):
+        aps.World(flower=3)  # type: ignore[call-arg]
+    with pytest.raises(aps.InvalidInputError, match="flowers must be a whole number"):
+        aps.Mission(flowers="x")  # type: ignore[arg-type]
 
 
 def test_the_native_classes_take_array_likes_and_answer_frozen_results() -> None:
