@@ -6,6 +6,8 @@
 use std::path::PathBuf;
 
 use nalgebra::Point3;
+
+use aps_core::model::State;
 use numpy::{AllowTypeChange, PyArrayLikeDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
@@ -28,6 +30,12 @@ pub(crate) struct Spec {
     repeatable: bool,
 }
 
+/// A class's configuration argument: `None`, a path to a mission TOML file, or a dict of its
+/// sections.
+pub(crate) type Config<'a, 'py> = Option<&'a Bound<'py, PyAny>>;
+/// A class's keyword arguments: `aps mission`'s overrides ([`Overrides`] says which).
+pub(crate) type Kwargs<'a, 'py> = &'a Bound<'py, PyDict>;
+
 /// Which of `aps mission`'s overrides a class takes as keyword arguments.
 #[derive(Clone, Copy)]
 pub(crate) enum Overrides {
@@ -41,6 +49,19 @@ pub(crate) enum Overrides {
 }
 
 impl Overrides {
+    /// Builds a class from the parts of the mission that `config` and `overrides` describe
+    /// (made repeatable: [`crate::stepped_parts`]), `f` run with the GIL released.
+    pub(crate) fn build<T: Send>(
+        self,
+        py: Python<'_>,
+        config: Config<'_, '_>,
+        overrides: Option<Kwargs<'_, '_>>,
+        f: impl FnOnce(crate::Parts) -> Result<T, Failure> + Send,
+    ) -> PyResult<T> {
+        let spec = Spec::given(config, overrides, self)?;
+        crate::guarded(py, move || f(crate::stepped_parts(spec)?))
+    }
+
     fn names(self) -> &'static [&'static str] {
         match self {
             Overrides::Mission => &[
@@ -71,8 +92,8 @@ impl Spec {
     /// The configuration argument and the overrides given as keywords (`None` values: not
     /// given); a keyword the class does not take is a `TypeError`, as Python has it.
     pub(crate) fn given(
-        config: Option<&Bound<'_, PyAny>>,
-        overrides: Option<&Bound<'_, PyDict>>,
+        config: Config<'_, '_>,
+        overrides: Option<Kwargs<'_, '_>>,
         takes: Overrides,
     ) -> PyResult<Self> {
         let (mut flowers, mut seed, mut wind, mut perception, mut vehicle) =
@@ -249,13 +270,13 @@ fn numbers(v: &Bound<'_, PyAny>, what: &str) -> Result<(Vec<usize>, Vec<f64>), F
     Ok((a.shape().to_vec(), a.as_array().iter().copied().collect()))
 }
 
-/// `N` numbers: an array-like of shape `(N,)`.
+/// `N` finite numbers: an array-like of shape `(N,)`.
 pub(crate) fn vector<const N: usize>(
     v: &Bound<'_, PyAny>,
     what: &str,
 ) -> Result<[f64; N], Failure> {
     let (shape, values) = numbers(v, what)?;
-    values
+    let x: [f64; N] = values
         .try_into()
         .ok()
         .filter(|_| shape == [N])
@@ -264,23 +285,37 @@ pub(crate) fn vector<const N: usize>(
                 "{what} must have shape ({N},), got {}",
                 shape_text(&shape)
             ))
-        })
+        })?;
+    finite(x, what)
 }
 
-/// A full state `(12,)`, or a point `(3,)` to stop at (zero velocity, level, no rates).
-pub(crate) fn state_or_point(v: &Bound<'_, PyAny>, what: &str) -> Result<[f64; 12], Failure> {
+fn finite<const N: usize>(x: [f64; N], what: &str) -> Result<[f64; N], Failure> {
+    if x.iter().all(|v| v.is_finite()) {
+        Ok(x)
+    } else {
+        Err(Failure::invalid(format!(
+            "{what} must be finite numbers, got {x:?}"
+        )))
+    }
+}
+
+/// A state `(12,)` (x, y, z, φ, θ, ψ, vx, vy, vz, p, q, r), finite; with `or_point`, a point
+/// `(3,)` too, to stop at (zero velocity, level, no rates).
+pub(crate) fn state(v: &Bound<'_, PyAny>, what: &str, or_point: bool) -> Result<State, Failure> {
     let (shape, values) = numbers(v, what)?;
     let mut x = [0.0; 12];
     match shape[..] {
-        [3] | [12] => x[..values.len()].copy_from_slice(&values),
+        [12] => x.copy_from_slice(&values),
+        [3] if or_point => x[..3].copy_from_slice(&values),
         _ => {
             return Err(Failure::invalid(format!(
-                "{what} must have shape (3,) or (12,), got {}",
+                "{what} must have shape {}, got {}",
+                if or_point { "(3,) or (12,)" } else { "(12,)" },
                 shape_text(&shape)
             )));
         }
     }
-    Ok(x)
+    Ok(State::from_column_slice(&finite(x, what)?))
 }
 
 /// Rows of `W` numbers: an array-like of shape `(K, W)` (an empty sequence: no rows).

@@ -292,19 +292,17 @@ pub(crate) fn mission_parts(
     Ok((params, map, settings))
 }
 
+/// A mission's configuration, checked vehicle, flower map and settings.
+pub(crate) type Parts = (
+    aps_sim::config::MissionConfig,
+    aps_core::vehicle::Vehicle,
+    FlowerMap,
+    aps_sim::mission::MissionSettings,
+);
+
 /// The parts of a mission stepped from Python (its `spec` made repeatable: no wall-clock
 /// timings): its configuration, checked vehicle, flower map and settings.
-pub(crate) fn stepped_parts(
-    spec: Spec,
-) -> Result<
-    (
-        aps_sim::config::MissionConfig,
-        aps_core::vehicle::Vehicle,
-        FlowerMap,
-        aps_sim::mission::MissionSettings,
-    ),
-    Failure,
-> {
+pub(crate) fn stepped_parts(spec: Spec) -> Result<Parts, Failure> {
     let cfg = spec.config()?;
     let (params, map, settings) = mission_parts(&cfg)?;
     let vehicle = aps_core::vehicle::Vehicle::new(params)?;
@@ -334,8 +332,8 @@ pub(crate) fn stepped_parts(
 #[pyo3(signature = (config=None, **overrides))]
 fn run_mission<'py>(
     py: Python<'py>,
-    config: Option<&Bound<'py, PyAny>>,
-    overrides: Option<&Bound<'py, pyo3::types::PyDict>>,
+    config: args::Config<'_, 'py>,
+    overrides: Option<args::Kwargs<'_, 'py>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let spec = Spec::given(config, overrides, args::Overrides::Mission)?;
     let summary = guarded(py, move || {

@@ -13,10 +13,9 @@ use pyo3::types::PyDict;
 
 use aps_core::camera::{CameraFrame, Detection};
 use aps_core::clock::MonotonicClock;
-use aps_core::model::State;
 use aps_sim::mission::{Event, MissionEnd, MissionObserver, MissionSummary, Sample};
 
-use crate::args::{Overrides, rows_of, vector};
+use crate::args::{self, Config, Kwargs, Overrides, rows_of, vector};
 use crate::{Failure, Kind, Spec, guarded, mission_parts};
 
 /// The observer of a Python mission: every sample (at the configuration's log rate) and every
@@ -147,16 +146,6 @@ pub(crate) struct Mission {
     period: f64,
 }
 
-impl Mission {
-    fn with<T: Send>(
-        &self,
-        py: Python<'_>,
-        f: impl FnOnce(&mut Flying) -> Result<T, Failure> + Send,
-    ) -> PyResult<T> {
-        crate::locked(py, &self.inner, f)
-    }
-}
-
 /// A flown mission (what :meth:`Mission.run` returns).
 ///
 /// Attributes:
@@ -233,37 +222,21 @@ pub(crate) const STEP_ARRAYS: [&str; 6] = [
 
 /// The samples as a dict of arrays by [`STEP_ARRAYS`]' names.
 fn steps_dict<'py>(py: Python<'py>, s: &[Sample]) -> PyResult<Bound<'py, PyDict>> {
-    let flat =
-        |g: &dyn Fn(&Sample) -> &[f64]| s.iter().flat_map(|x| g(x).to_vec()).collect::<Vec<f64>>();
-    let n = s.len();
+    type Column = fn(&Sample) -> &[f64];
+    let columns: [(usize, Column); 5] = [
+        (12, |s| s.state.as_slice()),
+        (12, |s| s.reference.as_slice()),
+        (4, |s| s.control.as_slice()),
+        (4, |s| s.motor_forces.as_slice()),
+        (3, |s| s.wind.as_slice()),
+    ];
     let d = PyDict::new(py);
-    d.set_item(
-        STEP_ARRAYS[0],
-        s.iter()
-            .map(|s| s.time)
-            .collect::<Vec<f64>>()
-            .into_pyarray(py),
-    )?;
-    d.set_item(
-        STEP_ARRAYS[1],
-        rows(py, n, 12, flat(&|s| s.state.as_slice()))?,
-    )?;
-    d.set_item(
-        STEP_ARRAYS[2],
-        rows(py, n, 12, flat(&|s| s.reference.as_slice()))?,
-    )?;
-    d.set_item(
-        STEP_ARRAYS[3],
-        rows(py, n, 4, flat(&|s| s.control.as_slice()))?,
-    )?;
-    d.set_item(
-        STEP_ARRAYS[4],
-        rows(py, n, 4, flat(&|s| s.motor_forces.as_slice()))?,
-    )?;
-    d.set_item(
-        STEP_ARRAYS[5],
-        rows(py, n, 3, flat(&|s| s.wind.as_slice()))?,
-    )?;
+    let time: Vec<f64> = s.iter().map(|s| s.time).collect();
+    d.set_item(STEP_ARRAYS[0], time.into_pyarray(py))?;
+    for (name, (width, column)) in STEP_ARRAYS[1..].iter().zip(columns) {
+        let flat: Vec<f64> = s.iter().flat_map(|x| column(x).to_vec()).collect();
+        d.set_item(name, rows(py, s.len(), width, flat)?)?;
+    }
     Ok(d)
 }
 
@@ -317,7 +290,7 @@ impl Mission {
             Some(m) => Some(motors_of(&vector::<4>(m, "motors")?)?),
             None => None,
         };
-        let end = self.with(py, move |m| m.advance(1, motors))?;
+        let end = crate::locked(py, &self.inner, move |m| m.advance(1, motors))?;
         end.map(|e| crate::env::to_python(py, &e)).transpose()
     }
 
@@ -344,7 +317,7 @@ impl Mission {
         let chunk = ((2.0 / self.period).round() as usize).max(1);
         let mut shown = std::time::Instant::now();
         while !self.done(py)? {
-            self.with(py, move |m| m.advance(chunk, None))?;
+            crate::locked(py, &self.inner, move |m| m.advance(chunk, None))?;
             py.check_signals()?;
             if progress && shown.elapsed().as_secs_f64() > 0.5 {
                 shown = std::time::Instant::now();
@@ -364,7 +337,7 @@ impl Mission {
     /// Mission time (s).
     #[getter]
     fn time(&self, py: Python<'_>) -> PyResult<f64> {
-        self.with(py, |m| {
+        crate::locked(py, &self.inner, |m| {
             Ok(match &m.mission {
                 Some(x) => x.world().time(),
                 None => m.summary.as_ref().map_or(0.0, |s| s.mission_time),
@@ -375,37 +348,39 @@ impl Mission {
     /// Whether the mission has ended (:attr:`summary` is then set).
     #[getter]
     fn done(&self, py: Python<'_>) -> PyResult<bool> {
-        self.with(py, |m| Ok(m.mission.is_none()))
+        crate::locked(py, &self.inner, |m| Ok(m.mission.is_none()))
     }
 
     /// The summary once the mission has ended (a dict, as ``summary.json``), else ``None``.
     #[getter]
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
-        let s = self.with(py, |m| Ok(m.summary.clone()))?;
+        let s = crate::locked(py, &self.inner, |m| Ok(m.summary.clone()))?;
         s.map(|s| crate::env::to_python(py, &s)).transpose()
     }
 
     /// The true state ``(12,)`` now (while flying).
     fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.with(py, |m| Ok(m.flying()?.world().truth(0)))?;
+        let x = crate::locked(py, &self.inner, |m| Ok(m.flying()?.world().truth(0)))?;
         Ok(x.as_slice().to_vec().into_pyarray(py))
     }
 
     /// The autopilot's plan ahead ``(K, 3)`` (while flying).
     fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let v = self.with(py, |m| Ok(flat_points(m.flying()?.autopilot().plan())))?;
+        let v = crate::locked(py, &self.inner, |m| {
+            Ok(flat_points(m.flying()?.autopilot().plan()))
+        })?;
         rows(py, v.len() / 3, 3, v)
     }
 
     /// The judged events so far (see :class:`MissionResult`).
     fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let list = self.with(py, |m| Ok(m.log.events.clone()))?;
+        let list = crate::locked(py, &self.inner, |m| Ok(m.log.events.clone()))?;
         events_list(py, &list)
     }
 
     /// The samples so far (see :class:`MissionResult`).
     fn steps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let samples = self.with(py, |m| Ok(m.log.samples.clone()))?;
+        let samples = crate::locked(py, &self.inner, |m| Ok(m.log.samples.clone()))?;
         steps_dict(py, &samples)
     }
 }
@@ -510,29 +485,12 @@ fn detections_of(rows: &[[f64; 4]]) -> Result<Vec<Detection>, Failure> {
         .collect()
 }
 
-/// A measured state: 12 finite numbers.
-pub(crate) fn state_of(v: &Bound<'_, PyAny>, what: &str) -> Result<State, Failure> {
-    let x = vector::<12>(v, what)?;
-    if x.iter().any(|v| !v.is_finite()) {
-        return Err(Failure::invalid(format!(
-            "{what} must be 12 finite numbers (x, y, z, φ, θ, ψ, vx, vy, vz, p, q, r), got {x:?}"
-        )));
-    }
-    Ok(State::from_column_slice(&x))
-}
-
 #[pymethods]
 impl Autopilot {
     #[new]
     #[pyo3(signature = (config=None, **overrides))]
-    fn new(
-        py: Python<'_>,
-        config: Option<&Bound<'_, PyAny>>,
-        overrides: Option<&Bound<'_, PyDict>>,
-    ) -> PyResult<Self> {
-        let spec = Spec::given(config, overrides, Overrides::Stepped)?;
-        guarded(py, move || {
-            let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
+    fn new(py: Python<'_>, config: Config, overrides: Option<Kwargs>) -> PyResult<Self> {
+        Overrides::Stepped.build(py, config, overrides, |(_, vehicle, map, settings)| {
             let autopilot = aps_sim::mission::autopilot_of(&vehicle, &map, &settings)?;
             Ok(Autopilot {
                 inner: Mutex::new(autopilot),
@@ -561,7 +519,7 @@ impl Autopilot {
                 .into());
             }
         };
-        self.with(py, move |a| {
+        crate::locked(py, &self.inner, move |a| {
             a.command(c)
                 .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
         })
@@ -581,13 +539,13 @@ impl Autopilot {
         if !time.is_finite() {
             return Err(Failure::invalid(format!("time must be finite, got {time}")).into());
         }
-        let x = state_of(estimate, "estimate")?;
+        let x = args::state(estimate, "estimate", false)?;
         let found = match detections.filter(|d| !d.is_none()) {
             Some(d) => Some(detections_of(&rows_of::<4>(d, "detections")?)?),
             None => None,
         };
         let clock = self.clock;
-        let out = self.with(py, move |a| {
+        let out = crate::locked(py, &self.inner, move |a| {
             let frame = found.as_deref().map(|detections| {
                 CameraFrame::of_detections(Point3::new(x[0], x[1], x[2]), detections)
             });
@@ -601,13 +559,13 @@ impl Autopilot {
 
     /// The plan ahead ``(K, 3)``: the poses still to visit, in order.
     fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let v = self.with(py, |a| Ok(flat_points(a.plan())))?;
+        let v = crate::locked(py, &self.inner, |a| Ok(flat_points(a.plan())))?;
         rows(py, v.len() / 3, 3, v)
     }
 
     /// The flower candidates confirmed so far, ``(K, 4)`` rows (id, x, y, z).
     fn candidates<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let v = self.with(py, |a| {
+        let v = crate::locked(py, &self.inner, |a| {
             Ok(a.map()
                 .confirmed()
                 .flat_map(|(id, p)| [f64::from(id), p.x, p.y, p.z])
@@ -618,17 +576,7 @@ impl Autopilot {
 
     /// The progress as a checkpoint (what ``aps node autopilot --checkpoint`` writes).
     fn checkpoint<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let c = self.with(py, |a| Ok(a.checkpoint()))?;
+        let c = crate::locked(py, &self.inner, |a| Ok(a.checkpoint()))?;
         crate::env::to_python(py, &c)
-    }
-}
-
-impl Autopilot {
-    fn with<T: Send>(
-        &self,
-        py: Python<'_>,
-        f: impl FnOnce(&mut aps_autopilot::Autopilot) -> Result<T, Failure> + Send,
-    ) -> PyResult<T> {
-        crate::locked(py, &self.inner, f)
     }
 }

@@ -13,12 +13,10 @@ use aps_control::mpc::{FlightMpc, MpcAction, MpcSettings};
 use aps_control::qfcp::{Approach, Bounds, QfcpSettings};
 use aps_core::clock::MonotonicClock;
 use aps_core::flowers::Flower;
-use aps_core::model::State;
 use aps_plan::horizon::{HorizonSettings, Next as HorizonNext};
 use aps_plan::{Method, PlanSettings};
 
-use crate::args::{state_or_point, vector};
-use crate::mission::state_of;
+use crate::args::{self, Config, Kwargs, Overrides, vector};
 use crate::{Failure, guarded, locked, time_limit_of};
 
 /// What the receding-horizon planner says to do next (what :meth:`RecedingHorizon.next`
@@ -181,13 +179,6 @@ impl RecedingHorizon {
     /// time ``time`` (s).
     fn next(&self, py: Python<'_>, position: &Bound<'_, PyAny>, time: f64) -> PyResult<Next> {
         let [x, y, z] = vector::<3>(position, "position")?;
-        if !(x.is_finite() && y.is_finite() && z.is_finite()) {
-            return Err(Failure::invalid(format!(
-                "position must be 3 finite coordinates (x, y, z in m), got {:?}",
-                [x, y, z]
-            ))
-            .into());
-        }
         if !time.is_finite() {
             return Err(Failure::invalid(format!("time must be finite, got {time}")).into());
         }
@@ -314,17 +305,6 @@ fn action_name(a: MpcAction) -> &'static str {
     }
 }
 
-/// A hop's target: a point `(3,)` to stop at, or a full state `(12,)`, finite.
-fn target_of(v: &Bound<'_, PyAny>) -> Result<State, Failure> {
-    let t = state_or_point(v, "target")?;
-    if t.iter().any(|v| !v.is_finite()) {
-        return Err(Failure::invalid(format!(
-            "target must be finite, got {t:?}"
-        )));
-    }
-    Ok(State::from_column_slice(&t))
-}
-
 #[pymethods]
 impl Mpc {
     #[new]
@@ -385,7 +365,7 @@ impl Mpc {
     /// Starts a hop to ``target``: ``(3,)`` a position to stop at, or a full ``(12,)``
     /// state (from the state given to the first :meth:`step`).
     fn start_hop(&self, py: Python<'_>, target: &Bound<'_, PyAny>) -> PyResult<()> {
-        let target = target_of(target)?;
+        let target = args::state(target, "target", true)?;
         locked(py, &self.inner, move |s| {
             s.mpc.start_hop(target);
             s.solved = None;
@@ -396,7 +376,7 @@ impl Mpc {
     /// At hop time ``t`` (s since :meth:`start_hop`) with the measured ``state`` ``(12,)``:
     /// re-solves if ``t`` reached the next re-solve node, and returns the plan at ``t``.
     fn step(&self, py: Python<'_>, t: f64, state: &Bound<'_, PyAny>) -> PyResult<MpcStep> {
-        let x = state_of(state, "state")?;
+        let x = args::state(state, "state", false)?;
         if !(t.is_finite() && t >= 0.0) {
             return Err(Failure::invalid(format!(
                 "t must be the time since the hop started (s, ≥ 0), got {t}"
@@ -489,14 +469,8 @@ impl PilotStep {
 impl Pilot {
     #[new]
     #[pyo3(signature = (config=None, **overrides))]
-    fn new(
-        py: Python<'_>,
-        config: Option<&Bound<'_, PyAny>>,
-        overrides: Option<&Bound<'_, PyDict>>,
-    ) -> PyResult<Self> {
-        let spec = crate::Spec::given(config, overrides, crate::args::Overrides::Vehicle)?;
-        guarded(py, move || {
-            let (_, vehicle, _, settings) = crate::stepped_parts(spec)?;
+    fn new(py: Python<'_>, config: Config, overrides: Option<Kwargs>) -> PyResult<Self> {
+        Overrides::Vehicle.build(py, config, overrides, |(_, vehicle, _, settings)| {
             let pilot = aps_control::pilot::Pilot::new(&vehicle, settings.autopilot.pilot.clone())?;
             let period = pilot.period();
             Ok(Self {
@@ -519,15 +493,15 @@ impl Pilot {
         state: &Bound<'_, PyAny>,
         target: &Bound<'_, PyAny>,
     ) -> PyResult<f64> {
-        let x = state_of(state, "state")?;
-        let t = target_of(target)?;
+        let x = args::state(state, "state", false)?;
+        let t = args::state(target, "target", true)?;
         locked(py, &self.inner, move |f| Ok(f.pilot.start_hop(&x, &t)?))
     }
 
     /// At hop time ``t`` (s) with the measured ``state`` ``(12,)``: the motor forces, the
     /// controls and the reference (a :class:`PilotStep`).
     fn control(&self, py: Python<'_>, t: f64, state: &Bound<'_, PyAny>) -> PyResult<PilotStep> {
-        let x = state_of(state, "state")?;
+        let x = args::state(state, "state", false)?;
         let clock = self.clock;
         let (m, u, r) = locked(py, &self.inner, move |f| {
             let out = f.pilot.control(t, &x, &clock)?;

@@ -14,11 +14,9 @@ use aps_core::clock::MonotonicClock;
 use aps_core::model::State;
 use aps_sim::mission::{MissionEnd, MissionSummary};
 
-use pyo3::types::PyDict;
-
-use crate::args::{Overrides, vector};
+use crate::args::{Config, Kwargs, Overrides, vector};
 use crate::mission::{Autopilot, Collect, TickResult, motors_of, rows};
-use crate::{Failure, Kind, Spec, guarded};
+use crate::{Failure, Kind, guarded};
 
 /// A Python answerer of the world's ticks: a callable `answer(time, estimate, detections)`
 /// that returns four motor forces, or a `TickResult` (motors, reference, done, events).
@@ -153,16 +151,6 @@ pub(crate) struct Referee {
     dwell: f64,
 }
 
-impl Referee {
-    fn with<T: Send>(
-        &self,
-        py: Python<'_>,
-        f: impl FnOnce(&mut Judging) -> Result<T, Failure> + Send,
-    ) -> PyResult<T> {
-        crate::locked(py, &self.inner, f)
-    }
-}
-
 impl Judging {
     /// Steps up to `steps` periods with `answer`; returns the end once the mission ended (and
     /// finishes it).
@@ -214,14 +202,8 @@ impl Judging {
 impl Referee {
     #[new]
     #[pyo3(signature = (config=None, **overrides))]
-    fn new(
-        py: Python<'_>,
-        config: Option<&Bound<'_, PyAny>>,
-        overrides: Option<&Bound<'_, PyDict>>,
-    ) -> PyResult<Self> {
-        let spec = Spec::given(config, overrides, Overrides::Stepped)?;
-        guarded(py, move || {
-            let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
+    fn new(py: Python<'_>, config: Config, overrides: Option<Kwargs>) -> PyResult<Self> {
+        Overrides::Stepped.build(py, config, overrides, |(_, vehicle, map, settings)| {
             let period = settings.autopilot.pilot.tracker.period();
             let (mut sim, _, _) =
                 aps_sim::mission::SimSide::new(&vehicle, &map, &settings, period)?;
@@ -317,14 +299,14 @@ impl Referee {
 
     /// The judged events so far (``{"time": …, "kind": "pollinated", …}``).
     fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let list = self.with(py, |j| Ok(j.log.events.clone()))?;
+        let list = crate::locked(py, &self.inner, |j| Ok(j.log.events.clone()))?;
         crate::mission::events_list(py, &list)
     }
 
     /// The summary (as ``summary.json``): the final one once the mission has ended, else the
     /// summary so far (ended ``interrupted``).
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let s = self.with(py, |j| {
+        let s = crate::locked(py, &self.inner, |j| {
             Ok(match (&j.summary, &j.sim) {
                 (Some(s), _) => s.clone(),
                 (None, Some(sim)) => sim.summary(MissionEnd::Interrupted),
@@ -337,13 +319,13 @@ impl Referee {
     /// Whether the mission has ended.
     #[getter]
     fn done(&self, py: Python<'_>) -> PyResult<bool> {
-        self.with(py, |j| Ok(j.sim.is_none()))
+        crate::locked(py, &self.inner, |j| Ok(j.sim.is_none()))
     }
 
     /// Mission time (s).
     #[getter]
     fn time(&self, py: Python<'_>) -> PyResult<f64> {
-        self.with(py, |j| {
+        crate::locked(py, &self.inner, |j| {
             Ok(match (&j.sim, &j.summary) {
                 (Some(sim), _) => sim.world().time(),
                 (None, Some(s)) => s.mission_time,
@@ -354,7 +336,7 @@ impl Referee {
 
     /// The true state ``(12,)`` now — the judge's knowledge, not the autopilot's.
     fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.with(py, |j| {
+        let x = crate::locked(py, &self.inner, |j| {
             j.sim
                 .as_ref()
                 .map(|s| s.world().truth(0))

@@ -5,11 +5,9 @@ use std::sync::Mutex;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 
-use pyo3::types::PyDict;
-
-use crate::args::{Overrides, vector};
+use crate::args::{Config, Kwargs, Overrides, vector};
 use crate::mission::{motors_of, rows};
-use crate::{Failure, Kind, Spec, guarded, locked};
+use crate::{Failure, Kind};
 
 /// The simulated world of a mission, to step with your own controller.
 ///
@@ -38,28 +36,12 @@ pub(crate) struct World {
     start: (f64, f64, f64),
 }
 
-impl World {
-    fn with<T: Send>(
-        &self,
-        py: Python<'_>,
-        f: impl FnOnce(&mut aps_sim::world::World) -> Result<T, Failure> + Send,
-    ) -> PyResult<T> {
-        locked(py, &self.inner, f)
-    }
-}
-
 #[pymethods]
 impl World {
     #[new]
     #[pyo3(signature = (config=None, **overrides))]
-    fn new(
-        py: Python<'_>,
-        config: Option<&Bound<'_, PyAny>>,
-        overrides: Option<&Bound<'_, PyDict>>,
-    ) -> PyResult<Self> {
-        let spec = Spec::given(config, overrides, Overrides::Stepped)?;
-        guarded(py, move || {
-            let (_, vehicle, map, settings) = crate::stepped_parts(spec)?;
+    fn new(py: Python<'_>, config: Config, overrides: Option<Kwargs>) -> PyResult<Self> {
+        Overrides::Stepped.build(py, config, overrides, |(_, vehicle, map, settings)| {
             let period = settings.autopilot.pilot.tracker.period();
             let (world, area, _) = aps_sim::mission::world_of(&vehicle, &map, &settings, period)?;
             Ok(World {
@@ -74,45 +56,47 @@ impl World {
     /// Mission time (s).
     #[getter]
     fn time(&self, py: Python<'_>) -> PyResult<f64> {
-        self.with(py, |w| Ok(w.time()))
+        crate::locked(py, &self.inner, |w| Ok(w.time()))
     }
 
     /// Why the vehicle crashed (ground impact, tilt, non-finite state), or ``None``.
     #[getter]
     fn crashed(&self, py: Python<'_>) -> PyResult<Option<String>> {
-        self.with(py, |w| Ok(w.crash(0).map(|c| format!("{c:?}"))))
+        crate::locked(py, &self.inner, |w| {
+            Ok(w.crash(0).map(|c| format!("{c:?}")))
+        })
     }
 
     /// Distance flown (m).
     #[getter]
     fn path_length(&self, py: Python<'_>) -> PyResult<f64> {
-        self.with(py, |w| Ok(w.path_length(0)))
+        crate::locked(py, &self.inner, |w| Ok(w.path_length(0)))
     }
 
     /// The energy so far: (∫u1² dt of the thrust produced, N²·s — the summary's
     /// ``energy_thrust_squared``; the motors' ∫Σf dt, N·s).
     #[getter]
     fn energy(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
-        self.with(py, |w| Ok(w.energy(0)))
+        crate::locked(py, &self.inner, |w| Ok(w.energy(0)))
     }
 
     /// The true state ``(12,)`` float64.
     fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.with(py, |w| Ok(w.truth(0)))?;
+        let x = crate::locked(py, &self.inner, |w| Ok(w.truth(0)))?;
         Ok(x.as_slice().to_vec().into_pyarray(py))
     }
 
     /// The state estimate ``(12,)``: the truth plus the mission's estimate noise (each call
     /// draws from the noise).
     fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.with(py, |w| Ok(w.estimate(0)))?;
+        let x = crate::locked(py, &self.inner, |w| Ok(w.estimate(0)))?;
         Ok(x.as_slice().to_vec().into_pyarray(py))
     }
 
     /// The last step's camera frame as ``(K, 4)`` rows (id, offset x, y, z from the camera,
     /// m), or ``None`` when the camera took no frame then.
     fn detections<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
-        let flat = self.with(py, |w| {
+        let flat = crate::locked(py, &self.inner, |w| {
             Ok(w.frame(0).map(|d| {
                 d.iter()
                     .flat_map(|d| [d.id as f64, d.offset.x, d.offset.y, d.offset.z])
@@ -124,7 +108,7 @@ impl World {
 
     /// The motor forces produced now ``(4,)`` (N; they lag the commands).
     fn motor_forces<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let f = self.with(py, |w| Ok(w.motor_forces(0)))?;
+        let f = crate::locked(py, &self.inner, |w| Ok(w.motor_forces(0)))?;
         Ok(f.as_slice().to_vec().into_pyarray(py))
     }
 
@@ -136,7 +120,7 @@ impl World {
                 Failure::invalid(format!("seconds must be from 0 to 60, got {seconds}")).into(),
             );
         }
-        self.with(py, move |w| {
+        crate::locked(py, &self.inner, move |w| {
             w.rest(seconds)
                 .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
         })
@@ -149,7 +133,7 @@ impl World {
     ///     MissionError: the simulation failed.
     fn step(&self, py: Python<'_>, motors: &Bound<'_, PyAny>) -> PyResult<()> {
         let m = motors_of(&vector::<4>(motors, "motors")?)?;
-        self.with(py, move |w| {
+        crate::locked(py, &self.inner, move |w| {
             w.step(&[m])
                 .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
         })

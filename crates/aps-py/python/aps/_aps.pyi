@@ -1,6 +1,8 @@
 """Stubs of the native module (checked against the compiled module with mypy.stubtest)."""
 
 import os
+
+from typing_extensions import TypedDict, Unpack
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union, final
 
 import numpy as np
@@ -17,6 +19,21 @@ _Config = Union[None, str, "os.PathLike[str]", Dict[str, Any]]
 _Numbers = Union[Sequence[float], npt.NDArray[Any]]
 #: The perception override as the mission file spells it.
 _Perception = Union[None, bool, str]
+
+class _Overrides(TypedDict, total=False):
+    """``aps mission``'s overrides of a configuration (``None``: not given)."""
+
+    flowers: Optional[int]
+    seed: Optional[int]
+    wind: Optional[float]
+    perception: _Perception
+    vehicle: Optional[str]
+
+class _MissionOverrides(_Overrides, total=False):
+    repeatable: bool
+
+class _VehicleOverride(TypedDict, total=False):
+    vehicle: Optional[str]
 __all__ = [
     "plan",
     "plan_fleet",
@@ -98,14 +115,7 @@ def render_ortho(
 ]: ...
 def vehicle(spec: str) -> Dict[str, Any]: ...
 def run_mission(
-    config: _Config = None,
-    *,
-    flowers: Optional[int] = None,
-    seed: Optional[int] = None,
-    wind: Optional[float] = None,
-    perception: _Perception = None,
-    vehicle: Optional[str] = None,
-    repeatable: bool = False,
+    config: _Config = None, **overrides: Unpack[_MissionOverrides]
 ) -> Dict[str, Any]: ...
 def solve_hop(
     start: List[float],
@@ -168,16 +178,7 @@ class HopResult:
 
 @final
 class World:
-    def __new__(
-        cls,
-        config: _Config = None,
-        *,
-        flowers: Optional[int] = None,
-        seed: Optional[int] = None,
-        wind: Optional[float] = None,
-        perception: _Perception = None,
-        vehicle: Optional[str] = None,
-    ) -> World: ...
+    def __new__(cls, config: _Config = None, **overrides: Unpack[_Overrides]) -> World: ...
     @property
     def time(self) -> float: ...
     @property
@@ -264,15 +265,7 @@ class Envs:
 @final
 class Mission:
     def __new__(
-        cls,
-        config: _Config = None,
-        *,
-        flowers: Optional[int] = None,
-        seed: Optional[int] = None,
-        wind: Optional[float] = None,
-        perception: _Perception = None,
-        vehicle: Optional[str] = None,
-        repeatable: bool = False,
+        cls, config: _Config = None, **overrides: Unpack[_MissionOverrides]
     ) -> Mission: ...
     def step(self, motors: Optional[_Numbers] = None) -> Optional[Dict[str, Any]]: ...
     def run(self, progress: Optional[bool] = None) -> MissionResult: ...
@@ -317,16 +310,7 @@ class TickResult:
 
 @final
 class Autopilot:
-    def __new__(
-        cls,
-        config: _Config = None,
-        *,
-        flowers: Optional[int] = None,
-        seed: Optional[int] = None,
-        wind: Optional[float] = None,
-        perception: _Perception = None,
-        vehicle: Optional[str] = None,
-    ) -> Autopilot: ...
+    def __new__(cls, config: _Config = None, **overrides: Unpack[_Overrides]) -> Autopilot: ...
     def command(self, command: str) -> None: ...
     def tick(
         self, time: float, estimate: _Numbers, detections: Optional[_Numbers] = None
@@ -408,16 +392,7 @@ def read_log_raw(
 
 @final
 class Referee:
-    def __new__(
-        cls,
-        config: _Config = None,
-        *,
-        flowers: Optional[int] = None,
-        seed: Optional[int] = None,
-        wind: Optional[float] = None,
-        perception: _Perception = None,
-        vehicle: Optional[str] = None,
-    ) -> Referee: ...
+    def __new__(cls, config: _Config = None, **overrides: Unpack[_Overrides]) -> Referee: ...
     def step(
         self,
         answer: Union[Autopilot, Callable[[float, npt.NDArray[np.float64], Optional[npt.NDArray[np.float64]]], Any]],
@@ -454,7 +429,7 @@ class PilotStep:
 
 @final
 class Pilot:
-    def __new__(cls, config: _Config = None, *, vehicle: Optional[str] = None) -> Pilot: ...
+    def __new__(cls, config: _Config = None, **overrides: Unpack[_VehicleOverride]) -> Pilot: ...
     @property
     def period(self) -> float: ...
     def start_hop(self, state: _Numbers, target: _Numbers) -> float: ...
