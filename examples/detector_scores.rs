@@ -12,26 +12,9 @@
 //! distractors with every flower hidden (false positives per 10 m²). Matching radius 2 cm.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use aps::sim::ortho::{HELD_OUT_SCENES, Mulch, Ortho, OrthoSettings, reference_field, render};
+use aps::sim::ortho::{HELD_OUT_SCENES, Mulch, reference_field, render};
 use aps::vision::eval::evaluate;
-use aps::vision::{
-    ClassicalDetector, ClassicalSettings, Detector, ModelDetector, ModelSettings, RgbView, Tile,
-};
-
-fn found(d: &mut dyn Detector, o: &Ortho) -> Vec<[f64; 2]> {
-    let tile = Tile {
-        image: RgbView::new(o.width, o.height, &o.pixels).unwrap(),
-        gsd: o.gsd,
-    };
-    let mut out = Vec::new();
-    d.detect(&tile, &mut out).unwrap();
-    out.iter()
-        .map(|p| {
-            let w = o.world(p.x, p.y);
-            [w.x, w.y]
-        })
-        .collect()
-}
+use aps::vision::{ClassicalDetector, ClassicalSettings, ModelDetector, ModelSettings};
 
 fn main() {
     let mut model_path: Option<String> = None;
@@ -99,18 +82,10 @@ fn main() {
     let mut sums = vec![0.0; models.len() + 1];
     for (seed, mulch, sun, blur, jpeg_quality) in HELD_OUT_SCENES {
         for gsd in [0.0025, 0.004] {
-            let s = OrthoSettings {
-                gsd,
-                mulch,
-                sun,
-                seed,
-                blur,
-                jpeg_quality,
-                ..OrthoSettings::default()
-            };
+            let s = aps::sim::ortho::scene_settings((seed, mulch, sun, blur, jpeg_quality), gsd);
             let (map, bounds) = reference_field(seed).unwrap();
             let o = render(&map, &bounds, &s).unwrap();
-            let c = evaluate(&o.visible(), &found(&mut classical, &o), 0.02);
+            let c = evaluate(&o.visible(), &o.detect(&mut classical).unwrap(), 0.02);
             sums[0] += c.f1;
             let mut row = format!(
                 "| seed {seed}, {mulch:?}, sun {sun}{}{} | {} | {:.3} ({:.1}) |",
@@ -121,7 +96,7 @@ fn main() {
                 c.rmse * 1e3
             );
             for (k, (_, m)) in models.iter_mut().enumerate() {
-                let r = evaluate(&o.visible(), &found(m, &o), 0.02);
+                let r = evaluate(&o.visible(), &o.detect(m).unwrap(), 0.02);
                 sums[k + 1] += r.f1;
                 row.push_str(&format!(" {:.3} ({:.1}) |", r.f1, r.rmse * 1e3));
             }
@@ -134,22 +109,13 @@ fn main() {
     }
     println!("{}", row.trim_end());
     for (seed, mulch) in [(4, Mulch::White), (5, Mulch::Black), (8, Mulch::Silver)] {
-        let (map, bounds) = reference_field(seed).unwrap();
-        let s = OrthoSettings {
-            hidden: 1.0,
-            distractors: 30.0,
-            mulch,
-            seed,
-            ..OrthoSettings::default()
-        };
-        let o = render(&map, &bounds, &s).unwrap();
-        let area = bounds.length() * bounds.width();
+        let (o, area) = aps::sim::ortho::distractors_only(seed, mulch).unwrap();
         let mut row = format!(
             "| distractors only, seed {seed}, {mulch:?} ({area} m²): false positives | | {} |",
-            found(&mut classical, &o).len()
+            o.detect(&mut classical).unwrap().len()
         );
         for (_, m) in models.iter_mut() {
-            row.push_str(&format!(" {} |", found(m, &o).len()));
+            row.push_str(&format!(" {} |", o.detect(m).unwrap().len()));
         }
         println!("{row}");
     }

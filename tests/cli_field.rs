@@ -2,21 +2,16 @@
 
 use aps::core::flowers::{FieldBounds, FlowerMap};
 
-use crate::harness::{run, stderr, stdout};
+use crate::harness::{run, run_line, stderr, stdout};
 
 #[test]
 fn field_csv_round_trips_through_an_independent_reader() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("row.csv");
-    let o = run(&[
-        "field",
-        "--count",
-        "50",
-        "--seed",
-        "9",
-        "--out",
-        path.to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "field --count 50 --seed 9 --out {}",
+        &[path.to_str().unwrap()],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("wrote 50 flowers"));
 
@@ -50,19 +45,10 @@ fn field_csv_round_trips_through_an_independent_reader() {
 fn field_geojson_is_valid_geojson_about_the_origin() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("beds.geojson");
-    let o = run(&[
-        "field",
-        "--kind",
-        "beds",
-        "--count",
-        "120",
-        "--seed",
-        "4",
-        "--origin",
-        "51.98,5.66",
-        "--out",
-        path.to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "field --kind beds --count 120 --seed 4 --origin 51.98,5.66 --out {}",
+        &[path.to_str().unwrap()],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
@@ -97,14 +83,10 @@ fn field_refuses_to_overwrite_without_force() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&path).unwrap(), "precious");
-    let o = run(&[
-        "field",
-        "--count",
-        "3",
-        "--force",
-        "--out",
-        path.to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "field --count 3 --force --out {}",
+        &[path.to_str().unwrap()],
+    );
     assert!(o.status.success());
     assert_eq!(FlowerMap::read(&path).unwrap().len(), 3);
 }

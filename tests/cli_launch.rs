@@ -1,7 +1,7 @@
 //! `aps launch` and `aps node`: the mission as processes (world, autopilot, recorder) over
 //! iceoryx2, in lock step; a launched mission writes what `aps mission` writes, MCAP included.
 
-use crate::harness::{run, stderr};
+use crate::harness::{run, run_line, stderr};
 use crate::late_beats::{assert_same_summary, undisturbed};
 
 #[test]
@@ -48,12 +48,10 @@ fn launch_carries_camera_images_over_the_bus_and_writes_what_the_in_process_miss
     // them (1000 px: 3 MB each), the autopilot node's onboard detector finds the flowers.
     let _bus = crate::harness::isolated_bus("launch_images");
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("images.toml");
-    std::fs::write(
-        &cfg,
+    let cfg = crate::harness::write_file(
+        dir.path().join("images.toml"),
         "seed = 3\n[field]\nflowers = 4\nlength = 6.0\nwidth = 2.0\n[mission.images]\npixels = 1000\n",
-    )
-    .unwrap();
+    );
     let cfg = cfg.to_str().unwrap();
     let opts = ["--config", cfg, "--perception", "images"];
     let summary = launch_writes_what_mission_writes(dir.path(), &opts);
@@ -78,21 +76,10 @@ fn launch_carries_camera_images_over_the_bus_and_writes_what_the_in_process_miss
 fn r11_a_world_node_without_an_autopilot_says_so_and_fails() {
     let _bus = crate::harness::isolated_bus("no_pilot");
     let dir = tempfile::tempdir().unwrap();
-    let o = run(&[
-        "node",
-        "world",
-        "--mission-id",
-        "987654321",
-        "--deadline",
-        "0.2",
-        "--connect",
-        "0.6",
-        "--flowers",
-        "3",
-        "--quiet",
-        "--out",
-        dir.path().join("w").to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "node world --mission-id 987654321 --deadline 0.2 --connect 0.6 --flowers 3 --quiet --out {}",
+        &[dir.path().join("w").to_str().unwrap()],
+    );
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).contains("autopilot did not answer"),
@@ -210,17 +197,7 @@ fn r11_a_start_after_a_killed_run_needs_no_clean_up() {
         node("world", "killed", "60", &[]),
         node("autopilot", "killed", "60", &["--checkpoint", cp]),
     );
-    let t0 = std::time::Instant::now();
-    let handled = || {
-        std::fs::read(&checkpoint)
-            .ok()
-            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-            .is_some_and(|c| c["visited"].as_array().is_some_and(|v| !v.is_empty()))
-    };
-    while !handled() {
-        assert!(t0.elapsed().as_secs() < 120, "no flower handled");
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
+    crate::harness::wait_for_a_visited_flower(&checkpoint);
     w.kill().unwrap();
     a.kill().unwrap();
     let _ = (w.wait(), a.wait());
@@ -338,6 +315,17 @@ fn launch_into(opts: &[&str], out: &std::path::Path) -> std::process::Child {
 
 /// The pid of `launch`'s node whose command line contains `needle`, once it exists and
 /// `ready()` holds (at most 60 s).
+/// The recorder node of `launch` once the log it writes into `out` holds more than `bytes`.
+fn recorder_past(
+    launch: &std::process::Child,
+    out: &std::path::Path,
+    bytes: u64,
+) -> nix::unistd::Pid {
+    let log = out.join("mission.mcap");
+    let written = || std::fs::metadata(&log).map(|m| m.len()).unwrap_or(0) > bytes;
+    node_of(launch, "node recorder", written)
+}
+
 fn node_of(
     launch: &std::process::Child,
     needle: &str,
@@ -428,20 +416,7 @@ fn r11_launch_restarts_a_killed_autopilot_which_resumes_without_revisiting() {
     let events = crate::faults::json_messages(&out.join("mission.mcap"), "/aps/events");
     crate::faults::assert_takeovers(&events, &summary, 1, "a killed autopilot restarted");
     // No flower visited twice, and as many pollinated as without the fault.
-    let order: Vec<u64> = summary["visit_order"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_u64().unwrap())
-        .collect();
-    let mut unique = order.clone();
-    unique.sort_unstable();
-    unique.dedup();
-    assert_eq!(
-        unique.len(),
-        order.len(),
-        "a candidate visited twice: {order:?}"
-    );
+    crate::harness::assert_visited_once(&summary, "launch");
     assert_eq!(summary["duplicates_visited"], 0, "{summary}");
     let reference = dir.path().join("ref");
     mission_into(&reference, &opts);
@@ -536,8 +511,7 @@ fn r11_launch_writes_the_log_through_a_recorder_node_which_may_die_and_restart()
     let launch = launch_into(&["--flowers", "40", "--seed", "4"], &out);
     // Kill the recorder once its file holds a few complete chunks.
     let first = out.join("mission.mcap");
-    let written = || std::fs::metadata(&first).map(|m| m.len()).unwrap_or(0) > 400_000;
-    let recorder = node_of(&launch, "node recorder", written);
+    let recorder = recorder_past(&launch, &out, 400_000);
     kill(recorder, Signal::SIGKILL).unwrap();
     let (code, err) = finished(launch);
     assert_eq!(code, Some(0), "{err}");
@@ -586,12 +560,10 @@ fn r11_launch_writes_the_log_through_a_recorder_node_which_may_die_and_restart()
 /// `aps launch` in real time over a small field (2 flowers, 12 m × 4 m) at `speed`; returns the
 /// summary and the wall time.
 fn real_time(dir: &std::path::Path, name: &str, speed: &str) -> (serde_json::Value, f64) {
-    let config = dir.join("small.toml");
-    std::fs::write(
-        &config,
+    let config = crate::harness::write_file(
+        dir.join("small.toml"),
         "[field]\nflowers = 2\nlength = 12.0\nwidth = 4.0\n",
-    )
-    .unwrap();
+    );
     let out = dir.join(name);
     let t0 = std::time::Instant::now();
     let o = crate::harness::aps()
@@ -669,8 +641,7 @@ fn r24_a_recorder_that_falls_behind_makes_the_mission_exit_5_and_the_summary_cou
     // Stopped (SIGSTOP) for 2 s once it has written a little: alive, so the world goes on, and
     // its buffer of 1024 parts overflows.
     let first = out.join("mission.mcap");
-    let written = || std::fs::metadata(&first).map(|m| m.len()).unwrap_or(0) > 10_000;
-    let recorder = node_of(&launch, "node recorder", written);
+    let recorder = recorder_past(&launch, &out, 10_000);
     kill(recorder, Signal::SIGSTOP).unwrap();
     std::thread::sleep(std::time::Duration::from_secs(2));
     kill(recorder, Signal::SIGCONT).unwrap();
@@ -699,12 +670,10 @@ fn r24_in_real_time_records_sent_while_no_recorder_lives_are_counted_lost() {
     let _bus = crate::harness::isolated_bus("rt_lossy");
     use nix::sys::signal::{Signal, kill};
     let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("small.toml");
-    std::fs::write(
-        &config,
+    let config = crate::harness::write_file(
+        dir.path().join("small.toml"),
         "[field]\nflowers = 3\nlength = 12.0\nwidth = 4.0\n",
-    )
-    .unwrap();
+    );
     let out = dir.path().join("rt");
     let cfg = config.to_str().unwrap();
     let launch = launch_into(
@@ -720,12 +689,10 @@ fn r24_in_real_time_records_sent_while_no_recorder_lives_are_counted_lost() {
         ],
         &out,
     );
-    let first = out.join("mission.mcap");
     // Mid-flight: once the file holds its first complete chunk (10 s of mission time), so
     // that the world is sending records when the recorder dies (not in the take-off
     // hand-shake, when none are sent).
-    let written = || std::fs::metadata(&first).map(|m| m.len()).unwrap_or(0) > 20_000;
-    let recorder = node_of(&launch, "node recorder", written);
+    let recorder = recorder_past(&launch, &out, 20_000);
     // `aps launch` restarts a dead recorder within tens of milliseconds, which may be before
     // the world sends another record (then nothing is lost, rightly counted 0: a fresh-clone
     // CI run saw it). Held (SIGSTOP) for 300 ms, it cannot: the world flies on meanwhile, and

@@ -1,43 +1,22 @@
 //! `aps field --ortho` and `aps map`: the paper's pipeline from pixels — a georeferenced
 //! orthoimage in, a to-scale flower map out, flown by `aps mission` (issue 26).
 
-use crate::harness::{run, stderr, stdout};
+use crate::harness::{run, run_line, stderr, stdout};
 
 #[test]
 fn r26_an_orthoimage_is_mapped_to_scale_and_the_map_is_flown() {
     let dir = tempfile::tempdir().unwrap();
     let d = |f: &str| dir.path().join(f).display().to_string();
-    let o = run(&[
-        "field",
-        "--kind",
-        "beds",
-        "--count",
-        "80",
-        "--beds",
-        "2",
-        "--length",
-        "4",
-        "--width",
-        "1.6",
-        "--seed",
-        "7",
-        "--out",
-        &d("map.csv"),
-        "--ortho",
-        &d("beds.tif"),
-    ]);
+    let o = run_line(
+        "field --kind beds --count 80 --beds 2 --length 4 --width 1.6 --seed 7 --out {} --ortho {}",
+        &[&d("map.csv"), &d("beds.tif")],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(std::fs::metadata(d("beds.truth.csv")).is_ok());
-    let o = run(&[
-        "map",
-        "--ortho",
-        &d("beds.tif"),
-        "--out",
-        &d("flowers.csv"),
-        "--eval",
-        &d("beds.truth.csv"),
-        "--json",
-    ]);
+    let o = run_line(
+        "map --ortho {} --out {} --eval {} --json",
+        &[&d("beds.tif"), &d("flowers.csv"), &d("beds.truth.csv")],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     let f1 = v["eval"]["f1"].as_f64().unwrap();
@@ -45,17 +24,10 @@ fn r26_an_orthoimage_is_mapped_to_scale_and_the_map_is_flown() {
     assert!(f1 >= 0.95, "F1 {f1} at 2.5 mm/px: {v}");
     assert!(rmse <= 0.01, "RMSE {rmse} m: {v}");
     // The map is the mission's: every flower found is flown to and pollinated.
-    let o = run(&[
-        "mission",
-        "--map",
-        &d("flowers.csv"),
-        "--no-perception",
-        "--repeatable",
-        "--quiet",
-        "--json",
-        "--out",
-        &d("run"),
-    ]);
+    let o = run_line(
+        "mission --map {} --no-perception --repeatable --quiet --json --out {}",
+        &[&d("flowers.csv"), &d("run")],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let s: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(s["end"]["kind"], "completed", "{s}");
@@ -66,25 +38,10 @@ fn r26_an_orthoimage_is_mapped_to_scale_and_the_map_is_flown() {
 fn r26_a_tiff_without_georeference_is_refused_unless_gsd_and_origin_are_given() {
     let dir = tempfile::tempdir().unwrap();
     let d = |f: &str| dir.path().join(f).display().to_string();
-    let o = run(&[
-        "field",
-        "--kind",
-        "beds",
-        "--count",
-        "20",
-        "--beds",
-        "1",
-        "--length",
-        "2",
-        "--width",
-        "1",
-        "--seed",
-        "3",
-        "--out",
-        &d("map.csv"),
-        "--ortho",
-        &d("geo.tif"),
-    ]);
+    let o = run_line(
+        "field --kind beds --count 20 --beds 1 --length 2 --width 1 --seed 3 --out {} --ortho {}",
+        &[&d("map.csv"), &d("geo.tif")],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     // Strip the georeference: the same pixels as a plain TIFF.
     let img =
@@ -101,18 +58,15 @@ fn r26_a_tiff_without_georeference_is_refused_unless_gsd_and_origin_are_given() 
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("no georeference"), "{}", stderr(&o));
     let (x0, y0, gsd) = (img.transform.x0, img.transform.y0, img.transform.gsd());
-    let o = run(&[
-        "map",
-        "--ortho",
-        &d("plain.tif"),
-        "--gsd",
-        &gsd.to_string(),
-        "--origin",
-        &format!("{x0},{y0}"),
-        "--eval",
-        &d("geo.truth.csv"),
-        "--json",
-    ]);
+    let o = run_line(
+        "map --ortho {} --gsd {} --origin {} --eval {} --json",
+        &[
+            &d("plain.tif"),
+            &gsd.to_string(),
+            &format!("{x0},{y0}"),
+            &d("geo.truth.csv"),
+        ],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert!(v["eval"]["f1"].as_f64().unwrap() >= 0.9, "{v}");
@@ -127,25 +81,10 @@ fn r26_a_tiff_without_georeference_is_refused_unless_gsd_and_origin_are_given() 
 /// image read back.
 fn small_scene(dir: &std::path::Path, seed: &str) -> aps::vision::ortho_io::Orthoimage {
     let d = |f: &str| dir.join(f).display().to_string();
-    let o = run(&[
-        "field",
-        "--kind",
-        "beds",
-        "--count",
-        "24",
-        "--beds",
-        "1",
-        "--length",
-        "2",
-        "--width",
-        "1",
-        "--seed",
-        seed,
-        "--out",
-        &d("map.csv"),
-        "--ortho",
-        &d("scene.tif"),
-    ]);
+    let o = run_line(
+        "field --kind beds --count 24 --beds 1 --length 2 --width 1 --seed {} --out {} --ortho {}",
+        &[seed, &d("map.csv"), &d("scene.tif")],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     aps::vision::ortho_io::read_geotiff(std::path::Path::new(&d("scene.tif")), None).unwrap()
 }
@@ -247,17 +186,10 @@ fn r26_a_utm_orthoimage_gives_a_geojson_and_a_csv_that_agree_and_the_geojson_is_
         found.len(),
         truth.len()
     );
-    let o = run(&[
-        "mission",
-        "--map",
-        &d("flowers.geojson"),
-        "--no-perception",
-        "--repeatable",
-        "--quiet",
-        "--json",
-        "--out",
-        &d("run"),
-    ]);
+    let o = run_line(
+        "mission --map {} --no-perception --repeatable --quiet --json --out {}",
+        &[&d("flowers.geojson"), &d("run")],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let s: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(s["end"]["kind"], "completed", "{s}");
@@ -294,16 +226,14 @@ fn r26_png_and_jpeg_with_world_files_are_mapped_and_a_preview_is_drawn() {
     }
     std::fs::write(d("scene.jgw"), &world).unwrap();
     for (file, least) in [("scene.png", 0.95), ("scene.jpg", 0.9)] {
-        let o = run(&[
-            "map",
-            "--ortho",
-            &d(file),
-            "--eval",
-            &d("scene.truth.csv"),
-            "--json",
-            "--preview",
-            &d(&format!("{file}.preview.png")),
-        ]);
+        let o = run_line(
+            "map --ortho {} --eval {} --json --preview {}",
+            &[
+                &d(file),
+                &d("scene.truth.csv"),
+                &d(&format!("{file}.preview.png")),
+            ],
+        );
         assert!(o.status.success(), "{file}: {}", stderr(&o));
         let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
         let f1 = v["eval"]["f1"].as_f64().unwrap();
@@ -327,26 +257,16 @@ fn r26_a_geojson_of_an_image_in_local_metres_needs_its_geographic_origin() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("--geo-origin"), "{}", stderr(&o));
     assert!(!dir.path().join("f.geojson").exists());
-    let o = run(&[
-        "map",
-        "--ortho",
-        &d("scene.tif"),
-        "--out",
-        &d("f.geojson"),
-        "--geo-origin",
-        "52.1,5.2",
-        "--quiet",
-    ]);
+    let o = run_line(
+        "map --ortho {} --out {} --geo-origin 52.1,5.2 --quiet",
+        &[&d("scene.tif"), &d("f.geojson")],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     // Read back about its recorded origin: the local metres of the CSV route.
-    let o2 = run(&[
-        "map",
-        "--ortho",
-        &d("scene.tif"),
-        "--out",
-        &d("f.csv"),
-        "--quiet",
-    ]);
+    let o2 = run_line(
+        "map --ortho {} --out {} --quiet",
+        &[&d("scene.tif"), &d("f.csv")],
+    );
     assert!(o2.status.success(), "{}", stderr(&o2));
     let g = aps::core::flowers::FlowerMap::read(std::path::Path::new(&d("f.geojson"))).unwrap();
     let c = aps::core::flowers::FlowerMap::read(std::path::Path::new(&d("f.csv"))).unwrap();
@@ -396,14 +316,10 @@ fn r26_aps_field_leaves_jpeg_artefacts_when_asked_and_refuses_a_bad_quality() {
         a.len()
     );
     // The same scene, compressed: its flowers are still found.
-    let o = run(&[
-        "map",
-        "--ortho",
-        &d("jpeg.tif"),
-        "--eval",
-        &d("jpeg.truth.csv"),
-        "--json",
-    ]);
+    let o = run_line(
+        "map --ortho {} --eval {} --json",
+        &[&d("jpeg.tif"), &d("jpeg.truth.csv")],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert!(v["eval"]["f1"].as_f64().unwrap() >= 0.85, "{v}");
@@ -420,48 +336,21 @@ fn r26_aps_map_with_the_learned_detector_or_a_model_file_maps_a_blurred_compress
     // the learned one holds issue 26's target.
     let dir = tempfile::tempdir().unwrap();
     let d = |f: &str| dir.path().join(f).display().to_string();
-    let o = run(&[
-        "field",
-        "--kind",
-        "beds",
-        "--count",
-        "80",
-        "--beds",
-        "2",
-        "--length",
-        "4",
-        "--width",
-        "1.6",
-        "--seed",
-        "9",
-        "--gsd",
-        "0.004",
-        "--blur",
-        "--jpeg-quality",
-        "80",
-        "--out",
-        &d("map.csv"),
-        "--ortho",
-        &d("beds.tif"),
-    ]);
+    let o = run_line(
+        "field --kind beds --count 80 --beds 2 --length 4 --width 1.6 --seed 9 --gsd 0.004 --blur --jpeg-quality 80 --out {} --ortho {}",
+        &[&d("map.csv"), &d("beds.tif")],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let f1 = |detector: &str| {
-        let o = run(&[
-            "map",
-            "--ortho",
-            &d("beds.tif"),
-            "--detector",
-            detector,
-            "--out",
-            &d("flowers.geojson"),
-            "--geo-origin",
-            "51.98,5.66",
-            "--eval",
-            &d("beds.truth.csv"),
-            "--json",
-            "--quiet",
-            "--force",
-        ]);
+        let o = run_line(
+            "map --ortho {} --detector {} --out {} --geo-origin 51.98,5.66 --eval {} --json --quiet --force",
+            &[
+                &d("beds.tif"),
+                detector,
+                &d("flowers.geojson"),
+                &d("beds.truth.csv"),
+            ],
+        );
         assert!(o.status.success(), "{detector}: {}", stderr(&o));
         let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
         eprintln!("{detector}: {}", v["eval"]);

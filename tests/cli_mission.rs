@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use crate::harness::{run, stderr, stdout};
+use crate::harness::{run, run_line, stderr, stdout};
 
 fn small(out: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = vec![
@@ -77,14 +77,10 @@ fn a_map_with_bad_rows_is_rejected_before_take_off() {
     let map = dir.path().join("bad.csv");
     std::fs::write(&map, "x,y\n1.0,2.0\n3.0,oops\n").unwrap();
     let out = dir.path().join("run");
-    let o = run(&[
-        "mission",
-        "--map",
-        map.to_str().unwrap(),
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "mission --map {} --quiet --out {}",
+        &[map.to_str().unwrap(), out.to_str().unwrap()],
+    );
     assert!(!o.status.success());
     let e = stderr(&o);
     assert!(e.contains("line 3") && e.contains("oops"), "{e}");
@@ -199,15 +195,10 @@ fn r9_a_perception_mission_over_a_map_file_surveys_the_configured_field() {
     assert!(!o.status.success(), "flowers outside the surveyed field");
     assert!(stderr(&o).contains("outside the field"), "{}", stderr(&o));
     // Known up front, the map's own extent is the field.
-    let o = run(&[
-        "mission",
-        "--map",
-        m,
-        "--config",
-        c,
-        "--no-perception",
-        "--dry-run",
-    ]);
+    let o = run_line(
+        "mission --map {} --config {} --no-perception --dry-run",
+        &[m, c],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
@@ -260,19 +251,10 @@ fn r10_exit_codes_say_how_a_mission_ended_and_outputs_replace_old_ones_whole() {
         "[mission.autopilot.pilot]\ndt = 0.2\nsteps_per_solve = 2\n",
     )
     .unwrap();
-    let o = run(&[
-        "mission",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--vehicle",
-        "crazyflie",
-        "--flowers",
-        "3",
-        "--quiet",
-        "--out",
-        out.to_str().unwrap(),
-        "--force",
-    ]);
+    let o = run_line(
+        "mission --config {} --vehicle crazyflie --flowers 3 --quiet --out {} --force",
+        &[cfg.to_str().unwrap(), out.to_str().unwrap()],
+    );
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(stderr(&o).contains("crashed"), "{}", stderr(&o));
     assert!(stderr(&o).contains("aps vehicle"), "{}", stderr(&o));
@@ -336,18 +318,14 @@ fn beds_400(dir: &std::path::Path, look: bool, seed: u64) -> (u64, u64) {
     )
     .unwrap();
     let out = dir.join(format!("beds-{look}-{seed}"));
-    let o = run(&[
-        "mission",
-        "--config",
-        config.to_str().unwrap(),
-        "--seed",
-        &seed.to_string(),
-        "--repeatable",
-        "--quiet",
-        "--json",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "mission --config {} --seed {} --repeatable --quiet --json --out {}",
+        &[
+            config.to_str().unwrap(),
+            &seed.to_string(),
+            out.to_str().unwrap(),
+        ],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let s: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(s["end"]["kind"], "completed", "{s}");
@@ -461,16 +439,13 @@ fn r27_a_fleet_mission_from_the_command_line() {
     }
     assert!(stderr(&o).contains("MCAP log is not written yet"));
     // A fleet the field cannot hold is refused before take-off, and says what to change.
-    let o = run(&[
-        "mission",
-        "--map",
-        map.to_str().unwrap(),
-        "--no-perception",
-        "--drones",
-        "13",
-        "--out",
-        dir.path().join("none").to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "mission --map {} --no-perception --drones 13 --out {}",
+        &[
+            map.to_str().unwrap(),
+            dir.path().join("none").to_str().unwrap(),
+        ],
+    );
     assert!(!o.status.success());
     assert!(stderr(&o).contains("fewer drones"), "{}", stderr(&o));
     // The fleet flies in process only: aps launch says so before it starts a node.

@@ -3,7 +3,7 @@
 use aps::core::flowers::{FieldBounds, FlowerMap};
 use aps::plan::{Method, PathProblem, PlanSettings, solve};
 
-use crate::harness::{run, stderr, stdout};
+use crate::harness::{run, run_line, stderr, stdout};
 
 fn map_file(dir: &tempfile::TempDir, n: usize, seed: u64) -> std::path::PathBuf {
     let path = dir.path().join(format!("map{n}_{seed}.csv"));
@@ -185,15 +185,7 @@ fn r9_duration_options_reject_out_of_range_values() {
         assert_eq!(o.status.code(), Some(2), "--duration {bad}: {}", stderr(&o));
     }
     // The largest accepted value works.
-    let o = run(&[
-        "plan",
-        "--map",
-        map,
-        "--time-limit",
-        "1e6",
-        "--method",
-        "exact",
-    ]);
+    let o = run_line("plan --map {} --time-limit 1e6 --method exact", &[map]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
@@ -333,21 +325,10 @@ fn plan_drones_with_batteries_flies_sorties_within_the_endurance_with_swaps_betw
     let o = run(&["plan", "--map", m, "--endurance", "60"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--drones"), "{}", stderr(&o));
-    let o = run(&[
-        "plan",
-        "--map",
-        m,
-        "--start",
-        "50,5",
-        "--drones",
-        "2",
-        "--speed",
-        "2",
-        "--hover",
-        "3",
-        "--endurance",
-        "3.5",
-    ]);
+    let o = run_line(
+        "plan --map {} --start 50,5 --drones 2 --speed 2 --hover 3 --endurance 3.5",
+        &[m],
+    );
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains("endurance") && stderr(&o).contains("flower"),

@@ -1,6 +1,6 @@
 //! `aps qfcp`: the reference hop through the CLI, its JSON, CSV and SVG outputs, and failures.
 
-use crate::harness::{run, stderr, stdout};
+use crate::harness::{run, run_line, stderr, stdout};
 
 #[test]
 fn qfcp_json_reports_the_documented_fields() {
@@ -28,15 +28,10 @@ fn qfcp_writes_csv_read_back_independently_and_an_svg() {
     let dir = tempfile::tempdir().unwrap();
     let csv_path = dir.path().join("hop.csv");
     let svg_path = dir.path().join("hop.svg");
-    let o = run(&[
-        "qfcp",
-        "--nodes",
-        "20",
-        "--csv",
-        csv_path.to_str().unwrap(),
-        "--plot",
-        svg_path.to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "qfcp --nodes 20 --csv {} --plot {}",
+        &[csv_path.to_str().unwrap(), svg_path.to_str().unwrap()],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let mut rdr = csv::Reader::from_path(&csv_path).unwrap();
     assert_eq!(rdr.headers().unwrap().len(), 17);

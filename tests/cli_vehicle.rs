@@ -69,12 +69,10 @@ fn toml_sidecar_next_to_the_urdf() {
         dir.path().join("cf2x.urdf"),
     )
     .unwrap();
-    let toml = dir.path().join("cf.toml");
-    std::fs::write(
-        &toml,
+    let toml = crate::harness::write_file(
+        dir.path().join("cf.toml"),
         "name = \"my-cf\"\nurdf = \"cf2x.urdf\"\nf_max = 0.16\nkappa = 0.005\nmotor_time_constant = 0.03\nspins = [-1, 1, -1, 1]\n",
-    )
-    .unwrap();
+    );
     let v = json(&["vehicle", toml.to_str().unwrap(), "--json"]);
     assert_eq!(v["name"], "my-cf");
     assert_eq!(v["f_max_n"], 0.16);

@@ -6,7 +6,7 @@
 //! `--hang-at`, a fault injected at a moment of a hop), or is stopped from outside once its
 //! checkpoint shows a handled flower: no test waits for a fixed time before a fault.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Stdio};
 use std::time::Duration;
 
@@ -15,6 +15,25 @@ use crate::harness::{finish, output_within};
 /// The failsafe tests assert wall-clock reaction times: they run one at a time, so that they
 /// do not load the machine for each other.
 static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// What a failsafe test holds while it runs: its turn ([`SERIAL`]), a bus of its own, a folder.
+struct Alone {
+    _serial: std::sync::MutexGuard<'static, ()>,
+    _bus: crate::harness::IsolatedBus,
+    dir: tempfile::TempDir,
+    /// The mission's output folder in `dir`.
+    out: PathBuf,
+}
+
+fn alone(bus: &str, out: &str) -> Alone {
+    let dir = tempfile::tempdir().unwrap();
+    Alone {
+        _serial: SERIAL.lock().unwrap_or_else(|e| e.into_inner()),
+        _bus: crate::harness::isolated_bus(bus),
+        out: dir.path().join(out),
+        dir,
+    }
+}
 
 /// The SPEC's bound on noticing a lost autopilot (formulation §7).
 const REACTION: f64 = 0.050;
@@ -137,13 +156,27 @@ fn summary_at(out: &Path) -> serde_json::Value {
 /// Asserts the failsafe's outcome: it ended the mission, landed without a crash, and what the
 /// log measured is within the bounds.
 fn assert_failsafe(out: &Path, hold: f64, bound: f64, what: &str) -> Measured {
+    let (summary, m) = failsafe_within(out, hold, bound, what, (100.0, 10.0));
+    let why = summary["end"]["reason"].as_str().unwrap();
+    assert!(why.contains("then landed"), "{what}: {why}");
+    m
+}
+
+/// The failsafe's outcome in `out` over a field of (length, width) m: it ended the mission
+/// with the takeover logged, and the log's reaction, drift while holding, touchdown speed and
+/// place are within the bounds. Returns the summary and the measures.
+fn failsafe_within(
+    out: &Path,
+    hold: f64,
+    bound: f64,
+    what: &str,
+    (length, width): (f64, f64),
+) -> (serde_json::Value, Measured) {
     let summary = summary_at(out);
     assert_eq!(summary["end"]["kind"], "failsafe", "{what}: {summary}");
     let events = json_messages(&out.join("mission.mcap"), "/aps/events");
     assert_takeovers(&events, &summary, 1, what);
-    let why = summary["end"]["reason"].as_str().unwrap();
-    assert!(why.contains("then landed"), "{what}: {why}");
-    let m = measure(&out.join("mission.mcap"), hold, 100.0, 10.0);
+    let m = measure(&out.join("mission.mcap"), hold, length, width);
     eprintln!("{what}: {m:?}");
     assert!(
         m.reaction > 0.0 && m.reaction <= bound,
@@ -163,7 +196,7 @@ fn assert_failsafe(out: &Path, hold: f64, bound: f64, what: &str) -> Measured {
         m.touchdown
     );
     assert!(m.in_field, "{what}: left the field under the failsafe");
-    m
+    (summary, m)
 }
 
 /// Flies mission `id` as two nodes (world and autopilot) on `flowers` flowers with `world`
@@ -199,10 +232,8 @@ fn opts<'a>(extra: &[&'a str]) -> Vec<&'a str> {
 
 #[test]
 fn r24_a_killed_autopilot_is_noticed_within_50_ms_and_the_vehicle_holds_then_lands() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let _bus = crate::harness::isolated_bus("fs_kill");
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("killed");
+    let alone = alone("fs_kill", "killed");
+    let out = alone.out.clone();
     // Killed (SIGKILL) while flying to its second flower.
     let code = fly_pair(
         0xfa01,
@@ -220,10 +251,8 @@ fn r24_a_killed_autopilot_is_noticed_within_50_ms_and_the_vehicle_holds_then_lan
 fn r24_a_stopped_autopilot_is_noticed_within_50_ms_of_its_last_beat_and_the_vehicle_holds_then_lands()
  {
     use nix::sys::signal::{Signal, kill};
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let _bus = crate::harness::isolated_bus("fs_stop");
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("stopped");
+    let alone = alone("fs_stop", "stopped");
+    let (dir, out) = (&alone.dir, alone.out.clone());
     let checkpoint = dir.path().join("autopilot.json");
     let mut pilot_opts = opts(&["--checkpoint"]);
     let cp = checkpoint.to_str().unwrap().to_string();
@@ -235,17 +264,7 @@ fn r24_a_stopped_autopilot_is_noticed_within_50_ms_of_its_last_beat_and_the_vehi
         &pilot_opts,
         |pilot| {
             // Stopped (SIGSTOP) once a flower is handled: alive, but silent.
-            let t0 = std::time::Instant::now();
-            let handled = || {
-                std::fs::read(&checkpoint)
-                    .ok()
-                    .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-                    .is_some_and(|c| c["visited"].as_array().is_some_and(|v| !v.is_empty()))
-            };
-            while !handled() {
-                assert!(t0.elapsed() < Duration::from_secs(120), "no flower handled");
-                std::thread::sleep(Duration::from_millis(2));
-            }
+            crate::harness::wait_for_a_visited_flower(&checkpoint);
             let pid = nix::unistd::Pid::from_raw(i32::try_from(pilot.id()).unwrap());
             kill(pid, Signal::SIGSTOP).unwrap();
         },
@@ -257,10 +276,8 @@ fn r24_a_stopped_autopilot_is_noticed_within_50_ms_of_its_last_beat_and_the_vehi
 
 #[test]
 fn r24_an_autopilot_that_beats_but_stops_answering_is_lost_at_its_deadline() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let _bus = crate::harness::isolated_bus("fs_hang");
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("hung");
+    let alone = alone("fs_hang", "hung");
+    let out = alone.out.clone();
     // A tick that never ends while dwelling at the second flower; the heartbeat goes on.
     let code = fly_pair(
         0xfa03,
@@ -278,15 +295,12 @@ fn r24_an_autopilot_that_beats_but_stops_answering_is_lost_at_its_deadline() {
 
 #[test]
 fn r24_in_real_time_a_killed_or_hung_autopilot_is_noticed_and_the_vehicle_holds_then_lands() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let _bus = crate::harness::isolated_bus("fs_rt");
-    let dir = tempfile::tempdir().unwrap();
-    let config = dir.path().join("small.toml");
-    std::fs::write(
-        &config,
+    let alone = alone("fs_rt", "rt");
+    let dir = &alone.dir;
+    let config = crate::harness::write_file(
+        dir.path().join("small.toml"),
         "[field]\nflowers = 3\nlength = 12.0\nwidth = 4.0\n",
-    )
-    .unwrap();
+    );
     let cfg = config.to_str().unwrap();
     let base = ["--config", cfg, "--seed", "1", "--repeatable"];
     for (tag, fault, deadline) in [
@@ -325,29 +339,9 @@ fn r24_in_real_time_a_killed_or_hung_autopilot_is_noticed_and_the_vehicle_holds_
     }
 }
 
-/// [`assert_failsafe`] on the 12 m × 4 m field.
+/// [`failsafe_within`] on the 12 m × 4 m field.
 fn measure_small(out: &Path, hold: f64, what: &str, bound: f64) -> Measured {
-    let summary = summary_at(out);
-    assert_eq!(summary["end"]["kind"], "failsafe", "{what}: {summary}");
-    let events = json_messages(&out.join("mission.mcap"), "/aps/events");
-    assert_takeovers(&events, &summary, 1, what);
-    let m = measure(&out.join("mission.mcap"), hold, 12.0, 4.0);
-    eprintln!("{what}: {m:?}");
-    assert!(
-        m.reaction > 0.0 && m.reaction <= bound,
-        "{what}: reaction {:.1} ms (bound {:.0} ms): {}",
-        m.reaction * 1e3,
-        bound * 1e3,
-        m.reason
-    );
-    assert!(m.drift <= HOLD_DRIFT, "{what}: drifted {:.3} m", m.drift);
-    assert!(
-        m.touchdown <= TOUCHDOWN,
-        "{what}: touched down at {:.3} m/s",
-        m.touchdown
-    );
-    assert!(m.in_field, "{what}: left the field");
-    m
+    failsafe_within(out, hold, bound, what, (12.0, 4.0)).1
 }
 
 /// Checks the failsafe's takeovers in a log's `events` against the `summary`: `kills` of them
@@ -476,20 +470,7 @@ fn r24_a_kill_at_any_moment_of_a_hop_never_visits_a_flower_twice_nor_loses_one()
             assert_eq!(summary["end"]["kind"], "completed", "{what}: {summary}");
             let events = json_messages(&out.join("mission.mcap"), "/aps/events");
             assert_takeovers(&events, &summary, 1, &what);
-            let order: Vec<u64> = summary["visit_order"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|v| v.as_u64().unwrap())
-                .collect();
-            let mut unique = order.clone();
-            unique.sort_unstable();
-            unique.dedup();
-            assert_eq!(
-                unique.len(),
-                order.len(),
-                "{what}: visited twice: {order:?}"
-            );
+            crate::harness::assert_visited_once(&summary, &what);
             // No more duplicate visits the kill could have caused than the run without it has
             // by the same moment. A duplicate is the kill's suspect when either of its two
             // candidates (the one flown to again, the one the flower was pollinated under) was

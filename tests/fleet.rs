@@ -3,7 +3,7 @@
 //! default settings — the pilot's node step and re-solve interval derived from the vehicle, the
 //! tracker designed for its motor lag — with every flower pollinated and no crash.
 
-use crate::harness::{repo_data, run, stderr};
+use crate::harness::{repo_data, run_line, stderr};
 
 fn flies_every_flower(vehicle: &str) {
     let dir = tempfile::tempdir().unwrap();
@@ -13,17 +13,10 @@ fn flies_every_flower(vehicle: &str) {
         vehicle.to_string()
     };
     let out = dir.path().join("run");
-    let o = run(&[
-        "mission",
-        "--vehicle",
-        &spec,
-        "--flowers",
-        "10",
-        "--quiet",
-        "--json",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run_line(
+        "mission --vehicle {} --flowers 10 --quiet --json --out {}",
+        &[&spec, out.to_str().unwrap()],
+    );
     assert!(o.status.success(), "{vehicle}: {}", stderr(&o));
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["end"]["kind"], "completed", "{vehicle}: {}", s["end"]);

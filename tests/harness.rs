@@ -79,6 +79,24 @@ pub fn run(args: &[&str]) -> Output {
     output_within(child, PROCESS_TIMEOUT, &format!("aps {}", args.join(" ")))
 }
 
+/// Runs `aps` with the words of `line` as arguments, each `{}` among them replaced by the next
+/// of `files` (paths stay whole, spaces and all), as [`run`] does.
+pub fn run_line(line: &str, files: &[&str]) -> Output {
+    let mut files = files.iter();
+    let args: Vec<&str> = line
+        .split_whitespace()
+        .map(|w| match w {
+            "{}" => files
+                .next()
+                .copied()
+                .expect("a file for every {} of the line"),
+            w => w,
+        })
+        .collect();
+    assert!(files.next().is_none(), "more files than {{}} in `{line}`");
+    run(&args)
+}
+
 /// Waits for `child` (its standard output and error piped, or not) at most `timeout`, and
 /// returns its output; past the timeout it kills it and fails the test, naming `what` and
 /// showing its standard error so far.
@@ -182,4 +200,44 @@ pub fn repo_data(name: &str) -> PathBuf {
         .join(name);
     assert!(p.exists(), "test data {} is missing", p.display());
     p
+}
+
+/// The candidates a summary's `visit_order` names, each once (a candidate flown to twice fails
+/// the test, with `what`).
+pub fn assert_visited_once(summary: &serde_json::Value, what: &str) {
+    let order: Vec<u64> = summary["visit_order"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{what}: the summary has no visit_order: {summary}"))
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    let mut unique = order.clone();
+    unique.sort_unstable();
+    unique.dedup();
+    assert_eq!(
+        unique.len(),
+        order.len(),
+        "{what}: a candidate visited twice: {order:?}"
+    );
+}
+
+/// Writes `text` to `path` (a test's input file) and returns the path.
+pub fn write_file(path: PathBuf, text: &str) -> PathBuf {
+    std::fs::write(&path, text).unwrap_or_else(|e| panic!("cannot write {}: {e}", path.display()));
+    path
+}
+
+/// Waits (at most 120 s) until the autopilot checkpoint at `checkpoint` has a visited flower.
+pub fn wait_for_a_visited_flower(checkpoint: &std::path::Path) {
+    let t0 = std::time::Instant::now();
+    let visited = || {
+        std::fs::read(checkpoint)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .is_some_and(|c| c["visited"].as_array().is_some_and(|v| !v.is_empty()))
+    };
+    while !visited() {
+        assert!(t0.elapsed().as_secs() < 120, "no flower handled in 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
 }

@@ -326,20 +326,7 @@ fn restart_after_first_flower(rig: &mut Rig, perception: bool) -> (Vec<Event>, V
             .any(|e| matches!(e, Event::FlowerDone { .. })),
         "{reports:?}"
     );
-    let known = known_flowers(perception);
-    rig.autopilot = Autopilot::resume(
-        &VehicleParams::paper(),
-        AutopilotSettings {
-            perception: perception.into(),
-            ..AutopilotSettings::default()
-        },
-        &DetectorSettings::default(),
-        MissionArea::new(field(), None, None),
-        &known,
-        &checkpoint,
-        &rig.x,
-    )
-    .unwrap();
+    rig.autopilot = resumed(perception, &checkpoint, &rig.x).unwrap();
     rig.log.clear();
     (before, reports)
 }
@@ -356,6 +343,26 @@ fn known_flowers(perception: bool) -> Vec<aps_core::flowers::Flower> {
             position: *p,
         })
         .collect()
+}
+
+/// The paper's vehicle's autopilot over [`field`] resumed from `checkpoint` at `x`.
+fn resumed(
+    perception: bool,
+    checkpoint: &Checkpoint,
+    x: &State,
+) -> Result<Autopilot, AutopilotError> {
+    Autopilot::resume(
+        &VehicleParams::paper(),
+        AutopilotSettings {
+            perception: perception.into(),
+            ..AutopilotSettings::default()
+        },
+        &DetectorSettings::default(),
+        MissionArea::new(field(), None, None),
+        &known_flowers(perception),
+        checkpoint,
+        x,
+    )
 }
 
 fn done_ids(ev: &[Event]) -> Vec<u32> {
@@ -417,20 +424,7 @@ fn checkpoints_that_do_not_fit_the_mission_are_refused() {
     rig.autopilot.command(Command::Start).unwrap();
     let _ = restart_after_first_flower(&mut rig, true).0;
     let good = rig.autopilot.checkpoint();
-    let resume = |c: &Checkpoint, perception: bool| {
-        Autopilot::resume(
-            &VehicleParams::paper(),
-            AutopilotSettings {
-                perception: perception.into(),
-                ..AutopilotSettings::default()
-            },
-            &DetectorSettings::default(),
-            MissionArea::new(field(), None, None),
-            &known_flowers(perception),
-            c,
-            &start_state(),
-        )
-    };
+    let resume = |c: &Checkpoint, perception: bool| resumed(perception, c, &start_state());
     assert!(resume(&good, true).is_ok());
     let mut cases: Vec<(Checkpoint, bool, &str)> = Vec::new();
     let mut c = good.clone();
@@ -493,19 +487,7 @@ fn a_checkpoint_of_the_take_off_tick_makes_the_resumed_autopilot_repeat_the_take
         "{:?}",
         checkpoint.reports
     );
-    rig.autopilot = Autopilot::resume(
-        &VehicleParams::paper(),
-        AutopilotSettings {
-            perception: false.into(),
-            ..AutopilotSettings::default()
-        },
-        &DetectorSettings::default(),
-        MissionArea::new(field(), None, None),
-        &known_flowers(false),
-        &checkpoint,
-        &rig.x,
-    )
-    .unwrap();
+    rig.autopilot = resumed(false, &checkpoint, &rig.x).unwrap();
     // A second start is refused (it is flying), and the first tick repeats the take-off.
     assert!(rig.autopilot.command(Command::Start).is_err());
     rig.step().unwrap();

@@ -38,6 +38,37 @@ enum Kind {
     Asymmetric,
 }
 
+/// Solves `p` from both first paths and checks each answer certified at `optimum` (to 10⁻⁹);
+/// returns how many it checked.
+fn assert_both_starts_reach(p: &PathProblem, optimum: f64, what: &str) -> usize {
+    let results = both_starts(p);
+    for r in &results {
+        assert_certified(r, what);
+        assert!(
+            (r.length - optimum).abs() <= 1e-9 * optimum,
+            "{what}: exact {} vs the optimum {optimum}",
+            r.length
+        );
+    }
+    results.len()
+}
+
+/// Every kind of instance of `n` points at cost `scale`, free and fixed end, seeds 0–2, with a
+/// name and the brute-force optimum.
+fn small_cases(n: usize, scale: f64) -> Vec<(String, PathProblem, PathResult)> {
+    let mut out = Vec::new();
+    for kind in [Kind::Row, Kind::Symmetric, Kind::Asymmetric] {
+        for fixed in [false, true] {
+            for seed in 0..3 {
+                let p = instance(kind, n, fixed, seed, scale);
+                let best = brute_force(&p).unwrap();
+                out.push((format!("{kind:?} fixed={fixed} seed={seed}"), p, best));
+            }
+        }
+    }
+    out
+}
+
 fn instance(kind: Kind, n: usize, fixed: bool, seed: u64, scale: f64) -> PathProblem {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let k = n + 1 + usize::from(fixed);
@@ -202,15 +233,7 @@ fn exact_matches_dynamic_programming_from_thirteen_to_sixteen_over_many_seeds() 
                     let p = instance(kind, n, fixed, 100 + seed, 1.0);
                     let dp = subset_dp(&p);
                     let what = format!("{kind:?} n={n} fixed={fixed} seed={}", 100 + seed);
-                    for r in both_starts(&p) {
-                        assert_certified(&r, &what);
-                        assert!(
-                            (r.length - dp).abs() <= 1e-9 * dp,
-                            "{what}: exact {} vs DP {dp}",
-                            r.length
-                        );
-                        checked += 1;
-                    }
+                    checked += assert_both_starts_reach(&p, dp, &what);
                 }
             }
         }
@@ -226,14 +249,7 @@ fn exact_matches_dynamic_programming_on_rows_of_twenty() {
             let p = instance(Kind::Row, 20, fixed, seed, 1.0);
             let dp = subset_dp(&p);
             let what = format!("Row n=20 fixed={fixed} seed={seed}");
-            for r in both_starts(&p) {
-                assert_certified(&r, &what);
-                assert!(
-                    (r.length - dp).abs() <= 1e-9 * dp,
-                    "{what}: exact {} vs DP {dp}",
-                    r.length
-                );
-            }
+            assert_both_starts_reach(&p, dp, &what);
         }
     }
 }
@@ -340,20 +356,13 @@ fn r9_fixed_end_row_is_not_proven_from_a_longer_path() {
 fn r9_large_costs_keep_forced_edges_in_the_tree() {
     // Costs of 10¹³–10¹⁵ used to beat the fixed −10¹² offset that kept forced edges in the
     // 1-tree; the bound must hold at any scale.
-    for kind in [Kind::Row, Kind::Symmetric, Kind::Asymmetric] {
-        for fixed in [false, true] {
-            for seed in 0..3 {
-                let p = instance(kind, 8, fixed, seed, 1e13);
-                let best = brute_force(&p).unwrap();
-                for r in both_starts(&p) {
-                    let what = format!("{kind:?} fixed={fixed} seed={seed}");
-                    assert_certified(&r, &what);
-                    assert!(
-                        (r.length - best.length).abs() <= 1e-9 * best.length,
-                        "{what}"
-                    );
-                }
-            }
+    for (what, p, best) in small_cases(8, 1e13) {
+        for r in both_starts(&p) {
+            assert_certified(&r, &what);
+            assert!(
+                (r.length - best.length).abs() <= 1e-9 * best.length,
+                "{what}"
+            );
         }
     }
 }
@@ -362,33 +371,27 @@ fn r9_large_costs_keep_forced_edges_in_the_tree() {
 fn limited_searches_report_real_bounds() {
     // A search cut short must return a bound no higher than the true optimum, and a status
     // that is not `Optimal` unless the proof was complete.
-    for kind in [Kind::Row, Kind::Symmetric, Kind::Asymmetric] {
-        for fixed in [false, true] {
-            for seed in 0..3 {
-                let p = instance(kind, 10, fixed, seed, 1.0);
-                let best = brute_force(&p).unwrap();
-                for node_limit in [1, 2, 5] {
-                    let r = HeldKarp::new(ExactSettings {
-                        node_limit: Some(node_limit),
-                        root_iterations: 5,
-                        node_iterations: 2,
-                        polish_start: false,
-                        ..ExactSettings::default()
-                    })
-                    .unwrap()
-                    .solve_from(&p, &bad_order(&p), &MonotonicClock::new())
-                    .unwrap();
-                    let what = format!("{kind:?} fixed={fixed} seed={seed} limit={node_limit}");
-                    assert!(p.is_valid_order(&r.order), "{what}");
-                    if let Some(lb) = r.lower_bound {
-                        assert!(lb <= best.length * (1.0 + 1e-12), "{what}: bound {lb}");
-                    }
-                    match r.status {
-                        Status::Optimal => assert!((r.length - best.length).abs() < 1e-9),
-                        Status::NodeLimit => {}
-                        s => panic!("{what}: status {s:?}"),
-                    }
-                }
+    for (case, p, best) in small_cases(10, 1.0) {
+        for node_limit in [1, 2, 5] {
+            let r = HeldKarp::new(ExactSettings {
+                node_limit: Some(node_limit),
+                root_iterations: 5,
+                node_iterations: 2,
+                polish_start: false,
+                ..ExactSettings::default()
+            })
+            .unwrap()
+            .solve_from(&p, &bad_order(&p), &MonotonicClock::new())
+            .unwrap();
+            let what = format!("{case} limit={node_limit}");
+            assert!(p.is_valid_order(&r.order), "{what}");
+            if let Some(lb) = r.lower_bound {
+                assert!(lb <= best.length * (1.0 + 1e-12), "{what}: bound {lb}");
+            }
+            match r.status {
+                Status::Optimal => assert!((r.length - best.length).abs() < 1e-9),
+                Status::NodeLimit => {}
+                s => panic!("{what}: status {s:?}"),
             }
         }
     }

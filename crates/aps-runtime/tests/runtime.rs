@@ -14,7 +14,7 @@ use aps_core::vehicle::{Vehicle, VehicleParams};
 use aps_runtime::autopilot_node::{AutopilotNode, NodeEnd};
 use aps_runtime::bus::{Bus, BusConfig};
 use aps_runtime::world_node::{Failsafe, WorldNode};
-use aps_sim::mission::{MissionSettings, MissionSummary, NoObserver, SimSide, fly_mission};
+use aps_sim::mission::{MissionSettings, MissionSummary, NoObserver, SimSide};
 
 fn settings(perception: bool, seed: u64) -> MissionSettings {
     let mut s = MissionSettings {
@@ -112,15 +112,7 @@ fn over_ipc(map: &FlowerMap, s: &MissionSettings, tag: &str) -> MissionSummary {
 }
 
 fn in_process(map: &FlowerMap, s: &MissionSettings) -> MissionSummary {
-    fly_mission(
-        &VehicleParams::paper(),
-        map,
-        s,
-        &MonotonicClock::new(),
-        None,
-        &mut NoObserver,
-    )
-    .unwrap()
+    aps_sim::mission::fly(&VehicleParams::paper(), map, s).unwrap()
 }
 
 #[test]

@@ -2,12 +2,9 @@
 //! -- [flowers] [perception 0|1] [wind m/s] [seed]`. The full command-line tool is `aps mission`.
 #![allow(clippy::unwrap_used, missing_docs)]
 
-use nalgebra::Vector3;
-
-use aps_core::clock::MonotonicClock;
 use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_core::vehicle::VehicleParams;
-use aps_sim::mission::{MissionSettings, NoObserver, fly_mission};
+use aps_sim::mission::{MissionSettings, fly};
 use aps_sim::wind::WindSettings;
 
 fn main() {
@@ -23,27 +20,10 @@ fn main() {
     };
     let field = FieldBounds::new(length, 10.0);
     let map = FlowerMap::uniform(n, field, 0.2, seed).unwrap();
-    let mut s = MissionSettings {
-        seed,
-        field: Some(field),
-        ..MissionSettings::default()
-    };
+    let mut s = MissionSettings::for_field(field, seed);
     s.autopilot.perception = perception.into();
-    s.sim.wind = WindSettings {
-        steady: Vector3::new(0.0, wind, 0.0),
-        gust_std: 0.3 * wind,
-        ..WindSettings::calm()
-    };
-    let clock = MonotonicClock::new();
-    let sum = fly_mission(
-        &VehicleParams::paper(),
-        &map,
-        &s,
-        &clock,
-        None,
-        &mut NoObserver,
-    )
-    .unwrap();
+    s.sim.wind = WindSettings::across_row(wind);
+    let sum = fly(&VehicleParams::paper(), &map, &s).unwrap();
     let mut v = serde_json::to_value(&sum).unwrap();
     v.as_object_mut().unwrap().remove("flowers");
     v.as_object_mut().unwrap().remove("visit_order");

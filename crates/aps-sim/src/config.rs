@@ -126,8 +126,7 @@ pub struct Overrides {
     pub repeatable: bool,
 }
 
-/// The gusts of an overridden steady wind: their σ per axis is this times its speed.
-pub const GUST_PER_WIND: f64 = 0.3;
+pub use crate::wind::GUST_PER_WIND;
 
 impl Overrides {
     /// Lays the overrides that are set over `config`.

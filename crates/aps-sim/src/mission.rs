@@ -35,6 +35,23 @@ pub use crate::summary::{
     ErrorStats, FlowerOutcome, FlowerRecord, MissionEnd, MissionSummary, TimeStats,
 };
 
+/// Flies a whole mission on the system clock, with no stop and no observer: [`fly_mission`]
+/// for a caller that needs only the summary.
+pub fn fly(
+    vehicle: &impl VehicleSpec,
+    map: &FlowerMap,
+    settings: &MissionSettings,
+) -> Result<MissionSummary, MissionError> {
+    fly_mission(
+        vehicle,
+        map,
+        settings,
+        &aps_core::clock::MonotonicClock::new(),
+        None,
+        &mut NoObserver,
+    )
+}
+
 /// Flies a mission over the true flowers of `map` with `vehicle` (see [`Mission`]) to its end.
 /// `clock` measures wall time only; `stop` (e.g. set by a Ctrl-C handler) ends the mission at
 /// the next control step.

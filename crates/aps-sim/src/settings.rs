@@ -173,6 +173,15 @@ impl Default for MissionSettings {
 }
 
 impl MissionSettings {
+    /// The default mission over `field` with `seed` (the rest of the settings default).
+    pub fn for_field(field: FieldBounds, seed: u64) -> Self {
+        Self {
+            seed,
+            field: Some(field),
+            ..Self::default()
+        }
+    }
+
     /// The camera as the autopilot believes it is: [`Self::camera_belief`], or the truth.
     pub fn onboard_camera(&self) -> &DetectorSettings {
         self.camera_belief.as_ref().unwrap_or(&self.detector)

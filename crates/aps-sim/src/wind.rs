@@ -8,6 +8,9 @@ use aps_core::random::standard_normal;
 
 use crate::SimError;
 
+/// The gusts of an overridden steady wind: their σ per axis is this times its speed.
+pub const GUST_PER_WIND: f64 = 0.3;
+
 /// Wind settings.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -15,7 +18,7 @@ pub struct WindSettings {
     /// Steady wind (m/s, world frame). Default a light breeze across the row, (0, 1, 0).
     pub steady: Vector3<f64>,
     /// Standard deviation of the gusts per axis (m/s). Default 0.3
-    /// ([`crate::config::GUST_PER_WIND`] × the steady speed).
+    /// ([`GUST_PER_WIND`] × the steady speed).
     pub gust_std: f64,
     /// Correlation time of the gusts (s). Default 2.
     pub gust_time_constant: f64,
@@ -45,6 +48,16 @@ impl WindSettings {
             gust_std: 0.0,
             gust_time_constant: 2.0,
             seed: 0,
+        }
+    }
+
+    /// A steady wind of `speed` m/s across the row (+y) with gusts of
+    /// [`GUST_PER_WIND`] × its speed, as `aps mission --wind` sets it.
+    pub fn across_row(speed: f64) -> Self {
+        Self {
+            steady: Vector3::new(0.0, speed, 0.0),
+            gust_std: GUST_PER_WIND * speed.abs(),
+            ..Self::calm()
         }
     }
 

@@ -1,6 +1,9 @@
 //! The coupled mission: outcomes, failure modes, determinism and the MCAP log.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod common;
+use common::settings;
+
 use std::io::Cursor;
 
 use nalgebra::{Point3, Vector3};
@@ -13,32 +16,9 @@ use aps_sim::mission::{
     FlowerOutcome, Hold, MissionEnd, MissionError, MissionSettings, MissionSummary, NoObserver,
     fly_mission,
 };
-use aps_sim::wind::WindSettings;
-
-fn settings(field: FieldBounds, perception: bool, wind: f64, seed: u64) -> MissionSettings {
-    let mut s = MissionSettings {
-        seed,
-        field: Some(field),
-        ..MissionSettings::default()
-    };
-    s.autopilot.perception = perception.into();
-    s.sim.wind = WindSettings {
-        steady: Vector3::new(0.0, wind, 0.0),
-        gust_std: 0.3 * wind,
-        ..WindSettings::calm()
-    };
-    s
-}
 
 fn run(map: &FlowerMap, s: &MissionSettings) -> Result<MissionSummary, MissionError> {
-    fly_mission(
-        &VehicleParams::paper(),
-        map,
-        s,
-        &MonotonicClock::new(),
-        None,
-        &mut NoObserver,
-    )
+    aps_sim::mission::fly(&VehicleParams::paper(), map, s)
 }
 
 fn fly(map: &FlowerMap, s: &MissionSettings) -> MissionSummary {

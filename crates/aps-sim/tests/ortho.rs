@@ -20,18 +20,7 @@ fn detect(o: &Ortho) -> Vec<[f64; 2]> {
 
 /// A detector's detections in world metres.
 fn detect_with(d: &mut dyn Detector, o: &Ortho) -> Vec<[f64; 2]> {
-    let tile = Tile {
-        image: RgbView::new(o.width, o.height, &o.pixels).unwrap(),
-        gsd: o.gsd,
-    };
-    let mut out = Vec::new();
-    d.detect(&tile, &mut out).unwrap();
-    out.iter()
-        .map(|p| {
-            let w = o.world(p.x, p.y);
-            [w.x, w.y]
-        })
-        .collect()
+    o.detect(d).unwrap()
 }
 
 /// A detector's detections over `o` in tiles of `size` px (`aps_vision::tiled`), and the
@@ -88,15 +77,7 @@ fn the_classical_detector_finds_rendered_flowers_at_2_5_and_4_mm_per_pixel() {
         (6, Mulch::Black, 0.7, false, Some(70), false, false),
     ] {
         for gsd in [0.0025, 0.004] {
-            let s = OrthoSettings {
-                gsd,
-                mulch,
-                sun,
-                seed,
-                blur,
-                jpeg_quality,
-                ..OrthoSettings::default()
-            };
+            let s = aps_sim::ortho::scene_settings((seed, mulch, sun, blur, jpeg_quality), gsd);
             let r = scored(&s, seed);
             eprintln!(
                 "seed {seed} {mulch:?} sun {sun} blur {blur} JPEG {jpeg_quality:?} gsd {gsd}: F1 {:.3} (P {:.3}, R {:.3}, {} of {} visible), RMSE {:.1} mm",
@@ -120,20 +101,12 @@ fn the_classical_detector_finds_rendered_flowers_at_2_5_and_4_mm_per_pixel() {
     assert!(worst.1 >= 0.90, "F1 {:.3} at 4 mm/px", worst.1);
 }
 
-/// Scene `seed`'s field with every flower hidden — leaves, mulch and 30 distractors per m²
-/// only — and its area (m²).
+/// Scene `seed`'s field with distractors only ([`aps_sim::ortho::distractors_only`]), checked
+/// to hold no visible flower, and its area (m²).
 fn distractors_only(seed: u64, mulch: Mulch) -> (aps_sim::ortho::Ortho, f64) {
-    let (map, bounds) = field(seed);
-    let s = OrthoSettings {
-        hidden: 1.0,
-        distractors: 30.0,
-        mulch,
-        seed,
-        ..OrthoSettings::default()
-    };
-    let o = render(&map, &bounds, &s).unwrap();
+    let (o, area) = aps_sim::ortho::distractors_only(seed, mulch).unwrap();
     assert!(o.visible().is_empty());
-    (o, bounds.length() * bounds.width())
+    (o, area)
 }
 
 #[test]
@@ -219,15 +192,7 @@ fn the_learned_detector_meets_the_targets_on_every_scene_and_beats_the_classical
     let mut failures = Vec::new();
     for (seed, mulch, sun, blur, jpeg_quality) in aps_sim::ortho::HELD_OUT_SCENES {
         for gsd in [0.0025, 0.004] {
-            let s = OrthoSettings {
-                gsd,
-                mulch,
-                sun,
-                seed,
-                blur,
-                jpeg_quality,
-                ..OrthoSettings::default()
-            };
+            let s = aps_sim::ortho::scene_settings((seed, mulch, sun, blur, jpeg_quality), gsd);
             let (map, bounds) = field(seed);
             let o = render(&map, &bounds, &s).unwrap();
             let m = evaluate(&o.visible(), &detect_with(&mut model, &o), 0.02);

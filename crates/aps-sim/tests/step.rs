@@ -2,28 +2,15 @@
 //! and the Gymnasium core ([`aps_sim::env`]) built on it.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod common;
+use common::settings;
+
 use nalgebra::Vector3;
 
 use aps_core::clock::{MonotonicClock, SteppingClock};
 use aps_core::flowers::{FieldBounds, FlowerMap};
 use aps_core::vehicle::VehicleParams;
-use aps_sim::mission::{MissionEnd, MissionError, MissionSettings, NoObserver};
-use aps_sim::wind::WindSettings;
-
-fn settings(field: FieldBounds, perception: bool, wind: f64, seed: u64) -> MissionSettings {
-    let mut s = MissionSettings {
-        seed,
-        field: Some(field),
-        ..MissionSettings::default()
-    };
-    s.autopilot.perception = perception.into();
-    s.sim.wind = WindSettings {
-        steady: Vector3::new(0.0, wind, 0.0),
-        gust_std: 0.3 * wind,
-        ..WindSettings::calm()
-    };
-    s
-}
+use aps_sim::mission::{MissionEnd, MissionError, NoObserver};
 
 /// An answerer of one's own around the autopilot (what a runtime or a test harness writes):
 /// counts the ticks and the frames it was given, and answers with the autopilot's tick.

@@ -2,23 +2,19 @@
 //! (the fleet's table or JSON summary, summary.json, field.svg with one colour per drone,
 //! mission.toml). The fleet's MCAP log is not written yet: the command says so.
 
-use std::path::PathBuf;
-
 use anyhow::Result;
 
 use aps::config::MissionConfig;
 use aps::core::clock::{Clock, MonotonicClock};
 use aps::core::flowers::FieldBounds;
-use aps::core::vehicle::VehicleParams;
 use aps::sim::fleet::{FleetMission, FleetSettings};
-use aps::sim::mission::{
-    Event, FlowerOutcome, MissionEnd, MissionObserver, Sample, check_map_in_field,
-};
+use aps::sim::mission::{Event, FlowerOutcome, MissionEnd, MissionObserver, Sample};
 use aps::sim::summary::FleetSummary;
 use aps::svg::{Plot, Series, Style};
 
-use super::run::{field_outline, outcome_series, output_folder, progress_bar, stop_on_interrupt};
-use crate::cmd::write_atomically;
+use super::run::{
+    Outputs, field_outline, outcome_series, prepare, progress_bar, stop_on_interrupt,
+};
 
 /// Colours of the drones' paths, in turn.
 const COLOURS: [&str; 8] = [
@@ -72,72 +68,45 @@ pub struct FleetRun {
     pub config: MissionConfig,
     /// The fleet.
     pub fleet: FleetSettings,
-    /// Output folder (None: a fresh `out/mission-NNN`).
-    pub out: Option<PathBuf>,
-    /// Overwrite files in an existing --out folder.
-    pub force: bool,
-    /// Print the JSON summary instead of the table.
-    pub json: bool,
-    /// No progress bar.
-    pub quiet: bool,
-    /// Check everything and print the effective configuration; do not fly.
-    pub dry_run: bool,
+    /// Where and how the outputs are written.
+    pub outputs: Outputs,
 }
 
 /// Flies a fleet's mission and writes its outputs; returns the summary (`None` for a dry
 /// run).
 pub fn run(r: FleetRun) -> Result<Option<FleetSummary>> {
-    let cfg = &r.config;
-    let (vehicle, notes) = VehicleParams::load(&cfg.vehicle.spec)?;
-    let (map, field) = cfg.flower_map()?;
-    check_map_in_field(&map, &field)?;
-    let settings = cfg.settings(field)?;
+    let p = prepare(&r.config)?;
     // Everything the fleet needs is checked before take-off (pads, shares, settings): the
     // mission is built here, and flown below.
     let clock = MonotonicClock::new();
     let t_wall = clock.now();
-    let mission = FleetMission::new(&vehicle, &map, &settings, &r.fleet)?;
-    let effective = cfg.to_toml()?;
-    if r.dry_run {
-        print!("{effective}");
-        eprintln!(
-            "configuration, vehicle, map and fleet are valid: {} drones, {} flowers over {} m × {} m",
-            r.fleet.drones,
-            map.len(),
-            field.length(),
-            field.width()
-        );
+    let mission = FleetMission::new(&p.vehicle, &p.map, &p.settings, &r.fleet)?;
+    let valid = format!(
+        "configuration, vehicle, map and fleet are valid: {} drones, {} flowers over {} m × {} m",
+        r.fleet.drones,
+        p.map.len(),
+        p.field.length(),
+        p.field.width()
+    );
+    let Some(out) = r.outputs.open(&p, &valid)? else {
         return Ok(None);
-    }
-    let out = output_folder(r.out.as_deref(), r.force)?;
-    for n in notes {
-        eprintln!("note: {n}");
-    }
-    write_atomically(&out.join("mission.toml"), &effective, true)?;
+    };
+    let (map, field) = (p.map, p.field);
     let stop = stop_on_interrupt()?;
     let mut rec = FleetRecorder {
         drone: 0,
         flown: vec![Vec::new(); r.fleet.drones],
         pollinated: 0,
-        progress: progress_bar(r.quiet),
+        progress: progress_bar(r.outputs.quiet),
         flowers: map.len(),
     };
     let summary = mission.fly(&clock, t_wall, Some(&stop), &mut rec)?;
     if let Some(p) = &rec.progress {
         p.finish_and_clear();
     }
-    let json = serde_json::to_string_pretty(&summary)?;
-    write_atomically(&out.join("summary.json"), &format!("{json}\n"), true)?;
-    write_atomically(
-        &out.join("field.svg"),
-        &field_svg(&summary, &rec, &field),
-        true,
-    )?;
-    if r.json {
-        println!("{json}");
-    } else {
-        print_table(&summary);
-    }
+    let svg = field_svg(&summary, &rec, &field);
+    r.outputs
+        .write_summary(&out, &summary, &svg, || print_table(&summary))?;
     eprintln!(
         "wrote {}/: summary.json, field.svg, mission.toml (a fleet's MCAP log is not written yet)",
         out.display()

@@ -94,6 +94,13 @@ pub fn run(a: MissionArgs) -> Result<ExitCode> {
 /// Runs the mission of `a` as `flight` says, writes its outputs, and says how it ended.
 pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
     let config = config_of(&a)?;
+    let outputs = run::Outputs {
+        out: a.out,
+        force: a.force,
+        json: a.json,
+        quiet: a.quiet,
+        dry_run: a.dry_run,
+    };
     if let Some(drones) = a.drones {
         if !matches!(flight, run::Flight::InProcess) {
             anyhow::bail!(
@@ -110,11 +117,7 @@ pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
         let summary = fleet::run(fleet::FleetRun {
             config,
             fleet,
-            out: a.out,
-            force: a.force,
-            json: a.json,
-            quiet: a.quiet,
-            dry_run: a.dry_run,
+            outputs,
         })?;
         return match summary {
             Some(s) => exit_code(&s.end),
@@ -123,11 +126,7 @@ pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
     }
     let summary = run::run(run::MissionRun {
         config,
-        out: a.out,
-        force: a.force,
-        json: a.json,
-        quiet: a.quiet,
-        dry_run: a.dry_run,
+        outputs,
         flight,
     })?;
     let Some(summary) = summary else {

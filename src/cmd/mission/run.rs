@@ -267,11 +267,9 @@ fn fly(
     }
 }
 
-/// What the command needs from the command line.
+/// How a mission's outputs are written (the single drone's and the fleet's).
 #[derive(Debug, Default)]
-pub struct MissionRun {
-    /// The configuration.
-    pub config: MissionConfig,
+pub struct Outputs {
     /// Output folder (None: a fresh `out/mission-NNN`).
     pub out: Option<PathBuf>,
     /// Overwrite files in an existing --out folder.
@@ -282,6 +280,90 @@ pub struct MissionRun {
     pub quiet: bool,
     /// Check everything and print the effective configuration; do not fly.
     pub dry_run: bool,
+}
+
+/// A configuration's parts, checked as they are before any take-off.
+pub struct Prepared {
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// What loading the vehicle noted (printed when the mission flies).
+    pub notes: Vec<String>,
+    /// The flowers.
+    pub map: aps::core::flowers::FlowerMap,
+    /// The field they are in.
+    pub field: FieldBounds,
+    /// The mission's settings.
+    pub settings: MissionSettings,
+    /// The effective configuration as TOML (written as `mission.toml`).
+    pub effective: String,
+}
+
+/// Loads and checks what a configuration names: the vehicle, the map in its field, the
+/// settings.
+pub fn prepare(cfg: &MissionConfig) -> Result<Prepared> {
+    let (vehicle, notes) = VehicleParams::load(&cfg.vehicle.spec)?;
+    let (map, field) = cfg.flower_map()?;
+    check_map_in_field(&map, &field)?;
+    let settings = cfg.settings(field)?;
+    let effective = cfg.to_toml()?;
+    Ok(Prepared {
+        vehicle,
+        notes,
+        map,
+        field,
+        settings,
+        effective,
+    })
+}
+
+impl Outputs {
+    /// For a dry run, prints the effective configuration and `valid` and returns `None`;
+    /// else the output folder, made, with the vehicle's notes printed and `mission.toml`
+    /// written.
+    pub fn open(&self, p: &Prepared, valid: &str) -> Result<Option<PathBuf>> {
+        if self.dry_run {
+            print!("{}", p.effective);
+            eprintln!("{valid}");
+            return Ok(None);
+        }
+        let out = output_folder(self.out.as_deref(), self.force)?;
+        for n in &p.notes {
+            eprintln!("note: {n}");
+        }
+        write_atomically(&out.join("mission.toml"), &p.effective, true)?;
+        Ok(Some(out))
+    }
+}
+
+impl Outputs {
+    /// Writes `summary.json` and the field plot `svg` into `out`, and prints the summary: as
+    /// JSON with `--json`, else `table`.
+    pub fn write_summary(
+        &self,
+        out: &Path,
+        summary: &impl serde::Serialize,
+        svg: &str,
+        table: impl FnOnce(),
+    ) -> Result<()> {
+        let json = serde_json::to_string_pretty(summary)?;
+        write_atomically(&out.join("summary.json"), &format!("{json}\n"), true)?;
+        write_atomically(&out.join("field.svg"), svg, true)?;
+        if self.json {
+            println!("{json}");
+        } else {
+            table();
+        }
+        Ok(())
+    }
+}
+
+/// What the command needs from the command line.
+#[derive(Debug, Default)]
+pub struct MissionRun {
+    /// The configuration.
+    pub config: MissionConfig,
+    /// Where and how the outputs are written.
+    pub outputs: Outputs,
     /// How the mission is flown.
     pub flight: Flight,
 }
@@ -290,29 +372,27 @@ pub struct MissionRun {
 pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     let cfg = &r.config;
     // Everything that can be wrong with the input is checked before take-off.
-    let (vehicle, notes) = VehicleParams::load(&cfg.vehicle.spec)?;
-    let (map, field) = cfg.flower_map()?;
-    check_map_in_field(&map, &field)?;
-    let settings = cfg.settings(field)?;
-    let effective = cfg.to_toml()?;
-    if r.dry_run {
-        print!("{effective}");
-        eprintln!(
-            "configuration, vehicle and map are valid: {} flowers over {} m × {} m",
-            map.len(),
-            field.length(),
-            field.width()
-        );
+    let p = prepare(cfg)?;
+    let valid = format!(
+        "configuration, vehicle and map are valid: {} flowers over {} m × {} m",
+        p.map.len(),
+        p.field.length(),
+        p.field.width()
+    );
+    let Some(out) = r.outputs.open(&p, &valid)? else {
         return Ok(None);
-    }
-    let out = output_folder(r.out.as_deref(), r.force)?;
-    for n in notes {
-        eprintln!("note: {n}");
-    }
-    write_atomically(&out.join("mission.toml"), &effective, true)?;
+    };
+    let Prepared {
+        vehicle,
+        map,
+        field,
+        settings,
+        effective,
+        ..
+    } = p;
 
     let stop = stop_on_interrupt()?;
-    let progress = progress_bar(r.quiet);
+    let progress = progress_bar(r.outputs.quiet);
     let mut rec = Recorder {
         flown: Vec::new(),
         progress,
@@ -437,18 +517,10 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
     if let Some(p) = &rec.progress {
         p.finish_and_clear();
     }
-    let json = serde_json::to_string_pretty(&summary)?;
-    write_atomically(&out.join("summary.json"), &format!("{json}\n"), true)?;
-    write_atomically(
-        &out.join("field.svg"),
-        &field_svg(&summary, &rec, &field),
-        true,
-    )?;
-    if r.json {
-        println!("{json}");
-    } else {
-        print_table(&summary, &cfg.vehicle.spec);
-    }
+    let svg = field_svg(&summary, &rec, &field);
+    r.outputs.write_summary(&out, &summary, &svg, || {
+        print_table(&summary, &cfg.vehicle.spec)
+    })?;
     eprintln!(
         "wrote {}/: {}summary.json, field.svg, mission.toml",
         out.display(),

@@ -7,6 +7,22 @@ use rand_chacha::ChaCha8Rng;
 use super::*;
 use crate::vehicle::VehicleParams;
 
+/// The central-difference Jacobian of `f` at `v`, with step `h`.
+fn central_difference<const N: usize>(
+    v: &SMatrix<f64, N, 1>,
+    h: f64,
+    f: impl Fn(&SMatrix<f64, N, 1>) -> State,
+) -> SMatrix<f64, 12, N> {
+    let mut jacobian = SMatrix::<f64, 12, N>::zeros();
+    for j in 0..N {
+        let (mut plus, mut minus) = (*v, *v);
+        plus[j] += h;
+        minus[j] -= h;
+        jacobian.set_column(j, &((f(&plus) - f(&minus)) / (2.0 * h)));
+    }
+    jacobian
+}
+
 fn model() -> QuadModel {
     QuadModel::from_vehicle(&VehicleParams::paper())
 }
@@ -69,22 +85,8 @@ fn jacobians_match_finite_differences() {
         let u = random_control(&mut rng);
         let jx = m.df_NL_dX(&x, &u);
         let ju = m.df_NL_dU(&x);
-        let mut fd_x = SMatrix::<f64, 12, 12>::zeros();
-        for j in 0..12 {
-            let mut xp = x;
-            let mut xm = x;
-            xp[j] += h;
-            xm[j] -= h;
-            fd_x.set_column(j, &((m.f_NL(&xp, &u) - m.f_NL(&xm, &u)) / (2.0 * h)));
-        }
-        let mut fd_u = SMatrix::<f64, 12, 4>::zeros();
-        for j in 0..4 {
-            let mut up = u;
-            let mut um = u;
-            up[j] += h;
-            um[j] -= h;
-            fd_u.set_column(j, &((m.f_NL(&x, &up) - m.f_NL(&x, &um)) / (2.0 * h)));
-        }
+        let fd_x = central_difference(&x, h, |x| m.f_NL(x, &u));
+        let fd_u = central_difference(&u, h, |u| m.f_NL(&x, u));
         let scale = 1.0 + u[0] / m.mass;
         assert!(
             (jx - fd_x).abs().max() < 1e-6 * scale,
@@ -116,27 +118,24 @@ fn thrust_direction_is_a_unit_vector_and_level_is_up() {
     assert!(thrust_direction(0.1, 0.0, 0.0).y < 0.0);
 }
 
-/// Error of integrating a smooth, nonlinear manoeuvre over 1 s in `n` RK4 steps.
-fn rk4_error(n: usize, reference: &State) -> f64 {
-    let m = model();
+/// A smooth, nonlinear manoeuvre over 1 s integrated in `n` RK4 steps.
+fn manoeuvre(n: usize) -> State {
     let u0 = Control::new(7.0, 0.02, -0.015, 0.01);
     let u1 = Control::new(4.0, -0.03, 0.02, -0.01);
     let mut x0 = State::zeros();
     x0[2] = 1.0;
     x0[ATT] = 0.2;
-    let x = m.integrate_interval(&x0, &u0, &u1, 1.0, n, &Vector3::new(0.1, -0.2, 0.0));
-    (x - reference).norm()
+    model().integrate_interval(&x0, &u0, &u1, 1.0, n, &Vector3::new(0.1, -0.2, 0.0))
+}
+
+/// Error of [`manoeuvre`] in `n` steps against `reference`.
+fn rk4_error(n: usize, reference: &State) -> f64 {
+    (manoeuvre(n) - reference).norm()
 }
 
 #[test]
 fn rk4_converges_at_fourth_order() {
-    let m = model();
-    let u0 = Control::new(7.0, 0.02, -0.015, 0.01);
-    let u1 = Control::new(4.0, -0.03, 0.02, -0.01);
-    let mut x0 = State::zeros();
-    x0[2] = 1.0;
-    x0[ATT] = 0.2;
-    let reference = m.integrate_interval(&x0, &u0, &u1, 1.0, 4096, &Vector3::new(0.1, -0.2, 0.0));
+    let reference = manoeuvre(4096);
     let e: Vec<f64> = [8, 16, 32, 64]
         .iter()
         .map(|&n| rk4_error(n, &reference))

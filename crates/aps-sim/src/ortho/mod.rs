@@ -138,6 +138,26 @@ impl Ortho {
         Point2::new(self.x0 + col * self.gsd, self.y1 - row * self.gsd)
     }
 
+    /// What `detector` finds in the whole image (one tile), in world metres.
+    pub fn detect(
+        &self,
+        detector: &mut dyn aps_vision::Detector,
+    ) -> Result<Vec<[f64; 2]>, aps_vision::VisionError> {
+        let tile = aps_vision::Tile {
+            image: aps_vision::RgbView::new(self.width, self.height, &self.pixels)?,
+            gsd: self.gsd,
+        };
+        let mut out = Vec::new();
+        detector.detect(&tile, &mut out)?;
+        Ok(out
+            .iter()
+            .map(|p| {
+                let w = self.world(p.x, p.y);
+                [w.x, w.y]
+            })
+            .collect())
+    }
+
     /// The visible flowers' positions (m).
     pub fn visible(&self) -> Vec<[f64; 2]> {
         self.truth
@@ -262,7 +282,7 @@ fn jitter(rng: &mut ChaCha8Rng, c: [f32; 3], by: f32) -> [f32; 3] {
 /// seeds from 1000): (seed, mulch, sun, blur, JPEG quality), each rendered at 2.5 and 4 mm/px
 /// over [`reference_field`]. `crates/aps-sim/tests/ortho.rs` holds them,
 /// `examples/detector_scores.rs` prints them.
-pub const HELD_OUT_SCENES: [(u64, Mulch, f64, bool, Option<u8>); 7] = [
+pub const HELD_OUT_SCENES: [HeldOutScene; 7] = [
     (1, Mulch::Black, 0.9, false, None),
     (2, Mulch::White, 0.2, false, None),
     (3, Mulch::Silver, 0.6, true, None),
@@ -271,6 +291,41 @@ pub const HELD_OUT_SCENES: [(u64, Mulch, f64, bool, Option<u8>); 7] = [
     (6, Mulch::Black, 0.7, false, Some(70)),
     (7, Mulch::White, 0.5, true, Some(80)),
 ];
+
+/// A scene of the detector figures: (seed, mulch, sun, blur, JPEG quality).
+pub type HeldOutScene = (u64, Mulch, f64, bool, Option<u8>);
+
+/// The renderer's settings of a scene at `gsd` (m/px), the rest default.
+pub fn scene_settings(scene: HeldOutScene, gsd: f64) -> OrthoSettings {
+    let (seed, mulch, sun, blur, jpeg_quality) = scene;
+    OrthoSettings {
+        gsd,
+        mulch,
+        sun,
+        seed,
+        blur,
+        jpeg_quality,
+        ..OrthoSettings::default()
+    }
+}
+
+/// Scene `seed`'s reference field with every flower hidden — leaves, mulch and 30
+/// distractors per m² only — and its area (m²): what a detector's false positives are
+/// counted on.
+pub fn distractors_only(seed: u64, mulch: Mulch) -> Result<(Ortho, f64), OrthoError> {
+    let (map, bounds) = reference_field(seed).map_err(|e| OrthoError::Setting {
+        setting: "seed",
+        message: e.to_string(),
+    })?;
+    let s = OrthoSettings {
+        hidden: 1.0,
+        distractors: 30.0,
+        mulch,
+        seed,
+        ..OrthoSettings::default()
+    };
+    Ok((render(&map, &bounds, &s)?, bounds.length() * bounds.width()))
+}
 
 /// The field of the reference scenes: two beds of 80 flowers over 4 m × 1.6 m, by seed.
 pub fn reference_field(seed: u64) -> Result<(FlowerMap, FieldBounds), aps_core::MapError> {
