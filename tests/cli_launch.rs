@@ -347,32 +347,30 @@ fn node_of(
 /// flower and the mission is not over (mid-flight, whatever the machine's speed: a 12-flower
 /// mission in lock step now takes less than the 1.5 s these tests once waited).
 fn after_first_flower(launch: &std::process::Child) -> impl Fn() -> bool {
-    let parent = launch.id();
-    move || {
-        let Some(pid) = child_with(parent, "node autopilot") else {
-            return false;
-        };
-        let Ok(cmd) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
-            return false;
-        };
-        let args: Vec<String> = cmd
-            .split(|&b| b == 0)
-            .map(|a| String::from_utf8_lossy(a).into_owned())
-            .collect();
-        let Some(path) = args
-            .iter()
-            .position(|a| a == "--checkpoint")
-            .and_then(|i| args.get(i + 1))
-        else {
-            return false;
-        };
-        std::fs::read(path)
-            .ok()
-            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-            .is_some_and(|c| {
-                c["done"] == false && c["visited"].as_array().is_some_and(|v| !v.is_empty())
-            })
-    }
+    move || checkpoint_of(launch).is_some_and(|c| c["done"] == false && visited(&c) > 0)
+}
+
+/// The checkpoint of `launch`'s autopilot node (the file its `--checkpoint` names), once it can
+/// be read.
+fn checkpoint_of(launch: &std::process::Child) -> Option<serde_json::Value> {
+    let pid = child_with(launch.id(), "node autopilot")?;
+    let cmd = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
+    let args: Vec<String> = cmd
+        .split(|&b| b == 0)
+        .map(|a| String::from_utf8_lossy(a).into_owned())
+        .collect();
+    let path = args
+        .iter()
+        .position(|a| a == "--checkpoint")
+        .and_then(|i| args.get(i + 1))?;
+    std::fs::read(path)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+}
+
+/// The flowers a checkpoint has visited.
+fn visited(checkpoint: &serde_json::Value) -> usize {
+    checkpoint["visited"].as_array().map_or(0, Vec::len)
 }
 
 /// The summary a mission wrote into `out`.
@@ -638,12 +636,23 @@ fn r24_a_recorder_that_falls_behind_makes_the_mission_exit_5_and_the_summary_cou
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("lossy");
     let launch = launch_into(&["--flowers", "40", "--seed", "4"], &out);
-    // Stopped (SIGSTOP) for 2 s once it has written a little: alive, so the world goes on, and
-    // its buffer of 1024 parts overflows.
+    // Stopped (SIGSTOP) once it has written a little, while the world flies 8 more flowers:
+    // alive, so the world goes on, and its buffer of 1024 parts overflows. 8 flowers are about
+    // 45 s of mission time (227 s for the 40), over 2 000 samples at 50 Hz, however fast the
+    // machine flies them (a fixed 2 s stop overflowed only on a fast, idle machine: a
+    // fresh-clone CI sent fewer than 1024 parts in it and lost none).
     let first = out.join("mission.mcap");
     let recorder = recorder_past(&launch, &out, 10_000);
     kill(recorder, Signal::SIGSTOP).unwrap();
-    std::thread::sleep(std::time::Duration::from_secs(2));
+    let flown = || checkpoint_of(&launch).map_or(0, |c| visited(&c));
+    let (v0, t0) = (flown(), std::time::Instant::now());
+    while flown() < v0 + 8 {
+        assert!(
+            t0.elapsed().as_secs() < 300,
+            "the world flew fewer than 8 flowers in 300 s with the recorder stopped"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     kill(recorder, Signal::SIGCONT).unwrap();
     let (code, err) = finished(launch);
     assert_eq!(code, Some(5), "{err}");
