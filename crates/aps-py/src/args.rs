@@ -289,6 +289,18 @@ pub(crate) fn vector<const N: usize>(
     finite(x, what)
 }
 
+/// Four motor forces (N), finite: an array-like of shape `(4,)`.
+pub(crate) fn motors(v: &Bound<'_, PyAny>) -> Result<nalgebra::Vector4<f64>, Failure> {
+    vector::<4>(v, "motors").map(nalgebra::Vector4::from)
+}
+
+/// [`motors`] if given (`None`: not given).
+pub(crate) fn optional_motors(
+    v: Option<&Bound<'_, PyAny>>,
+) -> Result<Option<nalgebra::Vector4<f64>>, Failure> {
+    v.filter(|m| !m.is_none()).map(motors).transpose()
+}
+
 fn finite<const N: usize>(x: [f64; N], what: &str) -> Result<[f64; N], Failure> {
     if x.iter().all(|v| v.is_finite()) {
         Ok(x)

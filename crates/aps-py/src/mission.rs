@@ -15,7 +15,7 @@ use aps_core::camera::{CameraFrame, Detection};
 use aps_core::clock::MonotonicClock;
 use aps_sim::mission::{Event, MissionEnd, MissionObserver, MissionSummary, Sample};
 
-use crate::args::{self, Config, Kwargs, Overrides, rows_of, vector};
+use crate::args::{self, Config, Kwargs, Overrides, rows_of};
 use crate::{Failure, Kind, Spec, guarded, mission_parts};
 
 /// The observer of a Python mission: every sample (at the configuration's log rate) and every
@@ -286,10 +286,7 @@ impl Mission {
         py: Python<'py>,
         motors: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Option<Bound<'py, PyAny>>> {
-        let motors = match motors.filter(|m| !m.is_none()) {
-            Some(m) => Some(motors_of(&vector::<4>(m, "motors")?)?),
-            None => None,
-        };
+        let motors = args::optional_motors(motors)?;
         let end = crate::locked(py, &self.inner, move |m| m.advance(1, motors))?;
         end.map(|e| crate::env::to_python(py, &e)).transpose()
     }

@@ -14,7 +14,7 @@ use aps_core::clock::MonotonicClock;
 use aps_core::model::State;
 use aps_sim::mission::{MissionEnd, MissionSummary};
 
-use crate::args::{Config, Kwargs, Overrides, vector};
+use crate::args::{self, Config, Kwargs, Overrides};
 use crate::mission::{Autopilot, Collect, TickResult, motors_of, rows};
 use crate::{Failure, Kind, guarded};
 
@@ -249,10 +249,7 @@ impl Referee {
         steps: usize,
         motors: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Option<Bound<'py, PyAny>>> {
-        let motors = match motors.filter(|m| !m.is_none()) {
-            Some(m) => Some(motors_of(&vector::<4>(m, "motors")?)?),
-            None => None,
-        };
+        let motors = args::optional_motors(motors)?;
         let end = if let Ok(a) = answer.cast::<Autopilot>() {
             let a = a.get();
             guarded(py, || {

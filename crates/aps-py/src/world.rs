@@ -5,8 +5,8 @@ use std::sync::Mutex;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 
-use crate::args::{Config, Kwargs, Overrides, vector};
-use crate::mission::{motors_of, rows};
+use crate::args::{Config, Kwargs, Overrides};
+use crate::mission::rows;
 use crate::{Failure, Kind};
 
 /// The simulated world of a mission, to step with your own controller.
@@ -132,7 +132,7 @@ impl World {
     ///     InvalidInputError: not four finite numbers.
     ///     MissionError: the simulation failed.
     fn step(&self, py: Python<'_>, motors: &Bound<'_, PyAny>) -> PyResult<()> {
-        let m = motors_of(&vector::<4>(motors, "motors")?)?;
+        let m = crate::args::motors(motors)?;
         crate::locked(py, &self.inner, move |w| {
             w.step(&[m])
                 .map_err(|e| Failure::new(Kind::Mission, e.to_string()))
