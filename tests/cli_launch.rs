@@ -2,7 +2,7 @@
 //! iceoryx2, in lock step; a launched mission writes what `aps mission` writes, MCAP included.
 
 use crate::harness::{run, run_line, stderr};
-use crate::late_beats::{assert_same_summary, undisturbed};
+use crate::late_beats::{assert_same_summary, failsafe_lines, undisturbed};
 
 #[test]
 fn r11_launch_in_lock_step_writes_what_the_in_process_mission_writes() {
@@ -30,13 +30,21 @@ fn launch_writes_what_mission_writes(dir: &std::path::Path, opts: &[&str]) -> se
         assert!(o.status.success(), "aps {command}: {}", stderr(&o));
         stderr(&o)
     };
-    undisturbed("aps launch", || ((), fly("launch", &a)));
+    let launched = undisturbed("aps launch", || {
+        let err = fly("launch", &a);
+        (err.clone(), err)
+    });
     fly("mission", &b);
-    for f in ["summary.json", "mission.mcap", "field.svg", "mission.toml"] {
-        assert_eq!(
-            std::fs::read(a.join(f)).unwrap(),
-            std::fs::read(b.join(f)).unwrap(),
-            "{f} differs between aps launch and aps mission"
+    // The failsafe's lines of the launch, if any: the first thing to read when they differ.
+    let why = format!(
+        "(the launch's failsafe lines: {:?})",
+        failsafe_lines(&launched)
+    );
+    assert_same_summary(&a, &b, &format!("aps launch vs aps mission {why}"));
+    for f in ["mission.mcap", "field.svg", "mission.toml"] {
+        assert!(
+            std::fs::read(a.join(f)).unwrap() == std::fs::read(b.join(f)).unwrap(),
+            "{f} differs between aps launch and aps mission {why}"
         );
     }
     serde_json::from_slice(&std::fs::read(a.join("summary.json")).unwrap()).unwrap()
@@ -160,7 +168,7 @@ fn r11_two_missions_at_once_never_see_each_other() {
             .unwrap()
     };
     // Both at once, again if a late heartbeat (a loaded machine) was taken for a hang.
-    undisturbed("two launches at once", || {
+    let err = undisturbed("two launches at once", || {
         let (a, b) = (spawn("a", "1"), spawn("b", "2"));
         let mut err = String::new();
         for (child, name) in [(a, "a"), (b, "b")] {
@@ -168,7 +176,7 @@ fn r11_two_missions_at_once_never_see_each_other() {
             assert!(o.status.success(), "{}", stderr(&o));
             err.push_str(&stderr(&o));
         }
-        ((), err)
+        (err.clone(), err)
     });
     for (name, seed) in [("a", "1"), ("b", "2")] {
         let reference = dir.path().join(format!("{name}-ref"));
@@ -176,7 +184,10 @@ fn r11_two_missions_at_once_never_see_each_other() {
         assert_same_summary(
             &dir.path().join(name),
             &reference,
-            &format!("mission {name} was disturbed by the other"),
+            &format!(
+                "mission {name} was disturbed by the other (the failsafe's lines: {:?})",
+                failsafe_lines(&err)
+            ),
         );
     }
 }

@@ -32,10 +32,14 @@ pub(crate) fn undisturbed<T>(what: &str, mut attempt: impl FnMut() -> (T, String
     );
 }
 
-/// The failsafe's takeover lines of a run's standard error.
-fn failsafe_lines(err: &str) -> Vec<String> {
+/// The failsafe's takeover lines of a run's standard error ("failsafe: <reason>; noticed ..."),
+/// not its other lines: the hand-back that follows a late beat ("failsafe: an autopilot
+/// answered ...; it has the vehicle again") and the landing say nothing of why it took over.
+/// (Until 2026-12-24 every "failsafe: " line counted, so a late beat followed by its hand-back
+/// was never flown again: the fresh-clone CI of 8b178ef failed two launch tests so.)
+pub(crate) fn failsafe_lines(err: &str) -> Vec<String> {
     err.lines()
-        .filter(|l| l.contains("failsafe: "))
+        .filter(|l| l.contains("failsafe: ") && l.contains("; noticed "))
         .map(str::to_string)
         .collect()
 }
@@ -84,15 +88,21 @@ fn late_beats_are_told_from_other_takeovers() {
     assert!(!is_late_beat(&line(
         "the autopilot died (tick 7, t = 0.070 s, noticed 3ms after)"
     )));
-    let err = format!("warning: x\n{}\n{}\n", hung("45ms"), hung("60ms"));
-    assert_eq!(failsafe_lines(&err).len(), 2);
+    let back = "failsafe: an autopilot answered tick 9 (t = 0.090 s); it has the vehicle again";
+    let landing = "failsafe: hold over, landing";
+    let err = format!(
+        "warning: x\n{}\n{back}\n{}\n{landing}\n",
+        hung("45ms"),
+        hung("60ms")
+    );
+    assert_eq!(failsafe_lines(&err), [hung("45ms"), hung("60ms")]);
     let mut runs = 0;
     let v = undisturbed("test", || {
         runs += 1;
         (
             runs,
             if runs < 2 {
-                hung("45ms")
+                format!("{}\n{back}\n", hung("45ms"))
             } else {
                 String::new()
             },
