@@ -336,12 +336,16 @@ fn beds_400(dir: &std::path::Path, look: bool, seed: u64) -> (u64, u64) {
 }
 
 #[test]
-fn r24_dense_beds_are_pollinated_as_the_readme_says_and_the_closer_look_is_why() {
+fn r24_dense_beds_are_pollinated_as_the_readme_says_with_no_flower_visited_twice() {
     // README: "On dense strawberry beds (400 flowers in 8 beds over 40 m × 20 m, seeds 0–4)
-    // 96.5–98.8% are pollinated with at most 1% duplicate visits." Seeds 0 and 1 here (two of
-    // the five, for the suite's time); without the closer look fewer are pollinated and more
-    // are visited twice (measured 2026-12-19: 391 / 393 pollinated and 2 / 2 duplicates with
-    // it, 342 / 339 and 8 / 9 without).
+    // 97.25–98.25% are pollinated and no flower is visited twice." Seeds 0 and 1 here (two of
+    // the five, for the suite's time). What keeps the duplicates off is the check at the
+    // flower's pose (a candidate moved by its close-by detections is flown to again, the one
+    // dwelt at is pinned where it was pollinated), not the closer look: without it, none either
+    // (measured 2026-12-24: 389 / 392 pollinated with it, 390 / 390 without, 0 duplicates
+    // each). Before the check (2026-12-19) the closer look was why: 391 / 393 and 2 / 2
+    // duplicates with it, 342 / 339 and 8 / 9 without; this test then held "with > without"
+    // and at most 4 duplicates, now none, with or without.
     let dir = tempfile::tempdir().unwrap();
     for seed in [0, 1] {
         let (with, dups_with) = beds_400(dir.path(), true, seed);
@@ -349,15 +353,19 @@ fn r24_dense_beds_are_pollinated_as_the_readme_says_and_the_closer_look_is_why()
         eprintln!(
             "beds seed {seed}: closer look {with} pollinated, {dups_with} duplicates; without {without}, {dups_without}"
         );
-        assert!(
-            with >= 386,
-            "seed {seed}: {with} of 400 pollinated (< 96.5%)"
-        );
-        assert!(dups_with <= 4, "seed {seed}: {dups_with} duplicates (> 1%)");
-        assert!(
-            with > without && dups_with < dups_without,
-            "seed {seed}: the closer look did not help: {with} / {dups_with} with, {without} / {dups_without} without"
-        );
+        for (look, pollinated, dups) in [
+            ("with", with, dups_with),
+            ("without", without, dups_without),
+        ] {
+            assert!(
+                pollinated >= 386,
+                "seed {seed}, {look} the closer look: {pollinated} of 400 pollinated (< 96.5%)"
+            );
+            assert_eq!(
+                dups, 0,
+                "seed {seed}, {look} the closer look: flowers visited twice"
+            );
+        }
     }
 }
 

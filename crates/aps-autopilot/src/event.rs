@@ -114,6 +114,12 @@ pub enum Event {
         /// Candidate id.
         candidate: u32,
     },
+    /// A candidate was not seen from close by where it should be (its flower's approach):
+    /// dropped from the plan, not visited (perception).
+    NotThere {
+        /// Candidate id.
+        candidate: u32,
+    },
     /// Hovering at a flower's pose for the dwell time.
     Pollinating {
         /// Candidate id.

@@ -4,7 +4,42 @@
 
 use super::*;
 
+/// Detections of a candidate the camera must have predicted over its flower's approach before
+/// the candidate, still never seen precisely, is taken for one that is not there (perception;
+/// `Autopilot::at_flower`).
+pub const NOT_THERE_PREDICTED: f64 = 3.0;
+
+/// How many times a flower's pose is flown to again because its candidate's estimate moved
+/// during the approach (perception; `Autopilot::at_flower`).
+pub const MAX_RETARGETS: u32 = 2;
+
 impl Autopilot {
+    /// Another drone of the fleet pollinated a flower at `at` (its broadcast; perception): a
+    /// candidate of this drone's within `revisit_radius` of it, now or later, is that flower and
+    /// is marked visited instead of flown to (checked when it is next decided and again at its
+    /// pose, where its estimate is precise). At most `max_candidates` points are kept; one more
+    /// is refused. A non-finite point is refused.
+    pub fn peer_visited(&mut self, at: Point3<f64>) -> Result<(), AutopilotError> {
+        if !at.iter().all(|v| v.is_finite()) {
+            return Err(AutopilotError::Input(format!(
+                "a peer's pollinated point is not finite: {at:?}"
+            )));
+        }
+        if self.peer_visits.len() >= self.peer_visits.capacity() {
+            return Err(AutopilotError::Input(format!(
+                "more than max_candidates = {} points pollinated by other drones: raise max_candidates",
+                self.peer_visits.capacity()
+            )));
+        }
+        self.peer_visits.push(at);
+        Ok(())
+    }
+
+    /// The points other drones said they pollinated ([`Self::peer_visited`]).
+    pub fn peer_visits(&self) -> &[Point3<f64>] {
+        &self.peer_visits
+    }
+
     pub(super) fn believed_position(&self) -> Point3<f64> {
         Point3::new(self.seen[0], self.seen[1], self.seen[2])
     }
@@ -183,8 +218,9 @@ impl Autopilot {
     }
 
     /// Whether candidate `id` lies within `revisit_radius` of a candidate already visited
-    /// (both at their latest estimates): then it is most likely the flower pollinated there,
-    /// seen again, and is not flown to. Perception only.
+    /// (both at their latest estimates) or of a point another drone pollinated
+    /// ([`Autopilot::peer_visited`]): then it is most likely the flower pollinated there, seen
+    /// again, and is not flown to. Perception only.
     pub(super) fn already_visited_there(&self, id: u32) -> bool {
         let r = self.s.revisit_radius;
         if !self.s.perception.is_on() || r <= 0.0 {
@@ -193,12 +229,12 @@ impl Autopilot {
         let Some(c) = self.map.get(id) else {
             return false;
         };
-        self.planner.visited().any(|v| {
-            v != id
-                && self.map.get(v).is_some_and(|o| {
-                    (o.position.x - c.position.x).hypot(o.position.y - c.position.y) <= r
-                })
-        })
+        let near = |p: &Point3<f64>| (p.x - c.position.x).hypot(p.y - c.position.y) <= r;
+        self.peer_visits.iter().any(near)
+            || self
+                .planner
+                .visited()
+                .any(|v| v != id && self.map.get(v).is_some_and(|o| near(&o.position)))
     }
 
     /// A hop to the pose of candidate `id` at its latest estimate.
@@ -230,7 +266,86 @@ impl Autopilot {
             return self.start_hop(above, Then::Look { candidate });
         }
         let pose = c.position + Vector3::new(0.0, 0.0, self.s.standoff);
-        self.start_hop(pose, Then::Flower { candidate, attempt })
+        let then = Then::Flower {
+            candidate,
+            attempt,
+            retargets: 0,
+            predicted: c.expected,
+        };
+        self.start_hop(pose, then)
+    }
+
+    /// Settled at the pose of `candidate` (the hop's `target`), what the close-by frames of
+    /// the approach say, before the dwell (perception only; see the crate docs):
+    /// - *Not there*: predicted at least [`NOT_THERE_PREDICTED`] times since the hop started,
+    ///   yet its most precise detection is still coarser than one from twice the standoff: no
+    ///   close-by frame saw it (a candidate of distant, biased detections; the flower's close
+    ///   detections, if any, made a precise candidate of their own): dropped
+    ///   ([`Event::NotThere`]), not flown to again.
+    /// - *Seen again*: its newer estimate within `revisit_radius` of a visited candidate: the
+    ///   flower pollinated there, marked visited without a visit.
+    /// - *Moved*: its newer estimate more than half `reach_tolerance` from the aim, or more
+    ///   than half `revisit_radius` with another candidate within `reach_tolerance` of it (a
+    ///   crowd, where the point pollinated decides which flower it was): flown to again (at
+    ///   most [`MAX_RETARGETS`] times).
+    ///
+    /// Otherwise the candidate is pinned ([`DetectionMap::pin`]) where it is pollinated: at
+    /// the aim in a crowd, else at its newer estimate. A pinned candidate stays there whatever
+    /// close-by detections of its neighbours pull it towards later, so that a later candidate
+    /// of the same flower is known for it (`already_visited_there`) and a neighbour's is not.
+    /// Returns whether to dwell.
+    fn at_flower(&mut self, target: Point3<f64>, then: Then) -> Result<bool, AutopilotError> {
+        let Then::Flower {
+            candidate,
+            attempt,
+            retargets,
+            predicted,
+        } = then
+        else {
+            return Ok(true);
+        };
+        let Some(c) = self.map.get(candidate).copied() else {
+            return Ok(true);
+        };
+        if !self.s.perception.is_on() || c.first_detection.is_none() {
+            return Ok(true);
+        }
+        let close = self.camera.noise_at(2.0 * self.s.standoff);
+        if c.expected - predicted >= NOT_THERE_PREDICTED && c.best > close {
+            self.map.reject(candidate);
+            self.planner.remove(&[candidate]);
+            self.revision += 1;
+            self.events.push(Event::NotThere { candidate });
+            self.phase = Phase::Decide;
+            return Ok(false);
+        }
+        if self.already_visited_there(candidate) {
+            self.planner.mark_visited(candidate);
+            self.phase = Phase::Decide;
+            return Ok(false);
+        }
+        let moved = (c.position.x - target.x).hypot(c.position.y - target.y);
+        let reach = self.s.reach_tolerance;
+        let crowded = self.map.candidates().iter().any(|o| {
+            o.id != candidate
+                && !o.retracted
+                && (o.position.x - c.position.x).hypot(o.position.y - c.position.y) <= reach
+        });
+        let off = moved > 0.5 * reach || (crowded && moved > 0.5 * self.s.revisit_radius);
+        if off && retargets < MAX_RETARGETS {
+            let pose = c.position + Vector3::new(0.0, 0.0, self.s.standoff);
+            let then = Then::Flower {
+                candidate,
+                attempt,
+                retargets: retargets + 1,
+                predicted: c.expected,
+            };
+            self.start_hop(pose, then)?;
+            return Ok(false);
+        }
+        let at = if crowded { target } else { c.position };
+        self.map.pin(candidate, at);
+        Ok(true)
     }
 
     pub(super) fn flower_done(&mut self, candidate: u32, settled: bool) {
@@ -356,17 +471,26 @@ impl Autopilot {
                     self.flower_done(candidate, false);
                     Ok(())
                 }
-                other => self.after_hop(other, false),
+                other => self.after_hop(other, false, target),
             };
         }
         self.resume_hop = Some((target, then, recoveries + 1));
         self.start_hop(self.believed_position(), Then::Recover)
     }
 
-    pub(super) fn after_hop(&mut self, then: Then, settled: bool) -> Result<(), AutopilotError> {
+    pub(super) fn after_hop(
+        &mut self,
+        then: Then,
+        settled: bool,
+        target: Point3<f64>,
+    ) -> Result<(), AutopilotError> {
         match then {
-            Then::Flower { candidate, attempt } => {
-                if settled {
+            Then::Flower {
+                candidate, attempt, ..
+            } => {
+                if settled && !self.at_flower(target, then)? {
+                    // Dropped, seen again or flown to again (`at_flower`).
+                } else if settled {
                     let n = (self.s.dwell / self.period).round() as u64;
                     if self.s.dwell > 0.0 {
                         self.events.push(Event::Pollinating { candidate });

@@ -262,8 +262,10 @@ impl DetectionMap {
                 (b, a)
             };
             // Only a clearly better placed candidate absorbs: two placed alike (both seen only
-            // from afar, say) may well be two flowers.
-            if self.candidates[keep].sigma > 0.5 * self.candidates[lose].sigma {
+            // from afar, say) may well be two flowers. A pinned one is never absorbed.
+            if self.candidates[keep].sigma > 0.5 * self.candidates[lose].sigma
+                || !self.candidates[lose].info.is_finite()
+            {
                 continue;
             }
             let was_confirmed = self.candidates[lose].confirmed;
@@ -285,6 +287,28 @@ impl DetectionMap {
                     position: kept.position,
                 });
             }
+        }
+    }
+
+    /// Pins candidate `id` where its flower was pollinated (`at`'s x and y): its position no
+    /// longer follows its detections (which still count as its hits), and it is never
+    /// absorbed into another; its information becomes infinite, as a flower known up front's
+    /// (the checkpoint keeps it so). Close-by detections of a neighbouring flower can then
+    /// not pull a visited candidate onto that flower (and leave the neighbour unvisited).
+    pub fn pin(&mut self, id: u32, at: Point3<f64>) {
+        if let Some(c) = self.candidates.iter_mut().find(|c| c.id == id) {
+            c.position.x = at.x;
+            c.position.y = at.y;
+            c.info = f64::INFINITY;
+        }
+    }
+
+    /// Rejects candidate `id`: retracted (not reported by [`Self::take_retracted`]: the caller
+    /// has taken it off its plan), confirmed no more.
+    pub fn reject(&mut self, id: u32) {
+        if let Some(c) = self.candidates.iter_mut().find(|c| c.id == id) {
+            c.retracted = true;
+            c.confirmed = false;
         }
     }
 
@@ -471,5 +495,60 @@ mod tests {
                 "no precise candidate at {x}: {seen:?}"
             );
         }
+    }
+
+    #[test]
+    fn a_pinned_candidate_stays_where_it_was_pinned_and_is_never_absorbed() {
+        let s = DetectorSettings::default();
+        let mut map = DetectionMap::new(&s, 16);
+        let mut confirmed = Vec::new();
+        // A candidate seen from 0.5 m (as every candidate is before it is pinned at its pose),
+        // pinned 2 cm beside its estimate.
+        // (The camera 0.3 m above the flower at (1, 1, 0.2); `near` places a detection at x.)
+        let near = |id: u64, x: f64| Detection {
+            id,
+            offset: Vector3::new(x - 1.0, 0.0, -0.3),
+        };
+        let close = |map: &mut DetectionMap, d: &[Detection], c: &mut Vec<Flower>| {
+            map.merge(
+                &CameraFrame::of_detections(Point3::new(1.0, 1.0, 0.5), d),
+                c,
+            );
+        };
+        for i in 0..3 {
+            close(&mut map, &[near(i, 1.0)], &mut confirmed);
+        }
+        let at = Point3::new(1.02, 1.0, 0.2);
+        map.pin(0, at);
+        let c = *map.get(0).unwrap();
+        assert_eq!((c.position.x, c.position.y), (1.02, 1.0));
+        assert!(c.info.is_infinite());
+        // Precise detections a centimetre off: counted, not followed.
+        for i in 0..5 {
+            close(&mut map, &[near(10 + i, 1.03)], &mut confirmed);
+        }
+        let c = *map.get(0).unwrap();
+        assert_eq!((c.position.x, c.position.y), (1.02, 1.0), "{c:?}");
+        assert_eq!(c.hits, 8);
+        // Precise detections 5 cm off start a candidate of their own, which never absorbs
+        // the pinned one however precise it is.
+        for i in 0..8 {
+            close(&mut map, &[near(20 + i, 1.07)], &mut confirmed);
+        }
+        assert_eq!(map.candidates().len(), 2, "{:?}", map.candidates());
+        assert!(!map.get(0).unwrap().retracted);
+        let mut out = Vec::new();
+        map.take_retracted(&mut out);
+        assert!(out.is_empty(), "{out:?}");
+        // Rejected: retracted, not confirmed, not reported (the caller took it off its plan).
+        map.reject(1);
+        let r = map.get(1).unwrap();
+        assert!(r.retracted && !r.confirmed);
+        map.take_retracted(&mut out);
+        assert!(out.is_empty());
+        // Rejecting or pinning an unknown id changes nothing.
+        map.reject(99);
+        map.pin(99, at);
+        assert_eq!(map.candidates().len(), 2);
     }
 }

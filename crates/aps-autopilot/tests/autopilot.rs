@@ -557,3 +557,72 @@ fn a_retraction_no_event_reports_moves_the_revision_a_checkpoint_writer_watches(
     assert!(ghost.is_some(), "no flower was confirmed");
     assert!(retractions >= 1, "the ghost {ghost:?} was never retracted");
 }
+
+/// Where the mission reported a flower done: the positions of the candidates flown to.
+fn done_at(rig: &Rig) -> Vec<Point3<f64>> {
+    rig.events()
+        .iter()
+        .filter_map(|e| match e {
+            Event::FlowerDone { candidate, .. } => {
+                Some(rig.autopilot.map().get(*candidate).unwrap().position)
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn a_candidate_not_seen_from_close_by_is_dropped_at_its_pose_not_visited() {
+    // Seen from the survey altitude only: at its pose the camera sees nothing there.
+    let mut rig = Rig::new(true);
+    let ghost = Point3::new(3.0, 1.0, 0.2);
+    rig.ghosts.push(ghost);
+    rig.autopilot.command(Command::Start).unwrap();
+    rig.fly(200 * 300);
+    let ev = rig.events();
+    let dropped: Vec<u32> = ev
+        .iter()
+        .filter_map(|e| match e {
+            Event::NotThere { candidate } => Some(*candidate),
+            _ => None,
+        })
+        .collect();
+    // (Seen again from the next survey point, it makes a candidate again, dropped again.)
+    assert!((1..=2).contains(&dropped.len()), "{ev:?}");
+    for id in &dropped {
+        let c = rig.autopilot.map().get(*id).unwrap();
+        assert!((c.position - ghost).norm() < 0.05, "{c:?}");
+        assert!(c.retracted && !c.confirmed, "{c:?}");
+        assert!(!rig.autopilot.planner().plan().contains(id));
+    }
+    // Every flower visited once, the ghost never.
+    let done = done_at(&rig);
+    assert_eq!(done.len(), 3, "{done:?}");
+    for f in flowers() {
+        assert_eq!(done.iter().filter(|p| (*p - f).norm() < 0.01).count(), 1);
+    }
+    assert!(rig.autopilot.is_done());
+}
+
+#[test]
+fn a_flower_another_drone_pollinated_is_not_flown_to() {
+    let mut rig = Rig::new(true);
+    let f = flowers();
+    // Another drone's broadcast, a centimetre from the flower (within revisit_radius).
+    rig.autopilot
+        .peer_visited(f[1] + Vector3::new(0.01, 0.0, 0.0))
+        .unwrap();
+    assert_eq!(rig.autopilot.peer_visits().len(), 1);
+    rig.autopilot.command(Command::Start).unwrap();
+    rig.fly(200 * 300);
+    let done = done_at(&rig);
+    assert_eq!(done.len(), 2, "{done:?}");
+    assert!(done.iter().all(|p| (p - f[1]).norm() > 0.5), "{done:?}");
+    assert!(rig.autopilot.is_done());
+    // Bad broadcasts are refused with a reason.
+    let e = rig
+        .autopilot
+        .peer_visited(Point3::new(f64::NAN, 0.0, 0.0))
+        .unwrap_err();
+    assert!(e.to_string().contains("not finite"), "{e}");
+}

@@ -39,6 +39,8 @@ pub mod kind {
     pub const RECOVERY: u32 = 14;
     /// [`aps_autopilot::Event::Looking`].
     pub const LOOKING: u32 = 15;
+    /// [`aps_autopilot::Event::NotThere`].
+    pub const NOT_THERE: u32 = 16;
 }
 
 const NO_DETECTION: u64 = u64::MAX;
@@ -90,6 +92,10 @@ pub fn event_item(e: &Event) -> EventItem {
             candidate,
             ..item(kind::LOOKING)
         },
+        Event::NotThere { candidate } => EventItem {
+            candidate,
+            ..item(kind::NOT_THERE)
+        },
         Event::Pollinating { candidate } => EventItem {
             candidate,
             ..item(kind::POLLINATING)
@@ -138,6 +144,9 @@ pub fn event_from_item(i: &EventItem) -> Option<Event> {
             settled: i.flag != 0,
         },
         kind::LOOKING => Event::Looking {
+            candidate: i.candidate,
+        },
+        kind::NOT_THERE => Event::NotThere {
             candidate: i.candidate,
         },
         kind::POLLINATING => Event::Pollinating {
@@ -283,6 +292,7 @@ mod tests {
             Event::ReturningHome,
             Event::Landing,
             Event::MissionDone,
+            Event::NotThere { candidate: 8 },
         ];
         for e in all {
             assert_eq!(event_from_item(&event_item(&e)), Some(e));

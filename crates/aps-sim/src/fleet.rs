@@ -29,9 +29,13 @@
 //!
 //! **Finding the flowers in flight (perception).** The strips are then of equal width (the
 //! flowers are not known onboard); each drone surveys its own strip and plans only what it finds
-//! inside it ([`aps_autopilot::MissionArea::claim`]), in one wave. There the rule does not hold:
-//! drones at flowers on both sides of a boundary can meet, and a flower whose estimates fall on
-//! both sides may be flown to twice, or by neither (the referee counts all three).
+//! inside it ([`aps_autopilot::MissionArea::claim`]), in one wave. Each drone that pollinates a
+//! flower broadcasts where (its candidate as pinned at the pose), and the others take it
+//! ([`Autopilot::peer_visited`]): a flower whose estimates fall on both sides of a boundary is
+//! flown to by the first to get there, and the second recognises it at the latest at its pose.
+//! The separation rule does not hold there: drones at flowers on both sides of a boundary can
+//! meet, and two reaching one flower in the same second both pollinate it (the referee counts
+//! approaches, collisions and duplicates on the truth).
 
 use nalgebra::Point3;
 
@@ -277,6 +281,8 @@ pub struct FleetMission {
     shares: Vec<Share>,
     /// The wave being flown (1 or 2).
     wave: u8,
+    /// This step's broadcasts: the drone and where it pollinated a flower (scratch).
+    broadcast: Vec<(usize, Point3<f64>)>,
 }
 
 impl FleetMission {
@@ -326,6 +332,7 @@ impl FleetMission {
             field: area.field,
             shares,
             wave: 1,
+            broadcast: Vec::with_capacity(fleet.drones),
         })
     }
 
@@ -344,6 +351,7 @@ impl FleetMission {
         observer: &mut dyn MissionObserver,
     ) -> Result<Option<MissionEnd>, MissionError> {
         let end = self.lockstep.step(clock, stop, observer)?;
+        self.share_visits()?;
         if end != Some(MissionEnd::Completed) || self.wave != 1 {
             return Ok(end);
         }
@@ -368,6 +376,37 @@ impl FleetMission {
             any = true;
         }
         Ok((!any).then_some(MissionEnd::Completed))
+    }
+
+    /// The broadcast of the flowers pollinated in this step (perception): each drone that
+    /// finished a flower's dwell tells the others where (its candidate as pinned,
+    /// [`aps_autopilot::DetectionMap::pin`]), and they take it ([`Autopilot::peer_visited`]):
+    /// a flower seen from both sides of a boundary is pollinated once.
+    fn share_visits(&mut self) -> Result<(), MissionError> {
+        if !self.settings.autopilot.perception.is_on() {
+            return Ok(());
+        }
+        self.broadcast.clear();
+        for (i, d) in self.lockstep.drones().iter().enumerate() {
+            for e in d.last_tick().events() {
+                if let aps_autopilot::Event::FlowerDone {
+                    candidate,
+                    settled: true,
+                } = *e
+                    && let Some(c) = d.answerer().map().get(candidate)
+                {
+                    self.broadcast.push((i, c.position));
+                }
+            }
+        }
+        for &(from, at) in &self.broadcast {
+            for (j, d) in self.lockstep.drones.iter_mut().enumerate() {
+                if j != from {
+                    d.answerer_mut().peer_visited(at)?;
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Ends the mission that ended with `end`: each vehicle's summary and the fleet's figures

@@ -293,6 +293,7 @@ impl Referee {
                 Some(Event::Recovery { reason })
             }
             Onboard::Looking { .. }
+            | Onboard::NotThere { .. }
             | Onboard::Progress { .. }
             | Onboard::Paused
             | Onboard::ReturningHome

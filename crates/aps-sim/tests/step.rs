@@ -370,3 +370,65 @@ fn r27_the_second_wave_flies_the_boundaries_and_the_separation_holds() {
         .fold(f64::INFINITY, f64::min);
     assert!(sum.makespan > first_wave);
 }
+
+/// A perception fleet's drones broadcast where they pollinated: each drone holds, as its
+/// peers' visits, every flower the others pollinated, where they pollinated it.
+#[test]
+fn r27_a_perception_fleets_drones_hear_where_the_others_pollinated() {
+    use aps_sim::fleet::{FleetMission, FleetSettings};
+    let (field, map) = three_beds();
+    let mut s = settings(field, true, 1.0, 7);
+    s.record_timings = false;
+    let fleet = FleetSettings {
+        drones: 3,
+        ..FleetSettings::default()
+    };
+    let (v, clock) = (VehicleParams::paper(), MonotonicClock::new());
+    let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
+    m.start(&mut NoObserver).unwrap();
+    // Each drone's pollinated points (its settled reports, its candidates as pinned).
+    let mut done: Vec<Vec<nalgebra::Point3<f64>>> = vec![Vec::new(); 3];
+    let end = loop {
+        let end = m.step(&clock, false, &mut NoObserver).unwrap();
+        for (i, d) in m.drones().iter().enumerate() {
+            for e in d.last_tick().events() {
+                if let aps_autopilot::Event::FlowerDone {
+                    candidate,
+                    settled: true,
+                } = *e
+                {
+                    done[i].push(d.answerer().map().get(candidate).unwrap().position);
+                }
+            }
+        }
+        if let Some(end) = end {
+            break end;
+        }
+    };
+    assert_eq!(end, MissionEnd::Completed);
+    for (j, d) in m.drones().iter().enumerate() {
+        let heard = d.answerer().peer_visits();
+        let said: Vec<_> = (0..3)
+            .filter(|&i| i != j)
+            .flat_map(|i| done[i].clone())
+            .collect();
+        // (The others pollinated 4 each; a settled report can also be a false positive's.)
+        assert!(said.len() >= 8, "drone {j}: {said:?}");
+        let mut heard_sorted = heard.to_vec();
+        let mut said_sorted = said.clone();
+        let key = |p: &nalgebra::Point3<f64>| (p.x, p.y);
+        heard_sorted.sort_by(|a, b| key(a).partial_cmp(&key(b)).unwrap());
+        said_sorted.sort_by(|a, b| key(a).partial_cmp(&key(b)).unwrap());
+        assert_eq!(heard_sorted, said_sorted, "drone {j}");
+        // The others' 8 flowers are among the points heard, within the reach tolerance.
+        let near = |p: &nalgebra::Point3<f64>| {
+            map.flowers()
+                .iter()
+                .any(|f| (f.position.xy() - p.xy()).norm() <= 0.15)
+        };
+        assert!(
+            heard.iter().filter(|p| near(p)).count() >= 8,
+            "drone {j}: {heard:?}"
+        );
+    }
+}

@@ -34,6 +34,9 @@ pub struct Rig {
     pub model: QuadModel,
     pub autopilot: Autopilot,
     pub flowers: Vec<Point3<f64>>,
+    /// Objects the camera reports only from farther than [`GHOST_RANGE`] (none by default):
+    /// distant, biased detections with nothing there to see from close by.
+    pub ghosts: Vec<Point3<f64>>,
     pub camera: DetectorSettings,
     pub x: State,
     pub ticks: u64,
@@ -42,6 +45,9 @@ pub struct Rig {
     /// The autopilot's answer buffer, handed to every tick.
     pub tick: Tick,
 }
+
+/// The least height from which the rig's camera reports a ghost (m).
+pub const GHOST_RANGE: f64 = 1.5;
 
 pub fn field() -> FieldBounds {
     FieldBounds::new(6.0, 4.0)
@@ -101,6 +107,7 @@ impl Rig {
             autopilot,
             vehicle,
             flowers,
+            ghosts: Vec::new(),
             camera: DetectorSettings::default(),
             x: start_state(),
             ticks: 0,
@@ -118,7 +125,8 @@ impl Rig {
         let cam = Point3::new(self.x[0], self.x[1], self.x[2]);
         let t = (0.5 * self.camera.fov).tan();
         let mut seen = Vec::new();
-        for p in &self.flowers {
+        let ghosts = self.ghosts.iter().filter(|g| cam.z - g.z >= GHOST_RANGE);
+        for p in self.flowers.iter().chain(ghosts) {
             let h = cam.z - p.z;
             if h >= self.camera.min_range
                 && (cam.x - p.x).abs() <= h * t
