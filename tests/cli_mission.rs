@@ -398,7 +398,8 @@ fn perception_is_chosen_on_the_command_line_by_its_name() {
 }
 
 /// `aps mission --drones K`: a fleet flies the map, each drone its strip, and the outputs are the
-/// fleet's (summary.json, field.svg with a path per drone, mission.toml).
+/// fleet's (summary.json, field.svg with a path per drone, mission.toml, mission.mcap with a
+/// topic prefix per drone).
 #[test]
 fn r27_a_fleet_mission_from_the_command_line() {
     let dir = tempfile::tempdir().unwrap();
@@ -445,7 +446,57 @@ fn r27_a_fleet_mission_from_the_command_line() {
     for d in ["drone 0", "drone 1", "drone 2"] {
         assert!(svg.contains(d), "{d} has no path in the plot");
     }
-    assert!(stderr(&o).contains("MCAP log is not written yet"));
+    // The MCAP log, read by the mcap crate's readers (not APS's writer): one /field, every other
+    // topic once per drone under /drone<i>, each drone's events on its own topic, the fleet's
+    // summary as the metadata record aps.fleet.
+    let bytes = std::fs::read(out.join("mission.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("a summary section");
+    let mut topics: Vec<String> = summary.channels.values().map(|c| c.topic.clone()).collect();
+    topics.sort();
+    assert_eq!(topics.iter().filter(|t| t.as_str() == "/field").count(), 1);
+    for i in 0..3 {
+        for t in [
+            "/drone/pose",
+            "/tf",
+            "/map",
+            "/plan",
+            "/log",
+            "/aps/state",
+            "/aps/events",
+        ] {
+            let want = format!("/drone{i}{t}");
+            assert!(topics.contains(&want), "no {want} in {topics:?}");
+        }
+    }
+    assert_eq!(topics.len(), 1 + 3 * 10, "{topics:?}");
+    let mut pollinated = [0; 3];
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if let Some(i) = m
+            .channel
+            .topic
+            .strip_prefix("/drone")
+            .and_then(|t| t.strip_suffix("/aps/events"))
+        {
+            let e: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+            if e["kind"] == "pollinated" {
+                pollinated[i.parse::<usize>().unwrap()] += 1;
+            }
+        }
+    }
+    assert_eq!(pollinated, [4, 4, 4]);
+    let fleet = mcap::read::LinearReader::new(&bytes)
+        .unwrap()
+        .find_map(|r| match r.unwrap() {
+            mcap::records::Record::Metadata(m) if m.name == "aps.fleet" => Some(m),
+            _ => None,
+        })
+        .expect("the fleet's summary in the log");
+    let logged: serde_json::Value = serde_json::from_str(&fleet.metadata["json"]).unwrap();
+    assert_eq!(logged, v);
+    assert!(stderr(&o).contains("mission.mcap"), "{}", stderr(&o));
     // A fleet the field cannot hold is refused before take-off, and says what to change.
     let o = run_line(
         "mission --map {} --no-perception --drones 13 --out {}",

@@ -165,3 +165,45 @@ def test_completed_chunks_survive_a_truncated_file(mission, tmp_path):
         except Exception:  # the record cut in half at the end
             pass
     assert total / 3 <= recovered < total
+
+
+def test_a_fleets_log_has_a_topic_prefix_per_drone(tmp_path):
+    # Three beds of four flowers along a 24 m x 8 m field, one drone each (a known map).
+    rows = ["id,x,y,z"]
+    for bed in range(3):
+        for k in range(4):
+            rows.append(f"{4 * bed + k},{1.5 + 9 * bed + 1.5 * (k % 2)},{2.5 + 3 * (k // 2)},0.2")
+    field = tmp_path / "beds.csv"
+    field.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "fleet"
+    cmd = [APS, "mission", "--map", str(field), "--no-perception", "--drones", "3",
+           "--quiet", "--json", "--repeatable", "--out", str(out)]
+    done = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=300)
+    assert done.returncode == 0, done.stderr
+    fleet = json.loads(done.stdout)
+    with open(out / "mission.mcap", "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        channels = {c.topic: c for c in summary.channels.values()}
+        # One field for the fleet; every other topic once per drone, under /drone<i>.
+        assert summary.schemas[channels["/field"].schema_id].name == "foxglove.SceneUpdate"
+        for i in range(3):
+            for topic, name in {**FOXGLOVE, **OWN}.items():
+                if topic == "/field":
+                    continue
+                c = channels[f"/drone{i}{topic}"]
+                assert summary.schemas[c.schema_id].name == name
+        assert len(channels) == 1 + 3 * (len(FOXGLOVE) + len(OWN) - 1)
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert json.loads(metadata["aps.fleet"]["json"]) == fleet
+        for i, drone in enumerate(fleet["drones"]):
+            assert json.loads(metadata[f"aps.summary.drone{i}"]["json"]) == drone
+    kinds = [Counter() for _ in range(3)]
+    with open(out / "mission.mcap", "rb") as f:
+        for _schema, channel, message in make_reader(f).iter_messages():
+            for i in range(3):
+                if channel.topic == f"/drone{i}/aps/events":
+                    kinds[i][json.loads(message.data)["kind"]] += 1
+    for i, drone in enumerate(fleet["drones"]):
+        assert kinds[i]["pollinated"] == drone["pollinated"] == 4
+        assert kinds[i]["take_off"] == 1 and kinds[i]["landed"] == 1

@@ -15,6 +15,10 @@
 //! | `/aps/events` | `aps.Event` | json | the mission's events |
 //! | `/aps/timing` | `aps.Timing` | json | each solve: solver, seconds, status |
 //!
+//! A fleet's log ([`McapLogger::fleet`]) has one `/field` and every other topic once per drone
+//! under `/drone<i>` (`/drone2/drone/pose`, `/drone2/tf` with the frame `drone2`, …), each
+//! drone's summary as `aps.summary.drone<i>`; the command line adds the fleet's as `aps.fleet`.
+//!
 //! The Foxglove schemas come from the `foxglove` crate (its protobuf descriptors); the project's
 //! own are small JSON schemas defined here (numbers in them rounded to 1e-6). The mission settings travel in the file as the
 //! metadata record `aps.config`, the mission summary as `aps.summary` (and the caller may attach its configuration file with
@@ -84,7 +88,14 @@ struct Channels {
 /// The recorder. Errors during the mission are kept and returned by [`Self::finish`].
 pub struct McapLogger<W: Write + Seek> {
     writer: mcap::Writer<W>,
-    ch: Channels,
+    /// Per drone (one for a single drone's mission).
+    drones: Vec<Channels>,
+    /// A fleet's log (topics under `/drone<i>`).
+    fleet: bool,
+    /// The drone the calls are about ([`MissionObserver::drone`]).
+    current: usize,
+    /// A fleet's flowers some drone's visit was judged (they keep their colour at the end).
+    judged: std::collections::BTreeSet<u32>,
     seq: u32,
     buf: Vec<u8>,
     error: Option<LogError>,
@@ -182,55 +193,104 @@ fn flower_entity(t: f64, id: u32, p: &Point3<f64>, state: &str) -> SceneEntity {
     }
 }
 
+/// A protobuf channel on `topic` with the Foxglove `schema`.
+fn fox<W: Write + Seek>(
+    writer: &mut mcap::Writer<W>,
+    topic: &str,
+    schema: Option<foxglove::Schema>,
+) -> Result<u16, LogError> {
+    let Some(schema) = schema else {
+        return Err(LogError::Encode {
+            what: "schema",
+            message: format!("no Foxglove schema for {topic}"),
+        });
+    };
+    let sid = writer.add_schema(&schema.name, &schema.encoding, &schema.data)?;
+    Ok(writer.add_channel(sid, topic, "protobuf", &BTreeMap::new())?)
+}
+
+/// A drone's channels, its topics under `prefix` ("" for a single drone's), `/field` the
+/// fleet's `field` if given, else a channel of its own (`prefix` + `/field`).
+fn channels<W: Write + Seek>(
+    writer: &mut mcap::Writer<W>,
+    prefix: &str,
+    field: Option<u16>,
+) -> Result<Channels, LogError> {
+    let t = |name: &str| format!("{prefix}{name}");
+    let pose = fox(writer, &t("/drone/pose"), PoseInFrame::get_schema())?;
+    let tf = fox(writer, &t("/tf"), FrameTransform::get_schema())?;
+    let field = match field {
+        Some(f) => f,
+        None => fox(writer, &t("/field"), SceneUpdate::get_schema())?,
+    };
+    let map = fox(writer, &t("/map"), SceneUpdate::get_schema())?;
+    let plan = fox(writer, &t("/plan"), SceneUpdate::get_schema())?;
+    let log = fox(writer, &t("/log"), Log::get_schema())?;
+    let mut js = |topic: &str, name: &str, schema: &str| -> Result<u16, LogError> {
+        let sid = writer.add_schema(name, "jsonschema", schema.as_bytes())?;
+        Ok(writer.add_channel(sid, &t(topic), "json", &BTreeMap::new())?)
+    };
+    Ok(Channels {
+        pose,
+        tf,
+        field,
+        map,
+        plan,
+        log,
+        state: js("/aps/state", "aps.State", STATE_SCHEMA)?,
+        control: js("/aps/control", "aps.Control", CONTROL_SCHEMA)?,
+        detections: js("/aps/detections", "aps.Detections", DETECTIONS_SCHEMA)?,
+        events: js("/aps/events", "aps.Event", EVENT_SCHEMA)?,
+        timing: js("/aps/timing", "aps.Timing", TIMING_SCHEMA)?,
+    })
+}
+
 impl<W: Write + Seek> McapLogger<W> {
-    /// A recorder writing to `w` (lz4 chunks). `flush_every`: seconds of simulated time between
-    /// chunk closes (crash safety).
+    /// A recorder of a single drone's mission writing to `w` (lz4 chunks), with the topics of
+    /// the module docs. `flush_every`: seconds of simulated time between chunk closes (crash
+    /// safety).
     pub fn new(w: W, flush_every: f64) -> Result<Self, LogError> {
+        Self::open(w, flush_every, None)
+    }
+
+    /// A recorder of a fleet's mission of `drones` drones (1–64): one `/field` for the fleet,
+    /// every other topic once per drone under the prefix `/drone<i>` (`/drone0/drone/pose`,
+    /// `/drone0/tf`, `/drone0/map`, … `/drone0/aps/events`), the frame of drone i `drone<i>`,
+    /// and its summary as the metadata record `aps.summary.drone<i>`. Foxglove shows the
+    /// drones together in one 3D panel (one world frame). What [`MissionObserver::drone`]
+    /// names is what the calls that follow record.
+    pub fn fleet(w: W, flush_every: f64, drones: usize) -> Result<Self, LogError> {
+        if !(1..=64).contains(&drones) {
+            return Err(LogError::Encode {
+                what: "fleet log",
+                message: format!("a fleet's log records 1 to 64 drones, not {drones}"),
+            });
+        }
+        Self::open(w, flush_every, Some(drones))
+    }
+
+    fn open(w: W, flush_every: f64, fleet: Option<usize>) -> Result<Self, LogError> {
         let mut writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Lz4))
             .profile("")
             .library(concat!("aps-sim ", env!("CARGO_PKG_VERSION")))
             .create(w)?;
-        let none = BTreeMap::new();
-        let fox = |writer: &mut mcap::Writer<W>,
-                   topic: &str,
-                   schema: Option<foxglove::Schema>|
-         -> Result<u16, LogError> {
-            let Some(schema) = schema else {
-                return Err(LogError::Encode {
-                    what: "schema",
-                    message: format!("no Foxglove schema for {topic}"),
-                });
-            };
-            let sid = writer.add_schema(&schema.name, &schema.encoding, &schema.data)?;
-            Ok(writer.add_channel(sid, topic, "protobuf", &none)?)
-        };
-        let pose = fox(&mut writer, "/drone/pose", PoseInFrame::get_schema())?;
-        let tf = fox(&mut writer, "/tf", FrameTransform::get_schema())?;
-        let field = fox(&mut writer, "/field", SceneUpdate::get_schema())?;
-        let map = fox(&mut writer, "/map", SceneUpdate::get_schema())?;
-        let plan = fox(&mut writer, "/plan", SceneUpdate::get_schema())?;
-        let log = fox(&mut writer, "/log", Log::get_schema())?;
-        let mut js = |topic: &str, name: &str, schema: &str| -> Result<u16, LogError> {
-            let sid = writer.add_schema(name, "jsonschema", schema.as_bytes())?;
-            Ok(writer.add_channel(sid, topic, "json", &none)?)
-        };
-        let ch = Channels {
-            pose,
-            tf,
-            field,
-            map,
-            plan,
-            log,
-            state: js("/aps/state", "aps.State", STATE_SCHEMA)?,
-            control: js("/aps/control", "aps.Control", CONTROL_SCHEMA)?,
-            detections: js("/aps/detections", "aps.Detections", DETECTIONS_SCHEMA)?,
-            events: js("/aps/events", "aps.Event", EVENT_SCHEMA)?,
-            timing: js("/aps/timing", "aps.Timing", TIMING_SCHEMA)?,
+        let drones = match fleet {
+            // The single drone's channels in the order they always had (a byte-identical file).
+            None => vec![channels(&mut writer, "", None)?],
+            Some(n) => {
+                let field = fox(&mut writer, "/field", SceneUpdate::get_schema())?;
+                (0..n)
+                    .map(|i| channels(&mut writer, &format!("/drone{i}"), Some(field)))
+                    .collect::<Result<_, _>>()?
+            }
         };
         Ok(Self {
             writer,
-            ch,
+            drones,
+            fleet: fleet.is_some(),
+            current: 0,
+            judged: std::collections::BTreeSet::new(),
             seq: 0,
             buf: Vec::with_capacity(4096),
             error: None,
@@ -243,6 +303,11 @@ impl<W: Write + Seek> McapLogger<W> {
             flowers: BTreeMap::new(),
             messages: 0,
         })
+    }
+
+    /// The channels of the drone being recorded.
+    fn ch(&self) -> Channels {
+        self.drones[self.current]
     }
 
     /// Attaches the configuration file the mission was run with.
@@ -338,7 +403,7 @@ impl<W: Write + Seek> McapLogger<W> {
             file: String::new(),
             line: 0,
         };
-        self.write_proto(self.ch.log, t, &msg, "Log");
+        self.write_proto(self.ch().log, t, &msg, "Log");
     }
 
     /// Writes the summary and footer; returns the first error met while recording, if any.
@@ -353,6 +418,20 @@ impl<W: Write + Seek> McapLogger<W> {
 }
 
 impl<W: Write + Seek> MissionObserver for McapLogger<W> {
+    fn drone(&mut self, vehicle: usize) {
+        if vehicle < self.drones.len() {
+            self.current = vehicle;
+        } else {
+            self.keep(LogError::Encode {
+                what: "drone",
+                message: format!(
+                    "vehicle {vehicle} of a log made for {} drone(s): make it with McapLogger::fleet",
+                    self.drones.len()
+                ),
+            });
+        }
+    }
+
     fn start(&mut self, detector: &Detector, settings: &MissionSettings, field: &FieldBounds) {
         let mut md = BTreeMap::new();
         md.insert("settings".to_string(), format!("{settings:#?}"));
@@ -423,7 +502,7 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
             deletions: Vec::new(),
             entities,
         };
-        self.write_proto(self.ch.field, 0.0, &msg, "SceneUpdate");
+        self.write_proto(self.ch().field, 0.0, &msg, "SceneUpdate");
     }
 
     fn sample(&mut self, s: &Sample) {
@@ -447,11 +526,15 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                 }),
             }),
         };
-        self.write_proto(self.ch.pose, s.time, &pose, "PoseInFrame");
+        self.write_proto(self.ch().pose, s.time, &pose, "PoseInFrame");
         let tf = FrameTransform {
             timestamp: stamp(s.time),
             parent_frame_id: "world".into(),
-            child_frame_id: "drone".into(),
+            child_frame_id: if self.fleet {
+                format!("drone{}", self.current)
+            } else {
+                "drone".into()
+            },
             translation: Some(FoxVector {
                 x: x[0],
                 y: x[1],
@@ -464,7 +547,7 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                 w: qw,
             }),
         };
-        self.write_proto(self.ch.tf, s.time, &tf, "FrameTransform");
+        self.write_proto(self.ch().tf, s.time, &tf, "FrameTransform");
         let v = |a: &[f64]| a.iter().map(|x| r6(*x)).collect::<Vec<f64>>();
         let state = json!({
             "t": r6(s.time),
@@ -475,13 +558,13 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
             "reference": v(s.reference.as_slice()),
             "wind": v(s.wind.as_slice()),
         });
-        self.write_json(self.ch.state, s.time, &state);
+        self.write_json(self.ch().state, s.time, &state);
         let control = json!({
             "t": r6(s.time),
             "controls": v(s.control.as_slice()),
             "motor_forces": v(s.motor_forces.as_slice()),
         });
-        self.write_json(self.ch.control, s.time, &control);
+        self.write_json(self.ch().control, s.time, &control);
     }
 
     fn detections(&mut self, time: f64, d: &[TrueDetection]) {
@@ -498,7 +581,7 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
             })
             .collect();
         self.write_json(
-            self.ch.detections,
+            self.ch().detections,
             time,
             &json!({"t": time, "detections": list}),
         );
@@ -528,7 +611,7 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                 ..Default::default()
             }],
         };
-        self.write_proto(self.ch.map, time, &m, "SceneUpdate");
+        self.write_proto(self.ch().map, time, &m, "SceneUpdate");
         let p = SceneUpdate {
             deletions: Vec::new(),
             entities: vec![SceneEntity {
@@ -548,7 +631,7 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                 ..Default::default()
             }],
         };
-        self.write_proto(self.ch.plan, time, &p, "SceneUpdate");
+        self.write_proto(self.ch().plan, time, &p, "SceneUpdate");
     }
 
     fn finish(&mut self, summary: &MissionSummary) {
@@ -558,6 +641,8 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
             .flowers
             .iter()
             .filter(|f| f.outcome == FlowerOutcome::Undetected)
+            // (A fleet's flower another drone's visit was judged keeps its colour.)
+            .filter(|f| !self.judged.contains(&f.id))
             .map(|f| {
                 let p = Point3::new(f.position[0], f.position[1], f.position[2]);
                 flower_entity(t, f.id, &p, "undetected")
@@ -568,24 +653,29 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                 deletions: Vec::new(),
                 entities,
             };
-            self.write_proto(self.ch.field, t, &u, "SceneUpdate");
+            self.write_proto(self.ch().field, t, &u, "SceneUpdate");
         }
         let mut md = BTreeMap::new();
         md.insert(
             "json".to_string(),
             serde_json::to_string(summary).unwrap_or_default(),
         );
-        if let Err(e) = self.writer.write_metadata(&mcap::records::Metadata {
-            name: "aps.summary".into(),
-            metadata: md,
-        }) {
+        let name = if self.fleet {
+            format!("aps.summary.drone{}", self.current)
+        } else {
+            "aps.summary".into()
+        };
+        if let Err(e) = self
+            .writer
+            .write_metadata(&mcap::records::Metadata { name, metadata: md })
+        {
             self.keep(e.into());
         }
     }
 
     fn solve(&mut self, time: f64, solver: Solver, seconds: f64, status: &str) {
         let v = json!({"t": time, "solver": solver, "seconds": seconds, "status": status});
-        self.write_json(self.ch.timing, time, &v);
+        self.write_json(self.ch().timing, time, &v);
     }
 
     fn event(&mut self, time: f64, e: &Event) {
@@ -593,7 +683,7 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
         if let Some(o) = v.as_object_mut() {
             o.insert("t".into(), json!(time));
         }
-        self.write_json(self.ch.events, time, &v);
+        self.write_json(self.ch().events, time, &v);
         use foxglove::messages::log::Level;
         let (level, text) = match e {
             Event::TakeOff => (Level::Info, "take-off".to_string()),
@@ -606,12 +696,13 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                 candidate,
                 error,
             } => {
+                self.judged.insert(*flower);
                 if let Some(p) = self.flowers.get(flower).copied() {
                     let u = SceneUpdate {
                         deletions: Vec::new(),
                         entities: vec![flower_entity(time, *flower, &p, "pollinated")],
                     };
-                    self.write_proto(self.ch.field, time, &u, "SceneUpdate");
+                    self.write_proto(self.ch().field, time, &u, "SceneUpdate");
                 }
                 (
                     Level::Info,
@@ -623,6 +714,9 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                 candidate,
                 error,
             } => {
+                if let Some(id) = flower {
+                    self.judged.insert(*id);
+                }
                 if let Some(id) = flower
                     && let Some(p) = self.flowers.get(id).copied()
                 {
@@ -630,7 +724,7 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                         deletions: Vec::new(),
                         entities: vec![flower_entity(time, *id, &p, "missed")],
                     };
-                    self.write_proto(self.ch.field, time, &u, "SceneUpdate");
+                    self.write_proto(self.ch().field, time, &u, "SceneUpdate");
                 }
                 (
                     Level::Warning,

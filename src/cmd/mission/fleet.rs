@@ -1,6 +1,6 @@
 //! `aps mission --drones K`: a fleet's mission in process ([`aps::sim::fleet`]) and its outputs
 //! (the fleet's table or JSON summary, summary.json, field.svg with one colour per drone,
-//! mission.toml). The fleet's MCAP log is not written yet: the command says so.
+//! mission.toml, and mission.mcap with one topic prefix per drone: [`aps::sim::log::McapLogger::fleet`]).
 
 use anyhow::Result;
 
@@ -13,7 +13,8 @@ use aps::sim::summary::FleetSummary;
 use aps::svg::{Plot, Series, Style};
 
 use super::run::{
-    Outputs, field_outline, outcome_series, prepare, progress_bar, stop_on_interrupt,
+    Outputs, Tee, field_outline, outcome_series, prepare, progress_bar, stop_on_interrupt,
+    write_log,
 };
 
 /// Colours of the drones' paths, in turn.
@@ -100,7 +101,24 @@ pub fn run(r: FleetRun) -> Result<Option<FleetSummary>> {
         progress: progress_bar(r.outputs.quiet),
         flowers: map.len(),
     };
-    let summary = mission.fly(&clock, t_wall, Some(&stop), &mut rec)?;
+    let mcap = r.config.log.mcap;
+    let summary = if mcap {
+        write_log(
+            &out.join("mission.mcap"),
+            &p.effective,
+            Some(r.fleet.drones),
+            |logger| {
+                let s = {
+                    let mut tee = Tee(logger, &mut rec);
+                    mission.fly(&clock, t_wall, Some(&stop), &mut tee)?
+                };
+                logger.metadata("aps.fleet", &[("json", serde_json::to_string(&s)?)]);
+                Ok(s)
+            },
+        )?
+    } else {
+        mission.fly(&clock, t_wall, Some(&stop), &mut rec)?
+    };
     if let Some(p) = &rec.progress {
         p.finish_and_clear();
     }
@@ -108,8 +126,9 @@ pub fn run(r: FleetRun) -> Result<Option<FleetSummary>> {
     r.outputs
         .write_summary(&out, &summary, &svg, || print_table(&summary))?;
     eprintln!(
-        "wrote {}/: summary.json, field.svg, mission.toml (a fleet's MCAP log is not written yet)",
-        out.display()
+        "wrote {}/: {}summary.json, field.svg, mission.toml",
+        out.display(),
+        if mcap { "mission.mcap, " } else { "" }
     );
     Ok(Some(summary))
 }

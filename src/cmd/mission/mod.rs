@@ -67,7 +67,7 @@ pub struct MissionArgs {
     #[arg(long)]
     pub dry_run: bool,
     /// Fly a fleet of this many drones (in process): the field cut into strips, one per drone,
-    /// each from its own pad; summary.json is the fleet's. Writes no MCAP log yet.
+    /// each from its own pad; summary.json is the fleet's, mission.mcap has one topic prefix per drone (/drone0, /drone1, ...).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
     pub drones: Option<u32>,
     /// With --drones: the least distance between neighbouring launch pads (m).

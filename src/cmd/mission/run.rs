@@ -88,9 +88,16 @@ impl MissionObserver for Recorder {
 }
 
 /// Forwards every call to two observers.
-struct Tee<'a>(&'a mut dyn MissionObserver, &'a mut dyn MissionObserver);
+pub(crate) struct Tee<'a>(
+    pub(crate) &'a mut dyn MissionObserver,
+    pub(crate) &'a mut dyn MissionObserver,
+);
 
 impl MissionObserver for Tee<'_> {
+    fn drone(&mut self, vehicle: usize) {
+        self.0.drone(vehicle);
+        self.1.drone(vehicle);
+    }
     fn start(&mut self, d: &Detector, s: &MissionSettings, f: &FieldBounds) {
         self.0.start(d, s, f);
         self.1.start(d, s, f);
@@ -123,6 +130,40 @@ impl MissionObserver for Tee<'_> {
         self.0.finish(s);
         self.1.finish(s);
     }
+}
+
+/// Writes the MCAP log `path` while `record` flies the mission into its recorder (a single
+/// drone's, or a fleet's of `drones`; `effective` attached as mission.toml): to a temporary
+/// file beside it, moved into place once finished, so that an earlier log in a `--force`
+/// folder is replaced whole or kept. Returns what `record` returned.
+pub(crate) fn write_log<T>(
+    path: &Path,
+    effective: &str,
+    drones: Option<usize>,
+    record: impl FnOnce(&mut McapLogger<BufWriter<std::fs::File>>) -> Result<T>,
+) -> Result<T> {
+    let tmp = temporary_path(path)?;
+    let logged = (|| -> Result<T> {
+        let file = std::fs::File::create(&tmp)
+            .with_context(|| format!("cannot create {}", tmp.display()))?;
+        let w = BufWriter::new(file);
+        let mut logger = match drones {
+            None => McapLogger::new(w, 10.0)?,
+            Some(n) => McapLogger::fleet(w, 10.0, n)?,
+        };
+        logger.attach_config("mission.toml", "application/toml", effective);
+        let value = record(&mut logger)?;
+        let w = logger.finish()?;
+        w.into_inner()
+            .map_err(|e| anyhow::anyhow!("cannot finish {}: {}", tmp.display(), e))?;
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("cannot move the log to {}", path.display()))?;
+        Ok(value)
+    })();
+    if logged.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    logged
 }
 
 /// The output folder: `out` (refused when it holds files, unless `force`) or a fresh
@@ -484,31 +525,12 @@ pub fn run(r: MissionRun) -> Result<Option<MissionSummary>> {
         }
         summary
     } else if cfg.log.mcap {
-        // Written to a temporary file and moved into place once finished: an earlier
-        // mission.mcap in a --force folder is replaced whole or kept.
-        let tmp = temporary_path(&mcap_path)?;
-        let logged = (|| -> Result<_> {
-            let file = std::fs::File::create(&tmp)
-                .with_context(|| format!("cannot create {}", tmp.display()))?;
-            let mut logger = McapLogger::new(BufWriter::new(file), 10.0)?;
-            logger.attach_config("mission.toml", "application/toml", &effective);
-            let summary = {
-                let mut tee = Tee(&mut logger, &mut rec);
-                fly(
-                    &r.flight, &vehicle, &map, &settings, &clock, &stop, &mut tee,
-                )?
-            };
-            let w = logger.finish()?;
-            w.into_inner()
-                .map_err(|e| anyhow::anyhow!("cannot finish {}: {}", tmp.display(), e))?;
-            std::fs::rename(&tmp, &mcap_path)
-                .with_context(|| format!("cannot move the log to {}", mcap_path.display()))?;
-            Ok(summary)
-        })();
-        if logged.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        logged?
+        write_log(&mcap_path, &effective, None, |logger| {
+            let mut tee = Tee(logger, &mut rec);
+            fly(
+                &r.flight, &vehicle, &map, &settings, &clock, &stop, &mut tee,
+            )
+        })?
     } else {
         fly(
             &r.flight, &vehicle, &map, &settings, &clock, &stop, &mut rec,
