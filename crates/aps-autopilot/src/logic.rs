@@ -253,13 +253,7 @@ impl Autopilot {
             && look.enabled
             && c.sigma > look.max_sigma
             && self.looked.get(slot) == Some(&false)
-            && (look.crowd_radius <= 0.0
-                || self.map.candidates().iter().any(|o| {
-                    o.id != candidate
-                        && !o.retracted
-                        && (o.position.x - c.position.x).hypot(o.position.y - c.position.y)
-                            <= look.crowd_radius
-                }))
+            && (look.crowd_radius <= 0.0 || self.crowded(c, look.crowd_radius))
         {
             self.looked[slot] = true;
             let above = c.position + Vector3::new(0.0, 0.0, look.height.max(self.s.standoff));
@@ -326,11 +320,7 @@ impl Autopilot {
         }
         let moved = (c.position.x - target.x).hypot(c.position.y - target.y);
         let reach = self.s.reach_tolerance;
-        let crowded = self.map.candidates().iter().any(|o| {
-            o.id != candidate
-                && !o.retracted
-                && (o.position.x - c.position.x).hypot(o.position.y - c.position.y) <= reach
-        });
+        let crowded = self.crowded(&c, reach);
         let off = moved > 0.5 * reach || (crowded && moved > 0.5 * self.s.revisit_radius);
         if off && retargets < MAX_RETARGETS {
             let pose = c.position + Vector3::new(0.0, 0.0, self.s.standoff);
@@ -346,6 +336,33 @@ impl Autopilot {
         let at = if crowded { target } else { c.position };
         self.map.pin(candidate, at);
         Ok(true)
+    }
+
+    /// Whether another candidate, not retracted, lies within `radius` of `c` (horizontally).
+    fn crowded(&self, c: &Candidate, radius: f64) -> bool {
+        self.map.candidates().iter().any(|o| {
+            o.id != c.id
+                && !o.retracted
+                && (o.position.x - c.position.x).hypot(o.position.y - c.position.y) <= radius
+        })
+    }
+
+    /// Hovers at candidate `candidate`'s pose for the dwell time (reported done at once
+    /// without one).
+    fn start_dwell(&mut self, candidate: u32) {
+        if self.s.dwell > 0.0 {
+            let n = (self.s.dwell / self.period).round() as u64;
+            self.events.push(Event::Pollinating { candidate });
+            let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
+            self.phase = Phase::Dwell {
+                candidate,
+                k: 0,
+                n,
+                t0,
+            };
+        } else {
+            self.flower_done(candidate, true);
+        }
     }
 
     pub(super) fn flower_done(&mut self, candidate: u32, settled: bool) {
@@ -488,21 +505,10 @@ impl Autopilot {
             Then::Flower {
                 candidate, attempt, ..
             } => {
-                if settled && !self.at_flower(target, then)? {
-                    // Dropped, seen again or flown to again (`at_flower`).
-                } else if settled {
-                    let n = (self.s.dwell / self.period).round() as u64;
-                    if self.s.dwell > 0.0 {
-                        self.events.push(Event::Pollinating { candidate });
-                        let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
-                        self.phase = Phase::Dwell {
-                            candidate,
-                            k: 0,
-                            n,
-                            t0,
-                        };
-                    } else {
-                        self.flower_done(candidate, true);
+                if settled {
+                    // Unless it was dropped, seen again or is flown to again.
+                    if self.at_flower(target, then)? {
+                        self.start_dwell(candidate);
                     }
                 } else if attempt < self.s.retries {
                     self.fly_to_flower(candidate, attempt + 1)?;
