@@ -79,7 +79,7 @@ use nalgebra::{Point3, Vector3, Vector4};
 
 pub use checkpoint::{CHECKPOINT_VERSION, CandidateState, Checkpoint, Report};
 pub use event::{Activity, Command, Event, RecoveryReason};
-pub use logic::{MAX_RETARGETS, NOT_THERE_PREDICTED};
+pub use logic::{LIFT_OFF_REACH, MAX_KEEP_OUT, MAX_RETARGETS, NOT_THERE_PREDICTED};
 pub use map::{Candidate, DetectionMap};
 pub use settings::{AutopilotSettings, LookSettings, Perception, RecoverySettings, VisionSettings};
 pub use tick::{PlanUpdate, Tick};
@@ -185,6 +185,8 @@ enum Then {
     Recover,
     /// Above a candidate for a closer look.
     Look { candidate: u32 },
+    /// Straight up from the ground, on the way to a candidate's pose (then the hop to it).
+    Lift { candidate: u32 },
 }
 
 /// Why a leg is flown.
@@ -275,6 +277,8 @@ pub struct Autopilot {
     /// Where the other drones of a fleet pollinated flowers (their broadcasts,
     /// [`Autopilot::peer_visited`]); reserved at set-up, at most `max_candidates`.
     peer_visits: Vec<Point3<f64>>,
+    /// Places no hop may aim near ([`Autopilot::keep_out`]): where and how far (m).
+    keep_out: Vec<(Point3<f64>, f64)>,
 }
 
 /// The onboard detector over camera images and what it found in the last one.
@@ -387,6 +391,7 @@ impl Autopilot {
             revision: 0,
             vision,
             peer_visits: Vec::with_capacity(capacity),
+            keep_out: Vec::with_capacity(MAX_KEEP_OUT),
         })
     }
 
@@ -456,6 +461,11 @@ impl Autopilot {
                     Activity::Settling
                 }
             }
+            // Lifting off is the first part of flying to a flower.
+            Phase::Hop {
+                then: Then::Lift { .. },
+                ..
+            } => Activity::FlyingToFlower,
             Phase::Hop { .. } => Activity::Flying,
             Phase::Dwell { .. } => Activity::Dwelling,
             Phase::Hover { .. } => Activity::Hovering,

@@ -13,6 +13,16 @@ pub const NOT_THERE_PREDICTED: f64 = 3.0;
 /// during the approach (perception; `Autopilot::at_flower`).
 pub const MAX_RETARGETS: u32 = 2;
 
+/// A flower farther than this (m, horizontally) from a vehicle on the ground is flown to after
+/// a vertical lift-off (`Autopilot::lift_off_for`).
+pub const LIFT_OFF_REACH: f64 = 1.0;
+
+/// A vehicle less than this (m) above the take-off point is on the ground.
+const LIFT_OFF_BELOW: f64 = 0.15;
+
+/// How many places an autopilot keeps out of ([`Autopilot::keep_out`]).
+pub const MAX_KEEP_OUT: usize = 16;
+
 impl Autopilot {
     /// Another drone of the fleet pollinated a flower at `at` (its broadcast; perception): a
     /// candidate of this drone's within `revisit_radius` of it, now or later, is that flower and
@@ -33,6 +43,41 @@ impl Autopilot {
         }
         self.peer_visits.push(at);
         Ok(())
+    }
+
+    /// A place no hop may aim near: a candidate whose estimate lies within `radius` (m,
+    /// horizontally) of `at` is left, never flown to (a fleet's lost vehicle, landed there by
+    /// the world's failsafe; the others know where from its last broadcast estimate). At most
+    /// [`MAX_KEEP_OUT`] places; a non-finite point or a radius that is not a distance ≥ 0 is
+    /// refused.
+    pub fn keep_out(&mut self, at: Point3<f64>, radius: f64) -> Result<(), AutopilotError> {
+        if !(at.iter().all(|v| v.is_finite()) && radius.is_finite() && radius >= 0.0) {
+            return Err(AutopilotError::Input(format!(
+                "a place to keep out of must be a finite point and a distance ≥ 0 m, got {at:?} and {radius}"
+            )));
+        }
+        if self.keep_out.len() >= MAX_KEEP_OUT {
+            return Err(AutopilotError::Input(format!(
+                "more than {MAX_KEEP_OUT} places to keep out of"
+            )));
+        }
+        self.keep_out.push((at, radius));
+        Ok(())
+    }
+
+    /// The places kept out of ([`Self::keep_out`]).
+    pub fn kept_out(&self) -> &[(Point3<f64>, f64)] {
+        &self.keep_out
+    }
+
+    /// Whether candidate `id`'s estimate lies in a place kept out of.
+    pub(super) fn is_kept_out(&self, id: u32) -> bool {
+        let Some(c) = self.map.get(id) else {
+            return false;
+        };
+        self.keep_out
+            .iter()
+            .any(|(p, r)| (p.x - c.position.x).hypot(p.y - c.position.y) <= *r)
     }
 
     /// The points other drones said they pollinated ([`Self::peer_visited`]).
@@ -180,9 +225,15 @@ impl Autopilot {
         let survey_due = self.s.perception.is_on() && self.frontier < field.x_max - 1e-6;
         match next {
             Next::Waypoint { id, .. } => {
-                if self.map.get(id).is_none() || self.already_visited_there(id) {
+                if self.map.get(id).is_none()
+                    || self.already_visited_there(id)
+                    || self.is_kept_out(id)
+                {
                     self.planner.mark_visited(id);
                     return Ok(());
+                }
+                if let Some(up) = self.lift_off_for(id) {
+                    return self.start_hop(up, Then::Lift { candidate: id });
                 }
                 self.fly_to_flower(id, 0)?;
             }
@@ -215,6 +266,22 @@ impl Autopilot {
             }
         }
         Ok(())
+    }
+
+    /// On the ground with candidate `id` farther than [`LIFT_OFF_REACH`] away: the point straight
+    /// above to lift off to first (the pose's height, at least 0.5 m above the take-off point).
+    /// A hop that set off sideways from the ground would tilt the airframe about its contact
+    /// with the ground, and can tip it over (a fleet's drone taking off from its pad for a
+    /// far part of the field did).
+    fn lift_off_for(&self, id: u32) -> Option<Point3<f64>> {
+        let p = self.believed_position();
+        let c = self.map.get(id)?;
+        let ground = self.area.start.z.min(self.area.end.z);
+        let far = (c.position.x - p.x).hypot(c.position.y - p.y) > LIFT_OFF_REACH;
+        (p.z < ground + LIFT_OFF_BELOW && far).then(|| {
+            let z = (c.position.z + self.s.standoff).max(ground + 0.5);
+            Point3::new(p.x, p.y, z)
+        })
     }
 
     /// Whether candidate `id` lies within `revisit_radius` of a candidate already visited
@@ -547,6 +614,7 @@ impl Autopilot {
                 let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
                 self.phase = Phase::Look { k: 0, n, t0 };
             }
+            Then::Lift { candidate } => self.fly_to_flower(candidate, 0)?,
             Then::Recover => match self.resume_hop.take() {
                 Some((target, then, recoveries)) => {
                     self.start_hop_recovered(target, then, recoveries)?;

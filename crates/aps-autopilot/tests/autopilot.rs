@@ -626,3 +626,73 @@ fn a_flower_another_drone_pollinated_is_not_flown_to() {
         .unwrap_err();
     assert!(e.to_string().contains("not finite"), "{e}");
 }
+
+#[test]
+fn a_flower_in_a_place_kept_out_of_is_never_flown_to() {
+    for perception in [false, true] {
+        let mut rig = Rig::new(perception);
+        let f = flowers();
+        // A lost vehicle 0.3 m from flower 2, kept 0.5 m clear of.
+        rig.autopilot
+            .keep_out(f[2] + Vector3::new(0.3, 0.0, -0.2), 0.5)
+            .unwrap();
+        assert_eq!(rig.autopilot.kept_out().len(), 1);
+        rig.autopilot.command(Command::Start).unwrap();
+        rig.fly(200 * 300);
+        let done = done_at(&rig);
+        assert_eq!(done.len(), 2, "perception {perception}: {done:?}");
+        assert!(done.iter().all(|p| (p - f[2]).norm() > 0.5), "{done:?}");
+        // No hop aimed within the place either.
+        for e in rig.events() {
+            if let Event::HopStarted { target, .. } = e {
+                let d = (target.xy() - (f[2] + Vector3::new(0.3, 0.0, 0.0)).xy()).norm();
+                assert!(d > 0.5, "perception {perception}: a hop to {target}");
+            }
+        }
+        assert!(rig.autopilot.is_done());
+    }
+    let mut rig = Rig::new(false);
+    for bad in [
+        (Point3::new(f64::NAN, 0.0, 0.0), 1.0),
+        (Point3::origin(), -1.0),
+    ] {
+        let e = rig.autopilot.keep_out(bad.0, bad.1).unwrap_err();
+        assert!(e.to_string().contains("finite point and a distance"), "{e}");
+    }
+    for _ in 0..aps_autopilot::MAX_KEEP_OUT {
+        rig.autopilot.keep_out(Point3::origin(), 0.1).unwrap();
+    }
+    let e = rig.autopilot.keep_out(Point3::origin(), 0.1).unwrap_err();
+    assert!(e.to_string().contains("more than"), "{e}");
+}
+
+#[test]
+fn a_far_first_flower_is_flown_to_after_a_vertical_lift_off() {
+    // With the whole map known, the first hop from the ground goes to flower 0, 1.8 m away:
+    // straight up first (a sideways hop off the ground tilts the airframe about its contact).
+    let mut rig = Rig::new(false);
+    rig.autopilot.command(Command::Start).unwrap();
+    rig.fly(200 * 300);
+    let hops: Vec<Point3<f64>> = rig
+        .events()
+        .iter()
+        .filter_map(|e| match e {
+            Event::HopStarted { target, .. } => Some(*target),
+            _ => None,
+        })
+        .collect();
+    let start = start_state();
+    let up = hops[0];
+    assert!(
+        (up.x - start[0]).abs() < 0.05 && (up.y - start[1]).abs() < 0.05,
+        "{up}"
+    );
+    assert!(up.z >= 0.5 - 1e-9, "{up}");
+    assert!(
+        (hops[1].xy() - flowers()[0].xy()).norm() < 0.01,
+        "{:?}",
+        &hops[..2]
+    );
+    assert!(aps_autopilot::LIFT_OFF_REACH < (flowers()[0].xy() - up.xy()).norm());
+    assert_eq!(done_at(&rig).len(), 3);
+}

@@ -28,6 +28,8 @@ pub(crate) struct Spec {
     perception: Option<aps_autopilot::Perception>,
     vehicle: Option<String>,
     repeatable: bool,
+    /// A fleet (`drones=K` and its settings; `aps.Mission`, `aps.run_mission`).
+    pub(crate) fleet: Option<aps_sim::fleet::FleetSettings>,
 }
 
 /// A class's configuration argument: `None`, a path to a mission TOML file, or a dict of its
@@ -39,7 +41,8 @@ pub(crate) type Kwargs<'a, 'py> = &'a Bound<'py, PyDict>;
 /// Which of `aps mission`'s overrides a class takes as keyword arguments.
 #[derive(Clone, Copy)]
 pub(crate) enum Overrides {
-    /// `flowers`, `seed`, `wind`, `perception`, `vehicle` and `repeatable` (`aps.Mission`,
+    /// `flowers`, `seed`, `wind`, `perception`, `vehicle` and `repeatable`, and a fleet's
+    /// `drones`, `lose`, `separation`, `margin` and `pad_spacing` (`aps.Mission`,
     /// `aps.run_mission`).
     Mission,
     /// The same but `repeatable`: the parts stepped from Python record no wall-clock times.
@@ -71,11 +74,28 @@ impl Overrides {
                 "perception",
                 "vehicle",
                 "repeatable",
+                "drones",
+                "lose",
+                "separation",
+                "margin",
+                "pad_spacing",
             ],
             Overrides::Stepped => &["flowers", "seed", "wind", "perception", "vehicle"],
             Overrides::Vehicle => &["vehicle"],
         }
     }
+}
+
+/// `lose=`: `(drone, t)` or `{"drone": …, "at": …}`.
+fn lose_of(v: &Bound<'_, PyAny>) -> Result<aps_sim::fleet::LoseDrone, Failure> {
+    let should = "lose must be (drone, t): a drone's number and a mission time (s)";
+    let l = if let Ok((drone, at)) = v.extract::<(usize, f64)>() {
+        aps_sim::fleet::LoseDrone { drone, at }
+    } else {
+        pythonize::depythonize::<aps_sim::fleet::LoseDrone>(v)
+            .map_err(|e| Failure::invalid(format!("{should}, got {v} ({e})")))?
+    };
+    Ok(l)
 }
 
 /// An override's value, or what it should have been.
@@ -99,6 +119,9 @@ impl Spec {
         let (mut flowers, mut seed, mut wind, mut perception, mut vehicle) =
             (None, None, None, None, None);
         let mut repeatable = !matches!(takes, Overrides::Mission);
+        let mut fleet = aps_sim::fleet::FleetSettings::default();
+        let mut drones: Option<usize> = None;
+        let mut fleet_only = Vec::new();
         for (k, v) in overrides.into_iter().flat_map(|d| d.iter()) {
             let k: String = k.extract()?;
             if !takes.names().contains(&k.as_str()) {
@@ -116,10 +139,33 @@ impl Spec {
                 "wind" => wind = Some(value(&v, "wind", "a number (m/s)")?),
                 "vehicle" => vehicle = Some(value(&v, "vehicle", "a preset or a file's path")?),
                 "repeatable" => repeatable = value(&v, "repeatable", "True or False")?,
+                "drones" => drones = Some(value(&v, "drones", "a whole number from 1 to 64")?),
+                "lose" => {
+                    fleet_only.push("lose");
+                    fleet.lose = Some(lose_of(&v)?);
+                }
+                "separation" | "margin" | "pad_spacing" => {
+                    let x: f64 = value(&v, &k, "a distance (m)")?;
+                    match k.as_str() {
+                        "separation" => fleet.separation = x,
+                        "margin" => fleet.margin = x,
+                        _ => fleet.pad_spacing = x,
+                    }
+                    fleet_only.push(match k.as_str() {
+                        "separation" => "separation",
+                        "margin" => "margin",
+                        _ => "pad_spacing",
+                    });
+                }
                 _ => perception = Some(v),
             }
         }
-        Ok(Self::new(
+        if let (None, Some(k)) = (drones, fleet_only.first()) {
+            return Err(
+                Failure::invalid(format!("{k} is a fleet's setting: give drones=K too")).into(),
+            );
+        }
+        let mut spec = Self::new(
             config,
             flowers,
             seed,
@@ -127,7 +173,15 @@ impl Spec {
             perception.as_ref(),
             vehicle,
             repeatable,
-        )?)
+        )?;
+        spec.fleet = drones
+            .map(|d| {
+                fleet.drones = d;
+                fleet.validate().map(|()| fleet)
+            })
+            .transpose()
+            .map_err(Failure::from)?;
+        Ok(spec)
     }
 
     /// The configuration argument (`None`, a path to a mission TOML file, or a dict of its
@@ -188,6 +242,7 @@ impl Spec {
             perception,
             vehicle,
             repeatable,
+            fleet: None,
         })
     }
 

@@ -320,14 +320,28 @@ pub(crate) fn stepped_parts(spec: Spec) -> Result<Parts, Failure> {
 ///         the file spells it: ``False``/``"off"``, ``True``/``"detections"`` or
 ///         ``"images"``, the onboard detector on rendered camera frames, about real time).
 ///     repeatable: record no wall-clock times, so that two runs give equal summaries.
+///     drones: fly a fleet of this many drones (``aps mission --drones K``): the field in
+///         strips, a pad each, one physics scene; with ``separation`` and ``margin`` (m, the
+///         deconfliction rule), ``pad_spacing`` (m) and ``lose=(drone, t)`` (that drone's
+///         autopilot stops answering at t s; the others take its part over).
 ///
 /// Returns:
 ///     The summary: ``end``, ``pollinated``, ``path_length``, ``mission_time``, energy, …;
-///     equal to ``aps mission``'s ``summary.json`` for the same configuration and seed.
+///     equal to ``aps mission``'s ``summary.json`` for the same configuration and seed. A
+///     fleet's: ``drones`` (each drone's summary), ``drone_times``, ``makespan``,
+///     ``pollinated`` (distinct flowers), ``duplicates``, ``collisions``,
+///     ``separation_violations``, ``closest_approach``.
 ///
 /// Raises:
-///     InvalidInputError: a bad configuration or override.
+///     InvalidInputError: a bad configuration or override (a fleet's setting without
+///         ``drones``, a lost drone the fleet has not got, …).
 ///     ApsIOError: the configuration file cannot be read.
+///
+/// >>> import aps
+/// >>> s = aps.run_mission(config={"field": {"flowers": 6}}, perception=False, drones=2,
+/// ...                     repeatable=True)
+/// >>> len(s["drones"]), s["pollinated"], s["duplicates"], s["collisions"]
+/// (2, 6, 0, 0)
 #[pyfunction]
 #[pyo3(signature = (config=None, **overrides))]
 fn run_mission<'py>(
@@ -336,18 +350,20 @@ fn run_mission<'py>(
     overrides: Option<args::Kwargs<'_, 'py>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let spec = Spec::given(config, overrides, args::Overrides::Mission)?;
+    let fleet = spec.fleet;
     let summary = guarded(py, move || {
         let cfg = spec.config()?;
         let (params, map, settings) = mission_parts(&cfg)?;
-        let summary = aps_sim::mission::fly_mission(
-            &params,
-            &map,
-            &settings,
-            &aps_core::clock::MonotonicClock::new(),
-            None,
-            &mut aps_sim::mission::NoObserver,
-        )?;
-        Ok(summary)
+        let clock = aps_core::clock::MonotonicClock::new();
+        let mut none = aps_sim::mission::NoObserver;
+        Ok(match fleet {
+            None => mission::Summary::One(Box::new(aps_sim::mission::fly_mission(
+                &params, &map, &settings, &clock, None, &mut none,
+            )?)),
+            Some(f) => mission::Summary::Fleet(Box::new(aps_sim::fleet::fly_fleet(
+                &params, &map, &settings, &f, &clock, None, &mut none,
+            )?)),
+        })
     })?;
     env::to_python(py, &summary)
 }

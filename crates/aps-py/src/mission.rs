@@ -19,26 +19,75 @@ use crate::args::{self, Config, Kwargs, Overrides, rows_of};
 use crate::{Failure, Kind, Spec, guarded, mission_parts};
 
 /// The observer of a Python mission: every sample (at the configuration's log rate) and every
-/// judged event, kept for the arrays and the event list.
+/// judged event, kept for the arrays and the event list; a fleet's with the drone of each.
 #[derive(Default)]
 pub(crate) struct Collect {
     pub(crate) samples: Vec<Sample>,
     pub(crate) events: Vec<(f64, Event)>,
+    /// The drone being told of (a fleet's).
+    drone: u32,
+    /// The drone of each sample and of each event (a fleet's; empty for one drone).
+    sample_drones: Vec<u32>,
+    event_drones: Vec<u32>,
+    fleet: bool,
 }
 
 impl MissionObserver for Collect {
+    fn drone(&mut self, vehicle: usize) {
+        self.fleet = true;
+        self.drone = u32::try_from(vehicle).unwrap_or(u32::MAX);
+    }
     fn sample(&mut self, s: &Sample) {
         self.samples.push(*s);
+        if self.fleet {
+            self.sample_drones.push(self.drone);
+        }
     }
     fn event(&mut self, time: f64, e: &Event) {
         self.events.push((time, e.clone()));
+        if self.fleet {
+            self.event_drones.push(self.drone);
+        }
+    }
+}
+
+/// What a Python mission flies: one drone, or a fleet (`drones=K`).
+enum Flown {
+    One(Box<aps_sim::mission::Mission>),
+    Fleet(Box<aps_sim::fleet::FleetMission>),
+}
+
+/// A finished mission's summary: one drone's, or a fleet's (serialised as it is).
+#[derive(Clone, serde::Serialize)]
+#[serde(untagged)]
+pub(crate) enum Summary {
+    One(Box<MissionSummary>),
+    Fleet(Box<aps_sim::summary::FleetSummary>),
+}
+
+impl Summary {
+    /// Mission time (s): a fleet's makespan.
+    fn time(&self) -> f64 {
+        match self {
+            Summary::One(s) => s.mission_time,
+            Summary::Fleet(s) => s.makespan,
+        }
+    }
+}
+
+impl Flown {
+    fn world(&self) -> &aps_sim::world::World {
+        match self {
+            Flown::One(m) => m.world(),
+            Flown::Fleet(m) => m.world(),
+        }
     }
 }
 
 struct Flying {
     /// `None` once the mission has ended (its summary is then in `summary`).
-    mission: Option<aps_sim::mission::Mission>,
-    summary: Option<MissionSummary>,
+    mission: Option<Flown>,
+    summary: Option<Summary>,
     log: Collect,
     clock: MonotonicClock,
     /// Wall time spent stepping (s).
@@ -46,7 +95,7 @@ struct Flying {
 }
 
 impl Flying {
-    fn flying(&mut self) -> Result<&mut aps_sim::mission::Mission, Failure> {
+    fn flying(&mut self) -> Result<&mut Flown, Failure> {
         self.mission.as_mut().ok_or_else(|| {
             Failure::new(
                 Kind::Mission,
@@ -55,8 +104,8 @@ impl Flying {
         })
     }
 
-    /// Steps up to `steps` periods (the `motors`, if given, replacing the autopilot's);
-    /// returns the end once the mission ended (and finishes it).
+    /// Steps up to `steps` periods (the `motors`, if given, replacing the autopilot's: one
+    /// drone only); returns the end once the mission ended (and finishes it).
     fn advance(
         &mut self,
         steps: usize,
@@ -75,11 +124,18 @@ impl Flying {
                     return Err(e);
                 }
             };
+            if let (Flown::Fleet(_), Some(_)) = (&m, motors) {
+                self.log = log;
+                return Err(Failure::invalid(
+                    "motors= drives one drone: a fleet's drones fly on their autopilots (step() without motors)",
+                ));
+            }
             let mut outcome = Ok(());
             for _ in 0..steps {
-                let r = match &motors {
-                    Some(f) => m.step_with_motors(&clock, false, &mut log, f),
-                    None => m.step(&clock, false, &mut log),
+                let r = match (&mut *m, &motors) {
+                    (Flown::One(m), Some(f)) => m.step_with_motors(&clock, false, &mut log, f),
+                    (Flown::One(m), None) => m.step(&clock, false, &mut log),
+                    (Flown::Fleet(m), _) => m.step(&clock, false, &mut log),
                 };
                 match r {
                     Ok(Some(e)) => {
@@ -100,8 +156,16 @@ impl Flying {
         if let Some(e) = &end
             && let Some(m) = self.mission.take()
         {
-            let wall = m.timed(self.wall);
-            self.summary = Some(m.finish(e.clone(), wall, &mut self.log));
+            self.summary = Some(match m {
+                Flown::One(m) => {
+                    let wall = m.timed(self.wall);
+                    Summary::One(Box::new(m.finish(e.clone(), wall, &mut self.log)))
+                }
+                Flown::Fleet(m) => {
+                    let wall = m.timed(self.wall);
+                    Summary::Fleet(Box::new(m.finish(e.clone(), wall, &mut self.log)))
+                }
+            });
         }
         Ok(end)
     }
@@ -112,10 +176,23 @@ pub(crate) fn events_list<'py>(
     py: Python<'py>,
     list: &[(f64, Event)],
 ) -> PyResult<Bound<'py, PyAny>> {
+    drone_events_list(py, list, &[])
+}
+
+/// Judged events as Python dicts, each with the `drone` it is of (a fleet's: `drones` holds
+/// one per event; empty: no `drone` key).
+fn drone_events_list<'py>(
+    py: Python<'py>,
+    list: &[(f64, Event)],
+    drones: &[u32],
+) -> PyResult<Bound<'py, PyAny>> {
     let out = pyo3::types::PyList::empty(py);
-    for (t, e) in list {
+    for (k, (t, e)) in list.iter().enumerate() {
         let d = crate::env::to_python(py, e)?;
         d.set_item("time", *t)?;
+        if let Some(i) = drones.get(k) {
+            d.set_item("drone", *i)?;
+        }
         out.append(d)?;
     }
     Ok(out.into_any())
@@ -138,6 +215,18 @@ pub(crate) fn events_list<'py>(
 /// 12
 /// >>> r.summary == aps.run_mission(flowers=3, seed=1, repeatable=True)
 /// True
+///
+/// With ``drones=K`` (and a fleet's other settings, see :func:`run_mission`) it flies a fleet:
+/// the summary is the fleet's, :meth:`truth` is ``(K, 12)``, and the steps and events carry
+/// the ``drone`` each is of.
+///
+/// >>> f = aps.Mission(config={"field": {"flowers": 6}}, perception=False, drones=2,
+/// ...                 repeatable=True)
+/// >>> f.truth().shape
+/// (2, 12)
+/// >>> r = f.run()
+/// >>> r.summary["pollinated"], sorted(set(r.steps["drone"].tolist()))
+/// (6, [0, 1])
 #[pyclass(module = "aps", frozen)]
 pub(crate) struct Mission {
     inner: Mutex<Flying>,
@@ -221,7 +310,7 @@ pub(crate) const STEP_ARRAYS: [&str; 6] = [
 ];
 
 /// The samples as a dict of arrays by [`STEP_ARRAYS`]' names.
-fn steps_dict<'py>(py: Python<'py>, s: &[Sample]) -> PyResult<Bound<'py, PyDict>> {
+fn steps_dict<'py>(py: Python<'py>, s: &[Sample], drones: &[u32]) -> PyResult<Bound<'py, PyDict>> {
     type Column = fn(&Sample) -> &[f64];
     let columns: [(usize, Column); 5] = [
         (12, |s| s.state.as_slice()),
@@ -237,6 +326,9 @@ fn steps_dict<'py>(py: Python<'py>, s: &[Sample]) -> PyResult<Bound<'py, PyDict>
         let flat: Vec<f64> = s.iter().flat_map(|x| column(x).to_vec()).collect();
         d.set_item(name, rows(py, s.len(), width, flat)?)?;
     }
+    if !drones.is_empty() {
+        d.set_item("drone", drones.to_vec().into_pyarray(py))?;
+    }
     Ok(d)
 }
 
@@ -250,12 +342,23 @@ impl Mission {
         overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let spec = Spec::given(config, overrides, Overrides::Mission)?;
+        let fleet = spec.fleet;
         guarded(py, move || {
             let cfg = spec.config()?;
             let (params, map, settings) = mission_parts(&cfg)?;
             let mut log = Collect::default();
-            let mut mission = aps_sim::mission::Mission::new(&params, &map, &settings)?;
-            mission.start(&mut log)?;
+            let mission = match fleet {
+                None => {
+                    let mut m = aps_sim::mission::Mission::new(&params, &map, &settings)?;
+                    m.start(&mut log)?;
+                    Flown::One(Box::new(m))
+                }
+                Some(f) => {
+                    let mut m = aps_sim::fleet::FleetMission::new(&params, &map, &settings, &f)?;
+                    m.start(&mut log)?;
+                    Flown::Fleet(Box::new(m))
+                }
+            };
             let period = settings.autopilot.pilot.tracker.period();
             Ok(Mission {
                 inner: Mutex::new(Flying {
@@ -337,7 +440,7 @@ impl Mission {
         crate::locked(py, &self.inner, |m| {
             Ok(match &m.mission {
                 Some(x) => x.world().time(),
-                None => m.summary.as_ref().map_or(0.0, |s| s.mission_time),
+                None => m.summary.as_ref().map_or(0.0, Summary::time),
             })
         })
     }
@@ -355,30 +458,76 @@ impl Mission {
         s.map(|s| crate::env::to_python(py, &s)).transpose()
     }
 
-    /// The true state ``(12,)`` now (while flying).
-    fn truth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = crate::locked(py, &self.inner, |m| Ok(m.flying()?.world().truth(0)))?;
-        Ok(x.as_slice().to_vec().into_pyarray(py))
+    /// The true state ``(12,)`` now (while flying); a fleet's ``(K, 12)``, or drone
+    /// ``drone``'s ``(12,)``.
+    #[pyo3(signature = (drone=None))]
+    fn truth<'py>(&self, py: Python<'py>, drone: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
+        let (k, v) = crate::locked(py, &self.inner, |m| {
+            let f = m.flying()?;
+            let w = f.world();
+            let fleet = matches!(f, Flown::Fleet(_));
+            let drones = drone_index(drone, w.vehicles())?;
+            let v: Vec<f64> = drones
+                .clone()
+                .flat_map(|i| w.truth(i).as_slice().to_vec())
+                .collect();
+            Ok(((fleet && drone.is_none()).then_some(drones.len()), v))
+        })?;
+        match k {
+            Some(k) => Ok(rows(py, k, 12, v)?.into_any()),
+            None => Ok(v.into_pyarray(py).into_any()),
+        }
     }
 
-    /// The autopilot's plan ahead ``(K, 3)`` (while flying).
-    fn plan<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    /// The autopilot's plan ahead ``(K, 3)`` (while flying); a fleet's drone ``drone``'s
+    /// (default 0; empty while the world's failsafe flies a lost drone).
+    #[pyo3(signature = (drone=None))]
+    fn plan<'py>(
+        &self,
+        py: Python<'py>,
+        drone: Option<usize>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let v = crate::locked(py, &self.inner, |m| {
-            Ok(flat_points(m.flying()?.autopilot().plan()))
+            let f = m.flying()?;
+            let n = f.world().vehicles();
+            let i = drone_index(drone, n)?.start;
+            Ok(match f {
+                Flown::One(m) => flat_points(m.autopilot().plan()),
+                Flown::Fleet(m) => m.drones()[i]
+                    .answerer()
+                    .autopilot()
+                    .map_or_else(Vec::new, |a| flat_points(a.plan())),
+            })
         })?;
         rows(py, v.len() / 3, 3, v)
     }
 
     /// The judged events so far (see :class:`MissionResult`).
     fn events<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let list = crate::locked(py, &self.inner, |m| Ok(m.log.events.clone()))?;
-        events_list(py, &list)
+        let (list, drones) = crate::locked(py, &self.inner, |m| {
+            Ok((m.log.events.clone(), m.log.event_drones.clone()))
+        })?;
+        drone_events_list(py, &list, &drones)
     }
 
     /// The samples so far (see :class:`MissionResult`).
     fn steps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let samples = crate::locked(py, &self.inner, |m| Ok(m.log.samples.clone()))?;
-        steps_dict(py, &samples)
+        let (samples, drones) = crate::locked(py, &self.inner, |m| {
+            Ok((m.log.samples.clone(), m.log.sample_drones.clone()))
+        })?;
+        steps_dict(py, &samples, &drones)
+    }
+}
+
+/// The drones `drone` names among `n` (all of them for `None`), or why it names none.
+fn drone_index(drone: Option<usize>, n: usize) -> Result<std::ops::Range<usize>, Failure> {
+    match drone {
+        None => Ok(0..n),
+        Some(i) if i < n => Ok(i..i + 1),
+        Some(i) => Err(Failure::invalid(format!(
+            "there is no drone {i}: the mission flies {n} (0 to {})",
+            n - 1
+        ))),
     }
 }
 

@@ -618,3 +618,108 @@ def test_perception_takes_the_files_spellings_and_images_fly_from_python() -> No
     s = aps.run_mission(small, perception="images", **base)
     assert s["end"]["kind"] == "completed" and s["perception"] == "images"
     assert s["camera_images"] >= 1.5 * s["mission_time"]
+
+
+def _three_beds(tmp: Any) -> dict:
+    """Three beds of four flowers, 9 m apart along a 24 m × 8 m field (a map file in `tmp`)."""
+    lines = ["id,x,y,z"]
+    for bed in range(3):
+        for k in range(4):
+            x = 1.5 + 9.0 * bed + 1.5 * (k % 2)
+            y = 2.5 + 3.0 * (k // 2)
+            lines.append(f"{4 * bed + k},{x},{y},0.2")
+    path = tmp / "beds.csv"
+    path.write_text("\n".join(lines) + "\n")
+    return {"field": {"map": str(path), "length": 24.0, "width": 8.0}, "seed": 3}
+
+
+def test_a_fleet_flies_from_python_as_from_the_command_line(tmp_path: Any) -> None:
+    beds = _three_beds(tmp_path)
+    kwargs = dict(config=beds, perception=False, drones=3, repeatable=True)
+    m = aps.Mission(**kwargs)
+    assert m.truth().shape == (3, 12)
+    assert m.truth(drone=2).shape == (12,)
+    with pytest.raises(aps.InvalidInputError, match="no drone 3"):
+        m.truth(drone=3)
+    with pytest.raises(aps.InvalidInputError, match="a fleet's drones fly on their autopilots"):
+        m.step([1.0, 1.0, 1.0, 1.0])
+    assert m.step() is None
+    r = m.run()
+    s = r.summary
+    assert s == aps.run_mission(**kwargs)
+    assert s["end"]["kind"] == "completed"
+    assert len(s["drones"]) == 3 and len(s["drone_times"]) == 3
+    assert s["makespan"] == max(s["drone_times"])
+    assert (s["pollinated"], s["duplicates"], s["collisions"]) == (12, 0, 0)
+    assert s["separation_violations"] == 0
+    # Each sample and each event says which drone it is of.
+    drones = r.steps["drone"]
+    assert drones.shape == r.steps["time"].shape
+    assert set(drones.tolist()) == {0, 1, 2}
+    pollinated = [e for e in r.events if e["kind"] == "pollinated"]
+    assert len(pollinated) == 12
+    for i in range(3):
+        mine = [e for e in pollinated if e["drone"] == i]
+        assert len(mine) == s["drones"][i]["pollinated"]
+    # A fleet's settings without drones, and a lost drone the fleet has not got, are refused.
+    with pytest.raises(aps.InvalidInputError, match="give drones=K"):
+        aps.run_mission(config=beds, separation=2.0)
+    with pytest.raises(aps.InvalidInputError, match="no drone 5"):
+        aps.Mission(config=beds, drones=3, lose=(5, 10.0))
+    with pytest.raises(aps.InvalidInputError, match="lose must be"):
+        aps.Mission(config=beds, drones=3, lose="drone one")
+
+
+def test_a_lost_drones_part_is_taken_over_from_python() -> None:
+    s = aps.run_mission(
+        config={"field": {"length": 40.0, "width": 10.0, "flowers": 40}},
+        perception=False,
+        drones=3,
+        lose={"drone": 1, "at": 12.0},
+        repeatable=True,
+    )
+    assert s["end"]["kind"] == "completed"
+    assert s["drones"][1]["end"]["kind"] == "failsafe"
+    assert "lost at t = 12.00 s" in s["drones"][1]["end"]["reason"]
+    assert s["duplicates"] == 0 and s["collisions"] == 0
+    assert s["separation_violations"] == 0
+    # The others pollinated what the lost drone left (a few kept out around its vehicle).
+    assert s["pollinated"] >= 36
+    assert s["drones"][0]["pollinated"] + s["drones"][2]["pollinated"] > 26
+
+
+def _fleet_jobs(tmp: Any) -> list:
+    beds = _three_beds(tmp)
+    return [
+        {"config": beds, "perception": False, "drones": 3, "seed": s, "repeatable": True}
+        for s in range(2)
+    ] + [{"flowers": 3, "seed": 0, "repeatable": True}]
+
+
+def test_a_campaign_of_fleets_has_the_fleets_columns(tmp_path: Any) -> None:
+    jobs = _fleet_jobs(tmp_path)
+    rows = aps.campaign(jobs, workers=2)
+    assert [r["drones"] for r in rows] == [3, 3, 1]
+    for r, job in zip(rows, jobs):
+        assert set(r) == set(aps.CAMPAIGN_COLUMNS)
+        s = aps.run_mission(**job)
+        if job.get("drones"):
+            assert r["makespan"] == s["makespan"] == r["mission_time"]
+            assert r["energy_per_drone"] == [d["energy_thrust_squared"] for d in s["drones"]]
+            assert r["energy_thrust_squared"] == pytest.approx(sum(r["energy_per_drone"]))
+            assert (r["separation_violations"], r["collisions"]) == (0, 0)
+            assert r["pollinated"] == s["pollinated"] == 12
+        else:
+            assert r["makespan"] == s["mission_time"]
+            assert r["energy_per_drone"] == [s["energy_thrust_squared"]]
+
+
+def test_a_ray_campaign_of_fleets_equals_the_process_campaign(tmp_path: Any) -> None:
+    import ray
+
+    jobs = _fleet_jobs(tmp_path)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        assert aps.campaign(jobs, backend="ray") == aps.campaign(jobs)
+    finally:
+        ray.shutdown()

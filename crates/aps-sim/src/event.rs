@@ -87,6 +87,18 @@ pub enum Event {
     FailsafeLanding,
     /// An autopilot answered again and has the vehicle back from the failsafe.
     FailsafeReleased,
+    /// A fleet's drone took off for a wave after the first (told on its own channel): the
+    /// boundary bands, or the takeover of a lost drone's part.
+    Wave {
+        /// The wave (2, 3, …).
+        wave: u8,
+        /// The x-range of the field's whole width it flies (m).
+        from: f64,
+        /// See `from`.
+        to: f64,
+        /// The lost drone whose part it takes over, if any.
+        takeover_of: Option<usize>,
+    },
     /// Landed at the end point.
     Landed,
     /// The mission ended early (why).

@@ -18,6 +18,7 @@ pub mod config;
 pub mod detector;
 pub mod env;
 pub mod event;
+pub mod failsafe;
 pub mod fleet;
 pub mod log;
 pub mod mission;

@@ -775,6 +775,20 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                 Level::Warning,
                 "failsafe: an autopilot answered; it has the vehicle again".into(),
             ),
+            Event::Wave {
+                wave,
+                from,
+                to,
+                takeover_of,
+            } => (
+                Level::Info,
+                match takeover_of {
+                    Some(j) => format!(
+                        "wave {wave}: takes off to take over lost drone {j}'s part, x ∈ [{from:.2}, {to:.2}] m"
+                    ),
+                    None => format!("wave {wave}: takes off for x ∈ [{from:.2}, {to:.2}] m"),
+                },
+            ),
             Event::Landed => (Level::Info, "landed".to_string()),
             Event::Ended { end } => (Level::Error, format!("mission ended: {end:?}")),
         };

@@ -59,6 +59,8 @@ pub struct Referee {
     sources: BTreeMap<u32, Source>,
     /// Candidate → what its visit was traced to (`None`: nothing there); perception only.
     visits: BTreeMap<u32, Option<Source>>,
+    /// What the candidates of the vehicle's earlier autopilots were (a fleet's earlier waves).
+    detected_before: Vec<Source>,
     /// The target of the latest hop.
     last_target: Option<Point3<f64>>,
     judged: BTreeMap<u32, (FlowerOutcome, f64, f64)>,
@@ -130,6 +132,7 @@ impl Referee {
             candidates: if perception.is_on() { 0 } else { map.len() },
             sources,
             visits: BTreeMap::new(),
+            detected_before: Vec::new(),
             last_target: None,
             judged: BTreeMap::new(),
             dwell: None,
@@ -164,9 +167,25 @@ impl Referee {
     }
 
     /// A new autopilot flies the vehicle from the ground (a fleet's next wave): its take-off
-    /// report is a take-off, not a repeat.
+    /// report is a take-off, not a repeat. With perception its candidates are new ones,
+    /// numbered from 0 again: what the referee knew of the last autopilot's candidates is
+    /// kept only as the flowers they were (detected), and its candidates' reports start afresh.
     pub fn relaunched(&mut self) {
         self.took_off = false;
+        if self.perception.is_on() {
+            let seen = self
+                .sources
+                .values()
+                .chain(self.visits.values().flatten())
+                .copied();
+            self.detected_before.extend(seen);
+            self.sources.clear();
+            self.visits.clear();
+            self.judged_candidates.clear();
+            self.confirmed.clear();
+            self.dwell = None;
+            self.cut_dwell = None;
+        }
     }
 
     /// The vehicle of the world it judges.
@@ -584,6 +603,7 @@ impl Referee {
             .sources
             .values()
             .chain(self.visits.values().flatten())
+            .chain(&self.detected_before)
             .filter_map(|s| match s {
                 Source::Flower(id) => Some(*id),
                 Source::Clutter(_) => None,

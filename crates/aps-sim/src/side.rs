@@ -241,6 +241,19 @@ impl SimSide {
         matches!(self.flight.get(i), Some(Flight::Ended(..)) | None)
     }
 
+    /// Where vehicle `i`'s last state estimate ([`Self::sense`]) placed it (m).
+    pub fn last_sensed(&self, i: usize) -> Option<Point3<f64>> {
+        self.sensed.get(i).copied()
+    }
+
+    /// How vehicle `i`'s part of the mission ended, once it has (a fleet's vehicle).
+    pub fn ended(&self, i: usize) -> Option<&MissionEnd> {
+        match self.flight.get(i) {
+            Some(Flight::Ended(end, _)) => Some(end),
+            _ => None,
+        }
+    }
+
     /// Vehicle `i`'s answer `tick` to the last [`Self::sense`], with what the simulation side
     /// learnt of it (`answered`): its events are judged by its referee and told, and its
     /// motor commands are kept for the next [`Self::advance`]. In a world of one vehicle, an
@@ -396,8 +409,9 @@ impl SimSide {
             };
             if let Some(end) = end {
                 self.motors[i] = Vector4::zeros();
-                if end == MissionEnd::Completed {
-                    // Landed: on its pad until its next wave, if any.
+                if matches!(end, MissionEnd::Completed | MissionEnd::Failsafe(_)) {
+                    // Landed (by its autopilot, on its pad until its next wave if any; or by
+                    // the failsafe, where it was): held by its landing gear.
                     world.park(i, true)?;
                 }
                 self.flight[i] = Flight::Ended(end, t);

@@ -397,7 +397,8 @@ fn r27_a_perception_fleets_drones_hear_where_the_others_pollinated() {
                     settled: true,
                 } = *e
                 {
-                    done[i].push(d.answerer().map().get(candidate).unwrap().position);
+                    let a = d.answerer().autopilot().unwrap();
+                    done[i].push(a.map().get(candidate).unwrap().position);
                 }
             }
         }
@@ -407,7 +408,7 @@ fn r27_a_perception_fleets_drones_hear_where_the_others_pollinated() {
     };
     assert_eq!(end, MissionEnd::Completed);
     for (j, d) in m.drones().iter().enumerate() {
-        let heard = d.answerer().peer_visits();
+        let heard = d.answerer().autopilot().unwrap().peer_visits();
         let said: Vec<_> = (0..3)
             .filter(|&i| i != j)
             .flat_map(|i| done[i].clone())
@@ -430,5 +431,134 @@ fn r27_a_perception_fleets_drones_hear_where_the_others_pollinated() {
             heard.iter().filter(|p| near(p)).count() >= 8,
             "drone {j}: {heard:?}"
         );
+    }
+}
+
+/// A drone lost mid-mission (a known map): the world's failsafe lands its vehicle where it
+/// was, the others take its remaining flowers over after their own waves, the flowers kept
+/// out around its vehicle aside, and no flower is pollinated twice, no drone meets another.
+#[test]
+fn r27_a_lost_drones_flowers_are_taken_over_by_the_others() {
+    use aps_sim::fleet::{FleetMission, FleetSettings, LoseDrone, Pilot};
+    let field = FieldBounds::new(40.0, 10.0);
+    let map = FlowerMap::uniform(40, field, 0.2, 0).unwrap();
+    let mut s = settings(field, false, 1.0, 0);
+    s.record_timings = false;
+    let v = VehicleParams::paper();
+    let fleet = FleetSettings {
+        drones: 3,
+        lose: Some(LoseDrone { drone: 1, at: 12.0 }),
+        ..FleetSettings::default()
+    };
+    let clock = MonotonicClock::new();
+    let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
+    let mut waves = Waves::default();
+    m.start(&mut waves).unwrap();
+    let end = loop {
+        if let Some(end) = m.step(&clock, false, &mut waves).unwrap() {
+            break end;
+        }
+    };
+    let (lost, wreck) = m.lost().expect("drone 1 was lost");
+    assert_eq!(lost, 1);
+    assert!(matches!(m.drones()[1].answerer(), Pilot::Lost(_)));
+    // Its vehicle is where the failsafe landed it, below the hold point the others used.
+    let at = m.world().position(1);
+    assert!((at.xy() - wreck.xy()).norm() < 0.5, "{at} vs {wreck}");
+    assert!(at.z < 0.2, "{at}");
+    let sum = m.finish(end, 0.0, &mut NoObserver);
+    assert_eq!(sum.end, MissionEnd::Completed, "{:?}", sum.end);
+    assert!(
+        matches!(&sum.drones[1].end, MissionEnd::Failsafe(why) if why.contains("lost at t = 12.00 s")),
+        "{:?}",
+        sum.drones[1].end
+    );
+    // The takeover flew as waves of its own, by drones 0 and 2, after drone 1 was lost.
+    let takeovers: Vec<_> = waves.0.iter().filter(|w| w.3 == Some(1)).collect();
+    assert!(
+        !takeovers.is_empty(),
+        "{:?} {:?} {:?} {:?}",
+        waves.0,
+        sum.drones
+            .iter()
+            .map(|d| (&d.end, d.pollinated))
+            .collect::<Vec<_>>(),
+        sum.drone_times,
+        sum.pollinated
+    );
+    assert!(
+        takeovers.iter().all(|w| w.1 != 1 && w.0 > 12.0),
+        "{:?}",
+        waves.0
+    );
+    // Every flower but those within separation + margin of the wreck is pollinated, once.
+    let clear = fleet.separation + fleet.margin;
+    let kept_out = map
+        .flowers()
+        .iter()
+        .filter(|f| (f.position.xy() - wreck.xy()).norm() <= clear)
+        .count();
+    assert!(
+        sum.pollinated + kept_out >= 40,
+        "{} pollinated, {kept_out} kept out",
+        sum.pollinated
+    );
+    assert_eq!(sum.duplicates, 0);
+    assert_eq!((sum.collisions, sum.separation_violations), (0, 0));
+    // The lost drone stopped at 12 s; the others flew on past their own parts.
+    assert!(sum.drone_times[1] < 40.0, "{:?}", sum.drone_times);
+    assert!(sum.drone_times[0].max(sum.drone_times[2]) > sum.drone_times[1]);
+}
+
+#[test]
+fn r27_a_fleet_refuses_a_lost_drone_it_has_not_got() {
+    use aps_sim::fleet::{FleetMission, FleetSettings, LoseDrone};
+    let field = FieldBounds::new(40.0, 10.0);
+    let map = FlowerMap::uniform(10, field, 0.2, 0).unwrap();
+    let s = settings(field, false, 0.0, 0);
+    let v = VehicleParams::paper();
+    for (drones, lose, want) in [
+        (
+            3,
+            LoseDrone { drone: 3, at: 1.0 },
+            "there is no drone 3 in a fleet of 3",
+        ),
+        (1, LoseDrone { drone: 0, at: 1.0 }, "fly 2 drones or more"),
+        (
+            2,
+            LoseDrone {
+                drone: 0,
+                at: f64::NAN,
+            },
+            "must be ≥ 0 s",
+        ),
+    ] {
+        let fleet = FleetSettings {
+            drones,
+            lose: Some(lose),
+            ..FleetSettings::default()
+        };
+        let e = FleetMission::new(&v, &map, &s, &fleet)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(want), "{e}");
+    }
+}
+
+/// The waves a fleet's drones took off for: (time, drone, wave, whose part it took over).
+#[derive(Default)]
+struct Waves(Vec<(f64, usize, u8, Option<usize>)>, usize);
+
+impl aps_sim::mission::MissionObserver for Waves {
+    fn drone(&mut self, vehicle: usize) {
+        self.1 = vehicle;
+    }
+    fn event(&mut self, t: f64, e: &aps_sim::mission::Event) {
+        if let aps_sim::mission::Event::Wave {
+            wave, takeover_of, ..
+        } = e
+        {
+            self.0.push((t, self.1, *wave, *takeover_of));
+        }
     }
 }

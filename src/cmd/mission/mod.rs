@@ -81,6 +81,25 @@ pub struct MissionArgs {
     /// rule's guarantee.
     #[arg(long, requires = "drones")]
     pub margin: Option<f64>,
+    /// With --drones: lose drone DRONE at mission time T s (DRONE@T, e.g. 1@200): its
+    /// autopilot stops answering, the world's failsafe lands its vehicle, and the others take
+    /// its part over.
+    #[arg(long, requires = "drones", value_parser = parse_lose)]
+    pub lose: Option<aps::sim::fleet::LoseDrone>,
+}
+
+/// `DRONE@T` of `--lose`.
+fn parse_lose(s: &str) -> Result<aps::sim::fleet::LoseDrone, String> {
+    let bad = || {
+        format!("expected DRONE@T (a drone number and a mission time in s, e.g. 1@200), got {s:?}")
+    };
+    let (d, t) = s.split_once('@').ok_or_else(bad)?;
+    let drone = d.trim().parse::<usize>().map_err(|_| bad())?;
+    let at = t.trim().parse::<f64>().map_err(|_| bad())?;
+    if !(at.is_finite() && at >= 0.0) {
+        return Err(format!("the time of --lose must be ≥ 0 s, got {t:?}"));
+    }
+    Ok(aps::sim::fleet::LoseDrone { drone, at })
 }
 
 pub fn run(a: MissionArgs) -> Result<ExitCode> {
@@ -113,6 +132,7 @@ pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
             pad_spacing: a.pad_spacing.unwrap_or(defaults.pad_spacing),
             separation: a.separation.unwrap_or(defaults.separation),
             margin: a.margin.unwrap_or(defaults.margin),
+            lose: a.lose,
         };
         let summary = fleet::run(fleet::FleetRun {
             config,

@@ -10,7 +10,9 @@ from ._aps import run_mission
 from ._errors import InvalidInputError
 
 
-#: The columns of a campaign row (:func:`campaign`).
+#: The columns of a campaign row (:func:`campaign`). A fleet's row (``drones=K`` among the
+#: mission's arguments) sums its drones' counts, path lengths and energies; its
+#: ``mission_time`` is its makespan, ``energy_per_drone`` each drone's ∫u1² dt.
 CAMPAIGN_COLUMNS: Tuple[str, ...] = (
     "index",
     "seed",
@@ -25,6 +27,11 @@ CAMPAIGN_COLUMNS: Tuple[str, ...] = (
     "energy_thrust_squared",
     "mission_time",
     "wall_seconds",
+    "drones",
+    "makespan",
+    "energy_per_drone",
+    "separation_violations",
+    "collisions",
 )
 
 
@@ -33,6 +40,30 @@ def _campaign_row(job: Tuple[int, Dict[str, Any]]) -> Dict[str, Any]:
     index, kwargs = job
     s = run_mission(**kwargs)
     end = s["end"]
+    if "drones" in s:
+        # A fleet's summary: each drone's summary under "drones".
+        parts = s["drones"]
+        first = parts[0]
+        return {
+            "index": index,
+            "seed": first["seed"],
+            "outcome": end["kind"],
+            "reason": end.get("reason"),
+            "flowers": s["flowers_in_field"],
+            "pollinated": s["pollinated"],
+            "missed": sum(d["missed"] for d in parts),
+            "false_positives_visited": sum(d["false_positives_visited"] for d in parts),
+            "duplicates_visited": s["duplicates"],
+            "path_length": sum(d["path_length"] for d in parts),
+            "energy_thrust_squared": sum(d["energy_thrust_squared"] for d in parts),
+            "mission_time": s["makespan"],
+            "wall_seconds": first["wall_seconds"],
+            "drones": len(parts),
+            "makespan": s["makespan"],
+            "energy_per_drone": [d["energy_thrust_squared"] for d in parts],
+            "separation_violations": s["separation_violations"],
+            "collisions": s["collisions"],
+        }
     return {
         "index": index,
         "seed": s["seed"],
@@ -47,6 +78,11 @@ def _campaign_row(job: Tuple[int, Dict[str, Any]]) -> Dict[str, Any]:
         "energy_thrust_squared": s["energy_thrust_squared"],
         "mission_time": s["mission_time"],
         "wall_seconds": s["wall_seconds"],
+        "drones": 1,
+        "makespan": s["mission_time"],
+        "energy_per_drone": [s["energy_thrust_squared"]],
+        "separation_violations": 0,
+        "collisions": 0,
     }
 
 
@@ -74,7 +110,9 @@ def campaign(
     Returns:
         One dict per mission with :data:`CAMPAIGN_COLUMNS`: seed, outcome (and reason),
         flowers, pollinated, missed, false positives and duplicates visited, path length (m),
-        energy ∫u1² dt (N²·s), mission time and wall time (s).
+        energy ∫u1² dt (N²·s), mission time and wall time (s); and the fleet's columns (1
+        drone for a single mission): drones, makespan (s), energy per drone (N²·s),
+        separation violations and collisions.
 
     Raises:
         InvalidInputError: an unknown backend or a bad configuration (before any mission flies).

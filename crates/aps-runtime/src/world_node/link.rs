@@ -4,13 +4,12 @@
 use std::time::Duration;
 
 use aps_autopilot::{Command, Tick};
-use aps_control::tracker::Tracker;
 use aps_core::camera::CameraFrame;
 use aps_core::clock::Clock;
-use aps_core::model::Control;
 use aps_core::vehicle::Vehicle;
-use aps_sim::mission::{MissionError, Sensed, SimSide};
-use aps_sim::step::{Answer, Answered, Takeover};
+use aps_sim::failsafe::FailsafeFlight;
+use aps_sim::mission::{Sensed, SimSide};
+use aps_sim::step::{Answer, Answered};
 
 use super::{ClockMode, Pace, RuntimeError, WorldNode};
 use crate::autopilot_msg::{command_code, read_motor_msg};
@@ -41,24 +40,12 @@ pub(super) struct BusLink<'n> {
     failsafe: Option<Holding>,
 }
 
-/// The failsafe's flight: the world's own hover stabiliser (the LQR tracker about hover)
-/// brakes the vehicle to a stop along its path, holds it there for the hold time, then descends
-/// it at the descent speed and lands.
+/// The failsafe while it has the vehicle: its flight, the tick it took over at and when (wall
+/// clock: with no autopilot to keep step with, it runs in real time).
 struct Holding {
-    tracker: Tracker,
-    hover: Control,
-    /// What was sensed at the tick the autopilot was lost.
-    lost: Sensed,
+    flight: FailsafeFlight,
     lost_seq: u64,
-    v0: nalgebra::Vector3<f64>,
-    brake_time: f64,
-    /// Where it holds (m).
-    p0: nalgebra::Point3<f64>,
-    floor: f64,
-    /// Lost on the ground (e.g. just after its last answer): motors off.
-    grounded: bool,
     wall0: std::time::Instant,
-    told_landing: bool,
 }
 
 impl WorldNode {
@@ -214,47 +201,32 @@ impl<'n> BusLink<'n> {
         loss: &RuntimeError,
         answered: &mut Answered,
     ) -> Result<(), RuntimeError> {
-        use aps_control::tracker::TrackerSettings;
-        use aps_core::model::GRAVITY;
         let reason = loss.to_string();
         let reaction = loss.reaction().unwrap_or_default();
         // The autopilot that comes back is judged by its own beats.
         self.node.beat.set(None);
-        let fs = self.node.failsafe;
-        let vehicle = &self.vehicle;
-        let tracker =
-            Tracker::new(vehicle, TrackerSettings::default()).map_err(MissionError::Control)?;
-        // Brake along the path at `brake` m/s² to a stop, then hold there: a step from cruise
-        // speed to rest would ask the hover tracker for more than it can give.
-        let v0 = nalgebra::Vector3::new(sensed.estimate[6], sensed.estimate[7], sensed.estimate[8]);
-        let brake_time = (v0.norm() / fs.brake).max(0.5);
-        let p0 = sensed.position() + v0 * (0.5 * brake_time);
+        let (flight, took) = FailsafeFlight::take_over(
+            &self.vehicle,
+            self.node.failsafe,
+            sensed,
+            self.ground,
+            reason,
+            reaction,
+        )?;
+        let p0 = took.hold;
         eprintln!(
-            "failsafe: {reason}; noticed {:.1} ms after; holding ({:.2}, {:.2}, {:.2})",
+            "failsafe: {}; noticed {:.1} ms after; holding ({:.2}, {:.2}, {:.2})",
+            took.reason,
             reaction.as_secs_f64() * 1e3,
             p0.x,
             p0.y,
             p0.z
         );
-        let floor = self.ground + 0.06;
-        answered.took_over = Some(Takeover {
-            reason,
-            reaction,
-            hold: p0,
-            hold_time: fs.hold.as_secs_f64(),
-        });
+        answered.took_over = Some(took);
         self.failsafe = Some(Holding {
-            tracker,
-            hover: Control::new(vehicle.mass * GRAVITY, 0.0, 0.0, 0.0),
-            lost: *sensed,
+            flight,
             lost_seq: seq,
-            v0,
-            brake_time,
-            p0,
-            floor,
-            grounded: sensed.estimate[2] <= floor + 0.04 && v0.norm() < 0.2,
             wall0: std::time::Instant::now(),
-            told_landing: false,
         });
         Ok(())
     }
@@ -272,42 +244,12 @@ impl<'n> BusLink<'n> {
         answered: &mut Answered,
     ) -> Result<(), RuntimeError> {
         let node = &*self.node;
-        let fs = node.failsafe;
         let Some(h) = &mut self.failsafe else {
             return Ok(());
         };
-        let since = sensed.time - h.lost.time;
-        let hold_end = h.brake_time + fs.hold.as_secs_f64();
-        let descending = since > hold_end;
-        if descending && !h.told_landing && !h.grounded {
-            h.told_landing = true;
-            answered.landing = true;
-        }
-        let (p0, v0, brake_time, floor) = (h.p0, h.v0, h.brake_time, h.floor);
-        let mut reference = if since < brake_time {
-            let p = h.lost.position() + v0 * (since - since * since / (2.0 * brake_time));
-            let v = v0 * (1.0 - since / brake_time);
-            let mut r = aps_control::qfcp::rest_state([p.x, p.y, p.z]);
-            r[6] = v.x;
-            r[7] = v.y;
-            r[8] = v.z;
-            r
-        } else {
-            let z = if descending {
-                (p0.z - fs.descent_speed * (since - hold_end)).max(floor)
-            } else {
-                p0.z
-            };
-            aps_control::qfcp::rest_state([p0.x, p0.y, z])
-        };
-        if descending && reference[2] > floor {
-            reference[8] = -fs.descent_speed;
-        }
-        let landed = h.grounded || (descending && sensed.estimate[2] <= floor + 0.04);
-        let control = h
-            .tracker
-            .control(&sensed.estimate, &reference, &h.hover)
-            .map_err(MissionError::Control)?;
+        // The failsafe's own commands (no events, no plan), unless an autopilot answers.
+        answered.landing = h.flight.command(sensed, tick)?;
+        let since = sensed.time - h.flight.lost_at();
         // Real time: wait for the wall clock to reach this tick, taking an autopilot's answer
         // to it if one comes meanwhile.
         let due = h.wall0 + Duration::from_secs_f64(since.max(0.0));
@@ -325,22 +267,7 @@ impl<'n> BusLink<'n> {
                 // Real time again from the tick after the one answered.
                 self.repace = Some(m);
             }
-            return Ok(());
         }
-        // The failsafe's own commands: no events, no plan.
-        tick.clear();
-        tick.motors = if landed {
-            nalgebra::Vector4::zeros()
-        } else {
-            self.vehicle
-                .mixer()
-                .forces_from_controls(&control)
-                .map(|f| f.clamp(0.0, self.vehicle.f_max))
-        };
-        tick.control = control;
-        tick.reference = reference;
-        tick.solve = None;
-        tick.done = landed;
         Ok(())
     }
 }

@@ -106,26 +106,9 @@ impl RuntimeError {
     }
 }
 
-/// What the world does when the autopilot is lost (a flight controller's failsafe).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Failsafe {
-    /// How long it holds the vehicle in place before landing. Default 10 s.
-    pub hold: Duration,
-    /// Descent speed when landing (m/s). Default 0.3.
-    pub descent_speed: f64,
-    /// Deceleration from the speed it had to a stop (m/s²). Default 1.
-    pub brake: f64,
-}
-
-impl Default for Failsafe {
-    fn default() -> Self {
-        Self {
-            hold: Duration::from_secs(10),
-            descent_speed: 0.3,
-            brake: 1.0,
-        }
-    }
-}
+/// What the world does when the autopilot is lost (a flight controller's failsafe; the flight
+/// is [`aps_sim::failsafe::FailsafeFlight`], shared with a fleet's mission in process).
+pub use aps_sim::failsafe::Failsafe;
 
 /// How the world's clock runs.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,623 @@
+//! A fleet's mission in process ([`FleetMission`]): K autopilots, one per vehicle, in one
+//! world (one physics scene: [`crate::airspace`]), each judged by a referee of its own, stepped
+//! together by the one mission step ([`crate::step::step`]).
+//!
+//! **Sharing the field (a known map).** The field is cut across its length into K strips
+//! ([`strips`]), each holding as near an equal number of flowers as can be (the flowers sorted
+//! along the row, cut into K runs; a boundary halfway between two runs). Each drone takes off
+//! from its own pad on the launch point's side of the field (at the launch point's y, its
+//! strip's middle x), flies its share and lands back on its pad; it plans the order of its
+//! flowers itself, as a single drone does.
+//!
+//! **Keeping them apart (the deconfliction rule).** Drones never share airspace along x: the
+//! rule works with x-ranges of the field's whole width. With `d` = `separation`/2 + `margin`:
+//! - *Wave 1*: drone k flies the *interior* of its strip only, [bₖ₋₁ + d, bₖ − d] (its field:
+//!   the planner's end of the row is the interior's end). Neighbouring interiors are 2d =
+//!   `separation` + 2·`margin` apart.
+//! - *Wave 2*, once every drone has landed from wave 1: drone k flies the flowers within d of
+//!   the boundary bₖ to its right, the band [bₖ − d, bₖ + d], from its pad and back. While it
+//!   does, the nearest other drone, k + 1 (on its way to the band right of its own strip), is
+//!   at x ≥ its pad, the middle of strip k + 1: each strip must be at least
+//!   2·(d + `separation` + 2·`margin`) wide, else the fleet is refused.
+//! - *Guarantee*: two drones' centres stay `separation` apart as long as each stays within
+//!   `margin` of the straight lines between its targets (its tracking error; the take-off drift
+//!   included): the x-ranges they fly are `separation` + 2·`margin` apart in both waves, and a
+//!   hop between two points of a range stays in it. It is enforced by each autopilot from what
+//!   it is given before take-off (its ranges) and the one broadcast it needs (every drone landed:
+//!   wave 2 starts); the referee checks it on the truth (approaches closer than `separation`,
+//!   collisions).
+//!
+//! **Finding the flowers in flight (perception).** The strips are then of equal width (the
+//! flowers are not known onboard); each drone surveys its own strip and plans only what it finds
+//! inside it ([`aps_autopilot::MissionArea::claim`]), in one wave. Each drone that pollinates a
+//! flower broadcasts where (its candidate as pinned at the pose), and the others take it
+//! ([`Autopilot::peer_visited`]): a flower whose estimates fall on both sides of a boundary is
+//! flown to by the first to get there, and the second recognises it at the latest at its pose.
+//! The separation rule does not hold there: drones at flowers on both sides of a boundary can
+//! meet, and two reaching one flower in the same second both pollinate it (the referee counts
+//! approaches, collisions and duplicates on the truth).
+//!
+//! **Losing a drone** ([`FleetSettings::lose`], `aps mission --drones K --lose DRONE@T`). At T
+//! the drone's autopilot stops answering; the world's failsafe ([`crate::failsafe`], the one
+//! the world node flies a lost autopilot process with) takes the vehicle over at its next
+//! tick: it brakes to a stop, holds for 10 s and lands where it is, and the vehicle stays
+//! there (parked). The others know where from its last broadcast estimate (the failsafe's hold
+//! point, [`crate::failsafe::Failsafe::hold_point`]) and what it had pollinated from its
+//! broadcasts (flower ids with a known map, points with perception). Once every other drone
+//! has flown its own waves, the lost drone's part is taken over (`takeover.rs`): its nearest
+//! live neighbours fly it from their pads, left and right of a band [m − d, m + d] at once (m
+//! halving the work left: the remaining flowers with a known map; with perception the region
+//! beyond the wreck, which the lost drone had not reached, surveying along x), then the left
+//! one the band alone; an edge strip's single neighbour flies the whole of it. Each takeover
+//! autopilot is told every point pollinated so far ([`Autopilot::peer_visited`]: with
+//! perception the region is surveyed again and a flower pollinated before is recognised) and
+//! keeps out of `separation` + `margin` around the wreck ([`Autopilot::keep_out`]: a flower
+//! there is left). The rule's guarantee holds between the live drones in every wave (the
+//! ranges flown at once are 2d apart); the wreck is kept out of as a target only: a hop may
+//! pass it closer (the referee would count it). The fleet's end is completed when every drone
+//! not lost completed; the lost drone's own end (`failsafe`) is in its summary.
+
+mod shares;
+mod takeover;
+
+use std::collections::{BTreeSet, VecDeque};
+
+use nalgebra::Point3;
+
+use aps_autopilot::{Autopilot, Command, MissionArea};
+use aps_control::qfcp::rest_state;
+use aps_core::clock::Clock;
+use aps_core::flowers::{FieldBounds, Flower, FlowerMap};
+use aps_core::vehicle::{Vehicle, VehicleSpec};
+
+use crate::SimError;
+use crate::event::{Event, MissionObserver};
+use crate::settings::{MissionError, MissionSettings};
+use crate::setup::take_off;
+use crate::side::SimSide;
+use crate::step::{Drone, Lockstep};
+use crate::summary::{FleetSummary, MissionEnd};
+use crate::world::World;
+
+use crate::failsafe::Failsafe;
+pub use shares::{Share, equal_strips, strips};
+pub use takeover::{LoseDrone, Pilot};
+use takeover::{LostPilot, Task, takeover_waves};
+
+/// Settings of a fleet (with the [`MissionSettings`] every drone shares).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FleetSettings {
+    /// Vehicles (1–64). Default 2.
+    pub drones: usize,
+    /// The least distance between neighbouring launch pads (m). Default 2.
+    pub pad_spacing: f64,
+    /// The separation rule: two vehicles' centres closer than this (m) are a violation the
+    /// referee counts. Default 1 (the paper's vehicle's hulls touch at 0.6 m).
+    pub separation: f64,
+    /// How far a drone may stray from its path (m) within the rule's guarantee. Default 0.5.
+    pub margin: f64,
+    /// Lose this drone mid-mission (a fault, to fly the takeover of its part against).
+    /// Default none.
+    pub lose: Option<LoseDrone>,
+}
+
+impl Default for FleetSettings {
+    fn default() -> Self {
+        Self {
+            drones: 2,
+            pad_spacing: 2.0,
+            separation: 1.0,
+            margin: 0.5,
+            lose: None,
+        }
+    }
+}
+
+impl FleetSettings {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), MissionError> {
+        let bad = |setting, message: String| Err(MissionError::Setting { setting, message });
+        if !(1..=64).contains(&self.drones) {
+            return bad("drones", format!("must be 1 to 64, got {}", self.drones));
+        }
+        if !(self.pad_spacing.is_finite() && self.pad_spacing > 0.0) {
+            return bad(
+                "pad_spacing",
+                format!("must be a positive distance in m, got {}", self.pad_spacing),
+            );
+        }
+        for (setting, v) in [("separation", self.separation), ("margin", self.margin)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(setting, format!("must be a distance ≥ 0 m, got {v}"));
+            }
+        }
+        if let Some(l) = self.lose {
+            if self.drones < 2 {
+                return bad(
+                    "lose",
+                    "a lost drone's part is taken over by the others: fly 2 drones or more".into(),
+                );
+            }
+            if l.drone >= self.drones {
+                return bad(
+                    "lose",
+                    format!(
+                        "there is no drone {} in a fleet of {} (drones are 0 to {})",
+                        l.drone,
+                        self.drones,
+                        self.drones - 1
+                    ),
+                );
+            }
+            if !(l.at.is_finite() && l.at >= 0.0) {
+                return bad("lose", format!("the time must be ≥ 0 s, got {}", l.at));
+            }
+        }
+        Ok(())
+    }
+
+    /// Half the gap the rule keeps between two drones' ranges (m): `separation`/2 + `margin`.
+    pub fn buffer(&self) -> f64 {
+        0.5 * self.separation + self.margin
+    }
+}
+
+/// A fleet's mission in progress (see the module docs): the drones in lock step
+/// ([`Lockstep`]) and the waves still to fly.
+#[derive(Debug)]
+pub struct FleetMission {
+    lockstep: Lockstep<Pilot>,
+    vehicle: Vehicle,
+    settings: MissionSettings,
+    fleet: FleetSettings,
+    field: FieldBounds,
+    shares: Vec<Share>,
+    /// Waves begun (1: the interiors; 2: the bands; then the takeovers of a lost drone).
+    wave: u8,
+    /// Waves still to fly after the one being flown.
+    queue: VecDeque<Vec<Task>>,
+    /// Each drone's flowers (known map): its share's, and any it took over.
+    owned: Vec<Vec<Flower>>,
+    /// Flowers pollinated (known map: candidate ids are flower ids).
+    done: BTreeSet<u32>,
+    /// Every point a drone said it pollinated (perception; given to a takeover's autopilots).
+    visited: Vec<Point3<f64>>,
+    /// The lost drone, once lost, and whether its part was taken over.
+    lost: Option<(usize, bool)>,
+    /// This step's broadcasts: the drone and where it pollinated a flower (scratch).
+    broadcast: Vec<(usize, Point3<f64>)>,
+}
+
+impl FleetMission {
+    /// Builds and checks a fleet's mission over the true flowers of `map`, `fleet.drones`
+    /// vehicles of `vehicle` (see the module docs).
+    pub fn new(
+        vehicle: &impl VehicleSpec,
+        map: &FlowerMap,
+        settings: &MissionSettings,
+        fleet: &FleetSettings,
+    ) -> Result<Self, MissionError> {
+        settings.validate()?;
+        fleet.validate()?;
+        let vehicle = vehicle.checked().map_err(SimError::from)?.into_owned();
+        let period = settings.autopilot.pilot.tracker.period();
+        let (area, _) = take_off(map, settings)?;
+        let perception = settings.autopilot.perception.is_on();
+        let shares = if perception {
+            // The flowers are not known onboard: strips of equal width.
+            equal_strips(&area.field, area.start, fleet.drones, fleet.pad_spacing)?
+        } else {
+            strips(map, &area.field, area.start, fleet)?
+        };
+        let starts: Vec<_> = shares
+            .iter()
+            .map(|s| rest_state([s.pad.x, s.pad.y, s.pad.z.max(0.05)]))
+            .collect();
+        let (sim, _) = SimSide::fleet(&vehicle, map, settings, period, &starts, fleet.separation)?;
+        let mut drones = Vec::with_capacity(fleet.drones);
+        for share in &shares {
+            let a = autopilot(
+                &vehicle,
+                settings,
+                &area.field,
+                share.interior,
+                (share.pad, share.pad),
+                &share.flowers,
+            )?;
+            let tick = a.new_tick();
+            drones.push(Drone::new(Pilot::Autopilot(Box::new(a)), tick));
+        }
+        let owned = shares
+            .iter()
+            .map(|s| s.flowers.iter().chain(&s.border).copied().collect())
+            .collect();
+        let mut queue = VecDeque::new();
+        if !perception {
+            // Wave 2: each drone's band, from its pad and back.
+            queue.push_back(
+                shares
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, s)| {
+                        let band = s.band?;
+                        (!s.border.is_empty()).then(|| Task {
+                            drone: i,
+                            range: band,
+                            known: s.border.clone(),
+                        })
+                    })
+                    .collect(),
+            );
+        }
+        Ok(Self {
+            lockstep: Lockstep::from_parts(sim, drones)?,
+            vehicle,
+            settings: settings.clone(),
+            fleet: *fleet,
+            field: area.field,
+            shares,
+            wave: 1,
+            queue,
+            owned,
+            done: BTreeSet::new(),
+            visited: Vec::new(),
+            lost: None,
+            broadcast: Vec::with_capacity(fleet.drones),
+        })
+    }
+
+    /// Tells the observer what the scene is and commands every drone's take-off.
+    pub fn start(&mut self, observer: &mut dyn MissionObserver) -> Result<(), MissionError> {
+        self.lockstep.sim.start(observer);
+        for d in &mut self.lockstep.drones {
+            if let Some(a) = d.answerer_mut().autopilot_mut() {
+                a.command(Command::Start)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// One pilot period of every drone ([`crate::step::step`]). When every drone's flight has
+    /// ended, the next wave takes off (the bands, then a lost drone's takeover). Returns how
+    /// the mission ended, once it has (`stop`: a stop request): completed when every drone
+    /// not lost completed its part.
+    pub fn step(
+        &mut self,
+        clock: &dyn Clock,
+        stop: bool,
+        observer: &mut dyn MissionObserver,
+    ) -> Result<Option<MissionEnd>, MissionError> {
+        self.lose_if_due()?;
+        let end = self.lockstep.step(clock, stop, observer)?;
+        self.share_visits()?;
+        let Some(end) = end else {
+            return Ok(None);
+        };
+        if stop || !self.live_ends_completed() {
+            return Ok(Some(self.fleet_end(end)));
+        }
+        while let Some(wave) = self.next_wave()? {
+            if self.launch(wave, observer)? {
+                return Ok(None);
+            }
+        }
+        Ok(Some(self.fleet_end(end)))
+    }
+
+    /// The lost drone's autopilot stops answering once its time has come (the world's failsafe
+    /// takes its vehicle over at its next tick); one whose part is over is lost on its pad.
+    fn lose_if_due(&mut self) -> Result<(), MissionError> {
+        let Some(lose) = self.fleet.lose else {
+            return Ok(());
+        };
+        if self.lost.is_some() || self.lockstep.world().time() < lose.at - 1e-9 {
+            return Ok(());
+        }
+        let i = lose.drone;
+        let sim = &self.lockstep.sim;
+        let failsafe = LostPilot::new(sim.vehicle(), Failsafe::default(), sim.ground(), lose.at);
+        let tick = self.lockstep.drones[i].last_tick().clone();
+        self.lockstep.drones[i] = Drone::new(Pilot::Lost(Box::new(failsafe)), tick);
+        self.lost = Some((i, false));
+        Ok(())
+    }
+
+    /// Whether every drone not lost ended its flight completed.
+    fn live_ends_completed(&self) -> bool {
+        let sim = self.lockstep.sim();
+        (0..self.shares.len())
+            .filter(|i| !self.is_lost(*i))
+            .all(|i| sim.ended(i) == Some(&MissionEnd::Completed))
+    }
+
+    fn is_lost(&self, i: usize) -> bool {
+        self.lost.is_some_and(|(j, _)| j == i)
+    }
+
+    /// Where the lost drone's vehicle is, as the others know it: below the failsafe's hold
+    /// point, which they compute from its last broadcast estimate
+    /// ([`Failsafe::hold_point`]), once the failsafe has it; on its pad if it was lost on the
+    /// ground.
+    fn wreck(&self) -> Option<Point3<f64>> {
+        let (j, _) = self.lost?;
+        let pad = self.shares[j].pad;
+        Some(
+            self.lockstep.drones[j]
+                .answerer()
+                .failsafe()
+                .map_or(pad, |f| f.hold_point()),
+        )
+    }
+
+    /// The fleet's end: completed when every drone not lost completed (a lost drone's own end
+    /// is in its summary), else the first other end.
+    fn fleet_end(&self, end: MissionEnd) -> MissionEnd {
+        let sim = self.lockstep.sim();
+        let other = (0..self.shares.len())
+            .filter(|i| !self.is_lost(*i))
+            .filter_map(|i| sim.ended(i))
+            .find(|e| **e != MissionEnd::Completed);
+        match (other, self.lost) {
+            (Some(e), _) => e.clone(),
+            (None, Some(_)) => MissionEnd::Completed,
+            (None, None) => end,
+        }
+    }
+
+    /// The next wave to fly: the queue's, else the takeover of the lost drone's part.
+    fn next_wave(&mut self) -> Result<Option<Vec<Task>>, MissionError> {
+        if let Some(w) = self.queue.pop_front() {
+            return Ok(Some(w));
+        }
+        let (Some((j, false)), Some(wreck)) = (self.lost, self.wreck()) else {
+            return Ok(None);
+        };
+        self.lost = Some((j, true));
+        let perception = self.settings.autopilot.perception.is_on();
+        let share = &self.shares[j];
+        let region = if perception {
+            share.strip
+        } else {
+            (
+                share.interior.0,
+                share.band.map_or(share.interior.1, |b| b.1),
+            )
+        };
+        let remaining: Vec<Flower> = self.owned[j]
+            .iter()
+            .filter(|f| !self.done.contains(&f.id))
+            .copied()
+            .collect();
+        let left = (0..j).rev().find(|i| !self.is_lost(*i));
+        let right = (j + 1..self.shares.len()).find(|i| !self.is_lost(*i));
+        self.queue.extend(takeover_waves(
+            region,
+            &remaining,
+            wreck,
+            (left, right),
+            self.fleet.buffer(),
+            perception,
+        ));
+        Ok(self.queue.pop_front())
+    }
+
+    /// Launches `wave`'s drones that are not lost, each with a new autopilot on its pad;
+    /// returns whether any took off. A lost drone's task is left for its takeover.
+    fn launch(
+        &mut self,
+        wave: Vec<Task>,
+        observer: &mut dyn MissionObserver,
+    ) -> Result<bool, MissionError> {
+        let mut any = false;
+        for task in wave {
+            let i = task.drone;
+            if self.is_lost(i) {
+                continue;
+            }
+            let known: Vec<Flower> = task
+                .known
+                .iter()
+                .filter(|f| !self.done.contains(&f.id))
+                .copied()
+                .collect();
+            if !self.settings.autopilot.perception.is_on() && known.is_empty() {
+                continue;
+            }
+            // It takes off from where it landed (its estimate: landings end near the pad, not
+            // on it) and lands back on its pad.
+            let pad = self.shares[i].pad;
+            let from = self
+                .lockstep
+                .sim()
+                .last_sensed(i)
+                .map_or(pad, |p| Point3::new(p.x, p.y, pad.z));
+            let mut a = autopilot(
+                &self.vehicle,
+                &self.settings,
+                &self.field,
+                task.range,
+                (from, pad),
+                &known,
+            )?;
+            if let Some(wreck) = self.wreck() {
+                a.keep_out(wreck, self.fleet.separation + self.fleet.margin)?;
+            }
+            for p in &self.visited {
+                a.peer_visited(*p)?;
+            }
+            a.command(Command::Start)?;
+            observer.drone(i);
+            observer.event(
+                self.lockstep.world().time(),
+                &Event::Wave {
+                    wave: self.wave.saturating_add(1),
+                    from: task.range.0,
+                    to: task.range.1,
+                    takeover_of: self.lost.filter(|l| l.1).map(|l| l.0),
+                },
+            );
+            let tick = a.new_tick();
+            self.lockstep.drones[i] = Drone::new(Pilot::Autopilot(Box::new(a)), tick);
+            self.lockstep.sim.relaunch(i)?;
+            any = true;
+        }
+        if any {
+            self.wave = self.wave.saturating_add(1);
+        }
+        Ok(any)
+    }
+
+    /// The broadcast of the flowers pollinated in this step: each drone that finished a
+    /// flower's dwell tells the others (known map: its id; perception: where, its candidate as
+    /// pinned, [`aps_autopilot::DetectionMap::pin`]) and they take it
+    /// ([`Autopilot::peer_visited`]): a flower seen from both sides of a boundary is pollinated
+    /// once, and a lost drone's takeover knows what it did.
+    fn share_visits(&mut self) -> Result<(), MissionError> {
+        let perception = self.settings.autopilot.perception.is_on();
+        self.broadcast.clear();
+        for (i, d) in self.lockstep.drones().iter().enumerate() {
+            let Some(a) = d.answerer().autopilot() else {
+                continue;
+            };
+            for e in d.last_tick().events() {
+                if let aps_autopilot::Event::FlowerDone {
+                    candidate,
+                    settled: true,
+                } = *e
+                {
+                    if !perception {
+                        self.done.insert(candidate);
+                    } else if let Some(c) = a.map().get(candidate) {
+                        self.broadcast.push((i, c.position));
+                    }
+                }
+            }
+        }
+        for &(from, at) in &self.broadcast {
+            self.visited.push(at);
+            for (j, d) in self.lockstep.drones.iter_mut().enumerate() {
+                if let (true, Some(a)) = (j != from, d.answerer_mut().autopilot_mut()) {
+                    a.peer_visited(at)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Ends the mission that ended with `end`: each vehicle's summary and the fleet's figures
+    /// ([`SimSide::finish_fleet`]); `wall` is the wall time it took (s).
+    pub fn finish(
+        self,
+        end: MissionEnd,
+        wall: f64,
+        observer: &mut dyn MissionObserver,
+    ) -> FleetSummary {
+        self.lockstep.finish_fleet(end, wall, observer)
+    }
+
+    /// A wall time as recorded: 0 when timings are off.
+    pub fn timed(&self, seconds: f64) -> f64 {
+        self.lockstep.timed(seconds)
+    }
+
+    /// The shares of the field.
+    pub fn shares(&self) -> &[Share] {
+        &self.shares
+    }
+
+    /// Waves begun: 1 while the interiors are flown, 2 for the bands, more for a lost drone's
+    /// takeover.
+    pub fn wave(&self) -> u8 {
+        self.wave
+    }
+
+    /// The lost drone, once lost, and where the others take its vehicle to be (m).
+    pub fn lost(&self) -> Option<(usize, Point3<f64>)> {
+        Some((self.lost?.0, self.wreck()?))
+    }
+
+    /// The drones.
+    pub fn drones(&self) -> &[Drone<Pilot>] {
+        self.lockstep.drones()
+    }
+
+    /// The simulated world (truth included).
+    pub fn world(&self) -> &World {
+        self.lockstep.world()
+    }
+
+    /// The world, to disturb it (e.g. [`World::displace`]).
+    pub fn world_mut(&mut self) -> &mut World {
+        self.lockstep.world_mut()
+    }
+}
+
+/// The autopilot of a drone flying `range` (x from, x to) of the field's whole width over
+/// `known` from `from` (on the ground) to its `pad`: its field is the range (the planner's end of the row is
+/// the range's end; the survey covers it) and, with perception, so is its claim.
+fn autopilot(
+    vehicle: &Vehicle,
+    settings: &MissionSettings,
+    field: &FieldBounds,
+    range: (f64, f64),
+    (from, pad): (Point3<f64>, Point3<f64>),
+    known: &[Flower],
+) -> Result<Autopilot, MissionError> {
+    let own = FieldBounds {
+        x_min: range.0,
+        x_max: range.1,
+        ..*field
+    };
+    let area = MissionArea {
+        field: own,
+        start: from,
+        end: pad,
+        claim: settings.autopilot.perception.is_on().then_some(own),
+    };
+    Ok(Autopilot::new(
+        vehicle,
+        settings.autopilot.clone(),
+        settings.onboard_camera(),
+        area,
+        known,
+        &rest_state([from.x, from.y, from.z.max(0.05)]),
+    )?)
+}
+
+/// Flies a fleet's mission over the true flowers of `map` to its end (see the module docs):
+/// `clock` measures wall time only; `stop` ends it at the next control step.
+pub fn fly_fleet(
+    vehicle: &impl VehicleSpec,
+    map: &FlowerMap,
+    settings: &MissionSettings,
+    fleet: &FleetSettings,
+    clock: &dyn Clock,
+    stop: Option<&std::sync::atomic::AtomicBool>,
+    observer: &mut dyn MissionObserver,
+) -> Result<FleetSummary, MissionError> {
+    let t_wall = clock.now();
+    FleetMission::new(vehicle, map, settings, fleet)?.fly(clock, t_wall, stop, observer)
+}
+
+impl FleetMission {
+    /// Flies the mission to its end (start, steps, finish; see [`fly_fleet`]): `t_wall`
+    /// (`clock`'s) is when its wall time began; `stop` ends it at the next control step.
+    pub fn fly(
+        mut self,
+        clock: &dyn Clock,
+        t_wall: std::time::Duration,
+        stop: Option<&std::sync::atomic::AtomicBool>,
+        observer: &mut dyn MissionObserver,
+    ) -> Result<FleetSummary, MissionError> {
+        self.start(observer)?;
+        let end: MissionEnd = loop {
+            let stop = stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed));
+            if let Some(end) = self.step(clock, stop, observer)? {
+                break end;
+            }
+        };
+        let wall = self.timed((clock.now() - t_wall).as_secs_f64());
+        Ok(self.finish(end, wall, observer))
+    }
+}
