@@ -522,10 +522,10 @@ fn r27_a_fleet_mission_from_the_command_line() {
 /// ≥ 95% with no flower twice, no approach under the separation, no collision, in ≤ 0.3 × one
 /// drone's time; and with drone 1 lost at 200 s (its autopilot stops answering, the failsafe
 /// lands it where it was), the other three take its part over, with the same guarantees.
-/// Measured 2026-12-25 (AMD EPYC): one drone 392/400 in 1 506.0 s; 4 drones 389/400 in 442.3 s
-/// (0.29 ×); drone 1 lost: 385/400 in 635.2 s (0.42 ×: the takeover is flown after the
-/// others' own parts, not within them; the 0.3 × is not met with a lost drone, and
-/// this test holds 0.45 ×).
+/// Measured 2026-12-25 (AMD EPYC), with the boundary zones: one drone 392/400 in 1 506.0 s; 4
+/// drones 389/400 in 439.1 s (0.29 ×), closest 2.13 m; drone 1 lost: 383/400 in 669.0 s (0.44 ×:
+/// the takeover is flown after the others' own parts, not within them; the 0.3 × is
+/// not met with a lost drone, and this test holds 0.45 ×), closest 1.96 m.
 #[test]
 fn r27_four_drones_over_400_flowers_with_perception_and_with_one_drone_lost() {
     let dir = tempfile::tempdir().unwrap();

@@ -120,6 +120,12 @@ pub enum Event {
         /// Candidate id.
         candidate: u32,
     },
+    /// Holding (or on the ground) until a fleet's boundary zone its next hop crosses is its
+    /// own ([`crate::Zone`]).
+    Waiting {
+        /// The zone's id.
+        zone: u32,
+    },
     /// Hovering at a flower's pose for the dwell time.
     Pollinating {
         /// Candidate id.

@@ -61,8 +61,10 @@ pub mod checkpoint;
 mod event;
 mod logic;
 pub mod map;
+mod phase;
 mod settings;
 pub mod tick;
+mod zones;
 
 use aps_control::ControlError;
 use aps_control::mpc::MpcAction;
@@ -83,6 +85,9 @@ pub use logic::{LIFT_OFF_REACH, MAX_KEEP_OUT, MAX_RETARGETS, NOT_THERE_PREDICTED
 pub use map::{Candidate, DetectionMap};
 pub use settings::{AutopilotSettings, LookSettings, Perception, RecoverySettings, VisionSettings};
 pub use tick::{PlanUpdate, Tick};
+pub use zones::{MAX_ZONES, Zone};
+
+use phase::{Phase, Purpose, Then};
 
 /// Where the mission takes place: the field it surveys and the take-off and landing points
 /// (on the ground).
@@ -159,78 +164,6 @@ pub enum AutopilotError {
     Control(#[from] ControlError),
 }
 
-/// After a hop: what it was for.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Then {
-    /// A flower's pose, attempt `attempt` (0-based), flown again `retargets` times to the
-    /// candidate's newer estimate; `predicted`: the detections of it the camera had predicted
-    /// when the hop started (see `Autopilot::at_flower`).
-    Flower {
-        candidate: u32,
-        attempt: u32,
-        retargets: u32,
-        predicted: f64,
-    },
-    /// A leg towards `goal`; `last` when the hop's target is the goal.
-    Leg {
-        goal: Point3<f64>,
-        last: bool,
-        purpose: Purpose,
-    },
-    /// The touchdown point: motors off on arrival.
-    Touchdown,
-    /// Hold here (paused).
-    Hover,
-    /// Hovering after a recovery; then the stopped hop again (`resume_hop`).
-    Recover,
-    /// Above a candidate for a closer look.
-    Look { candidate: u32 },
-    /// Straight up from the ground, on the way to a candidate's pose (then the hop to it).
-    Lift { candidate: u32 },
-}
-
-/// Why a leg is flown.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Purpose {
-    /// To the survey point `x`; the frontier before it and the footprint's half side.
-    Survey { x: f64, half: f64, before: f64 },
-    /// Along the row.
-    Transit,
-    /// To the approach point above the touchdown point.
-    Approach { touchdown: Point3<f64> },
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Phase {
-    /// On the ground, waiting for [`Command::Start`].
-    Idle,
-    /// Consult the planner.
-    Decide,
-    /// Flying a hop (tick `k` of it) and settling.
-    Hop {
-        target: Point3<f64>,
-        k: u64,
-        hop_ticks: u64,
-        settle_ticks: u64,
-        then: Then,
-        /// Recoveries of this hop so far.
-        recoveries: u32,
-    },
-    /// Hovering at a flower for the dwell (tick `k` of `n`, hop time from `t0`).
-    Dwell {
-        candidate: u32,
-        k: u64,
-        n: u64,
-        t0: f64,
-    },
-    /// Holding the last hop's target (tick `k`, hop time from `t0`).
-    Hover { k: u64, t0: f64 },
-    /// Looking at a candidate from above (tick `k` of `n`, hop time from `t0`).
-    Look { k: u64, n: u64, t0: f64 },
-    /// Motors off.
-    Off,
-}
-
 /// Decisions in one tick before it flies: a planner that never hands out a hop is a bug, not a
 /// hang.
 const MAX_DECISIONS_PER_TICK: usize = 100_000;
@@ -279,6 +212,8 @@ pub struct Autopilot {
     peer_visits: Vec<Point3<f64>>,
     /// Places no hop may aim near ([`Autopilot::keep_out`]): where and how far (m).
     keep_out: Vec<(Point3<f64>, f64)>,
+    /// A fleet's boundary zones it keeps to ([`Autopilot::add_zone`]).
+    zones: Vec<Zone>,
 }
 
 /// The onboard detector over camera images and what it found in the last one.
@@ -392,6 +327,7 @@ impl Autopilot {
             vision,
             peer_visits: Vec::with_capacity(capacity),
             keep_out: Vec::with_capacity(MAX_KEEP_OUT),
+            zones: Vec::with_capacity(MAX_ZONES),
         })
     }
 
@@ -468,7 +404,11 @@ impl Autopilot {
             } => Activity::FlyingToFlower,
             Phase::Hop { .. } => Activity::Flying,
             Phase::Dwell { .. } => Activity::Dwelling,
-            Phase::Hover { .. } => Activity::Hovering,
+            Phase::Hover { .. }
+            | Phase::Wait {
+                grounded: false, ..
+            } => Activity::Hovering,
+            Phase::Wait { grounded: true, .. } => Activity::Idle,
             Phase::Look { .. } => Activity::Looking,
             Phase::Off => Activity::Off,
         }
@@ -740,6 +680,21 @@ impl Autopilot {
                     candidate, k, n, ..
                 } if k >= n => self.flower_done(candidate, true),
                 Phase::Look { k, n, .. } if k >= n => self.phase = Phase::Decide,
+                Phase::Wait {
+                    target,
+                    then,
+                    recoveries,
+                    grounded,
+                    ..
+                } => {
+                    if self.zones_clear(target) {
+                        self.start_hop_recovered(target, then, recoveries)?;
+                    } else if grounded {
+                        return Ok(self.motors_off());
+                    } else {
+                        break;
+                    }
+                }
                 Phase::Hop { .. }
                 | Phase::Dwell { .. }
                 | Phase::Hover { .. }
@@ -752,7 +707,10 @@ impl Autopilot {
                 *k += 1;
                 (*k - 1) as f64 * h
             }
-            Phase::Dwell { k, t0, .. } | Phase::Hover { k, t0 } | Phase::Look { k, t0, .. } => {
+            Phase::Dwell { k, t0, .. }
+            | Phase::Hover { k, t0 }
+            | Phase::Look { k, t0, .. }
+            | Phase::Wait { k, t0, .. } => {
                 *k += 1;
                 *t0 + (*k - 1) as f64 * h
             }

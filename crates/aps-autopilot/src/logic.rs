@@ -487,6 +487,11 @@ impl Autopilot {
         then: Then,
         recoveries: u32,
     ) -> Result<(), AutopilotError> {
+        if !self.zones.is_empty() && !self.zones_clear(target) {
+            // Its path crosses a zone another drone may be in.
+            self.wait_for_zones(target, then, recoveries);
+            return Ok(());
+        }
         let goal = rest_state([target.x, target.y, target.z]);
         let slower = self.s.recovery.slow_down.powi(recoveries as i32);
         let duration = self.pilot.start_hop_slower(&self.seen, &goal, slower)?;
@@ -602,6 +607,7 @@ impl Autopilot {
             },
             Then::Touchdown => {
                 self.events.push(Event::MissionDone);
+                self.release_zones();
                 self.phase = Phase::Off;
             }
             Then::Hover => {

@@ -696,3 +696,70 @@ fn a_far_first_flower_is_flown_to_after_a_vertical_lift_off() {
     assert!(aps_autopilot::LIFT_OFF_REACH < (flowers()[0].xy() - up.xy()).norm());
     assert_eq!(done_at(&rig).len(), 3);
 }
+
+#[test]
+fn a_hop_into_a_zone_not_held_waits_for_it_and_the_zone_is_given_back_after() {
+    let mut rig = Rig::new(false);
+    let f = flowers();
+    // A neighbour's zone about x = 3 (flower 1 lies in it).
+    rig.autopilot.add_zone(7, 2.5, 3.5).unwrap();
+    rig.autopilot.command(Command::Start).unwrap();
+    let mut waited = 0;
+    let mut granted_at = None;
+    for k in 0..200 * 300 {
+        let out = rig.step().unwrap();
+        let z = rig.autopilot.zones()[0];
+        if z.wanted {
+            waited += 1;
+            if waited == 400 {
+                // 2 s of waiting: the neighbour gives the zone up.
+                rig.autopilot.grant_zone(7).unwrap();
+                granted_at = Some(k);
+            }
+        }
+        // Never inside the zone without holding it (the rig's model tracks closely).
+        let x = rig.position().x;
+        if !z.held {
+            assert!(
+                !(2.6..=3.4).contains(&x),
+                "at x = {x} without the zone (tick {k})"
+            );
+        }
+        if out.done {
+            break;
+        }
+    }
+    let granted_at = granted_at.expect("it waited for the zone");
+    assert!(rig.autopilot.is_done());
+    let ev = rig.events();
+    assert_eq!(
+        count(&ev, |e| matches!(e, Event::Waiting { zone: 7 })),
+        1,
+        "{ev:?}"
+    );
+    // No hop towards flower 1 started before the grant; all three were pollinated once.
+    let first_to_1 = rig
+        .log
+        .iter()
+        .position(|t| {
+            t.events.iter().any(|e| {
+                matches!(e, Event::HopStarted { target, .. } if (target.xy() - f[1].xy()).norm() < 0.01)
+            })
+        })
+        .unwrap();
+    assert!(
+        first_to_1 as u64 > granted_at,
+        "{first_to_1} vs {granted_at}"
+    );
+    assert_eq!(done_at(&rig).len(), 3);
+    // Landed away from it: given back.
+    assert!(!rig.autopilot.zones()[0].held);
+    // Bad zones are refused.
+    for (id, a, b) in [(1, 3.0, 2.0), (1, f64::NAN, 1.0), (7, 0.0, 1.0)] {
+        assert!(
+            rig.autopilot.add_zone(id, a, b).is_err(),
+            "({id}, {a}, {b})"
+        );
+    }
+    assert!(rig.autopilot.grant_zone(99).is_err());
+}

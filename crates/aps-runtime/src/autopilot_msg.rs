@@ -41,6 +41,8 @@ pub mod kind {
     pub const LOOKING: u32 = 15;
     /// [`aps_autopilot::Event::NotThere`].
     pub const NOT_THERE: u32 = 16;
+    /// [`aps_autopilot::Event::Waiting`] (the zone's id in `candidate`).
+    pub const WAITING: u32 = 17;
 }
 
 const NO_DETECTION: u64 = u64::MAX;
@@ -96,6 +98,10 @@ pub fn event_item(e: &Event) -> EventItem {
             candidate,
             ..item(kind::NOT_THERE)
         },
+        Event::Waiting { zone } => EventItem {
+            candidate: zone,
+            ..item(kind::WAITING)
+        },
         Event::Pollinating { candidate } => EventItem {
             candidate,
             ..item(kind::POLLINATING)
@@ -149,6 +155,7 @@ pub fn event_from_item(i: &EventItem) -> Option<Event> {
         kind::NOT_THERE => Event::NotThere {
             candidate: i.candidate,
         },
+        kind::WAITING => Event::Waiting { zone: i.candidate },
         kind::POLLINATING => Event::Pollinating {
             candidate: i.candidate,
         },
@@ -293,6 +300,7 @@ mod tests {
             Event::Landing,
             Event::MissionDone,
             Event::NotThere { candidate: 8 },
+            Event::Waiting { zone: 2 },
         ];
         for e in all {
             assert_eq!(event_from_item(&event_item(&e)), Some(e));

@@ -313,6 +313,7 @@ impl Referee {
             }
             Onboard::Looking { .. }
             | Onboard::NotThere { .. }
+            | Onboard::Waiting { .. }
             | Onboard::Progress { .. }
             | Onboard::Paused
             | Onboard::ReturningHome

@@ -562,3 +562,55 @@ impl aps_sim::mission::MissionObserver for Waves {
         }
     }
 }
+
+/// A perception fleet's boundary zones, measured on the truth at every step: a drone never
+/// comes within 2d − margin (d = separation/2 + margin) of a boundary whose zone it does not
+/// hold, no zone is held by two, the zones were used, and no two drones came closer than the
+/// separation.
+#[test]
+fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
+    use aps_sim::fleet::{FleetMission, FleetSettings};
+    let field = FieldBounds::new(40.0, 10.0);
+    let map = FlowerMap::uniform(40, field, 0.2, 0).unwrap();
+    let mut s = settings(field, true, 1.0, 0);
+    s.record_timings = false;
+    let v = VehicleParams::paper();
+    let fleet = FleetSettings {
+        drones: 4,
+        ..FleetSettings::default()
+    };
+    let clock = MonotonicClock::new();
+    let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
+    m.start(&mut NoObserver).unwrap();
+    let d = fleet.buffer();
+    let bounds: Vec<f64> = m.shares().iter().skip(1).map(|sh| sh.strip.0).collect();
+    let mut held = vec![0u64; bounds.len()];
+    let end = loop {
+        let end = m.step(&clock, false, &mut NoObserver).unwrap();
+        for (k, b) in bounds.iter().enumerate() {
+            let holder = m.zone_holder(k);
+            if holder.is_some() {
+                held[k] += 1;
+            }
+            for i in [k, k + 1] {
+                let x = m.world().position(i).x;
+                if holder != Some(i) {
+                    assert!(
+                        (x - b).abs() >= 2.0 * d - fleet.margin,
+                        "t = {:.2} s: drone {i} at x = {x:.2} by boundary {b:.2} without its zone (holder {holder:?})",
+                        m.world().time()
+                    );
+                }
+            }
+        }
+        if let Some(end) = end {
+            break end;
+        }
+    };
+    assert!(held.iter().all(|&n| n > 0), "zones held (steps): {held:?}");
+    let sum = m.finish(end, 0.0, &mut NoObserver);
+    assert_eq!(sum.end, MissionEnd::Completed, "{:?}", sum.end);
+    assert_eq!((sum.collisions, sum.separation_violations), (0, 0));
+    assert_eq!(sum.duplicates, 0);
+    assert!(sum.pollinated >= 36, "{} of 40", sum.pollinated);
+}

@@ -33,9 +33,21 @@
 //! flower broadcasts where (its candidate as pinned at the pose), and the others take it
 //! ([`Autopilot::peer_visited`]): a flower whose estimates fall on both sides of a boundary is
 //! flown to by the first to get there, and the second recognises it at the latest at its pose.
-//! The separation rule does not hold there: drones at flowers on both sides of a boundary can
-//! meet, and two reaching one flower in the same second both pollinate it (the referee counts
-//! approaches, collisions and duplicates on the truth).
+//!
+//! **Keeping them apart with perception (boundary zones).** Each boundary bₖ has a *zone*
+//! (bₖ − 2d, bₖ + 2d) that one of its two drones holds at a time ([`aps_autopilot::Zone`]): a
+//! drone starts no hop whose straight path (in x, from where it believes it is to the target)
+//! enters a zone it does not hold; it asks for it and holds where it is until it is given
+//! (`Event::Waiting`), and gives a zone back when it starts a hop outside it. The fleet passes
+//! the tokens ([`FleetMission::zone_holder`]): a zone given back is free; a waiting drone gets
+//! every zone it waits for at once when all are free, the first to ask first (a drone never
+//! waits for a zone while its neighbour waits for one it holds: two drones share one zone at
+//! most, so no two wait for each other). *Guarantee*: a drone's targets lie in its strip, so the
+//! holder's paths stay at x ≤ bₖ (or ≥) while the other's stay 2d = `separation` + 2·`margin`
+//! beyond bₖ, and two drones without the zone are 4d apart: centres stay `separation` apart
+//! while each stays within `margin` of its paths (a candidate's estimate moving past bₖ after
+//! its flight was planned eats into the margin, by at most half the reach tolerance). Strips
+//! narrower than 4d are refused (their pads would lie in a zone).
 //!
 //! **Losing a drone** ([`FleetSettings::lose`], `aps mission --drones K --lose DRONE@T`). At T
 //! the drone's autopilot stops answering; the world's failsafe ([`crate::failsafe`], the one
@@ -59,6 +71,7 @@
 
 mod shares;
 mod takeover;
+mod zones;
 
 use std::collections::{BTreeSet, VecDeque};
 
@@ -187,6 +200,10 @@ pub struct FleetMission {
     lost: Option<(usize, bool)>,
     /// This step's broadcasts: the drone and where it pollinated a flower (scratch).
     broadcast: Vec<(usize, Point3<f64>)>,
+    /// The boundary zones' tokens (perception).
+    tokens: Option<zones::Tokens>,
+    /// The live drones were told to keep out of the lost drone's vehicle.
+    told_wreck: bool,
 }
 
 impl FleetMission {
@@ -215,9 +232,14 @@ impl FleetMission {
             .map(|s| rest_state([s.pad.x, s.pad.y, s.pad.z.max(0.05)]))
             .collect();
         let (sim, _) = SimSide::fleet(&vehicle, map, settings, period, &starts, fleet.separation)?;
+        // The boundaries between strips, and (perception) the zones about them.
+        let bounds: Vec<f64> = shares.iter().skip(1).map(|s| s.strip.0).collect();
+        if perception {
+            check_zones(&shares, fleet)?;
+        }
         let mut drones = Vec::with_capacity(fleet.drones);
-        for share in &shares {
-            let a = autopilot(
+        for (i, share) in shares.iter().enumerate() {
+            let mut a = autopilot(
                 &vehicle,
                 settings,
                 &area.field,
@@ -225,6 +247,9 @@ impl FleetMission {
                 (share.pad, share.pad),
                 &share.flowers,
             )?;
+            if perception {
+                zones::keep_to(&mut a, i, &bounds, fleet.buffer())?;
+            }
             let tick = a.new_tick();
             drones.push(Drone::new(Pilot::Autopilot(Box::new(a)), tick));
         }
@@ -264,6 +289,8 @@ impl FleetMission {
             visited: Vec::new(),
             lost: None,
             broadcast: Vec::with_capacity(fleet.drones),
+            tokens: perception.then(|| zones::Tokens::new(fleet.drones)),
+            told_wreck: false,
         })
     }
 
@@ -291,6 +318,11 @@ impl FleetMission {
         self.lose_if_due()?;
         let end = self.lockstep.step(clock, stop, observer)?;
         self.share_visits()?;
+        self.tell_wreck()?;
+        if let Some(t) = &mut self.tokens {
+            let sim = &self.lockstep.sim;
+            t.pass(&mut self.lockstep.drones, &|i| sim.is_over(i))?;
+        }
         let Some(end) = end else {
             return Ok(None);
         };
@@ -321,6 +353,35 @@ impl FleetMission {
         self.lockstep.drones[i] = Drone::new(Pilot::Lost(Box::new(failsafe)), tick);
         self.lost = Some((i, false));
         Ok(())
+    }
+
+    /// Once the lost drone's failsafe has it: every live drone keeps `separation` + `margin`
+    /// clear of where its vehicle will be ([`Autopilot::keep_out`]; they know from its last
+    /// broadcast estimate).
+    fn tell_wreck(&mut self) -> Result<(), MissionError> {
+        let Some((j, _)) = self.lost else {
+            return Ok(());
+        };
+        if self.told_wreck || self.lockstep.drones[j].answerer().failsafe().is_none() {
+            return Ok(());
+        }
+        self.told_wreck = true;
+        let Some(wreck) = self.wreck() else {
+            return Ok(());
+        };
+        let clear = self.fleet.separation + self.fleet.margin;
+        for d in &mut self.lockstep.drones {
+            if let Some(a) = d.answerer_mut().autopilot_mut() {
+                a.keep_out(wreck, clear)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Who holds the zone about boundary `k` (between drones k and k + 1; perception), if
+    /// anyone.
+    pub fn zone_holder(&self, k: usize) -> Option<usize> {
+        self.tokens.as_ref().and_then(|t| t.holder(k))
     }
 
     /// Whether every drone not lost ended its flight completed.
@@ -550,6 +611,22 @@ impl FleetMission {
     /// The world, to disturb it (e.g. [`World::displace`]).
     pub fn world_mut(&mut self) -> &mut World {
         self.lockstep.world_mut()
+    }
+}
+
+/// A perception fleet's zones fit its strips: each strip at least 4d wide (d = separation/2 +
+/// margin), so that its pad lies outside the zones at its sides and they do not overlap.
+fn check_zones(shares: &[Share], fleet: &FleetSettings) -> Result<(), MissionError> {
+    let need = 4.0 * fleet.buffer();
+    match shares.iter().find(|s| s.strip.1 - s.strip.0 < need) {
+        Some(s) if shares.len() > 1 => Err(MissionError::Setting {
+            setting: "drones",
+            message: format!(
+                "the strip x ∈ [{:.2}, {:.2}] m is narrower than the {need:.2} m its boundary zones need (4 × (separation/2 + margin), separation {} m, margin {} m); use fewer drones",
+                s.strip.0, s.strip.1, fleet.separation, fleet.margin
+            ),
+        }),
+        _ => Ok(()),
     }
 }
 

@@ -1,0 +1,125 @@
+//! A fleet's boundary zones ([`Zone`]): stretches of the field's x that two neighbouring
+//! drones share, each flown by one of them at a time.
+//!
+//! A drone starts no hop whose straight path (its x from the vehicle's believed position to the
+//! hop's target) enters a zone it does not hold: it asks for the zone and holds where it is (or
+//! stays on the ground) until the zone is given to it ([`Autopilot::grant_zone`]). It gives a
+//! zone back as soon as it starts a hop whose path lies outside it. Who holds a zone is the
+//! fleet's to decide (a token per zone, passed by broadcast); the autopilot only keeps to it.
+
+use super::*;
+
+/// How many zones an autopilot keeps to.
+pub const MAX_ZONES: usize = 8;
+
+/// A stretch of the field's x shared with a neighbouring drone (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Zone {
+    /// Its id (the fleet's: the boundary it lies about).
+    pub id: u32,
+    /// x from (m).
+    pub from: f64,
+    /// x to (m).
+    pub to: f64,
+    /// This drone holds it: its hops may cross it.
+    pub held: bool,
+    /// This drone waits for it: its next hop crosses it.
+    pub wanted: bool,
+}
+
+impl Autopilot {
+    /// Keeps to a zone `id` over x ∈ (`from`, `to`) (see the module docs); at most
+    /// [`MAX_ZONES`], each a finite, non-empty interval with an id of its own.
+    pub fn add_zone(&mut self, id: u32, from: f64, to: f64) -> Result<(), AutopilotError> {
+        if !(from.is_finite() && to.is_finite() && from < to) {
+            return Err(AutopilotError::Input(format!(
+                "a zone must be a finite interval of x with from < to, got ({from}, {to})"
+            )));
+        }
+        if self.zones.iter().any(|z| z.id == id) {
+            return Err(AutopilotError::Input(format!(
+                "zone {id} is kept to already"
+            )));
+        }
+        if self.zones.len() >= MAX_ZONES {
+            return Err(AutopilotError::Input(format!(
+                "more than {MAX_ZONES} zones to keep to"
+            )));
+        }
+        self.zones.push(Zone {
+            id,
+            from,
+            to,
+            held: false,
+            wanted: false,
+        });
+        Ok(())
+    }
+
+    /// The zones kept to, with whether each is held and wanted.
+    pub fn zones(&self) -> &[Zone] {
+        &self.zones
+    }
+
+    /// Zone `id` is this drone's now (the fleet's decision): a hop waiting for it flies at the
+    /// next tick once every zone it crosses is held. An id it does not keep to is refused.
+    pub fn grant_zone(&mut self, id: u32) -> Result<(), AutopilotError> {
+        match self.zones.iter_mut().find(|z| z.id == id) {
+            Some(z) => {
+                z.held = true;
+                z.wanted = false;
+                Ok(())
+            }
+            None => Err(AutopilotError::Input(format!(
+                "zone {id} is not one this drone keeps to"
+            ))),
+        }
+    }
+
+    /// Whether a hop from the believed position to `target` may start: every zone its path
+    /// crosses is held. Zones it does not cross are given back; those it crosses and does not
+    /// hold are asked for.
+    pub(super) fn zones_clear(&mut self, target: Point3<f64>) -> bool {
+        let p = self.believed_position();
+        let (a, b) = (p.x.min(target.x), p.x.max(target.x));
+        let mut clear = true;
+        for z in &mut self.zones {
+            let crosses = a < z.to && b > z.from;
+            if !crosses {
+                z.held = false;
+                z.wanted = false;
+            } else if !z.held {
+                z.wanted = true;
+                clear = false;
+            }
+        }
+        clear
+    }
+
+    /// Every zone given back (the vehicle has landed).
+    pub(super) fn release_zones(&mut self) {
+        for z in &mut self.zones {
+            z.held = false;
+            z.wanted = false;
+        }
+    }
+
+    /// Holds (or stays on the ground) until the zones a hop to `target` crosses are held,
+    /// then flies it (see [`Phase::Wait`]).
+    pub(super) fn wait_for_zones(&mut self, target: Point3<f64>, then: Then, recoveries: u32) {
+        if !matches!(self.phase, Phase::Wait { .. })
+            && let Some(z) = self.zones.iter().find(|z| z.wanted)
+        {
+            self.events.push(Event::Waiting { zone: z.id });
+        }
+        let last = self.pilot.hop_duration();
+        self.phase = Phase::Wait {
+            target,
+            then,
+            recoveries,
+            k: 0,
+            t0: last.unwrap_or(0.0) + self.s.settle_time,
+            grounded: last.is_none(),
+        };
+    }
+}
