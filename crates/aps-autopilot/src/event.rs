@@ -126,6 +126,15 @@ pub enum Event {
         /// The zone's id.
         zone: u32,
     },
+    /// The battery is down to the reserve plus the way home: flying home to swap it.
+    BatteryLow {
+        /// Its state of charge (0–1).
+        soc: f64,
+    },
+    /// Landed at home for a battery swap (motors off until a full one is in).
+    Swapping,
+    /// A full battery is in: the mission goes on where it stopped.
+    Resumed,
     /// Hovering at a flower's pose for the dwell time.
     Pollinating {
         /// Candidate id.

@@ -57,6 +57,7 @@
 
 #![warn(missing_docs)]
 
+mod battery;
 pub mod checkpoint;
 mod event;
 mod logic;
@@ -83,7 +84,9 @@ pub use checkpoint::{CHECKPOINT_VERSION, CandidateState, Checkpoint, Report};
 pub use event::{Activity, Command, Event, RecoveryReason};
 pub use logic::{LIFT_OFF_REACH, MAX_KEEP_OUT, MAX_RETARGETS, NOT_THERE_PREDICTED};
 pub use map::{Candidate, DetectionMap};
-pub use settings::{AutopilotSettings, LookSettings, Perception, RecoverySettings, VisionSettings};
+pub use settings::{
+    AutopilotSettings, BatterySettings, LookSettings, Perception, RecoverySettings, VisionSettings,
+};
 pub use tick::{PlanUpdate, Tick};
 pub use zones::{MAX_ZONES, Zone};
 
@@ -214,6 +217,11 @@ pub struct Autopilot {
     keep_out: Vec<(Point3<f64>, f64)>,
     /// A fleet's boundary zones it keeps to ([`Autopilot::add_zone`]).
     zones: Vec<Zone>,
+    /// The battery's last state of charge ([`Autopilot::battery`]), the power hover draws (W)
+    /// and where the battery has the mission.
+    soc: Option<f64>,
+    hover_w: f64,
+    swap: battery::Swap,
 }
 
 /// The onboard detector over camera images and what it found in the last one.
@@ -328,6 +336,9 @@ impl Autopilot {
             peer_visits: Vec::with_capacity(capacity),
             keep_out: Vec::with_capacity(MAX_KEEP_OUT),
             zones: Vec::with_capacity(MAX_ZONES),
+            soc: None,
+            hover_w: aps_core::vehicle::power::hover_power(vehicle),
+            swap: battery::Swap::Flying,
         })
     }
 
@@ -408,7 +419,7 @@ impl Autopilot {
             | Phase::Wait {
                 grounded: false, ..
             } => Activity::Hovering,
-            Phase::Wait { grounded: true, .. } => Activity::Idle,
+            Phase::Wait { grounded: true, .. } | Phase::Swap => Activity::Idle,
             Phase::Look { .. } => Activity::Looking,
             Phase::Off => Activity::Off,
         }
@@ -656,6 +667,11 @@ impl Autopilot {
             }
             match self.phase {
                 Phase::Idle | Phase::Off => return Ok(self.motors_off()),
+                Phase::Swap => {
+                    if !self.swapped() {
+                        return Ok(self.motors_off());
+                    }
+                }
                 Phase::Decide => self.decide(clock)?,
                 Phase::Hop {
                     target,

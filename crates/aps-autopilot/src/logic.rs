@@ -201,6 +201,9 @@ impl Autopilot {
 
     /// Asks the planner what is next and starts it.
     pub(super) fn decide(&mut self, clock: &dyn Clock) -> Result<(), AutopilotError> {
+        if self.return_to_swap()? {
+            return Ok(());
+        }
         let c0 = clock.now();
         let (next, replanned) = self
             .planner
@@ -605,11 +608,7 @@ impl Autopilot {
                 Purpose::Transit => self.phase = Phase::Decide,
                 Purpose::Approach { touchdown } => self.start_hop(touchdown, Then::Touchdown)?,
             },
-            Then::Touchdown => {
-                self.events.push(Event::MissionDone);
-                self.release_zones();
-                self.phase = Phase::Off;
-            }
+            Then::Touchdown => self.touched_down(),
             Then::Hover => {
                 let t0 = self.pilot.hop_duration().unwrap_or(0.0) + self.s.settle_time;
                 self.phase = Phase::Hover { k: 0, t0 };

@@ -81,6 +81,8 @@ pub(crate) enum Phase {
         t0: f64,
         grounded: bool,
     },
+    /// On the ground at home, motors off, until a full battery is in.
+    Swap,
     /// Motors off.
     Off,
 }

@@ -140,6 +140,9 @@ pub struct AutopilotSettings {
     pub recovery: RecoverySettings,
     /// A closer look at candidates placed too imprecisely to pollinate.
     pub closer_look: LookSettings,
+    /// The battery: its capacity, the reserve it returns to swap at, the swap's time. Off by
+    /// default (no capacity: an endless battery).
+    pub battery: BatterySettings,
     /// The flight controller.
     pub pilot: PilotSettings,
     /// The path planner (its `row_end` is set from the field).
@@ -163,6 +166,7 @@ impl Default for AutopilotSettings {
             revisit_radius: 0.04,
             recovery: RecoverySettings::default(),
             closer_look: LookSettings::default(),
+            battery: BatterySettings::default(),
             pilot: PilotSettings::default(),
             planner: HorizonSettings::default(),
         }
@@ -234,8 +238,72 @@ impl AutopilotSettings {
         }
         self.recovery.validate()?;
         self.closer_look.validate()?;
+        self.battery.validate()?;
         self.pilot.validate()?;
         self.planner.validate()?;
+        Ok(())
+    }
+}
+
+/// The battery (`aps_core::vehicle::power`: the power drawn for the rotors' thrust). With a
+/// capacity, the world drains it by the power its motors draw and tells the autopilot its state
+/// of charge with each estimate; between hops, the autopilot flies home (its take-off point, a
+/// fleet drone's pad) and lands when the charge left is down to the reserve plus what the
+/// flight home takes (PX4's `BAT_CRIT_THR` return, with the way home priced in), waits there
+/// for the swap, and goes on where it stopped once the new battery is in.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BatterySettings {
+    /// Usable energy of a full battery (Wh). `None` (the default): no battery model.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub capacity_wh: Option<f64>,
+    /// The state of charge (0–1) kept in reserve on landing for the swap. Default 0.15 (PX4's
+    /// `BAT_LOW_THR`; its `BAT_CRIT_THR`, 0.07, is where PX4 returns without pricing the way
+    /// home).
+    pub reserve: f64,
+    /// How long a swap takes on the ground (s; the world's ground crew). Default 60.
+    pub swap_time: f64,
+}
+
+impl Default for BatterySettings {
+    fn default() -> Self {
+        Self {
+            capacity_wh: None,
+            reserve: 0.15,
+            swap_time: 60.0,
+        }
+    }
+}
+
+impl BatterySettings {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), AutopilotError> {
+        let bad = |setting: &'static str, message: String| {
+            Err(AutopilotError::Setting { setting, message })
+        };
+        if let Some(c) = self.capacity_wh
+            && !(c.is_finite() && c > 0.0 && c <= 1e6)
+        {
+            return bad(
+                "battery.capacity_wh",
+                format!("must be a positive energy up to 1e6 Wh, got {c}"),
+            );
+        }
+        if !(self.reserve.is_finite() && (0.0..0.9).contains(&self.reserve)) {
+            return bad(
+                "battery.reserve",
+                format!(
+                    "must be a state of charge in [0, 0.9), got {}",
+                    self.reserve
+                ),
+            );
+        }
+        if !(self.swap_time.is_finite() && (0.0..=MAX_SECONDS).contains(&self.swap_time)) {
+            return bad(
+                "battery.swap_time",
+                format!("must be ≥ 0 s, got {}", self.swap_time),
+            );
+        }
         Ok(())
     }
 }

@@ -329,6 +329,11 @@ fn steps_dict<'py>(py: Python<'py>, s: &[Sample], drones: &[u32]) -> PyResult<Bo
     if !drones.is_empty() {
         d.set_item("drone", drones.to_vec().into_pyarray(py))?;
     }
+    if s.iter().any(|x| x.soc.is_some()) {
+        // The battery's state of charge (with `autopilot.battery.capacity_wh` set).
+        let soc: Vec<f64> = s.iter().map(|x| x.soc.unwrap_or(f64::NAN)).collect();
+        d.set_item("soc", soc.into_pyarray(py))?;
+    }
     Ok(d)
 }
 

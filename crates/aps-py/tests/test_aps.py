@@ -723,3 +723,22 @@ def test_a_ray_campaign_of_fleets_equals_the_process_campaign(tmp_path: Any) -> 
         assert aps.campaign(jobs, backend="ray") == aps.campaign(jobs)
     finally:
         ray.shutdown()
+
+
+def test_a_battery_mission_reports_its_charge_energy_and_swaps() -> None:
+    config = {"field": {"flowers": 20, "length": 20.0, "width": 6.0},
+              "mission": {"autopilot": {"battery": {"capacity_wh": 0.8}}}}
+    r = aps.Mission(config=config, perception=False, seed=2, repeatable=True).run()
+    s = r.summary
+    assert s["end"]["kind"] == "completed" and s["pollinated"] == 20
+    assert s["battery_swaps"] >= 1 and s["energy_wh"] > 0.0
+    soc = r.steps["soc"]
+    assert soc.shape == r.steps["time"].shape
+    assert soc.min() >= 0.15 - 1e-9 and soc.max() <= 1.0
+    kinds = [e["kind"] for e in r.events]
+    assert kinds.count("battery_low") == kinds.count("battery_swapped") == s["battery_swaps"]
+    plain = aps.run_mission(config={"field": config["field"]}, perception=False, seed=2,
+                            repeatable=True)
+    assert plain["battery_swaps"] == 0 and "soc" not in aps.Mission(
+        config={"field": config["field"]}, perception=False, seed=2, repeatable=True
+    ).run().steps

@@ -43,6 +43,12 @@ pub mod kind {
     pub const NOT_THERE: u32 = 16;
     /// [`aps_autopilot::Event::Waiting`] (the zone's id in `candidate`).
     pub const WAITING: u32 = 17;
+    /// [`aps_autopilot::Event::BatteryLow`] (the state of charge in the fourth value).
+    pub const BATTERY_LOW: u32 = 18;
+    /// [`aps_autopilot::Event::Swapping`].
+    pub const SWAPPING: u32 = 19;
+    /// [`aps_autopilot::Event::Resumed`].
+    pub const RESUMED: u32 = 20;
 }
 
 const NO_DETECTION: u64 = u64::MAX;
@@ -102,6 +108,12 @@ pub fn event_item(e: &Event) -> EventItem {
             candidate: zone,
             ..item(kind::WAITING)
         },
+        Event::BatteryLow { soc } => EventItem {
+            values: point(&Point3::origin(), soc),
+            ..item(kind::BATTERY_LOW)
+        },
+        Event::Swapping => item(kind::SWAPPING),
+        Event::Resumed => item(kind::RESUMED),
         Event::Pollinating { candidate } => EventItem {
             candidate,
             ..item(kind::POLLINATING)
@@ -156,6 +168,9 @@ pub fn event_from_item(i: &EventItem) -> Option<Event> {
             candidate: i.candidate,
         },
         kind::WAITING => Event::Waiting { zone: i.candidate },
+        kind::BATTERY_LOW => Event::BatteryLow { soc: d },
+        kind::SWAPPING => Event::Swapping,
+        kind::RESUMED => Event::Resumed,
         kind::POLLINATING => Event::Pollinating {
             candidate: i.candidate,
         },
@@ -301,6 +316,9 @@ mod tests {
             Event::MissionDone,
             Event::NotThere { candidate: 8 },
             Event::Waiting { zone: 2 },
+            Event::BatteryLow { soc: 0.25 },
+            Event::Swapping,
+            Event::Resumed,
         ];
         for e in all {
             assert_eq!(event_from_item(&event_item(&e)), Some(e));

@@ -41,8 +41,8 @@ pub const CONTACT_BAND: f64 = 0.25;
 /// How far the rotor discs reach beyond the rotor hubs, as a fraction of the farthest hub's
 /// distance from the centre of mass: a propeller radius of about half the hub distance (the
 /// Crazyflie's 23 mm propellers on its 40 mm arms; a 10-inch propeller on the paper's 0.2 m
-/// arms, which the paper does not state).
-pub const ROTOR_REACH: f64 = 0.5;
+/// arms, which the paper does not state). The battery's power model uses the same radius.
+pub use aps_core::vehicle::power::ROTOR_REACH;
 
 /// Two hulls within this distance of each other (m) touch: rapier's contact stops rigid
 /// bodies at their surfaces (a meeting at 2 m/s leaves them 1e-16 m apart), so a meeting is

@@ -99,6 +99,16 @@ pub enum Event {
         /// The lost drone whose part it takes over, if any.
         takeover_of: Option<usize>,
     },
+    /// The battery is down to the reserve plus the way home: the autopilot flies home to swap.
+    BatteryLow {
+        /// Its state of charge (0–1).
+        soc: f64,
+    },
+    /// A full battery was swapped in on the ground (after the swap time).
+    BatterySwapped {
+        /// Batteries swapped in so far.
+        swaps: u32,
+    },
     /// Landed at the end point.
     Landed,
     /// The mission ended early (why).
@@ -123,6 +133,8 @@ pub struct Sample {
     pub motor_forces: Vector4<f64>,
     /// The wind at the vehicle (m/s).
     pub wind: Vector3<f64>,
+    /// The battery's state of charge (0–1), if batteries are modelled.
+    pub soc: Option<f64>,
 }
 
 /// Which solver a timing belongs to.

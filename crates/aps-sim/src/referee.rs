@@ -311,9 +311,12 @@ impl Referee {
                 self.recoveries += 1;
                 Some(Event::Recovery { reason })
             }
+            Onboard::BatteryLow { soc } => Some(Event::BatteryLow { soc }),
             Onboard::Looking { .. }
             | Onboard::NotThere { .. }
             | Onboard::Waiting { .. }
+            | Onboard::Swapping
+            | Onboard::Resumed
             | Onboard::Progress { .. }
             | Onboard::Paused
             | Onboard::ReturningHome
@@ -653,6 +656,8 @@ impl Referee {
             mission_time,
             energy_thrust_squared: e_sq,
             energy_thrust_impulse: e_imp,
+            energy_wh: world.electric_energy(self.vehicle).0 / 3600.0,
+            battery_swaps: world.electric_energy(self.vehicle).1,
             tracking_error: ErrorStats::of(&self.tracking),
             arrival_error: ErrorStats::of(&self.arrivals),
             planner_seconds: TimeStats::of(&self.planner_times),

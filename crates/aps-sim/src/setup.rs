@@ -139,6 +139,7 @@ fn world_at(
         period,
         detector_seed: stream_seed(settings.seed, "detector"),
         noise_seed: stream_seed(settings.seed, "estimate"),
+        battery_wh: settings.autopilot.battery.capacity_wh,
     };
     let mut world = World::with_vehicles(vehicle, map, area.field, &world_settings, starts)?;
     if settings.autopilot.perception == Perception::Images {

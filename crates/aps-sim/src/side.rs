@@ -28,6 +28,8 @@ pub struct Sensed {
     pub time: f64,
     /// The state estimate.
     pub estimate: State,
+    /// The battery's state of charge (0–1; its monitor), if batteries are modelled.
+    pub soc: Option<f64>,
 }
 
 impl Sensed {
@@ -57,6 +59,8 @@ pub struct SimSide {
     flight: Vec<Flight>,
     /// The fleet's separation rule and what the referee counted of it.
     separation: Separation,
+    /// Per vehicle: when the battery swap it landed for is done (s).
+    swap_due: Vec<Option<f64>>,
 }
 
 /// How far a fleet's vehicle is (a world of one vehicle ends with it instead).
@@ -145,6 +149,7 @@ impl SimSide {
             motors: vec![Vector4::zeros(); n],
             references: vec![(State::zeros(), Control::zeros()); n],
             flight: vec![Flight::Flying; n],
+            swap_due: vec![None; n],
             separation: Separation {
                 minimum: separation,
                 inside: vec![false; n * n.saturating_sub(1) / 2],
@@ -173,7 +178,12 @@ impl SimSide {
         if self.world.frame(i).is_some_and(|f| !f.is_empty()) {
             observer.detections(time, self.world.true_frame(i));
         }
-        let sensed = Sensed { time, estimate };
+        let soc = self.world.state_of_charge(i);
+        let sensed = Sensed {
+            time,
+            estimate,
+            soc,
+        };
         if let Some(p) = self.sensed.get_mut(i) {
             *p = sensed.position();
         }
@@ -327,6 +337,11 @@ impl SimSide {
             if let Some(judged) = referee.observe(t, e, &self.world) {
                 observer.event(t, &judged);
             }
+            if matches!(e, aps_autopilot::Event::Swapping) {
+                // Landed for a swap: held on its gear while the crew swaps the battery.
+                self.swap_due[i] = Some(t + self.settings.autopilot.battery.swap_time);
+                self.world.park(i, true)?;
+            }
         }
         if tick.done {
             self.motors[i] = Vector4::zeros();
@@ -366,6 +381,18 @@ impl SimSide {
     ) -> Result<Option<MissionEnd>, MissionError> {
         let world = &mut self.world;
         world.step(&self.motors)?;
+        for (i, due) in self.swap_due.iter_mut().enumerate() {
+            if due.is_some_and(|d| world.time() >= d - 1e-9) {
+                *due = None;
+                world.swap_battery(i)?;
+                world.park(i, false)?;
+                if self.referees.len() > 1 {
+                    observer.drone(i);
+                }
+                let (_, swaps) = world.electric_energy(i);
+                observer.event(world.time(), &Event::BatterySwapped { swaps });
+            }
+        }
         let n = self.referees.len();
         let fleet = n > 1;
         let log = world.ticks().is_multiple_of(self.log_every);
@@ -383,6 +410,7 @@ impl SimSide {
                     control: *control,
                     motor_forces: world.motor_forces(i),
                     wind: world.wind(),
+                    soc: world.state_of_charge(i),
                 });
             }
             for judged in referee.credit_hold(world).into_iter().flatten() {

@@ -57,6 +57,9 @@ impl Answer for Autopilot {
         clock: &dyn Clock,
         tick: &mut Tick,
     ) -> Result<Answered, MissionError> {
+        if let Some(soc) = sensed.soc {
+            self.battery(soc)?;
+        }
         self.tick(sensed.time, &sensed.estimate, frame, clock, tick)?;
         Ok(Answered::default())
     }

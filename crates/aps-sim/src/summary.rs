@@ -155,6 +155,11 @@ pub struct MissionSummary {
     pub energy_thrust_squared: f64,
     /// ∫ ΣFᵢ dt (N·s), proportional to rotor work at constant induced velocity.
     pub energy_thrust_impulse: f64,
+    /// Electrical energy the motors drew (Wh; `aps_core::vehicle::power`, momentum theory),
+    /// over every battery.
+    pub energy_wh: f64,
+    /// Batteries swapped in (with a battery capacity set).
+    pub battery_swaps: u32,
     /// Deviation of the vehicle from the controller's reference, sampled at the control rate.
     pub tracking_error: ErrorStats,
     /// Distance from the target at each settled arrival.

@@ -42,6 +42,9 @@ pub struct WorldSettings {
     pub detector_seed: u64,
     /// Seed of the estimate noise.
     pub noise_seed: u64,
+    /// Each vehicle's battery (usable Wh), drained by the power its motors draw
+    /// ([`aps_core::vehicle::power`]); `None`: no battery model.
+    pub battery_wh: Option<f64>,
 }
 
 /// The simulated world (see the module docs). Its vehicles are numbered from 0, in the order
@@ -67,6 +70,10 @@ pub struct World {
     slopes: Vec<Vector4<f64>>,
     sources: Vec<Source>,
     images: Option<Images>,
+    /// A full battery's energy (J), if batteries are modelled.
+    battery_j: Option<f64>,
+    /// The rotors' radius (m), for their power.
+    rotor_radius: f64,
 }
 
 /// One vehicle's sensing and record.
@@ -82,6 +89,11 @@ struct Craft {
     before: Point3<f64>,
     e_sq: f64,
     e_imp: f64,
+    /// Electrical energy drawn (J): in all, and from the battery in it now.
+    e_elec: f64,
+    e_battery: f64,
+    /// Batteries swapped in.
+    swaps: u32,
     /// Its camera's last image, whether one was drawn in the last step, and how many so far.
     pixels: Vec<u8>,
     image_taken: bool,
@@ -167,6 +179,9 @@ impl World {
                 before: Point3::origin(),
                 e_sq: 0.0,
                 e_imp: 0.0,
+                e_elec: 0.0,
+                e_battery: 0.0,
+                swaps: 0,
                 pixels: Vec::new(),
                 image_taken: false,
                 images_drawn: 0,
@@ -187,6 +202,8 @@ impl World {
             craft,
             sources: Vec::new(),
             images: None,
+            battery_j: settings.battery_wh.map(|wh| wh * 3600.0),
+            rotor_radius: aps_core::vehicle::power::rotor_radius(&vehicle),
         })
     }
 
@@ -353,14 +370,32 @@ impl World {
         }
         let dt = self.air.dt();
         for j in 0..self.substeps {
-            for ((cmd, m), slope) in self.commands.iter_mut().zip(motors).zip(&self.slopes) {
+            for (((cmd, m), slope), c) in self
+                .commands
+                .iter_mut()
+                .zip(motors)
+                .zip(&self.slopes)
+                .zip(&self.craft)
+            {
                 *cmd = m + slope * j as f64;
+                if self.battery_j.is_some_and(|cap| c.e_battery >= cap) {
+                    // An empty battery: the motors stop.
+                    *cmd = Vector4::zeros();
+                }
             }
             self.air.step(&self.commands)?;
+            let r = self.rotor_radius;
             for (i, c) in self.craft.iter_mut().enumerate() {
-                let f = self.air.motor_forces(i).sum();
+                let forces = self.air.motor_forces(i);
+                let f = forces.sum();
                 c.e_sq += f * f * dt;
                 c.e_imp += f * dt;
+                let p: f64 = forces
+                    .iter()
+                    .map(|f| aps_core::vehicle::power::rotor_power(*f, r))
+                    .sum();
+                c.e_elec += p * dt;
+                c.e_battery += p * dt;
             }
         }
         self.tick += 1;
@@ -457,6 +492,29 @@ impl World {
     /// The detector (the true scene: flowers and clutter).
     pub fn detector(&self) -> &Detector {
         &self.detector
+    }
+
+    /// Vehicle `i`'s battery's state of charge (0–1), if batteries are modelled.
+    pub fn state_of_charge(&self, i: usize) -> Option<f64> {
+        let cap = self.battery_j?;
+        let c = self.craft.get(i)?;
+        Some((1.0 - c.e_battery / cap).clamp(0.0, 1.0))
+    }
+
+    /// A full battery swapped into vehicle `i` (on the ground).
+    pub fn swap_battery(&mut self, i: usize) -> Result<(), SimError> {
+        let c = self.craft.get_mut(i).ok_or_else(|| {
+            SimError::Input(format!("there is no vehicle {i} to swap a battery in"))
+        })?;
+        c.e_battery = 0.0;
+        c.swaps += 1;
+        Ok(())
+    }
+
+    /// Electrical energy vehicle `i`'s motors drew (J), over every battery, and the batteries
+    /// swapped in.
+    pub fn electric_energy(&self, i: usize) -> (f64, u32) {
+        self.craft.get(i).map_or((0.0, 0), |c| (c.e_elec, c.swaps))
     }
 
     /// Distance vehicle `i` flew (m), summed per control period.

@@ -8,6 +8,7 @@
 
 mod envelope;
 mod mixer;
+pub mod power;
 mod urdf;
 
 use std::path::Path;

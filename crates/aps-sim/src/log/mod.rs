@@ -33,14 +33,16 @@ use std::io::{Seek, Write};
 
 use foxglove::Encode;
 use foxglove::messages::{
-    Color, CubePrimitive, Duration as FoxDuration, FrameTransform, LinePrimitive, Log,
-    Point3 as FoxPoint, Pose, PoseInFrame, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
-    Timestamp, Vector3 as FoxVector,
+    CubePrimitive, Duration as FoxDuration, FrameTransform, LinePrimitive, Log, Pose, PoseInFrame,
+    Quaternion, SceneEntity, SceneUpdate, Vector3 as FoxVector,
 };
 use nalgebra::{Point3, UnitQuaternion};
 use serde_json::json;
 
 use aps_core::flowers::FieldBounds;
+
+mod fox;
+use fox::{color, flower_entity, fpoint, ns, pose_at, r6, stamp};
 
 use crate::detector::{Detector, Source, TrueDetection};
 use crate::mission::{
@@ -63,7 +65,7 @@ pub enum LogError {
     },
 }
 
-const STATE_SCHEMA: &str = r#"{"title":"aps.State","type":"object","properties":{"t":{"type":"number","description":"simulation time (s)"},"position":{"type":"array","items":{"type":"number"}},"attitude":{"type":"array","description":"roll, pitch, yaw (rad, ZYX)","items":{"type":"number"}},"velocity":{"type":"array","items":{"type":"number"}},"rates":{"type":"array","description":"Euler-angle rates (rad/s)","items":{"type":"number"}},"reference":{"type":"array","description":"the controller's reference state (12)","items":{"type":"number"}},"wind":{"type":"array","items":{"type":"number"}}}}"#;
+const STATE_SCHEMA: &str = r#"{"title":"aps.State","type":"object","properties":{"t":{"type":"number","description":"simulation time (s)"},"position":{"type":"array","items":{"type":"number"}},"attitude":{"type":"array","description":"roll, pitch, yaw (rad, ZYX)","items":{"type":"number"}},"velocity":{"type":"array","items":{"type":"number"}},"rates":{"type":"array","description":"Euler-angle rates (rad/s)","items":{"type":"number"}},"reference":{"type":"array","description":"the controller's reference state (12)","items":{"type":"number"}},"wind":{"type":"array","items":{"type":"number"}},"soc":{"type":"number","description":"the battery's state of charge (0-1), when batteries are modelled"}}}"#;
 const CONTROL_SCHEMA: &str = r#"{"title":"aps.Control","type":"object","properties":{"t":{"type":"number"},"controls":{"type":"array","description":"u1 (N), u2, u3 (N), u4 (N m)","items":{"type":"number"}},"motor_forces":{"type":"array","description":"produced motor forces (N)","items":{"type":"number"}}}}"#;
 const DETECTIONS_SCHEMA: &str = r#"{"title":"aps.Detections","type":"object","properties":{"t":{"type":"number"},"detections":{"type":"array","items":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"source":{"type":"string","description":"ground truth: flower <id> or clutter <k>"}}}}}}"#;
 const EVENT_SCHEMA: &str = r#"{"title":"aps.Event","type":"object","properties":{"t":{"type":"number"},"kind":{"type":"string"}},"additionalProperties":true}"#;
@@ -110,86 +112,6 @@ impl<W: Write + Seek> std::fmt::Debug for McapLogger<W> {
         f.debug_struct("McapLogger")
             .field("messages", &self.messages)
             .finish_non_exhaustive()
-    }
-}
-
-/// Rounds to 1e-6 (µm, µrad, µN): the JSON channels stay readable and half the size; the
-/// simulation itself is not affected.
-fn r6(x: f64) -> f64 {
-    if x.is_finite() && x.abs() < 1e9 {
-        (x * 1e6).round() / 1e6
-    } else {
-        x
-    }
-}
-
-fn ns(t: f64) -> u64 {
-    (t.max(0.0) * 1e9).round() as u64
-}
-
-fn stamp(t: f64) -> Option<Timestamp> {
-    let n = ns(t);
-    Some(Timestamp::new(
-        (n / 1_000_000_000) as u32,
-        (n % 1_000_000_000) as u32,
-    ))
-}
-
-fn fpoint(p: &Point3<f64>) -> FoxPoint {
-    FoxPoint {
-        x: p.x,
-        y: p.y,
-        z: p.z,
-    }
-}
-
-fn pose_at(p: &Point3<f64>) -> Option<Pose> {
-    Some(Pose {
-        position: Some(FoxVector {
-            x: p.x,
-            y: p.y,
-            z: p.z,
-        }),
-        orientation: Some(Quaternion {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-            w: 1.0,
-        }),
-    })
-}
-
-fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
-    Some(Color { r, g, b, a })
-}
-
-/// Colour of a flower by state: pending yellow, pollinated green, missed red, undetected grey.
-fn flower_color(state: &str) -> Option<Color> {
-    match state {
-        "pollinated" => color(0.1, 0.8, 0.2, 1.0),
-        "missed" => color(0.9, 0.1, 0.1, 1.0),
-        "undetected" => color(0.55, 0.55, 0.55, 1.0),
-        _ => color(1.0, 0.85, 0.1, 1.0),
-    }
-}
-
-fn flower_entity(t: f64, id: u32, p: &Point3<f64>, state: &str) -> SceneEntity {
-    SceneEntity {
-        timestamp: stamp(t),
-        frame_id: "world".into(),
-        id: format!("flower/{id}"),
-        lifetime: Some(FoxDuration::new(0, 0)),
-        frame_locked: false,
-        spheres: vec![SpherePrimitive {
-            pose: pose_at(p),
-            size: Some(FoxVector {
-                x: 0.15,
-                y: 0.15,
-                z: 0.15,
-            }),
-            color: flower_color(state),
-        }],
-        ..Default::default()
     }
 }
 
@@ -558,6 +480,10 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
             "reference": v(s.reference.as_slice()),
             "wind": v(s.wind.as_slice()),
         });
+        let mut state = state;
+        if let (Some(soc), Some(m)) = (s.soc, state.as_object_mut()) {
+            m.insert("soc".into(), json!(r6(soc)));
+        }
         self.write_json(self.ch().state, s.time, &state);
         let control = json!({
             "t": r6(s.time),
@@ -788,6 +714,14 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                     ),
                     None => format!("wave {wave}: takes off for x ∈ [{from:.2}, {to:.2}] m"),
                 },
+            ),
+            Event::BatteryLow { soc } => (
+                Level::Warning,
+                format!("battery at {:.0}%: flying home to swap it", soc * 100.0),
+            ),
+            Event::BatterySwapped { swaps } => (
+                Level::Info,
+                format!("battery swapped (swap {swaps}); the mission goes on"),
             ),
             Event::Landed => (Level::Info, "landed".to_string()),
             Event::Ended { end } => (Level::Error, format!("mission ended: {end:?}")),
