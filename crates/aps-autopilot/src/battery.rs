@@ -40,7 +40,7 @@ impl Autopilot {
 
     /// The share of a full battery (0–1) the flight home takes from here: the hover power over
     /// the way there at cruise speed, the climb to and descent from the cruise altitude at
-    /// 0.5 m/s and two settle times, with [`HOME_MARGIN`].
+    /// 0.5 m/s and two settle times, with a margin of 1.5.
     pub fn charge_home(&self) -> Option<f64> {
         let cap = self.s.battery.capacity_wh? * 3600.0;
         let p = self.believed_position();
