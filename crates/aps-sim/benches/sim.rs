@@ -283,8 +283,13 @@ fn fleet_steps(c: &mut Criterion) {
     let mut g = c.benchmark_group("fleet");
     g.sample_size(10);
     for k in [1usize, 2, 4, 8] {
+        // Five flowers every 10 m, evenly: strips of 10 m, as wide as the separation rule
+        // wants (a uniform draw could cut a strip narrower, and the fleet would be refused).
         let field = FieldBounds::new(10.0 * k as f64, 10.0);
-        let map = FlowerMap::uniform(5 * k, field, 0.2, 1).unwrap();
+        let at: Vec<_> = (0..5 * k)
+            .map(|j| nalgebra::Point3::new(1.0 + 2.0 * j as f64, 2.0 + 2.0 * (j % 4) as f64, 0.2))
+            .collect();
+        let map = FlowerMap::from_positions(&at).unwrap();
         let mut s = MissionSettings {
             field: Some(field),
             ..MissionSettings::default()
