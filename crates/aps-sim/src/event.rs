@@ -104,6 +104,12 @@ pub enum Event {
         /// Its state of charge (0–1).
         soc: f64,
     },
+    /// A fleet's drone holds where it is until the boundary zone its next hop crosses is its
+    /// own (its neighbour is in it).
+    Waiting {
+        /// The zone (the boundary between drones `zone` and `zone` + 1).
+        zone: u32,
+    },
     /// A full battery was swapped in on the ground (after the swap time).
     BatterySwapped {
         /// Batteries swapped in so far.

@@ -312,9 +312,9 @@ impl Referee {
                 Some(Event::Recovery { reason })
             }
             Onboard::BatteryLow { soc } => Some(Event::BatteryLow { soc }),
+            Onboard::Waiting { zone } => Some(Event::Waiting { zone }),
             Onboard::Looking { .. }
             | Onboard::NotThere { .. }
-            | Onboard::Waiting { .. }
             | Onboard::Swapping
             | Onboard::Resumed
             | Onboard::Progress { .. }

@@ -581,12 +581,13 @@ fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
     };
     let clock = MonotonicClock::new();
     let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
-    m.start(&mut NoObserver).unwrap();
+    let mut told = Waits::default();
+    m.start(&mut told).unwrap();
     let d = fleet.buffer();
     let bounds: Vec<f64> = m.shares().iter().skip(1).map(|sh| sh.strip.0).collect();
     let mut held = vec![0u64; bounds.len()];
     let end = loop {
-        let end = m.step(&clock, false, &mut NoObserver).unwrap();
+        let end = m.step(&clock, false, &mut told).unwrap();
         for (k, b) in bounds.iter().enumerate() {
             let holder = m.zone_holder(k);
             if holder.is_some() {
@@ -608,9 +609,34 @@ fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
         }
     };
     assert!(held.iter().all(|&n| n > 0), "zones held (steps): {held:?}");
+    // Every wait is told (the log's `waiting` events), of a zone beside the drone's strip.
+    // (Measured: 8 waits on this field.)
+    assert!(!told.0.is_empty(), "no drone waited for a zone");
+    for &(drone, zone) in &told.0 {
+        assert!(
+            zone as usize == drone || zone as usize + 1 == drone,
+            "{:?}",
+            told.0
+        );
+    }
     let sum = m.finish(end, 0.0, &mut NoObserver);
     assert_eq!(sum.end, MissionEnd::Completed, "{:?}", sum.end);
     assert_eq!((sum.collisions, sum.separation_violations), (0, 0));
     assert_eq!(sum.duplicates, 0);
     assert!(sum.pollinated >= 36, "{} of 40", sum.pollinated);
+}
+
+/// The zone waits a fleet's drones were told of: (drone, zone).
+#[derive(Default)]
+struct Waits(Vec<(usize, u32)>, usize);
+
+impl aps_sim::mission::MissionObserver for Waits {
+    fn drone(&mut self, vehicle: usize) {
+        self.1 = vehicle;
+    }
+    fn event(&mut self, _t: f64, e: &aps_sim::mission::Event) {
+        if let aps_sim::mission::Event::Waiting { zone } = e {
+            self.0.push((self.1, *zone));
+        }
+    }
 }

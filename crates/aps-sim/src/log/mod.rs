@@ -719,6 +719,10 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
                 Level::Warning,
                 format!("battery at {:.0}%: flying home to swap it", soc * 100.0),
             ),
+            Event::Waiting { zone } => (
+                Level::Info,
+                format!("waiting for boundary zone {zone}: the neighbour is in it"),
+            ),
             Event::BatterySwapped { swaps } => (
                 Level::Info,
                 format!("battery swapped (swap {swaps}); the mission goes on"),
