@@ -46,18 +46,16 @@ impl Failsafe {
     /// braking along the path. A fleet's other drones compute it from the lost drone's last
     /// broadcast estimate: it is where the lost vehicle will be.
     pub fn hold_point(&self, sensed: &Sensed) -> Point3<f64> {
-        let v0 = velocity(sensed);
-        let brake_time = self.brake_time(v0);
-        sensed.position() + v0 * (0.5 * brake_time)
+        self.braking(sensed).2
     }
 
-    fn brake_time(&self, v0: Vector3<f64>) -> f64 {
-        (v0.norm() / self.brake.max(1e-6)).max(0.5)
+    /// The braking from the speed `sensed` has: that velocity, the time to a stop (at least
+    /// 0.5 s) and where it stops.
+    fn braking(&self, sensed: &Sensed) -> (Vector3<f64>, f64, Point3<f64>) {
+        let v0 = Vector3::new(sensed.estimate[6], sensed.estimate[7], sensed.estimate[8]);
+        let brake_time = (v0.norm() / self.brake.max(1e-6)).max(0.5);
+        (v0, brake_time, sensed.position() + v0 * (0.5 * brake_time))
     }
-}
-
-fn velocity(sensed: &Sensed) -> Vector3<f64> {
-    Vector3::new(sensed.estimate[6], sensed.estimate[7], sensed.estimate[8])
 }
 
 /// The failsafe's flight of one vehicle from the tick it took over (see the module docs).
@@ -95,9 +93,7 @@ impl FailsafeFlight {
             Tracker::new(vehicle, TrackerSettings::default()).map_err(MissionError::Control)?;
         // Brake along the path at `brake` m/s² to a stop, then hold there: a step from cruise
         // speed to rest would ask the hover tracker for more than it can give.
-        let v0 = velocity(sensed);
-        let brake_time = settings.brake_time(v0);
-        let p0 = settings.hold_point(sensed);
+        let (v0, brake_time, p0) = settings.braking(sensed);
         let floor = ground + 0.06;
         let took = Takeover {
             reason,

@@ -452,7 +452,7 @@ fn r27_a_lost_drones_flowers_are_taken_over_by_the_others() {
     };
     let clock = MonotonicClock::new();
     let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
-    let mut waves = Waves::default();
+    let mut waves = Told::default();
     m.start(&mut waves).unwrap();
     let end = loop {
         if let Some(end) = m.step(&clock, false, &mut waves).unwrap() {
@@ -474,7 +474,15 @@ fn r27_a_lost_drones_flowers_are_taken_over_by_the_others() {
         sum.drones[1].end
     );
     // The takeover flew as waves of its own, by drones 0 and 2, after drone 1 was lost.
-    let takeovers: Vec<_> = waves.0.iter().filter(|w| w.3 == Some(1)).collect();
+    let takeovers: Vec<_> = waves
+        .0
+        .iter()
+        .filter_map(|(t, i, e)| match e {
+            aps_sim::mission::Event::Wave { takeover_of, .. } => Some((*t, *i, *takeover_of)),
+            _ => None,
+        })
+        .filter(|w| w.2 == Some(1))
+        .collect();
     assert!(
         !takeovers.is_empty(),
         "{:?} {:?} {:?} {:?}",
@@ -545,21 +553,16 @@ fn r27_a_fleet_refuses_a_lost_drone_it_has_not_got() {
     }
 }
 
-/// The waves a fleet's drones took off for: (time, drone, wave, whose part it took over).
+/// The judged events a fleet's observer was told, each with its time and drone.
 #[derive(Default)]
-struct Waves(Vec<(f64, usize, u8, Option<usize>)>, usize);
+struct Told(Vec<(f64, usize, aps_sim::mission::Event)>, usize);
 
-impl aps_sim::mission::MissionObserver for Waves {
+impl aps_sim::mission::MissionObserver for Told {
     fn drone(&mut self, vehicle: usize) {
         self.1 = vehicle;
     }
     fn event(&mut self, t: f64, e: &aps_sim::mission::Event) {
-        if let aps_sim::mission::Event::Wave {
-            wave, takeover_of, ..
-        } = e
-        {
-            self.0.push((t, self.1, *wave, *takeover_of));
-        }
+        self.0.push((t, self.1, e.clone()));
     }
 }
 
@@ -581,7 +584,7 @@ fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
     };
     let clock = MonotonicClock::new();
     let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
-    let mut told = Waits::default();
+    let mut told = Told::default();
     m.start(&mut told).unwrap();
     let d = fleet.buffer();
     let bounds: Vec<f64> = m.shares().iter().skip(1).map(|sh| sh.strip.0).collect();
@@ -610,13 +613,20 @@ fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
     };
     assert!(held.iter().all(|&n| n > 0), "zones held (steps): {held:?}");
     // Every wait is told (the log's `waiting` events), of a zone beside the drone's strip.
+    let waits: Vec<(usize, u32)> = told
+        .0
+        .iter()
+        .filter_map(|(_, i, e)| match e {
+            aps_sim::mission::Event::Waiting { zone } => Some((*i, *zone)),
+            _ => None,
+        })
+        .collect();
     // (Measured: 8 waits on this field.)
-    assert!(!told.0.is_empty(), "no drone waited for a zone");
-    for &(drone, zone) in &told.0 {
+    assert!(!waits.is_empty(), "no drone waited for a zone");
+    for &(drone, zone) in &waits {
         assert!(
             zone as usize == drone || zone as usize + 1 == drone,
-            "{:?}",
-            told.0
+            "{waits:?}"
         );
     }
     let sum = m.finish(end, 0.0, &mut NoObserver);
@@ -624,19 +634,4 @@ fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
     assert_eq!((sum.collisions, sum.separation_violations), (0, 0));
     assert_eq!(sum.duplicates, 0);
     assert!(sum.pollinated >= 36, "{} of 40", sum.pollinated);
-}
-
-/// The zone waits a fleet's drones were told of: (drone, zone).
-#[derive(Default)]
-struct Waits(Vec<(usize, u32)>, usize);
-
-impl aps_sim::mission::MissionObserver for Waits {
-    fn drone(&mut self, vehicle: usize) {
-        self.1 = vehicle;
-    }
-    fn event(&mut self, _t: f64, e: &aps_sim::mission::Event) {
-        if let aps_sim::mission::Event::Waiting { zone } = e {
-            self.0.push((self.1, *zone));
-        }
-    }
 }
