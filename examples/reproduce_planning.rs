@@ -112,6 +112,7 @@ fn main() -> Result<()> {
                 &PlanSettings {
                     seed,
                     time_limit: None,
+                    effort: None,
                 },
             )?;
             g_paper.push(100.0 * (paper.length / opt.length - 1.0));
@@ -122,6 +123,7 @@ fn main() -> Result<()> {
                 &PlanSettings {
                     seed,
                     time_limit: None,
+                    effort: None,
                 },
             )?;
             g_ours.push(100.0 * (ours.length / opt.length - 1.0));
@@ -269,6 +271,7 @@ fn main() -> Result<()> {
                 plan: PlanSettings {
                     seed,
                     time_limit: None,
+                    effort: None,
                 },
                 ..HorizonSettings::default()
             };

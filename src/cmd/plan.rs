@@ -9,7 +9,7 @@ use nalgebra::Point3;
 
 use aps::core::flowers::FlowerMap;
 use aps::plan::fleet::{FleetPlan, FleetProblem};
-use aps::plan::{Method, PathProblem, PlanSettings};
+use aps::plan::{Effort, Method, PathProblem, PlanSettings};
 
 use super::{parse_duration, parse_point};
 
@@ -28,6 +28,10 @@ pub struct PlanArgs {
     /// Planning method.
     #[arg(long, value_enum, default_value_t = Method::Ga)]
     pub method: Method,
+    /// How hard the ga method searches after its GA: thorough (default: two starts, 6 kicks
+    /// per flower each) or quick (one start, 2 kicks per flower: the onboard horizon's).
+    #[arg(long, value_enum, conflicts_with = "drones")]
+    pub effort: Option<Effort>,
     /// Random seed (GA methods; the exact solvers' first incumbent).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -76,6 +80,12 @@ pub fn run(a: PlanArgs) -> Result<ExitCode> {
     };
     let method = a.method;
     let time_limit = a.time_limit;
+    if a.effort.is_some() && method != Method::Ga {
+        anyhow::bail!(
+            "--effort sets how hard the ga method searches; leave it out with --method {}",
+            method.name()
+        );
+    }
     let positions: Vec<Point3<f64>> = flowers.iter().map(|f| f.position).collect();
     if let Some(k) = a.drones {
         if method != Method::Ga {
@@ -100,6 +110,7 @@ pub fn run(a: PlanArgs) -> Result<ExitCode> {
         let settings = PlanSettings {
             seed: a.seed,
             time_limit,
+            effort: a.effort,
         };
         let t0 = std::time::Instant::now();
         let plan = aps::plan::fleet::plan_fleet(&problem, &settings)?;
@@ -121,6 +132,7 @@ pub fn run(a: PlanArgs) -> Result<ExitCode> {
         &PlanSettings {
             seed: a.seed,
             time_limit,
+            effort: a.effort,
         },
     )?;
     if a.json {
@@ -151,7 +163,17 @@ pub fn run(a: PlanArgs) -> Result<ExitCode> {
         Some(e) => writeln!(out, "end        ({}, {}, {})", e.x, e.y, e.z)?,
         None => writeln!(out, "end        free (the last flower)")?,
     }
-    writeln!(out, "method     {}", method.name())?;
+    match method {
+        Method::Ga => writeln!(
+            out,
+            "method     ga ({} effort)",
+            match a.effort.unwrap_or_default() {
+                Effort::Thorough => "thorough",
+                Effort::Quick => "quick",
+            }
+        )?,
+        _ => writeln!(out, "method     {}", method.name())?,
+    }
     writeln!(out, "status     {}", r.status.as_str())?;
     writeln!(out, "length     {:.3} m", r.length)?;
     if let Some(lb) = r.lower_bound {

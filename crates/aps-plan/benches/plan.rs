@@ -12,6 +12,7 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::Point3;
 
 use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_plan::Effort;
 use aps_plan::exact::{ExactSettings, HeldKarp, Mtz, MtzSettings};
 use aps_plan::ga::{Memetic, MemeticSettings, PaperGa, PaperGaSettings};
 use aps_plan::prelude::*;
@@ -52,37 +53,44 @@ fn default_planner(c: &mut Criterion) {
         ..ExactSettings::default()
     })
     .unwrap();
-    let mut g = c.benchmark_group("default_ga");
-    g.sample_size(20);
-    for n in [20, 50, 100, 150] {
-        let count = if n > 100 { 5 } else { 11 };
-        let mut gaps: Vec<f64> = (0..count)
-            .filter_map(|seed| {
-                let p = instance(n, 100 + seed);
-                let opt = exact.solve(&p).unwrap();
-                let ours = Memetic::new(MemeticSettings::default())
-                    .unwrap()
-                    .solve(&p)
-                    .unwrap();
-                (opt.status == Status::Optimal).then(|| ours.length / opt.length - 1.0)
-            })
-            .collect();
-        gaps.sort_by(f64::total_cmp);
-        if let (Some(mid), Some(max)) = (gaps.get(gaps.len() / 2), gaps.last()) {
-            eprintln!(
-                "default_ga/{n}: median gap to optimum {:.3}% (max {:.3}%) over {} proven instances of {count}",
-                100.0 * mid,
-                100.0 * max,
-                gaps.len()
-            );
+    // `default_ga`: `aps plan`'s thorough effort; `default_ga_quick`: the receding horizon's.
+    for (group, effort) in [
+        ("default_ga", Effort::Thorough),
+        ("default_ga_quick", Effort::Quick),
+    ] {
+        let settings = MemeticSettings {
+            effort,
+            ..MemeticSettings::default()
+        };
+        let mut g = c.benchmark_group(group);
+        g.sample_size(20);
+        for n in [20, 50, 100, 150] {
+            let count = if n > 100 { 5 } else { 11 };
+            let mut gaps: Vec<f64> = (0..count)
+                .filter_map(|seed| {
+                    let p = instance(n, 100 + seed);
+                    let opt = exact.solve(&p).unwrap();
+                    let ours = Memetic::new(settings.clone()).unwrap().solve(&p).unwrap();
+                    (opt.status == Status::Optimal).then(|| ours.length / opt.length - 1.0)
+                })
+                .collect();
+            gaps.sort_by(f64::total_cmp);
+            if let (Some(mid), Some(max)) = (gaps.get(gaps.len() / 2), gaps.last()) {
+                eprintln!(
+                    "{group}/{n}: median gap to optimum {:.3}% (max {:.3}%) over {} proven instances of {count}",
+                    100.0 * mid,
+                    100.0 * max,
+                    gaps.len()
+                );
+            }
+            let p = instance(n, 1);
+            let mut planner = Memetic::new(settings.clone()).unwrap();
+            g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
+                b.iter(|| black_box(planner.solve(p).unwrap()))
+            });
         }
-        let p = instance(n, 1);
-        let mut planner = Memetic::new(MemeticSettings::default()).unwrap();
-        g.bench_with_input(BenchmarkId::from_parameter(n), &p, |b, p| {
-            b.iter(|| black_box(planner.solve(p).unwrap()))
-        });
+        g.finish();
     }
-    g.finish();
 }
 
 fn fast_exact(c: &mut Criterion) {

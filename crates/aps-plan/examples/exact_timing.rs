@@ -84,6 +84,7 @@ fn main() {
                             &PlanSettings {
                                 seed: s,
                                 time_limit: None,
+                                effort: None,
                             },
                         )
                         .unwrap()

@@ -6,13 +6,17 @@
 //! cargo run --release --example ga_tuning -- 150 --timing-set        # the exact solver's set:
 //! #   seeds 0..10, free end and fixed end (100, 5), as `exact_timing -- 150 --seeds 10`
 //! cargo run --release --example ga_tuning -- 150 --timing-set --kicks 2,20,50
+//! cargo run --release --example ga_tuning -- 150 --timing-set --kicks default --effort quick
 //! ```
 //! Every row's gap is printed for the last budget, then per budget the median and worst.
+//! `--effort thorough` (default) or `quick` picks the starts ([`aps_plan::Effort`]); `--kicks`
+//! counts kicks per start.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use nalgebra::Point3;
 
 use aps_core::flowers::{FieldBounds, FlowerMap};
+use aps_plan::Effort;
 use aps_plan::exact::{ExactSettings, HeldKarp};
 use aps_plan::ga::{Memetic, MemeticSettings, PaperGa, PaperGaSettings};
 use aps_plan::prelude::*;
@@ -20,11 +24,22 @@ use aps_plan::prelude::*;
 fn main() {
     let mut n = 100usize;
     let mut timing_set = false;
+    let mut effort = Effort::Thorough;
     let mut per_n: Vec<Option<u64>> = vec![Some(0), Some(1), Some(2), Some(3), Some(5), Some(10)];
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--timing-set" => timing_set = true,
+            "--effort" => {
+                effort = match args.next().as_deref() {
+                    Some("quick") => Effort::Quick,
+                    Some("thorough") => Effort::Thorough,
+                    other => {
+                        eprintln!("--effort thorough|quick, got {other:?}");
+                        std::process::exit(2)
+                    }
+                }
+            }
             "--kicks" => {
                 per_n = args
                     .next()
@@ -88,6 +103,7 @@ fn main() {
         for (label, p, opt) in &problems {
             let r = Memetic::new(MemeticSettings {
                 kicks: per.map(|k| k * n as u64),
+                effort,
                 ..MemeticSettings::default()
             })
             .unwrap()

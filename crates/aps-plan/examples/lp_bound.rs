@@ -231,6 +231,7 @@ fn main() {
                 &PlanSettings {
                     seed: s,
                     time_limit: None,
+                    effort: None,
                 },
             )
             .unwrap()

@@ -18,6 +18,7 @@ use rand_chacha::ChaCha8Rng;
 
 use aps_core::clock::{Clock, Deadline, MonotonicClock};
 
+use crate::Effort;
 use crate::local::LocalSearch;
 use crate::problem::{PathProblem, PathResult, PlanError, Stats, Status, secs};
 
@@ -327,14 +328,43 @@ fn child_deltas(p: &PathProblem, b: &[u32], i: usize, j: usize, end: u32) -> (f6
 pub struct MemeticSettings {
     /// The GA phase (same meaning as for the paper GA). Default: the paper GA's defaults.
     pub ga: PaperGaSettings,
-    /// Local-search kicks after the GA. Default `None`: 2 per waypoint (measured on the paper's
-    /// row at N = 100: median gap 0%, worst 0.05% over 10 instances, about 7 ms).
+    /// How hard the local search works after the GA. Default [`Effort::Thorough`].
+    pub effort: Effort,
+    /// Local-search kicks per start, instead of the effort's per-waypoint count. Default `None`.
     pub kicks: Option<u64>,
     /// Limit on the whole solve (GA and kicks). Default `None`.
     pub time_limit: Option<Duration>,
 }
 
-/// The default planner: the paper GA followed by iterated 2-opt/Or-opt local search.
+/// A second start for the local search: the waypoints in the order of their projection on the
+/// axis from the start S to the far end F (the end, or with a free end the waypoint farthest
+/// from S), from costs only: key(w) = c(S, w) − c(w, F), which grows along the axis for
+/// Euclidean costs. It turns a path that goes out and comes back, which no local move or kick
+/// mends, into a single pass (measured: `ga_tuning -- 150 --timing-set`, free seed 6).
+fn sweep_order(p: &PathProblem, out: &mut Vec<usize>) {
+    let n = p.len();
+    let end = p.nodes() - 1;
+    let far = if p.free_end() {
+        (1..=n)
+            .max_by(|&a, &b| p.cost(0, a).total_cmp(&p.cost(0, b)).then(b.cmp(&a)))
+            .unwrap_or(end)
+    } else {
+        end
+    };
+    out.clear();
+    out.extend(0..n);
+    out.sort_by(|&a, &b| {
+        let key = |w: usize| p.cost(0, w + 1) - p.cost(w + 1, far);
+        key(a).total_cmp(&key(b)).then(a.cmp(&b))
+    });
+}
+
+/// A sweep's path replaces the GA's only when shorter by more than this (rounding noise).
+const SWEEP_EPS: f64 = 1e-9;
+
+/// The default planner: the paper GA followed by iterated 2-opt/Or-opt local search; with
+/// [`Effort::Thorough`] a second iterated local search from a sweep ([`sweep_order`]), the
+/// shorter path kept.
 #[derive(Debug, Clone)]
 pub struct Memetic {
     settings: MemeticSettings,
@@ -386,9 +416,22 @@ impl Memetic {
             .collect();
         let mut ls = LocalSearch::new(p);
         ls.load(&order);
-        let kicks = self.settings.kicks.unwrap_or(2 * p.len() as u64);
-        let done = ls.iterate(kicks, &mut rng, clock, deadline);
+        let kicks = self
+            .settings
+            .kicks
+            .unwrap_or(self.settings.effort.kicks_per_waypoint() * p.len() as u64);
+        let mut done = ls.iterate(kicks, &mut rng, clock, deadline);
         ls.order_into(&mut order);
+        if self.settings.effort == Effort::Thorough && !deadline.passed(clock) {
+            let from_ga = ls.length();
+            let mut sweep = Vec::with_capacity(p.len());
+            sweep_order(p, &mut sweep);
+            ls.load(&sweep);
+            done += ls.iterate(kicks, &mut rng, clock, deadline);
+            if ls.length() < from_ga - SWEEP_EPS {
+                ls.order_into(&mut order);
+            }
+        }
         let stats = Stats {
             iterations: generations + done,
             nodes: 0,

@@ -18,7 +18,7 @@ use aps_core::flowers::Flower;
 use crate::problem::{PathProblem, PlanError};
 use aps_core::clock::Clock;
 
-use crate::{Method, PlanSettings, solve_with};
+use crate::{Effort, Method, PlanSettings, solve_with};
 
 /// Settings of the receding-horizon planner.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -132,8 +132,9 @@ pub struct RecedingHorizon {
 impl RecedingHorizon {
     /// A planner over an initial set of known flowers (may be empty when they are discovered in
     /// flight).
-    pub fn new(settings: HorizonSettings, flowers: &[Flower]) -> Result<Self, PlanError> {
+    pub fn new(mut settings: HorizonSettings, flowers: &[Flower]) -> Result<Self, PlanError> {
         settings.validate()?;
+        settings.plan.effort.get_or_insert(Effort::Quick);
         let mut p = Self {
             settings,
             known: Vec::with_capacity(flowers.len()),
@@ -294,6 +295,19 @@ impl RecedingHorizon {
             return Next::Transit(Point3::new(self.settings.row_end, position.y, position.z));
         }
         Next::Done
+    }
+
+    /// Moves the row's end (a fleet's drone whose part of the field grew or shrank): where the
+    /// drone goes once every known waypoint is visited. A non-finite x is refused.
+    pub fn set_row_end(&mut self, x: f64) -> Result<(), PlanError> {
+        if !x.is_finite() {
+            return Err(PlanError::Setting {
+                setting: "row_end",
+                message: format!("must be finite, got {x}"),
+            });
+        }
+        self.settings.row_end = x;
+        Ok(())
     }
 
     /// The current plan: ids in visiting order.

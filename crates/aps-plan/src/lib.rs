@@ -47,7 +47,7 @@ pub use problem::{PathProblem, PathResult, PlanError, Stats, Status};
 pub mod prelude {
     pub use crate::horizon::{HorizonSettings, Next, RecedingHorizon};
     pub use crate::problem::{PathProblem, PathResult, PlanError, Stats, Status};
-    pub use crate::{Method, PlanSettings, solve};
+    pub use crate::{Effort, Method, PlanSettings, solve};
 }
 
 /// A path-planning method.
@@ -188,6 +188,36 @@ pub struct PlanSettings {
         skip_serializing_if = "Option::is_none"
     )]
     pub time_limit: Option<Duration>,
+    /// How hard `ga` searches: `thorough` or `quick` ([`Effort`]). Default `None`: the caller's
+    /// choice, thorough for [`solve`] and `aps plan`, quick for the receding horizon (it replans
+    /// onboard at every new detection).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub effort: Option<Effort>,
+}
+
+/// How hard the default planner ([`Method::Ga`]) searches after its GA.
+///
+/// Measured with `cargo run --release --example ga_tuning -- 150 --timing-set --effort E` on
+/// the exact solver's 20 rows of 150 flowers (see the aps-plan README for the figures).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Effort {
+    /// Two starts (the GA's path and a sweep), 6 kicks per waypoint each. The default.
+    #[default]
+    Thorough,
+    /// One start (the GA's path), 2 kicks per waypoint: about a sixth of the local search.
+    Quick,
+}
+
+impl Effort {
+    /// Local-search kicks per waypoint per start.
+    pub fn kicks_per_waypoint(self) -> u64 {
+        match self {
+            Effort::Thorough => 6,
+            Effort::Quick => 2,
+        }
+    }
 }
 
 /// The one shape of every path solver: built from its settings (checked), then solving a
@@ -258,6 +288,7 @@ pub fn solve_with(
         Method::PaperGa => ga::PaperGa::new(ga)?.solve_with(p, clock),
         Method::Ga => ga::Memetic::new(ga::MemeticSettings {
             ga,
+            effort: s.effort.unwrap_or_default(),
             kicks: None,
             time_limit: s.time_limit,
         })?

@@ -556,7 +556,7 @@ proptest! {
         let lb = r.lower_bound.unwrap_or(f64::NEG_INFINITY);
         let mut rivals = Vec::new();
         for s in 0..3 {
-            let settings = PlanSettings { seed: seed ^ s, time_limit: None };
+            let settings = PlanSettings { seed: seed ^ s, time_limit: None, effort: None };
             rivals.push(("ga", solve(&p, Method::Ga, &settings).unwrap().length));
             rivals.push(("paper-ga", solve(&p, Method::PaperGa, &settings).unwrap().length));
             rivals.push(("2-opt", two_opt_from_random(&p, seed ^ (s + 7))));

@@ -198,6 +198,7 @@ fn exact_proves_larger_instances_and_its_bound_is_consistent() {
             &PlanSettings {
                 seed,
                 time_limit: None,
+                effort: None,
             },
         )
         .unwrap();
@@ -373,7 +374,7 @@ proptest! {
             methods.push(Method::Mtz);
         }
         for m in methods {
-            let r = solve(&p, m, &PlanSettings { seed, time_limit: None }).unwrap();
+            let r = solve(&p, m, &PlanSettings { seed, time_limit: None, effort: None }).unwrap();
             prop_assert!(p.is_valid_order(&r.order), "{:?}: {:?}", m, r.order);
             prop_assert!((r.length - p.length(&r.order)).abs() < 1e-9);
             let ids: Vec<u32> = r.order.iter().map(|&w| p.ids()[w]).collect();
@@ -474,4 +475,53 @@ fn horizon_settings_are_validated() {
         ..HorizonSettings::default()
     };
     assert!(RecedingHorizon::new(bad, &[]).is_err());
+}
+
+/// Issue 27 item 1: the default planner (`Effort::Thorough`) is within 0.1% of the proven
+/// optimum on every row of the exact solver's 150-flower timing set (150 flowers uniform in the
+/// paper's 100 m × 10 m row, seeds 0–9, start (0, 5), free end and fixed end (100, 5):
+/// `ga_tuning -- 150 --timing-set`, where the worst row is free seed 2 at 0.083%). With one
+/// start (`Effort::Quick`, the planner before the sweep) free seed 6 was 0.556% off and the
+/// worst 0.918%. The optimum is proven within a node budget, so the verdict does not depend
+/// on the machine's speed.
+#[test]
+fn default_planner_is_within_a_tenth_of_a_percent_on_every_150_flower_row() {
+    use aps_core::flowers::{FieldBounds, FlowerMap};
+    let exact = HeldKarp::new(ExactSettings {
+        time_limit: None,
+        node_limit: Some(200_000),
+        ..ExactSettings::default()
+    })
+    .unwrap();
+    let mut worst = (0.0f64, String::new());
+    for end in [None, Some(Point3::new(100.0, 5.0, 0.2))] {
+        for seed in 0..10 {
+            let map = FlowerMap::uniform(150, FieldBounds::PAPER_ROW, 0.2, seed).unwrap();
+            let p = PathProblem::from_map(&map, Point3::new(0.0, 5.0, 0.2), end).unwrap();
+            let opt = exact.solve(&p).unwrap();
+            let label = format!(
+                "{} end, seed {seed}",
+                if end.is_some() { "fixed" } else { "free" }
+            );
+            assert_eq!(opt.status, Status::Optimal, "{label}: not proven");
+            let ours = solve(&p, Method::Ga, &PlanSettings::default()).unwrap();
+            assert!(p.is_valid_order(&ours.order), "{label}");
+            let gap = ours.length / opt.length - 1.0;
+            assert!(
+                gap >= -1e-9,
+                "{label}: {} below the optimum {}",
+                ours.length,
+                opt.length
+            );
+            if gap > worst.0 {
+                worst = (gap, label);
+            }
+        }
+    }
+    assert!(
+        worst.0 <= 1e-3,
+        "{}: {:.3}% off the optimum",
+        worst.1,
+        100.0 * worst.0
+    );
 }

@@ -93,7 +93,14 @@ pub(crate) fn plan_fleet<'py>(
             }
             None => problem,
         };
-        let r = plan(&problem, &PlanSettings { seed, time_limit })?;
+        let r = plan(
+            &problem,
+            &PlanSettings {
+                seed,
+                time_limit,
+                effort: None,
+            },
+        )?;
         let routes: Vec<Vec<Vec<i64>>> = r
             .sorties
             .iter()

@@ -144,9 +144,27 @@ pub(crate) fn time_limit_of(t: Option<f64>) -> Result<Option<std::time::Duration
     }
 }
 
+/// The `ga` effort named `name`; an error for any other method.
+fn effort_of(name: &str, method: Method) -> Result<aps_plan::Effort, Failure> {
+    if method != Method::Ga {
+        return Err(Failure::invalid(format!(
+            "effort sets how hard the ga method searches; leave it out with method {:?}",
+            method.name()
+        )));
+    }
+    match name {
+        "thorough" => Ok(aps_plan::Effort::Thorough),
+        "quick" => Ok(aps_plan::Effort::Quick),
+        other => Err(Failure::invalid(format!(
+            "effort must be \"thorough\" or \"quick\", got {other:?}"
+        ))),
+    }
+}
+
 /// Plans the visiting order of `points` (see `aps.plan`).
 #[pyfunction]
-#[pyo3(signature = (points, start, end, method, seed, time_limit))]
+#[pyo3(signature = (points, start, end, method, seed, time_limit, effort))]
+#[allow(clippy::too_many_arguments)]
 fn plan<'py>(
     py: Python<'py>,
     points: PyReadonlyArray2<'py, f64>,
@@ -155,6 +173,7 @@ fn plan<'py>(
     method: &str,
     seed: u64,
     time_limit: Option<f64>,
+    effort: Option<String>,
 ) -> PyResult<PlanResult> {
     let pts = points_of(&points, "points").map_err(|e| e.into_py(py))?;
     // (x, y) ends over 3-D points are at the flowers' default height, as in `aps plan`; over
@@ -169,12 +188,24 @@ fn plan<'py>(
         let method = Method::from_name(&method)?;
         method.check_available()?;
         let time_limit = time_limit_of(time_limit)?;
+        let effort = effort
+            .as_deref()
+            .map(|e| effort_of(e, method))
+            .transpose()?;
         let end = end.as_deref().map(|e| point_of(e, "end", z)).transpose()?;
         // Without a start, the first point is the start and the order begins with it.
         let (start, rest, offset) = start_and_rest(&pts, start.as_deref(), z)?;
         let ids: Vec<u32> = (0..rest.len() as u32).map(|i| i + offset).collect();
         let problem = PathProblem::from_points(start, rest, end)?.with_ids(ids)?;
-        let r = aps_plan::solve(&problem, method, &PlanSettings { seed, time_limit })?;
+        let r = aps_plan::solve(
+            &problem,
+            method,
+            &PlanSettings {
+                seed,
+                time_limit,
+                effort,
+            },
+        )?;
         let mut order: Vec<i64> = Vec::with_capacity(r.ids.len() + 1);
         if offset == 1 {
             order.push(0);

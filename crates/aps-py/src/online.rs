@@ -118,6 +118,7 @@ impl RecedingHorizon {
                 plan: PlanSettings {
                     seed,
                     time_limit: time_limit_of(time_limit)?,
+                    effort: None,
                 },
                 row_end,
             };

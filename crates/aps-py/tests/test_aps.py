@@ -24,8 +24,10 @@ def cli(*args: str) -> subprocess.CompletedProcess:
                           timeout=300)
 
 
-@pytest.mark.parametrize("method,end", [("exact", None), ("exact", "100,5"), ("ga", None)])
-def test_plan_equals_the_cli(tmp_path: Path, method: str, end: str | None) -> None:
+@pytest.mark.parametrize("method,end,effort", [("exact", None, None), ("exact", "100,5", None),
+                                               ("ga", None, None), ("ga", None, "quick")])
+def test_plan_equals_the_cli(tmp_path: Path, method: str, end: str | None,
+                             effort: str | None) -> None:
     pts = aps.generate_map(30, seed=4)
     f = tmp_path / "row.csv"
     aps.save_map(f, pts)
@@ -33,12 +35,15 @@ def test_plan_equals_the_cli(tmp_path: Path, method: str, end: str | None) -> No
     args = ["plan", "--map", str(f), "--start", "0,5", "--method", method, "--json"]
     if end:
         args += ["--end", end]
+    if effort:
+        args += ["--effort", effort]
     want = json.loads(cli(*args).stdout)
     got = aps.plan(
         pts,
         start=(0.0, 5.0),
         end=None if end is None else [float(v) for v in end.split(",")],
         method=method,
+        effort=effort,
     )
     assert got.order.tolist() == want["order"]
     assert got.length == pytest.approx(want["length"], rel=1e-12)
@@ -71,6 +76,19 @@ def test_plan_fleet_equals_the_cli(tmp_path: Path, batteries: bool) -> None:
     assert got.makespan >= got.lower_bound
     if batteries:
         assert sum(len(d) for d in got.sorties) >= 3  # 120 s of hovers, 60 s sorties
+
+
+def test_plan_effort_is_checked() -> None:
+    pts = aps.generate_map(150, seed=6)
+    # The sweep start of the thorough effort mends this row's out-and-back path (0.56% off the
+    # optimum with the quick effort, 0% thorough: `ga_tuning -- 150 --timing-set`).
+    quick = aps.plan(pts, start=(0.0, 5.0), effort="quick")
+    thorough = aps.plan(pts, start=(0.0, 5.0))
+    assert thorough.length < quick.length * (1 - 1e-3)
+    with pytest.raises(aps.InvalidInputError, match="thorough"):
+        aps.plan(pts, effort="fast")
+    with pytest.raises(aps.InvalidInputError, match="ga method"):
+        aps.plan(pts, method="exact", effort="quick")
 
 
 def test_plan_fleet_names_what_is_wrong() -> None:

@@ -379,6 +379,7 @@ fn single_path(p: &FleetProblem, settings: &PlanSettings) -> Result<Vec<usize>, 
             iterations: Some(GA_PER_FLOWER * n),
             ..crate::ga::PaperGaSettings::default()
         },
+        effort: crate::Effort::Quick,
         kicks: Some(KICKS_PER_FLOWER * n),
         time_limit: settings.time_limit,
     })?;

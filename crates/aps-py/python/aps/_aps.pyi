@@ -82,6 +82,7 @@ def plan(
     method: str,
     seed: int,
     time_limit: Optional[float],
+    effort: Optional[str],
 ) -> PlanResult: ...
 def plan_fleet(
     points: npt.NDArray[np.float64],

@@ -32,6 +32,7 @@ def plan(
     method: str = "ga",
     seed: int = 0,
     time_limit: Optional[float] = None,
+    effort: Optional[str] = None,
 ) -> PlanResult:
     """Plans the order in which to visit ``points`` (an open travelling-salesman path).
 
@@ -46,6 +47,9 @@ def plan(
             MILP, small N) or ``"dfj"`` (HiGHS builds only).
         seed: random seed of the GA methods and of the exact solvers' first path.
         time_limit: seconds; exact methods then return the best path and the bound proven.
+        effort: how hard ``"ga"`` searches after its GA: ``"thorough"`` (``None``, the
+            default: two starts, 6 kicks per point each) or ``"quick"`` (one start, 2 kicks per
+            point: the onboard horizon's); as ``aps plan --effort``. Other methods refuse it.
 
     Returns:
         PlanResult: the order, its length, status and bound; the same as ``aps plan --json``
@@ -62,7 +66,13 @@ def plan(
     if time_limit is not None:
         time_limit = float(time_limit)
     return _aps.plan(
-        a, _point(start, "start"), _point(end, "end"), str(method), int(seed), time_limit
+        a,
+        _point(start, "start"),
+        _point(end, "end"),
+        str(method),
+        int(seed),
+        time_limit,
+        None if effort is None else str(effort),
     )
 
 

@@ -57,6 +57,7 @@ impl HeldKarp {
                     seed: self.settings.seed.wrapping_add(k),
                     ..PaperGaSettings::default()
                 },
+                effort: crate::Effort::Quick,
                 kicks: None,
                 time_limit: self
                     .settings
