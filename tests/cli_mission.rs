@@ -563,7 +563,7 @@ fn r27_four_drones_over_400_flowers_with_perception_and_with_one_drone_lost() {
     let single = one["mission_time"].as_f64().unwrap();
     for (name, extra, bound) in [
         ("four", &["--drones", "4"][..], 0.3),
-        ("lost", &["--drones", "4", "--lose", "1@200"][..], 0.45),
+        ("lost", &["--drones", "4", "--lose", "1@200"][..], 0.4),
     ] {
         let v = fly(name, extra);
         let makespan = v["makespan"].as_f64().unwrap();

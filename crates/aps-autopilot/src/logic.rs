@@ -453,6 +453,29 @@ impl Autopilot {
     ) -> Result<(), AutopilotError> {
         let reach = self.s.pilot.cruise_speed * self.s.pilot.max_hop_time;
         let p = self.believed_position();
+        let ground = self.area.start.z.min(self.area.end.z);
+        let field = self.area.field;
+        if p.z < ground + LIFT_OFF_BELOW
+            && !(field.x_min - 1e-6..=field.x_max + 1e-6).contains(&p.x)
+            && (goal.x - p.x).hypot(goal.y - p.y) > LIFT_OFF_REACH
+            && goal.z > p.z
+        {
+            // Straight up first (see `lift_off_for`) when taking off from beside the field: a
+            // relaunched fleet drone's pad can lie a strip away from its first survey point.
+            let up = Point3::new(
+                p.x,
+                p.y,
+                goal.z.min(ground + self.s.cruise_altitude.max(0.5)),
+            );
+            return self.start_hop(
+                up,
+                Then::Leg {
+                    goal,
+                    last: false,
+                    purpose,
+                },
+            );
+        }
         let d = goal - p;
         if d.norm() <= reach {
             return self.start_hop(
@@ -495,6 +518,17 @@ impl Autopilot {
             self.wait_for_zones(target, then, recoveries);
             return Ok(());
         }
+        if let Some(over) = self.detour(target) {
+            // Its path passes low by a place kept out of: up, across above it, then decide
+            // again from above the target (the way down is clear: a target is never kept out).
+            let p = self.believed_position();
+            let then = Then::Leg {
+                goal: over,
+                last: false,
+                purpose: Purpose::Transit,
+            };
+            return self.start_hop_recovered(Point3::new(p.x, p.y, over.z), then, 0);
+        }
         let goal = rest_state([target.x, target.y, target.z]);
         let slower = self.s.recovery.slow_down.powi(recoveries as i32);
         let duration = self.pilot.start_hop_slower(&self.seen, &goal, slower)?;
@@ -511,6 +545,32 @@ impl Autopilot {
         self.last_reference = None;
         self.saturated_ticks = 0;
         Ok(())
+    }
+
+    /// Where to fly over instead, if the straight path from the believed position to `target`
+    /// passes within the radius of a place kept out of ([`Autopilot::keep_out`], a lost
+    /// drone's vehicle) below its height plus that radius: above `target` at that height.
+    fn detour(&self, target: Point3<f64>) -> Option<Point3<f64>> {
+        let p = self.believed_position();
+        let mut safe = f64::NEG_INFINITY;
+        for (at, r) in &self.keep_out {
+            let z = at.z + r;
+            if p.z.min(target.z) >= z - 1e-9 {
+                continue;
+            }
+            let (dx, dy) = (target.x - p.x, target.y - p.y);
+            let len2 = dx * dx + dy * dy;
+            if len2 < 1e-6 {
+                continue; // straight up or down: the way it came, or its target's
+            }
+            let s = (((at.x - p.x) * dx + (at.y - p.y) * dy) / len2).clamp(0.0, 1.0);
+            let (cx, cy) = (p.x + s * dx - at.x, p.y + s * dy - at.y);
+            if cx.hypot(cy) < *r {
+                safe = safe.max(z);
+            }
+        }
+        safe.is_finite()
+            .then(|| Point3::new(target.x, target.y, safe.max(target.z)))
     }
 
     /// Why the hop being flown is failing, if it is (see [`RecoverySettings`]).

@@ -96,6 +96,103 @@ impl Autopilot {
         clear
     }
 
+    /// Moves zone `id` to x ∈ (`from`, `to`) (a fleet's boundary that moved), keeping whether
+    /// it is held and wanted. An id it does not keep to, or an interval that is not finite and
+    /// non-empty, is refused.
+    pub fn move_zone(&mut self, id: u32, from: f64, to: f64) -> Result<(), AutopilotError> {
+        if !(from.is_finite() && to.is_finite() && from < to) {
+            return Err(AutopilotError::Input(format!(
+                "a zone must be a finite interval of x with from < to, got ({from}, {to})"
+            )));
+        }
+        match self.zones.iter_mut().find(|z| z.id == id) {
+            Some(z) => {
+                z.from = from;
+                z.to = to;
+                Ok(())
+            }
+            None => Err(AutopilotError::Input(format!(
+                "zone {id} is not one this drone keeps to"
+            ))),
+        }
+    }
+
+    /// The farthest x along the field the vehicle is at or committed to (m): where it believes
+    /// it is, and the target of the hop it flies or waits to fly.
+    pub fn committed_x(&self) -> f64 {
+        let here = self.believed_position().x;
+        match self.phase {
+            Phase::Hop { target, .. } | Phase::Wait { target, .. } => here.max(target.x),
+            _ => here,
+        }
+    }
+
+    /// Moves the end of this drone's part of the field to `x_max` (m; a fleet's re-balancing,
+    /// perception): its field's and its claim's x_max, and the planner's end of the row. Grown,
+    /// the candidates it had found beyond its old end and now owns go to the planner (the
+    /// survey goes on up to the new end); shrunk, the candidates beyond the new end leave the
+    /// plan (another drone flies them) and so does what it has surveyed beyond. It may not
+    /// shrink to before where the vehicle is or is flying to ([`Self::committed_x`]), nor to before
+    /// its field's start; a non-finite x is refused.
+    pub fn set_strip_end(&mut self, x_max: f64) -> Result<(), AutopilotError> {
+        let field = self.area.field;
+        if !(x_max.is_finite() && x_max > field.x_min) {
+            return Err(AutopilotError::Input(format!(
+                "a strip's new end must be a finite x beyond its start {}, got {x_max}",
+                field.x_min
+            )));
+        }
+        let reach = self.committed_x();
+        if x_max < field.x_max && x_max < reach {
+            return Err(AutopilotError::Input(format!(
+                "a strip may not end at x = {x_max} before where its drone is or is flying to (x = {reach})"
+            )));
+        }
+        let old = self.area.claim.unwrap_or(field);
+        self.area.field.x_max = x_max;
+        self.frontier = self.frontier.min(x_max);
+        let claim = self.area.claim.as_mut().map(|c| {
+            c.x_max = x_max;
+            *c
+        });
+        self.planner.set_row_end(x_max)?;
+        let Some(claim) = claim else {
+            return Ok(());
+        };
+        self.confirmed.clear();
+        self.confirmed.extend(
+            self.map
+                .confirmed()
+                .filter(|(_, p)| claim.contains(p.x, p.y) && !old.contains(p.x, p.y))
+                .map(|(id, position)| Flower { id, position }),
+        );
+        if !self.confirmed.is_empty() {
+            self.planner.add(&self.confirmed)?;
+        }
+        // (Every candidate outside, also one planned inside the old claim whose estimate has
+        // since moved out of it.)
+        let beyond: Vec<u32> = self
+            .map
+            .confirmed()
+            .filter(|(_, p)| !claim.contains(p.x, p.y))
+            .map(|(id, _)| id)
+            .collect();
+        self.planner.remove(&beyond);
+        Ok(())
+    }
+
+    /// Lands at `end` instead (m; a fleet's drone whose strip shrank lands inside it, so that
+    /// its way home crosses no other drone's range). A non-finite point is refused.
+    pub fn set_landing(&mut self, end: Point3<f64>) -> Result<(), AutopilotError> {
+        if !end.iter().all(|v| v.is_finite()) {
+            return Err(AutopilotError::Input(format!(
+                "a landing point must be finite, got {end:?}"
+            )));
+        }
+        self.area.end = end;
+        Ok(())
+    }
+
     /// Every zone given back (the vehicle has landed).
     pub(super) fn release_zones(&mut self) {
         for z in &mut self.zones {

@@ -558,19 +558,6 @@ fn a_retraction_no_event_reports_moves_the_revision_a_checkpoint_writer_watches(
     assert!(retractions >= 1, "the ghost {ghost:?} was never retracted");
 }
 
-/// Where the mission reported a flower done: the positions of the candidates flown to.
-fn done_at(rig: &Rig) -> Vec<Point3<f64>> {
-    rig.events()
-        .iter()
-        .filter_map(|e| match e {
-            Event::FlowerDone { candidate, .. } => {
-                Some(rig.autopilot.map().get(*candidate).unwrap().position)
-            }
-            _ => None,
-        })
-        .collect()
-}
-
 #[test]
 fn a_candidate_not_seen_from_close_by_is_dropped_at_its_pose_not_visited() {
     // Seen from the survey altitude only: at its pose the camera sees nothing there.

@@ -363,7 +363,7 @@ fn sweep_order(p: &PathProblem, out: &mut Vec<usize>) {
 const SWEEP_EPS: f64 = 1e-9;
 
 /// The default planner: the paper GA followed by iterated 2-opt/Or-opt local search; with
-/// [`Effort::Thorough`] a second iterated local search from a sweep ([`sweep_order`]), the
+/// [`Effort::Thorough`] a second iterated local search from a sweep along the start–end axis, the
 /// shorter path kept.
 #[derive(Debug, Clone)]
 pub struct Memetic {

@@ -88,7 +88,8 @@ pub enum Event {
     /// An autopilot answered again and has the vehicle back from the failsafe.
     FailsafeReleased,
     /// A fleet's drone took off for a wave after the first (told on its own channel): the
-    /// boundary bands, or the takeover of a lost drone's part.
+    /// boundary bands, the takeover of a lost drone's part, or (perception) the far part of
+    /// a neighbour's strip it helps with.
     Wave {
         /// The wave (2, 3, …).
         wave: u8,

@@ -5,7 +5,7 @@
 mod common;
 use common::settings;
 
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 
 use aps_core::clock::{MonotonicClock, SteppingClock};
 use aps_core::flowers::{FieldBounds, FlowerMap};
@@ -566,10 +566,37 @@ impl aps_sim::mission::MissionObserver for Told {
     }
 }
 
+/// No drone is within 2d − margin (d = separation/2 + margin) of a zone it keeps to and does
+/// not hold (each zone where the drone's autopilot has it now: a help moves it), on the truth;
+/// counts the steps each zone was held.
+fn assert_zones_kept(m: &aps_sim::fleet::FleetMission, d: f64, margin: f64, held: &mut [u64]) {
+    for (k, h) in held.iter_mut().enumerate() {
+        if m.zone_holder(k).is_some() {
+            *h += 1;
+        }
+    }
+    for (i, drone) in m.drones().iter().enumerate() {
+        let Some(a) = drone.answerer().autopilot() else {
+            continue;
+        };
+        let x = m.world().position(i).x;
+        for z in a.zones() {
+            let (b, holder) = (0.5 * (z.from + z.to), m.zone_holder(z.id as usize));
+            if holder != Some(i) {
+                assert!(
+                    (x - b).abs() >= 2.0 * d - margin,
+                    "t = {:.2} s: drone {i} at x = {x:.2} by zone {} at {b:.2} without it (holder {holder:?})",
+                    m.world().time(),
+                    z.id
+                );
+            }
+        }
+    }
+}
+
 /// A perception fleet's boundary zones, measured on the truth at every step: a drone never
-/// comes within 2d − margin (d = separation/2 + margin) of a boundary whose zone it does not
-/// hold, no zone is held by two, the zones were used, and no two drones came closer than the
-/// separation.
+/// comes within 2d − margin (d = separation/2 + margin) of a zone it does not hold, no zone is
+/// held by two, the zones were used, and no two drones came closer than the separation.
 #[test]
 fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
     use aps_sim::fleet::{FleetMission, FleetSettings};
@@ -587,26 +614,10 @@ fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
     let mut told = Told::default();
     m.start(&mut told).unwrap();
     let d = fleet.buffer();
-    let bounds: Vec<f64> = m.shares().iter().skip(1).map(|sh| sh.strip.0).collect();
-    let mut held = vec![0u64; bounds.len()];
+    let mut held = vec![0u64; fleet.drones - 1];
     let end = loop {
         let end = m.step(&clock, false, &mut told).unwrap();
-        for (k, b) in bounds.iter().enumerate() {
-            let holder = m.zone_holder(k);
-            if holder.is_some() {
-                held[k] += 1;
-            }
-            for i in [k, k + 1] {
-                let x = m.world().position(i).x;
-                if holder != Some(i) {
-                    assert!(
-                        (x - b).abs() >= 2.0 * d - fleet.margin,
-                        "t = {:.2} s: drone {i} at x = {x:.2} by boundary {b:.2} without its zone (holder {holder:?})",
-                        m.world().time()
-                    );
-                }
-            }
-        }
+        assert_zones_kept(&m, d, fleet.margin, &mut held);
         if let Some(end) = end {
             break end;
         }
@@ -634,4 +645,82 @@ fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
     assert_eq!((sum.collisions, sum.separation_violations), (0, 0));
     assert_eq!(sum.duplicates, 0);
     assert!(sum.pollinated >= 36, "{} of 40", sum.pollinated);
+}
+
+/// Helping: on a field whose first strip holds most of the flowers (72 of 78), the drones that finish
+/// first take over the far part of their left neighbour's strip (waves of their own, told as
+/// such), the zones' guarantee holds on the truth at every step (their zones moved), every
+/// flower is pollinated once, and the first drone pollinates fewer than its strip held.
+#[test]
+fn r27_drones_that_are_done_help_their_left_neighbour() {
+    use aps_sim::fleet::{FleetMission, FleetSettings};
+    let field = FieldBounds::new(40.0, 10.0);
+    // 72 flowers in x ∈ [0.5, 9.3] (strip 0), 2 in each other strip.
+    let mut pts: Vec<Point3<f64>> = (0..72)
+        .map(|k| {
+            let (i, j) = (k % 9, k / 9);
+            Point3::new(0.5 + 1.1 * i as f64, 0.8 + 1.2 * j as f64, 0.2)
+        })
+        .collect();
+    for x in [14.0, 16.0, 24.0, 26.0, 34.0, 36.0] {
+        pts.push(Point3::new(x, 5.0, 0.2));
+    }
+    let map = FlowerMap::from_positions(&pts).unwrap();
+    let mut s = settings(field, true, 1.0, 0);
+    s.record_timings = false;
+    let v = VehicleParams::paper();
+    let fleet = FleetSettings {
+        drones: 4,
+        ..FleetSettings::default()
+    };
+    let clock = MonotonicClock::new();
+    let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
+    let mut told = Told::default();
+    m.start(&mut told).unwrap();
+    let d = fleet.buffer();
+    let mut held = vec![0u64; fleet.drones - 1];
+    let end = loop {
+        let end = m.step(&clock, false, &mut told).unwrap();
+        assert_zones_kept(&m, d, fleet.margin, &mut held);
+        if let Some(end) = end {
+            break end;
+        }
+    };
+    let helps: Vec<(usize, f64, f64)> = told
+        .0
+        .iter()
+        .filter_map(|(_, i, e)| match e {
+            aps_sim::mission::Event::Wave {
+                from,
+                to,
+                takeover_of: None,
+                ..
+            } => Some((*i, *from, *to)),
+            _ => None,
+        })
+        .collect();
+    assert!(!helps.is_empty(), "no drone helped");
+    // Drone 1 helps drone 0 with the far part of strip 0.
+    assert!(
+        helps
+            .iter()
+            .any(|&(i, from, to)| i == 1 && from < 10.0 && to <= 10.0 + 1e-9),
+        "{helps:?}"
+    );
+    let sum = m.finish(end, 0.0, &mut NoObserver);
+    assert_eq!(sum.end, MissionEnd::Completed, "{:?}", sum.end);
+    assert_eq!((sum.collisions, sum.separation_violations), (0, 0));
+    assert_eq!(sum.duplicates, 0);
+    assert!(
+        sum.pollinated >= 74,
+        "{} of 78: {helps:?} {:?}",
+        sum.pollinated,
+        sum.drones.iter().map(|d| d.pollinated).collect::<Vec<_>>()
+    );
+    // (Measured: drone 0 pollinates 48 of its strip's 72.)
+    assert!(
+        sum.drones[0].pollinated < 66,
+        "{}",
+        sum.drones[0].pollinated
+    );
 }

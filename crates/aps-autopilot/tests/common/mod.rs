@@ -220,3 +220,16 @@ impl Rig {
 pub fn count(events: &[Event], f: impl Fn(&Event) -> bool) -> usize {
     events.iter().filter(|e| f(e)).count()
 }
+
+/// Where the mission reported a flower done: the positions of the candidates flown to.
+pub fn done_at(rig: &Rig) -> Vec<Point3<f64>> {
+    rig.events()
+        .iter()
+        .filter_map(|e| match e {
+            Event::FlowerDone { candidate, .. } => {
+                Some(rig.autopilot.map().get(*candidate).unwrap().position)
+            }
+            _ => None,
+        })
+        .collect()
+}

@@ -49,26 +49,38 @@
 //! its flight was planned eats into the margin, by at most half the reach tolerance). Strips
 //! narrower than 4d are refused (their pads would lie in a zone).
 //!
+//! **Helping (perception).** A drone whose flight is over helps the nearest live drone on its
+//! left while that one has much left (`rebalance.rs`): the helped drone's strip ends sooner,
+//! at m ([`Autopilot::set_strip_end`]: the flowers it planned beyond m leave its plan, and it
+//! will land inside its strip, [`Autopilot::set_landing`]), the zone between them moves to m
+//! ([`Autopilot::move_zone`]), and the helper takes off to survey [m, the old end] again. m
+//! evens out the work left (planned flowers, and unsurveyed metres at the fleet's density)
+//! and lies 2d + 0.5 m beyond all the helped drone is at or flies to
+//! ([`Autopilot::committed_x`]), so that neither is in the zone when it moves: the zones'
+//! guarantee holds as before. Help goes leftwards only: a drone surveys along +x, so what a
+//! drone has left lies at its far end, beside its right neighbour.
+//!
 //! **Losing a drone** ([`FleetSettings::lose`], `aps mission --drones K --lose DRONE@T`). At T
 //! the drone's autopilot stops answering; the world's failsafe ([`crate::failsafe`], the one
 //! the world node flies a lost autopilot process with) takes the vehicle over at its next
 //! tick: it brakes to a stop, holds for 10 s and lands where it is, and the vehicle stays
 //! there (parked). The others know where from its last broadcast estimate (the failsafe's hold
 //! point, [`crate::failsafe::Failsafe::hold_point`]) and what it had pollinated from its
-//! broadcasts (flower ids with a known map, points with perception). Once every other drone
-//! has flown its own waves, the lost drone's part is taken over (`takeover.rs`): its nearest
-//! live neighbours fly it from their pads, left and right of a band [m − d, m + d] at once (m
-//! halving the work left: the remaining flowers with a known map; with perception the region
-//! beyond the wreck, which the lost drone had not reached, surveying along x), then the left
-//! one the band alone; an edge strip's single neighbour flies the whole of it. Each takeover
-//! autopilot is told every point pollinated so far ([`Autopilot::peer_visited`]: with
-//! perception the region is surveyed again and a flower pollinated before is recognised) and
-//! keeps out of `separation` + `margin` around the wreck ([`Autopilot::keep_out`]: a flower
-//! there is left). The rule's guarantee holds between the live drones in every wave (the
-//! ranges flown at once are 2d apart); the wreck is kept out of as a target only: a hop may
-//! pass it closer (the referee would count it). The fleet's end is completed when every drone
+//! broadcasts (flower ids with a known map, points with perception). *With perception* its
+//! strip is flown again (`rebalance.rs`) by its right neighbour as soon as that one's own work
+//! is done (its left neighbour without one), surveying it anew: a flower pollinated before is
+//! recognised ([`Autopilot::peer_visited`]). *With a known map*, once every other drone has
+//! flown its own waves, the lost drone's part is taken over (`takeover.rs`): its nearest
+//! live neighbours fly its remaining flowers from their pads, left and right of a band
+//! [m − d, m + d] at once (m halving the remaining flowers), then the left one the band
+//! alone; an edge strip's single neighbour flies the whole of it. Every live autopilot keeps
+//! out of `separation` + `margin` around the wreck ([`Autopilot::keep_out`]): a flower there
+//! is left, and a hop whose path would pass lower than that by it goes over it instead. The
+//! rule's guarantee holds between the live drones in every wave (the ranges flown at once
+//! are 2d apart, or a zone lies between them). The fleet's end is completed when every drone
 //! not lost completed; the lost drone's own end (`failsafe`) is in its summary.
 
+mod rebalance;
 mod shares;
 mod takeover;
 mod zones;
@@ -204,6 +216,8 @@ pub struct FleetMission {
     tokens: Option<zones::Tokens>,
     /// The live drones were told to keep out of the lost drone's vehicle.
     told_wreck: bool,
+    /// Perception: flights a drone takes off for once its own is over (a lost drone's part).
+    pending: Vec<Task>,
 }
 
 impl FleetMission {
@@ -270,6 +284,8 @@ impl FleetMission {
                             drone: i,
                             range: band,
                             known: s.border.clone(),
+                            zones: Vec::new(),
+                            takeover_of: None,
                         })
                     })
                     .collect(),
@@ -291,6 +307,7 @@ impl FleetMission {
             broadcast: Vec::with_capacity(fleet.drones),
             tokens: perception.then(|| zones::Tokens::new(fleet.drones)),
             told_wreck: false,
+            pending: Vec::new(),
         })
     }
 
@@ -319,9 +336,13 @@ impl FleetMission {
         let end = self.lockstep.step(clock, stop, observer)?;
         self.share_visits()?;
         self.tell_wreck()?;
+        self.share_lost_part()?;
         if let Some(t) = &mut self.tokens {
             let sim = &self.lockstep.sim;
             t.pass(&mut self.lockstep.drones, &|i| sim.is_over(i))?;
+        }
+        if !stop && (self.launch_pending(observer)? || self.help_neighbours(observer)?) {
+            return Ok(None);
         }
         let Some(end) = end else {
             return Ok(None);
@@ -350,8 +371,12 @@ impl FleetMission {
         let sim = &self.lockstep.sim;
         let failsafe = LostPilot::new(sim.vehicle(), Failsafe::default(), sim.ground(), lose.at);
         let tick = self.lockstep.drones[i].last_tick().clone();
+        // A perception drone that had flown its strip leaves nothing to take over (with a
+        // known map its band may be left: the takeover flies what is not done).
+        let done = self.settings.autopilot.perception.is_on()
+            && sim.ended(i) == Some(&MissionEnd::Completed);
         self.lockstep.drones[i] = Drone::new(Pilot::Lost(Box::new(failsafe)), tick);
-        self.lost = Some((i, false));
+        self.lost = Some((i, done));
         Ok(())
     }
 
@@ -452,14 +477,18 @@ impl FleetMission {
             .collect();
         let left = (0..j).rev().find(|i| !self.is_lost(*i));
         let right = (j + 1..self.shares.len()).find(|i| !self.is_lost(*i));
-        self.queue.extend(takeover_waves(
+        let mut waves = takeover_waves(
             region,
             &remaining,
             wreck,
             (left, right),
             self.fleet.buffer(),
             perception,
-        ));
+        );
+        for t in waves.iter_mut().flatten() {
+            t.takeover_of = Some(j);
+        }
+        self.queue.extend(waves);
         Ok(self.queue.pop_front())
     }
 
@@ -504,6 +533,9 @@ impl FleetMission {
             if let Some(wreck) = self.wreck() {
                 a.keep_out(wreck, self.fleet.separation + self.fleet.margin)?;
             }
+            for &(id, from, to) in &task.zones {
+                a.add_zone(id, from, to)?;
+            }
             for p in &self.visited {
                 a.peer_visited(*p)?;
             }
@@ -515,7 +547,7 @@ impl FleetMission {
                     wave: self.wave.saturating_add(1),
                     from: task.range.0,
                     to: task.range.1,
-                    takeover_of: self.lost.filter(|l| l.1).map(|l| l.0),
+                    takeover_of: task.takeover_of,
                 },
             );
             let tick = a.new_tick();

@@ -128,12 +128,16 @@ impl Answer for Pilot {
 }
 
 /// One drone's flight in a wave: the x-range of the field's whole width it flies (its field,
-/// and with perception its claim) and, with a known map, its flowers.
+/// and with perception its claim), with a known map its flowers, and the zones it keeps to.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct Task {
     pub drone: usize,
     pub range: (f64, f64),
     pub known: Vec<Flower>,
+    /// Boundary zones it keeps to: (id, x from, x to).
+    pub zones: Vec<(u32, f64, f64)>,
+    /// The lost drone whose part it takes over, if any.
+    pub takeover_of: Option<usize>,
 }
 
 /// The narrowest range a perception task surveys (m): a narrower one is left.
@@ -184,6 +188,8 @@ pub(super) fn takeover_waves(
             drone,
             range,
             known,
+            zones: Vec::new(),
+            takeover_of: None,
         })
     };
     let (lo, hi) = region;

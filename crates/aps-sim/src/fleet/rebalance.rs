@@ -1,0 +1,206 @@
+//! A perception fleet's work shared while it flies (see the [module docs](super)): a lost
+//! drone's strip flown again by a neighbour once its own work is done, and drones that are
+//! done helping the nearest one on their left with the far part of what it has left.
+
+use nalgebra::Point3;
+
+use aps_autopilot::Autopilot;
+
+use super::zones::zone;
+use super::{FleetMission, Task};
+use crate::event::MissionObserver;
+use crate::settings::MissionError;
+use crate::summary::MissionEnd;
+
+/// A relaunch's cost in flowers: landing, take-off and the transit back, some 30 s against
+/// about 4 s per flower of a drone's share on the acceptance field.
+const RELAUNCH: f64 = 7.0;
+
+impl FleetMission {
+    /// The flowers found per metre surveyed, over the drones flying (1 before any survey).
+    fn density(&self) -> f64 {
+        let (mut found, mut length) = (0.0, 0.0);
+        for d in self.lockstep.drones() {
+            if let Some(a) = d.answerer().autopilot() {
+                let f = a.area().field;
+                found += a.planner().counts().0 as f64;
+                length += (a.frontier().min(f.x_max) - f.x_min).max(0.0);
+            }
+        }
+        if length > 1.0 && found > 0.0 {
+            found / length
+        } else {
+            1.0
+        }
+    }
+
+    /// Perception, once the lost drone `j`'s vehicle is down (the failsafe landed it): its
+    /// strip [a, b] is flown again by its right neighbour as soon as that one's own work is
+    /// done (keeping to the zone at a that it now shares with the left neighbour), or without
+    /// one by its left neighbour; the others then help whoever has the most left
+    /// ([`Self::help_neighbours`]). (Growing the left neighbour's strip over it in flight was
+    /// measured too, 2026-12-25: 642.5 / 616.3 / 642.5 s on seeds 0–2 of the acceptance field
+    /// and one flower pollinated twice, against 572.5 / 601.7 / 677.5 s and none this way.)
+    pub(super) fn share_lost_part(&mut self) -> Result<(), MissionError> {
+        let Some((j, false)) = self.lost else {
+            return Ok(());
+        };
+        if !self.settings.autopilot.perception.is_on() || !self.lockstep.sim().is_over(j) {
+            return Ok(());
+        }
+        self.lost = Some((j, true));
+        let (a, b) = self.shares[j].strip;
+        let d = self.fleet.buffer();
+        let left = j.checked_sub(1);
+        let right = (j + 1 < self.shares.len()).then_some(j + 1);
+        let task = match (left, right) {
+            (_, Some(r)) => Task {
+                drone: r,
+                range: (a, b),
+                known: Vec::new(),
+                zones: left
+                    .map(|l| {
+                        let (from, to) = zone(a, d);
+                        vec![(l as u32, from, to)]
+                    })
+                    .unwrap_or_default(),
+                takeover_of: Some(j),
+            },
+            (Some(l), None) => Task {
+                drone: l,
+                range: (a, b),
+                known: Vec::new(),
+                zones: Vec::new(),
+                takeover_of: Some(j),
+            },
+            (None, None) => return Ok(()),
+        };
+        self.pending.push(task);
+        Ok(())
+    }
+
+    /// Perception: a drone whose flight is over (completed, nothing pending) helps the nearest
+    /// live drone on its left when that one still has much to do: that one's strip ends
+    /// sooner, at m ([`aps_autopilot::Autopilot::set_strip_end`]: the flowers it planned beyond
+    /// m leave its plan; the zone between them moves to m), and this one takes off to fly [m,
+    /// its old end], surveying it again. m evens out the work ([`help_split`]) and lies 2d +
+    /// 0.5 m beyond all the helped drone is at or committed to, so that neither is in the new
+    /// zone when it moves. One help begins per step; returns whether one did.
+    pub(super) fn help_neighbours(
+        &mut self,
+        observer: &mut dyn MissionObserver,
+    ) -> Result<bool, MissionError> {
+        if !self.settings.autopilot.perception.is_on() {
+            return Ok(false);
+        }
+        let rho = self.density();
+        let d = self.fleet.buffer();
+        let sim = self.lockstep.sim();
+        for r in 1..self.shares.len() {
+            if self.is_lost(r)
+                || self.pending.iter().any(|t| t.drone == r)
+                || sim.ended(r) != Some(&MissionEnd::Completed)
+            {
+                continue;
+            }
+            let Some(j) = (0..r).rev().find(|&i| !self.is_lost(i)) else {
+                continue;
+            };
+            let Some(a) = self.lockstep.drones[j].answerer().autopilot() else {
+                continue;
+            };
+            if sim.is_over(j) {
+                continue;
+            }
+            let e = a.area().field.x_max;
+            let Some(m) = help_split(a, rho, d) else {
+                continue;
+            };
+            let zone_id = j as u32;
+            let (from, to) = zone(m, d);
+            if let Some(a) = self.lockstep.drones[j].answerer_mut().autopilot_mut() {
+                a.set_strip_end(m)?;
+                place_zone(a, zone_id, (from, to))?;
+                // Its way home may not cross the helper's range: it lands inside its strip.
+                let home = a.area().end;
+                let x = home.x.min(from - 0.5).max(a.area().field.x_min);
+                a.set_landing(Point3::new(x, home.y, home.z))?;
+            }
+            let task = Task {
+                drone: r,
+                range: (m, e),
+                known: Vec::new(),
+                zones: vec![(zone_id, from, to)],
+                takeover_of: None,
+            };
+            return self.launch(vec![task], observer);
+        }
+        Ok(false)
+    }
+
+    /// Launches each pending task whose drone's flight is over (it landed, completed); returns
+    /// whether any took off.
+    pub(super) fn launch_pending(
+        &mut self,
+        observer: &mut dyn MissionObserver,
+    ) -> Result<bool, MissionError> {
+        let sim = self.lockstep.sim();
+        let Some(at) = self
+            .pending
+            .iter()
+            .position(|t| sim.ended(t.drone) == Some(&MissionEnd::Completed))
+        else {
+            return Ok(false);
+        };
+        let task = self.pending.swap_remove(at);
+        let launched = self.launch(vec![task], observer)?;
+        // Any other due task is launched at the next step.
+        Ok(launched)
+    }
+}
+
+/// Where a drone's strip would end if a drone beside it took over its far part (see
+/// [`FleetMission::help_neighbours`]), if that is worth it: the work on either side, in flowers,
+/// is its planned flowers and its unsurveyed length at `rho` (flowers per m), plus a relaunch
+/// for the helper; m is searched in steps of 0.1 m between 2d + 0.5 m beyond all it is at or
+/// committed to and 4d before its end.
+fn help_split(a: &Autopilot, rho: f64, d: f64) -> Option<f64> {
+    let (f, e) = (a.frontier(), a.area().field.x_max);
+    let lo = a.committed_x() + 2.0 * d + 0.5;
+    let hi = e - 4.0 * d;
+    let plan = a.plan();
+    let work = |m: f64| {
+        let near = plan.iter().filter(|p| p.x < m).count() as f64;
+        let far = plan.len() as f64 - near;
+        let unsurveyed_near = (m.min(e) - f).max(0.0);
+        let unsurveyed_far = (e - m.max(f)).max(0.0);
+        (
+            near + rho * unsurveyed_near,
+            far + rho * unsurveyed_far + RELAUNCH,
+        )
+    };
+    let steps = ((hi - lo) / 0.1).floor();
+    if steps.is_nan() || steps < 0.0 {
+        return None;
+    }
+    // The split nearest to even (the helper's share falls as m grows).
+    let (m, helper) = (0..=steps as u32)
+        .map(|k| lo + 0.1 * f64::from(k))
+        .map(|m| {
+            let (kept, given) = work(m);
+            (m, kept, given)
+        })
+        .min_by(|x, y| (x.1 - x.2).abs().total_cmp(&(y.1 - y.2).abs()))
+        .map(|(m, _, given)| (m, given))?;
+    (helper - RELAUNCH >= 2.0 * RELAUNCH).then_some(m)
+}
+
+/// Moves zone `id` of `a` to `(from, to)`, or adds it if `a` does not keep to it yet.
+fn place_zone(a: &mut Autopilot, id: u32, (from, to): (f64, f64)) -> Result<(), MissionError> {
+    if a.zones().iter().any(|z| z.id == id) {
+        a.move_zone(id, from, to)?;
+    } else {
+        a.add_zone(id, from, to)?;
+    }
+    Ok(())
+}
