@@ -451,25 +451,24 @@ impl FleetMission {
         }
     }
 
-    /// The next wave to fly: the queue's, else the takeover of the lost drone's part.
+    /// The next wave to fly: the queue's, else (known map) the takeover of the lost drone's
+    /// remaining flowers; with perception its strip is a pending flight (`rebalance.rs`).
     fn next_wave(&mut self) -> Result<Option<Vec<Task>>, MissionError> {
         if let Some(w) = self.queue.pop_front() {
             return Ok(Some(w));
         }
-        let (Some((j, false)), Some(wreck)) = (self.lost, self.wreck()) else {
+        let Some((j, false)) = self.lost else {
             return Ok(None);
         };
+        if self.settings.autopilot.perception.is_on() {
+            return Ok(None);
+        }
         self.lost = Some((j, true));
-        let perception = self.settings.autopilot.perception.is_on();
         let share = &self.shares[j];
-        let region = if perception {
-            share.strip
-        } else {
-            (
-                share.interior.0,
-                share.band.map_or(share.interior.1, |b| b.1),
-            )
-        };
+        let region = (
+            share.interior.0,
+            share.band.map_or(share.interior.1, |b| b.1),
+        );
         let remaining: Vec<Flower> = self.owned[j]
             .iter()
             .filter(|f| !self.done.contains(&f.id))
@@ -477,14 +476,7 @@ impl FleetMission {
             .collect();
         let left = (0..j).rev().find(|i| !self.is_lost(*i));
         let right = (j + 1..self.shares.len()).find(|i| !self.is_lost(*i));
-        let mut waves = takeover_waves(
-            region,
-            &remaining,
-            wreck,
-            (left, right),
-            self.fleet.buffer(),
-            perception,
-        );
+        let mut waves = takeover_waves(region, &remaining, (left, right), self.fleet.buffer());
         for t in waves.iter_mut().flatten() {
             t.takeover_of = Some(j);
         }

@@ -2,8 +2,6 @@
 
 use std::time::Duration;
 
-use nalgebra::Point3;
-
 use aps_autopilot::{Autopilot, Tick};
 use aps_core::camera::CameraFrame;
 use aps_core::clock::Clock;
@@ -140,25 +138,22 @@ pub(super) struct Task {
     pub takeover_of: Option<usize>,
 }
 
-/// The narrowest range a perception task surveys (m): a narrower one is left.
+/// The narrowest range a takeover's task is given (m), about its flowers.
 const MIN_RANGE: f64 = 0.05;
 
-/// The waves that take over a lost drone's remaining part (see the module docs): `region` (x
-/// from, x to; m) is the part of the field it flew, `remaining` its flowers not yet pollinated
-/// (known map; with perception the region is surveyed again), `wreck` where its vehicle is,
-/// `left` and `right` the nearest live drones on either side, and `d` the rule's buffer
-/// (separation/2 + margin). With both neighbours they fly the region left and right of a band
-/// [m − d, m + d] at once (their ranges 2d apart), then the left one the band alone; m halves
-/// the work left (known map: the remaining flowers; perception: the region beyond the wreck,
-/// which the lost drone had not reached, surveying along x). With one neighbour it flies the
-/// whole region alone. Waves with nothing to fly are left out.
+/// The waves that take over a lost drone's remaining flowers with a known map (see the module
+/// docs; with perception its strip is flown again instead, `rebalance.rs`): `region` (x from,
+/// x to; m) is the part of the field it flew, `remaining` its flowers not yet pollinated,
+/// `wreck` where its vehicle is, `left` and `right` the nearest live drones on either side,
+/// and `d` the rule's buffer (separation/2 + margin). With both neighbours they fly the flowers
+/// left and right of a band [m − d, m + d] at once (their ranges 2d apart), then the left one
+/// the band alone; m halves the remaining flowers. With one neighbour it flies them all alone.
+/// Waves with nothing to fly are left out.
 pub(super) fn takeover_waves(
     region: (f64, f64),
     remaining: &[Flower],
-    wreck: Point3<f64>,
     (left, right): (Option<usize>, Option<usize>),
     d: f64,
-    perception: bool,
 ) -> Vec<Vec<Task>> {
     let task = |drone: usize, range: (f64, f64), keep: &dyn Fn(f64) -> bool| {
         let known: Vec<Flower> = remaining
@@ -166,25 +161,16 @@ pub(super) fn takeover_waves(
             .filter(|f| keep(f.position.x))
             .copied()
             .collect();
-        let range = if perception {
-            range
-        } else {
-            // A known map's range is its flowers' (the planner's end of the row), at least
-            // MIN_RANGE wide within what it was given.
-            let (a, b) = known
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |r, f| {
-                    (r.0.min(f.position.x), r.1.max(f.position.x))
-                });
-            let pad = 0.5 * (MIN_RANGE - (b - a)).max(0.0);
-            ((a - pad).max(range.0.min(a)), (b + pad).min(range.1.max(b)))
-        };
-        let worth = if perception {
-            range.1 - range.0 >= MIN_RANGE
-        } else {
-            !known.is_empty()
-        };
-        worth.then_some(Task {
+        // The range is its flowers' (the planner's end of the row), at least MIN_RANGE wide
+        // within what it was given.
+        let (a, b) = known
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |r, f| {
+                (r.0.min(f.position.x), r.1.max(f.position.x))
+            });
+        let pad = 0.5 * (MIN_RANGE - (b - a)).max(0.0);
+        let range = ((a - pad).max(range.0.min(a)), (b + pad).min(range.1.max(b)));
+        (!known.is_empty()).then_some(Task {
             drone,
             range,
             known,
@@ -195,15 +181,11 @@ pub(super) fn takeover_waves(
     let (lo, hi) = region;
     let waves: Vec<Vec<Task>> = match (left, right) {
         (Some(l), Some(r)) => {
-            let m = if perception {
-                0.5 * (wreck.x.clamp(lo, hi) + hi)
-            } else {
-                let mut xs: Vec<f64> = remaining.iter().map(|f| f.position.x).collect();
-                xs.sort_by(f64::total_cmp);
-                match xs.len() {
-                    0 => 0.5 * (lo + hi),
-                    n => 0.5 * (xs[(n - 1) / 2] + xs[n / 2]),
-                }
+            let mut xs: Vec<f64> = remaining.iter().map(|f| f.position.x).collect();
+            xs.sort_by(f64::total_cmp);
+            let m = match xs.len() {
+                0 => 0.5 * (lo + hi),
+                n => 0.5 * (xs[(n - 1) / 2] + xs[n / 2]),
             };
             let (a, b) = (m - d, m + d);
             let both = [
@@ -226,6 +208,7 @@ pub(super) fn takeover_waves(
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use nalgebra::Point3;
     use proptest::prelude::*;
 
     fn flowers(xs: &[f64]) -> Vec<Flower> {
@@ -244,9 +227,7 @@ mod tests {
         #[test]
         fn a_takeover_gives_every_flower_once_and_keeps_its_drones_apart(
             xs in proptest::collection::vec(10.0f64..20.0, 0..40),
-            w in 9.0f64..21.0,
             sides in 0usize..3,
-            perception in any::<bool>(),
         ) {
             let remaining = flowers(&xs);
             let d = 1.0;
@@ -255,8 +236,7 @@ mod tests {
                 1 => (Some(1), None),
                 _ => (None, Some(3)),
             };
-            let wreck = Point3::new(w, 7.0, 0.0);
-            let waves = takeover_waves((10.0, 20.0), &remaining, wreck, (left, right), d, perception);
+            let waves = takeover_waves((10.0, 20.0), &remaining, (left, right), d);
             let mut given: Vec<u32> = waves.iter().flatten().flat_map(|t| t.known.iter().map(|f| f.id)).collect();
             given.sort_unstable();
             prop_assert_eq!(given, (0..xs.len() as u32).collect::<Vec<_>>());
@@ -280,7 +260,6 @@ mod tests {
     #[test]
     fn with_no_live_neighbour_nothing_is_taken_over() {
         let remaining = flowers(&[12.0, 15.0]);
-        let w = Point3::new(15.0, 7.0, 0.0);
-        assert!(takeover_waves((10.0, 20.0), &remaining, w, (None, None), 1.0, false).is_empty());
+        assert!(takeover_waves((10.0, 20.0), &remaining, (None, None), 1.0).is_empty());
     }
 }
