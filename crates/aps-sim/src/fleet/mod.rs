@@ -507,19 +507,26 @@ impl FleetMission {
                 continue;
             }
             // It takes off from where it landed (its estimate: landings end near the pad, not
-            // on it) and lands back on its pad.
+            // on it) and lands back on its pad; with perception back where it took off from,
+            // which may be short of its pad: a helped drone lands inside what is left of its
+            // strip, and its way to the pad could cross the range of the drone that helped it.
             let pad = self.shares[i].pad;
             let from = self
                 .lockstep
                 .sim()
                 .last_sensed(i)
                 .map_or(pad, |p| Point3::new(p.x, p.y, pad.z));
+            let home = if self.settings.autopilot.perception.is_on() {
+                from
+            } else {
+                pad
+            };
             let mut a = autopilot(
                 &self.vehicle,
                 &self.settings,
                 &self.field,
                 task.range,
-                (from, pad),
+                (from, home),
                 &known,
             )?;
             if let Some(wreck) = self.wreck() {
