@@ -277,14 +277,18 @@ impl Autopilot {
     /// with the ground, and can tip it over (a fleet's drone taking off from its pad for a
     /// far part of the field did).
     fn lift_off_for(&self, id: u32) -> Option<Point3<f64>> {
+        let c = self.map.get(id)?.position;
+        self.lift_off_to(c, |ground| (c.z + self.s.standoff).max(ground + 0.5))
+    }
+
+    /// On the ground with `to` farther than [`LIFT_OFF_REACH`] away horizontally: the point
+    /// straight above at the height `z` gives for the ground's height (see
+    /// [`Self::lift_off_for`]).
+    fn lift_off_to(&self, to: Point3<f64>, z: impl FnOnce(f64) -> f64) -> Option<Point3<f64>> {
         let p = self.believed_position();
-        let c = self.map.get(id)?;
         let ground = self.area.start.z.min(self.area.end.z);
-        let far = (c.position.x - p.x).hypot(c.position.y - p.y) > LIFT_OFF_REACH;
-        (p.z < ground + LIFT_OFF_BELOW && far).then(|| {
-            let z = (c.position.z + self.s.standoff).max(ground + 0.5);
-            Point3::new(p.x, p.y, z)
-        })
+        let far = (to.x - p.x).hypot(to.y - p.y) > LIFT_OFF_REACH;
+        (p.z < ground + LIFT_OFF_BELOW && far).then(|| Point3::new(p.x, p.y, z(ground)))
     }
 
     /// Whether candidate `id` lies within `revisit_radius` of a candidate already visited
@@ -453,20 +457,16 @@ impl Autopilot {
     ) -> Result<(), AutopilotError> {
         let reach = self.s.pilot.cruise_speed * self.s.pilot.max_hop_time;
         let p = self.believed_position();
-        let ground = self.area.start.z.min(self.area.end.z);
         let field = self.area.field;
-        if p.z < ground + LIFT_OFF_BELOW
-            && !(field.x_min - 1e-6..=field.x_max + 1e-6).contains(&p.x)
-            && (goal.x - p.x).hypot(goal.y - p.y) > LIFT_OFF_REACH
+        // Straight up first (see `lift_off_for`) when taking off from beside the field: a
+        // relaunched fleet drone's pad can lie a strip away from its first survey point.
+        let beside = !(field.x_min - 1e-6..=field.x_max + 1e-6).contains(&p.x);
+        if beside
             && goal.z > p.z
+            && let Some(up) = self.lift_off_to(goal, |ground| {
+                goal.z.min(ground + self.s.cruise_altitude.max(0.5))
+            })
         {
-            // Straight up first (see `lift_off_for`) when taking off from beside the field: a
-            // relaunched fleet drone's pad can lie a strip away from its first survey point.
-            let up = Point3::new(
-                p.x,
-                p.y,
-                goal.z.min(ground + self.s.cruise_altitude.max(0.5)),
-            );
             return self.start_hop(
                 up,
                 Then::Leg {

@@ -31,11 +31,7 @@ impl Autopilot {
     /// Keeps to a zone `id` over x ∈ (`from`, `to`) (see the module docs); at most
     /// [`MAX_ZONES`], each a finite, non-empty interval with an id of its own.
     pub fn add_zone(&mut self, id: u32, from: f64, to: f64) -> Result<(), AutopilotError> {
-        if !(from.is_finite() && to.is_finite() && from < to) {
-            return Err(AutopilotError::Input(format!(
-                "a zone must be a finite interval of x with from < to, got ({from}, {to})"
-            )));
-        }
+        check_interval(from, to)?;
         if self.zones.iter().any(|z| z.id == id) {
             return Err(AutopilotError::Input(format!(
                 "zone {id} is kept to already"
@@ -64,16 +60,17 @@ impl Autopilot {
     /// Zone `id` is this drone's now (the fleet's decision): a hop waiting for it flies at the
     /// next tick once every zone it crosses is held. An id it does not keep to is refused.
     pub fn grant_zone(&mut self, id: u32) -> Result<(), AutopilotError> {
-        match self.zones.iter_mut().find(|z| z.id == id) {
-            Some(z) => {
-                z.held = true;
-                z.wanted = false;
-                Ok(())
-            }
-            None => Err(AutopilotError::Input(format!(
-                "zone {id} is not one this drone keeps to"
-            ))),
-        }
+        let z = self.zone_mut(id)?;
+        z.held = true;
+        z.wanted = false;
+        Ok(())
+    }
+
+    /// Zone `id`, or the error for an id this drone does not keep to.
+    fn zone_mut(&mut self, id: u32) -> Result<&mut Zone, AutopilotError> {
+        self.zones.iter_mut().find(|z| z.id == id).ok_or_else(|| {
+            AutopilotError::Input(format!("zone {id} is not one this drone keeps to"))
+        })
     }
 
     /// Whether a hop from the believed position to `target` may start: every zone its path
@@ -100,21 +97,11 @@ impl Autopilot {
     /// it is held and wanted. An id it does not keep to, or an interval that is not finite and
     /// non-empty, is refused.
     pub fn move_zone(&mut self, id: u32, from: f64, to: f64) -> Result<(), AutopilotError> {
-        if !(from.is_finite() && to.is_finite() && from < to) {
-            return Err(AutopilotError::Input(format!(
-                "a zone must be a finite interval of x with from < to, got ({from}, {to})"
-            )));
-        }
-        match self.zones.iter_mut().find(|z| z.id == id) {
-            Some(z) => {
-                z.from = from;
-                z.to = to;
-                Ok(())
-            }
-            None => Err(AutopilotError::Input(format!(
-                "zone {id} is not one this drone keeps to"
-            ))),
-        }
+        check_interval(from, to)?;
+        let z = self.zone_mut(id)?;
+        z.from = from;
+        z.to = to;
+        Ok(())
     }
 
     /// The farthest x along the field the vehicle is at or committed to (m): where it believes
@@ -218,5 +205,16 @@ impl Autopilot {
             t0: last.unwrap_or(0.0) + self.s.settle_time,
             grounded: last.is_none(),
         };
+    }
+}
+
+/// A zone's interval: finite and non-empty, or the error that says so.
+fn check_interval(from: f64, to: f64) -> Result<(), AutopilotError> {
+    if from.is_finite() && to.is_finite() && from < to {
+        Ok(())
+    } else {
+        Err(AutopilotError::Input(format!(
+            "a zone must be a finite interval of x with from < to, got ({from}, {to})"
+        )))
     }
 }

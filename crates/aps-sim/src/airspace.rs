@@ -58,12 +58,7 @@ const HULLS: Group = Group::GROUP_3;
 /// rotor's reach ([`ROTOR_REACH`]). Two vehicles whose centres are closer than the sum of their
 /// radii have collided.
 pub fn airframe_radius(vehicle: &VehicleParams) -> f64 {
-    let hub = vehicle
-        .rotors
-        .iter()
-        .map(|r| r.position.norm())
-        .fold(0.0, f64::max);
-    hub * (1.0 + ROTOR_REACH)
+    aps_core::vehicle::power::farthest_hub(vehicle) * (1.0 + ROTOR_REACH)
 }
 
 /// Settings of the vehicle simulation.

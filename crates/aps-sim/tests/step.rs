@@ -597,11 +597,14 @@ fn assert_zones_kept(m: &aps_sim::fleet::FleetMission, d: f64, margin: f64, held
 /// A perception fleet's boundary zones, measured on the truth at every step: a drone never
 /// comes within 2d − margin (d = separation/2 + margin) of a zone it does not hold, no zone is
 /// held by two, the zones were used, and no two drones came closer than the separation.
-#[test]
-fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
+/// Four drones with perception over `map` on `field`, the zones checked at every step
+/// ([`assert_zones_kept`]): the mission at its end, what it told, how it ended, and the steps
+/// each zone was held.
+fn fly_four_checking_zones(
+    field: FieldBounds,
+    map: &FlowerMap,
+) -> (aps_sim::fleet::FleetMission, Told, MissionEnd, Vec<u64>) {
     use aps_sim::fleet::{FleetMission, FleetSettings};
-    let field = FieldBounds::new(40.0, 10.0);
-    let map = FlowerMap::uniform(40, field, 0.2, 0).unwrap();
     let mut s = settings(field, true, 1.0, 0);
     s.record_timings = false;
     let v = VehicleParams::paper();
@@ -610,18 +613,25 @@ fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
         ..FleetSettings::default()
     };
     let clock = MonotonicClock::new();
-    let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
+    let mut m = FleetMission::new(&v, map, &s, &fleet).unwrap();
     let mut told = Told::default();
     m.start(&mut told).unwrap();
-    let d = fleet.buffer();
     let mut held = vec![0u64; fleet.drones - 1];
     let end = loop {
         let end = m.step(&clock, false, &mut told).unwrap();
-        assert_zones_kept(&m, d, fleet.margin, &mut held);
+        assert_zones_kept(&m, fleet.buffer(), fleet.margin, &mut held);
         if let Some(end) = end {
             break end;
         }
     };
+    (m, told, end, held)
+}
+
+#[test]
+fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
+    let field = FieldBounds::new(40.0, 10.0);
+    let map = FlowerMap::uniform(40, field, 0.2, 0).unwrap();
+    let (m, told, end, held) = fly_four_checking_zones(field, &map);
     assert!(held.iter().all(|&n| n > 0), "zones held (steps): {held:?}");
     // Every wait is told (the log's `waiting` events), of a zone beside the drone's strip.
     let waits: Vec<(usize, u32)> = told
@@ -653,7 +663,6 @@ fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
 /// flower is pollinated once, and the first drone pollinates fewer than its strip held.
 #[test]
 fn r27_drones_that_are_done_help_their_left_neighbour() {
-    use aps_sim::fleet::{FleetMission, FleetSettings};
     let field = FieldBounds::new(40.0, 10.0);
     // 72 flowers in x ∈ [0.5, 9.3] (strip 0), 2 in each other strip.
     let mut pts: Vec<Point3<f64>> = (0..72)
@@ -666,26 +675,7 @@ fn r27_drones_that_are_done_help_their_left_neighbour() {
         pts.push(Point3::new(x, 5.0, 0.2));
     }
     let map = FlowerMap::from_positions(&pts).unwrap();
-    let mut s = settings(field, true, 1.0, 0);
-    s.record_timings = false;
-    let v = VehicleParams::paper();
-    let fleet = FleetSettings {
-        drones: 4,
-        ..FleetSettings::default()
-    };
-    let clock = MonotonicClock::new();
-    let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
-    let mut told = Told::default();
-    m.start(&mut told).unwrap();
-    let d = fleet.buffer();
-    let mut held = vec![0u64; fleet.drones - 1];
-    let end = loop {
-        let end = m.step(&clock, false, &mut told).unwrap();
-        assert_zones_kept(&m, d, fleet.margin, &mut held);
-        if let Some(end) = end {
-            break end;
-        }
-    };
+    let (m, told, end, _) = fly_four_checking_zones(field, &map);
     let helps: Vec<(usize, f64, f64)> = told
         .0
         .iter()

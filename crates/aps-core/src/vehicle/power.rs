@@ -27,14 +27,17 @@ pub const FIGURE_OF_MERIT: f64 = 0.6;
 /// from the centre of mass (the propeller radius).
 pub const ROTOR_REACH: f64 = 0.5;
 
-/// A rotor's radius (m): [`ROTOR_REACH`] × the farthest hub's distance from the centre of mass.
-pub fn rotor_radius(v: &VehicleParams) -> f64 {
-    let hub = v
-        .rotors
+/// The farthest rotor hub's distance from the centre of mass (m).
+pub fn farthest_hub(v: &VehicleParams) -> f64 {
+    v.rotors
         .iter()
         .map(|r| r.position.norm())
-        .fold(0.0, f64::max);
-    hub * ROTOR_REACH
+        .fold(0.0, f64::max)
+}
+
+/// A rotor's radius (m): [`ROTOR_REACH`] × the farthest hub's distance from the centre of mass.
+pub fn rotor_radius(v: &VehicleParams) -> f64 {
+    farthest_hub(v) * ROTOR_REACH
 }
 
 /// The power one rotor of radius `radius` (m) draws for thrust `thrust` (N): W.

@@ -93,7 +93,6 @@ impl FleetMission {
         if !self.settings.autopilot.perception.is_on() {
             return Ok(false);
         }
-        let rho = self.density();
         let d = self.fleet.buffer();
         let sim = self.lockstep.sim();
         for r in 1..self.shares.len() {
@@ -113,7 +112,8 @@ impl FleetMission {
                 continue;
             }
             let e = a.area().field.x_max;
-            let Some(m) = help_split(a, rho, d) else {
+            // (The density only once a drone could help: not at every step.)
+            let Some(m) = help_split(a, self.density(), d) else {
                 continue;
             };
             let zone_id = j as u32;

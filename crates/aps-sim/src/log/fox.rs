@@ -1,8 +1,9 @@
-//! Small Foxglove builders of the log: rounded numbers, timestamps, poses, colours, flowers.
+//! Small Foxglove builders of the log: rounded numbers, timestamps, poses, colours, flowers,
+//! line strips.
 
 use foxglove::messages::{
-    Color, Duration as FoxDuration, Point3 as FoxPoint, Pose, Quaternion, SceneEntity,
-    SpherePrimitive, Timestamp, Vector3 as FoxVector,
+    Color, Duration as FoxDuration, LinePrimitive, Point3 as FoxPoint, Pose, Quaternion,
+    SceneEntity, SpherePrimitive, Timestamp, Vector3 as FoxVector,
 };
 use nalgebra::Point3;
 
@@ -81,6 +82,33 @@ pub(super) fn flower_entity(t: f64, id: u32, p: &Point3<f64>, state: &str) -> Sc
                 z: 0.15,
             }),
             color: flower_color(state),
+        }],
+        ..Default::default()
+    }
+}
+
+/// A world-frame entity `id` at time `t` holding one line strip through `points`, `thickness`
+/// m wide (the field's outline, the plan's order).
+pub(super) fn line_strip(
+    t: f64,
+    id: &str,
+    points: &[Point3<f64>],
+    thickness: f64,
+    color: Option<Color>,
+) -> SceneEntity {
+    SceneEntity {
+        timestamp: stamp(t),
+        frame_id: "world".into(),
+        id: id.into(),
+        lifetime: Some(FoxDuration::new(0, 0)),
+        lines: vec![LinePrimitive {
+            r#type: foxglove::messages::line_primitive::Type::LineStrip as i32,
+            pose: pose_at(&Point3::origin()),
+            thickness,
+            scale_invariant: false,
+            points: points.iter().map(fpoint).collect(),
+            color,
+            ..Default::default()
         }],
         ..Default::default()
     }

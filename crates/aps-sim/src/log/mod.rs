@@ -33,8 +33,8 @@ use std::io::{Seek, Write};
 
 use foxglove::Encode;
 use foxglove::messages::{
-    CubePrimitive, Duration as FoxDuration, FrameTransform, LinePrimitive, Log, Pose, PoseInFrame,
-    Quaternion, SceneEntity, SceneUpdate, Vector3 as FoxVector,
+    CubePrimitive, Duration as FoxDuration, FrameTransform, Log, Pose, PoseInFrame, Quaternion,
+    SceneEntity, SceneUpdate, Vector3 as FoxVector,
 };
 use nalgebra::{Point3, UnitQuaternion};
 use serde_json::json;
@@ -42,7 +42,7 @@ use serde_json::json;
 use aps_core::flowers::FieldBounds;
 
 mod fox;
-use fox::{color, flower_entity, fpoint, ns, pose_at, r6, stamp};
+use fox::{color, flower_entity, line_strip, ns, pose_at, r6, stamp};
 
 use crate::detector::{Detector, Source, TrueDetection};
 use crate::mission::{
@@ -404,22 +404,13 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
             Point3::new(field.x_min, field.y_max, 0.0),
             Point3::new(field.x_min, field.y_min, 0.0),
         ];
-        entities.push(SceneEntity {
-            timestamp: stamp(0.0),
-            frame_id: "world".into(),
-            id: "field/outline".into(),
-            lifetime: Some(FoxDuration::new(0, 0)),
-            lines: vec![LinePrimitive {
-                r#type: foxglove::messages::line_primitive::Type::LineStrip as i32,
-                pose: pose_at(&Point3::origin()),
-                thickness: 0.05,
-                scale_invariant: false,
-                points: corners.iter().map(fpoint).collect(),
-                color: color(0.3, 0.6, 0.3, 1.0),
-                ..Default::default()
-            }],
-            ..Default::default()
-        });
+        entities.push(line_strip(
+            0.0,
+            "field/outline",
+            &corners,
+            0.05,
+            color(0.3, 0.6, 0.3, 1.0),
+        ));
         let msg = SceneUpdate {
             deletions: Vec::new(),
             entities,
@@ -540,22 +531,13 @@ impl<W: Write + Seek> MissionObserver for McapLogger<W> {
         self.write_proto(self.ch().map, time, &m, "SceneUpdate");
         let p = SceneUpdate {
             deletions: Vec::new(),
-            entities: vec![SceneEntity {
-                timestamp: stamp(time),
-                frame_id: "world".into(),
-                id: "plan/order".into(),
-                lifetime: Some(FoxDuration::new(0, 0)),
-                lines: vec![LinePrimitive {
-                    r#type: foxglove::messages::line_primitive::Type::LineStrip as i32,
-                    pose: pose_at(&Point3::origin()),
-                    thickness: 0.04,
-                    scale_invariant: false,
-                    points: order.iter().map(fpoint).collect(),
-                    color: color(0.2, 0.4, 1.0, 1.0),
-                    ..Default::default()
-                }],
-                ..Default::default()
-            }],
+            entities: vec![line_strip(
+                time,
+                "plan/order",
+                order,
+                0.04,
+                color(0.2, 0.4, 1.0, 1.0),
+            )],
         };
         self.write_proto(self.ch().plan, time, &p, "SceneUpdate");
     }
