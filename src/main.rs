@@ -90,12 +90,14 @@ enum Command {
     /// Run one node of a mission flown as processes over shared memory (iceoryx2): `world` or
     /// `autopilot`, with a shared --mission-id and `aps mission`'s options.
     #[command(subcommand)]
-    Node(cmd::node::NodeCommand),
+    Node(Box<cmd::node::NodeCommand>),
     /// Fly a mission as processes: start `aps node autopilot` and `aps node world` with a fresh
-    /// mission id and these options (those of `aps mission`), in lock step; same outputs.
+    /// mission id and these options (those of `aps mission`), in lock step; same outputs. With
+    /// --drones K: K autopilot nodes (one per drone) and one world.
     ///
-    /// Example:
+    /// Examples:
     ///   aps launch --flowers 20 --seed 3 --out runs/ipc
+    ///   aps launch --drones 4 --lose 1@60 --out runs/fleet
     #[command(verbatim_doc_comment)]
     Launch {
         /// `aps mission`'s options.
@@ -114,8 +116,8 @@ fn main() -> ExitCode {
         Some(Command::Vehicle(a)) => cmd::vehicle::run(a),
         Some(Command::Plan(a)) => cmd::plan::run(a),
         Some(Command::Qfcp(a)) => cmd::qfcp::run(a),
-        Some(Command::Node(c)) => cmd::node::run(c),
-        Some(Command::Launch { args }) => cmd::node::launch(&args),
+        Some(Command::Node(c)) => cmd::node::run(*c),
+        Some(Command::Launch { args }) => cmd::launch::launch(&args),
     };
     match result {
         Ok(code) => code,

@@ -14,7 +14,10 @@ fn r11_launch_in_lock_step_writes_what_the_in_process_mission_writes() {
 /// Flies `opts` (with `--repeatable --quiet`) by `aps launch` into `dir/launch` and by `aps
 /// mission` into `dir/mission`, asserts that they wrote the same files, byte for byte, and
 /// returns the launched mission's summary.
-fn launch_writes_what_mission_writes(dir: &std::path::Path, opts: &[&str]) -> serde_json::Value {
+pub(crate) fn launch_writes_what_mission_writes(
+    dir: &std::path::Path,
+    opts: &[&str],
+) -> serde_json::Value {
     let (a, b) = (dir.join("launch"), dir.join("mission"));
     let fly = |command: &str, out: &std::path::Path| {
         let _ = std::fs::remove_dir_all(out);

@@ -507,14 +507,6 @@ fn r27_a_fleet_mission_from_the_command_line() {
     );
     assert!(!o.status.success());
     assert!(stderr(&o).contains("fewer drones"), "{}", stderr(&o));
-    // The fleet flies in process only: aps launch says so before it starts a node.
-    let o = run(&["launch", "--drones", "2", "--flowers", "4"]);
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("aps mission --drones"),
-        "{}",
-        stderr(&o)
-    );
 }
 
 /// Issue 27's acceptance on its field (`aps field --kind beds --count 400 --beds 8 --length 40

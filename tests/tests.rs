@@ -6,6 +6,7 @@ mod harness;
 
 mod cli_field;
 mod cli_launch;
+mod cli_launch_fleet;
 mod cli_map;
 mod cli_mission;
 mod cli_plan;

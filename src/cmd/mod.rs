@@ -2,6 +2,7 @@
 //! and the atomic file writer.
 
 pub mod field;
+pub mod launch;
 pub mod map;
 pub mod mission;
 pub mod node;

@@ -1,4 +1,4 @@
-//! `aps node world|autopilot|recorder` and `aps launch`: the mission as processes over iceoryx2
+//! `aps node world|autopilot|recorder`: the mission as processes over iceoryx2
 //! shared memory, in lock step (the world advances only when the autopilot has answered), giving
 //! the same outcome, summary and log as `aps mission`.
 //!
@@ -7,9 +7,10 @@
 //! `aps node autopilot` is the onboard side; `aps node recorder` writes the log. All take
 //! `aps mission`'s options and configuration, which must agree, and a `--mission-id` shared by
 //! them (their services are named after it, so two missions on one machine never meet).
-//! `aps launch` starts the three with a fresh mission id and the options it was given,
-//! supervises them (restarts, Ctrl-C) and exits with the world's status (non-zero when a node
-//! failed for good).
+//! `aps launch` ([`super::launch`]) starts them with a fresh mission id and the options it was
+//! given, supervises them (restarts, Ctrl-C) and exits with the world's status (non-zero when a
+//! node failed for good). With `--drones K` the world flies a fleet and K autopilot nodes
+//! (`--drone I`) fly its drones.
 
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -103,6 +104,14 @@ pub struct NodeArgs {
     /// (the world notices it after `--deadline`). Ignored with `--resume`.
     #[arg(long, value_name = "MOMENT[:N]")]
     pub hang_at: Option<aps::runtime::autopilot_node::Fault>,
+    /// Autopilot of a fleet (`--drones K`): which drone it flies (0 to K − 1, in the order of
+    /// the strips along the row).
+    #[arg(long, requires = "drones")]
+    pub drone: Option<usize>,
+    /// A fleet's autopilots, for tests of a lost drone: `--kill-at` and `--hang-at` strike
+    /// drone I's node only (`aps launch --drones K` gives every node the same options).
+    #[arg(long, value_name = "I", requires = "drones")]
+    pub fault_drone: Option<usize>,
     /// The mission's options and configuration (as `aps mission`).
     #[command(flatten)]
     pub mission: MissionArgs,
@@ -149,7 +158,7 @@ pub enum NodeCommand {
 }
 
 /// The environment variable `aps launch` gives its nodes: its process id.
-const LAUNCHER_PID: &str = "APS_LAUNCHER_PID";
+pub(super) const LAUNCHER_PID: &str = "APS_LAUNCHER_PID";
 
 /// A node started by `aps launch` goes with it: if the launcher dies (even by SIGKILL, with no
 /// chance to forward anything), the node sends itself a termination request within
@@ -383,6 +392,12 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     let vehicle = Vehicle::new(params)?;
     let (map, field) = cfg.flower_map()?;
     let settings = cfg.settings(field)?;
+    if let Some(fleet) = mission::fleet_settings(&a.mission) {
+        return fleet_autopilot(&a, fleet, vehicle, &map, settings, field);
+    }
+    if a.drone.is_some() {
+        bail!("--drone names a drone of a fleet: give --drones K too");
+    }
     let bus = Bus::new(a.mission_id, "autopilot", &a.bus())?;
     super::report_clean_up(&bus, "autopilot");
     let mut node = AutopilotNode::new(&bus)?;
@@ -458,6 +473,74 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     }
 }
 
+/// `aps node autopilot --drones K --drone I`: drone I's autopilot in a fleet flown over the
+/// bus. It builds the autopilot of its first flight as the fleet does
+/// ([`aps::sim::fleet::first_autopilot`]) and flies what the fleet orders until the world tells
+/// it to leave (or is gone). No checkpoint: a fleet's drone that is lost stays lost, and the
+/// others take its part over.
+fn fleet_autopilot(
+    a: &NodeArgs,
+    fleet: aps::sim::fleet::FleetSettings,
+    vehicle: Vehicle,
+    map: &aps::core::flowers::FlowerMap,
+    settings: aps::sim::mission::MissionSettings,
+    field: aps::core::flowers::FieldBounds,
+) -> Result<ExitCode> {
+    let Some(drone) = a.drone else {
+        bail!(
+            "an autopilot of a fleet (--drones {}) needs --drone I: which drone it flies (0 to {})",
+            fleet.drones,
+            fleet.drones.saturating_sub(1)
+        );
+    };
+    if a.checkpoint.is_some() || a.resume {
+        bail!(
+            "a fleet's autopilot keeps no checkpoint (its fleet state would not be in it): drop --checkpoint and --resume"
+        );
+    }
+    let mut pilot = aps::sim::fleet::first_autopilot(&vehicle, map, &settings, &fleet, drone)?;
+    let name = aps::runtime::world_node::autopilot_node_name(Some(drone));
+    let bus = Bus::new(a.mission_id, &name, &a.bus())?;
+    super::report_clean_up(&bus, &name);
+    let sorties = aps::runtime::autopilot_node::Sorties {
+        vehicle,
+        settings,
+        field,
+    };
+    let mut node = AutopilotNode::for_drone(&bus, drone, sorties)?;
+    let hang = a.hang_at.map(|f| aps::runtime::autopilot_node::Fault {
+        action: aps::runtime::autopilot_node::FaultAction::Hang,
+        ..f
+    });
+    if let Some(fault) = a.kill_at.or(hang)
+        && a.fault_drone.is_none_or(|d| d == drone)
+    {
+        node.inject_fault(fault, die);
+    }
+    node.set_spin(Duration::from_micros(a.spin_us));
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        crate::cmd::on_interrupt(move || stop.store(true, Ordering::SeqCst))?;
+    }
+    let idle = a.deadline().max(Duration::from_secs(30));
+    match node.run(
+        &mut pilot,
+        &MonotonicClock::new(),
+        &stop,
+        idle,
+        Duration::from_millis(50),
+    )? {
+        NodeEnd::Done | NodeEnd::Stopped => Ok(ExitCode::SUCCESS),
+        NodeEnd::WorldSilent => {
+            eprintln!(
+                "error: {name}: no state estimate arrived for {idle:?} and its world node is gone"
+            );
+            Ok(ExitCode::from(4))
+        }
+    }
+}
+
 /// Dies as a killed process does (SIGKILL to itself): no unwinding, no clean-up, nothing
 /// flushed.
 fn die() -> ! {
@@ -466,210 +549,4 @@ fn die() -> ! {
         let _ = nix::sys::signal::raise(nix::sys::signal::Signal::SIGKILL);
     }
     std::process::abort()
-}
-
-/// How often `aps launch` restarts an autopilot node that failed while the world flies.
-const MAX_RESTARTS: u32 = 3;
-
-/// `aps launch`: the world, autopilot and recorder nodes as child processes of this one,
-/// supervised. A node that dies while the world still flies is restarted: the autopilot with
-/// `--resume` from the checkpoint it keeps (meanwhile the world's failsafe holds the vehicle),
-/// the recorder into the next file (`mission.1.mcap`, …), each at most [`MAX_RESTARTS`] times.
-/// Ctrl-C (SIGINT to this process) is forwarded to every node, which stop cleanly; the exit
-/// status is the world's (non-zero when a node failed for good).
-pub fn launch(args: &[String]) -> Result<ExitCode> {
-    if args
-        .iter()
-        .any(|a| a == "--drones" || a.starts_with("--drones="))
-    {
-        bail!(
-            "aps launch flies one drone for now: a fleet flies in process, `aps mission --drones K`"
-        );
-    }
-    let exe = std::env::current_exe().context("cannot find the aps executable")?;
-    // A fresh id: this process's id and the time, so that concurrent launches never meet.
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0);
-    let id = (u64::from(std::process::id()) << 32) ^ nanos;
-    let checkpoint = std::env::temp_dir().join(format!("aps-{id}.autopilot.json"));
-    // Every node writes into one folder: the world's outputs and the recorder's log.
-    let mut args = args.to_vec();
-    let helps = args
-        .iter()
-        .any(|a| matches!(a.as_str(), "-h" | "--help" | "--print-config" | "--dry-run"));
-    if !helps && !args.iter().any(|a| a == "--out" || a.starts_with("--out=")) {
-        let out = super::mission::run::fresh_folder(std::path::Path::new("out"))?;
-        args.push("--out".into());
-        args.push(out.display().to_string());
-    }
-    let spawn = |node: &str, extra: &[&std::ffi::OsStr]| {
-        std::process::Command::new(&exe)
-            .env(LAUNCHER_PID, std::process::id().to_string())
-            .arg("node")
-            .arg(node)
-            .arg("--mission-id")
-            .arg(id.to_string())
-            .args(extra)
-            .args(&args)
-            .spawn()
-            .with_context(|| format!("cannot start `aps node {node}`"))
-    };
-    let spawn_autopilot = |resume: bool| {
-        let mut extra = vec![std::ffi::OsStr::new("--checkpoint"), checkpoint.as_os_str()];
-        if resume {
-            extra.push(std::ffi::OsStr::new("--resume"));
-        }
-        spawn("autopilot", &extra)
-    };
-    let spawn_recorder = |part: u32| {
-        let part = part.to_string();
-        spawn("recorder", &[std::ffi::OsStr::new("--part"), part.as_ref()])
-    };
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let interrupted = interrupted.clone();
-        crate::cmd::on_interrupt(move || interrupted.store(true, Ordering::SeqCst))?;
-    }
-    let mut nodes: Vec<std::process::Child> = Vec::new();
-    let started = (|| -> Result<()> {
-        nodes.push(spawn("world", &[std::ffi::OsStr::new("--recorder")])?);
-        nodes.push(spawn_autopilot(false)?);
-        nodes.push(spawn_recorder(0)?);
-        Ok(())
-    })();
-    if let Err(e) = started {
-        for n in &mut nodes {
-            let _ = n.kill();
-            let _ = n.wait();
-        }
-        return Err(e);
-    }
-    let (mut world, mut autopilot, mut recorder) = match <[_; 3]>::try_from(nodes) {
-        Ok([w, a, r]) => (w, a, r),
-        Err(_) => bail!("the nodes did not start"),
-    };
-    let mut forwarded = false;
-    let (mut autopilot_restarts, mut recorder_parts) = (0, 0);
-    let mut autopilot_status = None;
-    let mut recorder_status = None;
-    let world_status = loop {
-        if interrupted.load(Ordering::SeqCst) && !forwarded {
-            forwarded = true;
-            interrupt(&world);
-            if autopilot_status.is_none() {
-                interrupt(&autopilot);
-            }
-            if recorder_status.is_none() {
-                interrupt(&recorder);
-            }
-        }
-        if let Some(s) = world.try_wait().context("waiting for the world node")? {
-            break s;
-        }
-        // Exit code 4: the node found the world gone; 5: the recorder finished a log with a
-        // hole (the loss is reported at the end). No point in a restart.
-        let lost = |s: &std::process::ExitStatus| !s.success() && !matches!(s.code(), Some(4 | 5));
-        if autopilot_status.is_none()
-            && let Some(s) = autopilot
-                .try_wait()
-                .context("waiting for the autopilot node")?
-        {
-            if lost(&s) && !forwarded && autopilot_restarts < MAX_RESTARTS {
-                autopilot_restarts += 1;
-                aps::runtime::say(&format!(
-                    "launch: the autopilot node failed ({s}); restarting it from its checkpoint ({autopilot_restarts} of {MAX_RESTARTS})"
-                ));
-                autopilot = spawn_autopilot(true)?;
-            } else {
-                autopilot_status = Some(s);
-            }
-        }
-        if recorder_status.is_none()
-            && let Some(s) = recorder
-                .try_wait()
-                .context("waiting for the recorder node")?
-        {
-            if lost(&s) && !forwarded && recorder_parts < MAX_RESTARTS {
-                recorder_parts += 1;
-                aps::runtime::say(&format!(
-                    "launch: the recorder node failed ({s}); restarting it into mission.{recorder_parts}.mcap"
-                ));
-                recorder = spawn_recorder(recorder_parts)?;
-            } else {
-                recorder_status = Some(s);
-            }
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    // What is left of the others once the world is done: the recorder finishes its file (it
-    // has the summary), an autopilot waiting for a world that is gone is stopped.
-    let finish = |child: &mut std::process::Child,
-                  status: Option<std::process::ExitStatus>,
-                  patience: Duration,
-                  what: &str|
-     -> Result<std::process::ExitStatus> {
-        if let Some(s) = status {
-            return Ok(s);
-        }
-        let t0 = std::time::Instant::now();
-        loop {
-            if let Some(s) = child.try_wait()? {
-                return Ok(s);
-            }
-            if t0.elapsed() >= patience {
-                if !patience.is_zero() {
-                    eprintln!("launch: the {what} node did not stop after the world; killing it");
-                }
-                let _ = child.kill();
-                return Ok(child.wait()?);
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    };
-    // After a failed world an autopilot would wait for its idle timeout: stop it now.
-    let patience = if world_status.success() {
-        Duration::from_secs(10)
-    } else {
-        Duration::ZERO
-    };
-    let autopilot_status = finish(&mut autopilot, autopilot_status, patience, "autopilot")?;
-    let recorder_status = finish(
-        &mut recorder,
-        recorder_status,
-        Duration::from_secs(10),
-        "recorder",
-    )?;
-    for f in [checkpoint.clone(), checkpoint.with_extension("json.tmp")] {
-        let _ = std::fs::remove_file(f);
-    }
-    match world_status.code() {
-        Some(0) if !autopilot_status.success() => {
-            bail!("the autopilot node failed ({autopilot_status})")
-        }
-        Some(0) if recorder_status.code() == Some(5) => {
-            eprintln!("error: the recorder lost records of the log stream: the log is incomplete");
-            Ok(ExitCode::from(5))
-        }
-        Some(0) if !recorder_status.success() => {
-            bail!("the recorder node failed ({recorder_status}); the log may be incomplete")
-        }
-        Some(code) => Ok(ExitCode::from(u8::try_from(code).unwrap_or(1))),
-        None => bail!("the world node was killed ({world_status})"),
-    }
-}
-
-/// Forwards an interrupt (SIGINT) to a child node.
-fn interrupt(child: &std::process::Child) {
-    #[cfg(unix)]
-    {
-        use nix::sys::signal::{Signal, kill};
-        use nix::unistd::Pid;
-        if let Ok(pid) = i32::try_from(child.id()) {
-            let _ = kill(Pid::from_raw(pid), Signal::SIGINT);
-        }
-    }
-    #[cfg(not(unix))]
-    let _ = child;
 }

@@ -30,6 +30,7 @@ use aps_core::clock::Clock;
 use nalgebra::Point3;
 
 use crate::autopilot_msg::{command_from_msg, event_item, motor_msg};
+use crate::fleet_msg::{CREW, CrewMsg, ORDERS, Orderly, OrdersMsg, drone_topic, orderly};
 use aps_autopilot::{Activity, Autopilot, AutopilotError, Event, Tick};
 
 /// Why [`AutopilotNode::run`] returned.
@@ -52,6 +53,10 @@ pub enum NodeError {
     /// The autopilot failed.
     #[error(transparent)]
     Autopilot(#[from] AutopilotError),
+    /// A fleet's order could not be carried out (a sortie's autopilot not built, an order the
+    /// autopilot refused).
+    #[error("the fleet's order could not be carried out: {0}")]
+    Order(#[from] aps_sim::mission::MissionError),
     /// The checkpoint could not be written.
     #[error("cannot write the checkpoint {}: {source}", path.display())]
     Checkpoint {
@@ -119,6 +124,35 @@ pub struct AutopilotNode {
     saved_revision: Option<u64>,
     /// The autopilot's answer, reused by every tick.
     answer: Tick,
+    /// The drone of a fleet this node flies, if it is one.
+    drone: Option<usize>,
+    /// A fleet's drone: the fleet's orders and what it broadcasts of itself.
+    fleet: Option<FleetSide>,
+}
+
+/// What a fleet's autopilot needs to fly the sorties it is ordered to fly
+/// ([`aps_sim::fleet::sortie_autopilot`]): the fleet's vehicle, settings and whole field.
+#[derive(Debug, Clone)]
+pub struct Sorties {
+    /// The vehicle.
+    pub vehicle: aps_core::vehicle::Vehicle,
+    /// The mission's settings (every drone's).
+    pub settings: aps_sim::mission::MissionSettings,
+    /// The whole field.
+    pub field: aps_core::flowers::FieldBounds,
+}
+
+/// A fleet's autopilot node's own ports and state.
+struct FleetSide {
+    orders: Receiver<OrdersMsg>,
+    crew: Sender<CrewMsg>,
+    sorties: Sorties,
+    /// The flowers of the next sortie, as ordered so far.
+    known: Vec<aps_core::flowers::Flower>,
+    /// A node of its own to ask whether the drone's world node lives.
+    watch: Bus,
+    /// The fleet is done with this drone.
+    leaving: bool,
 }
 
 impl std::fmt::Debug for AutopilotNode {
@@ -132,16 +166,44 @@ impl std::fmt::Debug for AutopilotNode {
 impl AutopilotNode {
     /// The ports on `bus`.
     pub fn new(bus: &Bus) -> Result<Self, NodeError> {
+        Self::ports(bus, None)
+    }
+
+    /// The ports of drone `drone` of a fleet on `bus` (its topics, `drone<i>/…`), which flies
+    /// the sorties the fleet orders ([`crate::fleet_msg`]) with `sorties`, and tells the fleet
+    /// after each tick what it needs to know ([`CrewMsg`]). It ends when the fleet tells it to
+    /// leave, or when its world node is gone; a flight that is over is not its end (the fleet
+    /// may send it out again).
+    pub fn for_drone(bus: &Bus, drone: usize, sorties: Sorties) -> Result<Self, NodeError> {
+        let mut node = Self::ports(bus, Some(drone))?;
+        let t = |topic: &str| drone_topic(Some(drone), topic);
+        node.fleet = Some(FleetSide {
+            orders: bus.receiver(&t(ORDERS))?,
+            crew: bus.sender(&t(CREW))?,
+            sorties,
+            known: Vec::new(),
+            watch: Bus::new(
+                bus.mission(),
+                &format!("autopilot-{drone}-watch"),
+                bus.bus_config(),
+            )?,
+            leaving: false,
+        });
+        Ok(node)
+    }
+
+    fn ports(bus: &Bus, drone: Option<usize>) -> Result<Self, NodeError> {
+        let t = |topic: &str| drone_topic(drone, topic);
         Ok(Self {
-            estimates: bus.receiver(ESTIMATES)?,
-            detections: bus.receiver(DETECTIONS)?,
-            images: bus.image_receiver(IMAGES)?,
-            commands: bus.receiver(COMMANDS)?,
-            motors: bus.sender(MOTORS)?,
-            events: bus.sender(EVENTS)?,
-            plans: bus.sender(PLAN)?,
+            estimates: bus.receiver(&t(ESTIMATES))?,
+            detections: bus.receiver(&t(DETECTIONS))?,
+            images: bus.image_receiver(&t(IMAGES))?,
+            commands: bus.receiver(&t(COMMANDS))?,
+            motors: bus.sender(&t(MOTORS))?,
+            events: bus.sender(&t(EVENTS))?,
+            plans: bus.sender(&t(PLAN))?,
             mission: bus.mission(),
-            buf: Vec::with_capacity(MAX_DETECTIONS),
+            buf: Vec::with_capacity(8 * MAX_DETECTIONS),
             refused: 0,
             last: None,
             checkpoint: None,
@@ -152,6 +214,8 @@ impl AutopilotNode {
             fault: None,
             saved_revision: None,
             answer: Tick::default(),
+            drone,
+            fleet: None,
         })
     }
 
@@ -216,9 +280,9 @@ impl AutopilotNode {
     ) -> Result<NodeEnd, NodeError> {
         let progress = AtomicU64::new(0);
         let done = AtomicBool::new(false);
-        let (mission, config) = (self.mission, self.bus_config.clone());
+        let (mission, config, drone) = (self.mission, self.bus_config.clone(), self.drone);
         std::thread::scope(|scope| {
-            scope.spawn(|| beat(mission, &config, &progress, &done));
+            scope.spawn(|| beat(mission, &config, drone, &progress, &done));
             let end = self.ticks(autopilot, clock, stop, idle, poll, &progress);
             done.store(true, Ordering::SeqCst);
             end
@@ -240,7 +304,13 @@ impl AutopilotNode {
             if stop.load(Ordering::Relaxed) {
                 return Ok(NodeEnd::Stopped);
             }
+            if self.leaving() {
+                return Ok(NodeEnd::Done);
+            }
             let Some(estimate) = self.latest_estimate()? else {
+                // A fleet's drone on the ground hears its orders (a new sortie, or to leave)
+                // without estimates.
+                self.take_orders(autopilot)?;
                 // A bounded spin first: the next estimate usually comes within microseconds
                 // of the world's physics step; only then sleep on the event.
                 if self.estimates.spin(self.spin)? {
@@ -251,6 +321,11 @@ impl AutopilotNode {
                 } else {
                     silent += poll;
                     if silent >= idle {
+                        // A fleet's drone on the ground waits for as long as its world lives.
+                        if self.world_alive()? {
+                            silent = Duration::ZERO;
+                            continue;
+                        }
                         return Ok(NodeEnd::WorldSilent);
                     }
                 }
@@ -262,10 +337,58 @@ impl AutopilotNode {
             }
             self.last = Some(estimate.header.seq);
             progress.store(estimate.header.seq, Ordering::Relaxed);
-            if self.tick(autopilot, &estimate, clock)? {
+            if self.tick(autopilot, &estimate, clock)? && self.fleet.is_none() {
                 return Ok(NodeEnd::Done);
             }
         }
+    }
+
+    /// A fleet's drone: the fleet told it to leave.
+    fn leaving(&self) -> bool {
+        self.fleet.as_ref().is_some_and(|f| f.leaving)
+    }
+
+    /// A fleet's drone: whether its world node lives (else: no fleet, false).
+    fn world_alive(&self) -> Result<bool, NodeError> {
+        match (&self.fleet, self.drone) {
+            (Some(f), Some(i)) => Ok(f.watch.alive(&format!("world-{i}"))?),
+            _ => Ok(false),
+        }
+    }
+
+    /// A fleet's drone: carries out the orders received, in order (a sortie replaces the
+    /// autopilot with the sortie's: [`aps_sim::fleet::sortie_autopilot`]).
+    fn take_orders(&mut self, autopilot: &mut Autopilot) -> Result<(), NodeError> {
+        use aps_sim::fleet::Crew;
+        let Some(f) = &mut self.fleet else {
+            return Ok(());
+        };
+        while let Some(msg) = f.orders.try_recv()? {
+            for item in msg.items() {
+                match orderly(item) {
+                    Some(Orderly::Order(o)) => autopilot.order(o)?,
+                    Some(Orderly::Known(flower)) => f.known.push(flower),
+                    Some(Orderly::Sortie(range, from, home)) => {
+                        let sortie = aps_sim::fleet::Sortie {
+                            range,
+                            from,
+                            home,
+                            known: std::mem::take(&mut f.known),
+                        };
+                        let s = &f.sorties;
+                        *autopilot = aps_sim::fleet::sortie_autopilot(
+                            &s.vehicle,
+                            &s.settings,
+                            &s.field,
+                            &sortie,
+                        )?;
+                    }
+                    Some(Orderly::Leave) => f.leaving = true,
+                    None => self.refused += 1,
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The newest estimate received (older ones are superseded).
@@ -285,6 +408,11 @@ impl AutopilotNode {
         clock: &dyn Clock,
     ) -> Result<bool, NodeError> {
         let started = std::time::Instant::now();
+        // A fleet's orders come ahead of the estimate of the tick they come before.
+        self.take_orders(autopilot)?;
+        if self.leaving() {
+            return Ok(false);
+        }
         while let Some(c) = self.commands.try_recv()? {
             match command_from_msg(&c).map(|c| autopilot.command(c)) {
                 Some(Ok(())) => {}
@@ -292,11 +420,16 @@ impl AutopilotNode {
             }
         }
         let seq = estimate.header.seq;
-        // The frame of this tick, if the world took one (published before the estimate).
-        let mut frame_msg = None;
+        // The frame of this tick, if the world took one (published before the estimate, in
+        // as many messages as its detections fill).
+        let mut framed = false;
         while let Some(d) = self.detections.try_recv()? {
             if d.header.seq == seq {
-                frame_msg = Some(d);
+                if !framed {
+                    self.buf.clear();
+                    framed = true;
+                }
+                d.append_to(&mut self.buf);
             }
         }
         // Or its image (the newest is kept; one of an earlier tick is stale).
@@ -317,7 +450,7 @@ impl AutopilotNode {
                     pixels: i.payload(),
                 }),
             }),
-            None => frame_msg.as_ref().map(|d| d.frame(camera, &mut self.buf)),
+            None => framed.then(|| CameraFrame::of_detections(camera, &self.buf)),
         };
         // (Taken out of the node for the tick and put back after: no allocation.)
         let mut out = std::mem::take(&mut self.answer);
@@ -411,6 +544,9 @@ impl AutopilotNode {
         if let Some(plan) = out.plan() {
             self.plans
                 .send(PlanMsg::new(header, plan.points, plan.candidates))?;
+        }
+        if let Some(f) = &self.fleet {
+            f.crew.send(CrewMsg::new(header, autopilot, out))?;
         }
         self.fault_point(autopilot, flowers_done, Stage::EventsSent);
         let msg = motor_msg(header, out);
@@ -573,9 +709,16 @@ impl std::str::FromStr for Fault {
 /// The heartbeat thread: its own node (`autopilot-beat`), a beat every [`HEARTBEAT_PERIOD`]
 /// until `done`. A heartbeat that cannot start is reported and given up: the world then falls
 /// back to its answer deadline.
-fn beat(mission: u64, config: &BusConfig, progress: &AtomicU64, done: &AtomicBool) {
-    let sender = Bus::new(mission, "autopilot-beat", config).and_then(|bus| {
-        let s: Sender<HeartbeatMsg> = bus.sender(HEARTBEAT)?;
+fn beat(
+    mission: u64,
+    config: &BusConfig,
+    drone: Option<usize>,
+    progress: &AtomicU64,
+    done: &AtomicBool,
+) {
+    let name = format!("{}-beat", crate::world_node::autopilot_node_name(drone));
+    let sender = Bus::new(mission, &name, config).and_then(|bus| {
+        let s: Sender<HeartbeatMsg> = bus.sender(&drone_topic(drone, HEARTBEAT))?;
         Ok((bus, s))
     });
     let (_bus, sender) = match sender {

@@ -24,6 +24,7 @@
 pub mod autopilot_msg;
 pub mod autopilot_node;
 pub mod bus;
+pub mod fleet_msg;
 pub mod msg;
 pub mod records;
 pub mod world_node;

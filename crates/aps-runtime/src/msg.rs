@@ -23,7 +23,8 @@ use aps_core::camera::{CameraFrame, Detection};
 use aps_core::model::State;
 use nalgebra::{Point3, Vector3, Vector4};
 
-/// Most detections in one [`DetectionsMsg`].
+/// Most detections in one [`DetectionsMsg`] (a frame with more comes in several messages of
+/// its tick).
 pub const MAX_DETECTIONS: usize = 128;
 /// Most events in one [`EventsMsg`].
 pub const MAX_EVENTS: usize = 32;
@@ -174,6 +175,12 @@ impl DetectionsMsg {
     /// [`MAX_DETECTIONS`]).
     pub fn detections_into(&self, out: &mut Vec<Detection>) {
         out.clear();
+        self.append_to(out);
+    }
+
+    /// The detections, appended to `out` (a frame of more than [`MAX_DETECTIONS`] comes in
+    /// several messages of the same tick).
+    pub fn append_to(&self, out: &mut Vec<Detection>) {
         let n = (self.count as usize).min(MAX_DETECTIONS);
         out.extend(self.items[..n].iter().map(|d| Detection {
             id: d.id,

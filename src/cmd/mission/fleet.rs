@@ -1,20 +1,24 @@
-//! `aps mission --drones K`: a fleet's mission in process ([`aps::sim::fleet`]) and its outputs
+//! `aps mission --drones K`: a fleet's mission in process ([`aps::sim::fleet`]), or as the world
+//! node of K autopilot nodes (`aps node world --drones K`, [`aps::runtime::world_node::FleetLink`]),
+//! and its outputs
 //! (the fleet's table or JSON summary, summary.json, field.svg with one colour per drone,
 //! mission.toml, and mission.mcap with one topic prefix per drone: [`aps::sim::log::McapLogger::fleet`]).
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 
 use aps::config::MissionConfig;
 use aps::core::clock::{Clock, MonotonicClock};
 use aps::core::flowers::FieldBounds;
-use aps::sim::fleet::{FleetMission, FleetSettings};
-use aps::sim::mission::{Event, FlowerOutcome, MissionEnd, MissionObserver, Sample};
+use aps::core::vehicle::Vehicle;
+use aps::runtime::world_node::{ClockMode, FleetLink, WorldNode, fleet_nodes};
+use aps::sim::fleet::{FleetMission, FleetPilot, FleetSettings};
+use aps::sim::mission::{Event, FlowerOutcome, MissionEnd, MissionError, MissionObserver, Sample};
 use aps::sim::summary::FleetSummary;
 use aps::svg::{Plot, Series, Style};
 
 use super::run::{
-    Outputs, Tee, field_outline, outcome_series, prepare, progress_bar, stop_on_interrupt,
-    write_log,
+    Flight, Outputs, Prepared, Tee, field_outline, outcome_series, prepare, progress_bar,
+    stop_on_interrupt, write_log,
 };
 
 /// Colours of the drones' paths, in turn.
@@ -71,6 +75,8 @@ pub struct FleetRun {
     pub fleet: FleetSettings,
     /// Where and how the outputs are written.
     pub outputs: Outputs,
+    /// How it is flown: in process, or as the world node of autopilot nodes (one per drone).
+    pub flight: Flight,
 }
 
 /// Flies a fleet's mission and writes its outputs; returns the summary (`None` for a dry
@@ -81,7 +87,78 @@ pub fn run(r: FleetRun) -> Result<Option<FleetSummary>> {
     // mission is built here, and flown below.
     let clock = MonotonicClock::new();
     let t_wall = clock.now();
-    let mission = FleetMission::new(&p.vehicle, &p.map, &p.settings, &r.fleet)?;
+    match &r.flight {
+        Flight::InProcess => {
+            let mission = FleetMission::new(&p.vehicle, &p.map, &p.settings, &r.fleet)?;
+            fly_and_write(mission, p, &r, &clock, t_wall)
+        }
+        Flight::World {
+            mission,
+            bus,
+            deadline,
+            connect,
+            failsafe,
+            recorder,
+            clock: mode,
+            spin,
+        } => {
+            if *recorder {
+                bail!(
+                    "a fleet's world node writes mission.mcap itself: drop --recorder (aps launch --drones K starts no recorder)"
+                );
+            }
+            if *mode != ClockMode::LockStep {
+                bail!(
+                    "a fleet flies over the bus in lock step only for now: drop --clock real-time (or fly one drone)"
+                );
+            }
+            if p.settings.autopilot.perception == aps::autopilot::Perception::Images {
+                bail!(
+                    "a fleet over the bus flies with perception = true or a known map for now: camera images go to one autopilot node only; fly `aps mission --drones K` for images"
+                );
+            }
+            let vehicle = Vehicle::new(p.vehicle.clone())?;
+            let ground = aps::sim::mission::take_off(&p.map, &p.settings)?.0.start.z;
+            let period = p.settings.autopilot.pilot.tracker.period();
+            let nodes = fleet_nodes(*mission, bus, *failsafe, r.fleet.drones, *spin)?;
+            for (i, n) in nodes.iter().enumerate() {
+                crate::cmd::report_clean_up(n.bus(), &format!("world-{i}"));
+            }
+            let mut nodes: Vec<Option<WorldNode>> = nodes.into_iter().map(Some).collect();
+            let fleet =
+                FleetMission::with_pilots(&vehicle, &p.map, &p.settings, &r.fleet, |i, a| {
+                    let node = nodes.get_mut(i).and_then(Option::take).ok_or_else(|| {
+                        MissionError::Setting {
+                            setting: "drones",
+                            message: format!("no world node for drone {i}"),
+                        }
+                    })?;
+                    Ok(FleetLink::new(
+                        node,
+                        &a,
+                        (period, vehicle.clone(), ground),
+                        *deadline,
+                        *connect,
+                    ))
+                })?;
+            fly_and_write(fleet, p, &r, &clock, t_wall)
+        }
+    }
+}
+
+/// Flies `mission` (prepared as `p`) and writes its outputs; returns the summary (`None` for a
+/// dry run).
+fn fly_and_write<P>(
+    mission: FleetMission<P>,
+    p: Prepared,
+    r: &FleetRun,
+    clock: &MonotonicClock,
+    t_wall: std::time::Duration,
+) -> Result<Option<FleetSummary>>
+where
+    P: FleetPilot,
+    P::Error: From<MissionError> + std::error::Error + Send + Sync + 'static,
+{
     let valid = format!(
         "configuration, vehicle, map and fleet are valid: {} drones, {} flowers over {} m × {} m",
         r.fleet.drones,
@@ -110,14 +187,14 @@ pub fn run(r: FleetRun) -> Result<Option<FleetSummary>> {
             |logger| {
                 let s = {
                     let mut tee = Tee(logger, &mut rec);
-                    mission.fly(&clock, t_wall, Some(&stop), &mut tee)?
+                    mission.fly(clock, t_wall, Some(&stop), &mut tee)?
                 };
                 logger.metadata("aps.fleet", &[("json", serde_json::to_string(&s)?)]);
                 Ok(s)
             },
         )?
     } else {
-        mission.fly(&clock, t_wall, Some(&stop), &mut rec)?
+        mission.fly(clock, t_wall, Some(&stop), &mut rec)?
     };
     if let Some(p) = &rec.progress {
         p.finish_and_clear();

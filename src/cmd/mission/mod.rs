@@ -66,8 +66,9 @@ pub struct MissionArgs {
     /// Check the configuration, vehicle and map, print the effective configuration, do not fly.
     #[arg(long)]
     pub dry_run: bool,
-    /// Fly a fleet of this many drones (in process): the field cut into strips, one per drone,
-    /// each from its own pad; summary.json is the fleet's, mission.mcap has one topic prefix per drone (/drone0, /drone1, ...).
+    /// Fly a fleet of this many drones: the field cut into strips, one per drone, each from its
+    /// own pad; summary.json is the fleet's, mission.mcap has one topic prefix per drone
+    /// (/drone0, /drone1, ...). `aps launch --drones K` flies each autopilot as a process.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
     pub drones: Option<u32>,
     /// With --drones: the least distance between neighbouring launch pads (m).
@@ -113,6 +114,7 @@ pub fn run(a: MissionArgs) -> Result<ExitCode> {
 /// Runs the mission of `a` as `flight` says, writes its outputs, and says how it ended.
 pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
     let config = config_of(&a)?;
+    let fleet = fleet_settings(&a);
     let outputs = run::Outputs {
         out: a.out,
         force: a.force,
@@ -127,24 +129,12 @@ pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
             "[mission.autopilot.battery] capacity_wh is modelled in process only for now: fly it with `aps mission` (the nodes' estimate message carries no state of charge)"
         );
     }
-    if let Some(drones) = a.drones {
-        if !matches!(flight, run::Flight::InProcess) {
-            anyhow::bail!(
-                "--drones flies a fleet in process only for now: use `aps mission --drones {drones}` (aps launch and the nodes fly one drone)"
-            );
-        }
-        let defaults = aps::sim::fleet::FleetSettings::default();
-        let fleet = aps::sim::fleet::FleetSettings {
-            drones: drones as usize,
-            pad_spacing: a.pad_spacing.unwrap_or(defaults.pad_spacing),
-            separation: a.separation.unwrap_or(defaults.separation),
-            margin: a.margin.unwrap_or(defaults.margin),
-            lose: a.lose,
-        };
+    if let Some(fleet) = fleet {
         let summary = fleet::run(fleet::FleetRun {
             config,
             fleet,
             outputs,
+            flight,
         })?;
         return match summary {
             Some(s) => exit_code(&s.end),
@@ -164,6 +154,18 @@ pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
         return Ok(ExitCode::from(5));
     }
     exit_code(&summary.end)
+}
+
+/// The fleet `--drones` and its options ask for, if any.
+pub fn fleet_settings(a: &MissionArgs) -> Option<aps::sim::fleet::FleetSettings> {
+    let defaults = aps::sim::fleet::FleetSettings::default();
+    Some(aps::sim::fleet::FleetSettings {
+        drones: a.drones? as usize,
+        pad_spacing: a.pad_spacing.unwrap_or(defaults.pad_spacing),
+        separation: a.separation.unwrap_or(defaults.separation),
+        margin: a.margin.unwrap_or(defaults.margin),
+        lose: a.lose,
+    })
 }
 
 /// `--perception`'s value: one of the perception modes' names.

@@ -1,6 +1,7 @@
 //! [`BusLink`]: the autopilot node at the other end of the bus as what answers the world's
 //! ticks ([`aps_sim::step::Answer`]), with the failsafe that answers while it is lost.
 
+use std::ops::DerefMut;
 use std::time::Duration;
 
 use aps_autopilot::{Command, Tick};
@@ -8,19 +9,21 @@ use aps_core::camera::CameraFrame;
 use aps_core::clock::Clock;
 use aps_core::vehicle::Vehicle;
 use aps_sim::failsafe::FailsafeFlight;
-use aps_sim::mission::{Sensed, SimSide};
+use aps_sim::mission::Sensed;
 use aps_sim::step::{Answer, Answered};
 
 use super::{ClockMode, Pace, RuntimeError, WorldNode};
 use crate::autopilot_msg::{command_code, read_motor_msg};
 use crate::bus::BusError;
-use crate::msg::{CommandMsg, DetectionsMsg, EstimateMsg, Header, ImageHeader, MotorMsg};
+use crate::msg::{
+    CommandMsg, DetectionsMsg, EstimateMsg, Header, ImageHeader, MAX_DETECTIONS, MotorMsg,
+};
 
 /// The autopilot node at the other end of the bus as what answers the world's ticks: it
 /// publishes each tick's camera frame and estimate and puts the node's answer (its events, plan
 /// and motor command) into the tick; while the autopilot is lost, the failsafe answers.
-pub(super) struct BusLink<'n> {
-    node: &'n mut WorldNode,
+pub(super) struct BusLink<W> {
+    node: W,
     deadline: Duration,
     connect: Duration,
     /// The pilot period (s).
@@ -38,6 +41,9 @@ pub(super) struct BusLink<'n> {
     repace: Option<MotorMsg>,
     /// The failsafe, while it has the vehicle.
     failsafe: Option<Holding>,
+    /// An autopilot that answers while the failsafe has the vehicle takes it back (a
+    /// restarted node); a fleet's lost drone stays lost.
+    hand_back: bool,
 }
 
 /// The failsafe while it has the vehicle: its flight, the tick it took over at and when (wall
@@ -64,7 +70,16 @@ impl WorldNode {
         };
         if let Some(f) = frame {
             match (f.image, &self.images) {
-                (None, _) => self.detections.send(DetectionsMsg::new(h, f.detections))?,
+                (None, _) => {
+                    // A frame's detections in as many messages as they fill (at least one:
+                    // a frame with none is a frame too).
+                    let mut parts = f.detections.chunks(MAX_DETECTIONS);
+                    let first = parts.next().unwrap_or(&[]);
+                    self.detections.send(DetectionsMsg::new(h, first))?;
+                    for part in parts {
+                        self.detections.send(DetectionsMsg::new(h, part))?;
+                    }
+                }
                 (Some(img), Some(images)) => {
                     let side = u32::try_from(img.side)
                         .map_err(|_| BusError(format!("an image of {} pixels a side", img.side)))?;
@@ -90,10 +105,12 @@ impl WorldNode {
     }
 }
 
-impl<'n> BusLink<'n> {
+impl<W: DerefMut<Target = WorldNode>> BusLink<W> {
+    /// The link through `node` to its autopilot, for a vehicle of `(period, vehicle, ground)`:
+    /// the pilot period (s), the vehicle and the ground's height at take-off (m).
     pub(super) fn new(
-        node: &'n mut WorldNode,
-        sim: &SimSide,
+        node: W,
+        (period, vehicle, ground): (f64, Vehicle, f64),
         deadline: Duration,
         connect: Duration,
     ) -> Self {
@@ -102,9 +119,9 @@ impl<'n> BusLink<'n> {
             node,
             deadline,
             connect,
-            period: sim.period(),
-            vehicle: sim.vehicle().clone(),
-            ground: sim.ground(),
+            period,
+            vehicle,
+            ground,
             start: CommandMsg {
                 header: Header {
                     mission,
@@ -118,7 +135,24 @@ impl<'n> BusLink<'n> {
             pace: None,
             repace: None,
             failsafe: None,
+            hand_back: true,
         }
+    }
+
+    /// Whether the failsafe has the vehicle, and its flight.
+    pub(super) fn failsafe(&self) -> Option<&FailsafeFlight> {
+        self.failsafe.as_ref().map(|h| &h.flight)
+    }
+
+    /// A lost autopilot stays lost: an answer while the failsafe has the vehicle is not taken
+    /// (a fleet's drone, whose part the others take over), and the failsafe runs in lock step.
+    pub(super) fn never_hand_back(&mut self) {
+        self.hand_back = false;
+    }
+
+    /// The world node's ports.
+    pub(super) fn node(&self) -> &WorldNode {
+        &self.node
     }
 
     /// The answer of tick `seq` while the autopilot is linked: the node's motor command, its
@@ -162,7 +196,7 @@ impl<'n> BusLink<'n> {
                             deadline: self.deadline,
                             waited: silent,
                         })
-                    } else if !node.bus.alive("autopilot")? {
+                    } else if !node.bus.alive(&node.autopilot)? {
                         Err(RuntimeError::AutopilotDead {
                             tick: seq,
                             time: sensed.time,
@@ -214,14 +248,18 @@ impl<'n> BusLink<'n> {
             reaction,
         )?;
         let p0 = took.hold;
-        eprintln!(
-            "failsafe: {}; noticed {:.1} ms after; holding ({:.2}, {:.2}, {:.2})",
+        let who = self
+            .node
+            .drone
+            .map_or(String::new(), |i| format!("drone {i}: "));
+        crate::say(&format!(
+            "{who}failsafe: {}; noticed {:.1} ms after; holding ({:.2}, {:.2}, {:.2})",
             took.reason,
             reaction.as_secs_f64() * 1e3,
             p0.x,
             p0.y,
             p0.z
-        );
+        ));
         answered.took_over = Some(took);
         self.failsafe = Some(Holding {
             flight,
@@ -249,6 +287,9 @@ impl<'n> BusLink<'n> {
         };
         // The failsafe's own commands (no events, no plan), unless an autopilot answers.
         answered.landing = h.flight.command(sensed, tick)?;
+        if !self.hand_back {
+            return Ok(());
+        }
         let since = sensed.time - h.flight.lost_at();
         // Real time: wait for the wall clock to reach this tick, taking an autopilot's answer
         // to it if one comes meanwhile.
@@ -272,7 +313,7 @@ impl<'n> BusLink<'n> {
     }
 }
 
-impl Answer for BusLink<'_> {
+impl<W: DerefMut<Target = WorldNode>> Answer for BusLink<W> {
     type Error = RuntimeError;
 
     fn answer(

@@ -14,6 +14,7 @@ use std::time::Duration;
 
 use crate::autopilot_msg::event_from_item;
 use crate::bus::{Bus, BusError, DEFAULT_SPIN, ImageSender, Receiver, Sender, TickTimes, Waiter};
+use crate::fleet_msg::{CREW, CrewMsg, ORDERS, OrdersMsg, drone_topic};
 use crate::msg::{
     COMMANDS, CommandMsg, DETECTIONS, DetectionsMsg, ESTIMATES, EVENTS, EstimateMsg, EventsMsg,
     HEARTBEAT, HEARTBEAT_DEADLINE, Header, HeartbeatMsg, IMAGES, MOTORS, MotorMsg, PLAN, PlanMsg,
@@ -26,8 +27,19 @@ use aps_core::clock::MonotonicClock;
 use aps_sim::mission::{MissionEnd, MissionError, MissionObserver, Sensed, SimSide};
 use aps_sim::step::Drone;
 
+mod fleet;
 mod link;
+pub use fleet::{FleetLink, fleet_nodes};
 use link::BusLink;
+
+/// The node name of drone `drone`'s autopilot (`autopilot-<i>`), or the single drone's
+/// (`autopilot`).
+pub fn autopilot_node_name(drone: Option<usize>) -> String {
+    match drone {
+        Some(i) => format!("autopilot-{i}"),
+        None => "autopilot".to_string(),
+    }
+}
 
 /// How many take-off offers an autopilot may answer without taking off before the world gives
 /// up on it ([`RuntimeError::NoTakeOff`]): an idle tick answers only the few offers that
@@ -178,7 +190,23 @@ pub struct WorldNode {
     spin: Duration,
     /// Each lock-step tick's round trip (estimate sent → motor command received), if asked.
     round_trips: Option<TickTimes>,
+    /// The autopilot's node name (`autopilot`, or a fleet's `autopilot-<i>`).
+    autopilot: String,
+    /// The drone of a fleet whose autopilot this is, if it is one.
+    drone: Option<usize>,
+    /// A fleet's drone: its autopilot's broadcasts and the fleet's orders to it.
+    fleet: Option<(Receiver<CrewMsg>, Sender<OrdersMsg>)>,
+    /// How long an autopilot may go without a beat before it is taken for hung.
+    hang_after: Duration,
 }
+
+/// How long a fleet's autopilot may go without a heartbeat before it is taken for hung
+/// (a single drone's: [`HEARTBEAT_DEADLINE`]). A fleet's lost drone stays lost, and K + 1
+/// processes share the machine's cores: a beat late by tens of milliseconds under load
+/// (seen with one autopilot on a loaded machine) must not cost the fleet a drone. A dead
+/// process is still noticed within about 10 ms (its node is gone), and one that beats but
+/// never answers after the answer deadline.
+pub const FLEET_HANG: Duration = Duration::from_secs(1);
 
 impl std::fmt::Debug for WorldNode {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -191,24 +219,51 @@ impl std::fmt::Debug for WorldNode {
 impl WorldNode {
     /// The ports on `bus`; `failsafe` says what to do when the autopilot is lost.
     pub fn new(bus: Bus, failsafe: Failsafe) -> Result<Self, RuntimeError> {
+        Self::for_drone(bus, failsafe, None)
+    }
+
+    /// The ports of drone `drone` of a fleet on `bus` (its topics, `drone<i>/…`:
+    /// [`drone_topic`]; its autopilot node, `autopilot-<i>`), or the single drone's (`None`).
+    pub fn for_drone(
+        bus: Bus,
+        failsafe: Failsafe,
+        drone: Option<usize>,
+    ) -> Result<Self, RuntimeError> {
+        let t = |topic: &str| drone_topic(drone, topic);
         Ok(Self {
-            estimates: bus.sender(ESTIMATES)?,
-            detections: bus.sender(DETECTIONS)?,
+            estimates: bus.sender(&t(ESTIMATES))?,
+            detections: bus.sender(&t(DETECTIONS))?,
             images: None,
-            commands: bus.sender(COMMANDS)?,
-            motors: bus.receiver(MOTORS)?,
-            events: bus.receiver(EVENTS)?,
-            plans: bus.receiver(PLAN)?,
+            commands: bus.sender(&t(COMMANDS))?,
+            motors: bus.receiver(&t(MOTORS))?,
+            events: bus.receiver(&t(EVENTS))?,
+            plans: bus.receiver(&t(PLAN))?,
             mission: bus.mission(),
             clock: ClockMode::LockStep,
-            heartbeats: bus.receiver(HEARTBEAT)?,
+            heartbeats: bus.receiver(&t(HEARTBEAT))?,
             waiter: Waiter::new()?,
             beat: std::cell::Cell::new(None),
             spin: DEFAULT_SPIN,
             round_trips: None,
+            autopilot: autopilot_node_name(drone),
+            fleet: match drone {
+                Some(_) => Some((bus.receiver(&t(CREW))?, bus.sender(&t(ORDERS))?)),
+                None => None,
+            },
+            hang_after: if drone.is_some() {
+                FLEET_HANG
+            } else {
+                HEARTBEAT_DEADLINE
+            },
+            drone,
             bus,
             failsafe,
         })
+    }
+
+    /// The bus it is on.
+    pub fn bus(&self) -> &Bus {
+        &self.bus
     }
 
     /// Spins for up to `spin` for the autopilot's answer before sleeping on its event
@@ -271,7 +326,12 @@ impl WorldNode {
             self.images = Some(self.bus.image_sender(IMAGES, bytes)?);
         }
         sim.start(observer);
-        let link = BusLink::new(self, sim, deadline, connect);
+        let link = BusLink::new(
+            self,
+            (sim.period(), sim.vehicle().clone(), sim.ground()),
+            deadline,
+            connect,
+        );
         let mut drones = [Drone::new(link, Tick::with_capacity(64, 0))];
         let clock = MonotonicClock::new();
         loop {
@@ -343,7 +403,8 @@ impl WorldNode {
 
     /// The motor command answering tick `seq` (older answers are dropped). It sleeps on the
     /// answer and the autopilot's heartbeat at once (a WaitSet); with `check_alive`, an
-    /// autopilot that stops beating for [`HEARTBEAT_DEADLINE`] (hung, stopped, dead) is lost,
+    /// autopilot that stops beating for [`HEARTBEAT_DEADLINE`] (a fleet's drone: [`FLEET_HANG`];
+    /// hung, stopped, dead) is lost,
     /// and one whose process is gone is noticed within about 10 ms. An autopilot that beats
     /// but does not answer (a long solve) is waited for up to `deadline`.
     fn answer(
@@ -378,13 +439,13 @@ impl WorldNode {
                     .beat
                     .get()
                     .map(|b| now - b)
-                    .filter(|&q| q > HEARTBEAT_DEADLINE);
+                    .filter(|&q| q > self.hang_after);
                 // Every 10 ms, and at once when the beats have gone stale: a killed process
                 // stops beating before its exit is complete, and it is told dead, not hung,
                 // if it is gone by the time its silence is noticed.
                 let dead = (stale.is_some() || now - checked >= Duration::from_millis(10)) && {
                     checked = now;
-                    !self.bus.alive("autopilot")?
+                    !self.bus.alive(&self.autopilot)?
                 };
                 if stale.is_some() || dead {
                     // One more look: it may have answered just before it went.
@@ -416,7 +477,7 @@ impl WorldNode {
             }
             let mut timeout = (deadline - waited).min(Duration::from_millis(10));
             if check_alive && let Some(b) = self.beat.get() {
-                timeout = timeout.min((b + HEARTBEAT_DEADLINE).saturating_duration_since(now));
+                timeout = timeout.min((b + self.hang_after).saturating_duration_since(now));
             }
             // A bounded spin first (an answer within microseconds is seen at once), then sleep.
             if self

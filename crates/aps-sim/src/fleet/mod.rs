@@ -80,6 +80,8 @@
 //! are 2d apart, or a zone lies between them). The fleet's end is completed when every drone
 //! not lost completed; the lost drone's own end (`failsafe`) is in its summary.
 
+mod crew;
+mod layout;
 mod rebalance;
 mod shares;
 mod takeover;
@@ -89,7 +91,7 @@ use std::collections::{BTreeSet, VecDeque};
 
 use nalgebra::Point3;
 
-use aps_autopilot::{Autopilot, Command, MissionArea};
+use aps_autopilot::Autopilot;
 use aps_control::qfcp::rest_state;
 use aps_core::clock::Clock;
 use aps_core::flowers::{FieldBounds, Flower, FlowerMap};
@@ -98,16 +100,18 @@ use aps_core::vehicle::{Vehicle, VehicleSpec};
 use crate::SimError;
 use crate::event::{Event, MissionObserver};
 use crate::settings::{MissionError, MissionSettings};
-use crate::setup::take_off;
 use crate::side::SimSide;
 use crate::step::{Drone, Lockstep};
 use crate::summary::{FleetSummary, MissionEnd};
 use crate::world::World;
 
 use crate::failsafe::Failsafe;
+pub use crew::{Crew, FleetPilot, Order, Sortie, sortie_autopilot};
+use layout::Layout;
+pub use layout::first_autopilot;
 pub use shares::{Share, equal_strips, strips};
-pub use takeover::{LoseDrone, Pilot};
-use takeover::{LostPilot, Task, takeover_waves};
+pub use takeover::{LoseDrone, LostPilot, Pilot};
+use takeover::{Task, takeover_waves};
 
 /// Settings of a fleet (with the [`MissionSettings`] every drone shares).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -189,10 +193,12 @@ impl FleetSettings {
 }
 
 /// A fleet's mission in progress (see the module docs): the drones in lock step
-/// ([`Lockstep`]) and the waves still to fly.
+/// ([`Lockstep`]) and the waves still to fly. Its pilots are [`Pilot`]s in process
+/// ([`Self::new`]), or any [`FleetPilot`] ([`Self::with_pilots`]: the autopilots of a fleet's
+/// processes over the bus).
 #[derive(Debug)]
-pub struct FleetMission {
-    lockstep: Lockstep<Pilot>,
+pub struct FleetMission<P = Pilot> {
+    lockstep: Lockstep<P>,
     vehicle: Vehicle,
     settings: MissionSettings,
     fleet: FleetSettings,
@@ -222,51 +228,54 @@ pub struct FleetMission {
 
 impl FleetMission {
     /// Builds and checks a fleet's mission over the true flowers of `map`, `fleet.drones`
-    /// vehicles of `vehicle` (see the module docs).
+    /// vehicles of `vehicle` (see the module docs), each flown by an autopilot in this process.
     pub fn new(
         vehicle: &impl VehicleSpec,
         map: &FlowerMap,
         settings: &MissionSettings,
         fleet: &FleetSettings,
     ) -> Result<Self, MissionError> {
-        settings.validate()?;
-        fleet.validate()?;
+        Self::with_pilots(vehicle, map, settings, fleet, |_, a| {
+            Ok(Pilot::Autopilot(Box::new(a)))
+        })
+    }
+}
+
+impl<P: FleetPilot> FleetMission<P>
+where
+    P::Error: From<MissionError>,
+{
+    /// [`FleetMission::new`] with pilots of one's own: `pilot(i, autopilot)` makes drone `i`'s
+    /// pilot from the autopilot of its first flight ([`first_autopilot`]; e.g. the link to an
+    /// autopilot node that built the same, keeping what it needs to know of it).
+    pub fn with_pilots(
+        vehicle: &impl VehicleSpec,
+        map: &FlowerMap,
+        settings: &MissionSettings,
+        fleet: &FleetSettings,
+        mut pilot: impl FnMut(usize, Autopilot) -> Result<P, MissionError>,
+    ) -> Result<Self, MissionError> {
         let vehicle = vehicle.checked().map_err(SimError::from)?.into_owned();
         let period = settings.autopilot.pilot.tracker.period();
-        let (area, _) = take_off(map, settings)?;
-        let perception = settings.autopilot.perception.is_on();
-        let shares = if perception {
-            // The flowers are not known onboard: strips of equal width.
-            equal_strips(&area.field, area.start, fleet.drones, fleet.pad_spacing)?
-        } else {
-            strips(map, &area.field, area.start, fleet)?
-        };
-        let starts: Vec<_> = shares
+        let layout = Layout::new(map, settings, fleet)?;
+        let starts: Vec<_> = layout
+            .shares
             .iter()
             .map(|s| rest_state([s.pad.x, s.pad.y, s.pad.z.max(0.05)]))
             .collect();
         let (sim, _) = SimSide::fleet(&vehicle, map, settings, period, &starts, fleet.separation)?;
-        // The boundaries between strips, and (perception) the zones about them.
-        let bounds: Vec<f64> = shares.iter().skip(1).map(|s| s.strip.0).collect();
-        if perception {
-            check_zones(&shares, fleet)?;
-        }
         let mut drones = Vec::with_capacity(fleet.drones);
-        for (i, share) in shares.iter().enumerate() {
-            let mut a = autopilot(
-                &vehicle,
-                settings,
-                &area.field,
-                share.interior,
-                (share.pad, share.pad),
-                &share.flowers,
-            )?;
-            if perception {
-                zones::keep_to(&mut a, i, &bounds, fleet.buffer())?;
-            }
+        for i in 0..layout.shares.len() {
+            let a = layout.first_autopilot(&vehicle, settings, fleet, i)?;
             let tick = a.new_tick();
-            drones.push(Drone::new(Pilot::Autopilot(Box::new(a)), tick));
+            drones.push(Drone::new(pilot(i, a)?, tick));
         }
+        let Layout {
+            field,
+            shares,
+            perception,
+            ..
+        } = layout;
         let owned = shares
             .iter()
             .map(|s| s.flowers.iter().chain(&s.border).copied().collect())
@@ -296,7 +305,7 @@ impl FleetMission {
             vehicle,
             settings: settings.clone(),
             fleet: *fleet,
-            field: area.field,
+            field,
             shares,
             wave: 1,
             queue,
@@ -315,8 +324,8 @@ impl FleetMission {
     pub fn start(&mut self, observer: &mut dyn MissionObserver) -> Result<(), MissionError> {
         self.lockstep.sim.start(observer);
         for d in &mut self.lockstep.drones {
-            if let Some(a) = d.answerer_mut().autopilot_mut() {
-                a.command(Command::Start)?;
+            if let Some(a) = d.answerer_mut().crew_mut() {
+                a.order(Order::Start)?;
             }
         }
         Ok(())
@@ -331,9 +340,10 @@ impl FleetMission {
         clock: &dyn Clock,
         stop: bool,
         observer: &mut dyn MissionObserver,
-    ) -> Result<Option<MissionEnd>, MissionError> {
+    ) -> Result<Option<MissionEnd>, P::Error> {
         self.lose_if_due()?;
         let end = self.lockstep.step(clock, stop, observer)?;
+        self.notice_loss();
         self.share_visits()?;
         self.tell_wreck()?;
         self.share_lost_part()?;
@@ -370,14 +380,31 @@ impl FleetMission {
         let i = lose.drone;
         let sim = &self.lockstep.sim;
         let failsafe = LostPilot::new(sim.vehicle(), Failsafe::default(), sim.ground(), lose.at);
-        let tick = self.lockstep.drones[i].last_tick().clone();
         // A perception drone that had flown its strip leaves nothing to take over (with a
         // known map its band may be left: the takeover flies what is not done).
         let done = self.settings.autopilot.perception.is_on()
             && sim.ended(i) == Some(&MissionEnd::Completed);
-        self.lockstep.drones[i] = Drone::new(Pilot::Lost(Box::new(failsafe)), tick);
+        self.lockstep.drones[i].answerer_mut().lose(failsafe)?;
         self.lost = Some((i, done));
         Ok(())
+    }
+
+    /// A drone whose autopilot was lost of itself (its process died or hung: the world's
+    /// failsafe flies its vehicle) is the lost drone, as one lost on purpose is; the fleet
+    /// takes over the part of one such drone (a second one lost is landed by the failsafe,
+    /// and its part is left).
+    fn notice_loss(&mut self) {
+        if self.lost.is_some() {
+            return;
+        }
+        if let Some(i) = self
+            .lockstep
+            .drones
+            .iter()
+            .position(|d| d.answerer().crew().is_none())
+        {
+            self.lost = Some((i, false));
+        }
     }
 
     /// Once the lost drone's failsafe has it: every live drone keeps `separation` + `margin`
@@ -396,8 +423,8 @@ impl FleetMission {
         };
         let clear = self.fleet.separation + self.fleet.margin;
         for d in &mut self.lockstep.drones {
-            if let Some(a) = d.answerer_mut().autopilot_mut() {
-                a.keep_out(wreck, clear)?;
+            if let Some(a) = d.answerer_mut().crew_mut() {
+                a.order(Order::KeepOut(wreck, clear))?;
             }
         }
         Ok(())
@@ -521,24 +548,30 @@ impl FleetMission {
             } else {
                 pad
             };
-            let mut a = autopilot(
-                &self.vehicle,
-                &self.settings,
-                &self.field,
-                task.range,
-                (from, home),
-                &known,
-            )?;
-            if let Some(wreck) = self.wreck() {
-                a.keep_out(wreck, self.fleet.separation + self.fleet.margin)?;
+            let sortie = Sortie {
+                range: task.range,
+                from,
+                home,
+                known,
+            };
+            let wreck = self.wreck();
+            let clear = self.fleet.separation + self.fleet.margin;
+            let pilot = self.lockstep.drones[i].answerer_mut();
+            pilot.fly(&self.vehicle, &self.settings, &self.field, &sortie)?;
+            let a = pilot.crew_mut().ok_or_else(|| MissionError::Setting {
+                setting: "drones",
+                message: format!("drone {i} has no autopilot to fly its next flight with"),
+            })?;
+            if let Some(wreck) = wreck {
+                a.order(Order::KeepOut(wreck, clear))?;
             }
             for &(id, from, to) in &task.zones {
-                a.add_zone(id, from, to)?;
+                a.order(Order::AddZone { id, from, to })?;
             }
             for p in &self.visited {
-                a.peer_visited(*p)?;
+                a.order(Order::PeerVisited(*p))?;
             }
-            a.command(Command::Start)?;
+            a.order(Order::Start)?;
             observer.drone(i);
             observer.event(
                 self.lockstep.world().time(),
@@ -549,8 +582,6 @@ impl FleetMission {
                     takeover_of: task.takeover_of,
                 },
             );
-            let tick = a.new_tick();
-            self.lockstep.drones[i] = Drone::new(Pilot::Autopilot(Box::new(a)), tick);
             self.lockstep.sim.relaunch(i)?;
             any = true;
         }
@@ -569,7 +600,7 @@ impl FleetMission {
         let perception = self.settings.autopilot.perception.is_on();
         self.broadcast.clear();
         for (i, d) in self.lockstep.drones().iter().enumerate() {
-            let Some(a) = d.answerer().autopilot() else {
+            let Some(a) = d.answerer().crew() else {
                 continue;
             };
             for e in d.last_tick().events() {
@@ -580,8 +611,8 @@ impl FleetMission {
                 {
                     if !perception {
                         self.done.insert(candidate);
-                    } else if let Some(c) = a.map().get(candidate) {
-                        self.broadcast.push((i, c.position));
+                    } else if let Some(at) = a.pinned(candidate) {
+                        self.broadcast.push((i, at));
                     }
                 }
             }
@@ -589,8 +620,8 @@ impl FleetMission {
         for &(from, at) in &self.broadcast {
             self.visited.push(at);
             for (j, d) in self.lockstep.drones.iter_mut().enumerate() {
-                if let (true, Some(a)) = (j != from, d.answerer_mut().autopilot_mut()) {
-                    a.peer_visited(at)?;
+                if let (true, Some(a)) = (j != from, d.answerer_mut().crew_mut()) {
+                    a.order(Order::PeerVisited(at))?;
                 }
             }
         }
@@ -630,7 +661,7 @@ impl FleetMission {
     }
 
     /// The drones.
-    pub fn drones(&self) -> &[Drone<Pilot>] {
+    pub fn drones(&self) -> &[Drone<P>] {
         self.lockstep.drones()
     }
 
@@ -643,54 +674,6 @@ impl FleetMission {
     pub fn world_mut(&mut self) -> &mut World {
         self.lockstep.world_mut()
     }
-}
-
-/// A perception fleet's zones fit its strips: each strip at least 4d wide (d = separation/2 +
-/// margin), so that its pad lies outside the zones at its sides and they do not overlap.
-fn check_zones(shares: &[Share], fleet: &FleetSettings) -> Result<(), MissionError> {
-    let need = 4.0 * fleet.buffer();
-    match shares.iter().find(|s| s.strip.1 - s.strip.0 < need) {
-        Some(s) if shares.len() > 1 => Err(MissionError::Setting {
-            setting: "drones",
-            message: format!(
-                "the strip x ∈ [{:.2}, {:.2}] m is narrower than the {need:.2} m its boundary zones need (4 × (separation/2 + margin), separation {} m, margin {} m); use fewer drones",
-                s.strip.0, s.strip.1, fleet.separation, fleet.margin
-            ),
-        }),
-        _ => Ok(()),
-    }
-}
-
-/// The autopilot of a drone flying `range` (x from, x to) of the field's whole width over
-/// `known` from `from` (on the ground) to its `pad`: its field is the range (the planner's end of the row is
-/// the range's end; the survey covers it) and, with perception, so is its claim.
-fn autopilot(
-    vehicle: &Vehicle,
-    settings: &MissionSettings,
-    field: &FieldBounds,
-    range: (f64, f64),
-    (from, pad): (Point3<f64>, Point3<f64>),
-    known: &[Flower],
-) -> Result<Autopilot, MissionError> {
-    let own = FieldBounds {
-        x_min: range.0,
-        x_max: range.1,
-        ..*field
-    };
-    let area = MissionArea {
-        field: own,
-        start: from,
-        end: pad,
-        claim: settings.autopilot.perception.is_on().then_some(own),
-    };
-    Ok(Autopilot::new(
-        vehicle,
-        settings.autopilot.clone(),
-        settings.onboard_camera(),
-        area,
-        known,
-        &rest_state([from.x, from.y, from.z.max(0.05)]),
-    )?)
 }
 
 /// Flies a fleet's mission over the true flowers of `map` to its end (see the module docs):
@@ -708,7 +691,10 @@ pub fn fly_fleet(
     FleetMission::new(vehicle, map, settings, fleet)?.fly(clock, t_wall, stop, observer)
 }
 
-impl FleetMission {
+impl<P: FleetPilot> FleetMission<P>
+where
+    P::Error: From<MissionError>,
+{
     /// Flies the mission to its end (start, steps, finish; see [`fly_fleet`]): `t_wall`
     /// (`clock`'s) is when its wall time began; `stop` ends it at the next control step.
     pub fn fly(
@@ -717,7 +703,7 @@ impl FleetMission {
         t_wall: std::time::Duration,
         stop: Option<&std::sync::atomic::AtomicBool>,
         observer: &mut dyn MissionObserver,
-    ) -> Result<FleetSummary, MissionError> {
+    ) -> Result<FleetSummary, P::Error> {
         self.start(observer)?;
         let end: MissionEnd = loop {
             let stop = stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed));

@@ -4,10 +4,8 @@
 
 use nalgebra::Point3;
 
-use aps_autopilot::Autopilot;
-
 use super::zones::zone;
-use super::{FleetMission, Task};
+use super::{Crew, FleetMission, FleetPilot, Order, Task};
 use crate::event::MissionObserver;
 use crate::settings::MissionError;
 use crate::summary::MissionEnd;
@@ -16,14 +14,14 @@ use crate::summary::MissionEnd;
 /// about 4 s per flower of a drone's share on the acceptance field.
 const RELAUNCH: f64 = 7.0;
 
-impl FleetMission {
+impl<P: FleetPilot> FleetMission<P> {
     /// The flowers found per metre surveyed, over the drones flying (1 before any survey).
     fn density(&self) -> f64 {
         let (mut found, mut length) = (0.0, 0.0);
         for d in self.lockstep.drones() {
-            if let Some(a) = d.answerer().autopilot() {
-                let f = a.area().field;
-                found += a.planner().counts().0 as f64;
+            if let Some(a) = d.answerer().crew() {
+                let f = a.field();
+                found += a.found() as f64;
                 length += (a.frontier().min(f.x_max) - f.x_min).max(0.0);
             }
         }
@@ -105,26 +103,26 @@ impl FleetMission {
             let Some(j) = (0..r).rev().find(|&i| !self.is_lost(i)) else {
                 continue;
             };
-            let Some(a) = self.lockstep.drones[j].answerer().autopilot() else {
+            let Some(a) = self.lockstep.drones[j].answerer().crew() else {
                 continue;
             };
             if sim.is_over(j) {
                 continue;
             }
-            let e = a.area().field.x_max;
+            let e = a.field().x_max;
             // (The density only once a drone could help: not at every step.)
             let Some(m) = help_split(a, self.density(), d) else {
                 continue;
             };
             let zone_id = j as u32;
             let (from, to) = zone(m, d);
-            if let Some(a) = self.lockstep.drones[j].answerer_mut().autopilot_mut() {
-                a.set_strip_end(m)?;
+            if let Some(a) = self.lockstep.drones[j].answerer_mut().crew_mut() {
+                a.order(Order::SetStripEnd(m))?;
                 place_zone(a, zone_id, (from, to))?;
                 // Its way home may not cross the helper's range: it lands inside its strip.
-                let home = a.area().end;
-                let x = home.x.min(from - 0.5).max(a.area().field.x_min);
-                a.set_landing(Point3::new(x, home.y, home.z))?;
+                let home = a.landing();
+                let x = home.x.min(from - 0.5).max(a.field().x_min);
+                a.order(Order::SetLanding(Point3::new(x, home.y, home.z)))?;
             }
             let task = Task {
                 drone: r,
@@ -164,8 +162,8 @@ impl FleetMission {
 /// is its planned flowers and its unsurveyed length at `rho` (flowers per m), plus a relaunch
 /// for the helper; m is searched in steps of 0.1 m between 2d + 0.5 m beyond all it is at or
 /// committed to and 4d before its end.
-fn help_split(a: &Autopilot, rho: f64, d: f64) -> Option<f64> {
-    let (f, e) = (a.frontier(), a.area().field.x_max);
+fn help_split(a: &dyn Crew, rho: f64, d: f64) -> Option<f64> {
+    let (f, e) = (a.frontier(), a.field().x_max);
     let lo = a.committed_x() + 2.0 * d + 0.5;
     let hi = e - 4.0 * d;
     let plan = a.plan();
@@ -196,11 +194,10 @@ fn help_split(a: &Autopilot, rho: f64, d: f64) -> Option<f64> {
 }
 
 /// Moves zone `id` of `a` to `(from, to)`, or adds it if `a` does not keep to it yet.
-fn place_zone(a: &mut Autopilot, id: u32, (from, to): (f64, f64)) -> Result<(), MissionError> {
+fn place_zone(a: &mut dyn Crew, id: u32, (from, to): (f64, f64)) -> Result<(), MissionError> {
     if a.zones().iter().any(|z| z.id == id) {
-        a.move_zone(id, from, to)?;
+        a.order(Order::MoveZone { id, from, to })
     } else {
-        a.add_zone(id, from, to)?;
+        a.order(Order::AddZone { id, from, to })
     }
-    Ok(())
 }

@@ -84,6 +84,11 @@ impl LostPilot {
             flight: None,
         }
     }
+
+    /// The failsafe's flight, once it has taken the vehicle over.
+    pub fn flight(&self) -> Option<&FailsafeFlight> {
+        self.flight.as_ref()
+    }
 }
 
 impl Answer for Pilot {
@@ -96,10 +101,25 @@ impl Answer for Pilot {
         clock: &dyn Clock,
         tick: &mut Tick,
     ) -> Result<Answered, MissionError> {
-        let l = match self {
-            Pilot::Autopilot(a) => return a.answer(sensed, frame, clock, tick),
-            Pilot::Lost(l) => l,
-        };
+        match self {
+            Pilot::Autopilot(a) => a.answer(sensed, frame, clock, tick),
+            Pilot::Lost(l) => l.answer(sensed, frame, clock, tick),
+        }
+    }
+}
+
+/// The failsafe answers each tick: it takes the vehicle over at the first.
+impl Answer for LostPilot {
+    type Error = MissionError;
+
+    fn answer(
+        &mut self,
+        sensed: &Sensed,
+        _frame: Option<&CameraFrame<'_>>,
+        _clock: &dyn Clock,
+        tick: &mut Tick,
+    ) -> Result<Answered, MissionError> {
+        let l = self;
         let mut answered = Answered::default();
         let flight = match &mut l.flight {
             Some(f) => f,

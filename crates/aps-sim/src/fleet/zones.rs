@@ -2,7 +2,7 @@
 
 use aps_autopilot::Autopilot;
 
-use super::Pilot;
+use super::{FleetPilot, Order};
 use crate::settings::MissionError;
 use crate::step::Drone;
 
@@ -56,18 +56,18 @@ impl Tokens {
     /// and has landed: `over`) is free; a drone waiting for zones gets them all at once when
     /// all are free, the one that asked first first (ties: the lower drone). Every drone
     /// hears who holds what (the broadcast).
-    pub(super) fn pass(
+    pub(super) fn pass<P: FleetPilot>(
         &mut self,
-        drones: &mut [Drone<Pilot>],
+        drones: &mut [Drone<P>],
         over: &dyn Fn(usize) -> bool,
     ) -> Result<(), MissionError> {
         self.steps += 1;
         for (k, h) in self.holder.iter_mut().enumerate() {
             let Some(i) = *h else { continue };
-            let still = match drones.get(i).map(|d| d.answerer()) {
-                Some(Pilot::Autopilot(a)) => a.zones().iter().any(|z| z.id == k as u32 && z.held),
+            let still = match drones.get(i).map(|d| d.answerer().crew()) {
+                Some(Some(a)) => a.zones().iter().any(|z| z.id == k as u32 && z.held),
                 // A lost drone's vehicle holds its zones until the failsafe has landed it.
-                Some(Pilot::Lost(_)) => !over(i),
+                Some(None) => !over(i),
                 None => false,
             };
             if !still {
@@ -78,7 +78,7 @@ impl Tokens {
         for (i, d) in drones.iter().enumerate() {
             let waits = d
                 .answerer()
-                .autopilot()
+                .crew()
                 .is_some_and(|a| a.zones().iter().any(|z| z.wanted));
             let asked = &mut self.asked[i];
             match (waits, *asked) {
@@ -92,7 +92,7 @@ impl Tokens {
         }
         self.queue.sort_unstable();
         for &(_, i) in &self.queue {
-            let Some(a) = drones[i].answerer_mut().autopilot_mut() else {
+            let Some(a) = drones[i].answerer_mut().crew_mut() else {
                 continue;
             };
             let wanted: Vec<u32> = a
@@ -107,7 +107,7 @@ impl Tokens {
             if free {
                 for k in wanted {
                     self.holder[k as usize] = Some(i);
-                    a.grant_zone(k)?;
+                    a.order(Order::GrantZone(k))?;
                 }
             }
         }

@@ -1,0 +1,135 @@
+//! `aps launch --drones K`: a fleet as processes — one world node and K autopilot nodes over
+//! iceoryx2, one mission id. Flown in lock step it writes what `aps mission --drones K` writes,
+//! byte for byte (the fleet's orders reach each autopilot at the tick they would in process);
+//! a drone whose node dies is landed by the world's failsafe and its part taken over.
+
+use crate::cli_launch::launch_writes_what_mission_writes;
+use crate::harness::{run, stderr, stdout};
+
+/// Perception, three drones, the middle one lost at 30 s: boundary zones passed as tokens,
+/// pollinated flowers broadcast, the lost drone's strip flown again by a neighbour (a new
+/// sortie ordered over the bus) and the drones that are done helping the others.
+#[test]
+fn r27_launch_flies_a_perception_fleet_as_processes_as_the_in_process_fleet_flies() {
+    let _bus = crate::harness::isolated_bus("fleet_perception");
+    let dir = tempfile::tempdir().unwrap();
+    let v = launch_writes_what_mission_writes(
+        dir.path(),
+        &["--drones", "3", "--lose", "1@30", "--seed", "3"],
+    );
+    assert_eq!(v["end"]["kind"], "completed", "{v}");
+    assert_eq!(v["drones"][1]["end"]["kind"], "failsafe", "{v}");
+    // Its strip was flown again by the others (a sortie ordered over the bus): nearly every
+    // flower is pollinated, none twice.
+    let (done, all) = (
+        v["pollinated"].as_u64().unwrap(),
+        v["flowers_in_field"].as_u64().unwrap(),
+    );
+    assert!(done as f64 >= 0.95 * all as f64, "{done} of {all}: {v}");
+    assert_eq!(v["duplicates"], 0, "{v}");
+}
+
+/// A known map, three drones, one lost at 30 s: the bands between the strips as a second
+/// wave, and the lost drone's remaining flowers sent to its neighbours as sorties of known
+/// flowers.
+#[test]
+fn r27_launch_flies_a_known_map_fleet_as_processes_as_the_in_process_fleet_flies() {
+    let _bus = crate::harness::isolated_bus("fleet_known");
+    let dir = tempfile::tempdir().unwrap();
+    let v = launch_writes_what_mission_writes(
+        dir.path(),
+        &[
+            "--drones",
+            "3",
+            "--no-perception",
+            "--lose",
+            "1@30",
+            "--seed",
+            "5",
+        ],
+    );
+    assert_eq!(v["end"]["kind"], "completed", "{v}");
+    assert_eq!(v["duplicates"], 0, "{v}");
+}
+
+/// Drone 1's node kills itself (SIGKILL) on its way to its fourth flower: the world notices
+/// it dead, its failsafe lands the vehicle, the others keep out of it and fly its part.
+#[test]
+fn r27_a_fleet_drone_whose_node_dies_is_landed_and_its_part_taken_over() {
+    let _bus = crate::harness::isolated_bus("fleet_kill");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("killed");
+    let args = [
+        "launch",
+        "--drones",
+        "3",
+        "--kill-at",
+        "flying:3",
+        "--fault-drone",
+        "1",
+        "--repeatable",
+        "--quiet",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = run(&args);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("drone 1's autopilot node failed") && err.contains("drone 1: failsafe: "),
+        "{err}"
+    );
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["end"]["kind"], "completed", "{v}");
+    let lost = &v["drones"][1];
+    assert_eq!(lost["end"]["kind"], "failsafe", "{v}");
+    assert!(
+        lost["end"]["reason"].as_str().unwrap().contains("died"),
+        "{v}"
+    );
+    assert_eq!(lost["pollinated"], 3, "{v}");
+    // Its part was flown by the others: the fleet pollinates (nearly) every flower, once.
+    let (done, all) = (
+        v["pollinated"].as_u64().unwrap(),
+        v["flowers_in_field"].as_u64().unwrap(),
+    );
+    assert!(done as f64 >= 0.95 * all as f64, "{done} of {all}: {v}");
+    assert_eq!(v["duplicates"], 0, "{v}");
+    assert_eq!(v["separation_violations"], 0, "{v}");
+    assert_eq!(v["collisions"], 0, "{v}");
+}
+
+/// What a fleet over the bus does not fly yet is refused before take-off, saying what to do.
+#[test]
+fn r27_a_fleet_over_the_bus_refuses_what_it_cannot_fly() {
+    let _bus = crate::harness::isolated_bus("fleet_refusals");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rt");
+    let o = run(&[
+        "launch",
+        "--drones",
+        "2",
+        "--clock",
+        "real-time",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("lock step only"), "{}", stderr(&o));
+    let o = run(&[
+        "node",
+        "autopilot",
+        "--mission-id",
+        "7",
+        "--drones",
+        "2",
+        "--quiet",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("needs --drone I"), "{}", stderr(&o));
+    let o = run(&["launch", "--drones", "0"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("from 1 to 64"), "{}", stderr(&o));
+}
