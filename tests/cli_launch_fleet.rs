@@ -133,3 +133,29 @@ fn r27_a_fleet_over_the_bus_refuses_what_it_cannot_fly() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("from 1 to 64"), "{}", stderr(&o));
 }
+
+/// A battery over the bus: the state of charge travels in the estimate message, and a launched
+/// mission on a battery too small for it (swapped at home, then on) writes what `aps mission`
+/// writes, for one drone and for a fleet of two.
+#[test]
+fn r27_a_battery_flies_over_the_bus_as_in_process() {
+    let _bus = crate::harness::isolated_bus("battery_bus");
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = crate::harness::write_file(
+        dir.path().join("battery.toml"),
+        "[field]\nflowers = 20\nlength = 20.0\nwidth = 6.0\n\n\
+         [mission.autopilot.battery]\ncapacity_wh = 0.8\n",
+    );
+    let cfg = cfg.to_str().unwrap();
+    let one = launch_writes_what_mission_writes(
+        &dir.path().join("one"),
+        &["--config", cfg, "--no-perception", "--seed", "2"],
+    );
+    assert_eq!(one["pollinated"], 20, "{one}");
+    assert!(one["battery_swaps"].as_u64().unwrap() >= 1, "{one}");
+    let two = launch_writes_what_mission_writes(
+        &dir.path().join("two"),
+        &["--config", cfg, "--drones", "2", "--seed", "2"],
+    );
+    assert_eq!(two["end"]["kind"], "completed", "{two}");
+}

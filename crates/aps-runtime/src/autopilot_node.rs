@@ -440,6 +440,11 @@ impl AutopilotNode {
             }
         }
         let state = estimate.to_state();
+        // The battery's state of charge, as the in-process mission hands it over before the
+        // tick (`aps_sim::step::Answer for Autopilot`).
+        if let Some(soc) = estimate.soc() {
+            autopilot.battery(soc)?;
+        }
         let camera = Point3::new(state[0], state[1], state[2]);
         let frame = match &image {
             Some(i) => Some(CameraFrame {

@@ -327,6 +327,18 @@ mod tests {
     use super::*;
 
     #[test]
+    fn fleet_messages_have_a_stable_layout() {
+        use std::mem::size_of;
+        assert_eq!(size_of::<OrderItem>(), 8 + 64);
+        assert_eq!(size_of::<OrdersMsg>(), 24 + 8 + 72 * MAX_ORDERS);
+        assert_eq!(size_of::<ZoneItem>(), 24);
+        assert_eq!(
+            size_of::<CrewMsg>(),
+            24 + 16 + 16 + 24 + 16 + 24 * MAX_ZONES + 32 * MAX_DONE
+        );
+    }
+
+    #[test]
     fn every_order_survives_its_item() {
         let p = Point3::new(1.5, -2.0, 0.25);
         for o in [

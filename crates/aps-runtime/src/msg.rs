@@ -91,28 +91,55 @@ pub struct Header {
     pub time: f64,
 }
 
-/// A state estimate (world → autopilot).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("aps::ipc::EstimateMsg/1")]
+/// A state estimate (world → autopilot), with the battery's state of charge when the vehicle
+/// flies on a modelled battery.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("aps::ipc::EstimateMsg/2")]
 #[repr(C)]
 pub struct EstimateMsg {
     /// Header.
     pub header: Header,
     /// The state in the paper's convention (position, ZYX angles, velocity, angle rates).
     pub state: [f64; 12],
+    /// The battery's state of charge (0–1; NaN: no battery modelled).
+    pub soc: f64,
+}
+
+impl Default for EstimateMsg {
+    fn default() -> Self {
+        Self {
+            header: Header::default(),
+            state: [0.0; 12],
+            soc: f64::NAN,
+        }
+    }
 }
 
 impl EstimateMsg {
-    /// The message of `state`.
+    /// The message of `state` (no state of charge).
     pub fn new(header: Header, state: &State) -> Self {
+        Self::with_soc(header, state, None)
+    }
+
+    /// The message of `state` and the state of charge `soc` (0–1), if there is one.
+    pub fn with_soc(header: Header, state: &State, soc: Option<f64>) -> Self {
         let mut s = [0.0; 12];
         s.copy_from_slice(state.as_slice());
-        Self { header, state: s }
+        Self {
+            header,
+            state: s,
+            soc: soc.unwrap_or(f64::NAN),
+        }
     }
 
     /// The state.
     pub fn to_state(&self) -> State {
         State::from_column_slice(&self.state)
+    }
+
+    /// The state of charge, if the world models the battery.
+    pub fn soc(&self) -> Option<f64> {
+        (!self.soc.is_nan()).then_some(self.soc)
     }
 }
 
@@ -536,7 +563,7 @@ mod tests {
     fn messages_have_a_stable_layout() {
         use std::mem::size_of;
         assert_eq!(size_of::<Header>(), 24);
-        assert_eq!(size_of::<EstimateMsg>(), 24 + 96);
+        assert_eq!(size_of::<EstimateMsg>(), 24 + 96 + 8);
         assert_eq!(size_of::<MotorMsg>(), 24 + 32 + 32 + 96 + 8 + 8);
         assert_eq!(size_of::<DetectionsMsg>(), 24 + 8 + 32 * MAX_DETECTIONS);
         assert_eq!(size_of::<EventsMsg>(), 24 + 8 + 56 * MAX_EVENTS);

@@ -122,13 +122,6 @@ pub fn fly(a: MissionArgs, flight: run::Flight) -> Result<ExitCode> {
         quiet: a.quiet,
         dry_run: a.dry_run,
     };
-    if config.mission.autopilot.battery.capacity_wh.is_some()
-        && !matches!(flight, run::Flight::InProcess)
-    {
-        anyhow::bail!(
-            "[mission.autopilot.battery] capacity_wh is modelled in process only for now: fly it with `aps mission` (the nodes' estimate message carries no state of charge)"
-        );
-    }
     if let Some(fleet) = fleet {
         let summary = fleet::run(fleet::FleetRun {
             config,

@@ -100,7 +100,8 @@ impl WorldNode {
             }
         }
         let sent = std::time::Instant::now();
-        self.estimates.send(EstimateMsg::new(h, &sensed.estimate))?;
+        self.estimates
+            .send(EstimateMsg::with_soc(h, &sensed.estimate, sensed.soc))?;
         Ok(sent)
     }
 }

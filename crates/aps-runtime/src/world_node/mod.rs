@@ -367,7 +367,8 @@ impl WorldNode {
                 header: h,
                 ..*start
             })?;
-            self.estimates.send(EstimateMsg::new(h, &input.estimate))?;
+            self.estimates
+                .send(EstimateMsg::with_soc(h, &input.estimate, input.soc))?;
             // Before take-off an absent autopilot has not started yet: no liveness check.
             match self.answer(seq, input.time, step, false) {
                 Ok(m) => {
