@@ -518,6 +518,65 @@ fn r27_a_lost_drones_flowers_are_taken_over_by_the_others() {
     assert!(sum.drone_times[0].max(sum.drone_times[2]) > sum.drone_times[1]);
 }
 
+/// A drone that crashes mid-mission (a known map; here it is thrown out of the field, which
+/// the referee ends as a crash) is lost as a killed one is: its remaining flowers are taken
+/// over by the others, none twice, and the fleet completes.
+#[test]
+fn r27_a_crashed_drones_part_is_taken_over_by_the_others() {
+    use aps_sim::fleet::{FleetMission, FleetSettings};
+    let field = FieldBounds::new(40.0, 10.0);
+    let map = FlowerMap::uniform(40, field, 0.2, 0).unwrap();
+    let mut s = settings(field, false, 1.0, 0);
+    s.record_timings = false;
+    let v = VehicleParams::paper();
+    let fleet = FleetSettings {
+        drones: 3,
+        ..FleetSettings::default()
+    };
+    let clock = MonotonicClock::new();
+    let mut m = FleetMission::new(&v, &map, &s, &fleet).unwrap();
+    let mut waves = Told::default();
+    m.start(&mut waves).unwrap();
+    let mut thrown = false;
+    let end = loop {
+        if !thrown && m.world().time() >= 12.0 {
+            m.world_mut()
+                .displace(1, &nalgebra::Vector3::new(0.0, 30.0, 0.0))
+                .unwrap();
+            thrown = true;
+        }
+        if let Some(end) = m.step(&clock, false, &mut waves).unwrap() {
+            break end;
+        }
+    };
+    assert_eq!(m.lost().map(|l| l.0), Some(1));
+    let sum = m.finish(end, 0.0, &mut NoObserver);
+    assert!(
+        matches!(&sum.drones[1].end, MissionEnd::Crashed(why) if why.contains("left the field")),
+        "{:?}",
+        sum.drones[1].end
+    );
+    assert_eq!(sum.end, MissionEnd::Completed, "{:?}", sum.end);
+    let takeovers = waves
+        .0
+        .iter()
+        .filter(|(_, i, e)| {
+            *i != 1
+                && matches!(
+                    e,
+                    aps_sim::mission::Event::Wave {
+                        takeover_of: Some(1),
+                        ..
+                    }
+                )
+        })
+        .count();
+    assert!(takeovers > 0, "{:?}", waves.0);
+    assert_eq!(sum.pollinated, 40, "{:?}", sum.drone_times);
+    assert_eq!(sum.duplicates, 0);
+    assert_eq!((sum.collisions, sum.separation_violations), (0, 0));
+}
+
 #[test]
 fn r27_a_fleet_refuses_a_lost_drone_it_has_not_got() {
     use aps_sim::fleet::{FleetMission, FleetSettings, LoseDrone};

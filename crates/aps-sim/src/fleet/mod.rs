@@ -64,7 +64,9 @@
 //! the drone's autopilot stops answering; the world's failsafe ([`crate::failsafe`], the one
 //! the world node flies a lost autopilot process with) takes the vehicle over at its next
 //! tick: it brakes to a stop, holds for 10 s and lands where it is, and the vehicle stays
-//! there (parked). The others know where from its last broadcast estimate (the failsafe's hold
+//! there (parked). A drone whose autopilot is lost of itself (its node died or hung, over the
+//! bus) or whose vehicle crashed is lost the same way (a crashed one lies below its last
+//! estimate). The others know where from its last broadcast estimate (the failsafe's hold
 //! point, [`crate::failsafe::Failsafe::hold_point`]) and what it had pollinated from its
 //! broadcasts (flower ids with a known map, points with perception). *With perception* its
 //! strip is flown again (`rebalance.rs`) by its right neighbour as soon as that one's own work
@@ -390,21 +392,23 @@ where
     }
 
     /// A drone whose autopilot was lost of itself (its process died or hung: the world's
-    /// failsafe flies its vehicle) is the lost drone, as one lost on purpose is; the fleet
-    /// takes over the part of one such drone (a second one lost is landed by the failsafe,
-    /// and its part is left).
+    /// failsafe flies its vehicle) or whose vehicle crashed is the lost drone, as one lost on
+    /// purpose is; the fleet takes over the part of one such drone (a second one lost is
+    /// landed by the failsafe, or lies where it crashed, and its part is left).
     fn notice_loss(&mut self) {
         if self.lost.is_some() {
             return;
         }
-        if let Some(i) = self
-            .lockstep
-            .drones
-            .iter()
-            .position(|d| d.answerer().crew().is_none())
+        if let Some(i) = (0..self.lockstep.drones.len())
+            .find(|&i| self.lockstep.drones[i].answerer().crew().is_none() || self.crashed(i))
         {
             self.lost = Some((i, false));
         }
+    }
+
+    /// Whether drone `i`'s vehicle crashed.
+    fn crashed(&self, i: usize) -> bool {
+        matches!(self.lockstep.sim().ended(i), Some(MissionEnd::Crashed(_)))
     }
 
     /// Once the lost drone's failsafe has it: every live drone keeps `separation` + `margin`
@@ -414,7 +418,8 @@ where
         let Some((j, _)) = self.lost else {
             return Ok(());
         };
-        if self.told_wreck || self.lockstep.drones[j].answerer().failsafe().is_none() {
+        let down = self.lockstep.drones[j].answerer().failsafe().is_some() || self.crashed(j);
+        if self.told_wreck || !down {
             return Ok(());
         }
         self.told_wreck = true;
@@ -450,17 +455,19 @@ where
 
     /// Where the lost drone's vehicle is, as the others know it: below the failsafe's hold
     /// point, which they compute from its last broadcast estimate
-    /// ([`Failsafe::hold_point`]), once the failsafe has it; on its pad if it was lost on the
-    /// ground.
+    /// ([`Failsafe::hold_point`]), once the failsafe has it; on the ground below its last
+    /// estimate if it crashed; on its pad if it was lost on the ground.
     fn wreck(&self) -> Option<Point3<f64>> {
         let (j, _) = self.lost?;
         let pad = self.shares[j].pad;
-        Some(
-            self.lockstep.drones[j]
-                .answerer()
-                .failsafe()
-                .map_or(pad, |f| f.hold_point()),
-        )
+        if let Some(f) = self.lockstep.drones[j].answerer().failsafe() {
+            return Some(f.hold_point());
+        }
+        let fell = self.crashed(j).then(|| self.lockstep.sim().last_sensed(j));
+        Some(match fell.flatten() {
+            Some(p) => Point3::new(p.x, p.y, pad.z),
+            None => pad,
+        })
     }
 
     /// The fleet's end: completed when every drone not lost completed (a lost drone's own end

@@ -65,7 +65,8 @@ impl Tokens {
         for (k, h) in self.holder.iter_mut().enumerate() {
             let Some(i) = *h else { continue };
             let still = match drones.get(i).map(|d| d.answerer().crew()) {
-                Some(Some(a)) => a.zones().iter().any(|z| z.id == k as u32 && z.held),
+                // (A crashed drone's autopilot holds nothing: its flight is over.)
+                Some(Some(a)) => !over(i) && a.zones().iter().any(|z| z.id == k as u32 && z.held),
                 // A lost drone's vehicle holds its zones until the failsafe has landed it.
                 Some(None) => !over(i),
                 None => false,
