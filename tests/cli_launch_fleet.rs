@@ -159,3 +159,52 @@ fn r27_a_battery_flies_over_the_bus_as_in_process() {
     );
     assert_eq!(two["end"]["kind"], "completed", "{two}");
 }
+
+/// Ctrl-C to `aps launch --drones 3` mid-flight: forwarded once to every node (they are in a
+/// process group of their own, so a terminal's Ctrl-C reaches the launcher alone); the world
+/// ends the fleet's mission and writes its outputs, and the autopilots answer on until it tells
+/// them to leave, so that none is taken for lost.
+#[test]
+fn r27_an_interrupt_to_a_fleet_launch_stops_every_node_cleanly() {
+    let _bus = crate::harness::isolated_bus("fleet_interrupt");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("int");
+    let launch = crate::harness::aps()
+        .args([
+            "launch",
+            "--drones",
+            "3",
+            "--repeatable",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Mid-flight: the world's log (a temporary file until the end) has grown.
+    let t0 = std::time::Instant::now();
+    let flying = || {
+        std::fs::read_dir(&out).ok().is_some_and(|d| {
+            d.flatten().any(|e| {
+                e.file_name().to_string_lossy().contains("mission.mcap.tmp")
+                    && e.metadata().is_ok_and(|m| m.len() > 200_000)
+            })
+        })
+    };
+    while !flying() {
+        assert!(t0.elapsed().as_secs() < 60, "the fleet never flew");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let pid = nix::unistd::Pid::from_raw(i32::try_from(launch.id()).unwrap());
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGINT).unwrap();
+    let o = crate::harness::finish(launch, "the interrupted fleet launch");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(!err.contains("failsafe: "), "{err}");
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(v["end"]["kind"], "interrupted", "{v}");
+    assert!(out.join("mission.mcap").exists());
+}

@@ -183,7 +183,12 @@ fn spawn_node(
     node: &str,
     extra: &[&std::ffi::OsStr],
 ) -> Result<std::process::Child> {
-    std::process::Command::new(exe)
+    let mut command = std::process::Command::new(exe);
+    // A process group of its own: a terminal's Ctrl-C reaches the launcher alone, which
+    // forwards it once (the nodes' second interrupt means "stop now, outputs lost").
+    #[cfg(unix)]
+    std::os::unix::process::CommandExt::process_group(&mut command, 0);
+    command
         .env(LAUNCHER_PID, std::process::id().to_string())
         .arg("node")
         .arg(node)

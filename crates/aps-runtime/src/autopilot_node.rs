@@ -130,6 +130,10 @@ pub struct AutopilotNode {
     fleet: Option<FleetSide>,
 }
 
+/// How long a fleet's autopilot node asked to stop answers on while its world lives (see
+/// [`AutopilotNode::run`]).
+pub const FLEET_STOP_GRACE: Duration = Duration::from_secs(2);
+
 /// What a fleet's autopilot needs to fly the sorties it is ordered to fly
 /// ([`aps_sim::fleet::sortie_autopilot`]): the fleet's vehicle, settings and whole field.
 #[derive(Debug, Clone)]
@@ -300,9 +304,20 @@ impl AutopilotNode {
     ) -> Result<NodeEnd, NodeError> {
         self.answer = autopilot.new_tick();
         let mut silent = Duration::ZERO;
+        let mut stopping: Option<std::time::Instant> = None;
         loop {
             if stop.load(Ordering::Relaxed) {
-                return Ok(NodeEnd::Stopped);
+                // A fleet's drone answers on for a while (up to FLEET_STOP_GRACE): a Ctrl-C
+                // reaches every node at once, and the world ends the fleet's mission at its
+                // next step and then tells each drone to leave; gone before that, it would be
+                // taken for lost (a failsafe line per drone).
+                let since = *stopping.get_or_insert_with(std::time::Instant::now);
+                if self.fleet.is_none()
+                    || since.elapsed() >= FLEET_STOP_GRACE
+                    || !self.world_alive()?
+                {
+                    return Ok(NodeEnd::Stopped);
+                }
             }
             if self.leaving() {
                 return Ok(NodeEnd::Done);
