@@ -514,10 +514,12 @@ fn r27_a_fleet_mission_from_the_command_line() {
 /// ≥ 95% with no flower twice, no approach under the separation, no collision, in ≤ 0.3 × one
 /// drone's time; and with drone 1 lost at 200 s (its autopilot stops answering, the failsafe
 /// lands it where it was), the other three take its part over, with the same guarantees.
-/// Measured 2026-12-25 (AMD EPYC), with the boundary zones: one drone 392/400 in 1 506.0 s; 4
-/// drones 389/400 in 439.1 s (0.29 ×), closest 2.13 m; drone 1 lost: 383/400 in 669.0 s (0.44 ×:
-/// the takeover is flown after the others' own parts, not within them; the 0.3 × is
-/// not met with a lost drone, and this test holds 0.45 ×), closest 1.96 m.
+/// Measured 2026-12-25 (AMD EPYC, `--repeatable`: the same on any machine): one drone 392/400
+/// in 1 506.0 s; 4 drones 388/400 in 444.4 s (0.295 ×), closest 2.13 m; drone 1 lost: 384/400
+/// in 545.7 s (0.362 ×; its strip cut between both neighbours; 572.5 s = 0.38 × with the right
+/// one alone, 669.0 s = 0.44 × before the helping), closest 2.12 m. The 0.3 × is not met
+/// with a drone lost mid-mission (no share can: see the README); this test holds 0.37 ×
+/// (tightened from 0.4 ×).
 #[test]
 fn r27_four_drones_over_400_flowers_with_perception_and_with_one_drone_lost() {
     let dir = tempfile::tempdir().unwrap();
@@ -555,7 +557,7 @@ fn r27_four_drones_over_400_flowers_with_perception_and_with_one_drone_lost() {
     let single = one["mission_time"].as_f64().unwrap();
     for (name, extra, bound) in [
         ("four", &["--drones", "4"][..], 0.3),
-        ("lost", &["--drones", "4", "--lose", "1@200"][..], 0.4),
+        ("lost", &["--drones", "4", "--lose", "1@200"][..], 0.37),
     ] {
         let v = fly(name, extra);
         let makespan = v["makespan"].as_f64().unwrap();

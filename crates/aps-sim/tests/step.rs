@@ -1,5 +1,7 @@
 //! The one mission step ([`aps_sim::step`]) with answerers other than the in-process mission's,
 //! and the Gymnasium core ([`aps_sim::env`]) built on it.
+// Long because: the fleet's step tests share their set-up (the zones checked on the truth at
+// every step, `fly_four_checking_zones`), which a file of their own could not.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod common;
@@ -662,6 +664,7 @@ fn assert_zones_kept(m: &aps_sim::fleet::FleetMission, d: f64, margin: f64, held
 fn fly_four_checking_zones(
     field: FieldBounds,
     map: &FlowerMap,
+    lose: Option<aps_sim::fleet::LoseDrone>,
 ) -> (aps_sim::fleet::FleetMission, Told, MissionEnd, Vec<u64>) {
     use aps_sim::fleet::{FleetMission, FleetSettings};
     let mut s = settings(field, true, 1.0, 0);
@@ -669,6 +672,7 @@ fn fly_four_checking_zones(
     let v = VehicleParams::paper();
     let fleet = FleetSettings {
         drones: 4,
+        lose,
         ..FleetSettings::default()
     };
     let clock = MonotonicClock::new();
@@ -690,7 +694,7 @@ fn fly_four_checking_zones(
 fn r27_a_perception_fleet_keeps_out_of_the_zones_it_does_not_hold() {
     let field = FieldBounds::new(40.0, 10.0);
     let map = FlowerMap::uniform(40, field, 0.2, 0).unwrap();
-    let (m, told, end, held) = fly_four_checking_zones(field, &map);
+    let (m, told, end, held) = fly_four_checking_zones(field, &map, None);
     assert!(held.iter().all(|&n| n > 0), "zones held (steps): {held:?}");
     // Every wait is told (the log's `waiting` events), of a zone beside the drone's strip.
     let waits: Vec<(usize, u32)> = told
@@ -734,7 +738,7 @@ fn r27_drones_that_are_done_help_their_left_neighbour() {
         pts.push(Point3::new(x, 5.0, 0.2));
     }
     let map = FlowerMap::from_positions(&pts).unwrap();
-    let (m, told, end, _) = fly_four_checking_zones(field, &map);
+    let (m, told, end, _) = fly_four_checking_zones(field, &map, None);
     let helps: Vec<(usize, f64, f64)> = told
         .0
         .iter()
@@ -772,4 +776,32 @@ fn r27_drones_that_are_done_help_their_left_neighbour() {
         "{}",
         sum.drones[0].pollinated
     );
+}
+
+/// A perception drone lost mid-mission: its strip is cut between both its neighbours, each
+/// flying its side once its own work is done, keeping to the zone about the cut (checked on the
+/// truth at every step, as every zone); every flower but a few is pollinated, none twice.
+#[test]
+fn r27_a_lost_perception_drones_strip_is_cut_between_its_neighbours() {
+    let field = FieldBounds::new(40.0, 10.0);
+    let map = FlowerMap::uniform(40, field, 0.2, 0).unwrap();
+    let lose = aps_sim::fleet::LoseDrone { drone: 1, at: 20.0 };
+    let (m, told, end, _) = fly_four_checking_zones(field, &map, Some(lose));
+    let takeovers: std::collections::BTreeSet<usize> = told
+        .0
+        .iter()
+        .filter_map(|(_, i, e)| match e {
+            aps_sim::mission::Event::Wave {
+                takeover_of: Some(1),
+                ..
+            } => Some(*i),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(takeovers, [0, 2].into(), "{:?}", told.0);
+    let sum = m.finish(end, 0.0, &mut NoObserver);
+    assert_eq!(sum.end, MissionEnd::Completed, "{:?}", sum.end);
+    assert!(sum.pollinated >= 36, "{} of 40", sum.pollinated);
+    assert_eq!(sum.duplicates, 0);
+    assert_eq!((sum.collisions, sum.separation_violations), (0, 0));
 }

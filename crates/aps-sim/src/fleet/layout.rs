@@ -80,7 +80,7 @@ impl Layout {
 }
 
 /// Drone `drone`'s autopilot for its first flight in the fleet `fleet` over `map` (see the
-/// module docs): what [`FleetMission::new`] flies it with, for an autopilot in a process of its
+/// module docs): what [`super::FleetMission::new`] flies it with, for an autopilot in a process of its
 /// own (`aps node autopilot --drones K --drone I`) to fly the same.
 pub fn first_autopilot(
     vehicle: &impl VehicleSpec,

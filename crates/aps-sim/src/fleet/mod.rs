@@ -69,8 +69,9 @@
 //! estimate). The others know where from its last broadcast estimate (the failsafe's hold
 //! point, [`crate::failsafe::Failsafe::hold_point`]) and what it had pollinated from its
 //! broadcasts (flower ids with a known map, points with perception). *With perception* its
-//! strip is flown again (`rebalance.rs`) by its right neighbour as soon as that one's own work
-//! is done (its left neighbour without one), surveying it anew: a flower pollinated before is
+//! strip is flown again (`rebalance.rs`), cut between its two neighbours where the work left is
+//! even, each flying its side as soon as its own work is done (an edge strip's one neighbour
+//! flies all of it), surveying it anew: a flower pollinated before is
 //! recognised ([`Autopilot::peer_visited`]). *With a known map*, once every other drone has
 //! flown its own waves, the lost drone's part is taken over (`takeover.rs`): its nearest
 //! live neighbours fly its remaining flowers from their pads, left and right of a band

@@ -32,13 +32,17 @@ impl<P: FleetPilot> FleetMission<P> {
         }
     }
 
-    /// Perception, once the lost drone `j`'s vehicle is down (the failsafe landed it): its
-    /// strip [a, b] is flown again by its right neighbour as soon as that one's own work is
-    /// done (keeping to the zone at a that it now shares with the left neighbour), or without
-    /// one by its left neighbour; the others then help whoever has the most left
-    /// ([`Self::help_neighbours`]). (Growing the left neighbour's strip over it in flight was
-    /// measured too, 2026-12-25: 642.5 / 616.3 / 642.5 s on seeds 0–2 of the acceptance field
-    /// and one flower pollinated twice, against 572.5 / 601.7 / 677.5 s and none this way.)
+    /// Perception, once the lost drone `j`'s vehicle is down (the failsafe landed it, or it
+    /// crashed): its strip [a, b] is flown again, surveyed anew, by both its neighbours, each
+    /// as soon as its own work is done: the left one [a, m] and the right one [m, b], keeping to
+    /// a zone about m between them (the boundary a's id; [`lost_split`] places m); with one
+    /// neighbour only, that one flies all of it. The others then help whoever has the most
+    /// left ([`Self::help_neighbours`]). Measured 2026-12-25 on the acceptance field, drone 1
+    /// lost at 200 s, seeds 0–2 (makespans): this, 545.7 / 623.3 / 587.2 s; the right neighbour
+    /// alone (before), 572.5 / 601.7 / 677.5 s, its left one idle from 403 s on seed 0; cut when
+    /// the first neighbour is done, so that both end together by the work each has left,
+    /// 607.2 / 607.8 / 620.7 s; growing the left neighbour's strip over it in flight, 642.5 /
+    /// 616.3 / 642.5 s and one flower pollinated twice.
     pub(super) fn share_lost_part(&mut self) -> Result<(), MissionError> {
         let Some((j, false)) = self.lost else {
             return Ok(());
@@ -51,29 +55,24 @@ impl<P: FleetPilot> FleetMission<P> {
         let d = self.fleet.buffer();
         let left = j.checked_sub(1);
         let right = (j + 1 < self.shares.len()).then_some(j + 1);
-        let task = match (left, right) {
-            (_, Some(r)) => Task {
-                drone: r,
-                range: (a, b),
-                known: Vec::new(),
-                zones: left
-                    .map(|l| {
-                        let (from, to) = zone(a, d);
-                        vec![(l as u32, from, to)]
-                    })
-                    .unwrap_or_default(),
-                takeover_of: Some(j),
-            },
-            (Some(l), None) => Task {
-                drone: l,
-                range: (a, b),
-                known: Vec::new(),
-                zones: Vec::new(),
-                takeover_of: Some(j),
-            },
-            (None, None) => return Ok(()),
+        let task = |drone: usize, range: (f64, f64), zones: Vec<(u32, f64, f64)>| Task {
+            drone,
+            range,
+            known: Vec::new(),
+            zones,
+            takeover_of: Some(j),
         };
-        self.pending.push(task);
+        match (left, right) {
+            (Some(l), Some(r)) => {
+                let m = lost_split((a, b), &self.visited, self.density(), d);
+                let (from, to) = zone(m, d);
+                let between = vec![(l as u32, from, to)];
+                self.pending.push(task(l, (a, m), between.clone()));
+                self.pending.push(task(r, (m, b), between));
+            }
+            (Some(n), None) | (None, Some(n)) => self.pending.push(task(n, (a, b), Vec::new())),
+            (None, None) => {}
+        }
         Ok(())
     }
 
@@ -110,6 +109,15 @@ impl<P: FleetPilot> FleetMission<P> {
                 continue;
             }
             let e = a.field().x_max;
+            // One that will fly a lost drone's part to its right next (`share_lost_part`) is
+            // not helped: its way there would cross the helper's range.
+            if self
+                .pending
+                .iter()
+                .any(|t| t.drone == j && t.range.0 >= e - 1e-9)
+            {
+                continue;
+            }
             // (The density only once a drone could help: not at every step.)
             let Some(m) = help_split(a, self.density(), d) else {
                 continue;
@@ -191,6 +199,30 @@ fn help_split(a: &dyn Crew, rho: f64, d: f64) -> Option<f64> {
         .min_by(|x, y| (x.1 - x.2).abs().total_cmp(&(y.1 - y.2).abs()))
         .map(|(m, _, given)| (m, given))?;
     (helper - RELAUNCH >= 2.0 * RELAUNCH).then_some(m)
+}
+
+/// Where a lost drone's strip `(a, b)` is cut between its two neighbours (see
+/// [`FleetMission::share_lost_part`]): the work left on either side even, in flowers (the
+/// part's length at the fleet's density `rho`, less the flowers already pollinated there,
+/// `visited`), searched in steps of 0.1 m at least 2d + 0.5 m from either end (each part keeps
+/// room outside the zone about m); the middle when the strip is too narrow for that.
+fn lost_split((a, b): (f64, f64), visited: &[nalgebra::Point3<f64>], rho: f64, d: f64) -> f64 {
+    let (lo, hi) = (a + 2.0 * d + 0.5, b - 2.0 * d - 0.5);
+    let steps = ((hi - lo) / 0.1).floor();
+    if steps.is_nan() || steps < 0.0 {
+        return 0.5 * (a + b);
+    }
+    let work = |from: f64, to: f64| {
+        let done = visited.iter().filter(|p| p.x >= from && p.x < to).count();
+        rho * (to - from) - done as f64
+    };
+    (0..=steps as u32)
+        .map(|k| lo + 0.1 * f64::from(k))
+        .min_by(|x, y| {
+            let gap = |m: f64| (work(a, m) - work(m, b)).abs();
+            gap(*x).total_cmp(&gap(*y))
+        })
+        .unwrap_or(0.5 * (a + b))
 }
 
 /// Moves zone `id` of `a` to `(from, to)`, or adds it if `a` does not keep to it yet.
