@@ -208,3 +208,32 @@ fn r27_an_interrupt_to_a_fleet_launch_stops_every_node_cleanly() {
     assert_eq!(v["end"]["kind"], "interrupted", "{v}");
     assert!(out.join("mission.mcap").exists());
 }
+
+/// `perception = "images"` over the bus for a fleet: each world node draws its drone's frames
+/// and publishes them on the drone's images topic; each autopilot node's onboard detector finds
+/// the flowers; the outputs are the in-process fleet's, byte for byte.
+#[test]
+fn r27_launch_carries_each_drones_camera_images_as_the_in_process_fleet_flies() {
+    let _bus = crate::harness::isolated_bus("fleet_images");
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = crate::harness::write_file(
+        dir.path().join("images.toml"),
+        "seed = 3\n[field]\nflowers = 6\nlength = 10.0\nwidth = 2.0\n[mission.images]\npixels = 1000\n",
+    );
+    let v = launch_writes_what_mission_writes(
+        dir.path(),
+        &[
+            "--config",
+            cfg.to_str().unwrap(),
+            "--perception",
+            "images",
+            "--drones",
+            "2",
+        ],
+    );
+    for d in v["drones"].as_array().unwrap() {
+        assert_eq!(d["perception"], "images", "{v}");
+        assert!(d["camera_images"].as_u64().unwrap() > 10, "{v}");
+    }
+    assert!(v["pollinated"].as_u64().unwrap() >= 3, "{v}");
+}

@@ -112,15 +112,16 @@ pub fn run(r: FleetRun) -> Result<Option<FleetSummary>> {
                     "a fleet flies over the bus in lock step only for now: drop --clock real-time (or fly one drone)"
                 );
             }
-            if p.settings.autopilot.perception == aps::autopilot::Perception::Images {
-                bail!(
-                    "a fleet over the bus flies with perception = true or a known map for now: camera images go to one autopilot node only; fly `aps mission --drones K` for images"
-                );
-            }
             let vehicle = Vehicle::new(p.vehicle.clone())?;
             let ground = aps::sim::mission::take_off(&p.map, &p.settings)?.0.start.z;
             let period = p.settings.autopilot.pilot.tracker.period();
-            let nodes = fleet_nodes(*mission, bus, *failsafe, r.fleet.drones, *spin)?;
+            // Camera images (`perception = "images"`): each world node publishes its drone's.
+            let images = (p.settings.autopilot.perception == aps::autopilot::Perception::Images)
+                .then(|| {
+                    let side = p.settings.images_or_default().pixels;
+                    3 * side * side
+                });
+            let nodes = fleet_nodes(*mission, bus, *failsafe, r.fleet.drones, *spin, images)?;
             for (i, n) in nodes.iter().enumerate() {
                 crate::cmd::report_clean_up(n.bus(), &format!("world-{i}"));
             }

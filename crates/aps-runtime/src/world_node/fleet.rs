@@ -41,19 +41,26 @@ use crate::msg::Header;
 const MAX_BATCHES: usize = 32;
 
 /// The world nodes of a fleet of `drones` in mission `mission` (one per drone, `world-<i>`, on
-/// the drone's topics), each with `failsafe` for a lost autopilot and spinning up to `spin`.
+/// the drone's topics), each with `failsafe` for a lost autopilot and spinning up to `spin`;
+/// with `image_bytes`, each publishes its drone's camera images (`perception = "images"`) of
+/// that size ([`aps_sim::world::World::image_bytes`]).
 pub fn fleet_nodes(
     mission: u64,
     config: &BusConfig,
     failsafe: super::Failsafe,
     drones: usize,
     spin: std::time::Duration,
+    image_bytes: Option<usize>,
 ) -> Result<Vec<WorldNode>, RuntimeError> {
     (0..drones)
         .map(|i| {
             let bus = Bus::new(mission, &format!("world-{i}"), config)?;
             let mut node = WorldNode::for_drone(bus, failsafe, Some(i))?;
             node.set_spin(spin);
+            if let Some(bytes) = image_bytes {
+                let topic = crate::fleet_msg::drone_topic(Some(i), crate::msg::IMAGES);
+                node.images = Some(node.bus.image_sender(&topic, bytes)?);
+            }
             Ok(node)
         })
         .collect()
