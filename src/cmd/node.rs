@@ -442,12 +442,25 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     if let Some(path) = &a.checkpoint {
         node.checkpoint_to(path);
     }
+    fly_node(&a, node, &mut pilot, !a.resume, "the world node is gone")
+}
+
+/// Flies `pilot` as the autopilot node `node` until the mission is done, stopped (Ctrl-C) or
+/// its world is gone (`gone` says so then: exit status 4); with `strike`, the fault of
+/// `--kill-at` / `--hang-at` is injected.
+fn fly_node(
+    a: &NodeArgs,
+    mut node: AutopilotNode,
+    pilot: &mut Autopilot,
+    strike: bool,
+    gone: &str,
+) -> Result<ExitCode> {
     let hang = a.hang_at.map(|f| aps::runtime::autopilot_node::Fault {
         action: aps::runtime::autopilot_node::FaultAction::Hang,
         ..f
     });
     if let Some(fault) = a.kill_at.or(hang)
-        && !a.resume
+        && strike
     {
         node.inject_fault(fault, die);
     }
@@ -459,7 +472,7 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     }
     let idle = a.deadline().max(Duration::from_secs(30));
     match node.run(
-        &mut pilot,
+        pilot,
         &MonotonicClock::new(),
         &stop,
         idle,
@@ -467,7 +480,7 @@ fn autopilot(a: NodeArgs) -> Result<ExitCode> {
     )? {
         NodeEnd::Done | NodeEnd::Stopped => Ok(ExitCode::SUCCESS),
         NodeEnd::WorldSilent => {
-            eprintln!("error: no state estimate arrived for {idle:?}: the world node is gone");
+            eprintln!("error: no state estimate arrived for {idle:?}: {gone}");
             Ok(ExitCode::from(4))
         }
     }
@@ -507,38 +520,15 @@ fn fleet_autopilot(
         settings,
         field,
     };
-    let mut node = AutopilotNode::for_drone(&bus, drone, sorties)?;
-    let hang = a.hang_at.map(|f| aps::runtime::autopilot_node::Fault {
-        action: aps::runtime::autopilot_node::FaultAction::Hang,
-        ..f
-    });
-    if let Some(fault) = a.kill_at.or(hang)
-        && a.fault_drone.is_none_or(|d| d == drone)
-    {
-        node.inject_fault(fault, die);
-    }
-    node.set_spin(Duration::from_micros(a.spin_us));
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        crate::cmd::on_interrupt(move || stop.store(true, Ordering::SeqCst))?;
-    }
-    let idle = a.deadline().max(Duration::from_secs(30));
-    match node.run(
+    let node = AutopilotNode::for_drone(&bus, drone, sorties)?;
+    let strike = a.fault_drone.is_none_or(|d| d == drone);
+    fly_node(
+        a,
+        node,
         &mut pilot,
-        &MonotonicClock::new(),
-        &stop,
-        idle,
-        Duration::from_millis(50),
-    )? {
-        NodeEnd::Done | NodeEnd::Stopped => Ok(ExitCode::SUCCESS),
-        NodeEnd::WorldSilent => {
-            eprintln!(
-                "error: {name}: no state estimate arrived for {idle:?} and its world node is gone"
-            );
-            Ok(ExitCode::from(4))
-        }
-    }
+        strike,
+        &format!("{name}'s world node is gone"),
+    )
 }
 
 /// Dies as a killed process does (SIGKILL to itself): no unwinding, no clean-up, nothing

@@ -58,8 +58,7 @@ pub fn fleet_nodes(
             let mut node = WorldNode::for_drone(bus, failsafe, Some(i))?;
             node.set_spin(spin);
             if let Some(bytes) = image_bytes {
-                let topic = crate::fleet_msg::drone_topic(Some(i), crate::msg::IMAGES);
-                node.images = Some(node.bus.image_sender(&topic, bytes)?);
+                node.open_images(bytes)?;
             }
             Ok(node)
         })
@@ -102,18 +101,12 @@ impl Mirror {
         m
     }
 
-    /// What a new autopilot `a` tells of itself before its first tick.
+    /// What a new autopilot `a` tells of itself before its first tick: what its node would
+    /// broadcast ([`CrewMsg::new`]), and its plan.
     fn reset(&mut self, a: &Autopilot) {
-        self.zones.clear();
-        self.zones.extend_from_slice(a.zones());
-        self.field = a.area().field;
-        self.landing = a.area().end;
-        self.frontier = a.frontier();
-        self.committed_x = a.committed_x();
-        self.found = a.planner().counts().0;
+        self.update(&CrewMsg::new(Header::default(), a, &Tick::default()));
         self.plan.clear();
         self.plan.extend_from_slice(a.plan());
-        self.done.clear();
     }
 
     fn update(&mut self, m: &CrewMsg) {
@@ -316,13 +309,19 @@ impl Answer for FleetLink {
     }
 }
 
+impl FleetLink {
+    /// Its autopilot answers: neither lost on purpose nor taken over by the failsafe.
+    fn live(&self) -> bool {
+        self.lost.is_none() && self.link.failsafe().is_none()
+    }
+}
+
 impl FleetPilot for FleetLink {
     fn crew(&self) -> Option<&dyn Crew> {
-        (self.lost.is_none() && self.link.failsafe().is_none()).then_some(&self.mirror as &dyn Crew)
+        self.live().then_some(&self.mirror as &dyn Crew)
     }
     fn crew_mut(&mut self) -> Option<&mut dyn Crew> {
-        (self.lost.is_none() && self.link.failsafe().is_none())
-            .then_some(&mut self.mirror as &mut dyn Crew)
+        self.live().then_some(&mut self.mirror as &mut dyn Crew)
     }
     fn failsafe(&self) -> Option<&FailsafeFlight> {
         match &self.lost {

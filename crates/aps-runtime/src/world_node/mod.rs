@@ -261,6 +261,13 @@ impl WorldNode {
         })
     }
 
+    /// Sets up the camera images' topic (its drone's), for images of `bytes`.
+    fn open_images(&mut self, bytes: usize) -> Result<(), RuntimeError> {
+        let topic = drone_topic(self.drone, IMAGES);
+        self.images = Some(self.bus.image_sender(&topic, bytes)?);
+        Ok(())
+    }
+
     /// The bus it is on.
     pub fn bus(&self) -> &Bus {
         &self.bus
@@ -323,7 +330,7 @@ impl WorldNode {
                 }
                 .into());
             }
-            self.images = Some(self.bus.image_sender(IMAGES, bytes)?);
+            self.open_images(bytes)?;
         }
         sim.start(observer);
         let link = BusLink::new(

@@ -185,20 +185,23 @@ fn help_split(a: &dyn Crew, rho: f64, d: f64) -> Option<f64> {
             far + rho * unsurveyed_far + RELAUNCH,
         )
     };
+    // The split nearest to even (the helper's share falls as m grows).
+    let (m, (_, helper)) = even_split(lo, hi, work)?;
+    (helper - RELAUNCH >= 2.0 * RELAUNCH).then_some(m)
+}
+
+/// The x in [`lo`, `hi`], in steps of 0.1 m from `lo`, where the work `work(x)` gives on
+/// either side of it is nearest to even (the first such x), with that work; `None` when the
+/// interval is empty.
+fn even_split(lo: f64, hi: f64, work: impl Fn(f64) -> (f64, f64)) -> Option<(f64, (f64, f64))> {
     let steps = ((hi - lo) / 0.1).floor();
     if steps.is_nan() || steps < 0.0 {
         return None;
     }
-    // The split nearest to even (the helper's share falls as m grows).
-    let (m, helper) = (0..=steps as u32)
+    (0..=steps as u32)
         .map(|k| lo + 0.1 * f64::from(k))
-        .map(|m| {
-            let (kept, given) = work(m);
-            (m, kept, given)
-        })
-        .min_by(|x, y| (x.1 - x.2).abs().total_cmp(&(y.1 - y.2).abs()))
-        .map(|(m, _, given)| (m, given))?;
-    (helper - RELAUNCH >= 2.0 * RELAUNCH).then_some(m)
+        .map(|m| (m, work(m)))
+        .min_by(|x, y| (x.1.0 - x.1.1).abs().total_cmp(&(y.1.0 - y.1.1).abs()))
 }
 
 /// Where a lost drone's strip `(a, b)` is cut between its two neighbours (see
@@ -207,22 +210,12 @@ fn help_split(a: &dyn Crew, rho: f64, d: f64) -> Option<f64> {
 /// `visited`), searched in steps of 0.1 m at least 2d + 0.5 m from either end (each part keeps
 /// room outside the zone about m); the middle when the strip is too narrow for that.
 fn lost_split((a, b): (f64, f64), visited: &[nalgebra::Point3<f64>], rho: f64, d: f64) -> f64 {
-    let (lo, hi) = (a + 2.0 * d + 0.5, b - 2.0 * d - 0.5);
-    let steps = ((hi - lo) / 0.1).floor();
-    if steps.is_nan() || steps < 0.0 {
-        return 0.5 * (a + b);
-    }
     let work = |from: f64, to: f64| {
         let done = visited.iter().filter(|p| p.x >= from && p.x < to).count();
         rho * (to - from) - done as f64
     };
-    (0..=steps as u32)
-        .map(|k| lo + 0.1 * f64::from(k))
-        .min_by(|x, y| {
-            let gap = |m: f64| (work(a, m) - work(m, b)).abs();
-            gap(*x).total_cmp(&gap(*y))
-        })
-        .unwrap_or(0.5 * (a + b))
+    let (lo, hi) = (a + 2.0 * d + 0.5, b - 2.0 * d - 0.5);
+    even_split(lo, hi, |m| (work(a, m), work(m, b))).map_or(0.5 * (a + b), |(m, _)| m)
 }
 
 /// Moves zone `id` of `a` to `(from, to)`, or adds it if `a` does not keep to it yet.
